@@ -1,0 +1,84 @@
+/* SPDX-License-Identifier: MIT */
+/* wam_config.h - robot, tool and task parameters read from TOML files.
+ *
+ * Both the simulator (sim/) and the controller (rt_ctrl/) are configured from
+ * the same files, so the reader lives here and rt_ctrl links it from libwamsim.
+ * Files: config/wam7.toml (robot), config/racket.toml (tool),
+ * config/tasks/wam_badminton.toml (task). Units: m, rad, kg, kg·m², N·m, s.
+ *
+ * Every loader returns 0 on success and -1 on error, with a message naming the
+ * file, the key and the limit written to err (never NULL-terminated short).
+ */
+#ifndef WAM_CONFIG_H
+#define WAM_CONFIG_H
+
+#include <stddef.h>
+
+#define WAM_DOF 7
+
+typedef struct {
+    char   name[32];
+    double gravity[3];            /* m/s², world frame */
+    double base_position[3];      /* m, world (court) frame */
+    double base_yaw;              /* rad about world z */
+    /* Standard DH: T_i = Rz(q_i + theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i). */
+    double dh_alpha[WAM_DOF], dh_a[WAM_DOF], dh_d[WAM_DOF], dh_theta[WAM_DOF];
+    double link_mass[WAM_DOF];            /* kg */
+    double link_com[WAM_DOF][3];          /* m, in DH frame i */
+    double link_inertia[WAM_DOF][6];      /* kg·m² about COM: xx yy zz xy xz yz */
+    double pos_min[WAM_DOF], pos_max[WAM_DOF];            /* rad, mechanical */
+    double soft_pos_min[WAM_DOF], soft_pos_max[WAM_DOF];  /* rad, enforced */
+    double vel_max[WAM_DOF];      /* rad/s */
+    double torque_max[WAM_DOF];   /* N·m */
+    double kp[WAM_DOF], kd[WAM_DOF], fault_kd[WAM_DOF];
+    double sim_damping[WAM_DOF];  /* N·m·s/rad */
+    double sim_friction[WAM_DOF]; /* N·m */
+    int    sim_substeps;
+    double home_q[WAM_DOF];       /* rad */
+    /* CAN / puck units (issue: CAN backend). */
+    int    cts[WAM_DOF];          /* counts per motor revolution */
+    double ipnm[WAM_DOF];         /* puck current units per motor N·m */
+    double j2mp[WAM_DOF][WAM_DOF];/* motor angle = j2mp * joint angle */
+} wam_robot_params;
+
+typedef struct {
+    int    present;               /* 0: bare flange */
+    char   name[32];
+    double mass;                  /* kg */
+    double com[3];                /* m, flange frame 7 */
+    double inertia[6];            /* kg·m² about COM: xx yy zz xy xz yz */
+    double head_center[3];        /* m, frame 7 */
+    double head_normal[3];        /* unit, frame 7 */
+    double head_radius;           /* m */
+    double restitution;           /* normal coefficient of restitution */
+    double tangential_keep;       /* fraction of tangential relative velocity kept */
+} wam_tool_params;
+
+enum wam_reward_kind { WAM_REWARD_RETURN = 0, WAM_REWARD_DISTANCE = 1 };
+
+typedef struct {
+    double net_x, net_height, half_length, half_width;   /* m */
+    double shuttle_mass;          /* kg */
+    double aero_length;           /* m */
+    double shuttle_gravity;       /* m/s², magnitude */
+    double serve_position[3];     /* m */
+    double serve_speed;           /* m/s */
+    double serve_elevation, serve_azimuth;              /* rad */
+    double serve_speed_sigma, serve_elevation_sigma, serve_azimuth_sigma;
+    double serve_launch_time;     /* s after rollout start */
+    double rollout_max_time;      /* s */
+    double dt_shuttle;            /* s */
+    int    reward_kind;           /* enum wam_reward_kind */
+    double x_des;                 /* m */
+    double miss_penalty, miss_scale;
+    /* DMP constants shared by rt_ctrl and the learner ([dmp] table). */
+    int    dmp_n_basis;
+    double dmp_alpha_y, dmp_beta_y, dmp_alpha_x;
+    double dmp_follow_through;    /* s, time constant of the post-hit goal */
+} wam_task_params;
+
+int wam_robot_load(const char *path, wam_robot_params *out, char *err, size_t errlen);
+int wam_tool_load(const char *path, wam_tool_params *out, char *err, size_t errlen);
+int wam_task_load(const char *path, wam_task_params *out, char *err, size_t errlen);
+
+#endif
