@@ -1,0 +1,43 @@
+"""The `learner` command: one subcommand per job; each module adds its own parser."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# subcommand -> module that defines add_parser(subparsers) and sets args.func
+SUBCOMMANDS = {
+    "train": "learner.wam.train",
+    "experiment": "learner.experiment",
+}
+
+EPILOG = """examples:
+  learner train --task wam-badminton --algo reps --iterations 40 --rollouts 50 --workers 2 --out runs/demo
+  learner experiment portfolio --algo rspg --seeds 5 --out runs/portfolio
+  learner experiment toy-badminton --algo rsnpg --out runs/toy
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="learner",
+        description="Risk-sensitive policy search (entropic risk J_γ = −(1/γ) log E[exp(−γR)], "
+        "γ > 0 risk-averse, γ < 0 risk-seeking) for the WAM badminton system and the seed "
+        "paper's simulated experiments.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module_name in SUBCOMMANDS.values():
+        importlib.import_module(module_name).add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
