@@ -1,0 +1,119 @@
+/* SPDX-License-Identifier: MIT */
+/* backend.h - the hardware interface of rt_ctrl: one vtable, two implementations
+ * (sim: ODE plant in lockstep, rt_ctrl/backend_sim.c; can: the WAM pucks over
+ * SocketCAN, rt_ctrl/backend_can.c). Shape follows ros2_control's read()/write().
+ *
+ * Lifecycle: create (non-RT; may allocate, open sockets, wake pucks) -> per cycle
+ * read -> (controller) -> write, all on the RT thread -> destroy (non-RT).
+ *
+ * RT rules for implementers: read, write, safety_ok and rollout_outcome run on the
+ * RT thread every cycle: no allocation, no stdio, no blocking locks, bounded
+ * syscalls only (e.g. one send/poll window per cycle on CAN). rollout_begin runs on
+ * the RT thread once per rollout and may take longer (sim: resets the ODE world).
+ *
+ * Every int-returning call returns one of HW_OK, HW_NODATA, HW_ERROR,
+ * HW_DEACTIVATE. On anything but HW_OK a human-readable reason is available from
+ * hw_backend.reason (a buffer inside the backend, NUL-terminated, valid until the
+ * next call); the controller copies it into its fault record. HW_NODATA from read
+ * means "no fresh state this cycle" (e.g. a missing puck reply): the controller
+ * reuses the last state and counts it; HW_NODATA_LIMIT consecutive ones are a
+ * fault. HW_ERROR and HW_DEACTIVATE are faults; HW_DEACTIVATE additionally says the
+ * hardware has already gone to its own safe state (e.g. safety board IDLE).
+ *
+ * Units: rad, rad/s, N·m, s. Joint order 1..7 as in config/wam7.toml.
+ */
+#ifndef RT_BACKEND_H
+#define RT_BACKEND_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include "sim.h"          /* sim_outcome_t, WAM_DOF, wam_*_params */
+
+enum hw_return {
+    HW_OK = 0,
+    HW_NODATA = 1,        /* no fresh data this cycle; not a fault by itself */
+    HW_ERROR = 2,         /* fault: reason in hw_backend.reason */
+    HW_DEACTIVATE = 3,    /* fault, hardware already in its own safe state */
+};
+
+#define HW_NODATA_LIMIT 10      /* consecutive HW_NODATA reads that make a fault */
+#define HW_REASON_LEN 128
+
+/* Backend capability flags. */
+enum hw_flags {
+    /* Safe state after a fault is torque off (write with torque_enabled = 0) rather
+     * than gravity hold with fault_kd damping. Set by the CAN backend. */
+    HW_SAFE_TORQUE_OFF = 1u << 0,
+    /* The backend can run faster than real time (lockstep plant): the RT loop may
+     * skip sleeping while a rollout runs. Set by the sim backend. */
+    HW_LOCKSTEP = 1u << 1,
+};
+
+typedef struct {
+    double q[WAM_DOF];        /* rad, measured joint position */
+    double qd[WAM_DOF];       /* rad/s, measured (filtered) joint velocity */
+    double tau_meas[WAM_DOF]; /* N·m, torque applied by the plant (sim) or echoed command (can) */
+} hw_state;
+
+typedef struct hw_backend hw_backend;
+
+struct hw_backend {
+    const char *name;         /* "sim" or "can" */
+    unsigned    flags;        /* enum hw_flags */
+    char        reason[HW_REASON_LEN];  /* why the last call did not return HW_OK */
+
+    /* Joint state at controller time t (s since start). */
+    int  (*read)(hw_backend *hw, double t, hw_state *out);
+
+    /* Command joint torques for the coming period. torque_enabled = 0 means send no
+     * torque (sim: zero torque is applied; can: pucks get zero torque / stay idle).
+     * sim: also advances the plant by one control period (lockstep). */
+    int  (*write)(hw_backend *hw, const double tau[WAM_DOF], int torque_enabled);
+
+    /* Start a rollout. sim: reset the plant at rest at q_start and arm the serve
+     * with noise_seed; returns when done. can: NULL (the controller first moves the
+     * arm to q_start with a discrete DMP, docs/dmp.md). */
+    int  (*rollout_begin)(hw_backend *hw, const double q_start[WAM_DOF], uint64_t noise_seed);
+
+    /* Shuttle outcome of the running rollout so far (out->done once final).
+     * sim only; NULL on can (the outcome comes from an external observer). */
+    int  (*rollout_outcome)(hw_backend *hw, sim_outcome_t *out);
+
+    /* Hardware safety state. can: safety board / puck fault state, with the reason
+     * written to reason[0..n) on failure; sim: always HW_OK. May be NULL (= OK). */
+    int  (*safety_ok)(hw_backend *hw, char *reason, size_t n);
+
+    /* Release everything (non-RT). NULL-safe implementations expected. */
+    void (*destroy)(hw_backend *hw);
+
+    void *impl;               /* backend private data */
+};
+
+/* Constructors. Return NULL on failure with a message in err.
+ * dt is the control period (s). */
+hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_params *tool,
+                               const wam_task_params *task, double dt,
+                               char *err, size_t n);
+hw_backend *backend_can_create(const char *ifname, const wam_robot_params *robot,
+                               double dt, char *err, size_t n);
+
+/* Name -> constructor table (rt_ctrl/backends.c). */
+typedef struct {
+    const char *ifname;                 /* can: SocketCAN interface, e.g. "can0" */
+    const wam_robot_params *robot;
+    const wam_tool_params  *tool;       /* tool.present = 0 for none */
+    const wam_task_params  *task;
+    double dt;                          /* s */
+} hw_backend_config;
+
+/* Create the backend called name ("sim", "can"). Returns NULL with a message in
+ * err if the name is unknown, not built in, or its constructor failed. */
+hw_backend *hw_backend_open(const char *name, const hw_backend_config *cfg,
+                            char *err, size_t n);
+
+/* Comma-separated list of the backend names built into this binary. */
+const char *hw_backend_names(void);
+
+static inline void hw_backend_destroy(hw_backend *hw) { if (hw && hw->destroy) hw->destroy(hw); }
+
+#endif
