@@ -1,0 +1,75 @@
+/* SPDX-License-Identifier: MIT */
+/* toml_lite.h - a strict reader for the TOML subset our config files use.
+ *
+ * Accepted:
+ *   # comments (full line or after a value)
+ *   [table] headers (bare names: letters, digits, '_', '-', '.'; each at most once)
+ *   key = value        (bare keys; a key at most once per table; keys before the
+ *                       first header live in the root table "")
+ *   value: number (integer or float: [+-]digits[.digits][(e|E)[+-]digits], '_'
+ *          between digits allowed), "basic string" (escapes \" \\ \n \t \r),
+ *          'literal string', true / false, or an array [v, v, ...] of values
+ *          (nested arrays make matrices; arrays may span lines, a trailing comma
+ *          is allowed, comments may appear between elements).
+ * Anything else (inline tables, [[arrays of tables]], dates, multi-line
+ * strings, inf/nan, quoted keys) is an error naming file:line.
+ *
+ * Typed getters write an error naming file:line, the [table] key and what was
+ * expected when a key is missing or has the wrong type or length.
+ */
+#ifndef TOML_LITE_H
+#define TOML_LITE_H
+
+#include <stddef.h>
+
+typedef enum { TOML_NUMBER, TOML_STRING, TOML_BOOL, TOML_ARRAY } toml_type;
+
+typedef struct toml_value {
+    toml_type type;
+    int    line;               /* line where the value starts */
+    int    is_integer;         /* TOML_NUMBER written without '.', 'e' */
+    double number;
+    int    boolean;
+    char  *string;             /* TOML_STRING, NUL-terminated */
+    struct toml_value *items;  /* TOML_ARRAY */
+    size_t n_items;
+} toml_value;
+
+typedef struct toml_doc toml_doc;
+
+/* Parse a file / a string (name is used in messages). NULL on error, with
+ * "name:line: what" in err. */
+toml_doc *toml_parse_file(const char *path, char *err, size_t errlen);
+toml_doc *toml_parse_string(const char *text, const char *name, char *err, size_t errlen);
+void toml_free(toml_doc *doc);                   /* NULL-safe */
+
+const char *toml_name(const toml_doc *doc);      /* file name given at parse */
+int toml_has_table(const toml_doc *doc, const char *table);
+/* Raw lookup: NULL if absent. */
+const toml_value *toml_get(const toml_doc *doc, const char *table, const char *key);
+
+/* Typed getters: 0 on success, -1 with a message in err. */
+int toml_get_number(const toml_doc *doc, const char *table, const char *key,
+                    double *out, char *err, size_t errlen);
+int toml_get_int(const toml_doc *doc, const char *table, const char *key,
+                 int *out, char *err, size_t errlen);
+int toml_get_bool(const toml_doc *doc, const char *table, const char *key,
+                  int *out, char *err, size_t errlen);
+int toml_get_string(const toml_doc *doc, const char *table, const char *key,
+                    char *out, size_t outlen, char *err, size_t errlen);
+/* Array of exactly n numbers. */
+int toml_get_vec(const toml_doc *doc, const char *table, const char *key,
+                 double *out, size_t n, char *err, size_t errlen);
+/* Array of exactly n integers. */
+int toml_get_ivec(const toml_doc *doc, const char *table, const char *key,
+                  int *out, size_t n, char *err, size_t errlen);
+/* rows x cols matrix (array of rows arrays of cols numbers), row-major into out. */
+int toml_get_mat(const toml_doc *doc, const char *table, const char *key,
+                 double *out, size_t rows, size_t cols, char *err, size_t errlen);
+
+/* Reject keys of [table] not in the NULL-terminated list `allowed` (catches
+ * typos in the tables a loader owns). A missing table passes. */
+int toml_check_keys(const toml_doc *doc, const char *table, const char *const *allowed,
+                    char *err, size_t errlen);
+
+#endif

@@ -1,0 +1,334 @@
+/* SPDX-License-Identifier: MIT */
+/* wam_config.c - load and validate the robot, tool and task TOML files.
+ *
+ * Strictness: every key a loader reads must be present with the right type and
+ * length; values outside physical or logical limits are rejected with the field
+ * and the limit named. Unknown keys are rejected in the tables this file owns
+ * entirely (a typo there would otherwise silently fall back to nothing), and
+ * tolerated in [robot], [can] and [dmp], which other components extend.
+ * Tables a loader does not know ([policy], [demo], [train], ...) are ignored. */
+#include "wam_config.h"
+#include "toml_lite.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+#define N WAM_DOF
+
+static int verr(char *err, size_t errlen, const char *fmt, ...)
+{
+    if (err && errlen) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(err, errlen, fmt, ap);
+        va_end(ap);
+    }
+    return -1;
+}
+
+/* Range checks: the message names file, [table] key[index] and the limit. */
+static int check_range(const toml_doc *d, const char *table, const char *key, int idx,
+                       double x, double lo, double hi, int lo_open, char *err, size_t errlen)
+{
+    int bad = !isfinite(x) || (lo_open ? !(x > lo) : !(x >= lo)) || !(x <= hi);
+    if (!bad) return 0;
+    char where[96];
+    if (idx >= 0) snprintf(where, sizeof where, "[%s] %s[%d]", table, key, idx);
+    else          snprintf(where, sizeof where, "[%s] %s", table, key);
+    char range[96];
+    if (isinf(hi)) snprintf(range, sizeof range, "%s %g", lo_open ? ">" : ">=", lo);
+    else           snprintf(range, sizeof range, "in %s%g, %g]", lo_open ? "(" : "[", lo, hi);
+    return verr(err, errlen, "%s: %s = %g out of range (must be %s)", toml_name(d), where, x, range);
+}
+
+static int pos(const toml_doc *d, const char *t, const char *k, int i, double x, char *e, size_t n)
+{ return check_range(d, t, k, i, x, 0.0, INFINITY, 1, e, n); }
+static int nonneg(const toml_doc *d, const char *t, const char *k, int i, double x, char *e, size_t n)
+{ return check_range(d, t, k, i, x, 0.0, INFINITY, 0, e, n); }
+static int anyfinite(const toml_doc *d, const char *t, const char *k, int i, double x, char *e, size_t n)
+{ return check_range(d, t, k, i, x, -INFINITY, INFINITY, 0, e, n); }
+
+/* Inertia about the COM must be a physical (positive-definite) tensor whose
+ * principal moments satisfy the triangle inequality. */
+static int check_inertia(const toml_doc *d, const char *table, const char *key, int idx,
+                         const double in[6], char *err, size_t errlen)
+{
+    double xx = in[0], yy = in[1], zz = in[2], xy = in[3], xz = in[4], yz = in[5];
+    for (int k = 0; k < 6; k++)
+        if (!isfinite(in[k])) return verr(err, errlen, "%s: [%s] %s[%d]: non-finite inertia",
+                                          toml_name(d), table, key, idx);
+    double m1 = xx, m2 = xx * yy - xy * xy;
+    double det = xx * (yy * zz - yz * yz) - xy * (xy * zz - yz * xz) + xz * (xy * yz - yy * xz);
+    double scale = fmax(fabs(xx), fmax(fabs(yy), fabs(zz)));
+    double tol = 1e-9 * scale;
+    if (!(m1 > 0) || !(m2 > 0) || !(det > 0))
+        return verr(err, errlen, "%s: [%s] %s[%d]: inertia tensor is not positive definite",
+                    toml_name(d), table, key, idx);
+    if (xx + yy < zz - tol || yy + zz < xx - tol || xx + zz < yy - tol)
+        return verr(err, errlen, "%s: [%s] %s[%d]: inertia violates the triangle inequality "
+                    "(Ixx+Iyy >= Izz etc.)", toml_name(d), table, key, idx);
+    return 0;
+}
+
+#define TRY(x) do { if ((x)) goto fail; } while (0)
+
+int wam_robot_load(const char *path, wam_robot_params *r, char *err, size_t errlen)
+{
+    if (!path || !r) return verr(err, errlen, "wam_robot_load: NULL argument");
+    memset(r, 0, sizeof *r);
+    toml_doc *d = toml_parse_file(path, err, errlen);
+    if (!d) return -1;
+
+    static const char *const k_dh[] = { "alpha", "a", "d", "theta", NULL };
+    static const char *const k_links[] = { "mass", "com", "inertia", NULL };
+    static const char *const k_limits[] = { "position_min", "position_max", "soft_position_min",
+        "soft_position_max", "velocity_max", "torque_max", NULL };
+    static const char *const k_gains[] = { "kp", "kd", "fault_kd", NULL };
+    static const char *const k_sim[] = { "damping", "friction", "substeps", NULL };
+    static const char *const k_home[] = { "q", NULL };
+    TRY(toml_check_keys(d, "dh", k_dh, err, errlen));
+    TRY(toml_check_keys(d, "links", k_links, err, errlen));
+    TRY(toml_check_keys(d, "limits", k_limits, err, errlen));
+    TRY(toml_check_keys(d, "gains", k_gains, err, errlen));
+    TRY(toml_check_keys(d, "sim", k_sim, err, errlen));
+    TRY(toml_check_keys(d, "home", k_home, err, errlen));
+
+    int dof = 0;
+    TRY(toml_get_string(d, "robot", "name", r->name, sizeof r->name, err, errlen));
+    TRY(toml_get_int(d, "robot", "dof", &dof, err, errlen));
+    if (dof != N) { verr(err, errlen, "%s: [robot] dof = %d, this build supports only %d",
+                         path, dof, N); goto fail; }
+    TRY(toml_get_vec(d, "robot", "gravity", r->gravity, 3, err, errlen));
+    TRY(toml_get_vec(d, "robot", "base_position", r->base_position, 3, err, errlen));
+    TRY(toml_get_number(d, "robot", "base_yaw", &r->base_yaw, err, errlen));
+
+    TRY(toml_get_vec(d, "dh", "alpha", r->dh_alpha, N, err, errlen));
+    TRY(toml_get_vec(d, "dh", "a", r->dh_a, N, err, errlen));
+    TRY(toml_get_vec(d, "dh", "d", r->dh_d, N, err, errlen));
+    TRY(toml_get_vec(d, "dh", "theta", r->dh_theta, N, err, errlen));
+
+    TRY(toml_get_vec(d, "links", "mass", r->link_mass, N, err, errlen));
+    TRY(toml_get_mat(d, "links", "com", &r->link_com[0][0], N, 3, err, errlen));
+    TRY(toml_get_mat(d, "links", "inertia", &r->link_inertia[0][0], N, 6, err, errlen));
+
+    TRY(toml_get_vec(d, "limits", "position_min", r->pos_min, N, err, errlen));
+    TRY(toml_get_vec(d, "limits", "position_max", r->pos_max, N, err, errlen));
+    TRY(toml_get_vec(d, "limits", "soft_position_min", r->soft_pos_min, N, err, errlen));
+    TRY(toml_get_vec(d, "limits", "soft_position_max", r->soft_pos_max, N, err, errlen));
+    TRY(toml_get_vec(d, "limits", "velocity_max", r->vel_max, N, err, errlen));
+    TRY(toml_get_vec(d, "limits", "torque_max", r->torque_max, N, err, errlen));
+
+    TRY(toml_get_vec(d, "gains", "kp", r->kp, N, err, errlen));
+    TRY(toml_get_vec(d, "gains", "kd", r->kd, N, err, errlen));
+    TRY(toml_get_vec(d, "gains", "fault_kd", r->fault_kd, N, err, errlen));
+
+    TRY(toml_get_vec(d, "sim", "damping", r->sim_damping, N, err, errlen));
+    TRY(toml_get_vec(d, "sim", "friction", r->sim_friction, N, err, errlen));
+    TRY(toml_get_int(d, "sim", "substeps", &r->sim_substeps, err, errlen));
+
+    TRY(toml_get_vec(d, "home", "q", r->home_q, N, err, errlen));
+
+    TRY(toml_get_ivec(d, "can", "cts", r->cts, N, err, errlen));
+    TRY(toml_get_vec(d, "can", "ipnm", r->ipnm, N, err, errlen));
+    TRY(toml_get_mat(d, "can", "j2mp", &r->j2mp[0][0], N, N, err, errlen));
+
+    /* ---- values ---- */
+    for (int k = 0; k < 3; k++) {
+        TRY(anyfinite(d, "robot", "gravity", k, r->gravity[k], err, errlen));
+        TRY(anyfinite(d, "robot", "base_position", k, r->base_position[k], err, errlen));
+    }
+    TRY(anyfinite(d, "robot", "base_yaw", -1, r->base_yaw, err, errlen));
+    for (int i = 0; i < N; i++) {
+        TRY(anyfinite(d, "dh", "alpha", i, r->dh_alpha[i], err, errlen));
+        TRY(anyfinite(d, "dh", "a", i, r->dh_a[i], err, errlen));
+        TRY(anyfinite(d, "dh", "d", i, r->dh_d[i], err, errlen));
+        TRY(anyfinite(d, "dh", "theta", i, r->dh_theta[i], err, errlen));
+        TRY(pos(d, "links", "mass", i, r->link_mass[i], err, errlen));
+        for (int k = 0; k < 3; k++)
+            TRY(check_range(d, "links", "com", i, r->link_com[i][k], -2.0, 2.0, 0, err, errlen));
+        TRY(check_inertia(d, "links", "inertia", i, r->link_inertia[i], err, errlen));
+        /* The simulator measures hinge angles in (-pi, pi] around the middle of
+         * the range, so a joint may not span a full turn. */
+        if (!(r->pos_min[i] < r->pos_max[i]) || !(r->pos_max[i] - r->pos_min[i] < 2 * M_PI - 0.1)
+            || !isfinite(r->pos_min[i]) || !isfinite(r->pos_max[i])) {
+            verr(err, errlen, "%s: [limits] position_min[%d] = %g, position_max[%d] = %g: need "
+                 "min < max and a range below 2*pi - 0.1 rad", path, i, r->pos_min[i], i, r->pos_max[i]);
+            goto fail;
+        }
+        TRY(check_range(d, "limits", "soft_position_min", i, r->soft_pos_min[i],
+                        r->pos_min[i], r->pos_max[i], 0, err, errlen));
+        TRY(check_range(d, "limits", "soft_position_max", i, r->soft_pos_max[i],
+                        r->soft_pos_min[i], r->pos_max[i], 1, err, errlen));
+        TRY(pos(d, "limits", "velocity_max", i, r->vel_max[i], err, errlen));
+        TRY(pos(d, "limits", "torque_max", i, r->torque_max[i], err, errlen));
+        TRY(nonneg(d, "gains", "kp", i, r->kp[i], err, errlen));
+        TRY(nonneg(d, "gains", "kd", i, r->kd[i], err, errlen));
+        TRY(nonneg(d, "gains", "fault_kd", i, r->fault_kd[i], err, errlen));
+        TRY(nonneg(d, "sim", "damping", i, r->sim_damping[i], err, errlen));
+        TRY(nonneg(d, "sim", "friction", i, r->sim_friction[i], err, errlen));
+        /* Not checked against the limits: libbarrett's home puts J4 at 3.13 rad,
+         * on the stop that the manual rounds to 3.1 rad. */
+        TRY(anyfinite(d, "home", "q", i, r->home_q[i], err, errlen));
+        if (r->cts[i] <= 0) { verr(err, errlen, "%s: [can] cts[%d] = %d out of range (must be > 0)",
+                                   path, i, r->cts[i]); goto fail; }
+        TRY(pos(d, "can", "ipnm", i, r->ipnm[i], err, errlen));
+        for (int k = 0; k < N; k++) TRY(anyfinite(d, "can", "j2mp", i, r->j2mp[i][k], err, errlen));
+    }
+    if (r->sim_substeps < 1 || r->sim_substeps > 100) {
+        verr(err, errlen, "%s: [sim] substeps = %d out of range (must be in [1, 100])", path, r->sim_substeps);
+        goto fail;
+    }
+    toml_free(d);
+    return 0;
+fail:
+    toml_free(d);
+    return -1;
+}
+
+static int normalise3(double v[3])
+{
+    double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    if (!(n > 1e-9) || !isfinite(n)) return -1;
+    for (int k = 0; k < 3; k++) v[k] /= n;
+    return 0;
+}
+
+int wam_tool_load(const char *path, wam_tool_params *t, char *err, size_t errlen)
+{
+    if (!path || !t) return verr(err, errlen, "wam_tool_load: NULL argument");
+    memset(t, 0, sizeof *t);
+    toml_doc *d = toml_parse_file(path, err, errlen);
+    if (!d) return -1;
+    static const char *const k_tool[] = { "name", "mass", "com", "inertia", "head_center",
+        "head_normal", "head_radius", "restitution", "tangential_keep", NULL };
+    TRY(toml_check_keys(d, "tool", k_tool, err, errlen));
+    TRY(toml_get_string(d, "tool", "name", t->name, sizeof t->name, err, errlen));
+    TRY(toml_get_number(d, "tool", "mass", &t->mass, err, errlen));
+    TRY(toml_get_vec(d, "tool", "com", t->com, 3, err, errlen));
+    TRY(toml_get_vec(d, "tool", "inertia", t->inertia, 6, err, errlen));
+    TRY(toml_get_vec(d, "tool", "head_center", t->head_center, 3, err, errlen));
+    TRY(toml_get_vec(d, "tool", "head_normal", t->head_normal, 3, err, errlen));
+    TRY(toml_get_number(d, "tool", "head_radius", &t->head_radius, err, errlen));
+    TRY(toml_get_number(d, "tool", "restitution", &t->restitution, err, errlen));
+    TRY(toml_get_number(d, "tool", "tangential_keep", &t->tangential_keep, err, errlen));
+
+    TRY(check_range(d, "tool", "mass", -1, t->mass, 0.0, 3.0, 1, err, errlen)); /* WAM payload 3 kg */
+    for (int k = 0; k < 3; k++) {
+        TRY(check_range(d, "tool", "com", k, t->com[k], -2.0, 2.0, 0, err, errlen));
+        TRY(check_range(d, "tool", "head_center", k, t->head_center[k], -2.0, 2.0, 0, err, errlen));
+    }
+    TRY(check_inertia(d, "tool", "inertia", 0, t->inertia, err, errlen));
+    if (normalise3(t->head_normal)) {
+        verr(err, errlen, "%s: [tool] head_normal: must be a non-zero vector", path);
+        goto fail;
+    }
+    TRY(check_range(d, "tool", "head_radius", -1, t->head_radius, 0.0, 1.0, 1, err, errlen));
+    TRY(check_range(d, "tool", "restitution", -1, t->restitution, 0.0, 1.0, 0, err, errlen));
+    TRY(check_range(d, "tool", "tangential_keep", -1, t->tangential_keep, 0.0, 1.0, 0, err, errlen));
+    t->present = 1;
+    toml_free(d);
+    return 0;
+fail:
+    toml_free(d);
+    memset(t, 0, sizeof *t);
+    return -1;
+}
+
+int wam_task_load(const char *path, wam_task_params *t, char *err, size_t errlen)
+{
+    if (!path || !t) return verr(err, errlen, "wam_task_load: NULL argument");
+    memset(t, 0, sizeof *t);
+    toml_doc *d = toml_parse_file(path, err, errlen);
+    if (!d) return -1;
+    static const char *const k_court[] = { "net_x", "net_height", "half_length", "half_width", NULL };
+    static const char *const k_shuttle[] = { "mass", "aero_length", "gravity", NULL };
+    static const char *const k_serve[] = { "position", "speed", "elevation", "azimuth",
+        "speed_sigma", "elevation_sigma", "azimuth_sigma", "launch_time", NULL };
+    static const char *const k_rollout[] = { "max_time", "dt_shuttle", NULL };
+    static const char *const k_reward[] = { "kind", "x_des", "miss_penalty", "miss_scale", NULL };
+    TRY(toml_check_keys(d, "court", k_court, err, errlen));
+    TRY(toml_check_keys(d, "shuttle", k_shuttle, err, errlen));
+    TRY(toml_check_keys(d, "serve", k_serve, err, errlen));
+    TRY(toml_check_keys(d, "rollout", k_rollout, err, errlen));
+    TRY(toml_check_keys(d, "reward", k_reward, err, errlen));
+
+    TRY(toml_get_number(d, "court", "net_x", &t->net_x, err, errlen));
+    TRY(toml_get_number(d, "court", "net_height", &t->net_height, err, errlen));
+    TRY(toml_get_number(d, "court", "half_length", &t->half_length, err, errlen));
+    TRY(toml_get_number(d, "court", "half_width", &t->half_width, err, errlen));
+    TRY(toml_get_number(d, "shuttle", "mass", &t->shuttle_mass, err, errlen));
+    TRY(toml_get_number(d, "shuttle", "aero_length", &t->aero_length, err, errlen));
+    TRY(toml_get_number(d, "shuttle", "gravity", &t->shuttle_gravity, err, errlen));
+    TRY(toml_get_vec(d, "serve", "position", t->serve_position, 3, err, errlen));
+    TRY(toml_get_number(d, "serve", "speed", &t->serve_speed, err, errlen));
+    TRY(toml_get_number(d, "serve", "elevation", &t->serve_elevation, err, errlen));
+    TRY(toml_get_number(d, "serve", "azimuth", &t->serve_azimuth, err, errlen));
+    TRY(toml_get_number(d, "serve", "speed_sigma", &t->serve_speed_sigma, err, errlen));
+    TRY(toml_get_number(d, "serve", "elevation_sigma", &t->serve_elevation_sigma, err, errlen));
+    TRY(toml_get_number(d, "serve", "azimuth_sigma", &t->serve_azimuth_sigma, err, errlen));
+    TRY(toml_get_number(d, "serve", "launch_time", &t->serve_launch_time, err, errlen));
+    TRY(toml_get_number(d, "rollout", "max_time", &t->rollout_max_time, err, errlen));
+    TRY(toml_get_number(d, "rollout", "dt_shuttle", &t->dt_shuttle, err, errlen));
+    char kind[32];
+    TRY(toml_get_string(d, "reward", "kind", kind, sizeof kind, err, errlen));
+    if (!strcmp(kind, "return")) t->reward_kind = WAM_REWARD_RETURN;
+    else if (!strcmp(kind, "distance")) t->reward_kind = WAM_REWARD_DISTANCE;
+    else {
+        verr(err, errlen, "%s:%d: [reward] kind = \"%s\": expected \"return\" or \"distance\"",
+             path, toml_get(d, "reward", "kind")->line, kind);
+        goto fail;
+    }
+    TRY(toml_get_number(d, "reward", "x_des", &t->x_des, err, errlen));
+    TRY(toml_get_number(d, "reward", "miss_penalty", &t->miss_penalty, err, errlen));
+    TRY(toml_get_number(d, "reward", "miss_scale", &t->miss_scale, err, errlen));
+    TRY(toml_get_int(d, "dmp", "n_basis", &t->dmp_n_basis, err, errlen));
+    TRY(toml_get_number(d, "dmp", "alpha_y", &t->dmp_alpha_y, err, errlen));
+    TRY(toml_get_number(d, "dmp", "beta_y", &t->dmp_beta_y, err, errlen));
+    TRY(toml_get_number(d, "dmp", "alpha_x", &t->dmp_alpha_x, err, errlen));
+    TRY(toml_get_number(d, "dmp", "follow_through", &t->dmp_follow_through, err, errlen));
+
+    /* ---- values ---- */
+    TRY(anyfinite(d, "court", "net_x", -1, t->net_x, err, errlen));
+    TRY(pos(d, "court", "net_height", -1, t->net_height, err, errlen));
+    TRY(pos(d, "court", "half_length", -1, t->half_length, err, errlen));
+    TRY(pos(d, "court", "half_width", -1, t->half_width, err, errlen));
+    TRY(pos(d, "shuttle", "mass", -1, t->shuttle_mass, err, errlen));
+    TRY(pos(d, "shuttle", "aero_length", -1, t->aero_length, err, errlen));
+    TRY(check_range(d, "shuttle", "gravity", -1, t->shuttle_gravity, 0.0, 100.0, 1, err, errlen));
+    for (int k = 0; k < 3; k++) TRY(anyfinite(d, "serve", "position", k, t->serve_position[k], err, errlen));
+    if (!(t->serve_position[2] > 0)) {
+        verr(err, errlen, "%s: [serve] position[2] = %g out of range (must be > 0: above the floor)",
+             path, t->serve_position[2]);
+        goto fail;
+    }
+    TRY(check_range(d, "serve", "speed", -1, t->serve_speed, 0.0, 200.0, 1, err, errlen));
+    TRY(check_range(d, "serve", "elevation", -1, t->serve_elevation, -M_PI / 2, M_PI / 2, 0, err, errlen));
+    TRY(anyfinite(d, "serve", "azimuth", -1, t->serve_azimuth, err, errlen));
+    TRY(nonneg(d, "serve", "speed_sigma", -1, t->serve_speed_sigma, err, errlen));
+    TRY(nonneg(d, "serve", "elevation_sigma", -1, t->serve_elevation_sigma, err, errlen));
+    TRY(nonneg(d, "serve", "azimuth_sigma", -1, t->serve_azimuth_sigma, err, errlen));
+    TRY(check_range(d, "rollout", "max_time", -1, t->rollout_max_time, 0.0, 600.0, 1, err, errlen));
+    TRY(check_range(d, "serve", "launch_time", -1, t->serve_launch_time, 0.0, t->rollout_max_time, 0, err, errlen));
+    TRY(check_range(d, "rollout", "dt_shuttle", -1, t->dt_shuttle, 1e-6, 0.01, 0, err, errlen));
+    TRY(anyfinite(d, "reward", "x_des", -1, t->x_des, err, errlen));
+    TRY(nonneg(d, "reward", "miss_penalty", -1, t->miss_penalty, err, errlen));
+    TRY(pos(d, "reward", "miss_scale", -1, t->miss_scale, err, errlen));
+    if (t->dmp_n_basis < 1 || t->dmp_n_basis > 100) {
+        verr(err, errlen, "%s: [dmp] n_basis = %d out of range (must be in [1, 100])", path, t->dmp_n_basis);
+        goto fail;
+    }
+    TRY(pos(d, "dmp", "alpha_y", -1, t->dmp_alpha_y, err, errlen));
+    TRY(pos(d, "dmp", "beta_y", -1, t->dmp_beta_y, err, errlen));
+    TRY(pos(d, "dmp", "alpha_x", -1, t->dmp_alpha_x, err, errlen));
+    TRY(pos(d, "dmp", "follow_through", -1, t->dmp_follow_through, err, errlen));
+    toml_free(d);
+    return 0;
+fail:
+    toml_free(d);
+    return -1;
+}
