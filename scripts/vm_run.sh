@@ -1,0 +1,116 @@
+#!/usr/bin/env bash
+# Boot a throw-away VM with real SocketCAN (vcan0) and run one command in it.
+#
+# Used by the hardware-in-loop tests when the host kernel has no CAN support.
+# The guest is Debian's stock kernel (fetched once with `apt-get download`,
+# unpacked with `dpkg -x`, never installed) booted by virtme-ng under QEMU
+# software emulation (TCG; KVM is not used). The guest sees the host's file
+# system read-only over 9p; only OUT is writable. Inside, before CMD runs:
+#   modprobe vcan; ip link add dev vcan0 type vcan; ip link set up vcan0
+#   ip link set lo up; ip route add 224.0.0.0/4 dev lo     (LCM udpm on loopback)
+# CMD runs in the repository root with the venv's bin/ first on PATH.
+#
+# Usage: scripts/vm_run.sh [-o OUT] [-t SECONDS] [-v] -- CMD [ARGS...]
+#   -o OUT   results folder (default: a new mktemp -d); the guest writes
+#            OUT/guest.log (stdout+stderr of CMD) and OUT/rc (its exit code)
+#   -t SEC   timeout for the whole VM (default 300)
+#   -v       show the guest console (vng --verbose)
+# Exit status: CMD's exit status, or 124 on timeout, 125 if the guest never
+# reported (boot failure; see OUT/vng.log).
+# Environment: WAM_VM_CACHE (kernel cache, default build/vm), VENV (default .venv).
+#
+# Examples:
+#   scripts/vm_run.sh -- candump -n 1 vcan0 & ...
+#   scripts/vm_run.sh -o /tmp/hil -- python -m pytest -q tests/hil -m hil_guest
+set -euo pipefail
+
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+OUT=""
+TMO=300
+VERBOSE=()
+while getopts "o:t:vh" opt; do
+  case $opt in
+    o) OUT=$OPTARG ;;
+    t) TMO=$OPTARG ;;
+    v) VERBOSE=(--verbose) ;;
+    h) sed -n '2,25p' "$0"; exit 0 ;;
+    *) exit 2 ;;
+  esac
+done
+shift $((OPTIND - 1))
+[ "${1:-}" = "--" ] && shift
+[ $# -gt 0 ] || { echo "vm_run: no command (see -h)" >&2; exit 2; }
+
+CACHE=${WAM_VM_CACHE:-$ROOT/build/vm}
+VENV=${VENV:-$ROOT/.venv}
+case $CACHE in /*) ;; *) CACHE=$ROOT/$CACHE ;; esac
+case $VENV in /*) ;; *) VENV=$ROOT/$VENV ;; esac
+[ -n "$OUT" ] || OUT=$(mktemp -d /tmp/vm_run.XXXXXX)
+mkdir -p "$OUT" "$CACHE"
+OUT=$(cd "$OUT" && pwd)
+
+for tool in qemu-system-x86_64 depmod dpkg apt-get; do
+  command -v "$tool" >/dev/null || { echo "vm_run: $tool missing (make sysdeps)" >&2; exit 125; }
+done
+[ -x "$VENV/bin/vng" ] || { echo "vm_run: $VENV/bin/vng missing (make venv)" >&2; exit 125; }
+
+# ---- kernel cache: newest linux-image-6.1.0-N-amd64 the archive offers ----
+kpkg_file=$CACHE/kernel-package
+if [ ! -s "$kpkg_file" ]; then
+  kpkg=$(apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/{print $2; exit}')
+  if [ -z "$kpkg" ]; then
+    apt-get update -qq >/dev/null 2>&1 || true
+    kpkg=$(apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/{print $2; exit}')
+  fi
+  [ -n "$kpkg" ] || { echo "vm_run: cannot resolve linux-image-amd64" >&2; exit 125; }
+  echo "$kpkg" > "$kpkg_file"
+fi
+kpkg=$(cat "$kpkg_file")
+kver=${kpkg#linux-image-}
+KROOT=$CACHE/root
+VMLINUZ=$KROOT/boot/vmlinuz-$kver
+if [ ! -f "$KROOT/lib/modules/$kver/modules.dep" ]; then
+  echo "vm_run: fetching $kpkg (about 70 MB, once)" >&2
+  (cd "$CACHE" && ls ${kpkg}_*.deb >/dev/null 2>&1 || apt-get download "$kpkg" >/dev/null 2>&1)
+  deb=$(ls "$CACHE"/${kpkg}_*.deb | head -n1)
+  rm -rf "$KROOT"
+  dpkg -x "$deb" "$KROOT"
+  depmod -b "$KROOT" "$kver"
+fi
+
+# ---- guest script ----------------------------------------------------------
+rm -f "$OUT/rc" "$OUT/guest.log"
+GUEST=$OUT/guest.sh
+{
+  echo '#!/bin/bash'
+  echo "exec >\"$OUT/guest.log\" 2>&1"
+  echo 'rc=0'
+  echo 'modprobe vcan && ip link add dev vcan0 type vcan && ip link set up vcan0 || rc=126'
+  echo 'ip link set lo up; ip route add 224.0.0.0/4 dev lo || true'
+  echo "export PATH=\"$VENV/bin:\$PATH\" PYTHONDONTWRITEBYTECODE=1 WAM_IN_VM=1 WAM_IN_NETNS=1"
+  echo 'export LCM_DEFAULT_URL="udpm://239.255.76.67:7667?ttl=0"'
+  echo "export HOME=/tmp WAM_VM_OUT=\"$OUT\""
+  printf 'cd %q\n' "$ROOT"
+  printf 'if [ $rc -eq 0 ]; then'
+  printf ' %q' "$@"
+  printf '; rc=$?; fi\n'
+  echo "echo \$rc > \"$OUT/rc\""
+  echo 'sync'
+  echo 'exit $rc'
+} > "$GUEST"
+chmod +x "$GUEST"
+
+export PATH="$VENV/bin:$PATH"
+set +e
+timeout "$TMO" vng --disable-kvm --force-9p --rwdir "$OUT" --run "$VMLINUZ" \
+  --user root --memory 1G "${VERBOSE[@]}" -- "bash $GUEST" >"$OUT/vng.log" 2>&1 </dev/null
+vrc=$?
+set -e
+[ ${#VERBOSE[@]} -gt 0 ] && cat "$OUT/vng.log" >&2
+if [ -s "$OUT/rc" ]; then
+  cat "$OUT/guest.log"
+  exit "$(cat "$OUT/rc")"
+fi
+[ $vrc -eq 124 ] && { echo "vm_run: timed out after ${TMO}s" >&2; exit 124; }
+echo "vm_run: guest did not report (vng exit $vrc); see $OUT/vng.log" >&2
+exit 125
