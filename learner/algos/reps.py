@@ -1,0 +1,240 @@
+"""Episodic Relative Entropy Policy Search: dual solved with NLopt, weighted ML / wMAP M-step."""
+
+from __future__ import annotations
+
+import nlopt
+import numpy as np
+
+from learner.algos.base import PolicyUpdater, batch_diagnostics, check_batch, check_positive
+from learner.policy import GaussianPolicy
+from learner.risk import check_returns, entropic_weights
+
+__all__ = ["REPS", "DualSolveError", "dual", "solve_dual", "sample_weights", "sample_kl",
+           "ETA_BOUNDS"]
+
+ETA_BOUNDS = (1e-8, 1e8)
+# |g'(η)| above this at the returned η means the solver did not converge (g' is unitless).
+_GRAD_TOL = 1e-6
+
+
+class DualSolveError(ValueError):
+    """The REPS dual could not be minimised (solver failure or optimum outside the bounds)."""
+
+
+def dual(eta: float, returns: np.ndarray, epsilon: float) -> tuple[float, float]:
+    """g(η) = ηε + η log mean exp(R/η) and dg/dη, in the max-shifted form.
+
+    With A = mean exp((R − R_max)/η) and B = mean exp((R − R_max)/η)(R − R_max):
+    g = ηε + R_max + η log A and g' = ε + log A − B/(ηA). A ≥ 1/N, so nothing overflows.
+    """
+    shifted = returns - np.max(returns)
+    e = np.exp(shifted / eta)
+    a = float(np.mean(e))
+    b = float(np.mean(e * shifted))
+    value = eta * epsilon + float(np.max(returns)) + eta * np.log(a)
+    grad = epsilon + np.log(a) - b / (eta * a)
+    return float(value), float(grad)
+
+
+def sample_weights(returns: np.ndarray, eta: float) -> np.ndarray:
+    """Normalised REPS weights p_i ∝ exp(R_i/η), i.e. the entropic weights at γ = −1/η."""
+    return entropic_weights(returns, -1.0 / eta)
+
+
+def sample_kl(weights: np.ndarray) -> float:
+    """Realised KL of the reweighted sample against the uniform one, Σ p_i log(N p_i)."""
+    p = np.asarray(weights, dtype=float)
+    nz = p > 0.0
+    return float(np.sum(p[nz] * np.log(p.size * p[nz])))
+
+
+def solve_dual(returns: np.ndarray, epsilon: float, algorithm: str = "LD_LBFGS",
+               xtol_rel: float = 1e-10, maxeval: int = 500) -> tuple[float, dict[str, float]]:
+    """Minimise the REPS dual over η ∈ ETA_BOUNDS with NLopt and the analytic gradient.
+
+    Works in units of std(R) and starts from η₀ = std(R)/sqrt(2ε), the optimum for
+    Gaussian returns at small ε, so tolerances do not depend on the reward scale. If all
+    returns are equal the dual is ηε + R, minimised at the lower bound: η = 1e-8 is
+    returned without calling NLopt, with uniform weights (info "constant_returns" = 1).
+    The lower bound is also a legitimate answer when the KL bound is inactive (e.g.
+    ε ≥ log N): info "at_lower_bound" = 1. Raises DualSolveError if NLopt fails, if the
+    optimum lies above the upper bound, or if g' does not vanish at the returned η.
+
+    Returns (η, info) with info keys "dual", "dual_grad", "n_evals", "nlopt_result",
+    "constant_returns", "at_lower_bound".
+    """
+    r = check_returns(returns)
+    eps = check_positive(epsilon, "epsilon")
+    lo, hi = ETA_BOUNDS
+    spread = float(np.std(r))
+    if np.ptp(r) == 0.0 or spread == 0.0:
+        value, grad = dual(lo, r, eps)
+        return lo, {"dual": value, "dual_grad": grad, "n_evals": 0.0, "nlopt_result": 0.0,
+                    "constant_returns": 1.0, "at_lower_bound": 1.0}
+    try:
+        algo = getattr(nlopt, algorithm)
+    except AttributeError as exc:
+        raise ValueError(f"unknown NLopt algorithm {algorithm!r}") from exc
+
+    # g(η; R) = s·g(η/s; R/s): solving for η/s on R/s makes the tolerances and the
+    # start point independent of the task's reward scale.
+    unit = r / spread
+    best = {"x": np.nan, "value": np.inf}
+    count = [0]
+
+    def objective(x: np.ndarray, grad: np.ndarray) -> float:
+        count[0] += 1
+        value, g = dual(float(x[0]), unit, eps)
+        if grad.size > 0:
+            grad[0] = g
+        if value < best["value"]:
+            best.update(x=float(x[0]), value=value)
+        return value
+
+    opt = nlopt.opt(algo, 1)
+    opt.set_lower_bounds([lo / spread])
+    opt.set_upper_bounds([hi / spread])
+    opt.set_min_objective(objective)
+    opt.set_xtol_rel(xtol_rel)
+    opt.set_maxeval(maxeval)
+    x0 = float(np.clip(1.0 / np.sqrt(2.0 * eps), lo / spread, hi / spread))
+    status = 0
+    try:
+        x_opt = float(opt.optimize([x0])[0])
+        status = opt.last_optimize_result()
+    except (nlopt.RoundoffLimited, nlopt.exception, RuntimeError) as exc:
+        # judged by the gradient test below; the message is kept for the error
+        x_opt, status = best["x"], f"{type(exc).__name__}: {exc}"
+    except (ValueError, MemoryError, nlopt.ForcedStop) as exc:
+        raise DualSolveError(f"NLopt failed on the REPS dual ({algorithm}): {exc}") from exc
+    eta = x_opt * spread
+    if not np.isfinite(eta):
+        raise DualSolveError(f"NLopt returned no finite η for the REPS dual ({status})")
+    eta = float(np.clip(eta, lo, hi))  # undo rounding of the rescaled bounds only
+    value, grad = dual(eta, r, eps)
+    at_lower = eta <= lo * (1.0 + 1e-6) and grad >= 0.0
+    if eta >= hi * (1.0 - 1e-6) and grad < 0.0:
+        raise DualSolveError(f"REPS dual optimum lies above η = {hi:g} (g' = {grad:.3g} < 0): "
+                             "returns too widely spread for this epsilon; rescale the returns")
+    if not at_lower and abs(grad) > _GRAD_TOL * max(1.0, eps):
+        raise DualSolveError(f"REPS dual not solved: g'(η = {eta:.6g}) = {grad:.3g} "
+                             f"after {count[0]} evaluations (NLopt: {status})")
+    if not isinstance(status, (int, float)):
+        status = -4.0  # NLOPT_ROUNDOFF_LIMITED-like exit with an accepted gradient
+    return eta, {"dual": value, "dual_grad": grad, "n_evals": float(count[0]),
+                 "nlopt_result": float(status), "constant_returns": 0.0,
+                 "at_lower_bound": float(at_lower)}
+
+
+def _weighted_fit(policy: GaussianPolicy, thetas: np.ndarray, p: np.ndarray,
+                  prior_weight: float, unbiased: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted Gaussian fit shrunk towards `policy` with weight `prior_weight` (0 = plain ML).
+
+    μ = (Σ p θ + λ μ₀)/(1 + λ), Σ = (Σ p ΔΔᵀ / Z + λ Σ₀ + λ δδᵀ)/(1 + λ) with Δ = θ − μ,
+    δ = μ − μ₀. Returns (mean, cov) for a full policy or (mean, variances) for a diagonal.
+    """
+    lam = prior_weight
+    mu0 = policy.mean
+    mean = (p @ thetas + lam * mu0) / (1.0 + lam)
+    delta = thetas - mean
+    z = 1.0 - float(p @ p) if unbiased else 1.0
+    dm = mean - mu0
+    if policy.diagonal:
+        spread = (p @ (delta * delta)) / z
+        var = (spread + lam * policy.std**2 + lam * dm * dm) / (1.0 + lam)
+        return mean, var
+    spread = (delta.T * p) @ delta / z
+    cov = (spread + lam * policy.cov + lam * np.outer(dm, dm)) / (1.0 + lam)
+    return mean, 0.5 * (cov + cov.T)
+
+
+def _make_policy(policy: GaussianPolicy, mean: np.ndarray, second: np.ndarray) -> GaussianPolicy:
+    if policy.diagonal:
+        if not np.all(second > 0.0):
+            raise ValueError("weighted ML variance is zero in some dimension (weights on one sample?)")
+        return GaussianPolicy(mean, std=np.sqrt(second))
+    return GaussianPolicy(mean, second)
+
+
+class REPS(PolicyUpdater):
+    """Episodic Relative Entropy Policy Search.
+
+    J. Peters, K. Mülling, Y. Altün, "Relative Entropy Policy Search", AAAI 2010; episodic
+    form as in M. P. Deisenroth, G. Neumann, J. Peters, "A Survey on Policy Search for
+    Robotics", 2013. The dual g(η) is minimised with NLopt (`solve_dual`), samples are
+    weighted p_i ∝ exp(R_i/η) and a Gaussian is fitted by weighted maximum likelihood.
+    Nass, Belousov, Peters (IROS 2019) identify this update with the entropic-risk gradient
+    at γ = −1/η, so REPS is risk-seeking by construction: "gamma_equiv" reports −1/η and
+    "J_gamma" the batch's entropic risk at that γ.
+
+    With `kl_regularised` the fit is the KL-regularised weighted MAP ("wMAP") estimate
+    that shrinks towards the old policy with a multiplier chosen by bisection so that
+    KL(new ‖ old) ≤ ε; use it when N is not much larger than dim θ (a full-covariance ML
+    fit with fewer effective samples than dimensions is singular and raises ValueError).
+
+    Args:
+        epsilon (float): KL bound ε of the REPS step (nats).
+        kl_regularised (bool): use the wMAP fit instead of plain weighted ML.
+        unbiased (bool): normalise the ML covariance by 1 − Σp² instead of 1.
+        algorithm (str): NLopt algorithm for the dual ("LD_LBFGS", "LD_MMA", "LD_SLSQP", …).
+    """
+
+    name = "reps"
+
+    def __init__(self, epsilon: float = 0.5, kl_regularised: bool = False, unbiased: bool = True,
+                 algorithm: str = "LD_LBFGS") -> None:
+        self.epsilon = check_positive(epsilon, "epsilon")
+        self.kl_regularised = bool(kl_regularised)
+        self.unbiased = bool(unbiased)
+        self.algorithm = str(algorithm)
+
+    def _fit_wmap(self, policy: GaussianPolicy, thetas: np.ndarray,
+                  p: np.ndarray) -> tuple[GaussianPolicy, float]:
+        def fit(lam: float) -> GaussianPolicy | None:
+            try:
+                return _make_policy(policy, *_weighted_fit(policy, thetas, p, lam, False))
+            except ValueError:
+                return None
+
+        ml = fit(0.0)
+        if ml is not None and ml.kl(policy) <= self.epsilon:
+            return ml, 0.0
+        lo, hi = -8.0, 8.0  # log10 of the shrinkage multiplier
+        hi_pol = fit(10.0**hi)
+        if hi_pol is None or hi_pol.kl(policy) > self.epsilon:
+            raise ValueError("wMAP fit cannot meet the KL bound even with maximal shrinkage")
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            cand = fit(10.0**mid)
+            if cand is not None and cand.kl(policy) <= self.epsilon:
+                hi, hi_pol = mid, cand
+            else:
+                lo = mid
+            if hi - lo < 1e-4:
+                break
+        return hi_pol, 10.0**hi
+
+    def update(self, policy: GaussianPolicy, thetas: np.ndarray,
+               returns: np.ndarray) -> tuple[GaussianPolicy, dict[str, float]]:
+        t, r = check_batch(policy, thetas, returns)
+        if r.size < 2:
+            raise ValueError("REPS needs at least 2 samples per update")
+        eta, dual_info = solve_dual(r, self.epsilon, self.algorithm)
+        p = sample_weights(r, eta)
+        if self.kl_regularised:
+            new, reg = self._fit_wmap(policy, t, p)
+        else:
+            mean, second = _weighted_fit(policy, t, p, 0.0, self.unbiased)
+            try:
+                new = _make_policy(policy, mean, second)
+            except ValueError as exc:
+                raise ValueError(f"weighted ML fit failed ({exc}); effective sample size "
+                                 f"{1.0 / float(p @ p):.1f} for dim {policy.dim}: use "
+                                 "kl_regularised=True or more samples") from exc
+            reg = 0.0
+        gamma_equiv = -1.0 / eta
+        info = batch_diagnostics(policy, new, r, gamma_equiv)
+        info.update(eta=eta, gamma_equiv=gamma_equiv, kl_samples=sample_kl(p),
+                    ess=1.0 / float(p @ p), eta_reg=reg, dual_grad=dual_info["dual_grad"],
+                    constant_returns=dual_info["constant_returns"])
+        return new, info
