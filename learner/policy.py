@@ -300,9 +300,13 @@ class GaussianPolicy:
         return 0.5 * (trace + float(m @ m) - self.dim + other._log_det() - self._log_det())
 
     def copy(self) -> GaussianPolicy:
+        """An independent policy with bit-identical mean and covariance."""
         if self.diagonal:
             return GaussianPolicy(self._mean, std=self._std)
-        return GaussianPolicy._from_chol(self._mean, self._chol)
+        new = GaussianPolicy.__new__(GaussianPolicy)
+        new._mean = _frozen(self._mean.copy())
+        new._set_full(self._cov.copy(), self._chol.copy())
+        return new
 
     def entropy(self) -> float:
         return 0.5 * (self.dim * (1.0 + _LOG_2PI) + self._log_det())
