@@ -1,0 +1,50 @@
+/* SPDX-License-Identifier: MIT */
+/* arm.h - the WAM as an ODE articulated body: 7 links (bodies at their COMs,
+ * inertias from the DH link table), 7 hinges, the tool's mass merged into
+ * link 7, viscous damping, Coulomb friction and mechanical stops.
+ *
+ * No collision geometry: the arm does not collide with itself, the floor or
+ * the shuttle (the 5 g shuttle's impulse on the 20 kg arm is neglected). */
+#ifndef SIM_ARM_H
+#define SIM_ARM_H
+
+#include "wam_config.h"
+
+typedef struct {
+    double R[3][3];   /* rotation, world <- frame */
+    double p[3];      /* origin, world */
+} arm_frame;
+
+/* Standard DH forward kinematics: frames[0] is the base frame (world pose from
+ * base_position, base_yaw), frames[i] = frames[i-1] * Rz(q_i + theta_i) Tz(d_i)
+ * Tx(a_i) Rx(alpha_i) for i = 1..7 (frames[7] = flange). Pure function. */
+void arm_fk(const wam_robot_params *r, const double q[WAM_DOF], arm_frame frames[WAM_DOF + 1]);
+
+/* Map a point / direction given in a frame to the world. */
+void arm_frame_point(const arm_frame *f, const double local[3], double world[3]);
+void arm_frame_dir(const arm_frame *f, const double local[3], double world[3]);
+
+typedef struct wam_arm wam_arm;
+
+/* tool may be NULL or have present == 0. NULL on failure, message in err. */
+wam_arm *arm_create(const wam_robot_params *r, const wam_tool_params *tool,
+                    char *err, size_t errlen);
+void arm_destroy(wam_arm *a);   /* NULL-safe */
+
+/* Place every link from FK at q with zero velocity. */
+void arm_reset(wam_arm *a, const double q[WAM_DOF]);
+
+/* One physics step of dt seconds under joint torques tau (N·m), plus the
+ * plant's damping and friction. Returns 0, or -1 if ODE failed or the state
+ * is not finite. */
+int arm_step(wam_arm *a, const double tau[WAM_DOF], double dt);
+
+void arm_get_state(const wam_arm *a, double q[WAM_DOF], double qd[WAM_DOF]);
+
+/* Current world frame of link i (1..7), from the ODE body pose. */
+void arm_link_frame(const wam_arm *a, int link, arm_frame *f);
+
+/* World velocity of the point of link i that is at p_world now. */
+void arm_point_velocity(const wam_arm *a, int link, const double p_world[3], double v[3]);
+
+#endif
