@@ -393,6 +393,7 @@ static void test_reproducible(void)
         CHECK(!o.hit, "arm at home does not hit the serve");
         CHECK(o.reward < -1.0 && isfinite(o.reward), "miss reward %.3f", o.reward);
         if (rep == 0) a = o; else b = o;
+        sim_destroy(w);
     }
     CHECK(memcmp(&a, &b, sizeof a) == 0, "task rollout bit-identical");
 }
