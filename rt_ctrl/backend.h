@@ -111,8 +111,8 @@ typedef struct {
 hw_backend *hw_backend_open(const char *name, const hw_backend_config *cfg,
                             char *err, size_t n);
 
-/* Comma-separated list of the backend names built into this binary. */
-const char *hw_backend_names(void);
+/* Write the comma-separated names of the backends built into this binary. */
+void hw_backend_names(char *buf, size_t n);
 
 static inline void hw_backend_destroy(hw_backend *hw) { if (hw && hw->destroy) hw->destroy(hw); }
 

@@ -1,0 +1,100 @@
+/* SPDX-License-Identifier: MIT */
+/* backend_sim.c - the ODE plant (sim/sim.h) behind the hw_backend vtable, in
+ * lockstep: write() applies the torque for one control period and steps the world,
+ * so the controller may run faster than real time. The plant starts at rest at the
+ * robot's home pose; rollout_begin resets it at q_start and arms the serve. */
+#include "backend.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct {
+    hw_backend base;
+    sim_world *w;
+    double tau_applied[WAM_DOF];
+} sim_backend;
+
+static int sim_read(hw_backend *hw, double t, hw_state *out)
+{
+    (void)t;
+    sim_backend *b = hw->impl;
+    sim_get_state(b->w, out->q, out->qd);
+    memcpy(out->tau_meas, b->tau_applied, sizeof b->tau_applied);
+    return HW_OK;
+}
+
+static int sim_write(hw_backend *hw, const double tau[WAM_DOF], int torque_enabled)
+{
+    sim_backend *b = hw->impl;
+    for (int j = 0; j < WAM_DOF; j++) b->tau_applied[j] = torque_enabled ? tau[j] : 0.0;
+    if (sim_step(b->w, b->tau_applied) != 0) {
+        snprintf(hw->reason, sizeof hw->reason, "plant state became non-finite (sim_step)");
+        return HW_ERROR;
+    }
+    return HW_OK;
+}
+
+static int sim_begin(hw_backend *hw, const double q_start[WAM_DOF], uint64_t noise_seed)
+{
+    sim_backend *b = hw->impl;
+    memset(b->tau_applied, 0, sizeof b->tau_applied);
+    if (sim_reset(b->w, q_start, noise_seed) != 0) {
+        snprintf(hw->reason, sizeof hw->reason, "sim_reset at q_start failed");
+        return HW_ERROR;
+    }
+    return HW_OK;
+}
+
+static int sim_outcome_get(hw_backend *hw, sim_outcome_t *out)
+{
+    sim_backend *b = hw->impl;
+    sim_outcome(b->w, out);
+    return HW_OK;
+}
+
+static int sim_safety(hw_backend *hw, char *reason, size_t n)
+{
+    (void)hw;
+    if (n) reason[0] = '\0';
+    return HW_OK;
+}
+
+static void sim_destroy_backend(hw_backend *hw)
+{
+    if (!hw) return;
+    sim_backend *b = hw->impl;
+    sim_destroy(b->w);
+    free(b);
+}
+
+hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_params *tool,
+                               const wam_task_params *task, double dt, char *err, size_t n)
+{
+    sim_backend *b = calloc(1, sizeof *b);
+    if (!b) { snprintf(err, n, "backend sim: out of memory"); return NULL; }
+    char why[256] = "";
+    b->w = sim_create(robot, tool && tool->present ? tool : NULL, task, dt, why, sizeof why);
+    if (!b->w) {
+        snprintf(err, n, "backend sim: %s", why);
+        free(b);
+        return NULL;
+    }
+    if (sim_reset(b->w, robot->home_q, 0) != 0) {
+        snprintf(err, n, "backend sim: sim_reset at the home pose failed");
+        sim_destroy(b->w);
+        free(b);
+        return NULL;
+    }
+    hw_backend *hw = &b->base;
+    hw->name = "sim";
+    hw->flags = HW_LOCKSTEP;
+    hw->read = sim_read;
+    hw->write = sim_write;
+    hw->rollout_begin = sim_begin;
+    hw->rollout_outcome = sim_outcome_get;
+    hw->safety_ok = sim_safety;
+    hw->destroy = sim_destroy_backend;
+    hw->impl = b;
+    return hw;
+}

@@ -1,0 +1,291 @@
+/* SPDX-License-Identifier: MIT */
+/* lcm_bridge.c - LCM receive/validate/queue, result/status/state publishing. */
+#include "lcm_bridge.h"
+
+#include <inttypes.h>
+#include <stdlib.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/time.h>
+
+#include "wamlcm_arm_state_t.h"
+#include "wamlcm_controller_status_t.h"
+#include "wamlcm_policy_sample_t.h"
+#include "wamlcm_rollout_result_t.h"
+
+#define DEFAULT_URL "udpm://239.255.76.67:7667?ttl=0"
+#define STATUS_PERIOD 0.1   /* s */
+
+static int64_t utime_now(void)
+{
+    struct timeval tv;
+    gettimeofday(&tv, NULL);
+    return (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
+}
+
+static int same_id(const job_id *a, const job_id *b)
+{
+    return a->sample_id == b->sample_id && a->attempt == b->attempt
+           && strcmp(a->session, b->session) == 0;
+}
+
+static void publish_result(lcm_bridge *b, const job_id *id, int status, const char *reason,
+                           const ctrl_result *r)
+{
+    wamlcm_rollout_result_t m;
+    memset(&m, 0, sizeof m);
+    m.utime = utime_now();
+    m.session = (char *)id->session;
+    m.iteration = id->iteration;
+    m.sample_index = id->sample_index;
+    m.sample_id = id->sample_id;
+    m.attempt = id->attempt;
+    m.controller_id = (char *)b->controller_id;
+    m.status = (int8_t)status;
+    m.reason = (char *)(reason ? reason : "");
+    m.net_clearance = 0.0;
+    if (r) {
+        if (r->has_outcome) {
+            const sim_outcome_t *o = &r->outcome;
+            m.hit = o->hit;
+            m.cleared_net = o->cleared_net;
+            m.landed_in = o->landed_in;
+            m.returned = o->returned;
+            m.landing_x = o->landing_x;
+            m.landing_y = o->landing_y;
+            m.net_clearance = o->net_clearance;
+            m.min_racket_distance = o->min_racket_distance;
+            m.reward = o->reward;
+        }
+        m.safety_events = r->safety_events;
+        m.max_tracking_error = r->max_tracking_error;
+        m.sim_time = r->sim_time;
+        m.wall_time = r->wall_time;
+    }
+    if (wamlcm_rollout_result_t_publish(b->lcm, "WAM_RESULT", &m) != 0)
+        fprintf(stderr, "rt_ctrl: lcm publish WAM_RESULT failed (sample %" PRId64 ")\n",
+                id->sample_id);
+}
+
+static void reject(lcm_bridge *b, const wamlcm_policy_sample_t *msg, const char *reason)
+{
+    job_id id;
+    memset(&id, 0, sizeof id);
+    /* An over-long session is echoed truncated: the reason says so. */
+    snprintf(id.session, sizeof id.session, "%s", msg->session ? msg->session : "");
+    id.iteration = msg->iteration;
+    id.sample_index = msg->sample_index;
+    id.sample_id = msg->sample_id;
+    id.attempt = msg->attempt;
+    b->rejected++;
+    if (b->verbose)
+        fprintf(stderr, "rt_ctrl: sample %" PRId64 " rejected: %s\n", msg->sample_id, reason);
+    publish_result(b, &id, JOB_REJECTED, reason, NULL);
+}
+
+static int n_inflight(const lcm_bridge *b)
+{
+    int k = 0;
+    for (int i = 0; i < RT_MAX_INFLIGHT; i++) k += b->inflight[i].active;
+    return k;
+}
+
+static int is_duplicate(const lcm_bridge *b, const job_id *id)
+{
+    for (int i = 0; i < RT_MAX_INFLIGHT; i++)
+        if (b->inflight[i].active && same_id(&b->inflight[i].id, id)) return 1;
+    for (int i = 0; i < b->n_recent; i++)
+        if (same_id(&b->recent[i], id)) return 1;
+    return 0;
+}
+
+static void on_sample(const lcm_recv_buf_t *rbuf, const char *channel,
+                      const wamlcm_policy_sample_t *msg, void *user)
+{
+    (void)rbuf; (void)channel;
+    lcm_bridge *b = user;
+    job_id probe;
+    memset(&probe, 0, sizeof probe);
+    snprintf(probe.session, sizeof probe.session, "%s", msg->session ? msg->session : "");
+    probe.sample_id = msg->sample_id;
+    probe.attempt = msg->attempt;
+    if (is_duplicate(b, &probe)) {
+        b->duplicates++;
+        if (b->verbose)
+            fprintf(stderr, "rt_ctrl: duplicate sample %" PRId64 " attempt %d ignored\n",
+                    msg->sample_id, msg->attempt);
+        return;
+    }
+    ctrl_job *job = &b->scratch_job;   /* large (weights): preallocated */
+    char reason[BRIDGE_REASON_LEN];
+    if (validate_sample(&b->vctx, msg, job, reason, sizeof reason) != 0) {
+        reject(b, msg, reason);
+        return;
+    }
+    int slot = -1;
+    for (int i = 0; i < RT_MAX_INFLIGHT; i++)
+        if (!b->inflight[i].active) { slot = i; break; }
+    if (slot < 0 || spsc_push(&b->rt->jobs, job) != 0) {
+        snprintf(reason, sizeof reason, "queue: controller busy, %d samples in flight (limit %d)",
+                 n_inflight(b), RT_MAX_INFLIGHT);
+        reject(b, msg, reason);
+        return;
+    }
+    b->inflight[slot].id = job->id;
+    b->inflight[slot].active = 1;
+    b->accepted++;
+}
+
+static void retire(lcm_bridge *b, const job_id *id)
+{
+    for (int i = 0; i < RT_MAX_INFLIGHT; i++)
+        if (b->inflight[i].active && same_id(&b->inflight[i].id, id)) {
+            b->inflight[i].active = 0;
+            break;
+        }
+    b->recent[b->recent_head] = *id;
+    b->recent_head = (b->recent_head + 1) % BRIDGE_RECENT;
+    if (b->n_recent < BRIDGE_RECENT) b->n_recent++;
+    b->finished++;
+}
+
+static void handle_result(lcm_bridge *b, const ctrl_result *r)
+{
+    char reason[BRIDGE_REASON_LEN + 64] = "";
+    char fault[BRIDGE_REASON_LEN];
+    fault_format(&r->fault, fault, sizeof fault);
+    if (r->status == JOB_FAULT && r->abort_why == ABORT_IN_FAULT)
+        snprintf(reason, sizeof reason, "controller in fault (latched, restart needed): %s", fault);
+    else if (r->status == JOB_FAULT)
+        snprintf(reason, sizeof reason, "%s", fault);
+    else if (r->status == JOB_ABORTED)
+        snprintf(reason, sizeof reason, "controller shutting down");
+    publish_result(b, &r->id, r->status, reason, r);
+    retire(b, &r->id);
+}
+
+static void drain(lcm_bridge *b)
+{
+    rt_event *ev = &b->scratch_ev;
+    while (spsc_pop(&b->rt->events, ev) == 0) {
+        if (ev->type == RT_EV_FAULT) {
+            fault_format(&ev->fault, b->fault_reason, sizeof b->fault_reason);
+            fprintf(stderr, "rt_ctrl: fault: %s\n", b->fault_reason);
+        } else if (ev->type == RT_EV_RESULT) {
+            handle_result(b, &ev->result);
+        }
+    }
+    rt_telem s;
+    while (spsc_pop(&b->rt->telem, &s) == 0) {
+        wamlcm_arm_state_t m;
+        m.utime = utime_now();
+        m.controller_id = (char *)b->controller_id;
+        m.t = s.t;
+        m.mode = (int8_t)s.mode;
+        memcpy(m.q, s.q, sizeof m.q);
+        memcpy(m.qd, s.qd, sizeof m.qd);
+        memcpy(m.q_des, s.q_des, sizeof m.q_des);
+        memcpy(m.tau_cmd, s.tau_cmd, sizeof m.tau_cmd);
+        memcpy(m.tau_meas, s.tau_meas, sizeof m.tau_meas);
+        wamlcm_arm_state_t_publish(b->lcm, b->ch_state, &m);
+    }
+}
+
+static void publish_status(lcm_bridge *b)
+{
+    rt_loop *rt = b->rt;
+    wamlcm_controller_status_t m;
+    memset(&m, 0, sizeof m);
+    m.utime = utime_now();
+    m.controller_id = (char *)b->controller_id;
+    m.backend = (char *)b->backend_name;
+    m.mode = (int8_t)atomic_load(&rt->mode);
+    m.busy = n_inflight(b) > 0;
+    m.current_sample_id = atomic_load(&rt->current_sample_id);
+    m.fault_reason = m.mode == CTRL_FAULT ? b->fault_reason : (char *)"";
+    m.cycles = atomic_load(&rt->cycles);
+    m.overruns = atomic_load(&rt->overruns);
+    m.rate_hz = rt->rate_hz;
+    m.compute_median_us = stats_quantile_us(&rt->compute, 0.5);
+    m.compute_p99_us = stats_quantile_us(&rt->compute, 0.99);
+    if (rt->realtime) {
+        m.wake_latency_median_us = stats_quantile_us(&rt->wake, 0.5);
+        m.wake_latency_p99_us = stats_quantile_us(&rt->wake, 0.99);
+        m.wake_latency_max_us = stats_max_us(&rt->wake);
+    }
+    m.rollouts_done = atomic_load(&rt->rollouts_done);
+    m.samples_rejected = b->rejected;
+    wamlcm_controller_status_t_publish(b->lcm, "WAM_STATUS", &m);
+}
+
+int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx *v,
+                const char *controller_id, const char *backend_name,
+                long max_rollouts, char *err, size_t n)
+{
+    memset(b, 0, sizeof *b);
+    if (!url || !*url) url = getenv("LCM_DEFAULT_URL");
+    if (!url || !*url) url = DEFAULT_URL;
+    b->lcm = lcm_create(url);
+    if (!b->lcm) {
+        snprintf(err, n, "lcm_create(%s) failed (is there a multicast route? see "
+                 "scripts/netns_run.sh)", url);
+        return -1;
+    }
+    b->rt = rt;
+    b->vctx = *v;
+    b->controller_id = controller_id;
+    b->backend_name = backend_name;
+    b->max_rollouts = max_rollouts;
+    snprintf(b->ch_sample, sizeof b->ch_sample, "WAM_SAMPLE_%s", controller_id);
+    snprintf(b->ch_state, sizeof b->ch_state, "WAM_STATE_%s", controller_id);
+    b->sub = wamlcm_policy_sample_t_subscribe(b->lcm, b->ch_sample, on_sample, b);
+    if (!b->sub) {
+        snprintf(err, n, "lcm subscribe %s failed", b->ch_sample);
+        lcm_destroy(b->lcm);
+        b->lcm = NULL;
+        return -1;
+    }
+    return 0;
+}
+
+int bridge_run(lcm_bridge *b, volatile sig_atomic_t *stop)
+{
+    while (!*stop) {
+        int r = lcm_handle_timeout(b->lcm, 5);
+        if (r < 0) {
+            fprintf(stderr, "rt_ctrl: lcm_handle_timeout failed\n");
+            return -1;
+        }
+        drain(b);
+        double now = rt_now();
+        if (now - b->last_status >= STATUS_PERIOD) {
+            publish_status(b);
+            b->last_status = now;
+        }
+        if (b->max_rollouts > 0 && b->finished >= b->max_rollouts) break;
+    }
+    return 0;
+}
+
+void bridge_finish(lcm_bridge *b)
+{
+    drain(b);
+    /* The RT thread is gone: this thread may now consume the jobs ring too. */
+    while (spsc_pop(&b->rt->jobs, &b->scratch_job) == 0) {
+        ctrl_result r;
+        memset(&r, 0, sizeof r);
+        r.id = b->scratch_job.id;
+        r.status = JOB_ABORTED;
+        r.abort_why = ABORT_SHUTDOWN;
+        handle_result(b, &r);
+    }
+    publish_status(b);
+}
+
+void bridge_destroy(lcm_bridge *b)
+{
+    if (!b->lcm) return;
+    if (b->sub) wamlcm_policy_sample_t_unsubscribe(b->lcm, b->sub);
+    lcm_destroy(b->lcm);
+    b->lcm = NULL;
+}

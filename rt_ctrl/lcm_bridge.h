@@ -1,0 +1,69 @@
+/* SPDX-License-Identifier: MIT */
+/* lcm_bridge.h - the non-RT thread: LCM in and out (ecosystem.md §1.10 pattern).
+ *
+ * Subscribes "WAM_SAMPLE_<id>" (policy_sample_t). Each sample is, in order:
+ *   1. ignored if the same (session, sample_id, attempt) is queued, running, or among
+ *      the last BRIDGE_RECENT finished ones (a resend must not run or answer twice);
+ *   2. rejected (rollout_result_t STATUS_REJECTED, reason naming field and limit) if
+ *      validate_sample() refuses it or RT_MAX_INFLIGHT samples are already in flight;
+ *   3. otherwise queued for the RT thread; it yields exactly one result (OK, FAULT or
+ *      ABORTED on shutdown).
+ * Publishes "WAM_RESULT" (rollout_result_t), "WAM_STATUS" (controller_status_t, 10 Hz)
+ * and "WAM_STATE_<id>" (arm_state_t, the RT thread's decimated telemetry, ~50 Hz).
+ * All LCM calls happen on this one thread.
+ */
+#ifndef RT_LCM_BRIDGE_H
+#define RT_LCM_BRIDGE_H
+
+#include <signal.h>
+#include <lcm/lcm.h>
+
+#include "loop.h"
+#include "validate.h"
+
+#define BRIDGE_RECENT 64
+#define BRIDGE_REASON_LEN 512
+
+typedef struct {
+    job_id id;
+    int    active;
+} bridge_slot;
+
+typedef struct {
+    lcm_t       *lcm;
+    rt_loop     *rt;
+    validate_ctx vctx;
+    const char  *controller_id;
+    const char  *backend_name;
+    long         max_rollouts;     /* 0: no limit */
+    int          verbose;
+
+    char ch_sample[96], ch_state[96];
+    bridge_slot  inflight[RT_MAX_INFLIGHT];
+    job_id       recent[BRIDGE_RECENT];
+    int          n_recent, recent_head;
+    long         accepted, finished, rejected, duplicates;
+    char         fault_reason[BRIDGE_REASON_LEN];
+    double       last_status;
+    void        *sub;
+    ctrl_job     scratch_job;      /* preallocated: a job is large (weights) */
+    rt_event     scratch_ev;
+} lcm_bridge;
+
+/* Connect to url (NULL: LCM_DEFAULT_URL or the udpm default) and subscribe.
+ * Returns 0 or -1 with err. */
+int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx *v,
+                const char *controller_id, const char *backend_name,
+                long max_rollouts, char *err, size_t n);
+
+/* Serve until *stop is set (signal) or max_rollouts results of accepted samples have
+ * been published. Returns 0, or -1 on an LCM error. */
+int bridge_run(lcm_bridge *b, volatile sig_atomic_t *stop);
+
+/* After rt_loop_stop: publish what the RT thread left (results, then ABORTED for any
+ * sample still queued) and a last status. */
+void bridge_finish(lcm_bridge *b);
+
+void bridge_destroy(lcm_bridge *b);
+
+#endif

@@ -1,0 +1,316 @@
+/* SPDX-License-Identifier: MIT */
+/* main.c - rt_ctrl: command line, configuration, start-up and shutdown. */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "backend.h"
+#include "controller.h"
+#include "kdl_dyn.h"
+#include "lcm_bridge.h"
+#include "loop.h"
+#include "rt_setup.h"
+#include "validate.h"
+
+#define DEFAULT_ROBOT "config/wam7.toml"
+#define DEFAULT_TOOL  "config/racket.toml"
+#define DEFAULT_TASK  "config/tasks/wam_badminton.toml"
+#define DEFAULT_PRIO  80
+
+static volatile sig_atomic_t stop_signal;
+
+static void on_signal(int signo) { stop_signal = signo; }
+
+static void print_usage(FILE *f, const char *prog)
+{
+    fprintf(f,
+"Usage: %s [options]\n"
+"Real-time controller of a 7-DOF Barrett WAM: plays DMP strikes received over LCM\n"
+"with PD + gravity compensation (KDL) and reports each rollout's result.\n"
+"\n"
+"Options:\n"
+"  --backend sim|can    hardware: ODE simulation in lockstep, or the arm over SocketCAN\n"
+"                       (default sim)\n"
+"  --can-if NAME        SocketCAN interface for --backend can (default can0)\n"
+"  --robot FILE         robot parameters (default " DEFAULT_ROBOT ")\n"
+"  --tool FILE|none     tool on the flange, payload of the dynamics and the sim\n"
+"                       (default " DEFAULT_TOOL ")\n"
+"  --task FILE          task: DMP constants, rollout max_time, court and serve\n"
+"                       (default " DEFAULT_TASK ")\n"
+"  --rate HZ            control rate, 50..2000 (default 500)\n"
+"  --id NAME            controller id: channels WAM_SAMPLE_<id>, WAM_STATE_<id>\n"
+"                       (letters, digits, '_', '-'; default sim0)\n"
+"  --realtime           sim: run at the wall-clock rate (default: no sleeping while a\n"
+"                       rollout runs, faster than real time); always on with can\n"
+"  --priority N         SCHED_FIFO priority of the control thread, 1..98, 0 = none\n"
+"                       (default %d when timed by the wall clock, none in fast sim)\n"
+"  --lcm-url URL        LCM provider (default $LCM_DEFAULT_URL or\n"
+"                       udpm://239.255.76.67:7667?ttl=0)\n"
+"  --max-rollouts N     exit 0 after N results of accepted samples (tests, bench)\n"
+"  --no-feedforward     PD + gravity only, no inverse-dynamics feedforward\n"
+"  --gravity q1,...,q7  print the 7 gravity-compensation torques (N·m) at q (rad) for\n"
+"                       the robot and tool, space-separated on one line, and exit\n"
+"  --verbose            log rejected and duplicate samples to stderr\n"
+"  -h, --help           this text\n"
+"\n"
+"Channels: in WAM_SAMPLE_<id> (policy_sample_t); out WAM_RESULT (rollout_result_t),\n"
+"WAM_STATUS (controller_status_t, 10 Hz), WAM_STATE_<id> (arm_state_t, ~50 Hz).\n"
+"Exit status: 0 done, 1 error, 2 bad arguments, 128+N after signal N.\n"
+"\n"
+"Examples:\n"
+"  %s --backend sim --id sim0\n"
+"  %s --backend sim --realtime --rate 500 --max-rollouts 10\n"
+"  %s --backend can --can-if can0 --id wam0\n"
+"  %s --tool none --gravity 0,1.5708,0,0,0,0,0\n",
+        prog, DEFAULT_PRIO, prog, prog, prog, prog);
+}
+
+static int parse_double(const char *s, double *out)
+{
+    char *end;
+    errno = 0;
+    double v = strtod(s, &end);
+    if (errno || end == s || *end || !isfinite(v)) return -1;
+    *out = v;
+    return 0;
+}
+
+static int parse_long(const char *s, long lo, long hi, long *out)
+{
+    char *end;
+    errno = 0;
+    long v = strtol(s, &end, 10);
+    if (errno || end == s || *end || v < lo || v > hi) return -1;
+    *out = v;
+    return 0;
+}
+
+/* "q1,...,q7" -> q. Returns 0 or -1. */
+static int parse_q(const char *s, double q[WAM_DOF])
+{
+    char buf[512];
+    if (strlen(s) >= sizeof buf) return -1;
+    strcpy(buf, s);
+    int k = 0;
+    char *save = NULL;
+    for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+        if (k == WAM_DOF || parse_double(tok, &q[k]) != 0) return -1;
+        k++;
+    }
+    return k == WAM_DOF ? 0 : -1;
+}
+
+static int valid_id(const char *s)
+{
+    size_t n = strlen(s);
+    if (n == 0 || n > 32) return 0;
+    for (size_t i = 0; i < n; i++) {
+        char c = s[i];
+        if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9')
+              || c == '_' || c == '-'))
+            return 0;
+    }
+    return 1;
+}
+
+typedef struct {
+    const char *backend, *can_if, *robot, *tool, *task, *id, *lcm_url, *gravity;
+    double rate;
+    int realtime, feedforward, verbose;
+    long priority;          /* -1: default */
+    long max_rollouts;
+} options;
+
+static int bad_arg(const char *prog, const char *fmt, const char *what)
+{
+    fprintf(stderr, "%s: ", prog);
+    fprintf(stderr, fmt, what);
+    fprintf(stderr, "\nTry '%s --help'.\n", prog);
+    return 2;
+}
+
+/* Returns -1 to continue, else the exit status. */
+static int parse_args(int argc, char **argv, options *o)
+{
+    enum { O_BACKEND = 256, O_CANIF, O_ROBOT, O_TOOL, O_TASK, O_RATE, O_ID, O_REALTIME,
+           O_PRIO, O_URL, O_MAXR, O_NOFF, O_GRAV, O_VERBOSE };
+    static const struct option longopts[] = {
+        { "backend", required_argument, NULL, O_BACKEND },
+        { "can-if", required_argument, NULL, O_CANIF },
+        { "robot", required_argument, NULL, O_ROBOT },
+        { "tool", required_argument, NULL, O_TOOL },
+        { "task", required_argument, NULL, O_TASK },
+        { "rate", required_argument, NULL, O_RATE },
+        { "id", required_argument, NULL, O_ID },
+        { "realtime", no_argument, NULL, O_REALTIME },
+        { "priority", required_argument, NULL, O_PRIO },
+        { "lcm-url", required_argument, NULL, O_URL },
+        { "max-rollouts", required_argument, NULL, O_MAXR },
+        { "no-feedforward", no_argument, NULL, O_NOFF },
+        { "gravity", required_argument, NULL, O_GRAV },
+        { "verbose", no_argument, NULL, O_VERBOSE },
+        { "help", no_argument, NULL, 'h' },
+        { NULL, 0, NULL, 0 },
+    };
+    const char *prog = argv[0];
+    *o = (options){ .backend = "sim", .can_if = "can0", .robot = DEFAULT_ROBOT,
+                    .tool = DEFAULT_TOOL, .task = DEFAULT_TASK, .id = "sim0", .rate = 500.0,
+                    .feedforward = 1, .priority = -1 };
+    int c;
+    opterr = 0;
+    while ((c = getopt_long(argc, argv, "h", longopts, NULL)) != -1) {
+        switch (c) {
+        case O_BACKEND: o->backend = optarg; break;
+        case O_CANIF: o->can_if = optarg; break;
+        case O_ROBOT: o->robot = optarg; break;
+        case O_TOOL: o->tool = optarg; break;
+        case O_TASK: o->task = optarg; break;
+        case O_RATE:
+            if (parse_double(optarg, &o->rate) != 0 || o->rate < 50.0 || o->rate > 2000.0)
+                return bad_arg(prog, "--rate: '%s' is not a number in 50..2000 Hz", optarg);
+            break;
+        case O_ID:
+            if (!valid_id(optarg))
+                return bad_arg(prog, "--id: '%s' must be 1-32 letters, digits, '_' or '-'", optarg);
+            o->id = optarg;
+            break;
+        case O_REALTIME: o->realtime = 1; break;
+        case O_PRIO:
+            if (parse_long(optarg, 0, 98, &o->priority) != 0)
+                return bad_arg(prog, "--priority: '%s' is not an integer in 0..98", optarg);
+            break;
+        case O_URL: o->lcm_url = optarg; break;
+        case O_MAXR:
+            if (parse_long(optarg, 1, 1000000000L, &o->max_rollouts) != 0)
+                return bad_arg(prog, "--max-rollouts: '%s' is not a positive integer", optarg);
+            break;
+        case O_NOFF: o->feedforward = 0; break;
+        case O_GRAV: o->gravity = optarg; break;
+        case O_VERBOSE: o->verbose = 1; break;
+        case 'h': print_usage(stdout, prog); return 0;
+        case ':':
+            return bad_arg(prog, "option '%s' needs an argument", argv[optind - 1]);
+        default:
+            return bad_arg(prog, "unknown option '%s'", argv[optind - 1]);
+        }
+    }
+    if (optind < argc) return bad_arg(prog, "unexpected argument '%s'", argv[optind]);
+    if (strcmp(o->backend, "sim") != 0 && strcmp(o->backend, "can") != 0)
+        return bad_arg(prog, "--backend: '%s' is not one of sim, can", o->backend);
+    return -1;
+}
+
+static int run_gravity(const char *prog, const options *o, const wam_robot_params *robot,
+                       const wam_tool_params *tool)
+{
+    double q[WAM_DOF], tau[WAM_DOF];
+    char err[256];
+    if (parse_q(o->gravity, q) != 0)
+        return bad_arg(prog, "--gravity: '%s' is not 7 comma-separated numbers (rad)", o->gravity);
+    kdl_dyn *d = kdl_dyn_create(robot, tool, err, sizeof err);
+    if (!d) { fprintf(stderr, "%s: %s\n", prog, err); return 1; }
+    int r = kdl_dyn_gravity(d, q, tau);
+    kdl_dyn_destroy(d);
+    if (r != 0) { fprintf(stderr, "%s: KDL gravity solver failed\n", prog); return 1; }
+    for (int j = 0; j < WAM_DOF; j++) printf("%s%.6f", j ? " " : "", tau[j]);
+    printf("\n");
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    const char *prog = argv[0];
+    options o;
+    int rc = parse_args(argc, argv, &o);
+    if (rc >= 0) return rc;
+
+    char err[512];
+    static wam_robot_params robot;   /* config, read once; static only to keep it off the stack */
+    static wam_tool_params tool;
+    static wam_task_params task;
+    if (wam_robot_load(o.robot, &robot, err, sizeof err) != 0) {
+        fprintf(stderr, "%s: %s\n", prog, err);
+        return 1;
+    }
+    memset(&tool, 0, sizeof tool);
+    if (strcmp(o.tool, "none") != 0 && wam_tool_load(o.tool, &tool, err, sizeof err) != 0) {
+        fprintf(stderr, "%s: %s\n", prog, err);
+        return 1;
+    }
+    if (o.gravity) return run_gravity(prog, &o, &robot, &tool);
+    if (wam_task_load(o.task, &task, err, sizeof err) != 0) {
+        fprintf(stderr, "%s: %s\n", prog, err);
+        return 1;
+    }
+
+    const double dt = 1.0 / o.rate;
+    int is_can = strcmp(o.backend, "can") == 0;
+    int realtime = o.realtime || is_can;
+    /* A fast lockstep sim has no deadlines; SCHED_FIFO would only starve the learner. */
+    int prio = o.priority >= 0 ? (int)o.priority : (realtime ? DEFAULT_PRIO : 0);
+
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+
+    kdl_dyn *dyn = kdl_dyn_create(&robot, &tool, err, sizeof err);
+    if (!dyn) { fprintf(stderr, "%s: %s\n", prog, err); return 1; }
+    hw_backend_config hc = { .ifname = o.can_if, .robot = &robot, .tool = &tool,
+                             .task = &task, .dt = dt };
+    hw_backend *hw = hw_backend_open(o.backend, &hc, err, sizeof err);
+    if (!hw) {
+        fprintf(stderr, "%s: %s\n", prog, err);
+        kdl_dyn_destroy(dyn);
+        return 1;
+    }
+
+    rc = 1;
+    ctrl *c = calloc(1, sizeof *c);
+    rt_loop *rt = calloc(1, sizeof *rt);
+    lcm_bridge *br = calloc(1, sizeof *br);
+    if (!c || !rt || !br) { fprintf(stderr, "%s: out of memory\n", prog); goto out; }
+    ctrl_config cc = { .robot = &robot, .task = &task, .dyn = dyn, .hw = hw, .dt = dt,
+                       .feedforward = o.feedforward };
+    if (ctrl_init(c, &cc, err, sizeof err) != 0) { fprintf(stderr, "%s: %s\n", prog, err); goto out; }
+    if (rt_loop_init(rt, c, o.rate, realtime, prio) != 0) {
+        fprintf(stderr, "%s: cannot allocate the RT rings\n", prog);
+        goto out;
+    }
+    validate_ctx v = { .robot = &robot, .task = &task, .dt = dt };
+    if (bridge_init(br, o.lcm_url, rt, &v, o.id, hw->name, o.max_rollouts, err, sizeof err) != 0) {
+        fprintf(stderr, "%s: %s\n", prog, err);
+        goto out;
+    }
+    br->verbose = o.verbose;
+    if (rt_lock_memory(err, sizeof err) != 0) fprintf(stderr, "%s: warning: %s\n", prog, err);
+    if (rt_loop_start(rt, err, sizeof err) != 0) {
+        fprintf(stderr, "%s: %s\n", prog, err);
+        goto out;
+    }
+    if (err[0]) fprintf(stderr, "%s: warning: %s\n", prog, err);
+    fprintf(stderr, "%s: backend %s, id %s, %.0f Hz%s%s, listening on WAM_SAMPLE_%s\n", prog,
+            hw->name, o.id, o.rate, realtime ? ", real time" : ", fast lockstep",
+            rt->is_fifo ? ", SCHED_FIFO" : "", o.id);
+
+    int br_rc = bridge_run(br, &stop_signal);
+    rt_loop_stop(rt);
+    bridge_finish(br);
+    rc = stop_signal ? 128 + stop_signal : (br_rc == 0 ? 0 : 1);
+out:
+    if (rt) rt_loop_stop(rt);
+    if (br) bridge_destroy(br);
+    if (rt) rt_loop_free(rt);
+    free(br);
+    free(rt);
+    free(c);
+    hw_backend_destroy(hw);
+    kdl_dyn_destroy(dyn);
+    return rc;
+}
