@@ -35,11 +35,11 @@ LCM_OBJS  := $(LCM_C:.c=.o)
 LCM_PY_STAMP := $(BUILD)/py/.stamp
 
 SIM_SRCS  := $(wildcard sim/*.c)
-SIM_OBJS  := $(patsubst %.c,$(BUILD)/%.o,$(SIM_SRCS))
+SIM_OBJS  := $(patsubst %.c,$(BUILD)/obj/%.o,$(SIM_SRCS))
 RT_SRCS   := $(wildcard rt_ctrl/*.c)
 RT_CXX    := $(wildcard rt_ctrl/*.cpp)
-RT_OBJS   := $(patsubst %.c,$(BUILD)/%.o,$(RT_SRCS)) $(patsubst %.cpp,$(BUILD)/%.o,$(RT_CXX))
-RT_LIB_OBJS := $(filter-out $(BUILD)/rt_ctrl/main.o,$(RT_OBJS))
+RT_OBJS   := $(patsubst %.c,$(BUILD)/obj/%.o,$(RT_SRCS)) $(patsubst %.cpp,$(BUILD)/obj/%.o,$(RT_CXX))
+RT_LIB_OBJS := $(filter-out $(BUILD)/obj/rt_ctrl/main.o,$(RT_OBJS))
 CTEST_SRCS := $(wildcard tests/c/test_*.c)
 CTESTS     := $(patsubst tests/c/%.c,$(BUILD)/tests/%,$(CTEST_SRCS))
 
@@ -77,11 +77,11 @@ $(LCM_PY_STAMP): $(LCM_SRCS)
 $(BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	$(CC) -std=c11 -fPIC $(OPT) $(SAN) -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
 
-$(BUILD)/%.o: %.c | $(LCM_C)
+$(BUILD)/obj/%.o: %.c | $(LCM_C)
 	@mkdir -p $(dir $@)
 	$(CC) $(REAL_CFLAGS) -c $< -o $@
 
-$(BUILD)/%.o: %.cpp
+$(BUILD)/obj/%.o: %.cpp
 	@mkdir -p $(dir $@)
 	$(CXX) $(REAL_CXXFLAGS) -c $< -o $@
 
