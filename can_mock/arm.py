@@ -1,0 +1,182 @@
+"""The mock WAM: seven motor pucks, the safety board and a plant on one simulated bus.
+
+``MockArm.handle(frame, now)`` takes one frame from the real bus and returns
+every frame the mock nodes send in answer. Inside, it behaves like a shared
+bus: each node's output is also offered to the other nodes (the safety board
+overhears the position replies; the pucks obey the board's MODE broadcasts).
+
+Lockstep physics: the plant advances exactly one control period per cycle.
+The step is taken when the cycle's torque frames are complete (group 1 and
+group 2 both seen), or, when no torque flows, at the next GET P before
+the pucks reply. A cycle starts at each GET P to group 4 (or to a group the
+pucks are in). Torques: puck current -> motor N·m (/IPNM) -> joint N·m (j2mp^T).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import protocol as pr
+from . import puck as puck_mod
+from . import safety as safety_mod
+from .faults import ReplyFaults, execute
+from .physics import Plant
+from .robot import RobotConfig
+
+
+@dataclass
+class BusStats:
+    frames_in: int = 0
+    frames_out: int = 0
+    torque_frames: int = 0
+    torque_frames_while_idle: int = 0
+    steps: int = 0
+    get_p: int = 0
+
+
+@dataclass
+class MockArm:
+    robot: RobotConfig
+    plant: Plant
+    period: float = 0.002
+    awake: bool = True
+    zeroed: bool = True
+    safety_mode: int = pr.SAFETY_IDLE
+    heartbeat_timeout: float = 0.5
+    heartbeat_cycles: int = 10
+    pucks: list[puck_mod.PuckState] = field(init=False)
+    board: safety_mod.SafetyState = field(init=False)
+    faults: ReplyFaults = field(default_factory=ReplyFaults)
+    stats: BusStats = field(default_factory=BusStats)
+    cycle: int = 0                 # GET P requests seen
+    quit: bool = False
+    on_cycle: list = field(default_factory=list)   # callables(arm) run at each cycle start
+
+    def __post_init__(self) -> None:
+        self.pucks = [puck_mod.PuckState.wam(n, cts=self.robot.cts[n - 1],
+                                             ipnm=int(round(self.robot.ipnm[n - 1])), awake=self.awake)
+                      for n in pr.WAM_IDS]
+        self.board = safety_mod.SafetyState(kin=self.robot.kinematics(), period=self.period,
+                                            mode=self.safety_mode, zero=1 if self.zeroed else 0,
+                                            heartbeat_timeout=self.heartbeat_timeout,
+                                            heartbeat_cycles=self.heartbeat_cycles)
+        self._stepped = True      # nothing to step before the first cycle
+        self._torque_groups: set[int] = set()
+        self._sync_encoders()
+        if not self.zeroed:       # power-on counts: 0 wherever the arm is
+            for p in self.pucks:
+                p.count_offset = -p.raw_counts()
+
+    # -- plant coupling ------------------------------------------------------------
+    def _sync_encoders(self) -> None:
+        q, _ = self.plant.state()
+        for p, m in zip(self.pucks, self.robot.motor_angles(q)):
+            p.motor_angle = float(m)
+
+    def applied_torques(self) -> np.ndarray:
+        return self.robot.joint_torques([p.applied_current() for p in self.pucks])
+
+    def _step(self) -> None:
+        self.plant.step(self.applied_torques())
+        self.stats.steps += 1
+        self._stepped = True
+        self._sync_encoders()
+
+    def reset_plant(self, q, noise_seed: int = 0) -> None:
+        """Reset the plant at q (at rest) without moving the encoders' zero."""
+        self.plant.reset(q, noise_seed)
+        self._sync_encoders()
+
+    # -- bus -------------------------------------------------------------------------
+    def _nodes_take(self, frame: pr.Frame, origin: int | None, now: float | None) -> list[tuple[pr.Frame, int]]:
+        out: list[tuple[pr.Frame, int]] = []
+        for p in self.pucks:
+            if p.node == origin:
+                continue
+            for r in puck_mod.handle(p, frame):
+                out += [(g, p.node) for g in self.faults.filter(p.node, r, self.cycle)]
+        if origin != pr.SAFETY_ID:
+            out += [(g, pr.SAFETY_ID) for g in safety_mod.handle(self.board, frame, now)]
+        return out
+
+    def _propagate(self, first: list[tuple[pr.Frame, int]], now: float | None) -> list[pr.Frame]:
+        """Offer each mock-sent frame to the other mock nodes (a shared bus)."""
+        sent: list[pr.Frame] = []
+        queue = list(first)
+        while queue:
+            frame, origin = queue.pop(0)
+            sent.append(frame)
+            queue += self._nodes_take(frame, origin, now)
+        return sent
+
+    def _is_cycle_start(self, ident: pr.CanIdent, data: bytes) -> bool:
+        return (ident.is_group and ident.dst == pr.GRP_WAM and pr.decode_get(data) == pr.P)
+
+    def handle(self, frame: pr.Frame, now: float | None = None) -> list[pr.Frame]:
+        """One frame from the host; returns all frames the mock puts on the bus."""
+        self.stats.frames_in += 1
+        if frame.is_error:
+            return []
+        ident = pr.split_id(frame.can_id)
+        pre: list[pr.Frame] = []
+        if self._is_cycle_start(ident, frame.data):
+            if not self._stepped:
+                self._step()
+            self.cycle += 1
+            self.stats.get_p += 1
+            self._stepped = False
+            self._torque_groups = set()
+            for fn in self.on_cycle:
+                fn(self)
+            for cmd in self.faults.due(self.cycle):
+                _, frames = execute(self, cmd)
+                pre += frames
+        out = pre + self._propagate(self._nodes_take(frame, None, now), now)
+        if self._is_cycle_start(ident, frame.data):
+            out += self._propagate([(f, pr.split_id(f.can_id).src) for f in self.faults.release(self.cycle)], now)
+        if ident.is_group and ident.dst in (pr.GRP_LOWER_WAM, pr.GRP_UPPER_WAM) and len(frame.data) == 8:
+            self.stats.torque_frames += 1
+            if self.board.mode != pr.SAFETY_ACTIVE:
+                self.stats.torque_frames_while_idle += 1
+            self._torque_groups.add(ident.dst)
+            both = {pr.GRP_LOWER_WAM, pr.GRP_UPPER_WAM} <= self._torque_groups
+            if both and not self._stepped and self.cycle > 0:
+                self._step()
+        self.stats.frames_out += len(out)
+        return out
+
+    def tick(self, now: float) -> list[pr.Frame]:
+        """Time-driven work (the safety heartbeat); call every few ms."""
+        out = self._propagate([(f, pr.SAFETY_ID) for f in safety_mod.tick(self.board, now)], now)
+        self.stats.frames_out += len(out)
+        return out
+
+    # -- pendant and forced faults ---------------------------------------------------
+    def pendant(self, button: str) -> list[pr.Frame]:
+        fn = {"estop": safety_mod.press_estop, "idle": safety_mod.press_idle,
+              "activate": safety_mod.press_activate}[button]
+        return self._propagate([(f, pr.SAFETY_ID) for f in fn(self.board)], None)
+
+    def safety_fault(self, kind: str, reason: str) -> list[pr.Frame]:
+        return self._propagate([(f, pr.SAFETY_ID) for f in safety_mod.fault(self.board, kind, reason)], None)
+
+    def status(self) -> dict:
+        q, qd = self.plant.state()
+        return {
+            "cycle": self.cycle,
+            "safety_mode": self.board.mode,
+            "safety_fault": self.board.fault_reason,
+            "safety_faults": list(self.board.faults),
+            "zero": self.board.zero,
+            "puck_stat": [p.stat for p in self.pucks],
+            "puck_mode": [p.mode for p in self.pucks],
+            "puck_current": [p.applied_current() for p in self.pucks],
+            "counts": [p.counts() for p in self.pucks],
+            "q": [float(v) for v in q],
+            "qd": [float(v) for v in qd],
+            "plant_time": self.plant.time(),
+            "injected": [list(x) for x in self.faults.injected],
+            "stats": vars(self.stats).copy(),
+        }
