@@ -253,6 +253,7 @@ static int parse_array(parser *p, toml_value *v, int depth)
         skip_ws_nl(p);
         if (peek(p) == ',') { p->pos++; continue; }
         if (peek(p) == ']') { p->pos++; return 0; }
+        if (peek(p) == '\0') return perr(p, "unterminated array");
         return perr(p, "expected ',' or ']' in array, found '%c'", peek(p) ? peek(p) : '?');
     }
 }
