@@ -52,6 +52,7 @@ typedef struct {
     unsigned error_fault_mask;      /* CAN_ERR_* class bits (linux/can/error.h) */
     int      safety_tl1, safety_tl2;  /* puck units, 0 = leave */
     double   safety_vl1, safety_vl2;  /* m/s, 0 = leave */
+    int      quiet;                 /* not a file key: no start-up notes on stderr */
 } can_config;
 
 #define CAN_DEFAULT_ERROR_FAULT_MASK 0x175u

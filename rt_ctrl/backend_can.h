@@ -1,0 +1,51 @@
+/* SPDX-License-Identifier: MIT */
+/* backend_can.h - the real arm's backend: Barrett pucks and safety board over
+ * SocketCAN (docs/can.md). backend_can_create() (declared in backend.h) opens
+ * a raw socket; the constructor here takes any frame transport and explicit
+ * settings, which is how the unit tests drive it with a scripted fake bus.
+ *
+ * Start-up (in the constructor, non-RT): find pucks 1-7 and the safety board
+ * (GET STAT), wake pucks in RESET, check firmware (motor VERS >= 175, safety
+ * VERS >= 61), read CTS/IPNM, check/set GRPA/B/C and PIDX, SET MODE=IDLE on
+ * group 4, optional safety limits, zeroing check, initial safety MODE.
+ *
+ * Every cycle: read() drains late frames, sends GET P to group 4 and waits (ppoll
+ * bounded, reply_window * dt) for the 7 position replies; write() sends the two
+ * packed torque frames only if torque is enabled (safety board seen IDLE then
+ * ACTIVE, no fault, fresh replies this cycle), then, at safety_poll_hz, one GET
+ * of the safety board's MODE or PEN (alternating).
+ */
+#ifndef BACKEND_CAN_H
+#define BACKEND_CAN_H
+
+#include "backend.h"
+#include "can_config.h"
+#include "can_socket.h"
+
+/* Create on a transport (not owned; must outlive the backend). label names the
+ * bus in messages (e.g. "vcan0"). cfg NULL = defaults. NULL on failure with a
+ * message in err. */
+hw_backend *backend_can_create_transport(const can_transport *t, const char *label,
+                                         const wam_robot_params *robot, const can_config *cfg,
+                                         double dt, char *err, size_t n);
+
+/* Like backend_can_create() with explicit settings (cfg NULL = defaults). */
+hw_backend *backend_can_create_cfg(const char *ifname, const wam_robot_params *robot,
+                                   const can_config *cfg, double dt, char *err, size_t n);
+
+/* Counters for status lines and tests. */
+typedef struct {
+    long cycles;             /* read() calls */
+    long nodata_cycles;      /* cycles with at least one missing reply */
+    long late_replies;       /* position replies that arrived after their window */
+    long error_frames;       /* all CAN error frames seen */
+    long ignored_frames;     /* frames that were neither replies nor errors */
+    long torque_frames;      /* packed torque frames sent */
+    long safety_polls;       /* GETs sent to the safety board */
+    int  safety_mode;        /* last safety MODE seen (enum wam_can_safety_mode), -1 unknown */
+    int  torque_enabled;     /* torque frames would be sent on a fresh cycle */
+} backend_can_stats;
+
+int backend_can_get_stats(const hw_backend *hw, backend_can_stats *out);  /* 0 or -1 */
+
+#endif

@@ -1,0 +1,754 @@
+/* test_backend_can.c - the CAN backend's start-up and per-cycle logic against a
+ * scripted fake bus: a virtual clock plus C models of pucks 1-7 and the safety
+ * board that answer the host's frames the way wam_can.md describes. Every frame
+ * the backend sends is logged with its time, so the tests assert the exact
+ * per-cycle pattern, "no torque frame before activation / after a fault / from
+ * stale data", and fault reasons within two cycles. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <linux/can/error.h>
+
+#include "backend_can.h"
+#include "can_config.h"
+#include "check.h"
+#include "wam_can.h"
+
+#define MS 1000000LL
+#define US 1000LL
+#define DT 0.002
+#define MAXQ 1024
+#define MAXLOG 40000
+
+typedef struct { int64_t t; struct can_frame f; int err; } qent;
+
+typedef struct {
+    int64_t now;
+    qent q[MAXQ];
+    int qn;
+    struct { int64_t t; struct can_frame f; } log[MAXLOG];
+    int nlog;
+
+    /* nodes 1..7 motor, 10 safety */
+    int present[11], stat[11], vers[11];
+    int32_t cts[8], ipnm[8], grp[8][3], pidx[8], mode[8], pos[8];
+    int16_t torque[8];          /* last packed torque per puck (by PIDX) */
+    int torque_frames;
+    int safety_mode, zero, ifault, tl1, tl2;
+    uint32_t pen;
+    int safety_silent;          /* safety board ignores GETs */
+    unsigned drop_mask;         /* pucks that do not answer GET P */
+    unsigned late_mask;         /* pucks that answer GET P late */
+    int64_t late_ns;
+    int64_t reply_ns;           /* per reply on the bus */
+    int set_p_count;
+} fakebus;
+
+static void push(fakebus *b, int64_t t, const struct can_frame *f, int err)
+{
+    if (b->qn >= MAXQ) return;
+    int i = b->qn++;
+    while (i > 0 && b->q[i - 1].t > t) { b->q[i] = b->q[i - 1]; i--; }
+    b->q[i] = (qent){ t, *f, err };
+}
+
+static void reply_prop(fakebus *b, int node, int prop, int32_t v, int wide, int64_t t)
+{
+    struct can_frame f;
+    wam_can_encode_set(&f, wam_can_id_reply(node, WAM_CAN_GRP_PROPERTY), prop, v, wide ? 4 : 2);
+    push(b, t, &f, 0);
+}
+
+static void motor_get(fakebus *b, int p, int prop)
+{
+    int64_t t = b->now + b->reply_ns;
+    if (b->stat[p] == WAM_STAT_RESET && prop != WAM_PROP_STAT && prop != WAM_PROP_VERS) return;
+    switch (prop) {
+    case WAM_PROP_STAT: reply_prop(b, p, prop, b->stat[p], 0, t); break;
+    case WAM_PROP_VERS: reply_prop(b, p, prop, b->vers[p], 0, t); break;
+    case 8:  reply_prop(b, p, prop, b->mode[p], 0, t); break;
+    case 68: reply_prop(b, p, prop, b->cts[p], 1, t); break;
+    case 86: reply_prop(b, p, prop, b->ipnm[p], 0, t); break;
+    case 26: case 27: case 28: reply_prop(b, p, prop, b->grp[p][prop - 26], 0, t); break;
+    case 70: reply_prop(b, p, prop, b->pidx[p], 0, t); break;
+    case 48: reply_prop(b, p, prop, b->pos[p], 1, t); break;
+    default: break;
+    }
+}
+
+static void safety_get(fakebus *b, int prop)
+{
+    int64_t t = b->now + b->reply_ns;
+    if (b->safety_silent) return;
+    if (b->stat[10] == WAM_STAT_RESET && prop != WAM_PROP_STAT && prop != WAM_PROP_VERS) return;
+    switch (prop) {
+    case WAM_PROP_STAT: reply_prop(b, 10, prop, b->stat[10], 0, t); break;
+    case WAM_PROP_VERS: reply_prop(b, 10, prop, b->vers[10], 0, t); break;
+    case 8:  reply_prop(b, 10, prop, b->safety_mode, 0, t); break;
+    case 42: reply_prop(b, 10, prop, b->zero, 0, t); break;
+    case 43: reply_prop(b, 10, prop, (int32_t)b->pen, 1, t); break;
+    default: break;
+    }
+}
+
+static int f_send(void *ctx, const struct can_frame *f, int64_t timeout_ns)
+{
+    (void)timeout_ns;
+    fakebus *b = ctx;
+    if (b->nlog < MAXLOG) { b->log[b->nlog].t = b->now; b->log[b->nlog].f = *f; b->nlog++; }
+    wam_can_id_fields id;
+    if (wam_can_id_parse(f->can_id, &id) != 0 || f->len < 1) return CAN_SOCK_OK;
+    int set = f->data[0] & 0x80, prop = f->data[0] & 0x7F;
+    int32_t v = 0;
+    if (set) wam_can_parse_property(f, prop, NULL, &v);
+    if (!id.is_group) {
+        int n = id.to;
+        if (n > 10 || !b->present[n]) return CAN_SOCK_OK;
+        if (!set) { if (n == 10) safety_get(b, prop); else motor_get(b, n, prop); return CAN_SOCK_OK; }
+        if (prop == WAM_PROP_STAT) { b->stat[n] = v; return CAN_SOCK_OK; }
+        if (n == 10) {
+            if (prop == 42) b->zero = v;
+            if (prop == 55) b->ifault = v;
+            if (prop == 47) b->tl1 = v;
+            if (prop == 48) b->tl2 = v;
+        } else {
+            if (prop >= 26 && prop <= 28) b->grp[n][prop - 26] = v;
+            if (prop == 70) b->pidx[n] = v;
+            if (prop == 48) { b->pos[n] = v; b->set_p_count++; }
+        }
+        return CAN_SOCK_OK;
+    }
+    if (id.to == WAM_CAN_GRP_WAM && !set && prop == 48) {
+        int k = 0;
+        for (int p = 7; p >= 1; p--) {   /* any order: answer from puck 7 down */
+            if (!b->present[p] || (b->drop_mask & (1u << (p - 1)))) continue;
+            struct can_frame r = { .can_id = wam_can_id_reply(p, WAM_CAN_GRP_POSITION), .len = 3 };
+            wam_can_pos22_encode(b->pos[p], r.data);
+            int64_t t = b->now + b->reply_ns * (++k);
+            if (b->late_mask & (1u << (p - 1))) t += b->late_ns;
+            push(b, t, &r, 0);
+        }
+    } else if (id.to == WAM_CAN_GRP_WAM && set && prop == 8) {
+        for (int p = 1; p <= 7; p++) b->mode[p] = v;
+    } else if ((id.to == 1 || id.to == 2) && f->len == 8) {
+        int16_t vals[4];
+        wam_can_decode_torques(f, NULL, vals);
+        for (int p = (id.to == 1 ? 1 : 5); p <= (id.to == 1 ? 4 : 7); p++)
+            if (b->pidx[p] >= 1 && b->pidx[p] <= 4) b->torque[p] = vals[b->pidx[p] - 1];
+        b->torque_frames++;
+    }
+    return CAN_SOCK_OK;
+}
+
+static int f_recv(void *ctx, struct can_frame *f, int64_t timeout_ns)
+{
+    fakebus *b = ctx;
+    if (b->qn > 0 && b->q[0].t <= b->now + timeout_ns) {
+        if (b->q[0].t > b->now) b->now = b->q[0].t;
+        *f = b->q[0].f;
+        int err = b->q[0].err;
+        memmove(&b->q[0], &b->q[1], sizeof(qent) * (size_t)(b->qn - 1));
+        b->qn--;
+        return err ? CAN_SOCK_ERRFRAME : CAN_SOCK_OK;
+    }
+    b->now += timeout_ns > 0 ? timeout_ns : 0;
+    return CAN_SOCK_NODATA;
+}
+
+static int64_t f_now(void *ctx) { return ((fakebus *)ctx)->now; }
+static void f_sleep(void *ctx, int64_t ns) { ((fakebus *)ctx)->now += ns; }
+
+static can_transport fake_transport(fakebus *b)
+{
+    return (can_transport){ .ctx = b, .send = f_send, .recv = f_recv, .now_ns = f_now,
+                            .sleep_ns = f_sleep, .last_errno = NULL };
+}
+
+static void fake_init(fakebus *b)
+{
+    memset(b, 0, sizeof *b);
+    b->reply_ns = 75 * US;
+    b->late_ns = 5 * MS;
+    for (int p = 1; p <= 7; p++) {
+        b->present[p] = 1; b->stat[p] = WAM_STAT_READY; b->vers[p] = 190;
+        b->cts[p] = 4096;
+        b->grp[p][0] = 0; b->grp[p][1] = p <= 4 ? 1 : 2; b->grp[p][2] = 4;
+        b->pidx[p] = p <= 4 ? p : p - 4;
+        b->mode[p] = WAM_MODE_IDLE;
+    }
+    const int32_t ip[8] = {0, 2700, 2562, 2562, 2700, 4961, 4961, 17900};
+    memcpy(b->ipnm, ip, sizeof ip);
+    b->present[10] = 1; b->stat[10] = WAM_STAT_READY; b->vers[10] = 64;
+    b->safety_mode = WAM_SAFETY_IDLE; b->zero = 1;
+    b->pen = 3u << 26 | 1u << 24 | 0x38u << 16 | 0x1249;  /* no button, idle, all safe */
+}
+
+static void robot_init(wam_robot_params *r)
+{
+    memset(r, 0, sizeof *r);
+    static const double J[WAM_DOF][WAM_DOF] = {
+        {-42, 0, 0, 0, 0, 0, 0}, {0, 28.25, -16.8155, 0, 0, 0, 0}, {0, -28.25, -16.8155, 0, 0, 0, 0},
+        {0, 0, 0, -18, 0, 0, 0}, {0, 0, 0, 0, 9.7, -9.7, 0}, {0, 0, 0, 0, 9.7, 9.7, 0},
+        {0, 0, 0, 0, 0, 0, -14.93},
+    };
+    static const double I[WAM_DOF] = {2700, 2562, 2562, 2700, 4961, 4961, 17900};
+    static const double H[WAM_DOF] = {0, -2, 0, 3.13, 0, 0, 0};
+    memcpy(r->j2mp, J, sizeof J);
+    memcpy(r->ipnm, I, sizeof I);
+    memcpy(r->home_q, H, sizeof H);
+    for (int i = 0; i < WAM_DOF; i++) r->cts[i] = 4096;
+}
+
+static void test_config(can_config *c)
+{
+    can_config_defaults(c);
+    c->quiet = 1;
+    c->wake_wait = 0.2;     /* keep virtual time short; the logic is the same */
+}
+
+/* Put the fake arm at joint pose q. */
+static void set_pose(fakebus *b, const wam_robot_params *r, const double q[WAM_DOF])
+{
+    wam_can_xform x; char err[64];
+    wam_can_xform_init(&x, r->j2mp, r->cts, r->ipnm, err, sizeof err);
+    int32_t c[WAM_DOF];
+    wam_can_joint_to_counts(&x, q, c);
+    for (int p = 1; p <= 7; p++) b->pos[p] = c[p - 1];
+}
+
+typedef struct { int rr, rw; int first_log; } cyc;
+
+/* One control cycle: read, write, then sleep to the next period boundary. */
+static cyc run_cycle(fakebus *b, hw_backend *hw, const double tau[WAM_DOF], int enabled)
+{
+    cyc c;
+    int64_t start = b->now;
+    c.first_log = b->nlog;
+    hw_state s;
+    c.rr = hw->read(hw, 0.0, &s);
+    c.rw = hw->write(hw, tau, enabled);
+    if (b->now < start + (int64_t)(DT * 1e9)) b->now = start + (int64_t)(DT * 1e9);
+    return c;
+}
+
+static int count_ids(const fakebus *b, int from, uint32_t id)
+{
+    int n = 0;
+    for (int i = from; i < b->nlog; i++) if (b->log[i].f.can_id == id) n++;
+    return n;
+}
+
+static int count_torque(const fakebus *b, int from)
+{
+    return count_ids(b, from, 0x401) + count_ids(b, from, 0x402);
+}
+
+static hw_backend *make(fakebus *b, can_transport *t, const wam_robot_params *r,
+                        const can_config *cfg, char *err, size_t n)
+{
+    *t = fake_transport(b);
+    return backend_can_create_transport(t, "fake0", r, cfg, DT, err, n);
+}
+
+/* ---- start-up --------------------------------------------------------------------- */
+
+static void test_startup_ok(void)
+{
+    fakebus *b = calloc(1, sizeof *b); fake_init(b);
+    wam_robot_params r; robot_init(&r);
+    can_config cfg; test_config(&cfg);
+    can_transport t; char err[256] = "";
+    hw_backend *hw = make(b, &t, &r, &cfg, err, sizeof err);
+    CHECK(hw != NULL, "startup: %s", err);
+    if (!hw) { free(b); return; }
+    CHECK(strcmp(hw->name, "can") == 0 && (hw->flags & HW_SAFE_TORQUE_OFF), "vtable");
+    CHECK(hw->rollout_begin == NULL && hw->rollout_outcome == NULL, "no rollout hooks");
+    /* GET STAT to 1..7 and 10 first, in that order. */
+    static const uint32_t order[8] = {1, 2, 3, 4, 5, 6, 7, 10};
+    for (int i = 0; i < 8; i++)
+        CHECK(b->log[i].f.can_id == order[i] && b->log[i].f.len == 1 && b->log[i].f.data[0] == 5,
+              "probe %d: id %x", i, (unsigned)b->log[i].f.can_id);
+    /* No wake-up SETs when everything is READY; MODE=IDLE on group 4 sent. */
+    int stat_sets = 0, mode_idle = 0;
+    for (int i = 0; i < b->nlog; i++) {
+        const struct can_frame *f = &b->log[i].f;
+        if (f->data[0] == 0x85) stat_sets++;
+        if (f->can_id == 0x404 && f->len == 4 && !memcmp(f->data, "\x88\x00\x00\x00", 4)) mode_idle++;
+    }
+    CHECK(stat_sets == 0 && mode_idle == 1, "stat sets %d, MODE=IDLE %d", stat_sets, mode_idle);
+    CHECK(count_torque(b, 0) == 0, "no torque frames at start-up");
+    CHECK(b->set_p_count == 0, "zeroed arm: no SET P");
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+static void test_startup_wake(void)
+{
+    fakebus *b = calloc(1, sizeof *b); fake_init(b);
+    b->stat[3] = WAM_STAT_RESET; b->stat[10] = WAM_STAT_RESET;
+    wam_robot_params r; robot_init(&r);
+    can_config cfg; test_config(&cfg); cfg.wake_wait = 1.0;
+    can_transport t; char err[256] = "";
+    hw_backend *hw = make(b, &t, &r, &cfg, err, sizeof err);
+    CHECK(hw != NULL, "wake: %s", err);
+    int64_t t3 = -1, t10 = -1, next = -1;
+    for (int i = 0; i < b->nlog; i++) {
+        const struct can_frame *f = &b->log[i].f;
+        if (f->len == 4 && !memcmp(f->data, "\x85\x00\x02\x00", 4)) {
+            if (f->can_id == 3) t3 = b->log[i].t;
+            if (f->can_id == 10) t10 = b->log[i].t;
+            next = i + 1 < b->nlog ? b->log[i + 1].t : -1;
+        }
+    }
+    CHECK(t3 >= 0 && t10 >= 0, "SET STAT=2 (85 00 02 00) to pucks 3 and 10");
+    CHECK(t10 - t3 >= 10 * MS, "10 ms apart: %lld ns", (long long)(t10 - t3));
+    CHECK(next - t10 >= 1000 * MS, "silent for wake_wait: %lld ns", (long long)(next - t10));
+    CHECK(b->stat[3] == WAM_STAT_READY && b->stat[10] == WAM_STAT_READY, "awake");
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+static void expect_fail(fakebus *b, const can_config *cfg, const char *must1, const char *must2,
+                        const char *what)
+{
+    wam_robot_params r; robot_init(&r);
+    can_transport t; char err[256] = "";
+    hw_backend *hw = make(b, &t, &r, cfg, err, sizeof err);
+    CHECK(hw == NULL, "%s: should fail", what);
+    CHECK(strstr(err, must1) != NULL && (!must2 || strstr(err, must2) != NULL),
+          "%s: message '%s'", what, err);
+    CHECK(count_torque(b, 0) == 0, "%s: no torque", what);
+    hw_backend_destroy(hw);
+}
+
+static void test_startup_refusals(void)
+{
+    can_config cfg; test_config(&cfg);
+    fakebus *b = calloc(1, sizeof *b);
+
+    fake_init(b); b->vers[4] = 174;
+    expect_fail(b, &cfg, "puck 4", "174", "old motor firmware");
+    fake_init(b); b->vers[10] = 60;
+    expect_fail(b, &cfg, "safety", "60", "old safety firmware");
+    fake_init(b); b->present[6] = 0;
+    expect_fail(b, &cfg, "puck 6", "STAT", "missing puck");
+    fake_init(b); b->present[10] = 0;
+    expect_fail(b, &cfg, "safety board", "STAT", "missing safety board");
+    fake_init(b); b->stat[2] = WAM_STAT_ERR;
+    expect_fail(b, &cfg, "puck 2", "ERR", "puck in ERR");
+    fake_init(b); b->zero = 0;
+    expect_fail(b, &cfg, "not zeroed", "zero_policy", "not zeroed");
+    fake_init(b); b->pidx[6] = 3;
+    can_config strict = cfg; strict.set_groups = 0;
+    expect_fail(b, &strict, "puck 6 PIDX", "expected 2", "wrong PIDX, set_groups false");
+    fake_init(b); b->cts[1] = 0;
+    expect_fail(b, &cfg, "puck 1", "CTS", "bad CTS");
+    free(b);
+}
+
+static void test_startup_groups_and_units(void)
+{
+    fakebus *b = calloc(1, sizeof *b); fake_init(b);
+    b->grp[5][1] = 1; b->pidx[5] = 4; b->grp[2][2] = 0;
+    b->ipnm[2] = 3000;     /* mismatch with the config: the puck's value wins */
+    wam_robot_params r; robot_init(&r);
+    can_config cfg; test_config(&cfg);
+    can_transport t; char err[256] = "";
+    hw_backend *hw = make(b, &t, &r, &cfg, err, sizeof err);
+    CHECK(hw != NULL, "groups: %s", err);
+    if (!hw) { free(b); return; }
+    CHECK(b->grp[5][1] == 2 && b->pidx[5] == 1 && b->grp[2][2] == 4, "groups rewritten");
+
+    /* Activate and check a torque on joint 2 uses IPNM 3000 for puck 2. */
+    double tau[WAM_DOF] = {0, -27.05, 0.454, -5.430, -0.060, -0.254, -0.001};
+    run_cycle(b, hw, tau, 1);
+    b->safety_mode = WAM_SAFETY_ACTIVE;
+    for (int k = 0; k < 30; k++) run_cycle(b, hw, tau, 1);
+    CHECK(b->torque_frames > 0, "torque after activation");
+    wam_can_xform x;
+    int cts[WAM_DOF]; double ip[WAM_DOF];
+    for (int i = 0; i < WAM_DOF; i++) { cts[i] = 4096; ip[i] = b->ipnm[i + 1]; }
+    wam_can_xform_init(&x, r.j2mp, cts, ip, err, sizeof err);
+    double pu[WAM_DOF];
+    wam_can_joint_to_puck_torque(&x, tau, pu);
+    for (int i = 0; i < WAM_DOF; i++)
+        CHECK(b->torque[i + 1] == wam_can_torque_quantize(pu[i]), "puck %d torque %d vs %d", i + 1,
+              b->torque[i + 1], wam_can_torque_quantize(pu[i]));
+    CHECK(b->torque[2] == (int)floor(-0.4923 * 3000 - 0.5) || abs(b->torque[2] + 1477) <= 2,
+          "IPNM from the puck: %d", b->torque[2]);
+    CHECK(b->torque[1] == 0 && b->torque[3] > 1100, "§9 example units: %d %d", b->torque[1], b->torque[3]);
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+static void test_startup_zero_home(void)
+{
+    fakebus *b = calloc(1, sizeof *b); fake_init(b);
+    b->zero = 0;
+    for (int p = 1; p <= 7; p++) b->pos[p] = 12345;   /* power-up garbage */
+    wam_robot_params r; robot_init(&r);
+    can_config cfg; test_config(&cfg); cfg.zero_policy = CAN_ZERO_HOME;
+    can_transport t; char err[256] = "";
+    hw_backend *hw = make(b, &t, &r, &cfg, err, sizeof err);
+    CHECK(hw != NULL, "zero home: %s", err);
+    if (!hw) { free(b); return; }
+    CHECK(b->set_p_count == 7 && b->zero == 1 && b->ifault == 8, "SET P x7, ZERO=1, IFAULT=8");
+    /* IFAULT comes before the first SET P, ZERO after the last. */
+    int i_if = -1, i_p = -1, i_z = -1, i_plast = -1;
+    for (int i = 0; i < b->nlog; i++) {
+        const struct can_frame *f = &b->log[i].f;
+        if (f->can_id == 10 && f->data[0] == (0x80 | 55)) i_if = i;
+        if (f->can_id >= 1 && f->can_id <= 7 && f->data[0] == (0x80 | 48)) {
+            if (i_p < 0) i_p = i;
+            i_plast = i;
+            CHECK(f->len == 6, "SET P is 32-bit (DLC 6)");
+        }
+        if (f->can_id == 10 && f->data[0] == (0x80 | 42)) i_z = i;
+    }
+    CHECK(i_if >= 0 && i_if < i_p && i_plast < i_z, "order IFAULT %d < P %d..%d < ZERO %d",
+          i_if, i_p, i_plast, i_z);
+    hw_state s;
+    run_cycle(b, hw, (double[WAM_DOF]){0}, 0);
+    hw->read(hw, 0, &s);
+    for (int i = 0; i < WAM_DOF; i++) CHECK_NEAR(s.q[i], r.home_q[i], 1e-3, "at home after zeroing");
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+/* ---- cycles -------------------------------------------------------------------------- */
+
+static hw_backend *ready(fakebus *b, can_transport *t, wam_robot_params *r, can_config *cfg)
+{
+    fake_init(b); robot_init(r);
+    char err[256] = "";
+    hw_backend *hw = make(b, t, r, cfg, err, sizeof err);
+    CHECK(hw != NULL, "ready: %s", err);
+    return hw;
+}
+
+static void test_cycle_pattern(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t;
+    hw_backend *hw = ready(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    const double q0[WAM_DOF] = {0.1, -1.9, 0.2, 3.0, -0.3, 0.4, 0.5};
+    set_pose(b, &r, q0);
+    double tau[WAM_DOF] = {1, 2, 3, 4, 0.5, 0.5, 0.1};
+
+    /* Before activation (safety IDLE): GET P every cycle, never a torque frame. */
+    int from = b->nlog;
+    for (int k = 0; k < 100; k++) {
+        cyc c = run_cycle(b, hw, tau, 1);
+        CHECK(k == 0 || c.rr == HW_OK, "read %d rc %d", k, c.rr);
+        CHECK(c.rw == HW_OK, "write rc");
+        CHECK(count_ids(b, c.first_log, 0x404) == 1, "one GET P per cycle");
+        const struct can_frame *f0 = &b->log[c.first_log].f;
+        CHECK(f0->can_id == 0x404 && f0->len == 1 && f0->data[0] == 0x30, "GET P first: 404#30");
+    }
+    CHECK(count_torque(b, from) == 0, "no torque frame before activation");
+    /* Safety polls at 50 Hz = every 10 cycles at 500 Hz, to node 10, DLC 1. */
+    int polls = count_ids(b, from, 0x00A);
+    CHECK(polls == 10, "safety polls in 100 cycles: %d", polls);
+
+    hw_state s;
+    hw->read(hw, 0, &s);
+    for (int i = 0; i < WAM_DOF; i++) CHECK_NEAR(s.q[i], q0[i], 2e-3, "decoded q");
+    hw->write(hw, tau, 1);
+
+    /* Shift-Activate: the next MODE poll sees ACTIVE, torque frames follow. */
+    b->safety_mode = WAM_SAFETY_ACTIVE;
+    int64_t t_act = b->now;
+    int first_torque_cycle = -1;
+    for (int k = 0; k < 40; k++) {
+        cyc c = run_cycle(b, hw, tau, 1);
+        int nt = count_torque(b, c.first_log);
+        if (nt && first_torque_cycle < 0) first_torque_cycle = k;
+        if (first_torque_cycle >= 0) {
+            CHECK(nt == 2, "two torque frames per active cycle: %d", nt);
+            /* Exact pattern in a cycle without a poll: 0x404, 0x401, 0x402. */
+            int n = b->nlog - c.first_log;
+            if (n == 3)
+                CHECK(b->log[c.first_log + 1].f.can_id == 0x401 && b->log[c.first_log + 2].f.can_id == 0x402
+                      && b->log[c.first_log + 1].f.len == 8 && b->log[c.first_log + 2].f.len == 8,
+                      "pattern 404, 401, 402");
+            else
+                CHECK(n == 4 && b->log[c.first_log + 3].f.can_id == 0x00A, "poll after torques");
+        }
+    }
+    CHECK(first_torque_cycle >= 0 && first_torque_cycle <= 20, "activation seen within 2 polls: %d",
+          first_torque_cycle);
+    for (int i = 0; i < b->nlog; i++)
+        if (b->log[i].t < t_act) CHECK(b->log[i].f.can_id != 0x401 && b->log[i].f.can_id != 0x402,
+                                       "no torque before activation");
+    /* Wrist frame: slot 4 is zero. */
+    for (int i = b->nlog - 1; i >= 0; i--)
+        if (b->log[i].f.can_id == 0x402) {
+            int16_t v[4];
+            wam_can_decode_torques(&b->log[i].f, NULL, v);
+            CHECK(v[3] == 0, "slot 4 of 0x402 is 0");
+            break;
+        }
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+static hw_backend *active(fakebus *b, can_transport *t, wam_robot_params *r, can_config *cfg)
+{
+    hw_backend *hw = ready(b, t, r, cfg);
+    if (!hw) return NULL;
+    double z[WAM_DOF] = {0};
+    run_cycle(b, hw, z, 1);
+    b->safety_mode = WAM_SAFETY_ACTIVE;
+    for (int k = 0; k < 25; k++) run_cycle(b, hw, z, 1);
+    backend_can_stats st;
+    backend_can_get_stats(hw, &st);
+    CHECK(st.torque_enabled && st.safety_mode == WAM_SAFETY_ACTIVE, "active");
+    return hw;
+}
+
+static void test_missing_replies(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t;
+    hw_backend *hw = active(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    double tau[WAM_DOF] = {1, 1, 1, 1, 0.1, 0.1, 0.01};
+
+    /* One missing reply: that cycle reads NODATA and sends no torque frame. */
+    b->drop_mask = 1u << 2;
+    cyc c = run_cycle(b, hw, tau, 1);
+    CHECK(c.rr == HW_NODATA && strstr(hw->reason, "puck(s) 3"), "nodata: %d '%s'", c.rr, hw->reason);
+    CHECK(count_torque(b, c.first_log) == 0, "no torque from stale data");
+    b->drop_mask = 0;
+    c = run_cycle(b, hw, tau, 1);
+    CHECK(c.rr == HW_OK && count_torque(b, c.first_log) == 2, "recovers next cycle");
+
+    /* A late reply (after the window): NODATA, then drained next cycle as late. */
+    b->late_mask = 1u << 1; b->late_ns = 1500 * US;
+    c = run_cycle(b, hw, tau, 1);
+    CHECK(c.rr == HW_NODATA && count_torque(b, c.first_log) == 0, "late reply: nodata");
+    b->late_mask = 0;
+    c = run_cycle(b, hw, tau, 1);
+    backend_can_stats st; backend_can_get_stats(hw, &st);
+    CHECK(c.rr == HW_OK && st.late_replies == 1, "late reply drained: %ld", st.late_replies);
+
+    /* missed_reply_cycles in a row: fault naming the puck, torque off, GET P goes on. */
+    b->drop_mask = 1u << 4;
+    int fault_at = -1;
+    for (int k = 0; k < 10; k++) {
+        c = run_cycle(b, hw, tau, 1);
+        if (c.rr == HW_ERROR && fault_at < 0) {
+            fault_at = k;
+            CHECK(strstr(hw->reason, "puck(s) 5") && strstr(hw->reason, "5 consecutive"),
+                  "reason '%s'", hw->reason);
+            char why[HW_REASON_LEN];
+            CHECK(hw->safety_ok(hw, why, sizeof why) == HW_ERROR && strstr(why, "puck(s) 5"),
+                  "safety_ok reports the fault");
+            CHECK(count_ids(b, c.first_log, 0x404) == 2, "GET P + MODE=IDLE to group 4");
+        }
+        if (fault_at >= 0) CHECK(count_torque(b, c.first_log) == 0, "no torque after fault");
+        CHECK(count_ids(b, c.first_log, 0x404) >= 1, "position requests keep flowing");
+    }
+    CHECK(fault_at == cfg.missed_reply_cycles - 1, "fault after %d cycles: %d", cfg.missed_reply_cycles,
+          fault_at);
+    CHECK(b->mode[1] == WAM_MODE_IDLE, "pucks idled");
+    /* Replies come back: still no torque (the fault latches). */
+    b->drop_mask = 0;
+    for (int k = 0; k < 30; k++) {
+        c = run_cycle(b, hw, tau, 1);
+        CHECK(c.rr == HW_OK && count_torque(b, c.first_log) == 0, "latched");
+    }
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+static void test_error_frames(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t;
+    hw_backend *hw = active(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    double tau[WAM_DOF] = {0};
+
+    struct can_frame e = { .can_id = CAN_ERR_FLAG | CAN_ERR_LOSTARB, .len = 8 };
+    push(b, b->now, &e, 1);
+    cyc c = run_cycle(b, hw, tau, 1);
+    CHECK(c.rr == HW_OK && count_torque(b, c.first_log) == 2, "lost arbitration: only counted");
+    e.can_id = CAN_ERR_FLAG | CAN_ERR_CRTL; e.data[1] = CAN_ERR_CRTL_RX_WARNING;
+    push(b, b->now, &e, 1);
+    c = run_cycle(b, hw, tau, 1);
+    CHECK(c.rr == HW_OK, "controller warning: only counted");
+
+    e.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF; e.data[1] = 0;
+    push(b, b->now + 200 * US, &e, 1);   /* inside the reply window */
+    c = run_cycle(b, hw, tau, 1);
+    CHECK(c.rr == HW_ERROR && strstr(hw->reason, "bus-off") && strstr(hw->reason, "fake0"),
+          "bus-off: %d '%s'", c.rr, hw->reason);
+    CHECK(count_torque(b, c.first_log) == 0, "no torque in the bus-off cycle");
+    backend_can_stats st; backend_can_get_stats(hw, &st);
+    CHECK(st.error_frames == 3, "error frames counted: %ld", st.error_frames);
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+static void test_estop(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t;
+    hw_backend *hw = active(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    double tau[WAM_DOF] = {0.5, 0, 0, 0, 0, 0, 0};
+    /* E-stop: the board drops to mode 0 and latches a heartbeat fault in PEN. */
+    b->safety_mode = WAM_SAFETY_ESTOP;
+    b->pen = 0u << 26 | 0x79u << 16 | 0x1 | 0x1 << 3 | 0x1 << 6 | 0x4 << 9 | 0x1 << 12;
+    int fault_at = -1;
+    for (int k = 0; k < 40; k++) {
+        cyc c = run_cycle(b, hw, tau, 1);
+        if ((c.rr == HW_DEACTIVATE || c.rw == HW_DEACTIVATE) && fault_at < 0) {
+            fault_at = k;
+            CHECK(strstr(hw->reason, "E-stop"), "reason '%s'", hw->reason);
+        }
+        if (fault_at >= 0) CHECK(count_torque(b, c.first_log) == 0, "no torque after E-stop");
+        CHECK(count_ids(b, c.first_log, 0x404) >= 1, "GET P continues in fault");
+    }
+    /* Detection within the poll period (10 cycles at 50 Hz polls, MODE 3 in 4). */
+    CHECK(fault_at >= 0 && fault_at <= 25, "E-stop detected at cycle %d", fault_at);
+    char why[HW_REASON_LEN];
+    CHECK(hw->safety_ok(hw, why, sizeof why) == HW_DEACTIVATE, "safety_ok: deactivate");
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+static void test_active_at_start_and_disable(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t; char err[256] = "";
+    fake_init(b); robot_init(&r);
+    b->safety_mode = WAM_SAFETY_ACTIVE;    /* left active by a previous program */
+    hw_backend *hw = make(b, &t, &r, &cfg, err, sizeof err);
+    CHECK(hw != NULL, "active at start: %s", err);
+    if (!hw) { free(b); return; }
+    double tau[WAM_DOF] = {0.2, 0, 0, 0, 0, 0, 0};
+    for (int k = 0; k < 50; k++) run_cycle(b, hw, tau, 1);
+    CHECK(b->torque_frames == 0, "ACTIVE without a fresh IDLE: no torque");
+    b->safety_mode = WAM_SAFETY_IDLE;       /* Shift-Idle */
+    for (int k = 0; k < 30; k++) run_cycle(b, hw, tau, 1);
+    CHECK(b->torque_frames == 0, "IDLE: no torque");
+    b->safety_mode = WAM_SAFETY_ACTIVE;     /* Shift-Activate */
+    for (int k = 0; k < 30; k++) run_cycle(b, hw, tau, 1);
+    CHECK(b->torque_frames > 0, "IDLE then ACTIVE: torque");
+
+    /* The controller stops torque (its own fault): pucks idled, no torque after. */
+    int before = b->torque_frames;
+    cyc c = run_cycle(b, hw, tau, 0);
+    CHECK(count_ids(b, c.first_log, 0x404) == 2 && b->mode[1] == WAM_MODE_IDLE, "MODE=IDLE sent");
+    for (int k = 0; k < 30; k++) run_cycle(b, hw, tau, 1);
+    CHECK(b->torque_frames == before, "no torque until the pendant re-activates");
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+static void test_jump_and_velocity(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t;
+    hw_backend *hw = active(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    double tau[WAM_DOF] = {0};
+    /* Constant joint velocity 0.5 rad/s on every joint: qd converges to 0.5. */
+    double q[WAM_DOF] = {0};
+    hw_state s;
+    for (int k = 0; k < 200; k++) {
+        for (int i = 0; i < WAM_DOF; i++) q[i] = 0.5 * DT * k;
+        set_pose(b, &r, q);
+        int64_t start = b->now;
+        hw->read(hw, 0, &s);
+        hw->write(hw, tau, 1);
+        b->now = start + (int64_t)(DT * 1e9);
+    }
+    for (int i = 0; i < WAM_DOF; i++) CHECK_NEAR(s.qd[i], 0.5, 0.02, "filtered velocity");
+    /* A 0.3 rad step on joint 4 in one cycle: fault at once, no torque frame. */
+    q[3] += 0.3;
+    set_pose(b, &r, q);
+    cyc c = run_cycle(b, hw, tau, 1);
+    CHECK(c.rr == HW_ERROR && strstr(hw->reason, "joint 4") && strstr(hw->reason, "jump"),
+          "jump: %d '%s'", c.rr, hw->reason);
+    CHECK(count_torque(b, c.first_log) == 0, "no torque on a jump");
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+static void test_safety_silent(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t;
+    hw_backend *hw = active(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    double tau[WAM_DOF] = {0};
+    b->safety_silent = 1;
+    int fault = 0;
+    for (int k = 0; k < 80 && !fault; k++) {
+        cyc c = run_cycle(b, hw, tau, 1);
+        if (c.rw == HW_ERROR || c.rr == HW_ERROR) {
+            fault = 1;
+            CHECK(strstr(hw->reason, "safety board"), "reason '%s'", hw->reason);
+        }
+    }
+    CHECK(fault, "silent safety board is a fault");
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+static void test_config_keys(void)
+{
+    can_config c; char err[256];
+    can_config_defaults(&c);
+    CHECK(can_config_load_string("[can]\nmissed_reply_cycles = 3\nzero_policy = \"home\"\n"
+                                 "error_faults = [\"busoff\", \"ack\"]\nsafety_vl2 = 1.5\n"
+                                 "set_groups = false\n", &c, err, sizeof err) == 0, "load: %s", err);
+    CHECK(c.missed_reply_cycles == 3 && c.zero_policy == CAN_ZERO_HOME && !c.set_groups
+          && c.error_fault_mask == (CAN_ERR_BUSOFF | CAN_ERR_ACK) && c.safety_vl2 == 1.5, "values");
+    CHECK(c.reply_window == 0.5, "untouched default");
+    can_config_defaults(&c);
+    CHECK(can_config_load_string("[can]\nmised_reply_cycles = 3\n", &c, err, sizeof err) == -1,
+          "typo rejected: %s", err);
+    CHECK(can_config_load_string("[can]\nzero_policy = \"maybe\"\n", &c, err, sizeof err) == -1
+          && strstr(err, "zero_policy"), "bad policy: %s", err);
+    CHECK(can_config_load_string("[can]\nerror_faults = [\"bus-off\"]\n", &c, err, sizeof err) == -1,
+          "bad class: %s", err);
+    CHECK(can_config_load_string("[can]\nreply_window = 2.0\n", &c, err, sizeof err) == -1,
+          "range: %s", err);
+    FILE *f = fopen("config/wam7.toml", "r");
+    if (f) {
+        fclose(f);
+        can_config_defaults(&c);
+        CHECK(can_config_load("config/wam7.toml", &c, err, sizeof err) == 0, "wam7.toml: %s", err);
+    }
+}
+
+int main(void)
+{
+    test_startup_ok();
+    test_startup_wake();
+    test_startup_refusals();
+    test_startup_groups_and_units();
+    test_startup_zero_home();
+    test_cycle_pattern();
+    test_missing_replies();
+    test_error_frames();
+    test_estop();
+    test_active_at_start_and_disable();
+    test_jump_and_velocity();
+    test_safety_silent();
+    test_config_keys();
+    return check_summary("test_backend_can");
+}
