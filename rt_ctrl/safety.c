@@ -23,12 +23,15 @@ int safety_limits_widen(safety_limits *l, const wam_robot_params *r,
     int n = 0;
     for (int j = 0; j < WAM_DOF; j++) {
         if (!isfinite(q[j])) continue;
-        if (q[j] - margin < l->pos_lo[j]) {
-            l->pos_lo[j] = fmax(q[j] - margin, r->pos_min[j]);
+        /* Outward only by the margin past a pose that lies outside the soft range;
+         * not clamped to the stops: the measured pose is where the arm is (home,
+         * q4 = 3.13, is past the rounded 3.1 stop of the config). */
+        if (q[j] < r->soft_pos_min[j] && q[j] - margin < l->pos_lo[j]) {
+            l->pos_lo[j] = q[j] - margin;
             n++;
         }
-        if (q[j] + margin > l->pos_hi[j]) {
-            l->pos_hi[j] = fmin(q[j] + margin, r->pos_max[j]);
+        if (q[j] > r->soft_pos_max[j] && q[j] + margin > l->pos_hi[j]) {
+            l->pos_hi[j] = q[j] + margin;
             n++;
         }
     }

@@ -52,9 +52,9 @@ typedef struct {
 void safety_limits_soft(safety_limits *l, const wam_robot_params *robot);
 
 /* A joint that is outside its soft range at q (the arm rests at home, outside the
- * soft range, when it powers up) gets its range widened to include q with margin
- * rad, never beyond the mechanical stops, so holding or leaving that pose is not a
- * fault. Returns the number of joints widened. */
+ * soft range, when it powers up) gets its range widened to include q plus margin
+ * rad, so holding that pose or leaving it towards the soft range is not a fault;
+ * joints inside the soft range keep it. Returns the number of limits widened. */
 int safety_limits_widen(safety_limits *l, const wam_robot_params *robot,
                         const double q[WAM_DOF], double margin);
 
