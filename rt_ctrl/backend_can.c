@@ -835,5 +835,27 @@ hw_backend *backend_can_create_cfg(const char *ifname, const wam_robot_params *r
 hw_backend *backend_can_create(const char *ifname, const wam_robot_params *robot,
                                double dt, char *err, size_t n)
 {
-    return backend_can_create_cfg(ifname, robot, NULL, dt, err, n);
+    /* "can0" or "can0?config=FILE": the optional [can] keys of FILE (can_config.h)
+     * override the defaults; the hw_backend_config carries no file name. */
+    char name[IFNAMSIZ + 1];
+    const char *q = ifname ? strchr(ifname, '?') : NULL;
+    size_t len = q ? (size_t)(q - ifname) : (ifname ? strlen(ifname) : 0);
+    if (len == 0 || len >= sizeof name) {
+        snprintf(err, n, "CAN interface '%s': expected NAME or NAME?config=FILE",
+                 ifname ? ifname : "");
+        return NULL;
+    }
+    memcpy(name, ifname, len);
+    name[len] = '\0';
+    can_config cfg;
+    can_config_defaults(&cfg);
+    if (q) {
+        if (strncmp(q + 1, "config=", 7) != 0 || !q[8]) {
+            snprintf(err, n, "CAN interface '%s': the only option is ?config=FILE", ifname);
+            return NULL;
+        }
+        if (can_config_load(q + 8, &cfg, err, n) != 0)
+            return NULL;
+    }
+    return backend_can_create_cfg(name, robot, &cfg, dt, err, n);
 }

@@ -10,10 +10,11 @@ static hw_backend *open_sim(const hw_backend_config *c, char *err, size_t n)
     return backend_sim_create(c->robot, c->tool, c->task, c->dt, err, n);
 }
 
-/* The CAN backend (rt_ctrl/backend_can.c) adds its entry here:
- *   static hw_backend *open_can(const hw_backend_config *c, char *err, size_t n)
- *   { return backend_can_create(c->ifname, c->robot, c->dt, err, n); }
- * and { "can", open_can } in the table. */
+/* The CAN backend: the Barrett pucks over SocketCAN (rt_ctrl/backend_can.c). */
+static hw_backend *open_can(const hw_backend_config *c, char *err, size_t n)
+{
+    return backend_can_create(c->ifname, c->robot, c->dt, err, n);
+}
 
 typedef struct {
     const char *name;
@@ -22,6 +23,7 @@ typedef struct {
 
 static const backend_entry table[] = {
     { "sim", open_sim },
+    { "can", open_can },
 };
 
 /* Known names that this build may lack, for a clearer error. */
