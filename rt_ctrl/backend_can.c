@@ -55,6 +55,7 @@ typedef struct {
     int poll_every, poll_countdown;
     int poll_prop;                /* property of the outstanding poll, -1 none */
     unsigned poll_seq;            /* polls sent, picks MODE or PEN */
+    int poll_now;                 /* poll MODE in this cycle's write (0x540 hint) */
     int polls_missed;
     uint32_t pen;
     int pen_valid;
@@ -220,7 +221,19 @@ static void handle_frame(can_be *b, const struct can_frame *f, int in_window)
         }
         return;
     }
-    b->st.ignored_frames++;   /* e.g. the safety board's 0x540 broadcast */
+    if (id.from == WAM_CAN_SAFETY_ID && id.to == WAM_CAN_GRP_WHOLE_BUS) {
+        /* 0x540: the board's own frame to group 0. Its content is undocumented
+         * (libbarrett drops it); when it reads as SET MODE != TORQUE while we
+         * command torque, take it as a hint and poll MODE at once: MODE stays
+         * the only authority, this just shortens the detection to a cycle. */
+        int prop; int32_t v;
+        if (wam_can_parse_property(f, b->mp->mode, &prop, &v) == 0 && v != WAM_MODE_TORQUE
+            && torque_allowed(b))
+            b->poll_now = 1;
+        b->st.ignored_frames++;
+        return;
+    }
+    b->st.ignored_frames++;
 }
 
 /* Receive one frame within timeout and dispatch it. Returns the transport code. */
@@ -377,8 +390,13 @@ static int send_torques(can_be *b, const double tau[WAM_DOF])
 
 static void poll_safety(can_be *b)
 {
-    if (--b->poll_countdown > 0)
+    if (b->poll_now) {
+        b->poll_now = 0;
+        b->poll_countdown = b->poll_every;
+        b->poll_seq = 0;      /* next poll reads MODE */
+    } else if (--b->poll_countdown > 0) {
         return;
+    }
     b->poll_countdown = b->poll_every;
     if (b->poll_prop >= 0 && ++b->polls_missed >= b->cfg.safety_missed_polls) {
         latch(b, HW_ERROR, "safety board (node %d) did not answer %d polls in a row",
@@ -402,7 +420,8 @@ static int can_write(hw_backend *hw, const double tau[WAM_DOF], int torque_enabl
     can_be *b = impl(hw);
     memset(b->tau_echo, 0, sizeof b->tau_echo);
     if (!b->fault) {
-        if (torque_enabled && torque_allowed(b) && b->fresh) {
+        /* poll_now: the board announced idling the pucks; send nothing until MODE says. */
+        if (torque_enabled && torque_allowed(b) && b->fresh && !b->poll_now) {
             send_torques(b, tau);
         } else if (!torque_enabled && b->torque_sent) {
             /* The controller stopped commanding torque while the arm was active: idle

@@ -625,6 +625,34 @@ static void test_estop(void)
     free(b);
 }
 
+/* Like the mock's board: leaving ACTIVE is announced as SET MODE=0 to group 0
+ * (0x540). The backend takes it as a hint, polls MODE at once, and faults within
+ * two cycles. */
+static void test_estop_broadcast(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t;
+    hw_backend *hw = active(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    double tau[WAM_DOF] = {0.5, 0, 0, 0, 0, 0, 0};
+    for (int k = 0; k < 3; k++) run_cycle(b, hw, tau, 1);   /* mid poll period */
+    b->safety_mode = WAM_SAFETY_ESTOP;
+    struct can_frame f;
+    wam_can_encode_set(&f, wam_can_id_reply(10, 0), 8, 0, 2);
+    CHECK(f.can_id == 0x540, "broadcast id");
+    push(b, b->now + 100 * US, &f, 0);
+    int fault_at = -1;
+    for (int k = 0; k < 5; k++) {
+        cyc c = run_cycle(b, hw, tau, 1);
+        if ((c.rr == HW_DEACTIVATE || c.rw == HW_DEACTIVATE) && fault_at < 0) fault_at = k;
+        CHECK(count_torque(b, c.first_log) == 0, "no torque after the announcement (%d)", k);
+    }
+    CHECK(fault_at >= 0 && fault_at <= 1, "fault within two cycles: %d", fault_at);
+    hw_backend_destroy(hw);
+    free(b);
+}
+
 static void test_active_at_start_and_disable(void)
 {
     fakebus *b = calloc(1, sizeof *b);
@@ -746,6 +774,7 @@ int main(void)
     test_missing_replies();
     test_error_frames();
     test_estop();
+    test_estop_broadcast();
     test_active_at_start_and_disable();
     test_jump_and_velocity();
     test_safety_silent();
