@@ -101,6 +101,10 @@ struct wam_arm {
     double   q_rel[WAM_DOF];        /* unwrapped q - q_mid */
     double   qd[WAM_DOF];
     double   damping[WAM_DOF];
+    double   friction[WAM_DOF];
+    double   anchor[WAM_DOF];       /* friction element's stick angle, like q_rel */
+    double   inertia[WAM_DOF][3][3];/* body inertia about its COM, body axes */
+    double   mass[WAM_DOF];
     wam_robot_params robot;
 };
 
@@ -165,6 +169,7 @@ wam_arm *arm_create(const wam_robot_params *r, const wam_tool_params *tool,
     for (int i = 0; i < WAM_DOF; i++) {
         a->q_mid[i] = 0.5 * (r->pos_min[i] + r->pos_max[i]);
         a->damping[i] = r->sim_damping[i];
+        a->friction[i] = r->sim_friction[i];
     }
     arm_frame f[WAM_DOF + 1];
     arm_fk(r, a->q_mid, f);
@@ -197,6 +202,9 @@ wam_arm *arm_create(const wam_robot_params *r, const wam_tool_params *tool,
             arm_destroy(a);
             return NULL;
         }
+        a->mass[i] = m.mass;
+        for (int p = 0; p < 3; p++)
+            for (int q = 0; q < 3; q++) a->inertia[i][p][q] = m.I[p * 4 + q];
         a->body[i] = dBodyCreate(a->world);
         dBodySetMass(a->body[i], &m);
         set_body_pose(a->body[i], &f[i + 1], a->com[i]);
@@ -215,10 +223,9 @@ wam_arm *arm_create(const wam_robot_params *r, const wam_tool_params *tool,
         dJointSetHingeParam(j, dParamBounce, 0.0);
         dJointSetHingeParam(j, dParamStopERP, 0.9);
         dJointSetHingeParam(j, dParamStopCFM, 1e-10);
-        /* Coulomb friction: a velocity motor with target 0 whose force is
-         * capped at the friction torque - implicit, so it cannot chatter. */
-        dJointSetHingeParam(j, dParamVel, 0.0);
-        dJointSetHingeParam(j, dParamFMax, r->sim_friction[i]);
+        /* No hinge motor: a friction motor (dParamVel 0, dParamFMax F) would
+         * add seven bounded LCP rows and double the cost of dWorldStep;
+         * friction is applied as a torque in arm_step instead. */
     }
     arm_reset(a, r->home_q);
     return a;
@@ -234,16 +241,74 @@ void arm_reset(wam_arm *a, const double q[WAM_DOF])
         /* Take the branch nearest to the requested q (ODE only knows it mod 2 pi). */
         double want = q[i] - a->q_mid[i];
         a->q_rel[i] = want + wrap_pi(a->ode_prev[i] - want);
+        a->anchor[i] = a->q_rel[i];
         a->qd[i] = 0;
     }
 }
 
+/* Diagonal of the joint-space inertia matrix at the current pose:
+ * M_ii = sum over links k >= i of m_k |z_i x (c_k - o_i)|^2 + z_i' I_k z_i,
+ * the inertia that joint i would see with every other joint locked. */
+static void joint_inertia_diag(const wam_arm *a, double M[WAM_DOF])
+{
+    for (int i = 0; i < WAM_DOF; i++) {
+        dVector3 z, o;
+        dJointGetHingeAxis(a->joint[i], z);
+        dJointGetHingeAnchor(a->joint[i], o);
+        double sum = 0;
+        for (int k = i; k < WAM_DOF; k++) {
+            const dReal *c = dBodyGetPosition(a->body[k]);
+            const dReal *R = dBodyGetRotation(a->body[k]);
+            double r[3] = { c[0] - o[0], c[1] - o[1], c[2] - o[2] };
+            double x[3] = { z[1] * r[2] - z[2] * r[1], z[2] * r[0] - z[0] * r[2], z[0] * r[1] - z[1] * r[0] };
+            double zb[3];   /* axis in body k's axes: R' z */
+            for (int p = 0; p < 3; p++) zb[p] = R[0 * 4 + p] * z[0] + R[1 * 4 + p] * z[1] + R[2 * 4 + p] * z[2];
+            double rot = 0;
+            for (int p = 0; p < 3; p++)
+                for (int q = 0; q < 3; q++) rot += zb[p] * a->inertia[k][p][q] * zb[q];
+            sum += a->mass[k] * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]) + rot;
+        }
+        M[i] = sum;
+    }
+}
+
+/* Coulomb friction as an explicit stick-slip ("bristle", Dahl-like) element:
+ * a spring from an anchor angle plus a damper, the sum capped at the friction
+ * torque F; when the spring alone exceeds F the anchor slides along. Sliding
+ * gives exactly -F sign(qd); sticking holds any torque below F with a
+ * pre-sliding deflection below F/k (microradians here). Gains scale with the
+ * joint's inertia M_ii so the explicit element stays far inside its stability
+ * bound (k dt^2 / M = 0.1, c dt / M = 0.3, damping ratio ~0.5). An ODE hinge
+ * motor (dParamVel 0, dParamFMax F) would do the same implicitly but adds seven
+ * bounded LCP rows and doubles the cost of dWorldStep. */
+#define FRICTION_STIFFNESS 0.1
+#define FRICTION_DAMPING   0.3
+
+static double friction_torque(wam_arm *a, int i, double M, double dt)
+{
+    double F = a->friction[i];
+    if (!(F > 0)) return 0.0;
+    double k = FRICTION_STIFFNESS * M / (dt * dt), c = FRICTION_DAMPING * M / dt;
+    double spring = -k * (a->q_rel[i] - a->anchor[i]);
+    if (spring > F) { spring = F; a->anchor[i] = a->q_rel[i] + F / k; }
+    if (spring < -F) { spring = -F; a->anchor[i] = a->q_rel[i] - F / k; }
+    double f = spring - c * a->qd[i];
+    return f > F ? F : (f < -F ? -F : f);
+}
+
 int arm_step(wam_arm *a, const double tau[WAM_DOF], double dt)
 {
-    for (int i = 0; i < WAM_DOF; i++)
+    double M[WAM_DOF];
+    int any_friction = 0;
+    for (int i = 0; i < WAM_DOF; i++) any_friction |= a->friction[i] > 0;
+    if (any_friction) joint_inertia_diag(a, M);
+    for (int i = 0; i < WAM_DOF; i++) {
         /* Viscous damping uses the last measured rate (explicit): b dt / I is
          * far below 1 for the configured values. */
-        dJointAddHingeTorque(a->joint[i], tau[i] - a->damping[i] * a->qd[i]);
+        double t = tau[i] - a->damping[i] * a->qd[i];
+        if (any_friction) t += friction_torque(a, i, M[i], dt);
+        dJointAddHingeTorque(a->joint[i], t);
+    }
     if (!dWorldStep(a->world, dt)) return -1;
     int ok = 1;
     for (int i = 0; i < WAM_DOF; i++) {

@@ -287,6 +287,43 @@ static void test_fall_and_stops(void)
     sim_destroy(w);
 }
 
+/* Coulomb friction: a torque below F leaves the joint (nearly) still, one above
+ * it moves the joint. The other joints are held by PD + gravity. */
+static double friction_run(const wam_robot_params *r, const wam_tool_params *t, int joint, double tau_j)
+{
+    sim_world *w = sim_create(r, t, NULL, CONTROL_DT, NULL, 0);
+    if (!w) return NAN;
+    const double q0[N] = { 0, 0.6, 0, 1.6, 0, 0.3, 0 };
+    sim_reset(w, q0, 0);
+    double q[N], qd[N], tau[N], g[N];
+    for (int i = 0; i < 500; i++) {
+        sim_get_state(w, q, qd);
+        gravity_ref(r, t, q, -r->gravity[2], g);
+        for (int j = 0; j < N; j++)
+            tau[j] = g[j] + (j == joint ? tau_j : r->kp[j] * (q0[j] - q[j]) - r->kd[j] * qd[j]);
+        sim_step(w, tau);
+    }
+    sim_get_state(w, q, qd);
+    sim_destroy(w);
+    return q[joint] - q0[joint];
+}
+
+static void test_friction(void)
+{
+    wam_robot_params r; wam_tool_params t; wam_task_params k;
+    load_all(&r, &t, &k);
+    for (int i = 0; i < N; i++) r.sim_damping[i] = 0;
+    const int joints[3] = { 0, 4, 6 };
+    for (int c = 0; c < 3; c++) {
+        int j = joints[c];
+        double F = r.sim_friction[j];
+        double stick = friction_run(&r, &t, j, 0.6 * F);
+        double slip = friction_run(&r, &t, j, 3.0 * F);
+        CHECK(fabs(stick) < 1e-3, "J%d under 0.6 F for 1 s moves %.3g rad (sticks)", j + 1, stick);
+        CHECK(slip > 0.01, "J%d under 3 F for 1 s moves %.3g rad (slides)", j + 1, slip);
+    }
+}
+
 /* PD + gravity hold at q, from the test's own gravity model. */
 static void hold_torque(const wam_robot_params *r, const wam_tool_params *t, const double qref[N],
                         const double q[N], const double qd[N], double tau[N])
@@ -446,6 +483,7 @@ int main(int argc, char **argv)
     test_gravity_vectors();
     test_gravity_hold();
     test_fall_and_stops();
+    test_friction();
     test_aimed_hit();
     test_reproducible();
     test_files_and_worlds();
