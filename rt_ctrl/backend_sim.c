@@ -2,7 +2,7 @@
 /* backend_sim.c - the ODE plant (sim/sim.h) behind the hw_backend vtable, in
  * lockstep: write() applies the torque for one control period and steps the world,
  * so the controller may run faster than real time. The plant starts at rest at the
- * robot's home pose clamped into the soft limits; rollout_begin resets it at
+ * robot's home pose moved just inside the soft limits; rollout_begin resets it at
  * q_start and arms the serve. */
 #include "backend.h"
 
@@ -83,12 +83,14 @@ hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_par
     }
     /* The config's home (the zero-calibration rest pose) lies past the soft range
      * and q4 = 3.13 even past the 3.1 stop, where the simulated stop would kick the
-     * arm: the plant starts at home moved into the soft range instead. */
+     * arm: the plant starts at home moved into the soft range instead, START_MARGIN
+     * inside it so that holding there never grazes a limit. */
+    const double START_MARGIN = 0.05;   /* rad */
     double q0[WAM_DOF];
     for (int j = 0; j < WAM_DOF; j++) {
         q0[j] = robot->home_q[j];
-        if (q0[j] < robot->soft_pos_min[j]) q0[j] = robot->soft_pos_min[j];
-        if (q0[j] > robot->soft_pos_max[j]) q0[j] = robot->soft_pos_max[j];
+        if (q0[j] < robot->soft_pos_min[j] + START_MARGIN) q0[j] = robot->soft_pos_min[j] + START_MARGIN;
+        if (q0[j] > robot->soft_pos_max[j] - START_MARGIN) q0[j] = robot->soft_pos_max[j] - START_MARGIN;
     }
     if (sim_reset(b->w, q0, 0) != 0) {
         snprintf(err, n, "backend sim: sim_reset at the home pose failed");

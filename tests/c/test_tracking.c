@@ -38,7 +38,9 @@ static run_stats run(int feedforward, const double *weights)
                         .feedforward = feedforward };
     CHECK(ctrl_init(&c, &cfg, err, sizeof err) == 0, "%s", err);
     for (int i = 0; i < 5; i++) ctrl_cycle(&c, 0);   /* hold at home */
-    CHECK(c.mode == CTRL_HOLD, "hold at start-up");
+    char why0[256];
+    fault_format(&c.fault, why0, sizeof why0);
+    CHECK(c.mode == CTRL_HOLD, "hold at start-up (mode %d: %s)", c.mode, why0);
 
     ctrl_job j;
     memset(&j, 0, sizeof j);
