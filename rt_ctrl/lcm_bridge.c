@@ -29,6 +29,8 @@ static int same_id(const job_id *a, const job_id *b)
            && strcmp(a->session, b->session) == 0;
 }
 
+static void publish_status(lcm_bridge *b);
+
 static void publish_result(lcm_bridge *b, const job_id *id, int status, const char *reason,
                            const ctrl_result *r)
 {
@@ -134,6 +136,7 @@ static void on_sample(const lcm_recv_buf_t *rbuf, const char *channel,
     b->inflight[slot].id = job->id;
     b->inflight[slot].active = 1;
     b->accepted++;
+    publish_status(b);   /* busy changes now, not at the next heartbeat */
 }
 
 static void retire(lcm_bridge *b, const job_id *id)
@@ -162,6 +165,7 @@ static void handle_result(lcm_bridge *b, const ctrl_result *r)
         snprintf(reason, sizeof reason, "controller shutting down");
     publish_result(b, &r->id, r->status, reason, r);
     retire(b, &r->id);
+    publish_status(b);
 }
 
 static void drain(lcm_bridge *b)

@@ -8,7 +8,8 @@
  *      validate_sample() refuses it or RT_MAX_INFLIGHT samples are already in flight;
  *   3. otherwise queued for the RT thread; it yields exactly one result (OK, FAULT or
  *      ABORTED on shutdown).
- * Publishes "WAM_RESULT" (rollout_result_t), "WAM_STATUS" (controller_status_t, 10 Hz)
+ * Publishes "WAM_RESULT" (rollout_result_t), "WAM_STATUS" (controller_status_t, 10 Hz
+ * and at once whenever busy/free changes: after accepting a sample and after a result)
  * and "WAM_STATE_<id>" (arm_state_t, the RT thread's decimated telemetry, ~50 Hz).
  * All LCM calls happen on this one thread.
  */

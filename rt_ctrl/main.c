@@ -162,7 +162,7 @@ static int parse_args(int argc, char **argv, options *o)
                     .feedforward = 1, .priority = -1 };
     int c;
     opterr = 0;
-    while ((c = getopt_long(argc, argv, "h", longopts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, ":h", longopts, NULL)) != -1) {
         switch (c) {
         case O_BACKEND: o->backend = optarg; break;
         case O_CANIF: o->can_if = optarg; break;

@@ -1,0 +1,97 @@
+"""Helpers for the rt_ctrl integration tests: paths, a valid strike sample, an LCM
+listener that collects messages on a background thread."""
+
+from __future__ import annotations
+
+import os
+import select
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+RT_CTRL = Path(os.environ.get("RT_CTRL", ROOT / "build" / "rt_ctrl"))
+
+# A strike from a ready pose inside the soft limits (the home pose is outside them).
+Q_START = [0.0, 0.6, 0.0, 1.6, 0.0, 0.2, 0.0]
+Q_HIT = [0.6, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5]
+QD_HIT = [1.2, 0.8, 0.4, -1.5, 1.0, -0.8, 1.0]
+
+# wam_can.md §11 "model" rows (bare flange, g = 9.805), N·m.
+GRAVITY_MODEL = [
+    ([0, 0, 0, 0, 0, 0, 0], [0, -0.1470, 0, 1.2118, 0, 0.0001, 0]),
+    ([0, 1.5707963267948966, 0, 0, 0, 0, 0], [0, -27.9453, -0.0604, -5.0541, -0.0624, -0.1396, 0.0001]),
+    ([0, 0.7853981633974483, 0, 1.5707963267948966, 0, 0, 0], [0, -21.5780, -0.0427, -4.4307, -0.0441, -0.0988, 0]),
+    ([0, -2, 0, 3.13, 0, 0, 0], [0, 17.3265, 0.0549, -4.0539, -0.0564, -0.1262, 0]),
+]
+
+
+def strike_sample(sample_id: int, session: str = "test", attempt: int = 0, n_basis: int = 5,
+                  t_hit: float = 0.5, t_end: float = 0.8, seed: int = 1):
+    import wamlcm
+
+    m = wamlcm.policy_sample_t()
+    m.utime = int(time.time() * 1e6)
+    m.session = session
+    m.iteration = 0
+    m.sample_index = int(sample_id)
+    m.sample_id = int(sample_id)
+    m.attempt = attempt
+    m.noise_seed = seed
+    m.q_start = list(Q_START)
+    m.q_hit = list(Q_HIT)
+    m.qd_hit = list(QD_HIT)
+    m.t_hit = t_hit
+    m.t_end = t_end
+    m.n_basis = n_basis
+    m.n_weights = 7 * n_basis
+    m.weights = [0.0] * m.n_weights
+    return m
+
+
+class Listener:
+    """Subscribes to channels and keeps (channel, decoded message) pairs."""
+
+    def __init__(self, url: str | None, channels: dict):
+        import lcm
+
+        self.lc = lcm.LCM(url) if url else lcm.LCM()
+        self.types = channels
+        self.msgs: list[tuple[str, object]] = []
+        self.lock = threading.Lock()
+        for ch in channels:
+            self.lc.subscribe(ch, self._on)
+        self.stop = False
+        self.th = threading.Thread(target=self._run, daemon=True)
+        self.th.start()
+
+    def _on(self, channel, data):
+        msg = self.types[channel].decode(data)
+        with self.lock:
+            self.msgs.append((channel, msg))
+
+    def _run(self):
+        fd = self.lc.fileno()
+        while not self.stop:
+            r, _, _ = select.select([fd], [], [], 0.05)
+            if r:
+                self.lc.handle()
+
+    def publish(self, channel: str, msg) -> None:
+        self.lc.publish(channel, msg.encode())
+
+    def get(self, channel: str):
+        with self.lock:
+            return [m for c, m in self.msgs if c == channel]
+
+    def wait_for(self, pred, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if pred():
+                return True
+            time.sleep(0.02)
+        return pred()
+
+    def close(self):
+        self.stop = True
+        self.th.join(timeout=2)
