@@ -278,8 +278,11 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
     int64_t start = now_ns(b);
 
     /* Anything already queued belongs to an earlier cycle (late replies, poll answers). */
-    for (int guard = 0; guard < 64 && pump(b, 0, 0) == CAN_SOCK_OK; guard++)
-        ;
+    for (int guard = 0; guard < 64; guard++) {
+        int rc = pump(b, 0, 0);
+        if (rc != CAN_SOCK_OK && rc != CAN_SOCK_ERRFRAME)
+            break;
+    }
 
     /* The position request goes out every cycle, whatever the state: the safety
      * board treats silence as a heartbeat fault. */

@@ -575,9 +575,18 @@ static void test_error_frames(void)
     if (!hw) { free(b); return; }
     double tau[WAM_DOF] = {0};
 
+    /* An error frame queued before a late reply: the drain goes past both, so the
+     * late reply is not taken for this cycle's. */
     struct can_frame e = { .can_id = CAN_ERR_FLAG | CAN_ERR_LOSTARB, .len = 8 };
     push(b, b->now, &e, 1);
+    struct can_frame late = { .can_id = wam_can_id_reply(3, WAM_CAN_GRP_POSITION), .len = 3 };
+    wam_can_pos22_encode(b->pos[3], late.data);
+    push(b, b->now, &late, 0);
+    b->drop_mask = 1u << 2;
     cyc c = run_cycle(b, hw, tau, 1);
+    CHECK(c.rr == HW_NODATA && count_torque(b, c.first_log) == 0, "stale reply not used: %d", c.rr);
+    b->drop_mask = 0;
+    c = run_cycle(b, hw, tau, 1);
     CHECK(c.rr == HW_OK && count_torque(b, c.first_log) == 2, "lost arbitration: only counted");
     e.can_id = CAN_ERR_FLAG | CAN_ERR_CRTL; e.data[1] = CAN_ERR_CRTL_RX_WARNING;
     push(b, b->now, &e, 1);
