@@ -7,7 +7,11 @@
  * config/tasks/wam_badminton.toml (task). Units: m, rad, kg, kg·m², N·m, s.
  *
  * Every loader returns 0 on success and -1 on error, with a message naming the
- * file, the key and the limit written to err (never NULL-terminated short).
+ * file (and line), the [table] key and the expected type or the violated limit
+ * written to err (always NUL-terminated, truncated to errlen). Every key a
+ * loader reads is required; unknown keys are errors in the tables it owns
+ * and tolerated in [robot], [can] and [dmp]; unknown tables are ignored.
+ * The accepted TOML subset is described in toml_lite.h and docs/sim.md.
  */
 #ifndef WAM_CONFIG_H
 #define WAM_CONFIG_H
