@@ -1,0 +1,589 @@
+"""`learner experiment`: the seed paper's simulated experiments (section III) as sweeps.
+
+For every sweep value (γ for the risk-sensitive gradient methods, the KL bound ε for
+REPS, just γ = 0 for the risk-neutral VPG and CMA-ES) and every seed, a Gaussian policy
+is trained on the task and its final policy evaluated. Outputs go to --out:
+
+* summary.json   {"task", "algo", "sweep", "settings", "rows": [{"gamma", "seed", ...}],
+                  "aggregate": [...]} with one row per (sweep value, seed);
+* summary.md     the rows aggregated over seeds (mean ± std) per sweep value;
+* *.png          plots (see docs/experiments.md).
+
+The same seed gives the same training random numbers for every sweep value (common random
+numbers), so differences between γ come from γ and not from the draw.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tomllib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from learner import algos
+from learner.policy import GaussianPolicy
+from learner.risk import entropic_risk
+from learner.tasks import TASKS, PortfolioTask, ToyBadmintonTask
+
+__all__ = ["CONFIG_DIR", "CONFIG_FILES", "load_config", "Settings", "settings_from_config",
+           "run_experiment", "train_one", "iterations_to_converge", "aggregate", "write_outputs",
+           "add_parser"]
+
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "config" / "experiments"
+CONFIG_FILES = {"portfolio": "portfolio.toml", "toy-badminton": "toy_badminton.toml"}
+RISK_ALGOS = ("rspg", "rsnpg", "rsppo")   # take γ
+NEUTRAL_ALGOS = ("vpg", "cmaes")          # no γ: risk-neutral baselines, swept at γ = 0 only
+# Convergence: the smoothed curve stays within this fraction of its total improvement.
+CONVERGE_TOL = 0.05
+
+
+def load_config(experiment: str, path: str | Path | None = None) -> dict:
+    """Read the experiment's TOML (default: config/experiments/<name>.toml)."""
+    if experiment not in CONFIG_FILES:
+        raise ValueError(f"unknown experiment {experiment!r}; choose from {sorted(CONFIG_FILES)}")
+    p = Path(path) if path else CONFIG_DIR / CONFIG_FILES[experiment]
+    try:
+        return tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"config file not found: {p}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{p}: invalid TOML: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything a sweep needs besides the task; defaults come from the config's [train]."""
+
+    algo: str
+    values: tuple[float, ...]          # γ, or ε for REPS
+    seeds: tuple[int, ...]
+    iterations: int
+    rollouts: int
+    algo_params: Mapping[str, object] = field(default_factory=dict)
+    init_mean: tuple[float, ...] = ()
+    init_std: tuple[float, ...] = ()
+    eval_rollouts: int = 20000
+    curve_samples: int = 2000
+
+    @property
+    def sweep(self) -> str:
+        return "epsilon" if self.algo == "reps" else "gamma"
+
+
+def _positive_int(value: object, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def _floats(value: object, name: str) -> tuple[float, ...]:
+    if not isinstance(value, list | tuple) or not value:
+        raise ValueError(f"{name} must be a non-empty list of numbers, got {value!r}")
+    out = []
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+            raise ValueError(f"{name} must hold finite numbers, got {v!r}")
+        out.append(float(v))
+    return tuple(out)
+
+
+def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
+                         values: Sequence[float] | None = None, seeds: int | None = None,
+                         first_seed: int = 0, iterations: int | None = None,
+                         rollouts: int | None = None) -> Settings:
+    """Merge the config's [train], [policy] and [algos.<algo>] tables with overrides."""
+    train = config.get("train", {})
+    policy = config.get("policy", {})
+    if not isinstance(train, Mapping) or not isinstance(policy, Mapping):
+        raise ValueError("[train] and [policy] must be tables")
+    algo = algo or train.get("algo", "rsnpg")
+    if algo not in algos.ALGORITHMS:
+        raise ValueError(f"unknown algorithm {algo!r}; choose from {sorted(algos.ALGORITHMS)}")
+    params = dict(config.get("algos", {}).get(algo, {}))
+    epsilons = params.pop("epsilons", None)
+    if algo == "reps":
+        vals = _floats(values if values is not None else epsilons, "reps epsilons")
+        if any(v <= 0.0 for v in vals):
+            raise ValueError(f"reps epsilons must be > 0, got {list(vals)}")
+    elif algo in NEUTRAL_ALGOS:
+        if values is not None and any(v != 0.0 for v in values):
+            raise ValueError(f"{algo} is risk-neutral and takes no γ (only γ = 0)")
+        vals = (0.0,)
+    else:
+        vals = _floats(values if values is not None else train.get("gammas", [0.0]), "gammas")
+    n_seeds = _positive_int(seeds if seeds is not None else train.get("seeds", 5), "seeds")
+    mean = _floats(policy.get("init_mean"), "[policy] init_mean")
+    std = _floats(policy.get("init_std"), "[policy] init_std")
+    if len(mean) != dim or len(std) != dim:
+        raise ValueError(f"[policy] init_mean and init_std must have {dim} entries, "
+                         f"got {len(mean)} and {len(std)}")
+    if any(s <= 0.0 for s in std):
+        raise ValueError("[policy] init_std must be > 0")
+    return Settings(
+        algo=algo, values=vals, seeds=tuple(range(first_seed, first_seed + n_seeds)),
+        iterations=_positive_int(iterations if iterations is not None else train.get("iterations", 100),
+                                 "iterations"),
+        rollouts=_positive_int(rollouts if rollouts is not None else train.get("rollouts", 100), "rollouts"),
+        algo_params=params, init_mean=mean, init_std=std,
+        eval_rollouts=_positive_int(train.get("eval_rollouts", 20000), "[train] eval_rollouts"),
+        curve_samples=_positive_int(train.get("curve_samples", 2000), "[train] curve_samples"),
+    )
+
+
+def make_updater(settings: Settings, value: float) -> algos.PolicyUpdater:
+    """The updater for one sweep value: γ for rspg/rsnpg/rsppo, ε for reps."""
+    params = dict(settings.algo_params)
+    if settings.algo in RISK_ALGOS:
+        params["gamma"] = value
+    elif settings.algo == "reps":
+        params["epsilon"] = value
+    return algos.make(settings.algo, **params)
+
+
+def iterations_to_converge(curve: Sequence[float], tol: float = CONVERGE_TOL) -> int:
+    """First iteration after which the smoothed curve stays within tol·|improvement| of its end.
+
+    The curve (J_γ per iteration) is smoothed by a centred moving average over
+    max(3, n/20) iterations; "final" is the mean of its last 10 %. A curve that never moved
+    counts as converged at 0.
+    """
+    c = np.asarray(curve, dtype=float)
+    n = c.size
+    if n == 0:
+        return 0
+    w = max(3, n // 20)
+    kernel = np.ones(w) / w
+    padded = np.concatenate([np.full(w // 2, c[0]), c, np.full(w - 1 - w // 2, c[-1])])
+    smooth = np.convolve(padded, kernel, mode="valid")
+    final = float(np.mean(smooth[-max(1, n // 10):]))
+    band = tol * abs(smooth[0] - final)
+    outside = np.flatnonzero(np.abs(smooth - final) > band)
+    return 0 if outside.size == 0 else int(outside[-1] + 1)
+
+
+def _curve_gamma(settings: Settings, value: float) -> float:
+    """γ of the learning curve: the run's own γ, 0 (expected return) for reps/vpg/cmaes."""
+    return value if settings.algo in RISK_ALGOS else 0.0
+
+
+def _seeds(seed: int) -> tuple[np.random.Generator, int, np.random.Generator]:
+    """(training rng, curve seed, evaluation rng): independent streams of one seed."""
+    train, curve, evaluate = np.random.SeedSequence(seed).spawn(3)
+    return (np.random.default_rng(train), int(curve.generate_state(1)[0]),
+            np.random.default_rng(evaluate))
+
+
+def train_one(task: PortfolioTask | ToyBadmintonTask, settings: Settings, value: float, seed: int,
+              on_iteration: Callable[[], None] | None = None) -> dict:
+    """Train one policy; returns {"policy", "curve", "gamma_equiv"} (curve = J_γ per iteration).
+
+    The curve evaluates each iterate's policy on a fixed set of standard normals and task
+    noise (the same every iteration), so it is smooth and shows learning, not sampling noise.
+    """
+    rng, curve_seed, _ = _seeds(seed)
+    updater = make_updater(settings, value)
+    policy = GaussianPolicy(np.array(settings.init_mean), std=np.array(settings.init_std))
+    z = np.random.default_rng(curve_seed).standard_normal((settings.curve_samples, task.dim))
+    g_curve = _curve_gamma(settings, value)
+
+    def curve_value(p: GaussianPolicy) -> float:
+        thetas = p.mean + z @ p.chol.T
+        return entropic_risk(task.returns(thetas, np.random.default_rng(curve_seed + 1)), g_curve)
+
+    curve = []
+    gamma_equiv = []
+    for _ in range(settings.iterations):
+        thetas = policy.sample(settings.rollouts, rng)
+        policy, info = updater.update(policy, thetas, task.returns(thetas, rng))
+        curve.append(curve_value(policy))
+        if "gamma_equiv" in info:
+            gamma_equiv.append(float(info["gamma_equiv"]))
+        if on_iteration is not None:
+            on_iteration()
+    return {"policy": policy, "curve": curve, "gamma_equiv": gamma_equiv}
+
+
+def _evaluate_portfolio(task: PortfolioTask, policy: GaussianPolicy, gamma: float) -> dict:
+    """Exact mean/std of the learned portfolio x = softmax(μ_θ) and its J_γ = μ − γσ²/2."""
+    x = task.weights(policy.mean)
+    mean, var = task.analytic(x)
+    return {"mean_return": float(mean), "std_return": float(np.sqrt(var)),
+            "J_gamma": float(mean - 0.5 * gamma * var), "weights": x.tolist()}
+
+
+def _evaluate_toy(task: ToyBadmintonTask, policy: GaussianPolicy, gamma: float,
+                  n: int, rng: np.random.Generator) -> tuple[dict, np.ndarray]:
+    """n noisy launches of the learned shot u = μ_u: landing statistics and speed."""
+    v0 = task.velocities(np.repeat(policy.mean[None, :], n, axis=0), rng)
+    landing = task.landing_x(v0)
+    rewards = -task.cost(landing)
+    row = {
+        "mean_landing_x": float(np.mean(landing)),
+        "median_landing_x": float(np.median(landing)),
+        "std_landing_x": float(np.std(landing)),
+        "x_des": task.x_des,
+        "mean_speed": float(np.mean(np.hypot(v0[:, 0], v0[:, 1]))),
+        "commanded_speed": float(np.hypot(*policy.mean)),
+        "mean_abs_error": float(np.mean(-rewards)),
+        "J_gamma": entropic_risk(rewards, gamma),
+    }
+    return row, landing
+
+
+def run_experiment(experiment: str, settings: Settings, config: Mapping,
+                   progress: bool = False) -> tuple[dict, dict]:
+    """Run the sweep; returns (summary dict as written to summary.json, plot data).
+
+    Plot data maps each sweep value to its landing samples (toy badminton, pooled over
+    seeds) and holds the learning curves; it is not written to JSON.
+    """
+    task = TASKS[experiment].from_config(config)
+    total = len(settings.values) * len(settings.seeds) * settings.iterations
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=total, desc=f"{experiment} {settings.algo}", unit="it", file=sys.stderr,
+                   dynamic_ncols=True)
+    rows = []
+    landings: dict[float, list[np.ndarray]] = {}
+    try:
+        for value in settings.values:
+            for seed in settings.seeds:
+                if bar is not None:
+                    bar.set_postfix_str(f"{settings.sweep}={value:g} seed={seed}")
+                run = train_one(task, settings, value, seed, bar.update if bar is not None else None)
+                policy = run["policy"]
+                gamma = value if settings.algo in RISK_ALGOS else 0.0
+                if settings.algo == "reps":
+                    tail = run["gamma_equiv"][-max(1, settings.iterations // 10):]
+                    gamma = float(np.mean(tail))
+                row: dict = {"gamma": gamma, "seed": seed}
+                if settings.algo == "reps":
+                    row["epsilon"] = value
+                if isinstance(task, PortfolioTask):
+                    row.update(_evaluate_portfolio(task, policy, gamma))
+                else:
+                    ev, landing = _evaluate_toy(task, policy, gamma, settings.eval_rollouts,
+                                                _seeds(seed)[2])
+                    row.update(ev)
+                    landings.setdefault(value, []).append(landing[: max(1, 20000 // len(settings.seeds))])
+                row.update({
+                    "iterations_to_converge": iterations_to_converge(run["curve"]),
+                    "final_curve_J": run["curve"][-1],
+                    "policy_mean": policy.mean.tolist(),
+                    "policy_std": policy.std.tolist(),
+                    "learning_curve": [float(c) for c in run["curve"]],
+                })
+                rows.append(row)
+    finally:
+        if bar is not None:
+            bar.close()
+    summary = {
+        "task": experiment,
+        "algo": settings.algo,
+        "sweep": settings.sweep,
+        "settings": {"values": list(settings.values), "seeds": list(settings.seeds),
+                     "iterations": settings.iterations, "rollouts": settings.rollouts,
+                     "algo_params": dict(settings.algo_params),
+                     "eval_rollouts": settings.eval_rollouts},
+        "rows": rows,
+    }
+    summary["aggregate"] = aggregate(rows, settings.sweep)
+    plot_data = {"landings": {k: np.concatenate(v) for k, v in landings.items()},
+                 "task": task}
+    return summary, plot_data
+
+
+_AGG_SKIP = ("seed", "learning_curve", "policy_mean", "policy_std", "x_des")
+
+
+def aggregate(rows: Sequence[Mapping], key: str = "gamma") -> list[dict]:
+    """Per sweep value: mean and std over seeds of every numeric field (lists element-wise).
+
+    Returns [{key: value, "n": seeds, "<field>": mean, "<field>_sd": std, ...}] sorted by key.
+    """
+    groups: dict[float, list[Mapping]] = {}
+    for r in rows:
+        groups.setdefault(float(r[key]), []).append(r)
+    out = []
+    for value in sorted(groups):
+        group = groups[value]
+        agg: dict = {key: value, "n": len(group)}
+        for name in group[0]:
+            if name == key or name in _AGG_SKIP:
+                continue
+            vals = np.array([r[name] for r in group], dtype=float)
+            agg[name] = np.mean(vals, axis=0).tolist()
+            agg[name + "_sd"] = np.std(vals, axis=0).tolist()
+        if "x_des" in group[0]:
+            agg["x_des"] = group[0]["x_des"]
+        out.append(agg)
+    return out
+
+
+# ---- reports ---------------------------------------------------------------------------
+
+_MD_COLUMNS = {
+    "portfolio": [("mean_return", "mean return", 4), ("std_return", "std return", 4),
+                  ("J_gamma", "J_γ", 4), ("iterations_to_converge", "iters to conv.", 0)],
+    "toy-badminton": [("mean_landing_x", "mean landing x [m]", 3), ("mean_speed", "mean speed [m/s]", 3),
+                      ("mean_abs_error", "mean abs error [m]", 3), ("std_landing_x", "landing std [m]", 3),
+                      ("iterations_to_converge", "iters to conv.", 0)],
+}
+
+
+def summary_markdown(summary: Mapping) -> str:
+    """The aggregated table as Markdown (mean ± std over seeds)."""
+    key = summary["sweep"]
+    cols = list(_MD_COLUMNS[summary["task"]])
+    lines = [f"# {summary['task']} with {summary['algo']}", ""]
+    s = summary["settings"]
+    lines.append(f"{len(s['seeds'])} seeds, {s['iterations']} iterations × {s['rollouts']} rollouts; "
+                 "mean ± std over seeds.")
+    if summary["task"] == "toy-badminton" and summary["rows"]:
+        lines.append(f"x_des = {summary['rows'][0]['x_des']:g} m.")
+    lines.append("")
+    head = [key] + (["γ (equiv.)"] if key == "epsilon" else []) + [c[1] for c in cols]
+    if summary["task"] == "portfolio":
+        head.append("weights")
+    lines.append("| " + " | ".join(head) + " |")
+    lines.append("|" + "---|" * len(head))
+    for agg in summary["aggregate"]:
+        cells = [f"{agg[key]:g}"]
+        if key == "epsilon":
+            cells.append(f"{agg['gamma']:.3g}")
+        for name, _, digits in cols:
+            cells.append(f"{agg[name]:.{digits}f} ± {agg[name + '_sd']:.{digits}f}")
+        if summary["task"] == "portfolio":
+            cells.append(" ".join(f"{w:.2f}" for w in agg["weights"]))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _gamma_axis(ax: object, key: str) -> None:
+    if key == "gamma":
+        ax.set_xscale("symlog", linthresh=1.0)
+        ax.set_xlabel("γ  (> 0 risk-averse, < 0 risk-seeking)")
+    else:
+        ax.set_xscale("log")
+        ax.set_xlabel("REPS KL bound ε")
+
+
+def _plot_curves(summary: Mapping, path: Path) -> None:
+    import matplotlib.pyplot as plt
+    key = summary["sweep"]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    cmap = plt.get_cmap("coolwarm")
+    values = [a[key] for a in summary["aggregate"]]
+    for i, value in enumerate(values):
+        curves = np.array([r["learning_curve"] for r in summary["rows"] if float(r[key]) == value])
+        color = cmap(i / max(1, len(values) - 1))
+        ax.plot(np.arange(1, curves.shape[1] + 1), curves.mean(axis=0), color=color, label=f"{key} = {value:g}")
+        ax.fill_between(np.arange(1, curves.shape[1] + 1), curves.min(axis=0), curves.max(axis=0),
+                        color=color, alpha=0.15)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("J_γ of the policy (γ of the run; mean return for REPS)")
+    ax.set_title(f"{summary['task']}: learning curves (mean, band = range over seeds)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_portfolio(summary: Mapping, task: PortfolioTask, out: Path) -> list[str]:
+    import matplotlib.pyplot as plt
+    key = summary["sweep"]
+    aggs = summary["aggregate"]
+    cmap = plt.get_cmap("coolwarm")
+    fig, ax = plt.subplots(figsize=(7, 5))
+    grid = np.concatenate([[0.0], np.geomspace(0.3, 1000.0, 60)])
+    frontier = np.array([task.analytic(task.optimal_weights(g)) for g in grid])
+    ax.plot(np.sqrt(frontier[:, 1]), frontier[:, 0], "k-", lw=1, label="optimum of μ − γσ²/2, γ ≥ 0")
+    sd = np.sqrt(np.diag(task.asset_cov))
+    ax.scatter(sd, task.asset_mean, marker="s", color="grey", label="single assets")
+    for name, s, m in zip(task.names, sd, task.asset_mean):
+        ax.annotate(name, (s, m), textcoords="offset points", xytext=(4, -10), fontsize=7)
+    for i, agg in enumerate(aggs):
+        color = cmap(i / max(1, len(aggs) - 1))
+        rows = [r for r in summary["rows"] if float(r[key]) == agg[key]]
+        ax.scatter([r["std_return"] for r in rows], [r["mean_return"] for r in rows], color=color, s=12, alpha=0.5)
+        ax.scatter([agg["std_return"]], [agg["mean_return"]], color=color, s=60, edgecolor="k",
+                   label=f"{key} = {agg[key]:g}")
+    ax.set_xlabel("std of portfolio return")
+    ax.set_ylabel("mean portfolio return")
+    ax.set_title("Learned portfolios (small: seeds, large: mean over seeds)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "frontier.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    w = np.array([a["weights"] for a in aggs])
+    labels = [f"{a[key]:g}" for a in aggs]
+    bottom = np.zeros(len(aggs))
+    colors = plt.get_cmap("viridis")(np.linspace(0, 1, task.dim))
+    for j in range(task.dim):
+        ax.bar(labels, w[:, j], bottom=bottom, color=colors[j], label=task.names[j])
+        bottom += w[:, j]
+    ax.set_xlabel(key)
+    ax.set_ylabel("portfolio weight (mean over seeds)")
+    ax.set_title("Portfolio weights per sweep value")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(out / "weights.png", dpi=110)
+    plt.close(fig)
+    return ["frontier.png", "weights.png"]
+
+
+def _plot_toy(summary: Mapping, landings: Mapping[float, np.ndarray], out: Path) -> list[str]:
+    import matplotlib.pyplot as plt
+    key = summary["sweep"]
+    aggs = summary["aggregate"]
+    x_des = summary["rows"][0]["x_des"]
+    cmap = plt.get_cmap("coolwarm")
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for i, (value, samples) in enumerate(sorted(landings.items())):
+        ax1.hist(samples, bins=80, range=(x_des - 4.0, x_des + 4.0), histtype="step", density=True,
+                 color=cmap(i / max(1, len(landings) - 1)), label=f"{key} = {value:g}")
+    ax1.axvline(x_des, color="k", ls="--", label="x_des")
+    ax1.set_xlabel("landing x1 [m]")
+    ax1.set_ylabel("density (learned shot, pooled over seeds)")
+    ax1.set_title("Landing distributions")
+    ax1.legend(fontsize=7)
+    vals = np.array([a[key] for a in aggs])
+    ax2.errorbar(vals, [a["mean_landing_x"] for a in aggs], yerr=[a["mean_landing_x_sd"] for a in aggs],
+                 fmt="o-", capsize=3, label="mean landing x (± std over seeds)")
+    ax2.plot(vals, [a["median_landing_x"] for a in aggs], "s:", ms=4, label="median landing x")
+    ax2.axhline(x_des, color="k", ls="--", label="x_des")
+    _gamma_axis(ax2, key)
+    ax2.set_ylabel("landing x [m]")
+    ax2.set_title("Mean landing point vs risk sensitivity")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "landing.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    ax.errorbar(vals, [a["mean_speed"] for a in aggs], yerr=[a["mean_speed_sd"] for a in aggs],
+                fmt="o-", capsize=3)
+    _gamma_axis(ax, key)
+    ax.set_ylabel("mean launch speed |v0| [m/s]")
+    ax.set_title("Launch speed vs risk sensitivity")
+    fig.tight_layout()
+    fig.savefig(out / "speed.png", dpi=110)
+    plt.close(fig)
+    return ["landing.png", "speed.png"]
+
+
+def write_outputs(summary: Mapping, plot_data: Mapping, out: str | Path, plots: bool = True) -> list[Path]:
+    """Write summary.json, summary.md and (optionally) the PNG plots into `out`."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    (out / "summary.md").write_text(summary_markdown(summary))
+    written = [out / "summary.json", out / "summary.md"]
+    if plots:
+        import matplotlib
+        matplotlib.use("Agg")
+        names = ["learning_curves.png"]
+        _plot_curves(summary, out / "learning_curves.png")
+        if summary["task"] == "portfolio":
+            names += _plot_portfolio(summary, plot_data["task"], out)
+        else:
+            names += _plot_toy(summary, plot_data["landings"], out)
+        written += [out / n for n in names]
+    return written
+
+
+# ---- command line ------------------------------------------------------------------------
+
+EXAMPLES = """examples:
+  learner experiment portfolio --out runs/portfolio
+  learner experiment portfolio --algo rspg --gammas -20,0,20 --seeds 10 --out runs/portfolio_rspg
+  learner experiment toy-badminton --out runs/toy
+  learner experiment toy-badminton --algo reps --epsilons 0.1,0.5,2 --out runs/toy_reps
+  learner experiment toy-badminton --gammas=-10,0,10 --iterations 50 --rollouts 300 --out runs/toy_quick
+"""
+
+
+def _float_list(text: str) -> list[float]:
+    try:
+        return [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of numbers, got {text!r}") from None
+
+
+def _run_cli(args: argparse.Namespace) -> int:
+    experiment = args.experiment
+    try:
+        if args.gammas is not None and args.algo == "reps":
+            raise ValueError("reps has no γ input (its γ_equiv = −1/η is chosen by the KL bound); "
+                             "sweep its KL bound with --epsilons")
+        if args.epsilons is not None and args.algo not in (None, "reps"):
+            raise ValueError("--epsilons is only for --algo reps")
+        config = load_config(experiment, args.config)
+        task_cls = TASKS[experiment]
+        task = task_cls.from_config(config)
+        algo = args.algo or ("reps" if args.epsilons is not None else None)
+        settings = settings_from_config(
+            config, task.dim, algo=algo, values=args.gammas if args.gammas is not None else args.epsilons,
+            seeds=args.seeds, first_seed=args.first_seed, iterations=args.iterations, rollouts=args.rollouts)
+        summary, plot_data = run_experiment(experiment, settings, config, progress=not args.quiet)
+    except ValueError as exc:
+        print(f"learner experiment {experiment}: error: {exc}", file=sys.stderr)
+        return 2
+    written = write_outputs(summary, plot_data, args.out, plots=not args.no_plots)
+    print(summary_markdown(summary))
+    print("wrote " + ", ".join(str(p) for p in written), file=sys.stderr)
+    return 0
+
+
+_DESCRIPTIONS = {
+    "portfolio": "Seed section III portfolio: a unit of capital over Gaussian assets, x = softmax(θ). "
+                 "Per γ: mean and std of the learned portfolio's return and its weights. "
+                 "Writes summary.json, summary.md, frontier.png, weights.png, learning_curves.png.",
+    "toy-badminton": "Seed section III 2-D toy badminton (eq. 6): choose the launch velocity u so that "
+                     "a noisy parabolic shot lands at x_des. Per γ: mean landing x, mean speed, mean "
+                     "|error|, iterations to converge. Writes summary.json, summary.md, landing.png, "
+                     "speed.png, learning_curves.png.",
+}
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register `experiment` with one sub-subcommand per task."""
+    p = subparsers.add_parser(
+        "experiment",
+        help="the seed paper's simulated experiments (portfolio, 2-D toy badminton) as γ sweeps",
+        description=__doc__,
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = p.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
+    for name in CONFIG_FILES:
+        e = sub.add_parser(name, help=_DESCRIPTIONS[name].split(". ")[0], description=_DESCRIPTIONS[name],
+                           epilog="examples:\n" + "\n".join(
+                               line for line in EXAMPLES.splitlines() if f" {name} " in line),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        e.add_argument("--algo", choices=sorted(algos.ALGORITHMS),
+                       help="policy-search algorithm (default: the config's [train] algo, rsnpg)")
+        e.add_argument("--gammas", type=_float_list, metavar="LIST",
+                       help="comma-separated γ values (default: the config's sweep; write --gammas=-5,0,5 "
+                            "when the list starts with a minus)")
+        e.add_argument("--epsilons", type=_float_list, metavar="LIST",
+                       help="comma-separated REPS KL bounds ε (reps only; its γ_equiv is reported)")
+        e.add_argument("--seeds", type=int, help="number of seeds per sweep value (default: config, 5)")
+        e.add_argument("--first-seed", dest="first_seed", type=int, default=0,
+                       help="first seed (seeds are FIRST..FIRST+N-1; default 0)")
+        e.add_argument("--iterations", type=int, help="policy updates per run (default: config)")
+        e.add_argument("--rollouts", type=int, help="rollouts per iteration (default: config)")
+        e.add_argument("--config", help=f"experiment TOML (default: config/experiments/{CONFIG_FILES[name]})")
+        e.add_argument("--out", required=True, help="output directory (summary.json, summary.md, PNGs)")
+        e.add_argument("--no-plots", dest="no_plots", action="store_true", help="skip the PNG plots")
+        e.add_argument("--quiet", action="store_true", help="no progress bar")
+        e.set_defaults(func=_run_cli)
+    return p
