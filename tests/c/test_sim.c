@@ -373,6 +373,66 @@ static void run_aimed(const wam_robot_params *r, const wam_tool_params *t, wam_t
     sim_destroy(w);
 }
 
+/* A racket swung at 30+ m/s through a nearly resting shuttle must hit it (no
+ * tunnelling in the full world: 30 m/s is 3 cm per 1 ms physics step, 7.5 mm
+ * per shuttle substep, the string bed is 13 cm in radius). */
+static void swing(const wam_robot_params *r, const wam_tool_params *t, const wam_task_params *k,
+                  const double q0[N], double tau1, double *t_cross, double c[3], double n[3],
+                  double *speed, sim_outcome_t *o, double v_after[3])
+{
+    sim_world *w = sim_create(r, t, k, CONTROL_DT, NULL, 0);
+    if (!w) { *t_cross = NAN; return; }
+    sim_reset(w, q0, 0);
+    double q[N], qd[N], tau[N], cp[3], np[3], pos[3];
+    for (int i = 0; i < 400; i++) {
+        sim_get_state(w, q, qd);
+        hold_torque(r, t, q0, q, qd, tau);
+        tau[0] = tau1;
+        sim_get_racket(w, cp, np);
+        sim_step(w, tau);
+        sim_get_state(w, q, qd);
+        if (q[0] >= 0.0 && isnan(*t_cross)) {
+            *t_cross = sim_time(w);
+            sim_get_racket(w, c, n);
+            *speed = 0;
+            for (int j = 0; j < 3; j++) *speed += ((c[j] - cp[j]) / CONTROL_DT) * n[j];
+            *speed = fabs(*speed);
+        }
+        if (q[0] > 0.6) break;
+    }
+    if (o) sim_outcome(w, o);
+    if (v_after) sim_get_shuttle(w, pos, v_after);
+    sim_destroy(w);
+}
+
+static void test_fast_swing(void)
+{
+    wam_robot_params r; wam_tool_params t; wam_task_params k;
+    load_all(&r, &t, &k);
+    /* Arm stretched out sideways-forward, face normal turned into the swing. */
+    const double q0[N] = { -1.2, 1.2, 0, 0.3, 0, 0, 1.5708 };
+    const double torques[2] = { 700.0, 2000.0 };   /* ~35 and ~60 m/s at the face */
+    for (int c_ = 0; c_ < 2; c_++) {
+        double tc = NAN, c[3], n[3], speed = 0;
+        swing(&r, &t, NULL, q0, torques[c_], &tc, c, n, &speed, NULL, NULL);
+        printf("fast swing: face crosses q1 = 0 at t = %.4f s with normal speed %.1f m/s\n", tc, speed);
+        CHECK(speed >= 30.0, "racket normal speed at the crossing %.1f m/s (want >= 30)", speed);
+        /* The shuttle is released just before, at the point the face centre
+         * passes: the swing is repeated exactly (deterministic world). */
+        wam_task_params kk = k;
+        for (int j = 0; j < 3; j++) kk.serve_position[j] = c[j];
+        kk.serve_speed = 1e-3;
+        kk.serve_speed_sigma = kk.serve_elevation_sigma = kk.serve_azimuth_sigma = 0;
+        kk.serve_launch_time = tc - 0.01;   /* falls ~0.5 mm before the face arrives */
+        double tc2 = NAN, c2[3], n2[3], speed2, v[3];
+        sim_outcome_t o;
+        swing(&r, &t, &kk, q0, torques[c_], &tc2, c2, n2, &speed2, &o, v);
+        CHECK(o.hit == 1, "%.0f m/s racket hits the resting shuttle", speed);
+        double vn = fabs(v[0] * n2[0] + v[1] * n2[1] + v[2] * n2[2]);
+        CHECK(vn > 1.3 * speed, "shuttle leaves at (1+e) x racket speed: %.1f vs racket %.1f m/s", vn, speed);
+    }
+}
+
 static void test_aimed_hit(void)
 {
     wam_robot_params r; wam_tool_params t; wam_task_params k;
@@ -485,6 +545,7 @@ int main(int argc, char **argv)
     test_fall_and_stops();
     test_friction();
     test_aimed_hit();
+    test_fast_swing();
     test_reproducible();
     test_files_and_worlds();
     return check_summary("test_sim");
