@@ -42,6 +42,8 @@ RT_OBJS   := $(patsubst %.c,$(BUILD)/obj/%.o,$(RT_SRCS)) $(patsubst %.cpp,$(BUIL
 RT_LIB_OBJS := $(filter-out $(BUILD)/obj/rt_ctrl/main.o,$(RT_OBJS))
 CTEST_SRCS := $(wildcard tests/c/test_*.c)
 CTESTS     := $(patsubst tests/c/%.c,$(BUILD)/tests/%,$(CTEST_SRCS))
+CBENCH_SRCS := $(wildcard bench/*.c)
+CBENCHES    := $(patsubst bench/%.c,$(BUILD)/bench/%,$(CBENCH_SRCS))
 
 .PHONY: all setup sysdeps venv build lcmgen ctest asan-test unit test run bench clean distclean
 all: build
@@ -99,6 +101,11 @@ $(BUILD)/tests/%: tests/c/%.c $(RT_LIB_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a
 	$(CC) $(REAL_CFLAGS) -c $< -o $@.o
 	$(CXX) $(REAL_LDFLAGS) -o $@ $@.o $(RT_LIB_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a $(LIBS)
 
+$(BUILD)/bench/%: bench/%.c $(RT_LIB_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a
+	@mkdir -p $(dir $@)
+	$(CC) $(REAL_CFLAGS) -c $< -o $@.o
+	$(CXX) $(REAL_LDFLAGS) -o $@ $@.o $(RT_LIB_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a $(LIBS)
+
 # ---- tests --------------------------------------------------------------------
 ctest: $(CTESTS)
 	@scripts/run_ctests.sh $(CTESTS)
@@ -116,8 +123,8 @@ test: setup build ctest asan-test
 run: setup build
 	scripts/run_default.sh
 
-bench: setup build
-	scripts/netns_run.sh bench/run.sh
+bench: setup build $(CBENCHES)
+	scripts/netns_run.sh bench/run.sh $(BUILD)
 
 clean:
 	rm -rf $(BUILD)
