@@ -2,11 +2,9 @@
  * contact) at the controller's rate, reported as simulated seconds per wall
  * second on one core.
  *
- * Build and run from the repository root:
- *   make build/libwamsim.a
- *   cc -std=c11 -D_GNU_SOURCE -O2 -Isim bench/bench_sim.c build/libwamsim.a \
- *      $(pkg-config --libs ode) -lpthread -lm -o build/bench_sim
- *   build/bench_sim [rollouts] [rate_hz] [rollout_s] [config_dir]
+ * Built by `make bench` (or `make build/bench/bench_sim`); run from the
+ * repository root:
+ *   build/bench/bench_sim [rollouts] [rate_hz] [rollout_s] [config_dir]
  */
 #include "sim.h"
 
