@@ -1,6 +1,6 @@
 /* bench_sim.c - simulator throughput: full rollouts (arm + serve + shuttle +
- * contact) at the controller's rate, reported as simulated seconds per wall
- * second on one core.
+ * contact) at the controller's rate on one core, reported as simulated
+ * seconds per CPU second and per wall second.
  *
  * Built by `make bench` (or `make build/bench/bench_sim`); run from the
  * repository root:
