@@ -2,6 +2,7 @@
 /* lcm_bridge.c - LCM receive/validate/queue, result/status/state publishing. */
 #include "lcm_bridge.h"
 
+#include <errno.h>
 #include <inttypes.h>
 #include <stdlib.h>
 #include <stdio.h>
@@ -257,7 +258,9 @@ int bridge_run(lcm_bridge *b, volatile sig_atomic_t *stop)
     while (!*stop) {
         int r = lcm_handle_timeout(b->lcm, 5);
         if (r < 0) {
-            fprintf(stderr, "rt_ctrl: lcm_handle_timeout failed\n");
+            if (*stop) break;             /* a signal interrupted the wait */
+            if (errno == EINTR) continue;
+            fprintf(stderr, "rt_ctrl: lcm_handle_timeout failed: %s\n", strerror(errno));
             return -1;
         }
         drain(b);

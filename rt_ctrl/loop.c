@@ -4,6 +4,7 @@
 #include "rt_setup.h"
 
 #include <errno.h>
+#include <signal.h>
 #include <string.h>
 #include <time.h>
 
@@ -159,8 +160,16 @@ static void *rt_main(void *arg)
 
 int rt_loop_start(rt_loop *rt, char *msg, size_t n)
 {
-    if (rt_thread_create(&rt->th, rt->fifo_prio, rt_main, rt, &rt->is_fifo, msg, n) != 0)
-        return -1;
+    /* The RT thread inherits a mask without SIGINT/SIGTERM: signals go to the
+     * non-RT thread, whose handler sets the stop flag. */
+    sigset_t block, old;
+    sigemptyset(&block);
+    sigaddset(&block, SIGINT);
+    sigaddset(&block, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &block, &old);
+    int r = rt_thread_create(&rt->th, rt->fifo_prio, rt_main, rt, &rt->is_fifo, msg, n);
+    pthread_sigmask(SIG_SETMASK, &old, NULL);
+    if (r != 0) return -1;
     rt->started = 1;
     return 0;
 }
