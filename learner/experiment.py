@@ -504,7 +504,7 @@ def write_outputs(summary: Mapping, plot_data: Mapping, out: str | Path, plots: 
 
 EXAMPLES = """examples:
   learner experiment portfolio --out runs/portfolio
-  learner experiment portfolio --algo rspg --gammas -20,0,20 --seeds 10 --out runs/portfolio_rspg
+  learner experiment portfolio --algo rspg --gammas=-20,0,20 --seeds 10 --out runs/portfolio_rspg
   learner experiment toy-badminton --out runs/toy
   learner experiment toy-badminton --algo reps --epsilons 0.1,0.5,2 --out runs/toy_reps
   learner experiment toy-badminton --gammas=-10,0,10 --iterations 50 --rollouts 300 --out runs/toy_quick
@@ -543,6 +543,10 @@ def _run_cli(args: argparse.Namespace) -> int:
     return 0
 
 
+_HELP = {
+    "portfolio": "γ sweep on the Gaussian-asset portfolio",
+    "toy-badminton": "γ sweep on the 2-D toy badminton shot",
+}
 _DESCRIPTIONS = {
     "portfolio": "Seed section III portfolio: a unit of capital over Gaussian assets, x = softmax(θ). "
                  "Per γ: mean and std of the learned portfolio's return and its weights. "
@@ -565,7 +569,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     sub = p.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
     for name in CONFIG_FILES:
-        e = sub.add_parser(name, help=_DESCRIPTIONS[name].split(". ")[0], description=_DESCRIPTIONS[name],
+        e = sub.add_parser(name, help=_HELP[name], description=_DESCRIPTIONS[name],
                            epilog="examples:\n" + "\n".join(
                                line for line in EXAMPLES.splitlines() if f" {name} " in line),
                            formatter_class=argparse.RawDescriptionHelpFormatter)
