@@ -42,6 +42,8 @@ RT_OBJS   := $(patsubst %.c,$(BUILD)/obj/%.o,$(RT_SRCS)) $(patsubst %.cpp,$(BUIL
 RT_LIB_OBJS := $(filter-out $(BUILD)/obj/rt_ctrl/main.o,$(RT_OBJS))
 CTEST_SRCS := $(wildcard tests/c/test_*.c)
 CTESTS     := $(patsubst tests/c/%.c,$(BUILD)/tests/%,$(CTEST_SRCS))
+TOOL_SRCS  := $(wildcard tests/tools/*.c)
+TOOLS      := $(patsubst tests/tools/%.c,$(BUILD)/tools/%,$(TOOL_SRCS))
 CBENCH_SRCS := $(wildcard bench/*.c)
 CBENCHES    := $(patsubst bench/%.c,$(BUILD)/bench/%,$(CBENCH_SRCS))
 
@@ -60,7 +62,7 @@ $(VENV)/.stamp: pyproject.toml
 	@touch $@
 
 # ---- build ------------------------------------------------------------------
-build: $(BUILD)/rt_ctrl $(BUILD)/libwamsim.so $(LCM_PY_STAMP)
+build: $(BUILD)/rt_ctrl $(BUILD)/libwamsim.so $(LCM_PY_STAMP) $(TOOLS)
 lcmgen: $(LCM_C) $(LCM_PY_STAMP)
 
 $(BUILD)/lcmgen/wamlcm_%.c $(BUILD)/lcmgen/wamlcm_%.h: lcmtypes/%.lcm
@@ -97,6 +99,11 @@ $(BUILD)/rt_ctrl: $(RT_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a
 	$(CXX) $(REAL_LDFLAGS) -o $@ $^ $(LIBS)
 
 $(BUILD)/tests/%: tests/c/%.c $(RT_LIB_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a
+	@mkdir -p $(dir $@)
+	$(CC) $(REAL_CFLAGS) -c $< -o $@.o
+	$(CXX) $(REAL_LDFLAGS) -o $@ $@.o $(RT_LIB_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a $(LIBS)
+
+$(BUILD)/tools/%: tests/tools/%.c $(RT_LIB_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a
 	@mkdir -p $(dir $@)
 	$(CC) $(REAL_CFLAGS) -c $< -o $@.o
 	$(CXX) $(REAL_LDFLAGS) -o $@ $@.o $(RT_LIB_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a $(LIBS)
