@@ -256,9 +256,9 @@ def impact(v_in: np.ndarray, v_racket: np.ndarray, normal: np.ndarray, restituti
     return v_racket - restitution * rn * n + tangential_keep * rt
 
 
-def landing(p: np.ndarray, v: np.ndarray, court: dict, shuttle: dict, t_max: float = 5.0) -> dict:
+def landing(p: np.ndarray, v: np.ndarray, court: dict, shuttle: dict, t_max: float = 3.0) -> dict:
     """Predict the outcome of a shuttle at p with velocity v heading for the opponent's side."""
-    t, P, V = fly(p, v, t_max, float(shuttle["aero_length"]), float(shuttle["gravity"]), dt=1e-3)
+    t, P, V = fly(p, v, t_max, float(shuttle["aero_length"]), float(shuttle["gravity"]), dt=2e-3)
     _, pn, _ = flight_until(t, P, V, 0, float(court["net_x"]))
     _, pl, _ = flight_until(t, P, V, 2, 0.0)
     clearance = float(pn[2] - court["net_height"]) if np.isfinite(pn[0]) else float("-inf")
@@ -444,7 +444,7 @@ def _launch_for_landing(p: np.ndarray, x_des: float, elevation: float, task: Tas
         return float(landing(p, v, court, sh)["landing"][0])
 
     lo, hi = 3.0, 40.0
-    for _ in range(40):  # bisection: range grows monotonically with speed
+    for _ in range(24):  # bisection: range grows monotonically with speed
         mid = 0.5 * (lo + hi)
         if land_x(mid) < x_des:
             lo = mid
@@ -457,13 +457,14 @@ def _launch_for_landing(p: np.ndarray, x_des: float, elevation: float, task: Tas
 def _ik(robot: Robot, p: np.ndarray, n: np.ndarray, q0: np.ndarray, q_pref: np.ndarray, w_pref: float) -> np.ndarray:
     """Joint pose placing the string-bed centre at p with face normal n, near q_pref."""
 
-    def resid(q: np.ndarray) -> np.ndarray:
+    def resid(q: np.ndarray, w: float) -> np.ndarray:
         c, nn = robot.racket_pose(q)
-        return np.concatenate([(c - p) * 10.0, (nn - n) * 3.0, w_pref * (q - q_pref)])
+        return np.concatenate([(c - p) * 10.0, (nn - n) * 3.0, w * (q - q_pref)])
 
     lo, hi = robot.soft_min + 0.2, robot.soft_max - 0.2
-    sol = least_squares(resid, np.clip(q0, lo, hi), bounds=(lo, hi))
-    return sol.x
+    sol = least_squares(resid, np.clip(q0, lo, hi), bounds=(lo, hi), args=(w_pref,))
+    # The posture term only picks the redundant directions: polish the pose without it.
+    return least_squares(resid, sol.x, bounds=(lo, hi), args=(1e-4,)).x
 
 
 def _joint_velocity(
