@@ -328,7 +328,9 @@ def train(args: argparse.Namespace) -> int:
             R = batch_returns(rewards, status, s.reject_penalty)
             new_policy, diag = updater.update(policy, thetas, R)
             st = _stats(rows, s.gamma, s.reject_penalty)
-            st.update({k: float(v) for k, v in diag.items() if isinstance(v, (int, float, np.floating))})
+            st.update({f"algo_{k}" if k == "J_gamma" else k: float(v) for k, v in diag.items()
+                       if isinstance(v, (int, float, np.floating))})
+            st["J_gamma"] = st["J_gamma_batch"]  # at the run's γ, whatever the updater uses
             st["mean_std"] = float(np.mean(policy.std))
             store.add_iteration(it, st)
             policy = new_policy

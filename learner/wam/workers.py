@@ -246,13 +246,14 @@ class WorkerPool:
         return ids
 
     def attach(self, k: int, wait_s: float | None = None) -> list[str]:
-        """Use k controllers already running, found by heartbeat (not in fault mode)."""
+        """Use k controllers already running, found by heartbeat (a sim controller in fault
+        mode counts: its next rollout resets the plant; a latched hardware fault does not)."""
         end = time.monotonic() + (self.startup_timeout if wait_s is None else wait_s)
         while True:
             self.poll(0.1)
             now = time.monotonic()
             live = sorted(i for i, (t, m) in self.seen.items()
-                          if now - t < self.heartbeat_timeout and m.mode != S.MODE_FAULT)
+                          if now - t < self.heartbeat_timeout and (m.mode != S.MODE_FAULT or m.backend == "sim"))
             if len(live) >= k:
                 for i in live[:k]:
                     t, m = self.seen[i]
