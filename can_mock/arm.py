@@ -10,6 +10,8 @@ The step is taken when the cycle's torque frames are complete (group 1 and
 group 2 both seen), or, when no torque flows, at the next GET P before
 the pucks reply. A cycle starts at each GET P to group 4 (or to a group the
 pucks are in). Torques: puck current -> motor N·m (/IPNM) -> joint N·m (j2mp^T).
+While no puck is in MODE 2 the arm is braked: it rests where it is (the real
+pucks short the motor phases in MODE 0; the arm does not fall).
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ class MockArm:
                                             heartbeat_timeout=self.heartbeat_timeout,
                                             heartbeat_cycles=self.heartbeat_cycles)
         self._stepped = True      # nothing to step before the first cycle
+        self._braked = False
         self._torque_groups: set[int] = set()
         self._sync_encoders()
         if not self.zeroed:       # power-on counts: 0 wherever the arm is
@@ -79,7 +82,15 @@ class MockArm:
         return self.robot.joint_torques([p.applied_current() for p in self.pucks])
 
     def _step(self) -> None:
-        self.plant.step(self.applied_torques())
+        if any(p.mode == pr.MODE_TORQUE for p in self.pucks):
+            self._braked = False
+            self.plant.step(self.applied_torques())
+        elif not self._braked:
+            # MODE 0 ties the motor phases (resistive braking): the mock holds the
+            # arm where it is, at rest, until a puck takes torque again.
+            q, _ = self.plant.state()
+            self.plant.reset(q, 0)
+            self._braked = True
         self.stats.steps += 1
         self._stepped = True
         self._sync_encoders()

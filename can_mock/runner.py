@@ -50,6 +50,8 @@ class Runner:
         self._threads: list[threading.Thread] = []
         self.log = log or (lambda s: None)
         self.send_errors = 0
+        #: per GET P: seconds from its receipt to the last frame the mock sent for it
+        self.reply_latency: list[float] = []
 
     # -- control channel ---------------------------------------------------------
     def command(self, line: str, timeout: float = 10.0) -> str:
@@ -133,7 +135,10 @@ class Runner:
             msg = self.bus.recv(timeout=self.tick_interval)
             now = time.monotonic()
             if msg is not None:
-                self._send(self.arm.handle(to_frame(msg), now))
+                frame = to_frame(msg)
+                self._send(self.arm.handle(frame, now))
+                if frame.can_id == 0x404 and frame.data == b"\x30":
+                    self.reply_latency.append(time.monotonic() - now)
             if now >= next_tick:
                 self._send(self.arm.tick(now))
                 next_tick = now + self.tick_interval

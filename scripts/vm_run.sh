@@ -10,11 +10,19 @@
 #   ip link set lo up; ip route add 224.0.0.0/4 dev lo     (LCM udpm on loopback)
 # CMD runs in the repository root with the venv's bin/ first on PATH.
 #
+# Python over 9p is very slow under TCG (every stat and page fault is a round
+# trip: `python -c pass` takes seconds). So the venv's interpreter prefix and
+# site-packages (minus big packages the tests do not import) are copied once
+# into an ext4 image (cached next to the kernel, rebuilt when the venv changes),
+# attached as a virtio disk and bind-mounted over the same paths in the
+# guest: same paths, local block I/O. -P turns this off.
+#
 # Usage: scripts/vm_run.sh [-o OUT] [-t SECONDS] [-v] -- CMD [ARGS...]
 #   -o OUT   results folder (default: a new mktemp -d); the guest writes
 #            OUT/guest.log (stdout+stderr of CMD) and OUT/rc (its exit code)
 #   -t SEC   timeout for the whole VM (default 300)
 #   -v       show the guest console (vng --verbose)
+#   -P       do not use the Python image (plain 9p)
 # Exit status: CMD's exit status, or 124 on timeout, 125 if the guest never
 # reported (boot failure; see OUT/vng.log).
 # Environment: WAM_VM_CACHE (kernel cache, default build/vm), VENV (default .venv).
@@ -28,11 +36,13 @@ ROOT=$(cd "$(dirname "$0")/.." && pwd)
 OUT=""
 TMO=300
 VERBOSE=()
-while getopts "o:t:vh" opt; do
+PYIMG=1
+while getopts "o:t:vPh" opt; do
   case $opt in
     o) OUT=$OPTARG ;;
     t) TMO=$OPTARG ;;
     v) VERBOSE=(--verbose) ;;
+    P) PYIMG=0 ;;
     h) sed -n '2,25p' "$0"; exit 0 ;;
     *) exit 2 ;;
   esac
@@ -78,6 +88,40 @@ if [ ! -f "$KROOT/lib/modules/$kver/modules.dep" ]; then
   depmod -b "$KROOT" "$kver"
 fi
 
+# ---- Python image -----------------------------------------------------------
+DISK=()
+MOUNTS=""
+if [ $PYIMG = 1 ] && command -v mke2fs >/dev/null; then
+  read -r PYPREFIX PYSITE < <("$VENV/bin/python" -c 'import sys, sysconfig; print(sys.base_prefix, sysconfig.get_paths()["purelib"])')
+  IMG=$CACHE/python.img
+  KEY=$(printf '%s %s\n' "$PYPREFIX" "$PYSITE"; "$VENV/bin/python" -m pip freeze 2>/dev/null | md5sum)
+  if [ ! -s "$IMG" ] || [ "$(cat "$IMG.key" 2>/dev/null)" != "$KEY" ]; then
+    echo "vm_run: building the guest Python image (once per venv change)" >&2
+    STAGE=$(mktemp -d "$CACHE/stage.XXXXXX")
+    mkdir -p "$STAGE/prefix" "$STAGE/site"
+    ver=$("$VENV/bin/python" -c 'import sys; print(f"python{sys.version_info[0]}.{sys.version_info[1]}")')
+    (cd "$PYPREFIX" && tar cf - --exclude="lib/$ver/test" --exclude="lib/$ver/site-packages" \
+        --exclude="lib/$ver/config-*" --exclude="lib/$ver/idlelib" --exclude="lib/$ver/tkinter" \
+        --exclude="lib/$ver/turtledemo" --exclude="lib/$ver/ensurepip" --exclude="lib/$ver/lib2to3" \
+        --exclude='*.a' --exclude='__pycache__/*.opt-*.pyc' bin lib) | tar xf - -C "$STAGE/prefix"
+    for so in "$STAGE"/prefix/lib/libpython*.so*; do
+      [ -L "$so" ] || strip --strip-debug "$so" 2>/dev/null || true
+    done
+    (cd "$PYSITE" && tar cf - --exclude='scipy' --exclude='scipy.libs' --exclude='matplotlib' \
+        --exclude='mpl_toolkits' --exclude='fontTools' --exclude='PIL' --exclude='pillow.libs' \
+        --exclude='pip' --exclude='contourpy' --exclude='kiwisolver' --exclude='nlopt*' .) | tar xf - -C "$STAGE/site"
+    size=$(( $(du -sm "$STAGE" | cut -f1) * 13 / 10 + 32 ))
+    rm -f "$IMG"
+    mke2fs -q -t ext4 -O ^has_journal -L wampy -d "$STAGE" "$IMG" "${size}M"
+    rm -rf "$STAGE"
+    echo "$KEY" > "$IMG.key"
+  fi
+  DISK=(--disk "$IMG")
+  MOUNTS=$(printf 'modprobe -q virtio_blk; modprobe -q ext4\n'
+           printf 'mkdir -p /tmp/wampy; for i in $(seq 50); do [ -b /dev/vda ] && break; sleep 0.1; done\n'
+           printf 'if mount -o ro /dev/vda /tmp/wampy; then mount --bind /tmp/wampy/prefix %q && mount --bind /tmp/wampy/site %q; else echo "vm_run: python image not mounted, using 9p"; fi\n' "$PYPREFIX" "$PYSITE")
+fi
+
 # ---- guest script ----------------------------------------------------------
 rm -f "$OUT/rc" "$OUT/guest.log"
 GUEST=$OUT/guest.sh
@@ -87,6 +131,7 @@ GUEST=$OUT/guest.sh
   echo 'rc=0'
   echo 'modprobe vcan && ip link add dev vcan0 type vcan && ip link set up vcan0 || rc=126'
   echo 'ip link set lo up; ip route add 224.0.0.0/4 dev lo || true'
+  echo "$MOUNTS"
   echo "export PATH=\"$VENV/bin:\$PATH\" PYTHONDONTWRITEBYTECODE=1 WAM_IN_VM=1 WAM_IN_NETNS=1"
   echo 'export LCM_DEFAULT_URL="udpm://239.255.76.67:7667?ttl=0"'
   echo "export HOME=/tmp WAM_VM_OUT=\"$OUT\""
@@ -103,7 +148,7 @@ chmod +x "$GUEST"
 export PATH="$VENV/bin:$PATH"
 set +e
 timeout "$TMO" vng --disable-kvm --force-9p --rwdir "$OUT" --run "$VMLINUZ" \
-  --user root --memory 1G "${VERBOSE[@]}" -- "bash $GUEST" >"$OUT/vng.log" 2>&1 </dev/null
+  --user root --memory 1G "${DISK[@]}" "${VERBOSE[@]}" -- "bash $GUEST" >"$OUT/vng.log" 2>&1 </dev/null
 vrc=$?
 set -e
 [ ${#VERBOSE[@]} -gt 0 ] && cat "$OUT/vng.log" >&2

@@ -1,0 +1,146 @@
+"""Decode a `candump -L` capture of a WAM bus into control cycles (test-side decoder).
+
+Written from the protocol reference independently of can_mock.protocol, so a
+capture is checked by a second reading of the bit layouts:
+
+    (1700000000.000000) vcan0 404#30          GET P to group 4 (starts a cycle)
+    (...) vcan0 423#800002                    puck 1 position, 22-bit, byte0 & 0x3F
+    (...) vcan0 401#AA0193F9C7FFE001          packed torques, 4 x 14-bit MSB first
+    (...) vcan0 20000040#0000000000000000     error frame (CAN_ERR_FLAG | class)
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+ERR_FLAG = 0x20000000
+_LINE = re.compile(r"^\((\d+\.\d+)\)\s+(\S+)\s+([0-9A-Fa-f]{3}|[0-9A-Fa-f]{8})#([0-9A-Fa-f]*)\s*$")
+
+
+@dataclass(frozen=True)
+class Rec:
+    t: float
+    can_id: int
+    data: bytes
+
+    @property
+    def is_error(self) -> bool:
+        return bool(self.can_id & ERR_FLAG)
+
+    @property
+    def group(self) -> bool:
+        return bool(self.can_id & 0x400)
+
+    @property
+    def src(self) -> int:
+        return (self.can_id >> 5) & 0x1F
+
+    @property
+    def dst(self) -> int:
+        return self.can_id & 0x1F
+
+
+def parse(text: str) -> list[Rec]:
+    out = []
+    for line in text.splitlines():
+        m = _LINE.match(line.strip())
+        if m:
+            out.append(Rec(float(m.group(1)), int(m.group(3), 16), bytes.fromhex(m.group(4))))
+    return out
+
+
+def position(data: bytes) -> int:
+    """22-bit two's complement from byte0 bits 5..0, byte1, byte2."""
+    v = ((data[0] & 0x3F) << 16) | (data[1] << 8) | data[2]
+    return v - (1 << 22) if v & (1 << 21) else v
+
+
+def torques(data: bytes) -> tuple[int, list[int]]:
+    """(property, four signed 14-bit values) of a packed torque payload."""
+    w = int.from_bytes(data, "big")
+    vals = []
+    for shift in (42, 28, 14, 0):
+        v = (w >> shift) & 0x3FFF
+        vals.append(v - 0x4000 if v & 0x2000 else v)
+    return data[0] & 0x7F, vals
+
+
+def is_get_p(r: Rec) -> bool:
+    return not r.is_error and r.can_id == 0x404 and r.data == b"\x30"
+
+
+def is_position_reply(r: Rec) -> bool:
+    return not r.is_error and r.group and r.dst == 3 and 1 <= r.src <= 7
+
+
+def is_torque(r: Rec) -> bool:
+    return not r.is_error and r.can_id in (0x401, 0x402)
+
+
+@dataclass
+class Cycle:
+    index: int                      # 1-based count of GET P in the capture
+    frames: list[Rec] = field(default_factory=list)
+
+    def replies(self) -> list[Rec]:
+        return [r for r in self.frames if is_position_reply(r)]
+
+    def torque_frames(self) -> list[Rec]:
+        return [r for r in self.frames if is_torque(r)]
+
+    def others(self) -> list[Rec]:
+        return [r for r in self.frames[1:] if not (is_position_reply(r) or is_torque(r))]
+
+
+def cycles(recs: list[Rec]) -> tuple[list[Rec], list[Cycle]]:
+    """Split at each GET P: (frames before the first cycle, cycles)."""
+    pre: list[Rec] = []
+    out: list[Cycle] = []
+    for r in recs:
+        if is_get_p(r):
+            out.append(Cycle(len(out) + 1, [r]))
+        elif out:
+            out[-1].frames.append(r)
+        else:
+            pre.append(r)
+    return pre, out
+
+
+def check_cycle(c: Cycle) -> list[str]:
+    """Layout problems of one steady-state cycle with torque (empty list = fine).
+
+    Expected: GET P (0x404, DLC 1, 0x30); exactly one reply from each puck 1..7 on
+    0x423..0x4E3 with DLC 3 and byte0 bit 7 set; exactly two torque frames, 0x401
+    then 0x402, DLC 8, byte0 0xAA, the wrist frame's 4th slot 0, all |v| <= 8191.
+    Other frames (safety-board polls 0x00A / replies 0x546) are allowed.
+    """
+    errs = []
+    g = c.frames[0]
+    if g.can_id != 0x404 or len(g.data) != 1 or g.data[0] != 0x30:
+        errs.append(f"cycle {c.index}: bad GET P {g}")
+    reps = c.replies()
+    ids = sorted(r.can_id for r in reps)
+    if ids != [0x423, 0x443, 0x463, 0x483, 0x4A3, 0x4C3, 0x4E3]:
+        errs.append(f"cycle {c.index}: reply ids {[hex(i) for i in ids]}")
+    for r in reps:
+        if len(r.data) != 3 or not r.data[0] & 0x80:
+            errs.append(f"cycle {c.index}: reply {r.can_id:03X}#{r.data.hex()} not DLC 3 with bit 7")
+    tq = c.torque_frames()
+    if [r.can_id for r in tq] != [0x401, 0x402]:
+        errs.append(f"cycle {c.index}: torque frames {[hex(r.can_id) for r in tq]}")
+    for r in tq:
+        if len(r.data) != 8 or r.data[0] != 0xAA:
+            errs.append(f"cycle {c.index}: torque {r.can_id:03X}#{r.data.hex()} not DLC 8 / 0xAA")
+            continue
+        _, vals = torques(r.data)
+        if any(abs(v) > 8191 for v in vals):
+            errs.append(f"cycle {c.index}: torque value out of range {vals}")
+        if r.can_id == 0x402 and vals[3] != 0:
+            errs.append(f"cycle {c.index}: wrist frame 4th slot {vals[3]} != 0")
+    for r in c.others():
+        if r.is_error:
+            continue
+        if r.can_id not in (0x00A, 0x546, 0x540, 0x404):
+            errs.append(f"cycle {c.index}: unexpected frame {r.can_id:03X}#{r.data.hex()}")
+    return errs

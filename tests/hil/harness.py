@@ -1,0 +1,254 @@
+"""Hardware-in-loop rig: real rt_ctrl (--backend can) against can_mock on vcan0.
+
+One Rig = candump -L capture + the mock (in this process, a thread on a python-can
+socketcan bus; starting Python processes is slow in the emulated VM) + an LCM
+listener + one rt_ctrl process. Everything is functional: waits are generous
+wall-time timeouts, assertions count cycles (GET P frames), never time.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+ROOT = Path(__file__).resolve().parents[2]
+CHANNEL = os.environ.get("WAM_HIL_CHANNEL", "vcan0")
+CONTROLLER_ID = "hil"
+#: HIL control rate. The emulated VM cannot run a Python mock at 500 Hz; 50 Hz
+#: (rt_ctrl's minimum) leaves it 20 ms per cycle. Only functional checks here.
+RATE = float(os.environ.get("WAM_HIL_RATE", "50"))
+#: Start pose of the mocked arm: inside the soft limits, elbow bent.
+Q0 = (0.0, -1.2, 0.0, 2.0, 0.0, 0.4, 0.0)
+#: [can] settings for the HIL robot file: wait the whole period for replies (the
+#: mock is slow in the VM) and fault after two cycles without a reply.
+CAN_OVERRIDES = {"reply_window": "1.0", "missed_reply_cycles": "2", "probe_timeout": "0.5",
+                 "wake_wait": "0.2"}
+#: Lower wrist gains: 50 Hz is too slow a loop for the stock J5-J7 gains.
+GAIN_OVERRIDES = {"kp": "[300.0, 600.0, 200.0, 150.0, 5.0, 5.0, 0.5]",
+                  "kd": "[10.0, 20.0, 5.0, 2.0, 0.1, 0.1, 0.005]"}
+
+
+def rt_ctrl_path() -> Path:
+    return Path(os.environ.get("WAM_RT_CTRL", ROOT / "build" / "rt_ctrl"))
+
+
+def sim_lib_path() -> Path:
+    return Path(os.environ.get("WAM_SIM_LIB", ROOT / "build" / "libwamsim.so"))
+
+
+def vcan_ready(channel: str = CHANNEL) -> bool:
+    """True if PF_CAN works and `channel` exists (tries to create a vcan as root)."""
+    try:
+        s = socket.socket(socket.PF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    except (OSError, AttributeError):
+        return False
+    try:
+        if not Path(f"/sys/class/net/{channel}").exists() and os.geteuid() == 0:
+            subprocess.run(["modprobe", "vcan"], capture_output=True)
+            subprocess.run(["ip", "link", "add", "dev", channel, "type", "vcan"], capture_output=True)
+            subprocess.run(["ip", "link", "set", "up", channel], capture_output=True)
+        if not Path(f"/sys/class/net/{channel}").exists():
+            return False
+        s.bind((channel,))
+        return True
+    except OSError:
+        return False
+    finally:
+        s.close()
+
+
+def hil_robot_file(dst: Path, can: dict[str, str] | None = None, gains: dict[str, str] | None = None) -> Path:
+    """config/wam7.toml with keys replaced/added in [can] and [gains]."""
+    text = (ROOT / "config" / "wam7.toml").read_text()
+    for table, kv in (("can", {**CAN_OVERRIDES, **(can or {})}), ("gains", {**GAIN_OVERRIDES, **(gains or {})})):
+        for k, v in kv.items():
+            pat = re.compile(rf"(^\[{table}\]\n(?:(?!^\[).*\n)*?)^{k}\s*=.*$", re.M)
+            if pat.search(text):
+                text = pat.sub(lambda m: f"{m.group(1)}{k} = {v}", text, count=1)
+            else:
+                text = re.sub(rf"^\[{table}\]\n", f"[{table}]\n{k} = {v}\n", text, count=1, flags=re.M)
+    dst.write_text(text)
+    return dst
+
+
+@dataclass
+class LcmLog:
+    status: list = field(default_factory=list)
+    results: list = field(default_factory=list)
+    states: list = field(default_factory=list)
+
+
+class Rig:
+    def __init__(self, tmp: Path, *, asleep: bool = True, outcome: bool = False,
+                 activate_after: int | None = 5, rt_args: tuple[str, ...] = (),
+                 can: dict[str, str] | None = None, q0=Q0, heartbeat_cycles: int = 10) -> None:
+        self.tmp = tmp
+        self.capture = tmp / "candump.log"
+        self.robot_file = hil_robot_file(tmp / "wam7_hil.toml", can)
+        self.asleep, self.outcome, self.q0 = asleep, outcome, q0
+        self.activate_after = activate_after
+        self.rt_args = rt_args
+        self.heartbeat_cycles = heartbeat_cycles
+        self.lcm_log = LcmLog()
+        self.procs: list[subprocess.Popen] = []
+        self._stop = threading.Event()
+        self.rt: subprocess.Popen | None = None
+        self.standin = None
+
+    # -- lifecycle ---------------------------------------------------------------
+    def __enter__(self) -> "Rig":
+        import can
+        import lcm
+
+        from can_mock import protocol as pr
+        from can_mock.arm import MockArm
+        from can_mock.physics import SimPlant
+        from can_mock.robot import RobotConfig
+        from can_mock.runner import Runner
+
+        dump_out = open(self.capture, "w")
+        self.procs.append(subprocess.Popen(["candump", "-L", "-e", f"{CHANNEL}"], stdout=dump_out,
+                                           stderr=subprocess.DEVNULL))
+        dt = 1.0 / RATE
+        robot = RobotConfig.load(self.robot_file)
+        plant = SimPlant(str(self.robot_file), str(ROOT / "config/racket.toml"),
+                         str(ROOT / "config/tasks/wam_badminton.toml"), dt, str(sim_lib_path()))
+        plant.reset(self.q0, 0)
+        self.arm = MockArm(robot=robot, plant=plant, period=dt, awake=not self.asleep,
+                           heartbeat_timeout=5.0, heartbeat_cycles=self.heartbeat_cycles)
+        if self.activate_after is not None:
+            self.arm.faults.scheduled.append((self.activate_after, "activate"))
+        self.bus = can.Bus(interface="socketcan", channel=CHANNEL)
+        # Wait until candump records: send a marker frame until it shows up.
+        for _ in range(200):
+            self.bus.send(can.Message(arbitration_id=0x7FF, data=b"", is_extended_id=False))
+            time.sleep(0.05)
+            if self.capture.stat().st_size > 0:
+                break
+        self.runner = Runner(self.bus, self.arm)
+        self.mock_thread = threading.Thread(target=self.runner.run, name="mock", daemon=True)
+        self.mock_thread.start()
+
+        self.lc = lcm.LCM()
+        import wamlcm
+        self.wamlcm = wamlcm
+        self.lc.subscribe("WAM_STATUS", lambda c, d: self.lcm_log.status.append(wamlcm.controller_status_t.decode(d)))
+        self.lc.subscribe("WAM_RESULT", lambda c, d: self.lcm_log.results.append(wamlcm.rollout_result_t.decode(d)))
+        self.lc.subscribe(f"WAM_STATE_{CONTROLLER_ID}",
+                          lambda c, d: self.lcm_log.states.append(wamlcm.arm_state_t.decode(d)))
+        self.lcm_thread = threading.Thread(target=self._lcm_loop, name="lcm", daemon=True)
+        self.lcm_thread.start()
+        if self.outcome:
+            from can_mock.outcome import OutcomeStandIn
+            self.standin = OutcomeStandIn(self.arm, CONTROLLER_ID, str(ROOT / "config/tasks/wam_badminton.toml"))
+            self.standin.start()
+        self.pr = pr
+        self.rt_err = open(self.tmp / "rt_ctrl.stderr", "w")
+        self.rt = subprocess.Popen(
+            [str(rt_ctrl_path()), "--backend", "can", "--can-if", CHANNEL, "--id", CONTROLLER_ID,
+             "--robot", str(self.robot_file), "--tool", str(ROOT / "config/racket.toml"),
+             "--task", str(ROOT / "config/tasks/wam_badminton.toml"), "--rate", f"{RATE:g}", *self.rt_args],
+            stdout=self.rt_err, stderr=subprocess.STDOUT, cwd=ROOT)
+        self.procs.append(self.rt)
+        return self
+
+    def _lcm_loop(self) -> None:
+        while not self._stop.is_set():
+            self.lc.handle_timeout(50)
+
+    def stop_controller(self, timeout: float = 20.0) -> int | None:
+        if self.rt and self.rt.poll() is None:
+            self.rt.send_signal(signal.SIGINT)
+            try:
+                self.rt.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.rt.kill()
+                self.rt.wait()
+        return self.rt.returncode if self.rt else None
+
+    def __exit__(self, *exc) -> None:
+        self.stop_controller()
+        time.sleep(0.3)
+        self.runner.stop()
+        self.mock_thread.join(10)
+        if self.standin:
+            self.standin.stop()
+        self._stop.set()
+        for p in self.procs:
+            if p.poll() is None:
+                p.terminate()
+                try:
+                    p.wait(10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        self.bus.shutdown()
+        self.rt_err.close()
+        self.write_timing()
+        out = os.environ.get("WAM_VM_OUT")
+        if out:   # keep the evidence where the host can read it
+            dst = Path(out) / "hil" / self.tmp.name
+            shutil.copytree(self.tmp, dst, dirs_exist_ok=True)
+
+    def write_timing(self) -> dict:
+        """Cycle rate seen on the bus and the mock's reply latency (emulated VM: not representative)."""
+        import json
+        import statistics as stats
+        from . import candump_decode as cd
+        recs = cd.parse(self.capture.read_text()) if self.capture.exists() else []
+        t = [r.t for r in recs if cd.is_get_p(r)]
+        periods = sorted(b - a for a, b in zip(t, t[1:]))
+        lat = sorted(self.runner.reply_latency)
+        pick = lambda xs, q: xs[min(len(xs) - 1, int(q * len(xs)))] if xs else float("nan")  # noqa: E731
+        out = {"rate_configured_hz": RATE, "cycles": len(t),
+               "rate_measured_hz": (len(t) - 1) / (t[-1] - t[0]) if len(t) > 2 else float("nan"),
+               "period_median_ms": 1e3 * (stats.median(periods) if periods else float("nan")),
+               "period_p99_ms": 1e3 * pick(periods, 0.99),
+               "mock_reply_median_ms": 1e3 * (stats.median(lat) if lat else float("nan")),
+               "mock_reply_p99_ms": 1e3 * pick(lat, 0.99)}
+        (self.tmp / "timing.json").write_text(json.dumps(out, indent=1) + "\n")
+        return out
+
+    # -- helpers -------------------------------------------------------------------
+    def cmd(self, line: str) -> str:
+        reply = self.runner.command(line)
+        assert reply.startswith("ok"), reply
+        return reply
+
+    def rt_log(self) -> str:
+        self.rt_err.flush()
+        return (self.tmp / "rt_ctrl.stderr").read_text()
+
+    def wait(self, pred: Callable[[], bool], what: str, timeout: float = 120.0) -> None:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            if pred():
+                return
+            if self.rt and self.rt.poll() is not None:
+                raise AssertionError(f"rt_ctrl exited ({self.rt.returncode}) while waiting for {what}:\n{self.rt_log()}")
+            time.sleep(0.05)
+        raise AssertionError(f"timed out waiting for {what}; mock {self.arm.status()}\nrt_ctrl:\n{self.rt_log()}")
+
+    def wait_cycles(self, n: int, timeout: float = 120.0) -> None:
+        target = self.arm.cycle + n
+        self.wait(lambda: self.arm.cycle >= target, f"cycle {target}", timeout)
+
+    def last_status(self):
+        st = [s for s in self.lcm_log.status if s.controller_id == CONTROLLER_ID]
+        return st[-1] if st else None
+
+    def torque_active(self) -> bool:
+        return self.arm.board.mode == self.pr.SAFETY_ACTIVE and self.arm.stats.torque_frames > 4
+
+    def records(self):
+        from . import candump_decode as cd
+        time.sleep(0.3)
+        return cd.parse(self.capture.read_text())
