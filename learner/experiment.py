@@ -447,8 +447,10 @@ def _plot_toy(summary: Mapping, landings: Mapping[float, np.ndarray], out: Path)
     x_des = summary["rows"][0]["x_des"]
     cmap = plt.get_cmap("coolwarm")
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    pooled = np.concatenate(list(landings.values()))
+    span = (min(0.0, float(np.quantile(pooled, 0.001))), float(np.quantile(pooled, 0.995)))
     for i, (value, samples) in enumerate(sorted(landings.items())):
-        ax1.hist(samples, bins=80, range=(x_des - 4.0, x_des + 4.0), histtype="step", density=True,
+        ax1.hist(samples, bins=80, range=span, histtype="step", density=True,
                  color=cmap(i / max(1, len(landings) - 1)), label=f"{key} = {value:g}")
     ax1.axvline(x_des, color="k", ls="--", label="x_des")
     ax1.set_xlabel("landing x1 [m]")
