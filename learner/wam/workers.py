@@ -42,6 +42,15 @@ R = wamlcm.rollout_result_t
 S = wamlcm.controller_status_t
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM it when the learner dies (no orphan controllers
+    after a crash). Linux prctl(PR_SET_PDEATHSIG)."""
+    import ctypes
+    import signal
+
+    ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)
+
+
 class PoolError(RuntimeError):
     """The pool cannot go on (no workers, a job failed too often)."""
 
@@ -204,7 +213,7 @@ class WorkerPool:
             log_path = self.spec.log_dir / f"{worker_id}.log"
             log = open(log_path, "ab")
         proc = subprocess.Popen(self.spec.command(worker_id), stdin=subprocess.DEVNULL, stdout=log or subprocess.DEVNULL,
-                                stderr=subprocess.STDOUT, start_new_session=True)
+                                stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=_die_with_parent)
         if log is not None:
             log.close()
         w = _Worker(worker_id, proc, log_path)
@@ -238,7 +247,7 @@ class WorkerPool:
         if not Path(spec.rt_ctrl).is_file() or not os.access(spec.rt_ctrl, os.X_OK):
             raise PoolError(f"controller binary {spec.rt_ctrl} not found or not executable (run `make build`)")
         self.spec = spec
-        prefix = prefix or f"sim-{self.session[:6]}-"
+        prefix = prefix or f"sim-{uuid.uuid4().hex[:6]}-"  # unique even with several learners
         ids = [f"{prefix}{i}" for i in range(k)]
         for i in ids:
             self._spawn(i)
