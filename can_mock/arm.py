@@ -66,6 +66,7 @@ class MockArm:
                                             heartbeat_cycles=self.heartbeat_cycles)
         self._stepped = True      # nothing to step before the first cycle
         self._braked = False
+        self._deferred: list[tuple[pr.Frame, int]] = []
         self._torque_groups: set[int] = set()
         self._sync_encoders()
         if not self.zeroed:       # power-on counts: 0 wherever the arm is
@@ -101,14 +102,16 @@ class MockArm:
         self._sync_encoders()
 
     # -- bus -------------------------------------------------------------------------
-    def _nodes_take(self, frame: pr.Frame, origin: int | None, now: float | None) -> list[tuple[pr.Frame, int]]:
+    def _nodes_take(self, frame: pr.Frame, origin: int | None, now: float | None,
+                    pucks: bool = True, board: bool = True) -> list[tuple[pr.Frame, int]]:
         out: list[tuple[pr.Frame, int]] = []
-        for p in self.pucks:
-            if p.node == origin:
-                continue
-            for r in puck_mod.handle(p, frame):
-                out += [(g, p.node) for g in self.faults.filter(p.node, r, self.cycle)]
-        if origin != pr.SAFETY_ID:
+        if pucks:
+            for p in self.pucks:
+                if p.node == origin:
+                    continue
+                for r in puck_mod.handle(p, frame):
+                    out += [(g, p.node) for g in self.faults.filter(p.node, r, self.cycle)]
+        if board and origin != pr.SAFETY_ID:
             out += [(g, pr.SAFETY_ID) for g in safety_mod.handle(self.board, frame, now)]
         return out
 
@@ -126,13 +129,21 @@ class MockArm:
         return (ident.is_group and ident.dst == pr.GRP_WAM and pr.decode_get(data) == pr.P)
 
     def handle(self, frame: pr.Frame, now: float | None = None) -> list[pr.Frame]:
-        """One frame from the host; returns all frames the mock puts on the bus."""
+        """One frame from the host; returns the pucks' answers at once.
+
+        What the other nodes make of the frame and of those answers (the safety
+        board's checks and replies, pucks obeying its broadcasts) is left for
+        settle(), which the caller runs after sending: the position replies do
+        not wait for the board's velocity computation. Order on the bus is the
+        same as if everything happened here.
+        """
         self.stats.frames_in += 1
         if frame.is_error:
             return []
         ident = pr.split_id(frame.can_id)
-        pre: list[pr.Frame] = []
-        if self._is_cycle_start(ident, frame.data):
+        out: list[pr.Frame] = []
+        start = self._is_cycle_start(ident, frame.data)
+        if start:
             if not self._stepped:
                 self._step()
             self.cycle += 1
@@ -143,10 +154,13 @@ class MockArm:
                 fn(self)
             for cmd in self.faults.due(self.cycle):
                 _, frames = execute(self, cmd)
-                pre += frames
-        out = pre + self._propagate(self._nodes_take(frame, None, now), now)
-        if self._is_cycle_start(ident, frame.data):
-            out += self._propagate([(f, pr.split_id(f.can_id).src) for f in self.faults.release(self.cycle)], now)
+                out += frames
+        direct = self._nodes_take(frame, None, now, board=False)
+        if start:
+            direct += [(f, pr.split_id(f.can_id).src) for f in self.faults.release(self.cycle)]
+        self._deferred.append((frame, -1))          # the board's view of the host frame
+        self._deferred += direct
+        out += [f for f, _ in direct]
         if ident.is_group and ident.dst in (pr.GRP_LOWER_WAM, pr.GRP_UPPER_WAM) and len(frame.data) == 8:
             self.stats.torque_frames += 1
             if self.board.mode != pr.SAFETY_ACTIVE:
@@ -155,6 +169,20 @@ class MockArm:
             both = {pr.GRP_LOWER_WAM, pr.GRP_UPPER_WAM} <= self._torque_groups
             if both and not self._stepped and self.cycle > 0:
                 self._step()
+        self.stats.frames_out += len(out)
+        return out
+
+    def settle(self, now: float | None = None) -> list[pr.Frame]:
+        """Let every node see what was sent since handle(); returns their further frames."""
+        out: list[pr.Frame] = []
+        while self._deferred:
+            frame, origin = self._deferred.pop(0)
+            if origin == -1:        # host frame: only the board has not seen it yet
+                new = self._nodes_take(frame, None, now, pucks=False)
+            else:
+                new = self._nodes_take(frame, origin, now)
+            out += [f for f, _ in new]
+            self._deferred += new
         self.stats.frames_out += len(out)
         return out
 

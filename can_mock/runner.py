@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import queue
 import socket
+import struct
 import sys
 import threading
 import time
@@ -50,6 +51,10 @@ class Runner:
         self._threads: list[threading.Thread] = []
         self.log = log or (lambda s: None)
         self.send_errors = 0
+        # python-can's SocketcanBus exposes its raw socket; writing frames to it
+        # directly saves a Message object per frame (the emulated VM is slow).
+        sock = getattr(bus, "socket", None)
+        self._raw = sock if isinstance(sock, socket.socket) and sock.family == getattr(socket, "AF_CAN", -1) else None
         #: per GET P: seconds from its receipt to the last frame the mock sent for it
         self.reply_latency: list[float] = []
 
@@ -108,6 +113,14 @@ class Runner:
     # -- main loop -----------------------------------------------------------------
     def _send(self, frames: list[pr.Frame]) -> None:
         for f in frames:
+            if self._raw is not None:       # socketcan: one write per frame, no Message objects
+                try:
+                    self._raw.send(struct.pack("=IB3x8s", f.can_id, len(f.data), f.data))
+                    continue
+                except OSError as exc:
+                    self.send_errors += 1
+                    self.log(f"send {f.compact()} failed: {exc}")
+                    continue
             try:
                 self.bus.send(to_message(f), timeout=0.05)
             except can.CanError as exc:
@@ -122,6 +135,7 @@ class Runner:
                 return
             text, frames = execute(self.arm, line)
             self._send(frames)
+            self._send(self.arm.settle())
             self.log(f"command {line.strip()!r}: {text}")
             if reply is not None:
                 reply.put(text)
@@ -139,8 +153,10 @@ class Runner:
                 self._send(self.arm.handle(frame, now))
                 if frame.can_id == 0x404 and frame.data == b"\x30":
                     self.reply_latency.append(time.monotonic() - now)
+                self._send(self.arm.settle(now))
             if now >= next_tick:
                 self._send(self.arm.tick(now))
+                self._send(self.arm.settle(now))
                 next_tick = now + self.tick_interval
             if not self.commands.empty():
                 self._run_commands()

@@ -116,7 +116,7 @@ class Rig:
         from can_mock.runner import Runner
 
         dump_out = open(self.capture, "w")
-        self.procs.append(subprocess.Popen(["candump", "-L", "-e", f"{CHANNEL}"], stdout=dump_out,
+        self.procs.append(subprocess.Popen(["stdbuf", "-oL", "candump", "-L", "-e", CHANNEL], stdout=dump_out,
                                            stderr=subprocess.DEVNULL))
         dt = 1.0 / RATE
         robot = RobotConfig.load(self.robot_file)
@@ -154,7 +154,8 @@ class Rig:
         self.pr = pr
         self.rt_err = open(self.tmp / "rt_ctrl.stderr", "w")
         self.rt = subprocess.Popen(
-            [str(rt_ctrl_path()), "--backend", "can", "--can-if", CHANNEL, "--id", CONTROLLER_ID,
+            [str(rt_ctrl_path()), "--backend", "can", "--can-if", f"{CHANNEL}?config={self.robot_file}",
+             "--id", CONTROLLER_ID,
              "--robot", str(self.robot_file), "--tool", str(ROOT / "config/racket.toml"),
              "--task", str(ROOT / "config/tasks/wam_badminton.toml"), "--rate", f"{RATE:g}", *self.rt_args],
             stdout=self.rt_err, stderr=subprocess.STDOUT, cwd=ROOT)
@@ -185,7 +186,7 @@ class Rig:
         self._stop.set()
         for p in self.procs:
             if p.poll() is None:
-                p.terminate()
+                p.send_signal(signal.SIGINT)
                 try:
                     p.wait(10)
                 except subprocess.TimeoutExpired:
