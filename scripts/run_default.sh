@@ -31,7 +31,12 @@ out = Path(sys.argv[1])
 s = json.loads((out / "summary.json").read_text())
 rates = " ".join(f"{100 * r:.0f}" for r in s["return_rate_per_iteration"])
 demo = s.get("demo_evaluation", {}).get("return_rate")
-print(f"algorithm            {s['algo']} (γ = {s['gamma']:g}), {s['workers']} workers")
+if "gamma_equiv_per_iteration" in s:
+    g = sorted(s["gamma_equiv_per_iteration"])
+    risk = f"REPS temperature as γ = −1/η: median {g[len(g) // 2]:.3g} (risk-seeking by construction)"
+else:
+    risk = f"γ = {s['gamma']:g}"
+print(f"algorithm            {s['algo']} ({risk}), {s['workers']} workers")
 if demo is not None:
     print(f"demonstration        {100 * demo:.1f} % of {s['demo_evaluation']['n']} serves returned")
 print(f"return rate / iter   {rates}")

@@ -373,6 +373,8 @@ def train(args: argparse.Namespace) -> int:
         wall_s=time.monotonic() - t_start,
         store=str(db_path),
     )
+    if its and "gamma_equiv" in its[-1]:  # REPS: its temperature as a risk sensitivity, γ = −1/η
+        summary["gamma_equiv_per_iteration"] = [st.get("gamma_equiv") for st in its]
     summary["plots"] = _plots(out, store, task, summary)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     store.close()
