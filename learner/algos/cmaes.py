@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import warnings
 
-import cma
+from typing import TYPE_CHECKING
+
 import numpy as np
 from scipy.linalg import solve_triangular
 
 from learner.algos.base import PolicyUpdater, batch_diagnostics, check_batch, check_positive
 from learner.policy import GaussianPolicy
+
+if TYPE_CHECKING:  # cma pulls in matplotlib.pyplot: import it only when CMA-ES runs
+    import cma
 
 __all__ = ["CMAES"]
 
@@ -61,6 +65,8 @@ class CMAES(PolicyUpdater):
                 "tolstagnation": np.inf, "tolflatfitness": np.inf}
         opts.update(self.options)
         opts["popsize"] = n
+        import cma
+
         self._es = cma.CMAEvolutionStrategy(np.zeros(policy.dim), self.sigma0, opts)
         self._frame = policy
 
