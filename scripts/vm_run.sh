@@ -116,7 +116,8 @@ if [ $PYIMG = 1 ] && command -v mke2fs >/dev/null; then
     rm -rf "$STAGE"
     echo "$KEY" > "$IMG.key"
   fi
-  DISK=(--disk "$IMG")
+  # read-only, so several VMs (or test runs) can share the cached image
+  DISK=("--qemu-opts=-drive file=$IMG,if=virtio,format=raw,readonly=on")
   MOUNTS=$(printf 'modprobe -q virtio_blk; modprobe -q ext4\n'
            printf 'mkdir -p /tmp/wampy; for i in $(seq 50); do [ -b /dev/vda ] && break; sleep 0.1; done\n'
            printf 'if mount -o ro /dev/vda /tmp/wampy; then mount --bind /tmp/wampy/prefix %q && mount --bind /tmp/wampy/site %q; else echo "vm_run: python image not mounted, using 9p"; fi\n' "$PYPREFIX" "$PYSITE")
