@@ -130,14 +130,31 @@ def test_killing_a_worker_mid_rollout_loses_no_result(tc: T.TaskConfig, tmap: T.
         runner = Runner(pool, store, tmap, seed=7)
         orig_run = pool.run
 
+        frozen: dict[str, object] = {}
+
         def run_and_kill(jobs, on_result, tick=None):
+            # Freeze a busy worker first, let the results it already published drain, and
+            # kill it only if it still holds samples without a result: those are then
+            # certainly mid-rollout (or queued) and must be resent elsewhere.
             def kill_tick() -> None:
-                if not killed and store.count_results() >= 8:
+                if killed or store.count_results() < 8:
+                    return
+                if not frozen:
                     for w in pool.workers.values():
                         if w.alive and w.inflight and w.proc is not None:
-                            os.kill(w.proc.pid, signal.SIGKILL)  # mid-rollout: it holds in-flight samples
-                            killed.append(w.id)
+                            os.kill(w.proc.pid, signal.SIGSTOP)
+                            frozen.update(worker=w, at=time.monotonic())
                             break
+                    return
+                w = frozen["worker"]
+                if time.monotonic() - frozen["at"] < 0.3:  # type: ignore[operator]
+                    return
+                if w.inflight:
+                    os.kill(w.proc.pid, signal.SIGKILL)
+                    killed.append(w.id)
+                else:
+                    os.kill(w.proc.pid, signal.SIGCONT)
+                frozen.clear()
             return orig_run(jobs, on_result, kill_tick)
 
         pool.run = run_and_kill  # type: ignore[method-assign]
