@@ -7,8 +7,9 @@ overhears the position replies; the pucks obey the board's MODE broadcasts).
 
 Lockstep physics: the plant advances exactly one control period per cycle.
 The step is taken when the cycle's torque frames are complete (group 1 and
-group 2 both seen), or, when no torque flows, at the next GET P before
-the pucks reply. A cycle starts at each GET P to group 4 (or to a group the
+group 2 both seen), or, when no torque flows, right after the pucks have
+answered the next GET P (so such a cycle's replies show the state one period
+old; the physics never delays a reply). A cycle starts at each GET P to group 4 (or to a group the
 pucks are in). Torques: puck current -> motor N·m (/IPNM) -> joint N·m (j2mp^T).
 While no puck is in MODE 2 the arm is braked: it rests where it is (the real
 pucks short the motor phases in MODE 0; the arm does not fall).
@@ -67,6 +68,7 @@ class MockArm:
         self._stepped = True      # nothing to step before the first cycle
         self._braked = False
         self._deferred: list[tuple[pr.Frame, int]] = []
+        self._step_pending = False
         self._torque_groups: set[int] = set()
         self._sync_encoders()
         if not self.zeroed:       # power-on counts: 0 wherever the arm is
@@ -145,7 +147,9 @@ class MockArm:
         start = self._is_cycle_start(ident, frame.data)
         if start:
             if not self._stepped:
-                self._step()
+                # No torque came last cycle: step now, but after the replies have
+                # gone out (settle), so the physics never delays them.
+                self._step_pending = True
             self.cycle += 1
             self.stats.get_p += 1
             self._stepped = False
@@ -175,6 +179,9 @@ class MockArm:
     def settle(self, now: float | None = None) -> list[pr.Frame]:
         """Let every node see what was sent since handle(); returns their further frames."""
         out: list[pr.Frame] = []
+        if self._step_pending:
+            self._step_pending = False
+            self._step()
         while self._deferred:
             frame, origin = self._deferred.pop(0)
             if origin == -1:        # host frame: only the board has not seen it yet

@@ -126,6 +126,7 @@ def test_reply_faults_counted_in_cycles(rig):
     arm.plant.q[3] += 0.5
     assert cycle(host)[3].data == a
     runner.command("clear")
+    cycle(host)                                # the plant's move shows one step later
     assert cycle(host)[3].data != a
     runner.command("delay 6 2")
     assert 0x4C3 not in [r.can_id for r in cycle(host, n=6)]

@@ -29,9 +29,13 @@ RATE = float(os.environ.get("WAM_HIL_RATE", "50"))
 #: Start pose of the mocked arm: inside the soft limits, elbow bent.
 Q0 = (0.0, -1.2, 0.0, 2.0, 0.0, 0.4, 0.0)
 #: [can] settings for the HIL robot file: wait the whole period for replies (the
-#: mock is slow in the VM) and fault after two cycles without a reply.
-CAN_OVERRIDES = {"reply_window": "1.0", "missed_reply_cycles": "2", "probe_timeout": "0.5",
-                 "wake_wait": "0.2"}
+#: mock is slow in the VM). missed_reply_cycles stays at rt_ctrl's default 5
+#: (an emulated VM on a busy host stalls for whole cycles now and then); the
+#: missing-reply fault tests set it to 2 so that fault is caught within two cycles.
+CAN_OVERRIDES = {"reply_window": "1.0", "missed_reply_cycles": "5", "probe_timeout": "0.5",
+                 "wake_wait": "0.2", "position_jump_max": "0.5"}
+#: More physics substeps per (long) 20 ms cycle: the light wrist needs short ODE steps.
+SIM_OVERRIDES = {"substeps": "5"}
 #: Lower wrist gains: 50 Hz is too slow a loop for the stock J5-J7 gains.
 GAIN_OVERRIDES = {"kp": "[300.0, 600.0, 200.0, 150.0, 5.0, 5.0, 0.5]",
                   "kd": "[10.0, 20.0, 5.0, 2.0, 0.1, 0.1, 0.005]"}
@@ -69,7 +73,8 @@ def vcan_ready(channel: str = CHANNEL) -> bool:
 def hil_robot_file(dst: Path, can: dict[str, str] | None = None, gains: dict[str, str] | None = None) -> Path:
     """config/wam7.toml with keys replaced/added in [can] and [gains]."""
     text = (ROOT / "config" / "wam7.toml").read_text()
-    for table, kv in (("can", {**CAN_OVERRIDES, **(can or {})}), ("gains", {**GAIN_OVERRIDES, **(gains or {})})):
+    for table, kv in (("can", {**CAN_OVERRIDES, **(can or {})}), ("gains", {**GAIN_OVERRIDES, **(gains or {})}),
+                      ("sim", SIM_OVERRIDES)):
         for k, v in kv.items():
             pat = re.compile(rf"(^\[{table}\]\n(?:(?!^\[).*\n)*?)^{k}\s*=.*$", re.M)
             if pat.search(text):
@@ -115,8 +120,10 @@ class Rig:
         from can_mock.robot import RobotConfig
         from can_mock.runner import Runner
 
+        import sys
+        sys.setswitchinterval(0.0005)       # hand the GIL to the mock thread quickly
         dump_out = open(self.capture, "w")
-        self.procs.append(subprocess.Popen(["stdbuf", "-oL", "candump", "-L", "-e", CHANNEL], stdout=dump_out,
+        self.procs.append(subprocess.Popen(["stdbuf", "-oL", "candump", "-L", CHANNEL], stdout=dump_out,
                                            stderr=subprocess.DEVNULL))
         dt = 1.0 / RATE
         robot = RobotConfig.load(self.robot_file)
@@ -194,6 +201,10 @@ class Rig:
         self.bus.shutdown()
         self.rt_err.close()
         self.write_timing()
+        with open(self.tmp / "arm_states.txt", "w") as f:
+            for m in self.lcm_log.states:
+                f.write(f"{m.t:.3f} {m.mode} q={[round(v, 4) for v in m.q]} q_des={[round(v, 4) for v in m.q_des]} "
+                        f"tau={[round(v, 2) for v in m.tau_cmd]}\n")
         out = os.environ.get("WAM_VM_OUT")
         if out:   # keep the evidence where the host can read it
             dst = Path(out) / "hil" / self.tmp.name
@@ -228,19 +239,23 @@ class Rig:
         self.rt_err.flush()
         return (self.tmp / "rt_ctrl.stderr").read_text()
 
-    def wait(self, pred: Callable[[], bool], what: str, timeout: float = 120.0) -> None:
+    def wait(self, pred: Callable[[], bool], what: str, timeout: float = 120.0,
+             fault_ok: bool = False) -> None:
         t0 = time.monotonic()
         while time.monotonic() - t0 < timeout:
             if pred():
                 return
+            st = self.last_status()
+            if not fault_ok and st is not None and st.mode == 4:
+                raise AssertionError(f"controller fault while waiting for {what}: {st.fault_reason}")
             if self.rt and self.rt.poll() is not None:
                 raise AssertionError(f"rt_ctrl exited ({self.rt.returncode}) while waiting for {what}:\n{self.rt_log()}")
             time.sleep(0.05)
         raise AssertionError(f"timed out waiting for {what}; mock {self.arm.status()}\nrt_ctrl:\n{self.rt_log()}")
 
-    def wait_cycles(self, n: int, timeout: float = 120.0) -> None:
+    def wait_cycles(self, n: int, timeout: float = 120.0, fault_ok: bool = False) -> None:
         target = self.arm.cycle + n
-        self.wait(lambda: self.arm.cycle >= target, f"cycle {target}", timeout)
+        self.wait(lambda: self.arm.cycle >= target, f"cycle {target}", timeout, fault_ok)
 
     def last_status(self):
         st = [s for s in self.lcm_log.status if s.controller_id == CONTROLLER_ID]

@@ -55,7 +55,7 @@ def test_startup_handshake_gravity_hold_and_frame_layout(vcan, tmp_path):
     assert any(r.can_id == 0x404 and r.data == bytes.fromhex("88000000") for r in sent), "no group SET MODE=IDLE"
     assert mock["puck_stat"] == [2] * 7
     # wake-up order: the STAT replies of RESET pucks say 0, then READY after the SET
-    stat_replies = [cd.position(b"\x00" + r.data[2:4]) for r in pre if r.can_id == 0x426 and r.data[0] == 0x85]
+    stat_replies = [int.from_bytes(r.data[2:4], "little") for r in pre if r.can_id == 0x426 and r.data[0] == 0x85]
     assert stat_replies[:1] == [0] and stat_replies[-1] == 2
 
     # -- no torque before activation; activation on the bus ----------------------------
@@ -109,8 +109,8 @@ def test_dmp_tracking_and_one_rollout_over_lcm(vcan, tmp_path):
         _wait_hold(rig, 20)
         msg = _sample(rig.wamlcm, 101)
         rig.lc.publish(f"WAM_SAMPLE_{CONTROLLER_ID}", msg.encode())
-        rig.wait(lambda: any(s.mode == MODE_PLAYBACK for s in rig.lcm_log.states), "PLAYBACK", 180)
-        rig.wait(lambda: 101 in rig.standin.published, "stand-in result", 300)
+        rig.wait(lambda: any(s.mode == MODE_PLAYBACK for s in rig.lcm_log.states), "PLAYBACK", 90)
+        rig.wait(lambda: 101 in rig.standin.published, "stand-in result", 150)
         rig.wait(lambda: any(r.sample_id == 101 and r.status == 0 and r.min_racket_distance > 0
                              for r in rig.lcm_log.results), "WAM_RESULT over LCM", 60)
         rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "back to HOLD", 120)
@@ -132,23 +132,23 @@ def test_dmp_tracking_and_one_rollout_over_lcm(vcan, tmp_path):
 
 
 FAULTS = [
-    # id, command at FAULT_AT, expected words in fault_reason (lower case)
-    ("missing-replies", "drop 3", ["puck(s) 3"]),
-    ("corrupt-replies", "corrupt 5 1000 dlc", ["puck(s) 5"]),
-    ("bus-off", "errframe busoff", ["bus-off"]),
-    ("estop", "estop", ["e-stop"]),
-    ("safety-fault", "safety torque", ["safety", "idle"]),
-    ("encoder-jump", "jump 2 20000", ["joint", "jump"]),
+    # id, command at FAULT_AT, expected words in fault_reason (lower case), [can] keys
+    ("missing-replies", "drop 3", ["puck(s) 3"], {"missed_reply_cycles": "2"}),
+    ("corrupt-replies", "corrupt 5 1000 dlc", ["puck(s) 5"], {"missed_reply_cycles": "2"}),
+    ("bus-off", "errframe busoff", ["bus-off"], {}),
+    ("estop", "estop", ["e-stop"], {}),
+    ("safety-fault", "safety torque", ["safety", "idle"], {}),
+    ("encoder-jump", "jump 2 40000", ["joint", "jump"], {}),
 ]
 
 
-@pytest.mark.parametrize("name,command,words", FAULTS, ids=[f[0] for f in FAULTS])
-def test_fault_reaches_safe_state_within_two_cycles(vcan, tmp_path, name, command, words):
-    with Rig(tmp_path, asleep=False, activate_after=ACTIVATE_AT) as rig:
+@pytest.mark.parametrize("name,command,words,can", FAULTS, ids=[f[0] for f in FAULTS])
+def test_fault_reaches_safe_state_within_two_cycles(vcan, tmp_path, name, command, words, can):
+    with Rig(tmp_path, asleep=False, activate_after=ACTIVATE_AT, can=can) as rig:
         rig.cmd(f"at {FAULT_AT} {command}")
         rig.wait(lambda: rig.last_status() is not None and rig.last_status().mode == MODE_FAULT,
-                 "status FAULT", 180)
-        rig.wait_cycles(5)
+                 "status FAULT", 120, fault_ok=True)
+        rig.wait_cycles(5, fault_ok=True)
         status = rig.last_status()
         puck_modes = [p.mode for p in rig.arm.pucks]
         injected = list(rig.arm.faults.injected)
