@@ -44,8 +44,10 @@ enum hw_flags {
     /* Safe state after a fault is torque off (write with torque_enabled = 0) rather
      * than gravity hold with fault_kd damping. Set by the CAN backend. */
     HW_SAFE_TORQUE_OFF = 1u << 0,
-    /* The backend can run faster than real time (lockstep plant): the RT loop may
-     * skip sleeping while a rollout runs. Set by the sim backend. */
+    /* The backend can run faster (or slower) than real time (lockstep plant): the
+     * RT loop may skip sleeping while a rollout runs and keeps no wall-clock rate.
+     * Set by the sim backend, and by the CAN backend with [can] lockstep = true
+     * (test rigs against a simulated bus only, never the real arm). */
     HW_LOCKSTEP = 1u << 1,
 };
 
@@ -94,13 +96,16 @@ struct hw_backend {
 hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_params *tool,
                                const wam_task_params *task, double dt,
                                char *err, size_t n);
-hw_backend *backend_can_create(const char *ifname, const wam_robot_params *robot,
-                               double dt, char *err, size_t n);
+/* ifname: "can0" or "can0?config=FILE"; robot_path: the robot file whose [can]
+ * keys (can_config.h) apply, NULL for none (FILE of the suffix is read after it). */
+hw_backend *backend_can_create(const char *ifname, const char *robot_path,
+                               const wam_robot_params *robot, double dt, char *err, size_t n);
 
 /* Name -> constructor table (rt_ctrl/backends.c). */
 typedef struct {
     const char *ifname;                 /* can: SocketCAN interface, e.g. "can0" */
     const wam_robot_params *robot;
+    const char *robot_path;             /* file robot was read from (can: its [can] keys); may be NULL */
     const wam_tool_params  *tool;       /* tool.present = 0 for none */
     const wam_task_params  *task;
     double dt;                          /* s */

@@ -165,10 +165,10 @@ static void handle_safety_mode(can_be *b, int mode)
     b->safety_mode = mode;
     if (b->fault)
         return;
-    if (mode == WAM_SAFETY_IDLE) {
-        b->armed = 1;               /* only the pendant gets us here: ready to activate */
-        b->torque_sent = 0;
-    } else if (prev == WAM_SAFETY_ACTIVE && mode != WAM_SAFETY_ACTIVE && b->armed) {
+    /* Leaving ACTIVE while armed is a fault whatever the new mode: the board's own
+     * faults (torque, velocity, heartbeat) drop it to IDLE, not only to E-stop, so
+     * this check must come before IDLE is taken as "ready to activate". */
+    if (prev == WAM_SAFETY_ACTIVE && mode != WAM_SAFETY_ACTIVE && b->armed) {
         char pend[96] = "";
         if (b->pen_valid) {
             wam_pendant p;
@@ -178,6 +178,9 @@ static void handle_safety_mode(can_be *b, int mode)
         latch(b, HW_DEACTIVATE, "safety board left ACTIVE: %s%s%s",
               mode == WAM_SAFETY_ESTOP ? "E-stop" : mode == WAM_SAFETY_IDLE ? "IDLE" : "mode?",
               pend[0] ? "; pendant: " : "", pend);
+    } else if (mode == WAM_SAFETY_IDLE) {
+        b->armed = 1;               /* Shift-Idle on the pendant: ready to activate */
+        b->torque_sent = 0;
     }
 }
 
@@ -314,8 +317,13 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
                     break;
                 }
         }
-        /* The state keeps updating after a fault (telemetry); torque stays off. */
-        double dts = b->have_q ? (double)(start - b->t_fresh_ns) / NS_PER_S : 0.0;
+        /* The state keeps updating after a fault (telemetry); torque stays off.
+         * Lockstep: the plant advanced exactly one period per cycle, whatever the
+         * wall clock did, so the nominal time since the last complete cycle is the
+         * right divisor (a wall-clock one would read a slow cycle as a slow arm). */
+        double dts = !b->have_q ? 0.0
+                   : b->cfg.lockstep ? b->dt * (double)(b->since_fresh > 0 ? b->since_fresh : 1)
+                   : (double)(start - b->t_fresh_ns) / NS_PER_S;
         wam_can_velfilt_update(&b->vf, q, dts);
         memcpy(b->q, q, sizeof q);
         b->have_q = 1;
@@ -791,7 +799,10 @@ hw_backend *backend_can_create_transport(const can_transport *t, const char *lab
     if (cfg) b->cfg = *cfg; else can_config_defaults(&b->cfg);
     b->dt = dt;
     b->send_timeout_ns = (int64_t)(SEND_TIMEOUT_FRAC * dt * NS_PER_S);
-    b->window_ns = (int64_t)(b->cfg.reply_window * dt * NS_PER_S);
+    /* Real arm: the replies must be in within part of the period. Lockstep (test
+     * rigs): an absolute bound; the cycle goes on as soon as all 7 are in. */
+    b->window_ns = b->cfg.lockstep ? (int64_t)(b->cfg.lockstep_reply_timeout * NS_PER_S)
+                                   : (int64_t)(b->cfg.reply_window * dt * NS_PER_S);
     b->safety_mode = -1;
     b->poll_prop = -1;
     b->poll_every = (int)lrint(1.0 / (b->cfg.safety_poll_hz * dt));
@@ -800,7 +811,7 @@ hw_backend *backend_can_create_transport(const can_transport *t, const char *lab
     wam_can_velfilt_init(&b->vf, b->cfg.velocity_cutoff);
 
     b->hw.name = "can";
-    b->hw.flags = HW_SAFE_TORQUE_OFF;
+    b->hw.flags = HW_SAFE_TORQUE_OFF | (b->cfg.lockstep ? HW_LOCKSTEP : 0u);
     b->hw.read = can_read;
     b->hw.write = can_write;
     b->hw.rollout_begin = NULL;
@@ -809,6 +820,8 @@ hw_backend *backend_can_create_transport(const can_transport *t, const char *lab
     b->hw.destroy = can_destroy;
     b->hw.impl = b;
 
+    if (b->cfg.lockstep)
+        say(b, "[can] lockstep = true: time-dilated test-rig mode, never use it on the real arm\n");
     drain(b);
     if (startup_find_and_wake(b, err, n) || startup_firmware(b, err, n)
         || startup_units(b, robot, err, n) || startup_groups(b, err, n))
@@ -854,11 +867,11 @@ hw_backend *backend_can_create_cfg(const char *ifname, const wam_robot_params *r
     return hw;
 }
 
-hw_backend *backend_can_create(const char *ifname, const wam_robot_params *robot,
-                               double dt, char *err, size_t n)
+hw_backend *backend_can_create(const char *ifname, const char *robot_path,
+                               const wam_robot_params *robot, double dt, char *err, size_t n)
 {
-    /* "can0" or "can0?config=FILE": the optional [can] keys of FILE (can_config.h)
-     * override the defaults; the hw_backend_config carries no file name. */
+    /* "can0" or "can0?config=FILE". The [can] keys (can_config.h) come from the
+     * robot file (robot_path, may be NULL) and then from FILE, which wins. */
     char name[IFNAMSIZ + 1];
     const char *q = ifname ? strchr(ifname, '?') : NULL;
     size_t len = q ? (size_t)(q - ifname) : (ifname ? strlen(ifname) : 0);
@@ -871,13 +884,13 @@ hw_backend *backend_can_create(const char *ifname, const wam_robot_params *robot
     name[len] = '\0';
     can_config cfg;
     can_config_defaults(&cfg);
-    if (q) {
-        if (strncmp(q + 1, "config=", 7) != 0 || !q[8]) {
-            snprintf(err, n, "CAN interface '%s': the only option is ?config=FILE", ifname);
-            return NULL;
-        }
-        if (can_config_load(q + 8, &cfg, err, n) != 0)
-            return NULL;
+    if (q && (strncmp(q + 1, "config=", 7) != 0 || !q[8])) {
+        snprintf(err, n, "CAN interface '%s': the only option is ?config=FILE", ifname);
+        return NULL;
     }
+    if (robot_path && robot_path[0] && can_config_load(robot_path, &cfg, err, n) != 0)
+        return NULL;
+    if (q && can_config_load(q + 8, &cfg, err, n) != 0)
+        return NULL;
     return backend_can_create_cfg(name, robot, &cfg, dt, err, n);
 }

@@ -13,7 +13,7 @@ static hw_backend *open_sim(const hw_backend_config *c, char *err, size_t n)
 /* The CAN backend: the Barrett pucks over SocketCAN (rt_ctrl/backend_can.c). */
 static hw_backend *open_can(const hw_backend_config *c, char *err, size_t n)
 {
-    return backend_can_create(c->ifname, c->robot, c->dt, err, n);
+    return backend_can_create(c->ifname, c->robot_path, c->robot, c->dt, err, n);
 }
 
 typedef struct {

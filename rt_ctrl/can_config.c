@@ -31,6 +31,8 @@ void can_config_defaults(can_config *c)
     c->ifault = 8;
     c->set_groups = 1;
     c->error_fault_mask = CAN_DEFAULT_ERROR_FAULT_MASK;
+    c->lockstep = 0;
+    c->lockstep_reply_timeout = 0.5;
 }
 
 #define TRY(x) do { if ((x) != 0) return -1; } while (0)
@@ -71,7 +73,7 @@ static int load_doc(const toml_doc *d, can_config *c, char *err, size_t n)
         "missed_reply_cycles", "reply_window", "position_jump_max", "velocity_cutoff",
         "probe_timeout", "wake_wait", "safety_poll_hz", "safety_missed_polls", "zero_policy",
         "ifault", "set_groups", "error_faults", "safety_tl1", "safety_tl2", "safety_vl1",
-        "safety_vl2", NULL,
+        "safety_vl2", "lockstep", "lockstep_reply_timeout", NULL,
     };
     TRY(toml_check_keys(d, "can", allowed, err, n));
     TRY(opt_int(d, "missed_reply_cycles", &c->missed_reply_cycles, 1, 1000, err, n));
@@ -88,6 +90,9 @@ static int load_doc(const toml_doc *d, can_config *c, char *err, size_t n)
     /* Q4.12 in a 16-bit property: at most 7.99 m/s. */
     TRY(opt_num(d, "safety_vl1", &c->safety_vl1, 0.0, 7.99, err, n));
     TRY(opt_num(d, "safety_vl2", &c->safety_vl2, 0.0, 7.99, err, n));
+    TRY(opt_num(d, "lockstep_reply_timeout", &c->lockstep_reply_timeout, 1e-3, 10.0, err, n));
+    if (toml_get(d, "can", "lockstep"))
+        TRY(toml_get_bool(d, "can", "lockstep", &c->lockstep, err, n));
     if (toml_get(d, "can", "set_groups"))
         TRY(toml_get_bool(d, "can", "set_groups", &c->set_groups, err, n));
     if (toml_get(d, "can", "zero_policy")) {

@@ -29,6 +29,13 @@
  *   safety_tl2 = 0               # puck units; > 0: write TL2 (torque fault)
  *   safety_vl1 = 0.0             # m/s; > 0: write VL1 = v * 4096 (velocity warning)
  *   safety_vl2 = 0.0             # m/s; > 0: write VL2 = v * 4096 (velocity fault)
+ *   lockstep = false             # TEST RIGS ONLY, never on the real arm: time-dilated
+ *                                # lockstep for a simulated bus (can_mock under
+ *                                # emulation). Each cycle waits for all 7 replies
+ *                                # (up to lockstep_reply_timeout), velocities use the
+ *                                # nominal period, and the RT loop does not hold a
+ *                                # wall-clock rate while a rollout runs.
+ *   lockstep_reply_timeout = 0.5 # s, per-cycle reply wait in lockstep mode
  */
 #ifndef CAN_CONFIG_H
 #define CAN_CONFIG_H
@@ -52,6 +59,8 @@ typedef struct {
     unsigned error_fault_mask;      /* CAN_ERR_* class bits (linux/can/error.h) */
     int      safety_tl1, safety_tl2;  /* puck units, 0 = leave */
     double   safety_vl1, safety_vl2;  /* m/s, 0 = leave */
+    int      lockstep;              /* test rigs only: see above */
+    double   lockstep_reply_timeout;  /* s */
     int      quiet;                 /* not a file key: no start-up notes on stderr */
 } can_config;
 

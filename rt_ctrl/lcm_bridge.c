@@ -164,7 +164,8 @@ static void handle_result(lcm_bridge *b, const ctrl_result *r)
         snprintf(reason, sizeof reason, "%s", fault);
     else if (r->status == JOB_ABORTED)
         snprintf(reason, sizeof reason, "controller shutting down");
-    publish_result(b, &r->id, r->status, reason, r);
+    if (r->status != JOB_OK || b->publish_ok)
+        publish_result(b, &r->id, r->status, reason, r);
     retire(b, &r->id);
     publish_status(b);
 }
@@ -241,6 +242,7 @@ int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx 
     b->controller_id = controller_id;
     b->backend_name = backend_name;
     b->max_rollouts = max_rollouts;
+    b->publish_ok = 1;
     snprintf(b->ch_sample, sizeof b->ch_sample, "WAM_SAMPLE_%s", controller_id);
     snprintf(b->ch_state, sizeof b->ch_state, "WAM_STATE_%s", controller_id);
     b->sub = wamlcm_policy_sample_t_subscribe(b->lcm, b->ch_sample, on_sample, b);

@@ -38,6 +38,11 @@ typedef struct {
     const char  *backend_name;
     long         max_rollouts;     /* 0: no limit */
     int          verbose;
+    /* Publish OK rollout results (default 1). 0 for a backend without its own
+     * shuttle outcome (can): the external observer (vision system, or the HIL
+     * outcome stand-in) publishes the OK result with the outcome, so the learner
+     * gets one result per sample; REJECTED / FAULT / ABORTED still come from here. */
+    int          publish_ok;
 
     char ch_sample[96], ch_state[96];
     bridge_slot  inflight[RT_MAX_INFLIGHT];

@@ -46,6 +46,7 @@ static void print_usage(FILE *f, const char *prog)
 "                       (letters, digits, '_', '-'; default sim0)\n"
 "  --realtime           sim: run at the wall-clock rate (default: no sleeping while a\n"
 "                       rollout runs, faster than real time); always on with can\n"
+"                       (except a test rig with [can] lockstep = true, docs/hil.md)\n"
 "  --priority N         SCHED_FIFO priority of the control thread, 1..98, 0 = none\n"
 "                       (default %d when timed by the wall clock, none in fast sim)\n"
 "  --lcm-url URL        LCM provider (default $LCM_DEFAULT_URL or\n"
@@ -249,9 +250,6 @@ int main(int argc, char **argv)
 
     const double dt = 1.0 / o.rate;
     int is_can = strcmp(o.backend, "can") == 0;
-    int realtime = o.realtime || is_can;
-    /* A fast lockstep sim has no deadlines; SCHED_FIFO would only starve the learner. */
-    int prio = o.priority >= 0 ? (int)o.priority : (realtime ? DEFAULT_PRIO : 0);
 
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
@@ -262,14 +260,19 @@ int main(int argc, char **argv)
 
     kdl_dyn *dyn = kdl_dyn_create(&robot, &tool, err, sizeof err);
     if (!dyn) { fprintf(stderr, "%s: %s\n", prog, err); return 1; }
-    hw_backend_config hc = { .ifname = o.can_if, .robot = &robot, .tool = &tool,
-                             .task = &task, .dt = dt };
+    hw_backend_config hc = { .ifname = o.can_if, .robot = &robot, .robot_path = o.robot,
+                             .tool = &tool, .task = &task, .dt = dt };
     hw_backend *hw = hw_backend_open(o.backend, &hc, err, sizeof err);
     if (!hw) {
         fprintf(stderr, "%s: %s\n", prog, err);
         kdl_dyn_destroy(dyn);
         return 1;
     }
+    /* The real arm always runs at the wall-clock rate; a CAN test rig in lockstep
+     * ([can] lockstep) is paced by its simulated bus instead. */
+    int realtime = o.realtime || (is_can && !(hw->flags & HW_LOCKSTEP));
+    /* A fast lockstep sim has no deadlines; SCHED_FIFO would only starve the learner. */
+    int prio = o.priority >= 0 ? (int)o.priority : (realtime ? DEFAULT_PRIO : 0);
 
     rc = 1;
     ctrl *c = calloc(1, sizeof *c);
@@ -289,6 +292,8 @@ int main(int argc, char **argv)
         goto out;
     }
     br->verbose = o.verbose;
+    /* No outcome of its own (can): OK results come from the observer (docs/rt_ctrl.md). */
+    br->publish_ok = hw->rollout_outcome != NULL;
     if (rt_lock_memory(err, sizeof err) != 0) fprintf(stderr, "%s: warning: %s\n", prog, err);
     if (rt_loop_start(rt, err, sizeof err) != 0) {
         fprintf(stderr, "%s: %s\n", prog, err);

@@ -745,6 +745,81 @@ static void test_safety_silent(void)
     free(b);
 }
 
+/* [can] lockstep (test rigs): replies far later than a period still count for the
+ * cycle, velocities use the nominal period, a dropped puck still faults. */
+static void test_lockstep(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t;
+    hw_backend *hw = active(b, &t, &r, &cfg);
+    CHECK(hw && !(hw->flags & HW_LOCKSTEP), "no lockstep by default");
+    hw_backend_destroy(hw);
+    free(b);
+
+    b = calloc(1, sizeof *b);
+    test_config(&cfg);
+    cfg.lockstep = 1;
+    cfg.lockstep_reply_timeout = 0.5;
+    cfg.missed_reply_cycles = 2;
+    hw = active(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    CHECK(hw->flags & HW_LOCKSTEP, "lockstep flag");
+    double tau[WAM_DOF] = {1, 1, 1, 1, 0.1, 0.1, 0.01};
+    /* Puck 2 answers 100 ms late (50 periods): the cycle waits for it. */
+    b->late_mask = 1u << 1; b->late_ns = 100000 * US;
+    double q[WAM_DOF] = {0};
+    hw_state s;
+    int ok = 1;
+    for (int k = 0; k < 200; k++) {
+        for (int i = 0; i < WAM_DOF; i++) q[i] = 0.5 * DT * k;
+        set_pose(b, &r, q);
+        int first = b->nlog;
+        int rr = hw->read(hw, 0, &s);
+        hw->write(hw, tau, 1);
+        if (rr != HW_OK || count_torque(b, first) != 2) ok = 0;
+    }
+    CHECK(ok, "every slow cycle complete, with torque");
+    /* 0.5 rad/s of plant time, although each cycle took 50 periods of wall time. */
+    for (int i = 0; i < WAM_DOF; i++) CHECK_NEAR(s.qd[i], 0.5, 0.02, "nominal-period velocity");
+    backend_can_stats st; backend_can_get_stats(hw, &st);
+    CHECK(st.late_replies == 0, "no late replies: %ld", st.late_replies);
+    /* A silent puck: each cycle times out, fault after missed_reply_cycles. */
+    b->late_mask = 0;
+    b->drop_mask = 1u << 2;
+    cyc c = run_cycle(b, hw, tau, 1);
+    CHECK(c.rr == HW_NODATA && count_torque(b, c.first_log) == 0, "first miss: nodata");
+    c = run_cycle(b, hw, tau, 1);
+    CHECK(c.rr == HW_ERROR && strstr(hw->reason, "puck(s) 3"), "second miss: fault '%s'", hw->reason);
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+/* A safety-board fault (torque, velocity, heartbeat) drops ACTIVE to IDLE, not to
+ * E-stop: that is a fault too, not a fresh Shift-Idle. */
+static void test_safety_idle_fault(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t;
+    hw_backend *hw = active(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    double tau[WAM_DOF] = {0.5, 0, 0, 0, 0, 0, 0};
+    b->safety_mode = WAM_SAFETY_IDLE;
+    int fault_at = -1;
+    for (int k = 0; k < 40; k++) {
+        cyc c = run_cycle(b, hw, tau, 1);
+        if ((c.rr == HW_DEACTIVATE || c.rw == HW_DEACTIVATE) && fault_at < 0) {
+            fault_at = k;
+            CHECK(strstr(hw->reason, "IDLE"), "reason '%s'", hw->reason);
+        }
+        if (fault_at >= 0) CHECK(count_torque(b, c.first_log) == 0, "no torque after IDLE");
+    }
+    CHECK(fault_at >= 0 && fault_at <= 25, "IDLE detected at cycle %d", fault_at);
+    hw_backend_destroy(hw);
+    free(b);
+}
+
 static void test_config_keys(void)
 {
     can_config c; char err[256];
@@ -764,11 +839,19 @@ static void test_config_keys(void)
           "bad class: %s", err);
     CHECK(can_config_load_string("[can]\nreply_window = 2.0\n", &c, err, sizeof err) == -1,
           "range: %s", err);
+    can_config_defaults(&c);
+    CHECK(!c.lockstep && c.lockstep_reply_timeout == 0.5, "lockstep off by default");
+    CHECK(can_config_load_string("[can]\nlockstep = true\nlockstep_reply_timeout = 2.0\n", &c, err,
+                                 sizeof err) == 0 && c.lockstep && c.lockstep_reply_timeout == 2.0,
+          "lockstep keys: %s", err);
+    CHECK(can_config_load_string("[can]\nlockstep_reply_timeout = 0\n", &c, err, sizeof err) == -1,
+          "timeout range: %s", err);
     FILE *f = fopen("config/wam7.toml", "r");
     if (f) {
         fclose(f);
         can_config_defaults(&c);
         CHECK(can_config_load("config/wam7.toml", &c, err, sizeof err) == 0, "wam7.toml: %s", err);
+        CHECK(!c.lockstep, "wam7.toml: never lockstep on the real arm");
     }
 }
 
@@ -787,6 +870,8 @@ int main(void)
     test_active_at_start_and_disable();
     test_jump_and_velocity();
     test_safety_silent();
+    test_lockstep();
+    test_safety_idle_fault();
     test_config_keys();
     return check_summary("test_backend_can");
 }
