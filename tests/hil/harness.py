@@ -2,7 +2,8 @@
 
 One Rig = candump -L capture + the mock (in this process, a thread on a python-can
 socketcan bus; starting Python processes is slow in the emulated VM) + an LCM
-listener + one rt_ctrl process. Everything is functional: waits are generous
+listener + one rt_ctrl process, whose [can] keys (lockstep) come from the rig's
+robot file (--robot). Everything is functional: waits are generous
 wall-time timeouts, assertions count cycles (GET P frames), never time.
 """
 
@@ -23,22 +24,22 @@ from typing import Callable
 ROOT = Path(__file__).resolve().parents[2]
 CHANNEL = os.environ.get("WAM_HIL_CHANNEL", "vcan0")
 CONTROLLER_ID = "hil"
-#: HIL control rate. The emulated VM cannot run a Python mock at 500 Hz; 50 Hz
-#: (rt_ctrl's minimum) leaves it 20 ms per cycle. Only functional checks here.
-RATE = float(os.environ.get("WAM_HIL_RATE", "50"))
+#: HIL control rate: the arm's normal 500 Hz. Under emulation the mock cannot keep
+#: a 2 ms period, so rt_ctrl runs in time-dilated lockstep ([can] lockstep): each
+#: cycle waits for the mock's seven replies and the mock's plant advances exactly
+#: one nominal period per cycle. Only functional checks, counted in cycles, here.
+RATE = float(os.environ.get("WAM_HIL_RATE", "500"))
 #: Start pose of the mocked arm: inside the soft limits, elbow bent.
 Q0 = (0.0, -1.2, 0.0, 2.0, 0.0, 0.4, 0.0)
-#: [can] settings for the HIL robot file: wait the whole period for replies (the
-#: mock is slow in the VM). missed_reply_cycles stays at rt_ctrl's default 5
-#: (an emulated VM on a busy host stalls for whole cycles now and then); the
-#: missing-reply fault tests set it to 2 so that fault is caught within two cycles.
-CAN_OVERRIDES = {"reply_window": "1.0", "missed_reply_cycles": "5", "probe_timeout": "0.5",
-                 "wake_wait": "0.2", "position_jump_max": "0.5"}
-#: More physics substeps per (long) 20 ms cycle: the light wrist needs short ODE steps.
-SIM_OVERRIDES = {"substeps": "5"}
-#: Lower wrist gains: 50 Hz is too slow a loop for the stock J5-J7 gains.
-GAIN_OVERRIDES = {"kp": "[300.0, 600.0, 200.0, 150.0, 5.0, 5.0, 0.5]",
-                  "kd": "[10.0, 20.0, 5.0, 2.0, 0.1, 0.1, 0.005]"}
+#: [can] settings for the HIL robot file. lockstep (test rigs only, never the real
+#: arm) with a generous absolute reply timeout: a slow emulated mock stretches a
+#: cycle instead of losing replies. missed_reply_cycles stays at rt_ctrl's default
+#: 5; the missing-reply fault tests set it to 2 (fault within two cycles).
+#: probe_timeout / wake_wait: the mock is slow to answer at start-up in the VM.
+CAN_OVERRIDES = {"lockstep": "true", "lockstep_reply_timeout": "0.5", "missed_reply_cycles": "5",
+                 "probe_timeout": "0.5", "wake_wait": "0.2"}
+SIM_OVERRIDES: dict[str, str] = {}
+GAIN_OVERRIDES: dict[str, str] = {}
 
 
 def rt_ctrl_path() -> Path:
@@ -161,7 +162,7 @@ class Rig:
         self.pr = pr
         self.rt_err = open(self.tmp / "rt_ctrl.stderr", "w")
         self.rt = subprocess.Popen(
-            [str(rt_ctrl_path()), "--backend", "can", "--can-if", f"{CHANNEL}?config={self.robot_file}",
+            [str(rt_ctrl_path()), "--backend", "can", "--can-if", CHANNEL,
              "--id", CONTROLLER_ID,
              "--robot", str(self.robot_file), "--tool", str(ROOT / "config/racket.toml"),
              "--task", str(ROOT / "config/tasks/wam_badminton.toml"), "--rate", f"{RATE:g}", *self.rt_args],

@@ -18,8 +18,9 @@ pytestmark = [pytest.mark.hil, pytest.mark.hil_guest, pytest.mark.slow]
 
 ACTIVATE_AT = 5          # cycle at which the "operator" presses Shift-Activate
 HOLD_ERR = 0.05          # rad: gravity hold keeps every joint this close to the start pose
-TRACK_ERR = 0.25         # rad: max |q_des - q| during a DMP played at 50 Hz with HIL gains
-FAULT_AT = 40            # cycle at which a fault is injected (hold well established)
+HOLD_CYCLES = 250        # cycles of gravity hold checked (0.5 s of plant time at 500 Hz)
+TRACK_ERR = 0.05         # rad: max |q_des - q| during the DMP (500 Hz lockstep, stock gains)
+FAULT_AT = 100           # cycle at which a fault is injected (hold well established)
 MODE_HOLD, MODE_PLAYBACK, MODE_FAULT = 1, 3, 4
 
 
@@ -35,7 +36,7 @@ def _wait_hold(rig: Rig, cycles: int = 30) -> None:
 
 def test_startup_handshake_gravity_hold_and_frame_layout(vcan, tmp_path):
     with Rig(tmp_path, asleep=True, activate_after=ACTIVATE_AT) as rig:
-        _wait_hold(rig, 60)
+        _wait_hold(rig, HOLD_CYCLES)
         q, _ = rig.arm.plant.state()
         status = rig.last_status()
         mock = rig.arm.status()
@@ -68,7 +69,7 @@ def test_startup_handshake_gravity_hold_and_frame_layout(vcan, tmp_path):
     # -- steady-state cycles: exactly 1 GET P + 7 replies + 2 torque frames -----------
     start = next(c.index for c in cycles if c.torque_frames()) + 1
     steady = [c for c in cycles if start <= c.index < len(cycles) - 1 and c.torque_frames()]
-    assert len(steady) >= 50
+    assert len(steady) >= HOLD_CYCLES - 10
     errs = [e for c in steady for e in cd.check_cycle(c)]
     assert not errs, "\n".join(errs[:20])
     # our decoder and the mock's state agree on the encoder counts of the last full cycle
@@ -126,6 +127,8 @@ def test_dmp_tracking_and_one_rollout_over_lcm(vcan, tmp_path):
     assert moved > 0.1
     ours = [r for r in results if r.min_racket_distance > 0 and r.sim_time > 0 and r.reason == ""]
     assert len(ours) == 1, f"expected one stand-in result, got {[(r.status, r.reason) for r in results]}"
+    # rt_ctrl on can leaves OK results to the observer: one result per sample in all
+    assert len(results) == 1, f"expected one result in all, got {[(r.status, r.reason) for r in results]}"
     r = ours[0]
     assert (r.session, r.sample_id, r.attempt, r.controller_id) == ("hil", 101, 0, CONTROLLER_ID)
     assert status.fault_reason == "" and status.rollouts_done >= 1
