@@ -47,7 +47,7 @@ TOOLS      := $(patsubst tests/tools/%.c,$(BUILD)/tools/%,$(TOOL_SRCS))
 CBENCH_SRCS := $(wildcard bench/*.c)
 CBENCHES    := $(patsubst bench/%.c,$(BUILD)/bench/%,$(CBENCH_SRCS))
 
-.PHONY: all setup sysdeps venv build lcmgen ctest asan-test unit test run bench clean distclean
+.PHONY: all setup sysdeps venv build lcmgen ctest asan-test vm-prep unit test run bench clean distclean
 all: build
 
 # ---- set-up (idempotent) ---------------------------------------------------
@@ -123,7 +123,12 @@ asan-test:
 unit: setup build ctest
 	scripts/netns_run.sh $(VPY) -m pytest -q -m "not hil and not e2e" tests
 
-test: setup build ctest asan-test
+# The hardware-in-loop tests boot a VM when this kernel has no CAN; its kernel package
+# is fetched here, outside the loopback-only namespace the tests run in.
+vm-prep: setup
+	@if [ -d /sys/module/vcan ] || modprobe -q vcan 2>/dev/null; then :; else scripts/vm_run.sh -F; fi
+
+test: setup build ctest asan-test vm-prep
 	scripts/netns_run.sh $(VPY) -m pytest -q tests
 
 # ---- main job -------------------------------------------------------------------

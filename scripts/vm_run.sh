@@ -18,11 +18,15 @@
 # guest: same paths, local block I/O. -P turns this off.
 #
 # Usage: scripts/vm_run.sh [-o OUT] [-t SECONDS] [-v] -- CMD [ARGS...]
+#        scripts/vm_run.sh -F     (only fetch the kernel and build the Python image;
+#                                  needs the network, so `make test` runs it before it
+#                                  enters the loopback-only namespace)
 #   -o OUT   results folder (default: a new mktemp -d); the guest writes
 #            OUT/guest.log (stdout+stderr of CMD) and OUT/rc (its exit code)
 #   -t SEC   timeout for the whole VM (default 300)
 #   -v       show the guest console (vng --verbose)
 #   -P       do not use the Python image (plain 9p)
+#   -F       prepare the caches and exit 0 without booting
 # Exit status: CMD's exit status, or 124 on timeout, 125 if the guest never
 # reported (boot failure; see OUT/vng.log).
 # Environment: WAM_VM_CACHE (kernel cache, default build/vm), VENV (default .venv).
@@ -37,19 +41,21 @@ OUT=""
 TMO=300
 VERBOSE=()
 PYIMG=1
-while getopts "o:t:vPh" opt; do
+FETCH_ONLY=0
+while getopts "o:t:vPFh" opt; do
   case $opt in
     o) OUT=$OPTARG ;;
     t) TMO=$OPTARG ;;
     v) VERBOSE=(--verbose) ;;
     P) PYIMG=0 ;;
+    F) FETCH_ONLY=1 ;;
     h) sed -n '2,25p' "$0"; exit 0 ;;
     *) exit 2 ;;
   esac
 done
 shift $((OPTIND - 1))
 [ "${1:-}" = "--" ] && shift
-[ $# -gt 0 ] || { echo "vm_run: no command (see -h)" >&2; exit 2; }
+[ $# -gt 0 ] || [ $FETCH_ONLY = 1 ] || { echo "vm_run: no command (see -h)" >&2; exit 2; }
 
 CACHE=${WAM_VM_CACHE:-$ROOT/build/vm}
 VENV=${VENV:-$ROOT/.venv}
@@ -81,7 +87,8 @@ KROOT=$CACHE/root
 VMLINUZ=$KROOT/boot/vmlinuz-$kver
 if [ ! -f "$KROOT/lib/modules/$kver/modules.dep" ]; then
   echo "vm_run: fetching $kpkg (about 70 MB, once)" >&2
-  (cd "$CACHE" && ls ${kpkg}_*.deb >/dev/null 2>&1 || apt-get download "$kpkg" >/dev/null 2>&1)
+  (cd "$CACHE" && ls ${kpkg}_*.deb >/dev/null 2>&1 || apt-get download "$kpkg" >/dev/null 2>&1) ||
+    { echo "vm_run: apt-get download $kpkg failed (no network here? run scripts/vm_run.sh -F outside the namespace)" >&2; exit 125; }
   deb=$(ls "$CACHE"/${kpkg}_*.deb | head -n1)
   rm -rf "$KROOT"
   dpkg -x "$deb" "$KROOT"
@@ -122,6 +129,8 @@ if [ $PYIMG = 1 ] && command -v mke2fs >/dev/null; then
            printf 'mkdir -p /tmp/wampy; for i in $(seq 50); do [ -b /dev/vda ] && break; sleep 0.1; done\n'
            printf 'if mount -o ro /dev/vda /tmp/wampy; then mount --bind /tmp/wampy/prefix %q && mount --bind /tmp/wampy/site %q; else echo "vm_run: python image not mounted, using 9p"; fi\n' "$PYPREFIX" "$PYSITE")
 fi
+
+[ $FETCH_ONLY = 1 ] && exit 0
 
 # ---- guest script ----------------------------------------------------------
 rm -f "$OUT/rc" "$OUT/guest.log"
