@@ -32,8 +32,9 @@ s = json.loads((out / "summary.json").read_text())
 rates = " ".join(f"{100 * r:.0f}" for r in s["return_rate_per_iteration"])
 demo = s.get("demo_evaluation", {}).get("return_rate")
 if "gamma_equiv_per_iteration" in s:
-    g = sorted(s["gamma_equiv_per_iteration"])
-    risk = f"REPS temperature as γ = −1/η: median {g[len(g) // 2]:.3g} (risk-seeking by construction)"
+    g = sorted(v for v in s["gamma_equiv_per_iteration"] if v is not None)
+    med = f"median {g[len(g) // 2]:.3g}" if g else "n/a"
+    risk = f"ε = {s['algo_params'].get('epsilon')}; its temperature as γ = −1/η: {med}, risk-seeking by construction"
 else:
     risk = f"γ = {s['gamma']:g}"
 print(f"algorithm            {s['algo']} ({risk}), {s['workers']} workers")

@@ -301,7 +301,7 @@ def train(args: argparse.Namespace) -> int:
     )
     from tqdm import tqdm
 
-    summary: dict = {"algo": s.algo, "gamma": s.gamma, "seed": s.seed, "session": session,
+    summary: dict = {"algo": s.algo, "algo_params": dict(s.algo_params), "gamma": s.gamma, "seed": s.seed, "session": session,
                      "task_config": str(task.path), "out": str(out)}
     try:
         ids = pool.attach(s.workers) if args.attach else pool.start(ws, s.workers)
@@ -374,7 +374,9 @@ def train(args: argparse.Namespace) -> int:
         store=str(db_path),
     )
     if its and "gamma_equiv" in its[-1]:  # REPS: its temperature as a risk sensitivity, γ = −1/η
-        summary["gamma_equiv_per_iteration"] = [st.get("gamma_equiv") for st in its]
+        # None where every return was equal: the dual then has no finite optimum (η → 0).
+        summary["gamma_equiv_per_iteration"] = [None if st.get("constant_returns") else st.get("gamma_equiv")
+                                                for st in its]
     summary["plots"] = _plots(out, store, task, summary)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     store.close()
