@@ -50,6 +50,11 @@ CBENCHES    := $(patsubst bench/%.c,$(BUILD)/bench/%,$(CBENCH_SRCS))
 .PHONY: all setup sysdeps venv build lcmgen ctest asan-test vm-prep unit test run bench clean distclean
 all: build
 
+# The generated Python LCM types live in $(BUILD)/py; a .pth file puts them on the
+# venv's path (written by whichever of venv and lcmgen runs last).
+WRITE_PTH = sp=$$($(VPY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])') && \
+	    echo "$(abspath $(BUILD)/py)" > $$sp/wamlcm_build.pth
+
 # ---- set-up (idempotent) ---------------------------------------------------
 setup: sysdeps venv
 sysdeps:
@@ -59,6 +64,7 @@ $(VENV)/.stamp: pyproject.toml
 	@test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install -q --upgrade pip
 	$(VPY) -m pip install -q -e '.[dev]'
+	$(WRITE_PTH)
 	@touch $@
 
 # ---- build ------------------------------------------------------------------
@@ -72,9 +78,7 @@ $(BUILD)/lcmgen/wamlcm_%.c $(BUILD)/lcmgen/wamlcm_%.h: lcmtypes/%.lcm
 $(LCM_PY_STAMP): $(LCM_SRCS)
 	@mkdir -p $(BUILD)/py
 	lcm-gen -p --ppath $(BUILD)/py $(LCM_SRCS)
-	@if [ -d $(VENV) ]; then \
-	  sp=$$($(VPY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'); \
-	  echo "$(abspath $(BUILD)/py)" > $$sp/wamlcm_build.pth; fi
+	@if [ -x $(VPY) ]; then $(WRITE_PTH); fi
 	@touch $@
 
 # Generated code is not ours to lint.
