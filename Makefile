@@ -4,8 +4,10 @@
 #   make test    set up, build, run every test (C units, ASan/UBSan, pytest incl. LCM + vcan HIL)
 #   make bench   benchmark figures (bench/README.md)
 #   make         build only (build/rt_ctrl, build/libwamsim.so, LCM bindings)
+#   make install PREFIX=/opt/wam-risk   rt_ctrl, libwamsim.so, configs, the learner (docs/deploy.md)
+#   make wheel   the Python package as a wheel in build/dist/
 #
-# Variables: BUILD (output dir), SAN (sanitizer flags), OPT, CC, CXX, PYTHON.
+# Variables: BUILD (output dir), SAN (sanitizer flags), OPT, CC, CXX, PYTHON, PREFIX.
 
 BUILD   ?= build
 VENV    ?= .venv
@@ -15,6 +17,10 @@ CXX     ?= g++
 OPT     ?= -O2 -g
 SAN     ?=
 USE_WERROR ?= 1
+PREFIX  ?= /usr/local
+# The version is set once, in pyproject.toml; rt_ctrl gets it from $(VERSION_H).
+VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
+VERSION_H := $(BUILD)/gen/wam_version.h
 
 VPY     := $(VENV)/bin/python
 PKGS    := lcm ode orocos-kdl eigen3
@@ -22,7 +28,7 @@ WARN    := -Wall -Wextra $(if $(filter 1,$(USE_WERROR)),-Werror)
 PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS) 2>/dev/null)
 REAL_CFLAGS   := -std=c11 -D_GNU_SOURCE -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
-                 -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS) $(CFLAGS)
+                 -Isim -Irt_ctrl -I$(BUILD)/lcmgen -I$(BUILD)/gen $(PKG_CFLAGS) $(CFLAGS)
 REAL_CXXFLAGS := -std=c++17 -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
                  -Isim -Irt_ctrl $(PKG_CFLAGS) $(CXXFLAGS)
 REAL_LDFLAGS  := $(SAN) $(LDFLAGS)
@@ -32,7 +38,8 @@ LCM_SRCS  := $(wildcard lcmtypes/*.lcm)
 LCM_NAMES := $(patsubst lcmtypes/%.lcm,%,$(LCM_SRCS))
 LCM_C     := $(patsubst %,$(BUILD)/lcmgen/wamlcm_%.c,$(LCM_NAMES))
 LCM_OBJS  := $(LCM_C:.c=.o)
-LCM_PY_STAMP := $(BUILD)/py/.stamp
+# Python types: always build/py, the directory pyproject.toml maps the package wamlcm to.
+LCM_PY_STAMP := build/py/.stamp
 
 SIM_SRCS  := $(wildcard sim/*.c)
 SIM_OBJS  := $(patsubst %.c,$(BUILD)/obj/%.o,$(SIM_SRCS))
@@ -47,24 +54,26 @@ TOOLS      := $(patsubst tests/tools/%.c,$(BUILD)/tools/%,$(TOOL_SRCS))
 CBENCH_SRCS := $(wildcard bench/*.c)
 CBENCHES    := $(patsubst bench/%.c,$(BUILD)/bench/%,$(CBENCH_SRCS))
 
-.PHONY: all setup sysdeps venv build lcmgen ctest asan-test vm-prep unit test run bench clean distclean
+.PHONY: all setup sysdeps venv build lcmgen ctest asan-test vm-prep unit test run bench clean distclean \
+	install wheel FORCE
 all: build
 
-# The generated Python LCM types live in $(BUILD)/py; a .pth file puts them on the
-# venv's path (written by whichever of venv and lcmgen runs last).
-WRITE_PTH = sp=$$($(VPY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])') && \
-	    echo "$(abspath $(BUILD)/py)" > $$sp/wamlcm_build.pth
+# The generated Python LCM types (build/py/wamlcm) are the package wamlcm of the
+# learner's distribution (pyproject.toml), so they exist before the venv's install.
+# Older venvs put them on the path with a .pth file: removed here.
+RM_OLD_PTH = sp=$$($(VPY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])') && \
+	    rm -f $$sp/wamlcm_build.pth
 
 # ---- set-up (idempotent) ---------------------------------------------------
 setup: sysdeps venv
 sysdeps:
 	@scripts/setup_system.sh
 venv: $(VENV)/.stamp
-$(VENV)/.stamp: pyproject.toml
+$(VENV)/.stamp: pyproject.toml $(LCM_PY_STAMP)
 	@test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install -q --upgrade pip
 	$(VPY) -m pip install -q -e '.[dev]'
-	$(WRITE_PTH)
+	@$(RM_OLD_PTH)
 	@touch $@
 
 # ---- build ------------------------------------------------------------------
@@ -76,16 +85,22 @@ $(BUILD)/lcmgen/wamlcm_%.c $(BUILD)/lcmgen/wamlcm_%.h: lcmtypes/%.lcm
 	lcm-gen -c --c-cpath $(BUILD)/lcmgen --c-hpath $(BUILD)/lcmgen $<
 
 $(LCM_PY_STAMP): $(LCM_SRCS)
-	@mkdir -p $(BUILD)/py
-	lcm-gen -p --ppath $(BUILD)/py $(LCM_SRCS)
-	@if [ -x $(VPY) ]; then $(WRITE_PTH); fi
+	@mkdir -p build/py
+	lcm-gen -p --ppath build/py $(LCM_SRCS)
 	@touch $@
+
+# Rewritten only when the version or PREFIX changes, so nothing rebuilds otherwise.
+$(VERSION_H): FORCE
+	@mkdir -p $(dir $@)
+	@printf '#define WAM_RISK_VERSION "%s"\n#define WAM_RISK_CONFIG_DIR_INSTALLED "%s"\n' \
+	    '$(VERSION)' '$(PREFIX)/share/wam-risk/config' > $@.tmp
+	@if cmp -s $@.tmp $@; then rm -f $@.tmp; else mv $@.tmp $@; fi
 
 # Generated code is not ours to lint.
 $(BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	$(CC) -std=c11 -fPIC $(OPT) $(SAN) -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
 
-$(BUILD)/obj/%.o: %.c | $(LCM_C)
+$(BUILD)/obj/%.o: %.c | $(LCM_C) $(VERSION_H)
 	@mkdir -p $(dir $@)
 	$(CC) $(REAL_CFLAGS) -c $< -o $@
 
@@ -141,6 +156,31 @@ run: setup build
 
 bench: setup build $(CBENCHES)
 	scripts/netns_run.sh bench/run.sh $(BUILD)
+
+# ---- install ------------------------------------------------------------------------
+# rt_ctrl finds PREFIX/share/wam-risk/config next to its bin/ (docs/rt_ctrl.md); the
+# learner gets its own venv in PREFIX/lib/wam-risk/venv (dependencies from PyPI) and a
+# launcher PREFIX/bin/learner that points it at the installed rt_ctrl and libwamsim.so.
+CONFIGS := $(wildcard config/*.toml config/*/*.toml)
+PY_VENV  = $(PREFIX)/lib/wam-risk/venv
+
+wheel: setup build
+	rm -rf $(BUILD)/dist
+	$(VPY) -m pip wheel -q --no-deps --no-build-isolation -w $(BUILD)/dist .
+
+install: wheel
+	install -d $(PREFIX)/bin $(PREFIX)/lib $(PREFIX)/share/wam-risk
+	install -m 755 $(BUILD)/rt_ctrl $(PREFIX)/bin/rt_ctrl
+	install -m 755 $(BUILD)/libwamsim.so $(PREFIX)/lib/libwamsim.so
+	for f in $(patsubst config/%,%,$(CONFIGS)); do \
+	    install -D -m 644 config/$$f $(PREFIX)/share/wam-risk/config/$$f || exit 1; done
+	test -x $(PY_VENV)/bin/python || $(PYTHON) -m venv $(PY_VENV)
+	$(PY_VENV)/bin/python -m pip install -q $(BUILD)/dist/*.whl
+	$(PY_VENV)/bin/python -m pip install -q --force-reinstall --no-deps $(BUILD)/dist/*.whl
+	printf '#!/bin/sh\n# learner, installed by make install\n: "$${WAM_RT_CTRL:=%s}" "$${WAM_SIM_LIB:=%s}"\nexport WAM_RT_CTRL WAM_SIM_LIB\nexec %s "$$@"\n' \
+	    '$(PREFIX)/bin/rt_ctrl' '$(PREFIX)/lib/libwamsim.so' '$(PY_VENV)/bin/learner' > $(PREFIX)/bin/learner
+	chmod 755 $(PREFIX)/bin/learner
+	@echo "installed: $(PREFIX)/bin/rt_ctrl $(PREFIX)/bin/learner $(PREFIX)/lib/libwamsim.so $(PREFIX)/share/wam-risk/config"
 
 clean:
 	rm -rf $(BUILD)

@@ -18,6 +18,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from learner.resources import config_file  # noqa: E402
 from learner.wam import task as T  # noqa: E402
 from learner.wam.store import RunStore  # noqa: E402
 from learner.wam.train import Runner  # noqa: E402
@@ -67,7 +68,7 @@ def main() -> int:
     if not RT_CTRL.is_file():
         print(f"bench_train: {RT_CTRL} missing (make build)", file=sys.stderr)
         return 1
-    tc = T.load_task(ROOT / "config/tasks/wam_badminton.toml")
+    tc = T.load_task(config_file("tasks/wam_badminton.toml"))
     tmap = T.ThetaMap(T.design_demo(tc).strike, tc.dmp.n_basis)
     print(f"{N_ROLLOUTS} rollouts per case around the demonstration, {os.cpu_count()} cores, store in SQLite (WAL)")
     print(f"{'workers':>7} {'in flight':>9} {'rollouts/s':>11} {'per CPU-s':>10} {'ms/rollout in rt_ctrl':>22}")

@@ -10,9 +10,10 @@ import time
 from pathlib import Path
 
 from . import protocol as pr
+from learner.resources import config_file
+
 from .faults import __doc__ as FAULTS_DOC
 
-ROOT = Path(__file__).resolve().parent.parent
 
 EPILOG = """\
 What goes on the bus (details: docs/hil.md):
@@ -41,14 +42,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                                  epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--channel", default="vcan0", help="CAN interface or virtual channel (default vcan0)")
     ap.add_argument("--interface", default="socketcan", help="python-can interface (socketcan, virtual)")
-    ap.add_argument("--robot", default=str(ROOT / "config/wam7.toml"), help="robot TOML ([can], [dh], [home])")
-    ap.add_argument("--tool", default=str(ROOT / "config/racket.toml"), help="tool TOML for the sim plant ('' = none)")
-    ap.add_argument("--task", default=str(ROOT / "config/tasks/wam_badminton.toml"),
+    ap.add_argument("--robot", default=str(config_file("wam7.toml")), help="robot TOML ([can], [dh], [home])")
+    ap.add_argument("--tool", default=str(config_file("racket.toml")), help="tool TOML for the sim plant ('' = none)")
+    ap.add_argument("--task", default=str(config_file("tasks/wam_badminton.toml")),
                     help="task TOML for the sim plant's shuttle ('' = arm only)")
     ap.add_argument("--rate", type=float, default=500.0, help="control rate the host runs at, Hz (plant step = 1/rate)")
     ap.add_argument("--plant", choices=("sim", "static"), default="sim",
-                    help="sim: build/libwamsim.so (ODE); static: the arm never moves")
-    ap.add_argument("--sim-lib", default=None, help="path of libwamsim.so (default build/libwamsim.so or $WAM_SIM_LIB)")
+                    help="sim: libwamsim.so (ODE); static: the arm never moves")
+    ap.add_argument("--sim-lib", default=None, help="path of libwamsim.so (default $WAM_SIM_LIB, else build/libwamsim.so of the checkout)")
     ap.add_argument("--q0", default=None, help="initial joint pose, comma-separated rad (default [home] q)")
     ap.add_argument("--asleep", action="store_true", help="pucks start in RESET (Monitor) and need SET STAT=2")
     ap.add_argument("--unzeroed", action="store_true", help="encoders read 0 at power-on, safety ZERO=0")

@@ -1,6 +1,6 @@
 """Plants for the mock arm: the project's ODE simulator through ctypes, or a static one.
 
-``SimPlant`` binds build/libwamsim.so (sim/sim.h): sim_create_from_files,
+``SimPlant`` binds libwamsim.so (sim/sim.h): sim_create_from_files,
 sim_reset, sim_step, sim_get_state, sim_time, sim_outcome, sim_destroy. The mock
 calls ``step`` once per control cycle, so a hardware-in-loop run advances the
 same physics, one period per cycle, that the sim backend would.
@@ -12,15 +12,12 @@ no physics (and for a host without libwamsim.so).
 from __future__ import annotations
 
 import ctypes
-import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Protocol, Sequence
 
 import numpy as np
 
 DOF = 7
-_ROOT = Path(__file__).resolve().parent.parent
 
 
 class Plant(Protocol):
@@ -58,8 +55,10 @@ _Vec = ctypes.c_double * DOF
 
 
 def default_library() -> str:
-    """$WAM_SIM_LIB, else build/libwamsim.so of this repository."""
-    return os.environ.get("WAM_SIM_LIB", str(_ROOT / "build" / "libwamsim.so"))
+    """$WAM_SIM_LIB, else build/libwamsim.so of the checkout (learner.resources.sim_library)."""
+    from learner.resources import sim_library
+
+    return str(sim_library())
 
 
 class SimPlant:

@@ -27,6 +27,7 @@ import numpy as np
 
 from learner import algos
 from learner.policy import GaussianPolicy
+from learner.resources import config_dir
 from learner.risk import entropic_risk
 from learner.tasks import TASKS, PortfolioTask, ToyBadmintonTask
 
@@ -34,7 +35,7 @@ __all__ = ["CONFIG_DIR", "CONFIG_FILES", "load_config", "Settings", "settings_fr
            "run_experiment", "train_one", "iterations_to_converge", "aggregate", "write_outputs",
            "add_parser"]
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "config" / "experiments"
+CONFIG_DIR = config_dir() / "experiments"  # packaged config/experiments/
 CONFIG_FILES = {"portfolio": "portfolio.toml", "toy-badminton": "toy_badminton.toml"}
 RISK_ALGOS = ("rspg", "rsnpg", "rsppo")   # take γ
 NEUTRAL_ALGOS = ("vpg", "cmaes")          # no γ: risk-neutral baselines, swept at γ = 0 only

@@ -9,16 +9,19 @@
 #include <string.h>
 
 #include "backend.h"
+#include "config_path.h"
 #include "controller.h"
 #include "kdl_dyn.h"
 #include "lcm_bridge.h"
 #include "loop.h"
 #include "rt_setup.h"
 #include "validate.h"
+#include "wam_version.h"
 
-#define DEFAULT_ROBOT "config/wam7.toml"
-#define DEFAULT_TOOL  "config/racket.toml"
-#define DEFAULT_TASK  "config/tasks/wam_badminton.toml"
+/* Default configs, looked up by name in the config directories (config_path.h). */
+#define DEFAULT_ROBOT "wam7.toml"
+#define DEFAULT_TOOL  "racket.toml"
+#define DEFAULT_TASK  "tasks/wam_badminton.toml"
 #define DEFAULT_PRIO  80
 
 static volatile sig_atomic_t stop_signal;
@@ -56,6 +59,7 @@ static void print_usage(FILE *f, const char *prog)
 "  --gravity q1,...,q7  print the 7 gravity-compensation torques (N·m) at q (rad) for\n"
 "                       the robot and tool, space-separated on one line, and exit\n"
 "  --verbose            log rejected and duplicate samples to stderr\n"
+"  --version            print the version and exit\n"
 "  -h, --help           this text\n"
 "\n"
 "Channels: in WAM_SAMPLE_<id> (policy_sample_t); out WAM_RESULT (rollout_result_t),\n"
@@ -68,6 +72,11 @@ static void print_usage(FILE *f, const char *prog)
 "  %s --backend can --can-if can0 --id wam0\n"
 "  %s --tool none --gravity 0,1.5708,0,0,0,0,0\n",
         prog, DEFAULT_PRIO, prog, prog, prog, prog);
+    char dirs[4 * 4200];
+    config_path_describe(dirs, sizeof dirs);
+    fprintf(f, "\nDefault configs (--robot, --tool, --task not given) come from the first of these\n"
+               "directories that holds the file (docs/rt_ctrl.md); $WAM_RISK_CONFIG_DIR, when set,\n"
+               "replaces the list:\n%s", dirs);
 }
 
 static int parse_double(const char *s, double *out)
@@ -155,11 +164,12 @@ static int parse_args(int argc, char **argv, options *o)
         { "gravity", required_argument, NULL, O_GRAV },
         { "verbose", no_argument, NULL, O_VERBOSE },
         { "help", no_argument, NULL, 'h' },
+        { "version", no_argument, NULL, 'V' },
         { NULL, 0, NULL, 0 },
     };
     const char *prog = argv[0];
-    *o = (options){ .backend = "sim", .can_if = "can0", .robot = DEFAULT_ROBOT,
-                    .tool = DEFAULT_TOOL, .task = DEFAULT_TASK, .id = "sim0", .rate = 500.0,
+    /* robot, tool, task NULL: the defaults, found by config_path_default in main */
+    *o = (options){ .backend = "sim", .can_if = "can0", .id = "sim0", .rate = 500.0,
                     .feedforward = 1, .priority = -1 };
     int c;
     opterr = 0;
@@ -193,6 +203,7 @@ static int parse_args(int argc, char **argv, options *o)
         case O_GRAV: o->gravity = optarg; break;
         case O_VERBOSE: o->verbose = 1; break;
         case 'h': print_usage(stdout, prog); return 0;
+        case 'V': printf("rt_ctrl %s\n", WAM_RISK_VERSION); return 0;
         case ':':
             return bad_arg(prog, "option '%s' needs an argument", argv[optind - 1]);
         default:
@@ -229,7 +240,16 @@ int main(int argc, char **argv)
     int rc = parse_args(argc, argv, &o);
     if (rc >= 0) return rc;
 
-    char err[512];
+    char err[4 * 4200];
+    static char robot_file[4200], tool_file[4200], task_file[4200];
+    if (config_path_default(&o.robot, DEFAULT_ROBOT, robot_file, sizeof robot_file, err, sizeof err) != 0
+        || ((!o.tool || strcmp(o.tool, "none") != 0)
+            && config_path_default(&o.tool, DEFAULT_TOOL, tool_file, sizeof tool_file, err, sizeof err) != 0)
+        || (!o.gravity
+            && config_path_default(&o.task, DEFAULT_TASK, task_file, sizeof task_file, err, sizeof err) != 0)) {
+        fprintf(stderr, "%s: %s\n", prog, err);
+        return 1;
+    }
     static wam_robot_params robot;   /* config, read once; static only to keep it off the stack */
     static wam_tool_params tool;
     static wam_task_params task;

@@ -17,14 +17,16 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from learner import dmp as dmpmod
+from learner.resources import config_file
+from learner.wam import flight
 
 __all__ = [
-    "REPO_ROOT",
     "TASK_FILES",
     "Robot",
     "Racket",
     "TaskConfig",
     "load_task",
+    "write_configs",
     "Strike",
     "ThetaMap",
     "serve_velocity",
@@ -36,9 +38,8 @@ __all__ = [
     "design_demo",
 ]
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-# --task names -> task config (relative to the repository root).
-TASK_FILES = {"wam-badminton": "config/tasks/wam_badminton.toml"}
+# --task names -> task config (packaged default config, relative to config/).
+TASK_FILES = {"wam-badminton": "tasks/wam_badminton.toml"}
 DOF = 7
 
 
@@ -176,13 +177,29 @@ class TaskConfig:
 
 
 def load_task(path: str | Path, robot_path: str | Path | None = None, tool_path: str | Path | None = None) -> TaskConfig:
-    """Read a task file; robot and tool files default to config/wam7.toml and config/racket.toml."""
+    """Read a task file; robot and tool files default to the packaged config/wam7.toml and
+    config/racket.toml."""
     path = Path(path)
     raw = tomllib.loads(path.read_text())
-    robot_path = Path(robot_path) if robot_path else REPO_ROOT / "config/wam7.toml"
-    tool_path = Path(tool_path) if tool_path else REPO_ROOT / "config/racket.toml"
+    robot_path = Path(robot_path) if robot_path else config_file("wam7.toml")
+    tool_path = Path(tool_path) if tool_path else config_file("racket.toml")
     robot = Robot.from_files(robot_path, tool_path)
     return TaskConfig(path, raw, robot, dmpmod.DMPConstants.from_table(raw["dmp"]), robot_path, tool_path)
+
+
+def write_configs(task: TaskConfig, dest: Path) -> list[Path]:
+    """Copy the run's task, robot and tool files into dest (the run directory's config/),
+    byte for byte, under their own names; returns the written paths."""
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    written = []
+    for src in (task.path, task.robot_path, task.tool_path):
+        target = dest / Path(src).name
+        if target in written:  # two inputs with one name: keep both
+            target = dest / f"{len(written)}-{Path(src).name}"
+        target.write_bytes(Path(src).read_bytes())
+        written.append(target)
+    return written
 
 
 # ---- shuttle flight -----------------------------------------------------------------
@@ -196,13 +213,6 @@ def serve_velocity(serve: dict, d_speed: float = 0.0, d_elev: float = 0.0, d_azi
     return s * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
 
 
-def _accel(v: np.ndarray, aero_length: float, gravity: float) -> np.ndarray:
-    """Quadratic drag: dv/dt = g − |v| v / ℒ (Cohen et al. 2015)."""
-    a = -np.linalg.norm(v, axis=-1, keepdims=True) * v / aero_length
-    a[..., 2] -= gravity
-    return a
-
-
 def fly(
     p0: np.ndarray,
     v0: np.ndarray,
@@ -211,26 +221,10 @@ def fly(
     gravity: float,
     dt: float = 5e-4,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """RK4 drag flight of one or a batch (..., 3) of shuttles; returns t (T,), p, v (T, ..., 3)."""
-    n = int(np.ceil(duration / dt))
-    p = np.array(p0, float)
-    v = np.array(v0, float)
-    P = np.empty((n + 1,) + p.shape)
-    V = np.empty_like(P)
-    P[0], V[0] = p, v
-    for k in range(n):
-        k1v = _accel(v, aero_length, gravity)
-        k1p = v
-        k2v = _accel(v + 0.5 * dt * k1v, aero_length, gravity)
-        k2p = v + 0.5 * dt * k1v
-        k3v = _accel(v + 0.5 * dt * k2v, aero_length, gravity)
-        k3p = v + 0.5 * dt * k2v
-        k4v = _accel(v + dt * k3v, aero_length, gravity)
-        k4p = v + dt * k3v
-        p = p + dt / 6 * (k1p + 2 * k2p + 2 * k3p + k4p)
-        v = v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        P[k + 1], V[k + 1] = p, v
-    return np.arange(n + 1) * dt, P, V
+    """RK4 drag flight dv/dt = g − |v| v / ℒ (Cohen et al. 2015) of one or a batch (..., 3)
+    of shuttles; returns t (T,), p, v (T, ..., 3). The simulator's C model (sim/shuttle.c,
+    through libwamsim.so), so the design and the rollouts share one flight."""
+    return flight.fly(p0, v0, duration, aero_length, gravity, dt)
 
 
 def flight_until(t: np.ndarray, P: np.ndarray, V: np.ndarray, coord: int, value: float) -> tuple[float, np.ndarray, np.ndarray]:

@@ -25,7 +25,8 @@ from learner import algos
 from learner.policy import GaussianPolicy
 from learner.risk import entropic_risk
 from learner.wam.store import RESULT_FIELDS, ResultRow, RunStore
-from learner.wam.task import REPO_ROOT, TASK_FILES, Strike, TaskConfig, ThetaMap, design_demo, load_task
+from learner.resources import config_file, rt_ctrl_binary
+from learner.wam.task import TASK_FILES, Strike, TaskConfig, ThetaMap, design_demo, load_task, write_configs
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
 
 __all__ = ["add_parser", "train", "TrainSettings", "batch_returns"]
@@ -244,7 +245,7 @@ def _task_path(args: argparse.Namespace) -> Path:
         return Path(args.config)
     if args.task not in TASK_FILES:
         raise SystemExit(f"unknown task {args.task!r}; known: {sorted(TASK_FILES)}")
-    return REPO_ROOT / TASK_FILES[args.task]
+    return config_file(TASK_FILES[args.task])
 
 
 def train(args: argparse.Namespace) -> int:
@@ -260,6 +261,7 @@ def train(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     store = RunStore(db_path)
 
+    print(f"learner train: {out}: designing the demonstration, then starting {s.workers} workers", file=sys.stderr)
     demo = design_demo(task)
     tmap = ThetaMap(demo.strike, task.dmp.n_basis)
     pol = task.table("policy")
@@ -273,6 +275,7 @@ def train(args: argparse.Namespace) -> int:
         store.set_meta("settings", vars(s))
         store.set_meta("args", {k: v for k, v in vars(args).items() if k != "func"})
         store.set_meta("config_files", {str(p): Path(p).read_text() for p in (task.path, task.robot_path, task.tool_path)})
+        write_configs(task, out / "config")
         store.set_meta("demo", demo.summary())
         store.set_meta("theta_layout", {k: [v.start, v.stop] for k, v in tmap.slices.items()})
         policy = GaussianPolicy(tmap.theta0(), std=std0)
@@ -405,8 +408,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--eval-rollouts", dest="eval_rollouts", type=int,
                    help="fresh serves for evaluating the final mean policy")
     p.add_argument("--eval-initial", dest="eval_initial", type=int, help="serves for evaluating the demonstration")
-    p.add_argument("--rt-ctrl", dest="rt_ctrl", default=str(REPO_ROOT / "build/rt_ctrl"),
-                   help="controller binary (default: build/rt_ctrl)")
+    p.add_argument("--rt-ctrl", dest="rt_ctrl", default=rt_ctrl_binary(),
+                   help="controller binary (default: $WAM_RT_CTRL, build/rt_ctrl of the checkout, or rt_ctrl on PATH)")
     p.add_argument("--seed", type=int, help="seed of policy sampling and serve noise")
     p.add_argument("--out", required=True, help="run directory (store, plots, summary.json)")
     p.add_argument("--resume", action="store_true", help="continue the run stored in --out")

@@ -14,6 +14,7 @@ from can_mock import protocol as pr
 from can_mock.arm import MockArm
 from can_mock.physics import StaticPlant
 from can_mock.robot import RobotConfig
+from learner.resources import config_file
 from can_mock.runner import Runner
 
 Q0 = (0.0, -1.2, 0.0, 2.0, 0.0, 0.4, 0.0)
@@ -22,7 +23,7 @@ Q0 = (0.0, -1.2, 0.0, 2.0, 0.0, 0.4, 0.0)
 @pytest.fixture
 def rig():
     ch = f"mock-{uuid.uuid4()}"
-    robot = RobotConfig.load("config/wam7.toml")
+    robot = RobotConfig.load(config_file("wam7.toml"))
     plant = StaticPlant(Q0, 0.002)
     arm = MockArm(robot=robot, plant=plant, period=0.002, awake=False)
     mock_bus = can.Bus(interface="virtual", channel=ch)

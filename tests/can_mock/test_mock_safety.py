@@ -6,6 +6,7 @@ from can_mock import protocol as pr
 from can_mock import safety as sm
 from can_mock.puck import PuckState, handle as puck_handle
 from can_mock.robot import RobotConfig
+from learner.resources import config_file
 
 F = pr.Frame
 GET_P = F(0x404, b"\x30")
@@ -14,7 +15,7 @@ ACTIVE_BCAST = F(0x540, bytes.fromhex("88000200"))
 
 
 def board(**kw):
-    kin = RobotConfig.load("config/wam7.toml").kinematics()
+    kin = RobotConfig.load(config_file("wam7.toml")).kinematics()
     return sm.SafetyState(kin=kin, period=0.002, **kw)
 
 
@@ -71,7 +72,7 @@ def test_torque_limits():
 def test_velocity_fault_and_ifault():
     b = board()
     sm.press_activate(b)
-    robot = RobotConfig.load("config/wam7.toml")
+    robot = RobotConfig.load(config_file("wam7.toml"))
 
     def counts(q):
         return [round(m * 4096 / (2 * math.pi)) for m in robot.motor_angles(q)]

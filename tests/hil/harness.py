@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from learner.resources import config_file
+
 ROOT = Path(__file__).resolve().parents[2]
 CHANNEL = os.environ.get("WAM_HIL_CHANNEL", "vcan0")
 CONTROLLER_ID = "hil"
@@ -73,7 +75,7 @@ def vcan_ready(channel: str = CHANNEL) -> bool:
 
 def hil_robot_file(dst: Path, can: dict[str, str] | None = None, gains: dict[str, str] | None = None) -> Path:
     """config/wam7.toml with keys replaced/added in [can] and [gains]."""
-    text = (ROOT / "config" / "wam7.toml").read_text()
+    text = config_file("wam7.toml").read_text()
     for table, kv in (("can", {**CAN_OVERRIDES, **(can or {})}), ("gains", {**GAIN_OVERRIDES, **(gains or {})}),
                       ("sim", SIM_OVERRIDES)):
         for k, v in kv.items():
@@ -128,8 +130,8 @@ class Rig:
                                            stderr=subprocess.DEVNULL))
         dt = 1.0 / RATE
         robot = RobotConfig.load(self.robot_file)
-        plant = SimPlant(str(self.robot_file), str(ROOT / "config/racket.toml"),
-                         str(ROOT / "config/tasks/wam_badminton.toml"), dt, str(sim_lib_path()))
+        plant = SimPlant(str(self.robot_file), str(config_file("racket.toml")),
+                         str(config_file("tasks/wam_badminton.toml")), dt, str(sim_lib_path()))
         plant.reset(self.q0, 0)
         self.arm = MockArm(robot=robot, plant=plant, period=dt, awake=not self.asleep,
                            heartbeat_timeout=5.0, heartbeat_cycles=self.heartbeat_cycles)
@@ -157,15 +159,15 @@ class Rig:
         self.lcm_thread.start()
         if self.outcome:
             from can_mock.outcome import OutcomeStandIn
-            self.standin = OutcomeStandIn(self.arm, CONTROLLER_ID, str(ROOT / "config/tasks/wam_badminton.toml"))
+            self.standin = OutcomeStandIn(self.arm, CONTROLLER_ID, str(config_file("tasks/wam_badminton.toml")))
             self.standin.start()
         self.pr = pr
         self.rt_err = open(self.tmp / "rt_ctrl.stderr", "w")
         self.rt = subprocess.Popen(
             [str(rt_ctrl_path()), "--backend", "can", "--can-if", CHANNEL,
              "--id", CONTROLLER_ID,
-             "--robot", str(self.robot_file), "--tool", str(ROOT / "config/racket.toml"),
-             "--task", str(ROOT / "config/tasks/wam_badminton.toml"), "--rate", f"{RATE:g}", *self.rt_args],
+             "--robot", str(self.robot_file), "--tool", str(config_file("racket.toml")),
+             "--task", str(config_file("tasks/wam_badminton.toml")), "--rate", f"{RATE:g}", *self.rt_args],
             stdout=self.rt_err, stderr=subprocess.STDOUT, cwd=ROOT)
         self.procs.append(self.rt)
         return self

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from learner.wam import task as T
+from learner.resources import config_file
 from learner.wam import train as train_mod
 from learner.wam.store import RunStore
 from learner.wam.train import Runner
@@ -26,7 +27,7 @@ pytestmark = pytest.mark.e2e
 
 ROOT = Path(__file__).resolve().parents[2]
 RT_CTRL = Path(os.environ.get("RT_CTRL", ROOT / "build" / "rt_ctrl"))
-TASK = ROOT / "config/tasks/wam_badminton.toml"
+TASK = config_file("tasks/wam_badminton.toml")
 
 
 @pytest.fixture(scope="module", autouse=True)

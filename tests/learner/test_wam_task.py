@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from learner.resources import config_file
 from learner.wam import task as T
 from learner.wam.train import batch_returns, noise_seed
 
-CFG = T.REPO_ROOT / "config/tasks/wam_badminton.toml"
+CFG = config_file("tasks/wam_badminton.toml")
 
 
 @pytest.fixture(scope="module")
