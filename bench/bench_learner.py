@@ -15,6 +15,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from learner.algos import make
+from learner.blas import pin_blas_threads
 from learner.algos.reps import ETA_BOUNDS, dual, solve_dual
 from learner.policy import GaussianPolicy
 
@@ -98,6 +99,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=21, help="timed repetitions per figure")
     args = parser.parse_args()
+    pin_blas_threads()  # as `learner` runs (bench_blas.py measures the default too)
     bench_dual(args.repeats)
     bench_updates(args.repeats)
 

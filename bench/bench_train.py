@@ -18,6 +18,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from learner.blas import pin_blas_threads  # noqa: E402
 from learner.resources import config_file  # noqa: E402
 from learner.wam import task as T  # noqa: E402
 from learner.wam.store import RunStore  # noqa: E402
@@ -65,6 +66,7 @@ def bench(k: int, depth: int, tc: T.TaskConfig, tmap: T.ThetaMap, tmp: Path) -> 
 
 
 def main() -> int:
+    pin_blas_threads()  # as `learner train` runs
     if not RT_CTRL.is_file():
         print(f"bench_train: {RT_CTRL} missing (make build)", file=sys.stderr)
         return 1

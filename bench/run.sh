@@ -16,6 +16,10 @@ section "CAN bus budget per control cycle (bench/can_budget.c)"
 run "$build/bench/can_budget"
 section "learner updates and REPS dual (bench/bench_learner.py)"
 run $py bench/bench_learner.py
+section "BLAS threads: default vs pinned (bench/bench_blas.py)"
+run $py bench/bench_blas.py
+section "learner start-up: demonstration design (bench/bench_startup.py)"
+run $py bench/bench_startup.py
 section "controller: rollouts, per-cycle compute, wake-up latency vs cyclictest (bench/bench_rt.py)"
 run $py bench/bench_rt.py
 for extra in bench/bench_train.py bench/bench_hil.sh; do

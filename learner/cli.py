@@ -6,6 +6,9 @@ import argparse
 import importlib
 import sys
 
+from learner import __version__
+from learner.blas import pin_blas_threads
+
 # subcommand -> module that defines add_parser(subparsers) and sets args.func
 SUBCOMMANDS = {
     "train": "learner.wam.train",
@@ -28,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"learner {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module_name in SUBCOMMANDS.values():
         importlib.import_module(module_name).add_parser(sub)
@@ -35,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    pin_blas_threads()  # small matrices: one BLAS thread is fastest (learner/blas.py)
     args = build_parser().parse_args(argv)
     return int(args.func(args) or 0)
 
