@@ -165,7 +165,7 @@ CONFIGS := $(wildcard config/*.toml config/*/*.toml)
 PY_VENV  = $(PREFIX)/lib/wam-risk/venv
 
 wheel: setup build
-	rm -rf $(BUILD)/dist
+	rm -rf $(BUILD)/dist build/lib  # build/lib: setuptools' staging, would keep deleted files
 	$(VPY) -m pip wheel -q --no-deps --no-build-isolation -w $(BUILD)/dist .
 
 install: wheel
