@@ -79,6 +79,8 @@ def test_short_training_run_raises_the_return_rate(tmp_path: Path) -> None:
     assert s["return_rate_final"] > s["demo_evaluation"]["return_rate"] + 0.4
     for p in s["plots"].values():
         assert Path(p).stat().st_size > 1000
+    for src in (TASK, config_file("wam7.toml"), config_file("racket.toml")):  # "the configs used"
+        assert (out / "config" / src.name).read_bytes() == src.read_bytes()
     db = sqlite3.connect(out / "run.sqlite")
     n_samples, n_results = db.execute(
         "SELECT (SELECT COUNT(*) FROM samples), (SELECT COUNT(*) FROM results)").fetchone()
