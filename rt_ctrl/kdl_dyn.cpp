@@ -12,7 +12,7 @@
 
 struct kdl_dyn {
     // The solvers keep a reference to the chain: it must live as long as they do
-    // (wam_can.md §14), hence both are members and the chain is declared first.
+    // (docs/references.md, KDL), hence both are members and the chain is declared first.
     KDL::Chain chain;
     KDL::ChainIdSolver_RNE rne_grav;     // with gravity
     KDL::ChainIdSolver_RNE rne_nograv;   // without: feedforward terms alone

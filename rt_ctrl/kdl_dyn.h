@@ -3,7 +3,7 @@
  * gravity compensation and inverse dynamics (the one C++ file, kdl_dyn.cpp).
  *
  * The chain is built from config/wam7.toml (standard DH, link mass, COM and inertia
- * in DH frame i about the COM, wam_can.md §14); a present tool is added to link 7
+ * in DH frame i about the COM, docs/references.md "KDL"); a present tool is added to link 7
  * as a rigid payload (its COM and inertia are given in flange frame 7). Gravity is
  * the robot's world gravity rotated into the base frame (base_yaw).
  *

@@ -1,5 +1,5 @@
 /* SPDX-License-Identifier: MIT */
-/* lcm_bridge.h - the non-RT thread: LCM in and out (ecosystem.md §1.10 pattern).
+/* lcm_bridge.h - the non-RT thread: LCM in and out (docs/references.md, "LCM in a real-time program").
  *
  * Subscribes "WAM_SAMPLE_<id>" (policy_sample_t). Each sample is, in order:
  *   1. ignored if the same (session, sample_id, attempt) is queued, running, or among

@@ -5,9 +5,9 @@
  * board's pendant word, and the joint <-> motor <-> puck unit transforms.
  *
  * Nothing here touches a socket or a clock, so everything is unit-tested on a
- * host without CAN (tests/c/test_wam_can.c). Facts and worked examples come from
- * the project's protocol note (wam_can.md); docs/can.md says what we chose where
- * that note is uncertain. All multi-byte payload values are little-endian except
+ * host without CAN (tests/c/test_wam_can.c). Facts and worked examples: sources
+ * and examples in docs/references.md; docs/can.md says what we chose where the
+ * sources are silent or disagree. All multi-byte payload values are little-endian except
  * the packed torque word, which is bit-packed MSB first.
  *
  * Frames are the kernel's struct can_frame (linux/can.h) so the socket layer

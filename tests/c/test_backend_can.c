@@ -1,6 +1,6 @@
 /* test_backend_can.c - the CAN backend's start-up and per-cycle logic against a
  * scripted fake bus: a virtual clock plus C models of pucks 1-7 and the safety
- * board that answer the host's frames the way wam_can.md describes. Every frame
+ * board that answer the host's frames the way docs/references.md describes. Every frame
  * the backend sends is logged with its time, so the tests assert the exact
  * per-cycle pattern, "no torque frame before activation / after a fault / from
  * stale data", and fault reasons within two cycles. */
@@ -377,7 +377,7 @@ static void test_startup_groups_and_units(void)
               b->torque[i + 1], wam_can_torque_quantize(pu[i]));
     CHECK(b->torque[2] == (int)floor(-0.4923 * 3000 - 0.5) || abs(b->torque[2] + 1477) <= 2,
           "IPNM from the puck: %d", b->torque[2]);
-    CHECK(b->torque[1] == 0 && b->torque[3] > 1100, "§9 example units: %d %d", b->torque[1], b->torque[3]);
+    CHECK(b->torque[1] == 0 && b->torque[3] > 1100, "worked example units: %d %d", b->torque[1], b->torque[3]);
     hw_backend_destroy(hw);
     free(b);
 }

@@ -1,5 +1,5 @@
 /* test_gravity.c - KDL gravity compensation (rt_ctrl/kdl_dyn.cpp) against the
- * wam_can.md §11 "model" rows (bare flange, g = 9.805), and with the racket against
+ * "model" gravity test vectors of docs/references.md (bare flange, g = 9.805), and with the racket against
  * an independent derivation: τ = ∂V/∂q of the potential energy, by finite
  * differences over hand-written DH forward kinematics. */
 #include <math.h>
@@ -78,7 +78,7 @@ int main(void)
         CHECK(kdl_dyn_gravity(bare, MODEL[p][0], tau) == 0, "gravity");
         for (int j = 0; j < WAM_DOF; j++) {
             char what[64];
-            snprintf(what, sizeof what, "pose %d joint %d vs wam_can.md §11", p, j + 1);
+            snprintf(what, sizeof what, "pose %d joint %d vs the gravity test vectors", p, j + 1);
             CHECK_NEAR(tau[j], MODEL[p][1][j], 1e-3, what);
         }
     }

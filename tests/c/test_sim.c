@@ -186,7 +186,7 @@ static void test_gravity_vectors(void)
 {
     wam_robot_params r; wam_tool_params t; wam_task_params k;
     load_all(&r, &t, &k);
-    /* wam_can.md §11 "model" rows, g = 9.805, no tool. */
+    /* "model" gravity test vectors (docs/references.md), g = 9.805, no tool. */
     const double qs[4][N] = {
         { 0, 0, 0, 0, 0, 0, 0 },
         { 0, M_PI / 2, 0, 0, 0, 0, 0 },

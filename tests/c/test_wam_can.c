@@ -1,5 +1,6 @@
 /* test_wam_can.c - table-driven checks of the puck protocol codec against the
- * worked examples of the protocol note (wam_can.md §3, §5, §6, §9, §12). */
+ * protocol worked examples of docs/references.md (identifiers, payloads, property
+ * IDs, units, safety board). */
 #include <math.h>
 #include <string.h>
 
@@ -219,7 +220,7 @@ static void test_transforms(void)
     load_wam7(j2mp, cts, ipnm);
     wam_can_xform x; char err[128];
     CHECK(wam_can_xform_init(&x, j2mp, cts, ipnm, err, sizeof err) == 0, "init: %s", err);
-    /* m2jp entries of the note (§9). */
+    /* m2jp entries (docs/references.md, units). */
     CHECK_NEAR(x.m2jp[0][0], -0.0238095, 1e-7, "m2jp J1");
     CHECK_NEAR(x.m2jp[1][1], 0.0176991, 1e-7, "m2jp J2/J3 a");
     CHECK_NEAR(x.m2jp[1][2], -0.0176991, 1e-7, "m2jp J2/J3 b");
@@ -230,7 +231,7 @@ static void test_transforms(void)
     CHECK_NEAR(x.m2jp[5][4], -0.0515464, 1e-7, "m2jp J5/J6 c");
     CHECK_NEAR(x.m2jp[6][6], -0.0669792, 1e-7, "m2jp J7");
 
-    /* §9 worked example: "upper arm horizontal" gravity torques -> puck units. */
+    /* worked example (docs/references.md, units): "upper arm horizontal" gravity torques -> puck units. */
     const double tau[WAM_DOF] = {0, -27.05, 0.454, -5.430, -0.060, -0.254, -0.001};
     const double motor_ref[WAM_DOF] = {0, -0.492, 0.465, 0.302, 0.010, -0.016, 0};
     const double puck_ref[WAM_DOF] = {0, -1262, 1192, 814, 49, -81, 0};

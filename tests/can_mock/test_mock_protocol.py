@@ -1,4 +1,4 @@
-"""Codec vectors from the protocol reference (wam_can.md §5) and round trips."""
+"""Codec vectors from the protocol worked examples (docs/references.md) and round trips."""
 
 import pytest
 

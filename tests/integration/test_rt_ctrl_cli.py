@@ -1,4 +1,5 @@
-"""rt_ctrl's command line: --help, --gravity against wam_can.md §11, bad arguments."""
+"""rt_ctrl's command line: --help, --gravity against the gravity test vectors
+(docs/references.md), bad arguments."""
 
 from __future__ import annotations
 
