@@ -178,3 +178,28 @@ def test_checker_catches_what_it_should(tmp_path: Path) -> None:
     assert file_refs(fake) == ["docs/none.md", "rt_ctrl/main.c", "loop.c", "loop.h", "nothing.c"]
     assert "nothing.c" not in basenames() and "loop.h" in basenames()
     assert any(p.search(fake.read_text()) for p in FOREIGN)
+
+
+def test_license_matches_the_spdx_headers() -> None:
+    text = (ROOT / "LICENSE").read_text()
+    assert text.startswith("MIT License") and "The wam-risk authors" in text
+    c_files = [*ROOT.glob("rt_ctrl/*.[ch]"), *ROOT.glob("rt_ctrl/*.cpp"), *ROOT.glob("sim/*.[ch]")]
+    assert c_files
+    no_header = [str(p.relative_to(ROOT)) for p in c_files
+                 if "SPDX-License-Identifier: MIT" not in p.read_text().split("\n", 1)[0]]
+    assert not no_header, f"C files without the MIT SPDX header: {no_header}"
+
+
+def test_citation_cites_the_paper_and_the_project() -> None:
+    import tomllib
+
+    import yaml
+
+    cff = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert cff["cff-version"] == "1.2.0" and cff["type"] == "software" and cff["license"] == "MIT"
+    assert cff["authors"] == [{"name": "The wam-risk authors"}]
+    assert cff["version"] == tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    for paper in (cff["preferred-citation"], *cff["references"]):
+        assert paper["title"] == "Entropic Risk Measure in Policy Search"
+        assert [a["family-names"] for a in paper["authors"]] == ["Nass", "Belousov", "Peters"]
+        assert paper["year"] == 2019 and "IROS" in paper["collection-title"]
