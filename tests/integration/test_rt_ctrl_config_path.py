@@ -70,3 +70,4 @@ def test_installed_layout_reads_share_config(tmp_path: Path) -> None:
     assert ti[1] < tb[1] - 1.0  # shoulder holds the extra kilogram at the arm's length
     h = run(exe, "--help", cwd=tmp_path)
     assert f"1. {prefix}/bin/../share/wam-risk/config" in h.stdout
+    assert "--version" in h.stdout and "WAM_RISK_CONFIG_DIR" in h.stdout
