@@ -261,7 +261,9 @@ def train(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     store = RunStore(db_path)
 
-    print(f"learner train: {out}: designing the demonstration, then starting {s.workers} workers", file=sys.stderr)
+    if not args.quiet:  # the progress bar starts once the workers are up
+        print(f"learner train: {out}: designing the demonstration, then starting {s.workers} workers",
+              file=sys.stderr)
     demo = design_demo(task)
     tmap = ThetaMap(demo.strike, task.dmp.n_basis)
     pol = task.table("policy")
