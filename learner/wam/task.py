@@ -1,10 +1,11 @@
 """The WAM badminton task on the learner side: configs, arm + racket kinematics, the
 serve's drag flight, the demonstration strike, and the θ ↔ policy_sample mapping.
 
-The learner never simulates a rollout (the controller's simulator does); the numpy
-models here exist to design the demonstration the way a person would (aim the racket
-face at where the shuttle should arrive, swing through it towards the opponent's court)
-and to check samples against the joint limits before they are sent.
+The learner never simulates a rollout (the controller's simulator does); the models
+here (numpy kinematics and impact, and the simulator's own C flight, sim/flight.c via
+learner/wam/flight.py) exist to design the demonstration the way a person would (aim the
+racket face at where the shuttle should arrive, swing through it towards the opponent's
+court) and to check samples against the joint limits before they are sent.
 """
 
 from __future__ import annotations
@@ -531,7 +532,7 @@ def design_demo(task: TaskConfig) -> Demo:
     weights = dmpmod.fit_strike(tt, y, yd, ydd, c)
     strike = Strike(q_start, q_hit, qd_hit, t_hit, t_hit + float(d["follow_time"]), weights)
 
-    # What the numpy models predict for this demo on the nominal serve (design check).
+    # What the design models predict for this demo on the nominal serve (design check).
     c_hit, n_hit = robot.racket_pose(q_hit)
     v_hit = robot.racket_jacobian(q_hit)[:3] @ qd_hit
     k = int(np.searchsorted(t, t_hit - launch))
