@@ -28,9 +28,10 @@ WARN    := -Wall -Wextra $(if $(filter 1,$(USE_WERROR)),-Werror)
 PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS) 2>/dev/null)
 REAL_CFLAGS   := -std=c11 -D_GNU_SOURCE -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
-                 -Isim -Irt_ctrl -I$(BUILD)/lcmgen -I$(BUILD)/gen $(PKG_CFLAGS) $(CFLAGS)
+                 -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS) $(CFLAGS)
 REAL_CXXFLAGS := -std=c++17 -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
                  -Isim -Irt_ctrl $(PKG_CFLAGS) $(CXXFLAGS)
+REAL_CFLAGS   += -I$(BUILD)/gen
 REAL_LDFLAGS  := $(SAN) $(LDFLAGS)
 LIBS    := $(PKG_LIBS) -lpthread -lm
 
@@ -69,7 +70,7 @@ setup: sysdeps venv
 sysdeps:
 	@scripts/setup_system.sh
 venv: $(VENV)/.stamp
-$(VENV)/.stamp: pyproject.toml $(LCM_PY_STAMP)
+$(VENV)/.stamp: pyproject.toml | $(LCM_PY_STAMP)
 	@test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install -q --upgrade pip
 	$(VPY) -m pip install -q -e '.[dev]'
