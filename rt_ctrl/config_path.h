@@ -11,6 +11,10 @@
 
 #include <stddef.h>
 
+/* Room for one resolved path, and for the list of directories (describe, errors). */
+#define CONFIG_PATH_LEN 4200
+#define CONFIG_PATH_LIST_LEN (4 * CONFIG_PATH_LEN)
+
 /* The search order above as text for --help, one directory per line. */
 void config_path_describe(char *out, size_t outlen);
 

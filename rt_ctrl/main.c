@@ -72,7 +72,7 @@ static void print_usage(FILE *f, const char *prog)
 "  %s --backend can --can-if can0 --id wam0\n"
 "  %s --tool none --gravity 0,1.5708,0,0,0,0,0\n",
         prog, DEFAULT_PRIO, prog, prog, prog, prog);
-    char dirs[4 * 4200];
+    char dirs[CONFIG_PATH_LIST_LEN];
     config_path_describe(dirs, sizeof dirs);
     fprintf(f, "\nDefault configs (--robot, --tool, --task not given) come from the first of these\n"
                "directories that holds the file (docs/rt_ctrl.md); $WAM_RISK_CONFIG_DIR, when set,\n"
@@ -240,8 +240,8 @@ int main(int argc, char **argv)
     int rc = parse_args(argc, argv, &o);
     if (rc >= 0) return rc;
 
-    char err[4 * 4200];
-    static char robot_file[4200], tool_file[4200], task_file[4200];
+    char err[CONFIG_PATH_LIST_LEN];
+    static char robot_file[CONFIG_PATH_LEN], tool_file[CONFIG_PATH_LEN], task_file[CONFIG_PATH_LEN];
     if (config_path_default(&o.robot, DEFAULT_ROBOT, robot_file, sizeof robot_file, err, sizeof err) != 0
         || ((!o.tool || strcmp(o.tool, "none") != 0)
             && config_path_default(&o.tool, DEFAULT_TOOL, tool_file, sizeof tool_file, err, sizeof err) != 0)
