@@ -12,6 +12,7 @@
  * angle is still unwrapped step to step so that a reading never jumps by 2 pi.
  */
 #include "arm.h"
+#include "arm_dyn.h"
 
 #include <math.h>
 #include <ode/ode.h>
@@ -106,6 +107,14 @@ struct wam_arm {
     double   inertia[WAM_DOF][3][3];/* body inertia about its COM, body axes */
     double   mass[WAM_DOF];
     wam_robot_params robot;
+    /* Joint-space stepping ([sim] step = "reduced"): while no joint is at a stop,
+     * (q_rel, qd) is the state and the ODE bodies are stale; on_ode marks the
+     * steps that ODE takes (stop engaged), with the bodies synced first. */
+    int      reduced;
+    int      on_ode;
+    double   lo[WAM_DOF], hi[WAM_DOF];  /* stops, like q_rel */
+    arm_dyn_params dyn;
+    arm_dyn_kin kin;                /* at the current q (valid when !on_ode) */
 };
 
 static double wrap_pi(double x)
@@ -168,9 +177,13 @@ wam_arm *arm_create(const wam_robot_params *r, const wam_tool_params *tool,
 
     for (int i = 0; i < WAM_DOF; i++) {
         a->q_mid[i] = 0.5 * (r->pos_min[i] + r->pos_max[i]);
+        a->lo[i] = r->pos_min[i] - a->q_mid[i];
+        a->hi[i] = r->pos_max[i] - a->q_mid[i];
         a->damping[i] = r->sim_damping[i];
         a->friction[i] = r->sim_friction[i];
     }
+    a->reduced = r->sim_step == WAM_SIM_STEP_REDUCED;
+    for (int k = 0; k < 3; k++) a->dyn.gravity[k] = r->gravity[k];
     arm_frame f[WAM_DOF + 1];
     arm_fk(r, a->q_mid, f);
 
@@ -205,6 +218,9 @@ wam_arm *arm_create(const wam_robot_params *r, const wam_tool_params *tool,
         a->mass[i] = m.mass;
         for (int p = 0; p < 3; p++)
             for (int q = 0; q < 3; q++) a->inertia[i][p][q] = m.I[p * 4 + q];
+        a->dyn.mass[i] = m.mass;
+        memcpy(a->dyn.com[i], a->com[i], sizeof a->dyn.com[i]);
+        memcpy(a->dyn.inertia[i], a->inertia[i], sizeof a->dyn.inertia[i]);
         a->body[i] = dBodyCreate(a->world);
         dBodySetMass(a->body[i], &m);
         set_body_pose(a->body[i], &f[i + 1], a->com[i]);
@@ -218,8 +234,8 @@ wam_arm *arm_create(const wam_robot_params *r, const wam_tool_params *tool,
         const arm_frame *p = &f[i];    /* joint i+1 turns about z of frame i */
         dJointSetHingeAnchor(j, p->p[0], p->p[1], p->p[2]);
         dJointSetHingeAxis(j, p->R[0][2], p->R[1][2], p->R[2][2]);
-        dJointSetHingeParam(j, dParamLoStop, r->pos_min[i] - a->q_mid[i]);
-        dJointSetHingeParam(j, dParamHiStop, r->pos_max[i] - a->q_mid[i]);
+        dJointSetHingeParam(j, dParamLoStop, a->lo[i]);
+        dJointSetHingeParam(j, dParamHiStop, a->hi[i]);
         dJointSetHingeParam(j, dParamBounce, 0.0);
         dJointSetHingeParam(j, dParamStopERP, 0.9);
         dJointSetHingeParam(j, dParamStopCFM, 1e-10);
@@ -243,6 +259,12 @@ void arm_reset(wam_arm *a, const double q[WAM_DOF])
         a->q_rel[i] = want + wrap_pi(a->ode_prev[i] - want);
         a->anchor[i] = a->q_rel[i];
         a->qd[i] = 0;
+    }
+    a->on_ode = !a->reduced;
+    if (a->reduced) {
+        double qa[WAM_DOF];
+        arm_get_state(a, qa, NULL);
+        arm_dyn_fk(&a->robot, &a->dyn, qa, &a->kin);
     }
 }
 
@@ -296,19 +318,35 @@ static double friction_torque(wam_arm *a, int i, double M, double dt)
     return f > F ? F : (f < -F ? -F : f);
 }
 
-int arm_step(wam_arm *a, const double tau[WAM_DOF], double dt)
+/* Place the ODE bodies at the joint state (q_rel, qd): poses from FK, link
+ * velocities from the joint rates, so that ODE continues from where the
+ * joint-space steps left off. */
+static void ode_sync_from_joints(wam_arm *a)
 {
-    double M[WAM_DOF];
-    int any_friction = 0;
-    for (int i = 0; i < WAM_DOF; i++) any_friction |= a->friction[i] > 0;
-    if (any_friction) joint_inertia_diag(a, M);
     for (int i = 0; i < WAM_DOF; i++) {
-        /* Viscous damping uses the last measured rate (explicit): b dt / I is
-         * far below 1 for the configured values. */
-        double t = tau[i] - a->damping[i] * a->qd[i];
-        if (any_friction) t += friction_torque(a, i, M[i], dt);
-        dJointAddHingeTorque(a->joint[i], t);
+        dBodyID b = a->body[i];
+        set_body_pose(b, &a->kin.f[i + 1], a->com[i]);
+        double w[3] = { 0, 0, 0 }, v[3];
+        for (int j = 0; j <= i; j++)
+            for (int k = 0; k < 3; k++) w[k] += a->kin.f[j].R[k][2] * a->qd[j];
+        arm_dyn_point_velocity(&a->kin, i + 1, a->qd, a->kin.c[i], v);
+        dBodySetAngularVel(b, w[0], w[1], w[2]);
+        dBodySetLinearVel(b, v[0], v[1], v[2]);
     }
+    for (int i = 0; i < WAM_DOF; i++) a->ode_prev[i] = dJointGetHingeAngle(a->joint[i]);
+}
+
+static int at_stop(const wam_arm *a)
+{
+    for (int i = 0; i < WAM_DOF; i++)
+        if (a->q_rel[i] <= a->lo[i] || a->q_rel[i] >= a->hi[i]) return 1;
+    return 0;
+}
+
+/* One step through ODE with the joint torques t (applied, damping, friction). */
+static int ode_step(wam_arm *a, const double t[WAM_DOF], double dt)
+{
+    for (int i = 0; i < WAM_DOF; i++) dJointAddHingeTorque(a->joint[i], t[i]);
     if (!dWorldStep(a->world, dt)) return -1;
     int ok = 1;
     for (int i = 0; i < WAM_DOF; i++) {
@@ -323,6 +361,70 @@ int arm_step(wam_arm *a, const double tau[WAM_DOF], double dt)
     return ok ? 0 : -1;
 }
 
+/* Today's model: every step by dWorldStep ([sim] step = "ode"). */
+static int step_ode_only(wam_arm *a, const double tau[WAM_DOF], double dt)
+{
+    double M[WAM_DOF], t[WAM_DOF];
+    int any_friction = 0;
+    for (int i = 0; i < WAM_DOF; i++) any_friction |= a->friction[i] > 0;
+    if (any_friction) joint_inertia_diag(a, M);
+    for (int i = 0; i < WAM_DOF; i++) {
+        /* Viscous damping uses the last measured rate (explicit): b dt / I is
+         * far below 1 for the configured values. */
+        t[i] = tau[i] - a->damping[i] * a->qd[i];
+        if (any_friction) t[i] += friction_torque(a, i, M[i], dt);
+    }
+    return ode_step(a, t, dt);
+}
+
+/* [sim] step = "reduced": the same semi-implicit Euler step as dWorldStep's
+ * (qd from the accelerations at the start of the step, then q from the new qd),
+ * in joint space: qdd = M(q)^-1 (tau - C qd - G). ODE's hinge stops act only
+ * from a step that starts at or past a stop, so exactly those steps are handed
+ * to ODE (bodies synced from the joint state); the joint space takes over again
+ * after an ODE step that ends inside every stop. */
+static int step_reduced(wam_arm *a, const double tau[WAM_DOF], double dt)
+{
+    if (!a->on_ode && at_stop(a)) {
+        ode_sync_from_joints(a);
+        a->on_ode = 1;
+    }
+    if (a->on_ode) {
+        if (step_ode_only(a, tau, dt)) return -1;
+        if (!at_stop(a)) {
+            double q[WAM_DOF];
+            arm_get_state(a, q, NULL);
+            arm_dyn_fk(&a->robot, &a->dyn, q, &a->kin);
+            a->on_ode = 0;
+        }
+        return 0;
+    }
+    double M[WAM_DOF][WAM_DOF], b[WAM_DOF], rhs[WAM_DOF], qdd[WAM_DOF];
+    arm_dyn_terms(&a->dyn, &a->kin, a->qd, M, b);
+    for (int i = 0; i < WAM_DOF; i++) {
+        double t = tau[i] - a->damping[i] * a->qd[i];
+        if (a->friction[i] > 0) t += friction_torque(a, i, M[i][i], dt);
+        rhs[i] = t - b[i];
+    }
+    if (arm_dyn_solve(M, rhs, qdd)) return -1;
+    int ok = 1;
+    double q[WAM_DOF];
+    for (int i = 0; i < WAM_DOF; i++) {
+        a->qd[i] += dt * qdd[i];
+        a->q_rel[i] += dt * a->qd[i];
+        q[i] = a->q_mid[i] + a->q_rel[i];
+        ok &= isfinite(a->q_rel[i]) && isfinite(a->qd[i]);
+    }
+    if (!ok) return -1;
+    arm_dyn_fk(&a->robot, &a->dyn, q, &a->kin);
+    return 0;
+}
+
+int arm_step(wam_arm *a, const double tau[WAM_DOF], double dt)
+{
+    return a->reduced ? step_reduced(a, tau, dt) : step_ode_only(a, tau, dt);
+}
+
 void arm_get_state(const wam_arm *a, double q[WAM_DOF], double qd[WAM_DOF])
 {
     for (int i = 0; i < WAM_DOF; i++) {
@@ -333,6 +435,7 @@ void arm_get_state(const wam_arm *a, double q[WAM_DOF], double qd[WAM_DOF])
 
 void arm_link_frame(const wam_arm *a, int link, arm_frame *f)
 {
+    if (!a->on_ode) { *f = a->kin.f[link]; return; }
     dBodyID b = a->body[link - 1];
     const dReal *R = dBodyGetRotation(b);
     const dReal *p = dBodyGetPosition(b);
@@ -345,6 +448,7 @@ void arm_link_frame(const wam_arm *a, int link, arm_frame *f)
 
 void arm_point_velocity(const wam_arm *a, int link, const double pw[3], double v[3])
 {
+    if (!a->on_ode) { arm_dyn_point_velocity(&a->kin, link, a->qd, pw, v); return; }
     dVector3 out;
     dBodyGetPointVel(a->body[link - 1], pw[0], pw[1], pw[2], out);
     for (int i = 0; i < 3; i++) v[i] = out[i];

@@ -89,7 +89,7 @@ int wam_robot_load(const char *path, wam_robot_params *r, char *err, size_t errl
     static const char *const k_limits[] = { "position_min", "position_max", "soft_position_min",
         "soft_position_max", "velocity_max", "torque_max", NULL };
     static const char *const k_gains[] = { "kp", "kd", "fault_kd", NULL };
-    static const char *const k_sim[] = { "damping", "friction", "substeps", NULL };
+    static const char *const k_sim[] = { "damping", "friction", "substeps", "step", NULL };
     static const char *const k_home[] = { "q", NULL };
     TRY(toml_check_keys(d, "dh", k_dh, err, errlen));
     TRY(toml_check_keys(d, "links", k_links, err, errlen));
@@ -130,6 +130,14 @@ int wam_robot_load(const char *path, wam_robot_params *r, char *err, size_t errl
     TRY(toml_get_vec(d, "sim", "damping", r->sim_damping, N, err, errlen));
     TRY(toml_get_vec(d, "sim", "friction", r->sim_friction, N, err, errlen));
     TRY(toml_get_int(d, "sim", "substeps", &r->sim_substeps, err, errlen));
+    char step[16];
+    TRY(toml_get_string(d, "sim", "step", step, sizeof step, err, errlen));
+    if (strcmp(step, "ode") == 0) r->sim_step = WAM_SIM_STEP_ODE;
+    else if (strcmp(step, "reduced") == 0) r->sim_step = WAM_SIM_STEP_REDUCED;
+    else {
+        verr(err, errlen, "%s: [sim] step = \"%s\" unknown (must be \"ode\" or \"reduced\")", path, step);
+        goto fail;
+    }
 
     TRY(toml_get_vec(d, "home", "q", r->home_q, N, err, errlen));
 

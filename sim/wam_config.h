@@ -20,6 +20,10 @@
 
 #define WAM_DOF 7
 
+/* How the simulated arm is stepped: "ode" = every step by ODE's dWorldStep (the
+ * reference model); "reduced" = joint-space steps, ODE on the steps at a stop. */
+enum { WAM_SIM_STEP_ODE = 0, WAM_SIM_STEP_REDUCED = 1 };
+
 typedef struct {
     char   name[32];
     double gravity[3];            /* m/s², world frame */
@@ -38,6 +42,7 @@ typedef struct {
     double sim_damping[WAM_DOF];  /* N·m·s/rad */
     double sim_friction[WAM_DOF]; /* N·m */
     int    sim_substeps;
+    int    sim_step;              /* [sim] step: WAM_SIM_STEP_* (docs/sim.md) */
     double home_q[WAM_DOF];       /* rad */
     /* CAN / puck units (issue: CAN backend). */
     int    cts[WAM_DOF];          /* counts per motor revolution */
