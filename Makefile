@@ -140,6 +140,7 @@ run: setup build
 	scripts/run_default.sh
 
 bench: setup build $(CBENCHES)
+	@bench/bench_mujoco.sh --setup $(BUILD)
 	scripts/netns_run.sh bench/run.sh $(BUILD)
 
 clean:

@@ -12,6 +12,8 @@ run() { "$@" || { echo "benchmark failed: $*"; status=1; }; }
 
 section "simulator throughput (bench/bench_sim.c)"
 run "$build/bench/bench_sim"
+section "simulator vs MuJoCo, same arm, 1 ms step, same control (bench/bench_mujoco.sh)"
+run bash bench/bench_mujoco.sh "$build"
 section "CAN bus budget per control cycle (bench/can_budget.c)"
 run "$build/bench/can_budget"
 section "learner updates and REPS dual (bench/bench_learner.py)"
