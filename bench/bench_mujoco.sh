@@ -18,7 +18,7 @@ py=$venv/bin/python
 if [ $setup = 1 ]; then
   if [ -x "$py" ] && "$py" -c 'import mujoco' 2>/dev/null; then exit 0; fi
   mkdir -p "$build"
-  { python3 -m venv "$venv" && "$py" -m pip install -q mujoco; } >"$build/bench-venv.log" 2>&1 \
+  { python3 -m venv "$venv" && "$py" -m pip install -q --retries 1 --timeout 15 mujoco; } >"$build/bench-venv.log" 2>&1 \
     || echo "bench_mujoco: could not install mujoco from PyPI into $venv (see $build/bench-venv.log); the comparison will be skipped"
   exit 0
 fi

@@ -295,12 +295,12 @@ unsigned ctrl_cycle(ctrl *c, double now)
     double tau[WAM_DOF] = { 0 };
     int enabled = 0;
     if (c->mode != CTRL_FAULT && c->mode != CTRL_IDLE) {
-        int kr = kdl_dyn_gravity(c->dyn, c->st.q, c->grav);
+        /* One RNE pass: during the strike G(q) + M(q) q̈_des + C(q, q̇_des) q̇_des
+         * (measured q, desired rates: no velocity noise is fed back), else G(q). */
+        int kr = c->feedforward && c->mode == CTRL_PLAYBACK && !c->post_hold
+                     ? kdl_dyn_inverse(c->dyn, c->st.q, c->qd_des, c->qdd_des, 1, c->grav)
+                     : kdl_dyn_gravity(c->dyn, c->st.q, c->grav);
         const double *ff = NULL;
-        if (kr == 0 && c->feedforward && c->mode == CTRL_PLAYBACK && !c->post_hold) {
-            kr = kdl_dyn_inverse(c->dyn, c->q_des, c->qd_des, c->qdd_des, 0, c->ff);
-            ff = c->ff;
-        }
         if (kr != 0) {
             f = (fault_info){ .kind = FAULT_DYNAMICS, .joint = -1, .value = kr };
             ev |= latch_fault(c, &f, now);

@@ -1,8 +1,9 @@
 /* SPDX-License-Identifier: MIT */
 /* pdgrav.h - the joint torque law (RT-safe, pure):
  *   τ = G(q) + Kp (q_des − q) + Kd (q̇_des − q̇) + τ_ff
- * G from kdl_dyn_gravity at the measured q; τ_ff (optional, may be NULL) is the
- * inverse-dynamics feedforward M(q_des) q̈_des + C(q_des, q̇_des) q̇_des. */
+ * grav is G(q) from kdl_dyn_gravity at the measured q, or the model torque of one
+ * RNE pass with gravity, G(q) + M(q) q̈_des + C(q, q̇_des) q̇_des (kdl_dyn_inverse),
+ * during a strike; τ_ff (optional, may be NULL) is any further feedforward. */
 #ifndef RT_PDGRAV_H
 #define RT_PDGRAV_H
 
