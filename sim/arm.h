@@ -3,6 +3,10 @@
  * inertias from the DH link table), 7 hinges, the tool's mass merged into
  * link 7, viscous damping, Coulomb friction and mechanical stops.
  *
+ * Stepping ([sim] step): "reduced" integrates the joint-space dynamics
+ * (arm_dyn.h) and hands the steps that start at a stop to ODE's dWorldStep
+ * with the bodies synced from the joint state; "ode" uses dWorldStep always.
+ *
  * No collision geometry: the arm does not collide with itself, the floor or
  * the shuttle (the 5 g shuttle's impulse on the 20 kg arm is neglected). */
 #ifndef SIM_ARM_H

@@ -3,7 +3,8 @@
  * shuttle with quadratic drag: the plant of rt_ctrl's sim backend and of can_mock.
  *
  * Call order: sim_create -> [sim_reset -> sim_step ... -> sim_outcome]* -> sim_destroy.
- * The arm is an ODE articulated body (dWorldStep); the shuttle is a point mass
+ * The arm is an ODE articulated body, stepped in joint space between its stops
+ * and by dWorldStep on the steps at a stop ([sim] step, docs/sim.md); the shuttle is a point mass
  * integrated with RK4 at dt_shuttle, and its contact with the racket face is a
  * swept test between substeps, so it cannot tunnel at racket speeds up to 30 m/s.
  * Not thread-safe: one sim_world per thread. Units: m, s, rad, kg, N·m.
