@@ -361,7 +361,7 @@ static int ode_step(wam_arm *a, const double t[WAM_DOF], double dt)
     return ok ? 0 : -1;
 }
 
-/* Today's model: every step by dWorldStep ([sim] step = "ode"). */
+/* The reference model: every step by dWorldStep ([sim] step = "ode"). */
 static int step_ode_only(wam_arm *a, const double tau[WAM_DOF], double dt)
 {
     double M[WAM_DOF], t[WAM_DOF];
