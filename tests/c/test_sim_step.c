@@ -1,6 +1,8 @@
 /* test_sim_step.c - the joint-space arm step ([sim] step = "reduced") against
  * the reference model ([sim] step = "ode", dWorldStep on every step):
  *
+ *  0. "ode" still is the model from before the joint-space step (a final state
+ *     recorded from that code);
  *  1. the joint-space model (sim/arm_dyn.c) against KDL's inverse dynamics
  *     (rt_ctrl/kdl_dyn.cpp) at random states: tau = M qdd + C qd + G;
  *  2. DMP strikes played through the controller on both models: joint
@@ -362,6 +364,42 @@ static void swing_case(void)
     CHECK(dv <= 0.01 * speed, "shuttle velocity after the hit within 1 %% (%.2e of %.2f m/s)", dv, speed);
 }
 
+/* step = "ode" is the model as it was before the joint-space step: the final
+ * state of a PD swing recorded from that code (1 s at 500 Hz, racket, default
+ * damping and friction) is reproduced to rounding. */
+static void reference_unchanged(void)
+{
+    static const double Q_REF[WAM_DOF] = { 0.049705122586659378, 0.38458873518411707, -0.29119711248579799,
+        1.5247477012753148, 0.18805723785439721, 0.50612134086676441, 0.1304006421777677 };
+    static const double QD_REF[WAM_DOF] = { -0.98555691271181822, -0.55919507183746076, 0.1723668899601184,
+        0.94171511903316718, 0.64508887012360983, 0.049414365173720165, -0.80987004634644311 };
+    char err[256];
+    wam_robot_params r = robot;
+    r.sim_step = WAM_SIM_STEP_ODE;
+    sim_world *w = sim_create(&r, &tool, NULL, 0.002, err, sizeof err);
+    CHECK(w != NULL, "sim_create: %s", err);
+    if (!w) return;
+    sim_reset(w, Q_START, 0);
+    double q[WAM_DOF], qd[WAM_DOF], tau[WAM_DOF];
+    for (int k = 0; k < 500; k++) {
+        sim_get_state(w, q, qd);
+        for (int j = 0; j < WAM_DOF; j++) {
+            double ref = Q_START[j] + 0.3 * sin(3.0 * k * 0.002 + j);
+            tau[j] = robot.kp[j] * (ref - q[j]) - robot.kd[j] * qd[j];
+        }
+        sim_step(w, tau);
+    }
+    sim_get_state(w, q, qd);
+    double dq = 0, dqd = 0;
+    for (int j = 0; j < WAM_DOF; j++) {
+        dq = fmax(dq, fabs(q[j] - Q_REF[j]));
+        dqd = fmax(dqd, fabs(qd[j] - QD_REF[j]));
+    }
+    CHECK(dq <= 1e-12 && dqd <= 1e-10, "step = \"ode\" reproduces the recorded reference (|dq| %.1e, |dqd| %.1e)",
+          dq, dqd);
+    sim_destroy(w);
+}
+
 /* [sim] step: the two names load, anything else is an error naming the key. */
 static void config_key(void)
 {
@@ -407,6 +445,7 @@ int main(void)
 
     CHECK(robot.sim_step == WAM_SIM_STEP_REDUCED, "the shipped config steps in joint space");
     config_key();
+    reference_unchanged();
     model_vs_kdl();
 
     strike_case("strike", NULL, Q_HIT, 0.5, 1);
