@@ -19,7 +19,7 @@
  * the same order as either model's own discretisation error. Under the
  * controller's feedback the joint trajectories then agree to 1e-3 rad (a tenth
  * of the tracking tolerance, docs/rt_ctrl.md) and the racket to 1 mm (the
- * shuttle's cork is 25 mm across, the face 0.1 m in radius), and the printed
+ * shuttle's cork is 25 mm across, the face 0.13 m in radius), and the printed
  * dWorldStep-vs-itself figure (1 ms vs 0.25 ms) shows that this is below the
  * reference model's own step error. Without feedback (the fall, with impacts on
  * the stops) trajectories separate quickly, and the criterion is that the
