@@ -16,6 +16,8 @@ __all__ = [
     "log_partition",
     "entropic_weights",
     "transformed_returns",
+    "entropic_risk_rows",
+    "plugin_bias_correction",
 ]
 
 # Below this spread of −γ(R − R̄) the expm1/log1p form is exact enough and cannot overflow.
@@ -107,3 +109,64 @@ def transformed_returns(returns: np.ndarray, gamma: float, additive_baseline: bo
     if additive_baseline:
         return a - np.mean(a)
     return a - 1.0 / g
+
+
+def _check_matrix(returns: np.ndarray, name: str = "returns") -> np.ndarray:
+    r = np.array(returns, dtype=float, copy=True)
+    if r.ndim != 2 or r.shape[0] == 0 or r.shape[1] == 0:
+        raise ValueError(f"{name} must be a non-empty 2-D array (samples × serves), got shape {r.shape}")
+    bad = ~np.isfinite(r)
+    if bad.any():
+        i, k = np.argwhere(bad)[0]
+        raise ValueError(f"{name} contains NaN or infinite values (first at sample {i}, serve {k})")
+    return r
+
+
+def _row_log_mean_exp_centred(y: np.ndarray) -> np.ndarray:
+    """Row-wise `_log_mean_exp_centred` for an (N, K) matrix of near-zero-mean rows."""
+    top = np.max(y, axis=1)
+    small = top <= _SERIES_LIMIT
+    out = np.empty(y.shape[0])
+    if small.any():
+        out[small] = np.log1p(np.mean(np.expm1(y[small]), axis=1))
+    if (~small).any():
+        big = y[~small]
+        t = top[~small]
+        out[~small] = t + np.log(np.mean(np.exp(big - t[:, None]), axis=1))
+    return out
+
+
+def entropic_risk_rows(returns: np.ndarray, gamma: float) -> np.ndarray:
+    """`entropic_risk` of every row of an (N, K) matrix: ρ_i = −(1/γ) log mean_k exp(−γ R_ik).
+
+    The plug-in estimate of J_γ from the K returns of one sample; same stable form as
+    `entropic_risk` (row i gives exactly entropic_risk(returns[i], γ) up to rounding).
+    """
+    r = _check_matrix(returns)
+    g = check_gamma(gamma)
+    mean = np.mean(r, axis=1)
+    if g == 0.0:
+        return mean
+    return mean - _row_log_mean_exp_centred(-g * (r - mean[:, None])) / g
+
+
+def plugin_bias_correction(returns: np.ndarray, gamma: float) -> np.ndarray:
+    """First-order (delta-method) bias of the plug-in J_γ of each row, to subtract from it.
+
+    E[Ĵ_K] = J_γ + (1/(2γK))·(E[e^{−2γR}]/E[e^{−γR}]² − 1) + O(1/K²). With the normalised
+    weights w_k = softmax(−γR_ik) the plug-in of that term is Σ_k (w_k − 1/K)²/(2γ)
+    (= (1/ESS − 1/K)/(2γ)), ≈ γ s²/(2K) for small γ (s² the row's 1/K variance), 0 at γ = 0.
+    Computed through expm1 so it keeps its digits as γ → 0. Shape (N,).
+    """
+    r = _check_matrix(returns)
+    g = check_gamma(gamma)
+    if g == 0.0:
+        return np.zeros(r.shape[0])
+    k = r.shape[1]
+    y = -g * (r - np.mean(r, axis=1, keepdims=True))
+    top = np.max(y, axis=1, keepdims=True)
+    # w − 1/K = (e^y − mean e^y)/(K mean e^y); expm1 around 0 (small) or around the max (large)
+    shift = np.where(top <= _SERIES_LIMIT, 0.0, top)
+    e = np.expm1(y - shift)
+    dev = (e - np.mean(e, axis=1, keepdims=True)) / (k * (1.0 + np.mean(e, axis=1, keepdims=True)))
+    return np.sum(dev * dev, axis=1) / (2.0 * g)

@@ -10,11 +10,15 @@ from learner.policy import GaussianPolicy
 from learner.risk import check_returns, entropic_weights
 
 __all__ = ["REPS", "DualSolveError", "dual", "solve_dual", "sample_weights", "sample_kl",
-           "ETA_BOUNDS"]
+           "effective_sample_size", "is_constant", "ETA_BOUNDS", "TIE_RTOL", "KL_ACTIVE_RTOL"]
 
 ETA_BOUNDS = (1e-8, 1e8)
 # |g'(η)| above this at the returned η means the solver did not converge (g' is unitless).
 _GRAD_TOL = 1e-6
+# Returns whose range is below this fraction of their magnitude are ties (no information).
+TIE_RTOL = 1e-12
+# The KL bound is "active" when the realised sample KL is within this fraction of ε.
+KL_ACTIVE_RTOL = 1e-3
 
 
 class DualSolveError(ValueError):
@@ -48,13 +52,25 @@ def sample_kl(weights: np.ndarray) -> float:
     return float(np.sum(p[nz] * np.log(p.size * p[nz])))
 
 
+def effective_sample_size(weights: np.ndarray) -> float:
+    """ESS = (Σw)²/Σw² of (unnormalised) sample weights: N for uniform, 1 for one sample."""
+    w = np.asarray(weights, dtype=float)
+    return float(np.sum(w) ** 2 / np.sum(w * w))
+
+
+def is_constant(returns: np.ndarray) -> bool:
+    """True when all returns are equal within TIE_RTOL of their magnitude (a batch of ties)."""
+    r = np.asarray(returns, dtype=float)
+    return bool(np.ptp(r) <= TIE_RTOL * float(np.max(np.abs(r))))
+
+
 def solve_dual(returns: np.ndarray, epsilon: float, algorithm: str = "LD_LBFGS",
                xtol_rel: float = 1e-10, maxeval: int = 500) -> tuple[float, dict[str, float]]:
     """Minimise the REPS dual over η ∈ ETA_BOUNDS with NLopt and the analytic gradient.
 
     Works in units of std(R) and starts from η₀ = std(R)/sqrt(2ε), the optimum for
     Gaussian returns at small ε, so tolerances do not depend on the reward scale. If all
-    returns are equal the dual is ηε + R, minimised at the lower bound: η = 1e-8 is
+    returns are equal (`is_constant`) the dual is ηε + R, minimised at the lower bound: η = 1e-8 is
     returned without calling NLopt, with uniform weights (info "constant_returns" = 1).
     The lower bound is also a legitimate answer when the KL bound is inactive (e.g.
     ε ≥ log N): info "at_lower_bound" = 1. Raises DualSolveError if NLopt fails, if the
@@ -67,7 +83,7 @@ def solve_dual(returns: np.ndarray, epsilon: float, algorithm: str = "LD_LBFGS",
     eps = check_positive(epsilon, "epsilon")
     lo, hi = ETA_BOUNDS
     spread = float(np.std(r))
-    if np.ptp(r) == 0.0 or spread == 0.0:
+    if is_constant(r) or spread == 0.0:
         value, grad = dual(lo, r, eps)
         return lo, {"dual": value, "dual_grad": grad, "n_evals": 0.0, "nlopt_result": 0.0,
                     "constant_returns": 1.0, "at_lower_bound": 1.0}
@@ -167,6 +183,15 @@ class REPS(PolicyUpdater):
     at γ = −1/η, so REPS is risk-seeking by construction: "gamma_equiv" reports −1/η and
     "J_gamma" the batch's entropic risk at that γ.
 
+    Honesty of a step. The KL bound only shapes the step when the dual's optimum is
+    interior: "kl_active" = 1 when η is above its floor and the realised sample KL is within
+    KL_ACTIVE_RTOL·ε of ε. Otherwise (ε ≥ log(N / number of best samples), e.g. many tied
+    best returns) the optimum is η → 0 and the weights are uniform over the best samples:
+    an elite average whose KL is below ε. There η and γ_equiv carry no meaning and are
+    reported as None ("eta_defined" = 0), and "J_gamma" is the limit max R. "ess" is the
+    weights' effective sample size (Σw)²/Σw². A batch of ties (`is_constant`) carries no
+    information: the policy is returned unchanged ("no_information" = 1, "kl" = 0).
+
     With `kl_regularised` the fit is the KL-regularised weighted MAP ("wMAP") estimate
     that shrinks towards the old policy with a multiplier chosen by bisection so that
     KL(new ‖ old) ≤ ε; use it when N is not much larger than dim θ (a full-covariance ML
@@ -215,10 +240,16 @@ class REPS(PolicyUpdater):
         return hi_pol, 10.0**hi
 
     def update(self, policy: GaussianPolicy, thetas: np.ndarray,
-               returns: np.ndarray) -> tuple[GaussianPolicy, dict[str, float]]:
+               returns: np.ndarray) -> tuple[GaussianPolicy, dict[str, float | None]]:
         t, r = check_batch(policy, thetas, returns)
         if r.size < 2:
             raise ValueError("REPS needs at least 2 samples per update")
+        if is_constant(r):
+            info = batch_diagnostics(policy, policy, r, 0.0)
+            info.update(eta=None, gamma_equiv=None, eta_defined=0.0, kl_active=0.0,
+                        at_eta_floor=1.0, kl_samples=0.0, ess=float(r.size), eta_reg=0.0,
+                        dual_grad=self.epsilon, constant_returns=1.0, no_information=1.0)
+            return policy, info
         eta, dual_info = solve_dual(r, self.epsilon, self.algorithm)
         p = sample_weights(r, eta)
         if self.kl_regularised:
@@ -232,9 +263,12 @@ class REPS(PolicyUpdater):
                                  f"{1.0 / float(p @ p):.1f} for dim {policy.dim}: use "
                                  "kl_regularised=True or more samples") from exc
             reg = 0.0
-        gamma_equiv = -1.0 / eta
-        info = batch_diagnostics(policy, new, r, gamma_equiv)
-        info.update(eta=eta, gamma_equiv=gamma_equiv, kl_samples=sample_kl(p),
-                    ess=1.0 / float(p @ p), eta_reg=reg, dual_grad=dual_info["dual_grad"],
-                    constant_returns=dual_info["constant_returns"])
+        kl_samples = sample_kl(p)
+        at_floor = bool(dual_info["at_lower_bound"])
+        active = (not at_floor) and abs(kl_samples - self.epsilon) <= KL_ACTIVE_RTOL * self.epsilon
+        info = batch_diagnostics(policy, new, r, -1.0 / eta)
+        info.update(eta=eta if active else None, gamma_equiv=-1.0 / eta if active else None,
+                    eta_defined=float(active), kl_active=float(active), at_eta_floor=float(at_floor),
+                    kl_samples=kl_samples, ess=effective_sample_size(p), eta_reg=reg,
+                    dual_grad=dual_info["dual_grad"], constant_returns=0.0, no_information=0.0)
         return new, info

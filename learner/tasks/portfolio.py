@@ -107,9 +107,25 @@ class PortfolioTask:
 
     def returns(self, thetas: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One return per θ: an independent asset-return draw r_i, R_i = r_iᵀ softmax(θ_i)."""
+        t = np.atleast_2d(thetas)
+        return self.returns_with_noise(t, self.draw_noise(t.shape[0], rng))
+
+    def draw_noise(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """n system-noise draws: asset-return vectors r ~ N(μ_r, Σ_r), shape (n, N)."""
+        return rng.multivariate_normal(self.asset_mean, self.asset_cov, size=int(n), method="cholesky")
+
+    def returns_with_noise(self, thetas: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        """R_i = r_iᵀ softmax(θ_i) for given asset-return draws r_i (n, N)."""
         x = self.weights(np.atleast_2d(thetas))
-        r = rng.multivariate_normal(self.asset_mean, self.asset_cov, size=x.shape[0], method="cholesky")
+        r = np.asarray(noise, dtype=float)
+        if r.shape != x.shape:
+            raise ValueError(f"noise must have shape {x.shape}, got {r.shape}")
         return np.sum(r * x, axis=1)
+
+    def system_risk(self, thetas: np.ndarray, gamma: float) -> np.ndarray:
+        """Exact ρ(θ) = J_γ(R | θ) = μ_rᵀx − (γ/2) xᵀΣ_r x (R is Gaussian for a fixed θ)."""
+        mean, var = self.analytic(self.weights(np.atleast_2d(thetas)))
+        return mean - 0.5 * float(gamma) * var
 
     def optimal_weights(self, gamma: float) -> np.ndarray:
         """argmax over the simplex of J_γ = μᵀx − (γ/2) xᵀΣx (exact for Gaussian R).

@@ -122,7 +122,18 @@ class ToyBadmintonTask:
     def velocities(self, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Realised launch velocities v0 for commanded u (n, 2); four normals per row."""
         c = self._check_u(u, "u")
-        xi = self._normals(c.shape[0], rng)
+        return self.velocities_with_noise(c, self._normals(c.shape[0], rng))
+
+    def draw_noise(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """n system-noise draws ξ (n, 4): the (truncated) normals of one launch each."""
+        return self._normals(int(n), rng)
+
+    def velocities_with_noise(self, u: np.ndarray, xi: np.ndarray) -> np.ndarray:
+        """Launch velocities for commanded u (n, 2) and given noise ξ (n, 4) (see module doc)."""
+        c = self._check_u(u, "u")
+        xi = np.asarray(xi, dtype=float)
+        if xi.shape != (c.shape[0], 4):
+            raise ValueError(f"noise must have shape ({c.shape[0]}, 4), got {xi.shape}")
         if self.noise_kind == "lognormal":
             speed = np.hypot(c[:, 0], c[:, 1]) * np.exp(self.speed_noise * xi[:, 0])
             angle = np.arctan2(c[:, 1], c[:, 0]) + self.angle_noise * xi[:, 1]
@@ -139,3 +150,44 @@ class ToyBadmintonTask:
     def returns(self, thetas: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """R_i = −|x_des − x1(v0_i)| with v0_i the noisy launch of u_i = θ_i."""
         return -self.cost(self.landing_x(self.velocities(thetas, rng)))
+
+    def returns_with_noise(self, thetas: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        """`returns` for given noise draws ξ (n, 4) (common random numbers)."""
+        return -self.cost(self.landing_x(self.velocities_with_noise(thetas, noise)))
+
+    def noise_quadrature(self, nodes: int = 40) -> tuple[np.ndarray, np.ndarray]:
+        """Product Gauss-Legendre rule over the two noise normals that matter: (ξ (Q, 4), w (Q,)).
+
+        Needs truncated noise (truncate > 0: a finite interval) and no absolute noise (the
+        speed and angle errors are then the only two). The weights integrate the truncated
+        standard normal density, normalised to sum 1.
+        """
+        if self.truncate <= 0.0:
+            raise ValueError("exact system risk needs [noise] truncate > 0 (bounded noise)")
+        if self.abs_noise != 0.0:
+            raise ValueError("exact system risk needs [noise] absolute = 0 (two noise dimensions)")
+        x, w = np.polynomial.legendre.leggauss(int(nodes))
+        x = x * self.truncate
+        w = w * np.exp(-0.5 * x * x)
+        w = w / w.sum()
+        a, b = np.meshgrid(x, x, indexing="ij")
+        xi = np.zeros((a.size, 4))
+        xi[:, 0], xi[:, 1] = a.ravel(), b.ravel()
+        return xi, np.outer(w, w).ravel()
+
+    def system_risk(self, u: np.ndarray, gamma: float, nodes: int = 40) -> np.ndarray:
+        """Exact ρ(u) = −(1/γ) log E_ξ[exp(−γR(u, ξ))] per commanded u (M, 2), by quadrature.
+
+        The cost is continuous with a kink where x1 = x_des, so the product rule converges
+        like h²; 40 nodes per dimension agree with 80 to about 1e-4 m on this task.
+        """
+        c = self._check_u(u, "u")
+        g = float(gamma)
+        xi, w = self.noise_quadrature(nodes)
+        q = xi.shape[0]
+        r = self.returns_with_noise(np.repeat(c, q, axis=0), np.tile(xi, (c.shape[0], 1))).reshape(c.shape[0], q)
+        if g == 0.0:
+            return r @ w
+        y = -g * r
+        top = np.max(y, axis=1, keepdims=True)
+        return -(top[:, 0] + np.log(np.exp(y - top) @ w)) / g

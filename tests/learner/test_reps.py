@@ -7,7 +7,8 @@ import pytest
 from scipy.optimize import minimize
 
 from learner.algos import make, rspg
-from learner.algos.reps import ETA_BOUNDS, dual, sample_kl, sample_weights, solve_dual
+from learner.algos.reps import (ETA_BOUNDS, KL_ACTIVE_RTOL, dual, effective_sample_size, is_constant,
+                                sample_kl, sample_weights, solve_dual)
 from learner.policy import GaussianPolicy
 from learner.risk import entropic_risk
 
@@ -75,13 +76,60 @@ def test_kl_bound_inactive_gives_the_lower_bound() -> None:
     assert sample_weights(r, eta).argmax() == r.argmax()
 
 
-def test_constant_returns_give_uniform_weights() -> None:
+@pytest.mark.parametrize("value", [-2.5, 0.0, 1e6])
+def test_equal_returns_do_not_move_the_policy_and_eta_is_undefined(value: float) -> None:
     policy = GaussianPolicy(np.zeros(2), std=np.ones(2))
     thetas = policy.sample(30, np.random.default_rng(4))
-    new, info = make("reps").update(policy, thetas, np.full(30, -2.5))
-    assert info["constant_returns"] == 1.0 and info["kl_samples"] == 0.0
-    np.testing.assert_allclose(new.mean, thetas.mean(axis=0), rtol=1e-12)
-    np.testing.assert_allclose(new.std, thetas.std(axis=0, ddof=1), rtol=1e-12)
+    new, info = make("reps").update(policy, thetas, np.full(30, value))
+    np.testing.assert_array_equal(new.mean, policy.mean)
+    np.testing.assert_array_equal(new.cov, policy.cov)
+    assert info["kl"] == 0.0 and info["no_information"] == 1.0 and info["constant_returns"] == 1.0
+    assert info["eta"] is None and info["gamma_equiv"] is None and info["eta_defined"] == 0.0
+    assert info["kl_active"] == 0.0 and info["ess"] == 30.0
+
+
+def test_returns_equal_within_rounding_count_as_ties() -> None:
+    policy = GaussianPolicy(np.zeros(2), std=np.ones(2))
+    thetas = policy.sample(30, np.random.default_rng(4))
+    r = np.full(30, 0.7) + np.random.default_rng(1).uniform(-1, 1, 30) * 1e-16  # rounding only
+    new, info = make("reps").update(policy, thetas, r)
+    assert info["no_information"] == 1.0 and info["gamma_equiv"] is None
+    np.testing.assert_array_equal(new.mean, policy.mean)
+    assert not is_constant(np.array([0.7, 0.7 + 1e-9]))  # a real difference is information
+
+
+@pytest.mark.parametrize("epsilon", [0.05, 0.5, 1.0])
+def test_kl_bound_binds_on_distinct_returns(epsilon: float) -> None:
+    policy = GaussianPolicy(np.zeros(3), std=np.ones(3))
+    thetas = policy.sample(30, np.random.default_rng(9))
+    r = -np.sum((thetas - 1.0) ** 2, axis=1)  # 30 distinct returns; ε < log 30
+    new, info = make("reps", epsilon=epsilon).update(policy, thetas, r)
+    assert info["kl_active"] == 1.0 and info["eta_defined"] == 1.0 and info["at_eta_floor"] == 0.0
+    assert abs(info["kl_samples"] - epsilon) <= KL_ACTIVE_RTOL * epsilon
+    assert ETA_BOUNDS[0] < info["eta"] < ETA_BOUNDS[1] and info["gamma_equiv"] == -1.0 / info["eta"]
+    p = sample_weights(r, info["eta"])
+    assert info["ess"] == pytest.approx(1.0 / np.sum(p * p), rel=1e-12)
+    assert 1.0 < info["ess"] < 30.0
+    assert info["no_information"] == 0.0 and info["kl"] > 0.0
+
+
+def test_unreachable_bound_is_reported_inactive_with_eta_undefined() -> None:
+    # 20 of 30 samples tie at the best return: no reweighting can spend ε = 0.5 > log(30/20)
+    policy = GaussianPolicy(np.zeros(2), std=np.ones(2))
+    thetas = policy.sample(30, np.random.default_rng(3))
+    r = np.where(np.arange(30) < 20, 1.0, 0.0)
+    new, info = make("reps", epsilon=0.5).update(policy, thetas, r)
+    assert info["kl_active"] == 0.0 and info["at_eta_floor"] == 1.0
+    assert info["eta"] is None and info["gamma_equiv"] is None
+    assert info["kl_samples"] == pytest.approx(np.log(30 / 20), rel=1e-9) and info["kl_samples"] < 0.5
+    assert info["ess"] == pytest.approx(20.0)
+    np.testing.assert_allclose(new.mean, thetas[:20].mean(axis=0), rtol=1e-9)  # the elite average
+
+
+def test_effective_sample_size() -> None:
+    assert effective_sample_size(np.ones(7)) == pytest.approx(7.0)
+    assert effective_sample_size(np.array([0.0, 3.0, 0.0])) == pytest.approx(1.0)
+    assert effective_sample_size(np.array([1.0, 1.0, 2.0])) == pytest.approx(16.0 / 6.0)
 
 
 @pytest.mark.parametrize("diagonal", [True, False], ids=["diag", "full"])
