@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from learner import algos
+from learner.objective import RISK_OVER, RiskObjective
+from learner.objective import make_updater as make_objective_updater
 from learner.policy import GaussianPolicy
 from learner.risk import entropic_risk
 from learner.tasks import TASKS, PortfolioTask, ToyBadmintonTask
@@ -69,10 +71,23 @@ class Settings:
     init_std: tuple[float, ...] = ()
     eval_rollouts: int = 20000
     curve_samples: int = 2000
+    risk_over: str = "joint"
+    serves_per_sample: int = 1
+    bias_correct: bool = False
 
     @property
     def sweep(self) -> str:
-        return "epsilon" if self.algo == "reps" else "gamma"
+        """What the values are: ε for REPS at risk over joint, otherwise γ."""
+        return "epsilon" if self.algo == "reps" and self.risk_over == "joint" else "gamma"
+
+    def objective(self, value: float) -> RiskObjective:
+        """The estimator of the run at sweep value `value`."""
+        if self.risk_over == "joint":
+            gamma = value if self.algo in RISK_ALGOS else 0.0
+        else:
+            gamma = value
+        return RiskObjective(gamma=gamma, risk_over=self.risk_over,
+                             serves_per_sample=self.serves_per_sample, bias_correct=self.bias_correct)
 
 
 def _positive_int(value: object, name: str) -> int:
@@ -95,8 +110,13 @@ def _floats(value: object, name: str) -> tuple[float, ...]:
 def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
                          values: Sequence[float] | None = None, seeds: int | None = None,
                          first_seed: int = 0, iterations: int | None = None,
-                         rollouts: int | None = None) -> Settings:
-    """Merge the config's [train], [policy] and [algos.<algo>] tables with overrides."""
+                         rollouts: int | None = None, risk_over: str | None = None,
+                         serves_per_sample: int | None = None) -> Settings:
+    """Merge the config's [train], [policy] and [algos.<algo>] tables with overrides.
+
+    At risk over `system` every algorithm sweeps γ (the risk of ρ_i); REPS then takes its
+    KL bound from [algos.reps] epsilon (or a single --epsilons value).
+    """
     train = config.get("train", {})
     policy = config.get("policy", {})
     if not isinstance(train, Mapping) or not isinstance(policy, Mapping):
@@ -106,7 +126,10 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
         raise ValueError(f"unknown algorithm {algo!r}; choose from {sorted(algos.ALGORITHMS)}")
     params = dict(config.get("algos", {}).get(algo, {}))
     epsilons = params.pop("epsilons", None)
-    if algo == "reps":
+    objective = RiskObjective.from_config(train, 0.0, risk_over=risk_over, serves_per_sample=serves_per_sample)
+    if objective.risk_over == "system":
+        vals = _floats(values if values is not None else train.get("gammas", [0.0]), "gammas")
+    elif algo == "reps":
         vals = _floats(values if values is not None else epsilons, "reps epsilons")
         if any(v <= 0.0 for v in vals):
             raise ValueError(f"reps epsilons must be > 0, got {list(vals)}")
@@ -132,17 +155,18 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
         algo_params=params, init_mean=mean, init_std=std,
         eval_rollouts=_positive_int(train.get("eval_rollouts", 20000), "[train] eval_rollouts"),
         curve_samples=_positive_int(train.get("curve_samples", 2000), "[train] curve_samples"),
+        risk_over=objective.risk_over, serves_per_sample=objective.serves_per_sample,
+        bias_correct=objective.bias_correct,
     )
 
 
 def make_updater(settings: Settings, value: float) -> algos.PolicyUpdater:
-    """The updater for one sweep value: γ for rspg/rsnpg/rsppo, ε for reps."""
+    """The updater for one sweep value: γ for rspg/rsnpg/rsppo (0 at risk over system, where
+    γ lives in ρ_i), ε for reps at risk over joint."""
     params = dict(settings.algo_params)
-    if settings.algo in RISK_ALGOS:
-        params["gamma"] = value
-    elif settings.algo == "reps":
+    if settings.algo == "reps" and settings.risk_over == "joint":
         params["epsilon"] = value
-    return algos.make(settings.algo, **params)
+    return make_objective_updater(settings.algo, settings.objective(value), params)
 
 
 def iterations_to_converge(curve: Sequence[float], tol: float = CONVERGE_TOL) -> int:
@@ -167,8 +191,9 @@ def iterations_to_converge(curve: Sequence[float], tol: float = CONVERGE_TOL) ->
 
 
 def _curve_gamma(settings: Settings, value: float) -> float:
-    """γ of the learning curve: the run's own γ, 0 (expected return) for reps/vpg/cmaes."""
-    return value if settings.algo in RISK_ALGOS else 0.0
+    """γ of the learning curve: the run's own γ, 0 (expected return) for reps/vpg/cmaes at
+    risk over joint; the γ of ρ at risk over system."""
+    return settings.objective(value).gamma
 
 
 def _seeds(seed: int) -> tuple[np.random.Generator, int, np.random.Generator]:
@@ -187,22 +212,27 @@ def train_one(task: PortfolioTask | ToyBadmintonTask, settings: Settings, value:
     """
     rng, curve_seed, _ = _seeds(seed)
     updater = make_updater(settings, value)
+    objective = settings.objective(value)
     policy = GaussianPolicy(np.array(settings.init_mean), std=np.array(settings.init_std))
     z = np.random.default_rng(curve_seed).standard_normal((settings.curve_samples, task.dim))
     g_curve = _curve_gamma(settings, value)
 
     def curve_value(p: GaussianPolicy) -> float:
         thetas = p.mean + z @ p.chol.T
+        if objective.risk_over == "system":  # mean ρ over the same θ and the same K serves
+            returns, _ = objective.evaluate(task, thetas, np.random.default_rng(curve_seed + 1))
+            return objective.estimate(returns)
         return entropic_risk(task.returns(thetas, np.random.default_rng(curve_seed + 1)), g_curve)
 
     curve = []
-    gamma_equiv = []
+    gamma_equiv: list[float | None] = []
     for _ in range(settings.iterations):
         thetas = policy.sample(settings.rollouts, rng)
-        policy, info = updater.update(policy, thetas, task.returns(thetas, rng))
+        returns, _ = objective.evaluate(task, thetas, rng)
+        policy, info = objective.update(updater, policy, thetas, returns)
         curve.append(curve_value(policy))
         if "gamma_equiv" in info:
-            gamma_equiv.append(float(info["gamma_equiv"]))
+            gamma_equiv.append(None if info["gamma_equiv"] is None else float(info["gamma_equiv"]))
         if on_iteration is not None:
             on_iteration()
     return {"policy": policy, "curve": curve, "gamma_equiv": gamma_equiv}
@@ -258,17 +288,22 @@ def run_experiment(experiment: str, settings: Settings, config: Mapping,
                     bar.set_postfix_str(f"{settings.sweep}={value:g} seed={seed}")
                 run = train_one(task, settings, value, seed, bar.update if bar is not None else None)
                 policy = run["policy"]
-                gamma = value if settings.algo in RISK_ALGOS else 0.0
+                gamma: float | None = settings.objective(value).gamma
+                equiv = None
                 if settings.algo == "reps":
-                    tail = run["gamma_equiv"][-max(1, settings.iterations // 10):]
-                    gamma = float(np.mean(tail))
+                    tail = [g for g in run["gamma_equiv"][-max(1, settings.iterations // 10):] if g is not None]
+                    equiv = float(np.mean(tail)) if tail else None  # None: η undefined throughout
+                    if settings.risk_over == "joint":
+                        gamma = equiv
                 row: dict = {"gamma": gamma, "seed": seed}
                 if settings.algo == "reps":
-                    row["epsilon"] = value
+                    row["epsilon"] = value if settings.risk_over == "joint" else make_updater(settings, value).epsilon
+                    row["gamma_equiv"] = equiv
+                g_eval = 0.0 if gamma is None else gamma
                 if isinstance(task, PortfolioTask):
-                    row.update(_evaluate_portfolio(task, policy, gamma))
+                    row.update(_evaluate_portfolio(task, policy, g_eval))
                 else:
-                    ev, landing = _evaluate_toy(task, policy, gamma, settings.eval_rollouts,
+                    ev, landing = _evaluate_toy(task, policy, g_eval, settings.eval_rollouts,
                                                 _seeds(seed)[2])
                     row.update(ev)
                     landings.setdefault(value, []).append(landing[: max(1, 20000 // len(settings.seeds))])
@@ -290,7 +325,9 @@ def run_experiment(experiment: str, settings: Settings, config: Mapping,
         "settings": {"values": list(settings.values), "seeds": list(settings.seeds),
                      "iterations": settings.iterations, "rollouts": settings.rollouts,
                      "algo_params": dict(settings.algo_params),
-                     "eval_rollouts": settings.eval_rollouts},
+                     "eval_rollouts": settings.eval_rollouts, "risk_over": settings.risk_over,
+                     "serves_per_sample": settings.serves_per_sample,
+                     "bias_correct": settings.bias_correct},
         "rows": rows,
     }
     summary["aggregate"] = aggregate(rows, settings.sweep)
@@ -309,7 +346,7 @@ def aggregate(rows: Sequence[Mapping], key: str = "gamma") -> list[dict]:
     """
     groups: dict[float, list[Mapping]] = {}
     for r in rows:
-        groups.setdefault(float(r[key]), []).append(r)
+        groups.setdefault(float(r[key]) if r[key] is not None else float("nan"), []).append(r)
     out = []
     for value in sorted(groups):
         group = groups[value]
@@ -317,9 +354,13 @@ def aggregate(rows: Sequence[Mapping], key: str = "gamma") -> list[dict]:
         for name in group[0]:
             if name == key or name in _AGG_SKIP:
                 continue
-            vals = np.array([r[name] for r in group], dtype=float)
-            agg[name] = np.mean(vals, axis=0).tolist()
-            agg[name + "_sd"] = np.std(vals, axis=0).tolist()
+            vals = np.array([np.nan if r[name] is None else r[name] for r in group], dtype=float)
+            if np.all(np.isnan(vals)):  # undefined in every seed (e.g. REPS γ_equiv)
+                agg[name] = agg[name + "_sd"] = None
+                continue
+            with np.errstate(invalid="ignore"):
+                agg[name] = np.nanmean(vals, axis=0).tolist()
+                agg[name + "_sd"] = np.nanstd(vals, axis=0).tolist()
         if "x_des" in group[0]:
             agg["x_des"] = group[0]["x_des"]
         out.append(agg)
@@ -356,7 +397,7 @@ def summary_markdown(summary: Mapping) -> str:
     for agg in summary["aggregate"]:
         cells = [f"{agg[key]:g}"]
         if key == "epsilon":
-            cells.append(f"{agg['gamma']:.3g}")
+            cells.append("undefined" if agg["gamma"] is None else f"{agg['gamma']:.3g}")
         for name, _, digits in cols:
             cells.append(f"{agg[name]:.{digits}f} ± {agg[name + '_sd']:.{digits}f}")
         if summary["task"] == "portfolio":
@@ -510,6 +551,7 @@ EXAMPLES = """examples:
   learner experiment toy-badminton --out runs/toy
   learner experiment toy-badminton --algo reps --epsilons 0.1,0.5,2 --out runs/toy_reps
   learner experiment toy-badminton --gammas=-10,0,10 --iterations 50 --rollouts 300 --out runs/toy_quick
+  learner experiment toy-badminton --risk-over system --serves-per-sample 16 --rollouts 100 --out runs/toy_sys
 """
 
 
@@ -523,18 +565,21 @@ def _float_list(text: str) -> list[float]:
 def _run_cli(args: argparse.Namespace) -> int:
     experiment = args.experiment
     try:
-        if args.gammas is not None and args.algo == "reps":
-            raise ValueError("reps has no γ input (its γ_equiv = −1/η is chosen by the KL bound); "
-                             "sweep its KL bound with --epsilons")
-        if args.epsilons is not None and args.algo not in (None, "reps"):
-            raise ValueError("--epsilons is only for --algo reps")
         config = load_config(experiment, args.config)
+        system = (args.risk_over or config.get("train", {}).get("risk_over", "joint")) == "system"
+        if args.gammas is not None and args.algo == "reps" and not system:
+            raise ValueError("reps has no γ input at risk over joint (its γ_equiv = −1/η is chosen by "
+                             "the KL bound); sweep its KL bound with --epsilons, or use --risk-over system")
+        if args.epsilons is not None and (args.algo not in (None, "reps") or system):
+            raise ValueError("--epsilons is only for --algo reps at risk over joint "
+                             "(at risk over system set [algos.reps] epsilon in the config)")
         task_cls = TASKS[experiment]
         task = task_cls.from_config(config)
         algo = args.algo or ("reps" if args.epsilons is not None else None)
         settings = settings_from_config(
             config, task.dim, algo=algo, values=args.gammas if args.gammas is not None else args.epsilons,
-            seeds=args.seeds, first_seed=args.first_seed, iterations=args.iterations, rollouts=args.rollouts)
+            seeds=args.seeds, first_seed=args.first_seed, iterations=args.iterations, rollouts=args.rollouts,
+            risk_over=args.risk_over, serves_per_sample=args.serves_per_sample)
         summary, plot_data = run_experiment(experiment, settings, config, progress=not args.quiet)
     except ValueError as exc:
         print(f"learner experiment {experiment}: error: {exc}", file=sys.stderr)
@@ -586,10 +631,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         e.add_argument("--first-seed", dest="first_seed", type=int, default=0,
                        help="first seed (seeds are FIRST..FIRST+N-1; default 0)")
         e.add_argument("--iterations", type=int, help="policy updates per run (default: config)")
-        e.add_argument("--rollouts", type=int, help="rollouts per iteration (default: config)")
+        e.add_argument("--rollouts", type=int, help="policy samples θ per iteration (default: config)")
+        e.add_argument("--risk-over", dest="risk_over", choices=RISK_OVER,
+                       help="joint: J_γ over exploration and system noise pooled (the seed's); system: "
+                            "J_γ over each θ's own K serves, risk-neutral over θ (default: config "
+                            "[train] risk_over, joint)")
+        e.add_argument("--serves-per-sample", dest="serves_per_sample", type=int, metavar="K",
+                       help="serves (system-noise draws) per θ; the same K for every θ at risk over "
+                            "system (default: config [train] serves_per_sample; 1 joint, 16 system)")
         e.add_argument("--config", help=f"experiment TOML (default: config/experiments/{CONFIG_FILES[name]})")
         e.add_argument("--out", required=True, help="output directory (summary.json, summary.md, PNGs)")
         e.add_argument("--no-plots", dest="no_plots", action="store_true", help="skip the PNG plots")
         e.add_argument("--quiet", action="store_true", help="no progress bar")
         e.set_defaults(func=_run_cli)
+    from learner import experiment_risk_over  # the joint-vs-system demonstration (its own options)
+    experiment_risk_over.add_parser(sub)
     return p
