@@ -262,11 +262,14 @@ def run_demo(task: ToyBadmintonTask, s: DemoSettings, progress: bool = False) ->
             per_est[est] = sh
         if {"joint", "system"} <= set(per_est):
             j, y = per_est["joint"], per_est["system"]
-            learned_ok = all(abs(c["learned_minus_exact"]) <= s.learned_tol
-                             for c in cells if c["gamma"] == gamma)
+            def learned_ok(est: str) -> bool:
+                return all(abs(c["learned_minus_exact"]) <= s.learned_tol
+                           for c in cells if c["gamma"] == gamma and c["estimator"] == est)
+
             claims.append({
                 "gamma": gamma,
-                "learned_within_tol_of_exact": bool(learned_ok),
+                "system_learned_within_tol_of_exact": learned_ok("system"),
+                "joint_learned_within_tol_of_exact": learned_ok("joint"),
                 "joint_moves_exact": bool(abs(j["exact_shift"]) >= s.min_joint_shift),
                 "joint_moves_learned": bool(abs(j["learned_shift"]) >= s.min_joint_shift),
                 "system_moves_less_exact": bool(abs(y["exact_shift"]) <= s.shift_ratio * abs(j["exact_shift"])),
@@ -305,11 +308,13 @@ def demo_markdown(summary: Mapping) -> str:
     if summary["claims"]:
         lines += ["", f"Claims (tolerances: learned within {s['learned_tol']:g} m of exact; joint shift ≥ "
                   f"{s['min_joint_shift']:g} m; system shift ≤ {s['shift_ratio']:g} × joint shift):", "",
-                  "| γ | learned ≈ exact | joint moves (exact / learned) | system moves less (exact / learned) | "
-                  "system/joint shift (exact / learned) |", "|---|---|---|---|---|"]
+                  "| γ | learned ≈ exact (system / joint) | joint moves (exact / learned) | "
+                  "system moves less (exact / learned) | system/joint shift (exact / learned) |",
+                  "|---|---|---|---|---|"]
         yn = {True: "yes", False: "no"}
         for c in summary["claims"]:
-            lines.append(f"| {c['gamma']:g} | {yn[c['learned_within_tol_of_exact']]} | "
+            lines.append(f"| {c['gamma']:g} | {yn[c['system_learned_within_tol_of_exact']]} / "
+                         f"{yn[c['joint_learned_within_tol_of_exact']]} | "
                          f"{yn[c['joint_moves_exact']]} / {yn[c['joint_moves_learned']]} | "
                          f"{yn[c['system_moves_less_exact']]} / {yn[c['system_moves_less_learned']]} | "
                          f"{c['shift_ratio_exact']:.2f} / {c['shift_ratio_learned']:.2f} |")

@@ -252,3 +252,35 @@ def test_toy_exact_system_risk_agrees_with_monte_carlo() -> None:
     for g in (0.0, 1.0):
         assert toy.system_risk(u, g)[0] == pytest.approx(entropic_risk(r, g), abs=0.01)
     assert toy.system_risk(u, 1.0, 40)[0] == pytest.approx(toy.system_risk(u, 1.0, 80)[0], abs=1e-3)
+
+
+# ---- toy badminton: the optimum against the exploration std (small budget) --------------------
+
+def test_toy_system_optimum_moves_less_with_exploration_than_joint() -> None:
+    """γ = 2, fixed exploration std 0.05 vs 0.5 m/s, 5 seeds, a small budget.
+
+    The full figure (K = 1024, 150 iterations) is in docs/experiments.md. Here K = 256, so
+    the plug-in ρ_i keeps a bias that lengthens the learned risk-averse shot by ≲ 0.1 m:
+    tolerance 0.15 m between the learned and the exact (coarse quadrature) system optimum.
+    The exact system optimum moves too (Gaussian smoothing of a skewed ρ), but at least
+    0.2 m less than the exact joint one; the learned system shift follows its exact one
+    within 0.1 m, and the learned joint optimum moves further than the learned system one.
+    """
+    from dataclasses import replace
+
+    from learner.experiment_risk_over import load, run_demo
+
+    task, s = load()
+    s = replace(s, gammas=(2.0,), stds=(0.05, 0.5), seeds=tuple(range(5)), iterations=80, rollouts=50,
+                serves_per_sample=256, noise_nodes=16, exploration_nodes=10)
+    summary = run_demo(task, s)
+    for c in summary["cells"]:
+        if c["estimator"] == "system" or c["exploration_std"] == 0.05:
+            assert abs(c["learned_minus_exact"]) <= 0.15, c
+    shift = {sh["estimator"]: sh for sh in summary["shifts"]}
+    j, y = shift["joint"], shift["system"]
+    assert j["exact_shift"] < 0 and j["learned_shift"] < 0  # risk-averse joint: shorter with more exploration
+    assert abs(y["exact_shift"]) <= abs(j["exact_shift"]) - 0.2
+    assert abs(y["learned_shift"] - y["exact_shift"]) <= 0.1
+    assert j["learned_shift"] < y["learned_shift"]
+    assert y["exact_rho_loss"] < 0.5 * j["exact_rho_loss"]  # the system shot keeps its J_γ better
