@@ -284,3 +284,55 @@ def test_toy_system_optimum_moves_less_with_exploration_than_joint() -> None:
     assert abs(y["learned_shift"] - y["exact_shift"]) <= 0.1
     assert j["learned_shift"] < y["learned_shift"]
     assert y["exact_rho_loss"] < 0.5 * j["exact_rho_loss"]  # the system shot keeps its J_γ better
+
+
+# ---- command line -----------------------------------------------------------------------------
+
+def test_cli_risk_over_system_sweeps_gamma_for_every_algorithm(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from learner import cli
+
+    out = tmp_path / "sys"
+    code = cli.main(["experiment", "toy-badminton", "--algo", "reps", "--risk-over", "system",
+                     "--serves-per-sample", "4", "--gammas", "1", "--seeds", "1", "--iterations", "3",
+                     "--rollouts", "30", "--quiet", "--no-plots", "--out", str(out)])
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["sweep"] == "gamma"
+    assert summary["settings"]["risk_over"] == "system" and summary["settings"]["serves_per_sample"] == 4
+    row = summary["rows"][0]
+    assert row["gamma"] == 1.0 and row["epsilon"] == 0.5  # ε from [algos.reps] epsilon
+    assert "gamma_equiv" in row
+    # bad combinations are refused with a pointer to the right option
+    assert cli.main(["experiment", "toy-badminton", "--algo", "reps", "--risk-over", "system",
+                     "--epsilons", "0.5", "--out", str(out)]) == 2
+    assert "[algos.reps] epsilon" in capsys.readouterr().err
+    assert cli.main(["experiment", "toy-badminton", "--risk-over", "system", "--serves-per-sample", "1",
+                     "--out", str(out)]) == 2
+    assert "serves_per_sample ≥ 2" in capsys.readouterr().err
+
+
+def test_cli_toy_badminton_system_writes_its_outputs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from learner import cli
+
+    text = (CONFIG_DIR / "toy_badminton_system.toml").read_text()
+    text = text.replace('config = "toy_badminton.toml"', f'config = "{CONFIG_DIR / "toy_badminton.toml"}"')
+    text = text.replace("noise_nodes = 40", "noise_nodes = 8").replace("exploration_nodes = 24", "exploration_nodes = 6")
+    cfg = tmp_path / "demo.toml"
+    cfg.write_text(text)
+    out = tmp_path / "demo"
+    code = cli.main(["experiment", "toy-badminton-system", "--config", str(cfg), "--gammas", "1",
+                     "--seeds", "2", "--iterations", "3", "--rollouts", "10", "--serves-per-sample", "4",
+                     "--quiet", "--out", str(out)])
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["rows"]) == 2 * 2 * 2 and len(summary["cells"]) == 4 and len(summary["shifts"]) == 2
+    for key in ("system_learned_within_tol_of_exact", "joint_moves_exact", "system_moves_less_learned",
+                "shift_ratio_exact"):
+        assert key in summary["claims"][0]
+    for name in ("summary.md", "landing_shift.png", "optima.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert cli.main(["experiment", "toy-badminton-system", "--stds", "0.1", "--out", str(out)]) == 2
