@@ -22,7 +22,7 @@ import argparse
 import json
 import sys
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -33,7 +33,7 @@ from learner.objective import RiskObjective, exact_objective, make_updater
 from learner.policy import GaussianPolicy
 from learner.tasks import ToyBadmintonTask
 
-__all__ = ["NAME", "CONFIG_FILE", "DemoSettings", "load", "exact_optimum", "landing_mean",
+__all__ = ["NAME", "CONFIG_FILE", "DemoSettings", "load", "exact_objective_of", "exact_optimum", "landing_mean", "train_mean",
            "run_demo", "demo_markdown", "write_demo", "add_parser"]
 
 NAME = "toy-badminton-system"

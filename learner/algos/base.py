@@ -20,14 +20,16 @@ class PolicyUpdater(ABC):
 
     `update` never mutates its arguments. Diagnostics always hold "J_gamma" (entropic risk
     of the batch's returns at the updater's γ), "mean_return" and "kl" = KL(new ‖ old).
+    Values are floats, except where a quantity is undefined for the batch (REPS's "eta"
+    and "gamma_equiv" when its KL bound is inactive): None.
     """
 
     name: str = ""
 
     @abstractmethod
     def update(self, policy: GaussianPolicy, thetas: np.ndarray,
-               returns: np.ndarray) -> tuple[GaussianPolicy, dict[str, float]]:
-        """Return the updated policy and a dict of float diagnostics."""
+               returns: np.ndarray) -> tuple[GaussianPolicy, dict[str, float | None]]:
+        """Return the updated policy and a dict of diagnostics (floats, None if undefined)."""
         raise NotImplementedError
 
     def __repr__(self) -> str:
