@@ -33,8 +33,8 @@ from learner.objective import RiskObjective, exact_objective, make_updater
 from learner.policy import GaussianPolicy
 from learner.tasks import ToyBadmintonTask
 
-__all__ = ["NAME", "CONFIG_FILE", "DemoSettings", "load", "exact_objective_of", "exact_optimum", "landing_mean", "train_mean",
-           "run_demo", "demo_markdown", "write_demo", "add_parser"]
+__all__ = ["NAME", "CONFIG_FILE", "DemoSettings", "load", "exact_objective_of", "exact_optimum",
+           "landing_mean", "train_mean", "run_demo", "demo_markdown", "write_demo", "add_parser"]
 
 NAME = "toy-badminton-system"
 CONFIG_FILE = Path(__file__).resolve().parents[1] / "config" / "experiments" / "toy_badminton_system.toml"
