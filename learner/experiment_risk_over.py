@@ -422,7 +422,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     e = sub.add_parser(NAME, help="risk over the system alone vs joint: optimum against exploration std",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  learner experiment toy-badminton-system --out runs/toy_system\n"
-                              "  learner experiment toy-badminton-system --gammas 10 --seeds 5 --out runs/toy_system_g10\n")
+                              "  learner experiment toy-badminton-system --gammas 1 --stds 0.05,0.3 --out runs/toy_system_g1\n")
     e.add_argument("--gammas", type=_floats, metavar="LIST", help="comma-separated γ (default: config)")
     e.add_argument("--stds", type=_floats, metavar="LIST", help="fixed exploration stds, m/s (default: config)")
     e.add_argument("--seeds", type=int, help="number of seeds (default: config, 5)")
