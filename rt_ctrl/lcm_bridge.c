@@ -13,6 +13,8 @@
 #include "wamlcm_controller_status_t.h"
 #include "wamlcm_policy_sample_t.h"
 #include "wamlcm_rollout_result_t.h"
+#include "rx_drops.h"
+#include "sample_wire.h"
 
 #define DEFAULT_URL "udpm://239.255.76.67:7667?ttl=0"
 #define STATUS_PERIOD 0.1   /* s */
@@ -70,20 +72,12 @@ static void publish_result(lcm_bridge *b, const job_id *id, int status, const ch
                 id->sample_id);
 }
 
-static void reject(lcm_bridge *b, const wamlcm_policy_sample_t *msg, const char *reason)
+static void reject_id(lcm_bridge *b, const job_id *id, const char *reason)
 {
-    job_id id;
-    memset(&id, 0, sizeof id);
-    /* An over-long session is echoed truncated: the reason says so. */
-    snprintf(id.session, sizeof id.session, "%s", msg->session ? msg->session : "");
-    id.iteration = msg->iteration;
-    id.sample_index = msg->sample_index;
-    id.sample_id = msg->sample_id;
-    id.attempt = msg->attempt;
     b->rejected++;
     if (b->verbose)
-        fprintf(stderr, "rt_ctrl: sample %" PRId64 " rejected: %s\n", msg->sample_id, reason);
-    publish_result(b, &id, JOB_REJECTED, reason, NULL);
+        fprintf(stderr, "rt_ctrl: sample %" PRId64 " rejected: %s\n", id->sample_id, reason);
+    publish_result(b, id, JOB_REJECTED, reason, NULL);
 }
 
 static int n_inflight(const lcm_bridge *b)
@@ -102,36 +96,59 @@ static int is_duplicate(const lcm_bridge *b, const job_id *id)
     return 0;
 }
 
-static void on_sample(const lcm_recv_buf_t *rbuf, const char *channel,
-                      const wamlcm_policy_sample_t *msg, void *user)
+/* Raw handler: the packet is bound-checked (sample_wire.h) before any decoder runs.
+ * Every packet ends in exactly one of: dropped and counted (ids unreadable, or
+ * older than BRIDGE_SHED_AGE), ignored as a duplicate, one REJECTED result
+ * (malformed, busy, invalid), or queued (its result comes from the RT thread). */
+static void on_sample_raw(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)rbuf; (void)channel;
+    (void)channel;
     lcm_bridge *b = user;
-    job_id probe;
-    memset(&probe, 0, sizeof probe);
-    snprintf(probe.session, sizeof probe.session, "%s", msg->session ? msg->session : "");
-    probe.sample_id = msg->sample_id;
-    probe.attempt = msg->attempt;
-    if (is_duplicate(b, &probe)) {
+    char reason[BRIDGE_REASON_LEN];
+    job_id id;
+    int rc = sample_wire_check(rbuf->data, rbuf->data_size, &id, reason, sizeof reason);
+    if (rc == SAMPLE_WIRE_DROP) {
+        b->dropped++;
+        if (b->verbose) fprintf(stderr, "rt_ctrl: packet dropped: %s\n", reason);
+        return;
+    }
+    /* A backlog this old (a flood) is shed, counted, so the queue drains fast. */
+    if (rbuf->recv_utime > 0 && utime_now() - rbuf->recv_utime > BRIDGE_SHED_AGE_US) {
+        b->dropped++;
+        b->shed++;
+        return;
+    }
+    if (rc == SAMPLE_WIRE_REJECT) {
+        reject_id(b, &id, reason);
+        return;
+    }
+    if (is_duplicate(b, &id)) {
         b->duplicates++;
         if (b->verbose)
             fprintf(stderr, "rt_ctrl: duplicate sample %" PRId64 " attempt %d ignored\n",
-                    msg->sample_id, msg->attempt);
+                    id.sample_id, id.attempt);
         return;
     }
-    ctrl_job *job = &b->scratch_job;   /* large (weights): preallocated */
-    char reason[BRIDGE_REASON_LEN];
-    if (validate_sample(&b->vctx, msg, job, reason, sizeof reason) != 0) {
-        reject(b, msg, reason);
-        return;
-    }
+    /* Busy before validation: under a flood every answer stays cheap. */
     int slot = -1;
     for (int i = 0; i < RT_MAX_INFLIGHT; i++)
         if (!b->inflight[i].active) { slot = i; break; }
-    if (slot < 0 || spsc_push(&b->rt->jobs, job) != 0) {
-        snprintf(reason, sizeof reason, "queue: controller busy, %d samples in flight (limit %d)",
+    if (slot < 0) {
+        snprintf(reason, sizeof reason, "busy: queue full, %d samples in flight (limit %d)",
                  n_inflight(b), RT_MAX_INFLIGHT);
-        reject(b, msg, reason);
+        reject_id(b, &id, reason);
+        return;
+    }
+    ctrl_job *job = &b->scratch_job;   /* large (weights): preallocated */
+    if (validate_packet(&b->vctx, rbuf->data, rbuf->data_size, job, &id, reason,
+                        sizeof reason) != SAMPLE_WIRE_OK) {
+        reject_id(b, &id, reason);
+        return;
+    }
+    if (spsc_push(&b->rt->jobs, job) != 0) {
+        snprintf(reason, sizeof reason, "busy: queue full, %d samples in flight (limit %d)",
+                 n_inflight(b), RT_MAX_INFLIGHT);
+        reject_id(b, &id, reason);
         return;
     }
     b->inflight[slot].id = job->id;
@@ -221,6 +238,8 @@ static void publish_status(lcm_bridge *b)
     }
     m.rollouts_done = atomic_load(&rt->rollouts_done);
     m.samples_rejected = b->rejected;
+    m.samples_dropped = b->dropped;
+    m.rx_dropped = b->rx_dropped;
     wamlcm_controller_status_t_publish(b->lcm, "WAM_STATUS", &m);
 }
 
@@ -245,7 +264,10 @@ int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx 
     b->publish_ok = 1;
     snprintf(b->ch_sample, sizeof b->ch_sample, "WAM_SAMPLE_%s", controller_id);
     snprintf(b->ch_state, sizeof b->ch_state, "WAM_STATE_%s", controller_id);
-    b->sub = wamlcm_policy_sample_t_subscribe(b->lcm, b->ch_sample, on_sample, b);
+    b->sub = lcm_subscribe(b->lcm, b->ch_sample, on_sample_raw, b);
+    /* Unbounded: LCM's default (30) drops a burst silently. A flood is shed by age
+     * in on_sample_raw instead, which is counted. */
+    if (b->sub) lcm_subscription_set_queue_capacity(b->sub, 0);
     if (!b->sub) {
         snprintf(err, n, "lcm subscribe %s failed", b->ch_sample);
         lcm_destroy(b->lcm);
@@ -268,6 +290,8 @@ int bridge_run(lcm_bridge *b, volatile sig_atomic_t *stop)
         drain(b);
         double now = rt_now();
         if (now - b->last_status >= STATUS_PERIOD) {
+            long d = rx_drops_read(&b->rx);
+            if (d >= 0) b->rx_dropped = d;
             publish_status(b);
             b->last_status = now;
         }
@@ -294,7 +318,7 @@ void bridge_finish(lcm_bridge *b)
 void bridge_destroy(lcm_bridge *b)
 {
     if (!b->lcm) return;
-    if (b->sub) wamlcm_policy_sample_t_unsubscribe(b->lcm, b->sub);
+    if (b->sub) lcm_unsubscribe(b->lcm, b->sub);
     lcm_destroy(b->lcm);
     b->lcm = NULL;
 }

@@ -1,11 +1,14 @@
 /* SPDX-License-Identifier: MIT */
 /* lcm_bridge.h - the non-RT thread: LCM in and out (ecosystem.md §1.10 pattern).
  *
- * Subscribes "WAM_SAMPLE_<id>" (policy_sample_t). Each sample is, in order:
+ * Subscribes "WAM_SAMPLE_<id>" (policy_sample_t) with a raw handler. Each packet is, in order:
+ *   0. bound-checked before decoding (sample_wire.h): unreadable ids -> dropped and
+ *      counted (status samples_dropped); malformed with ids -> REJECTED;
  *   1. ignored if the same (session, sample_id, attempt) is queued, running, or among
  *      the last BRIDGE_RECENT finished ones (a resend must not run or answer twice);
  *   2. rejected (rollout_result_t STATUS_REJECTED, reason naming field and limit) if
- *      validate_sample() refuses it or RT_MAX_INFLIGHT samples are already in flight;
+ *      RT_MAX_INFLIGHT samples are already in flight ("busy: queue full ...", checked
+ *      first so a flood is answered cheaply) or validate_packet() refuses it;
  *   3. otherwise queued for the RT thread; it yields exactly one result (OK, FAULT or
  *      ABORTED on shutdown).
  * Publishes "WAM_RESULT" (rollout_result_t), "WAM_STATUS" (controller_status_t, 10 Hz
@@ -20,10 +23,15 @@
 #include <lcm/lcm.h>
 
 #include "loop.h"
+#include "rx_drops.h"
 #include "validate.h"
 
 #define BRIDGE_RECENT 64
 #define BRIDGE_REASON_LEN 512
+/* A sample that waited this long in LCM's queue (a flood) is dropped and counted
+ * (samples_dropped) instead of answered: its sender has moved on, and shedding is
+ * what keeps the unbounded queue from growing. */
+#define BRIDGE_SHED_AGE_US 1000000
 
 typedef struct {
     job_id id;
@@ -49,6 +57,10 @@ typedef struct {
     job_id       recent[BRIDGE_RECENT];
     int          n_recent, recent_head;
     long         accepted, finished, rejected, duplicates;
+    long         dropped;          /* unanswered sample packets: ids unreadable, or shed */
+    long         shed;             /* of which shed by age */
+    long         rx_dropped;       /* kernel receive-buffer drops at our LCM socket */
+    rx_drops     rx;
     char         fault_reason[BRIDGE_REASON_LEN];
     double       last_status;
     void        *sub;

@@ -6,6 +6,8 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "sample_wire.h"
+
 #define MIN_T_HIT_PERIODS 10   /* below this the DMP's Euler step is near instability */
 
 static int finite_vec(const double *v, int n, const char *name, char *reason, size_t len)
@@ -118,4 +120,22 @@ int validate_sample(const validate_ctx *v, const wamlcm_policy_sample_t *m,
     job->n_basis = m->n_basis;
     memcpy(job->weights, m->weights, sizeof(double) * (size_t)m->n_weights);
     return validate_trajectory(v, job, reason, n);
+}
+
+int validate_packet(const validate_ctx *v, const void *buf, size_t len, ctrl_job *job,
+                    job_id *id, char *reason, size_t n)
+{
+    int rc = sample_wire_check(buf, len, id, reason, n);
+    if (rc != SAMPLE_WIRE_OK) return rc;
+    wamlcm_policy_sample_t m;
+    memset(&m, 0, sizeof m);
+    /* len was checked to be the exact size of a small packet. */
+    if (wamlcm_policy_sample_t_decode(buf, 0, (int)len, &m) != (int)len) {
+        snprintf(reason, n, "decode: LCM decoder refused a %zu-byte packet", len);
+        wamlcm_policy_sample_t_decode_cleanup(&m);
+        return SAMPLE_WIRE_REJECT;
+    }
+    rc = validate_sample(v, &m, job, reason, n) == 0 ? SAMPLE_WIRE_OK : SAMPLE_WIRE_REJECT;
+    wamlcm_policy_sample_t_decode_cleanup(&m);
+    return rc;
 }

@@ -33,6 +33,12 @@ typedef struct {
 int validate_sample(const validate_ctx *v, const wamlcm_policy_sample_t *msg,
                     ctrl_job *job, char *reason, size_t n);
 
+/* A raw packet: sample_wire_check (bounds, sample_wire.h), then the generated decode,
+ * then validate_sample. Returns SAMPLE_WIRE_OK with *job filled, SAMPLE_WIRE_REJECT
+ * with the reason (ids in *id), or SAMPLE_WIRE_DROP (ids unknown). */
+int validate_packet(const validate_ctx *v, const void *buf, size_t len, ctrl_job *job,
+                    job_id *id, char *reason, size_t n);
+
 /* The trajectory part alone (used by validate_sample and tests). Returns 0 or -1. */
 int validate_trajectory(const validate_ctx *v, const ctrl_job *job, char *reason, size_t n);
 

@@ -1,0 +1,149 @@
+/* test_sample_wire.c - malformed policy_sample_t packets never reach the generated
+ * decoder unchecked: each is dropped (ids unreadable) or rejected with a reason
+ * naming the field and the limit, and a well-formed one still passes. Run under
+ * ASan/UBSan (make asan-test): before the pre-decoder, the negative string length,
+ * the huge n_weights and the unterminated session were out-of-bounds reads/writes. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "check.h"
+#include "sample_wire.h"
+#include "validate.h"
+
+static wam_robot_params robot;
+static wam_task_params task;
+static validate_ctx V;
+static double W[WAM_DOF * 5];
+
+static int encode_good(uint8_t *buf, int cap, const char *session)
+{
+    static const double qs[WAM_DOF] = { 0.0, 0.6, 0.0, 1.6, 0.0, 0.2, 0.0 };
+    static const double qh[WAM_DOF] = { 0.6, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5 };
+    static const double qdh[WAM_DOF] = { 1.2, 0.8, 0.4, -1.5, 1.0, -0.8, 1.0 };
+    wamlcm_policy_sample_t m;
+    memset(&m, 0, sizeof m);
+    m.session = (char *)session;
+    m.iteration = 3;
+    m.sample_index = 4;
+    m.sample_id = 1234;
+    m.attempt = 1;
+    memcpy(m.q_start, qs, sizeof m.q_start);
+    memcpy(m.q_hit, qh, sizeof m.q_hit);
+    memcpy(m.qd_hit, qdh, sizeof m.qd_hit);
+    m.t_hit = 0.5;
+    m.t_end = 0.8;
+    m.n_basis = 5;
+    m.n_weights = 35;
+    for (int i = 0; i < 35; i++) W[i] = 0.05 * (i % 3);
+    m.weights = W;
+    return wamlcm_policy_sample_t_encode(buf, 0, cap, &m);
+}
+
+static void put32(uint8_t *p, int32_t v)
+{
+    uint32_t u = (uint32_t)v;
+    p[0] = (uint8_t)(u >> 24); p[1] = (uint8_t)(u >> 16); p[2] = (uint8_t)(u >> 8); p[3] = (uint8_t)u;
+}
+
+/* Run the whole intake path (pre-decoder, decode, validation) on a heap copy of
+ * exactly len bytes, so ASan sees any read past the packet. */
+static int intake(const uint8_t *src, size_t len, job_id *id, char *reason, size_t n)
+{
+    uint8_t *copy = malloc(len ? len : 1);
+    memcpy(copy, src, len);
+    static ctrl_job job;
+    int rc = validate_packet(&V, copy, len, &job, id, reason, n);
+    free(copy);
+    return rc;
+}
+
+static void expect(const uint8_t *buf, size_t len, int want, const char *needle, const char *what)
+{
+    job_id id;
+    char reason[512] = "";
+    int rc = intake(buf, len, &id, reason, sizeof reason);
+    CHECK(rc == want, "%s: rc %d, want %d (%s)", what, rc, want, reason);
+    CHECK(strstr(reason, needle) != NULL, "%s: reason '%s' names '%s'", what, reason, needle);
+    if (want == SAMPLE_WIRE_REJECT)
+        CHECK(id.sample_id == 1234 && id.attempt == 1 && id.iteration == 3 && id.sample_index == 4,
+              "%s: ids recovered (%lld/%d)", what, (long long)id.sample_id, id.attempt);
+}
+
+int main(void)
+{
+    char err[256];
+    CHECK(wam_robot_load("config/wam7.toml", &robot, err, sizeof err) == 0, "%s", err);
+    CHECK(wam_task_load("config/tasks/wam_badminton.toml", &task, err, sizeof err) == 0, "%s", err);
+    V = (validate_ctx){ .robot = &robot, .task = &task, .dt = 0.002 };
+    static uint8_t buf[8192], pkt[8192];
+    const char *sess = "run-1";
+    int len = encode_good(buf, sizeof buf, sess);
+    CHECK(len > 0 && (size_t)len == sample_wire_size(strlen(sess), 35), "encoded %d bytes", len);
+    const size_t s = 20 + strlen(sess) + 1;     /* first byte after the session */
+
+    job_id id;
+    char reason[512] = "";
+    CHECK(intake(buf, (size_t)len, &id, reason, sizeof reason) == SAMPLE_WIRE_OK,
+          "good packet: %s", reason);
+    CHECK(strcmp(id.session, "run-1") == 0 && id.sample_id == 1234, "good ids");
+
+    /* Wrong fingerprint: not a policy_sample_t at all. */
+    memcpy(pkt, buf, (size_t)len); pkt[3] ^= 0x55;
+    expect(pkt, (size_t)len, SAMPLE_WIRE_DROP, "fingerprint", "wrong fingerprint");
+
+    /* Negative session length (the decoder's memcpy of (size_t)-1 bytes). */
+    memcpy(pkt, buf, (size_t)len); put32(pkt + 16, -1);
+    expect(pkt, (size_t)len, SAMPLE_WIRE_DROP, "session: length field -1", "negative string length");
+    memcpy(pkt, buf, (size_t)len); put32(pkt + 16, 0);
+    expect(pkt, (size_t)len, SAMPLE_WIRE_DROP, "session: length field 0", "zero string length");
+    /* A session length beyond the packet. */
+    memcpy(pkt, buf, (size_t)len); put32(pkt + 16, 100000);
+    expect(pkt, (size_t)len, SAMPLE_WIRE_DROP, "outside 1..", "string length past the end");
+
+    /* n_weights >= 2^28: 8 * n overflows the decoder's int byte count. */
+    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 216, 1 << 28);
+    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_weights: 268435456 outside 0..448", "n_weights 2^28");
+    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 216, -7);
+    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_weights: -7 outside", "negative n_weights");
+    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 216, 42);
+    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_weights: 42 != 7 * n_basis (35)", "n_weights vs n_basis");
+    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 212, 6); put32(pkt + s + 216, 42);
+    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "size:", "consistent counts, too few bytes");
+    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 212, 1000);
+    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_basis: 1000 outside 1..64", "n_basis cap");
+
+    /* Truncated: before the ids (dropped), inside the fixed fields and inside the
+     * weights (rejected, ids known), and one byte too many. */
+    expect(buf, 12, SAMPLE_WIRE_DROP, "truncated", "12 bytes");
+    expect(buf, s + 10, SAMPLE_WIRE_DROP, "the ids need", "cut in the ids");
+    expect(buf, s + 100, SAMPLE_WIRE_REJECT, "the fixed fields need", "cut in the fixed part");
+    expect(buf, (size_t)len - 3, SAMPLE_WIRE_REJECT, "size:", "cut in the weights");
+    memcpy(pkt, buf, (size_t)len); pkt[len] = 0;
+    expect(pkt, (size_t)len + 1, SAMPLE_WIRE_REJECT, "size:", "trailing byte");
+
+    /* Unterminated session: the NUL replaced by a character; the ids that follow
+     * are still at their offsets, and the echoed session is terminated. */
+    memcpy(pkt, buf, (size_t)len); pkt[20 + strlen(sess)] = 'X';
+    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "session: not NUL-terminated", "unterminated session");
+    intake(pkt, (size_t)len, &id, reason, sizeof reason);
+    CHECK(strlen(id.session) == strlen(sess) && !strncmp(id.session, sess, strlen(sess)),
+          "echoed session '%s' is the 5 characters, terminated", id.session);
+    memcpy(pkt, buf, (size_t)len); pkt[21] = 0;
+    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "embedded NUL", "embedded NUL");
+
+    /* Over-long session: 80 characters (limit 63), rejected with the ids, echoed
+     * truncated. */
+    char longs[81];
+    memset(longs, 'a', 80); longs[80] = '\0';
+    int l2 = encode_good(pkt, sizeof pkt, longs);
+    expect(pkt, (size_t)l2, SAMPLE_WIRE_REJECT, "session: length 80 exceeds 63", "over-long session");
+    intake(pkt, (size_t)l2, &id, reason, sizeof reason);
+    CHECK(strlen(id.session) == 63, "echoed truncated to 63: %zu", strlen(id.session));
+
+    /* Validation still runs after the wire checks (a NaN weight). */
+    memcpy(pkt, buf, (size_t)len);
+    memset(pkt + s + 220, 0xFF, 8);     /* weights[1] = NaN */
+    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "weights[1]: non-finite", "NaN weight");
+    return check_summary("test_sample_wire");
+}
