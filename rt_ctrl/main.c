@@ -90,19 +90,27 @@ static int parse_long(const char *s, long lo, long hi, long *out)
     return 0;
 }
 
-/* "q1,...,q7" -> q. Returns 0 or -1. */
+/* "q1,...,q7" -> q: exactly 7 finite numbers separated by single commas, nothing
+ * else (no empty field, no trailing comma, no spaces). Returns 0 or -1. */
 static int parse_q(const char *s, double q[WAM_DOF])
 {
-    char buf[512];
-    if (strlen(s) >= sizeof buf) return -1;
-    strcpy(buf, s);
-    int k = 0;
-    char *save = NULL;
-    for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
-        if (k == WAM_DOF || parse_double(tok, &q[k]) != 0) return -1;
-        k++;
+    const char *p = s;
+    for (int k = 0; k < WAM_DOF; k++) {
+        const char *end = strchr(p, ',');
+        size_t len = end ? (size_t)(end - p) : strlen(p);
+        char tok[64];
+        if (len == 0 || len >= sizeof tok) return -1;
+        memcpy(tok, p, len);
+        tok[len] = '\0';
+        if (tok[0] == ' ' || tok[0] == '\t' || parse_double(tok, &q[k]) != 0) return -1;
+        if (k < WAM_DOF - 1) {
+            if (!end) return -1;          /* fewer than 7 */
+            p = end + 1;
+        } else if (end) {
+            return -1;                    /* more than 7, or a trailing comma */
+        }
     }
-    return k == WAM_DOF ? 0 : -1;
+    return 0;
 }
 
 static int valid_id(const char *s)
@@ -211,7 +219,7 @@ static int run_gravity(const char *prog, const options *o, const wam_robot_param
     double q[WAM_DOF], tau[WAM_DOF];
     char err[256];
     if (parse_q(o->gravity, q) != 0)
-        return bad_arg(prog, "--gravity: '%s' is not 7 comma-separated numbers (rad)", o->gravity);
+        return bad_arg(prog, "--gravity: '%s' must be exactly 7 finite numbers (rad) separated by commas, e.g. 0,1.5708,0,0,0,0,0", o->gravity);
     kdl_dyn *d = kdl_dyn_create(robot, tool, err, sizeof err);
     if (!d) { fprintf(stderr, "%s: %s\n", prog, err); return 1; }
     int r = kdl_dyn_gravity(d, q, tau);

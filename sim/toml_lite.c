@@ -7,11 +7,14 @@
 
 #include <ctype.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #define TOML_MAX_DEPTH 8       /* array nesting; matrices need 2 */
 #define TOML_NAME_MAX 64
@@ -364,23 +367,61 @@ toml_doc *toml_parse_string(const char *text, const char *name, char *err, size_
 
 toml_doc *toml_parse_file(const char *path, char *err, size_t errlen)
 {
-    FILE *f = fopen(path, "rb");
-    if (!f) {
+    /* open + fstat on the descriptor: the checked file is the one read. */
+    int fd = open(path, O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+    if (fd < 0) {
         if (err && errlen) snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
         return NULL;
     }
-    size_t cap = 4096, n = 0;
+    struct stat st;
+    if (fstat(fd, &st) != 0) {
+        if (err && errlen) snprintf(err, errlen, "%s: cannot stat: %s", path, strerror(errno));
+        close(fd);
+        return NULL;
+    }
+    if (!S_ISREG(st.st_mode)) {
+        if (err && errlen)
+            snprintf(err, errlen, "%s: not a regular file (%s): a config must be a file",
+                     path, S_ISDIR(st.st_mode) ? "a directory" : S_ISCHR(st.st_mode) ? "a device"
+                     : S_ISFIFO(st.st_mode) ? "a pipe" : "special");
+        close(fd);
+        return NULL;
+    }
+    if (st.st_size > TOML_MAX_FILE) {
+        if (err && errlen) snprintf(err, errlen, "%s: %lld bytes, larger than the %d-byte limit "
+                                    "for a config file", path, (long long)st.st_size, TOML_MAX_FILE);
+        close(fd);
+        return NULL;
+    }
+    FILE *f = fdopen(fd, "rb");
+    if (!f) {
+        if (err && errlen) snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        close(fd);
+        return NULL;
+    }
+    size_t cap = (size_t)st.st_size + 2, n = 0;
     char *buf = malloc(cap);
     if (!buf) { fclose(f); if (err && errlen) snprintf(err, errlen, "%s: out of memory", path); return NULL; }
+    /* Read at most TOML_MAX_FILE + 1 bytes: a file that grew past the limit is refused. */
     for (;;) {
         if (n + 1 >= cap) {
-            char *nb = realloc(buf, cap *= 2);
+            if (cap > (size_t)TOML_MAX_FILE + 1) break;
+            size_t nc = cap * 2 > (size_t)TOML_MAX_FILE + 2 ? (size_t)TOML_MAX_FILE + 2 : cap * 2;
+            char *nb = realloc(buf, nc);
             if (!nb) { free(buf); fclose(f); if (err && errlen) snprintf(err, errlen, "%s: out of memory", path); return NULL; }
             buf = nb;
+            cap = nc;
         }
         size_t got = fread(buf + n, 1, cap - 1 - n, f);
         n += got;
         if (got == 0) break;
+    }
+    if (n > (size_t)TOML_MAX_FILE) {
+        free(buf);
+        fclose(f);
+        if (err && errlen) snprintf(err, errlen, "%s: larger than the %d-byte limit for a config "
+                                    "file", path, TOML_MAX_FILE);
+        return NULL;
     }
     int rd_err = ferror(f);
     fclose(f);

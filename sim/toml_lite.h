@@ -37,8 +37,13 @@ typedef struct toml_value {
 
 typedef struct toml_doc toml_doc;
 
+/* Largest config file accepted (bytes); ours are a few KiB. */
+#define TOML_MAX_FILE (1 << 20)
+
 /* Parse a file / a string (name is used in messages). NULL on error, with
- * "name:line: what" in err. */
+ * "name:line: what" in err. A file must be a regular file of at most
+ * TOML_MAX_FILE bytes (a device such as /dev/zero, a pipe or a directory is
+ * refused before anything is read). */
 toml_doc *toml_parse_file(const char *path, char *err, size_t errlen);
 toml_doc *toml_parse_string(const char *text, const char *name, char *err, size_t errlen);
 void toml_free(toml_doc *doc);                   /* NULL-safe */

@@ -43,15 +43,36 @@ static int check_range(const toml_doc *d, const char *table, const char *key, in
     char range[96];
     if (isinf(hi)) snprintf(range, sizeof range, "%s %g", lo_open ? ">" : ">=", lo);
     else           snprintf(range, sizeof range, "in %s%g, %g]", lo_open ? "(" : "[", lo, hi);
+    const toml_value *v = toml_get(d, table, key);
+    if (v) return verr(err, errlen, "%s:%d: %s = %g out of range (must be %s)", toml_name(d),
+                       v->line, where, x, range);
     return verr(err, errlen, "%s: %s = %g out of range (must be %s)", toml_name(d), where, x, range);
 }
 
-static int pos(const toml_doc *d, const char *t, const char *k, int i, double x, char *e, size_t n)
-{ return check_range(d, t, k, i, x, 0.0, INFINITY, 1, e, n); }
-static int nonneg(const toml_doc *d, const char *t, const char *k, int i, double x, char *e, size_t n)
-{ return check_range(d, t, k, i, x, 0.0, INFINITY, 0, e, n); }
-static int anyfinite(const toml_doc *d, const char *t, const char *k, int i, double x, char *e, size_t n)
-{ return check_range(d, t, k, i, x, -INFINITY, INFINITY, 0, e, n); }
+static int in(const toml_doc *d, const char *t, const char *k, int i, double x, double lo,
+              double hi, char *e, size_t n)
+{ return check_range(d, t, k, i, x, lo, hi, 0, e, n); }
+static int in_open(const toml_doc *d, const char *t, const char *k, int i, double x, double lo,
+                   double hi, char *e, size_t n)
+{ return check_range(d, t, k, i, x, lo, hi, 1, e, n); }
+
+/* Physical ranges of the keys (SI units). Wide enough for any arm of the WAM's
+ * class and any court, narrow enough that a typo (a sign, a unit, 1e9) is refused. */
+#define TWO_PI (2.0 * M_PI)
+#define R_GRAVITY 20.0        /* m/s² per component: Earth is 9.81 */
+#define R_BASE 100.0          /* m, base position in the world */
+#define R_LENGTH 2.0          /* m, DH a/d, COM offsets */
+#define R_LINK_MASS 100.0     /* kg per link (WAM link 1: 10.8 kg) */
+#define R_INERTIA 10.0        /* kg·m², principal moment (WAM link 1: 0.13) */
+#define R_VEL 50.0            /* rad/s */
+#define R_TORQUE 500.0        /* N·m */
+#define R_KP 1e5              /* N·m/rad */
+#define R_KD 1e4              /* N·m·s/rad */
+#define R_SIM_LOSS 1e3        /* N·m·s/rad, N·m */
+#define R_J2MP 1e3            /* motor rad per joint rad */
+#define R_IPNM 1e6            /* puck units per N·m */
+#define R_CTS 1e7             /* counts per revolution */
+#define R_COURT 50.0          /* m, court and serve coordinates */
 
 /* Inertia about the COM must be a physical (positive-definite) tensor whose
  * principal moments satisfy the triangle inequality. */
@@ -66,6 +87,9 @@ static int check_inertia(const toml_doc *d, const char *table, const char *key, 
     double det = xx * (yy * zz - yz * yz) - xy * (xy * zz - yz * xz) + xz * (xy * yz - yy * xz);
     double scale = fmax(fabs(xx), fmax(fabs(yy), fabs(zz)));
     double tol = 1e-9 * scale;
+    if (!(scale <= R_INERTIA))
+        return verr(err, errlen, "%s: [%s] %s[%d]: inertia %g kg·m² out of range (must be <= %g)",
+                    toml_name(d), table, key, idx, scale, R_INERTIA);
     if (!(m1 > 0) || !(m2 > 0) || !(det > 0))
         return verr(err, errlen, "%s: [%s] %s[%d]: inertia tensor is not positive definite",
                     toml_name(d), table, key, idx);
@@ -87,7 +111,8 @@ int wam_robot_load(const char *path, wam_robot_params *r, char *err, size_t errl
     static const char *const k_dh[] = { "alpha", "a", "d", "theta", NULL };
     static const char *const k_links[] = { "mass", "com", "inertia", NULL };
     static const char *const k_limits[] = { "position_min", "position_max", "soft_position_min",
-        "soft_position_max", "velocity_max", "torque_max", NULL };
+        "soft_position_max", "velocity_max", "torque_max", "validation_margin",
+        "validation_position_margin", NULL };
     static const char *const k_gains[] = { "kp", "kd", "fault_kd", NULL };
     static const char *const k_sim[] = { "damping", "friction", "substeps", NULL };
     static const char *const k_home[] = { "q", NULL };
@@ -139,21 +164,23 @@ int wam_robot_load(const char *path, wam_robot_params *r, char *err, size_t errl
 
     /* ---- values ---- */
     for (int k = 0; k < 3; k++) {
-        TRY(anyfinite(d, "robot", "gravity", k, r->gravity[k], err, errlen));
-        TRY(anyfinite(d, "robot", "base_position", k, r->base_position[k], err, errlen));
+        TRY(in(d, "robot", "gravity", k, r->gravity[k], -R_GRAVITY, R_GRAVITY, err, errlen));
+        TRY(in(d, "robot", "base_position", k, r->base_position[k], -R_BASE, R_BASE, err, errlen));
     }
-    TRY(anyfinite(d, "robot", "base_yaw", -1, r->base_yaw, err, errlen));
+    TRY(in(d, "robot", "base_yaw", -1, r->base_yaw, -TWO_PI, TWO_PI, err, errlen));
     for (int i = 0; i < N; i++) {
-        TRY(anyfinite(d, "dh", "alpha", i, r->dh_alpha[i], err, errlen));
-        TRY(anyfinite(d, "dh", "a", i, r->dh_a[i], err, errlen));
-        TRY(anyfinite(d, "dh", "d", i, r->dh_d[i], err, errlen));
-        TRY(anyfinite(d, "dh", "theta", i, r->dh_theta[i], err, errlen));
-        TRY(pos(d, "links", "mass", i, r->link_mass[i], err, errlen));
+        TRY(in(d, "dh", "alpha", i, r->dh_alpha[i], -TWO_PI, TWO_PI, err, errlen));
+        TRY(in(d, "dh", "a", i, r->dh_a[i], -R_LENGTH, R_LENGTH, err, errlen));
+        TRY(in(d, "dh", "d", i, r->dh_d[i], -R_LENGTH, R_LENGTH, err, errlen));
+        TRY(in(d, "dh", "theta", i, r->dh_theta[i], -TWO_PI, TWO_PI, err, errlen));
+        TRY(in_open(d, "links", "mass", i, r->link_mass[i], 0.0, R_LINK_MASS, err, errlen));
         for (int k = 0; k < 3; k++)
-            TRY(check_range(d, "links", "com", i, r->link_com[i][k], -2.0, 2.0, 0, err, errlen));
+            TRY(in(d, "links", "com", i, r->link_com[i][k], -R_LENGTH, R_LENGTH, err, errlen));
         TRY(check_inertia(d, "links", "inertia", i, r->link_inertia[i], err, errlen));
         /* The simulator measures hinge angles in (-pi, pi] around the middle of
          * the range, so a joint may not span a full turn. */
+        TRY(in(d, "limits", "position_min", i, r->pos_min[i], -TWO_PI, TWO_PI, err, errlen));
+        TRY(in(d, "limits", "position_max", i, r->pos_max[i], -TWO_PI, TWO_PI, err, errlen));
         if (!(r->pos_min[i] < r->pos_max[i]) || !(r->pos_max[i] - r->pos_min[i] < 2 * M_PI - 0.1)
             || !isfinite(r->pos_min[i]) || !isfinite(r->pos_max[i])) {
             verr(err, errlen, "%s: [limits] position_min[%d] = %g, position_max[%d] = %g: need "
@@ -164,25 +191,35 @@ int wam_robot_load(const char *path, wam_robot_params *r, char *err, size_t errl
                         r->pos_min[i], r->pos_max[i], 0, err, errlen));
         TRY(check_range(d, "limits", "soft_position_max", i, r->soft_pos_max[i],
                         r->soft_pos_min[i], r->pos_max[i], 1, err, errlen));
-        TRY(pos(d, "limits", "velocity_max", i, r->vel_max[i], err, errlen));
-        TRY(pos(d, "limits", "torque_max", i, r->torque_max[i], err, errlen));
-        TRY(nonneg(d, "gains", "kp", i, r->kp[i], err, errlen));
-        TRY(nonneg(d, "gains", "kd", i, r->kd[i], err, errlen));
-        TRY(nonneg(d, "gains", "fault_kd", i, r->fault_kd[i], err, errlen));
-        TRY(nonneg(d, "sim", "damping", i, r->sim_damping[i], err, errlen));
-        TRY(nonneg(d, "sim", "friction", i, r->sim_friction[i], err, errlen));
+        TRY(in_open(d, "limits", "velocity_max", i, r->vel_max[i], 0.0, R_VEL, err, errlen));
+        TRY(in_open(d, "limits", "torque_max", i, r->torque_max[i], 0.0, R_TORQUE, err, errlen));
+        TRY(in(d, "gains", "kp", i, r->kp[i], 0.0, R_KP, err, errlen));
+        TRY(in(d, "gains", "kd", i, r->kd[i], 0.0, R_KD, err, errlen));
+        TRY(in(d, "gains", "fault_kd", i, r->fault_kd[i], 0.0, R_KD, err, errlen));
+        TRY(in(d, "sim", "damping", i, r->sim_damping[i], 0.0, R_SIM_LOSS, err, errlen));
+        TRY(in(d, "sim", "friction", i, r->sim_friction[i], 0.0, R_SIM_LOSS, err, errlen));
         /* Not checked against the limits: libbarrett's home puts J4 at 3.13 rad,
          * on the stop that the manual rounds to 3.1 rad. */
-        TRY(anyfinite(d, "home", "q", i, r->home_q[i], err, errlen));
-        if (r->cts[i] <= 0) { verr(err, errlen, "%s: [can] cts[%d] = %d out of range (must be > 0)",
-                                   path, i, r->cts[i]); goto fail; }
-        TRY(pos(d, "can", "ipnm", i, r->ipnm[i], err, errlen));
-        for (int k = 0; k < N; k++) TRY(anyfinite(d, "can", "j2mp", i, r->j2mp[i][k], err, errlen));
+        TRY(in(d, "home", "q", i, r->home_q[i], -TWO_PI, TWO_PI, err, errlen));
+        TRY(in(d, "can", "cts", i, (double)r->cts[i], 1.0, R_CTS, err, errlen));
+        TRY(in_open(d, "can", "ipnm", i, r->ipnm[i], 0.0, R_IPNM, err, errlen));
+        for (int k = 0; k < N; k++)
+            TRY(in(d, "can", "j2mp", i, r->j2mp[i][k], -R_J2MP, R_J2MP, err, errlen));
     }
-    if (r->sim_substeps < 1 || r->sim_substeps > 100) {
-        verr(err, errlen, "%s: [sim] substeps = %d out of range (must be in [1, 100])", path, r->sim_substeps);
-        goto fail;
+    /* Validation margins (optional, docs/rt_ctrl.md "Validation"). */
+    r->validation_margin = 0.9;
+    r->validation_position_margin = 0.05;
+    if (toml_get(d, "limits", "validation_margin")) {
+        TRY(toml_get_number(d, "limits", "validation_margin", &r->validation_margin, err, errlen));
+        TRY(in(d, "limits", "validation_margin", -1, r->validation_margin, 0.5, 1.0, err, errlen));
     }
+    if (toml_get(d, "limits", "validation_position_margin")) {
+        TRY(toml_get_number(d, "limits", "validation_position_margin",
+                            &r->validation_position_margin, err, errlen));
+        TRY(in(d, "limits", "validation_position_margin", -1, r->validation_position_margin,
+               0.0, 0.5, err, errlen));
+    }
+    TRY(in(d, "sim", "substeps", -1, (double)r->sim_substeps, 1.0, 100.0, err, errlen));
     toml_free(d);
     return 0;
 fail:
@@ -223,6 +260,8 @@ int wam_tool_load(const char *path, wam_tool_params *t, char *err, size_t errlen
         TRY(check_range(d, "tool", "head_center", k, t->head_center[k], -2.0, 2.0, 0, err, errlen));
     }
     TRY(check_inertia(d, "tool", "inertia", 0, t->inertia, err, errlen));
+    for (int k = 0; k < 3; k++)
+        TRY(in(d, "tool", "head_normal", k, t->head_normal[k], -1e3, 1e3, err, errlen));
     if (normalise3(t->head_normal)) {
         verr(err, errlen, "%s: [tool] head_normal: must be a non-zero vector", path);
         goto fail;
@@ -293,14 +332,15 @@ int wam_task_load(const char *path, wam_task_params *t, char *err, size_t errlen
     TRY(toml_get_number(d, "dmp", "follow_through", &t->dmp_follow_through, err, errlen));
 
     /* ---- values ---- */
-    TRY(anyfinite(d, "court", "net_x", -1, t->net_x, err, errlen));
-    TRY(pos(d, "court", "net_height", -1, t->net_height, err, errlen));
-    TRY(pos(d, "court", "half_length", -1, t->half_length, err, errlen));
-    TRY(pos(d, "court", "half_width", -1, t->half_width, err, errlen));
-    TRY(pos(d, "shuttle", "mass", -1, t->shuttle_mass, err, errlen));
-    TRY(pos(d, "shuttle", "aero_length", -1, t->aero_length, err, errlen));
-    TRY(check_range(d, "shuttle", "gravity", -1, t->shuttle_gravity, 0.0, 100.0, 1, err, errlen));
-    for (int k = 0; k < 3; k++) TRY(anyfinite(d, "serve", "position", k, t->serve_position[k], err, errlen));
+    TRY(in(d, "court", "net_x", -1, t->net_x, -R_COURT, R_COURT, err, errlen));
+    TRY(in_open(d, "court", "net_height", -1, t->net_height, 0.0, 10.0, err, errlen));
+    TRY(in_open(d, "court", "half_length", -1, t->half_length, 0.0, R_COURT, err, errlen));
+    TRY(in_open(d, "court", "half_width", -1, t->half_width, 0.0, R_COURT, err, errlen));
+    TRY(in_open(d, "shuttle", "mass", -1, t->shuttle_mass, 0.0, 1.0, err, errlen));
+    TRY(in_open(d, "shuttle", "aero_length", -1, t->aero_length, 0.0, 1000.0, err, errlen));
+    TRY(in_open(d, "shuttle", "gravity", -1, t->shuttle_gravity, 0.0, R_GRAVITY, err, errlen));
+    for (int k = 0; k < 3; k++)
+        TRY(in(d, "serve", "position", k, t->serve_position[k], -R_COURT, R_COURT, err, errlen));
     if (!(t->serve_position[2] > 0)) {
         verr(err, errlen, "%s: [serve] position[2] = %g out of range (must be > 0: above the floor)",
              path, t->serve_position[2]);
@@ -308,24 +348,22 @@ int wam_task_load(const char *path, wam_task_params *t, char *err, size_t errlen
     }
     TRY(check_range(d, "serve", "speed", -1, t->serve_speed, 0.0, 200.0, 1, err, errlen));
     TRY(check_range(d, "serve", "elevation", -1, t->serve_elevation, -M_PI / 2, M_PI / 2, 0, err, errlen));
-    TRY(anyfinite(d, "serve", "azimuth", -1, t->serve_azimuth, err, errlen));
-    TRY(nonneg(d, "serve", "speed_sigma", -1, t->serve_speed_sigma, err, errlen));
-    TRY(nonneg(d, "serve", "elevation_sigma", -1, t->serve_elevation_sigma, err, errlen));
-    TRY(nonneg(d, "serve", "azimuth_sigma", -1, t->serve_azimuth_sigma, err, errlen));
+    TRY(in(d, "serve", "azimuth", -1, t->serve_azimuth, -TWO_PI, TWO_PI, err, errlen));
+    TRY(in(d, "serve", "speed_sigma", -1, t->serve_speed_sigma, 0.0, 10.0, err, errlen));
+    TRY(in(d, "serve", "elevation_sigma", -1, t->serve_elevation_sigma, 0.0, 1.0, err, errlen));
+    TRY(in(d, "serve", "azimuth_sigma", -1, t->serve_azimuth_sigma, 0.0, 1.0, err, errlen));
     TRY(check_range(d, "rollout", "max_time", -1, t->rollout_max_time, 0.0, 600.0, 1, err, errlen));
     TRY(check_range(d, "serve", "launch_time", -1, t->serve_launch_time, 0.0, t->rollout_max_time, 0, err, errlen));
     TRY(check_range(d, "rollout", "dt_shuttle", -1, t->dt_shuttle, 1e-6, 0.01, 0, err, errlen));
-    TRY(anyfinite(d, "reward", "x_des", -1, t->x_des, err, errlen));
-    TRY(nonneg(d, "reward", "miss_penalty", -1, t->miss_penalty, err, errlen));
-    TRY(pos(d, "reward", "miss_scale", -1, t->miss_scale, err, errlen));
-    if (t->dmp_n_basis < 1 || t->dmp_n_basis > 100) {
-        verr(err, errlen, "%s: [dmp] n_basis = %d out of range (must be in [1, 100])", path, t->dmp_n_basis);
-        goto fail;
-    }
-    TRY(pos(d, "dmp", "alpha_y", -1, t->dmp_alpha_y, err, errlen));
-    TRY(pos(d, "dmp", "beta_y", -1, t->dmp_beta_y, err, errlen));
-    TRY(pos(d, "dmp", "alpha_x", -1, t->dmp_alpha_x, err, errlen));
-    TRY(pos(d, "dmp", "follow_through", -1, t->dmp_follow_through, err, errlen));
+    TRY(in(d, "reward", "x_des", -1, t->x_des, -R_COURT, R_COURT, err, errlen));
+    TRY(in(d, "reward", "miss_penalty", -1, t->miss_penalty, 0.0, 1e3, err, errlen));
+    TRY(in_open(d, "reward", "miss_scale", -1, t->miss_scale, 0.0, 1e3, err, errlen));
+    /* 64 = DMP_MAX_BASIS of rt_ctrl/dmp.h: the controller's fixed-size job. */
+    TRY(in(d, "dmp", "n_basis", -1, (double)t->dmp_n_basis, 1.0, 64.0, err, errlen));
+    TRY(in_open(d, "dmp", "alpha_y", -1, t->dmp_alpha_y, 0.0, 1e3, err, errlen));
+    TRY(in_open(d, "dmp", "beta_y", -1, t->dmp_beta_y, 0.0, 1e3, err, errlen));
+    TRY(in_open(d, "dmp", "alpha_x", -1, t->dmp_alpha_x, 0.0, 100.0, err, errlen));
+    TRY(in_open(d, "dmp", "follow_through", -1, t->dmp_follow_through, 0.0, 10.0, err, errlen));
     toml_free(d);
     return 0;
 fail:

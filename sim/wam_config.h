@@ -34,6 +34,12 @@ typedef struct {
     double soft_pos_min[WAM_DOF], soft_pos_max[WAM_DOF];  /* rad, enforced */
     double vel_max[WAM_DOF];      /* rad/s */
     double torque_max[WAM_DOF];   /* N·m */
+    /* A sample is validated against these fractions/margins of the limits, so that
+     * tracking error cannot turn an accepted sample into a run-time fault
+     * ([limits] validation_margin, default 0.9 of velocity_max;
+     * validation_position_margin, default 0.05 rad inside the soft limits). */
+    double validation_margin;
+    double validation_position_margin;
     double kp[WAM_DOF], kd[WAM_DOF], fault_kd[WAM_DOF];
     double sim_damping[WAM_DOF];  /* N·m·s/rad */
     double sim_friction[WAM_DOF]; /* N·m */

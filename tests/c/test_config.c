@@ -4,6 +4,7 @@
  * the limit. Run from the repository root, or pass the config dir as argv[1]. */
 #include "check.h"
 #include "wam_config.h"
+#include "toml_lite.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -117,11 +118,31 @@ static void test_real_files(void)
           strlen(tiny) == sizeof tiny - 1, "truncated message terminated");
 }
 
+/* Not a regular file, or too large: refused before anything is read. */
+static void test_file_kinds(void)
+{
+    char err[512];
+    wam_task_params k;
+    CHECK(wam_task_load("/dev/zero", &k, err, sizeof err) == -1 && strstr(err, "/dev/zero")
+          && strstr(err, "not a regular file"), "device: %s", err);
+    CHECK(wam_task_load("/tmp", &k, err, sizeof err) == -1 && strstr(err, "directory"),
+          "directory: %s", err);
+    char path[] = "/tmp/test_config_big_XXXXXX";
+    int fd = mkstemp(path);
+    CHECK(fd >= 0, "mkstemp");
+    if (fd < 0) return;
+    FILE *f = fdopen(fd, "w");
+    for (int i = 0; i < (TOML_MAX_FILE / 16) + 10; i++) fputs("# padding line.\n", f);
+    fclose(f);
+    CHECK(wam_task_load(path, &k, err, sizeof err) == -1 && strstr(err, "limit"), "big: %s", err);
+    remove(path);
+}
+
 static void test_robot_edits(void)
 {
     loader_fn L = load_robot;
     const char *R = robot_path;
-    edited(R, L, "mass = [10.7677", "mass = [-10.7677", 0, "[links] mass[0]", "> 0");
+    edited(R, L, "mass = [10.7677", "mass = [-10.7677", 0, "[links] mass[0]", "(0, 100]");
     edited(R, L, "soft_position_min = [-2.5", "soft_position_min = [-2.7", 0,
            "[limits] soft_position_min[0]", "-2.6");
     edited(R, L, "soft_position_max = [2.5", "soft_position_max = [2.65", 0,
@@ -135,17 +156,36 @@ static void test_robot_edits(void)
     edited(R, L, "name = \"wam7w\"", "name = 7", 0, "[robot] name", "string");
     edited(R, L, "dof = 7", "dof = 6", 0, "[robot] dof", "7");
     edited(R, L, "substeps = 2", "substeps = 2\ndampin = 1.0", 0, "[sim] dampin", "unknown key");
-    edited(R, L, "damping = [0.5", "damping = [-0.5", 0, "[sim] damping[0]", ">= 0");
-    edited(R, L, "friction = [0.2", "friction = [-0.2", 0, "[sim] friction[0]", ">= 0");
+    edited(R, L, "damping = [0.5", "damping = [-0.5", 0, "[sim] damping[0]", "[0, 1000]");
+    edited(R, L, "friction = [0.2", "friction = [-0.2", 0, "[sim] friction[0]", "[0, 1000]");
     edited(R, L, "[0.13488033, 0.11328369, 0.09046330", "[0.13488033, 0.11328369, -0.09046330", 0,
            "[links] inertia[0]", "positive definite");
     edited(R, L, "[0.13488033, 0.11328369, 0.09046330", "[0.01, 0.01, 0.09046330", 0,
            "[links] inertia[0]", "triangle");
     edited(R, L, "[-0.00443, 0.12189, -0.00066],\n", "", 0, "[links] com", "6 rows");
     edited(R, L, "cts = [4096", "cts = [4096.5", 0, "[can] cts", "integer");
-    edited(R, L, "cts = [4096", "cts = [-4096", 0, "[can] cts[0]", "> 0");
-    edited(R, L, "velocity_max = [2.0", "velocity_max = [0.0", 0, "[limits] velocity_max[0]", "> 0");
+    edited(R, L, "cts = [4096", "cts = [-4096", 0, "[can] cts[0]", "[1, 1e+07]");
+    edited(R, L, "velocity_max = [2.0", "velocity_max = [0.0", 0, "[limits] velocity_max[0]", "(0, 50]");
     edited(R, L, "[gains]", "[gains", 0, ":", "expected ']'");
+    /* Absurd finite values are refused with file:line and the allowed range. */
+    edited(R, L, "d     = [0.0, 0.0, 0.55", "d     = [0.0, 0.0, -1e9", 0, ":19: [dh] d[2] = -1e+09",
+           "[-2, 2]");
+    edited(R, L, "gravity = [0.0, 0.0, -9.805]", "gravity = [0.0, 0.0, -1e9]", 0,
+           ":10: [robot] gravity[2] = -1e+09", "[-20, 20]");
+    edited(R, L, "a     = [0.0, 0.0, 0.045", "a     = [0.0, 0.0, 45.0", 0, "[dh] a[2]", "[-2, 2]");
+    edited(R, L, "base_position = [-1.9", "base_position = [-1900.0", 0, "[robot] base_position[0]",
+           "[-100, 100]");
+    edited(R, L, "torque_max = [70.0", "torque_max = [7e6", 0, "[limits] torque_max[0]", "(0, 500]");
+    edited(R, L, "kp = [900.0", "kp = [9e9", 0, "[gains] kp[0]", "[0, 100000]");
+    edited(R, L, "q = [0.0, -2.0", "q = [0.0, -200.0", 0, "[home] q[1]", "[-6.28");
+    edited(R, L, "[0.13488033, 0.11328369, 0.09046330", "[134.88033, 113.28369, 90.46330", 0,
+           "[links] inertia[0]", "<= 10");
+    edited(R, L, "ipnm = [2700.0", "ipnm = [-2700.0", 0, "[can] ipnm[0]", "(0, 1e+06]");
+    edited(R, L, "torque_max = [", "validation_margin = 0.3\ntorque_max = [", 0,
+           "[limits] validation_margin", "[0.5, 1]");
+    edited(R, L, "torque_max = [", "validation_position_margin = -0.1\ntorque_max = [", 0,
+           "[limits] validation_position_margin", "[0, 0.5]");
+    edited(R, L, "torque_max = [", "validation_margin = 0.8\ntorque_max = [", 1, NULL, NULL);
     /* Tables the loader does not read are ignored; [can] tolerates extra keys. */
     edited(R, L, NULL, "\n[safety]\ntip_speed = 2.0\nmode = \"x\"\n", 1, NULL, NULL);
     edited(R, L, "ipnm = [", "bitrate = 1000000\nipnm = [", 1, NULL, NULL);
@@ -162,6 +202,9 @@ static void test_tool_edits(void)
     edited(T, L, "mass = 0.095", "mass = -0.095", 0, "[tool] mass", "(0, 3]");
     edited(T, L, "head_normal = [1.0, 0.0, 0.0]", "head_normal = [0.0, 0.0, 0.0]", 0,
            "[tool] head_normal", "non-zero");
+    edited(T, L, "com = [0.0, 0.0, 0.33]", "com = [0.0, 0.0, -1e9]", 0, "[tool] com[2]", "[-2, 2]");
+    edited(T, L, "head_normal = [1.0, 0.0, 0.0]", "head_normal = [1e9, 0.0, 0.0]", 0,
+           "[tool] head_normal[0]", "[-1000, 1000]");
     edited(T, L, "com = [0.0, 0.0, 0.33]", "com = [0.0, 0.33]", 0, "[tool] com", "3 numbers");
     edited(T, L, "head_normal = [1.0, 0.0, 0.0]", "head_normal = [2.0, 0.0, 0.0]", 1, NULL, NULL);
     wam_tool_params t;
@@ -173,21 +216,26 @@ static void test_task_edits(void)
 {
     loader_fn L = load_task;
     const char *K = task_path;
-    edited(K, L, "aero_length = 4.6", "aero_length = -4.6", 0, "[shuttle] aero_length", "> 0");
-    edited(K, L, "aero_length = 4.6", "aero_length = 0", 0, "[shuttle] aero_length", "> 0");
-    edited(K, L, "mass = 0.005", "mass = -0.005", 0, "[shuttle] mass", "> 0");
+    edited(K, L, "aero_length = 4.6", "aero_length = -4.6", 0, "[shuttle] aero_length", "(0, 1000]");
+    edited(K, L, "aero_length = 4.6", "aero_length = 0", 0, "[shuttle] aero_length", "(0, 1000]");
+    edited(K, L, "mass = 0.005", "mass = -0.005", 0, "[shuttle] mass", "(0, 1]");
     edited(K, L, "net_height = 1.524", "", 0, "[court] net_height", "missing");
     edited(K, L, "net_height = 1.524", "net_height = \"high\"", 0, "[court] net_height", "number");
     edited(K, L, "kind = \"return\"", "kind = \"score\"", 0, "[reward] kind", "\"distance\"");
     edited(K, L, "kind = \"return\"", "kind = \"distance\"", 1, NULL, NULL);
     edited(K, L, "dt_shuttle = 0.00025", "dt_shuttle = 0", 0, "[rollout] dt_shuttle", "[1e-06, 0.01]");
     edited(K, L, "max_time = 5.0", "max_time = -1", 0, "[rollout] max_time", "(0, 600]");
-    edited(K, L, "miss_scale = 0.1", "miss_scale = 0", 0, "[reward] miss_scale", "> 0");
-    edited(K, L, "speed_sigma = 0.08", "speed_sigma = -0.08", 0, "[serve] speed_sigma", ">= 0");
+    edited(K, L, "miss_scale = 0.1", "miss_scale = 0", 0, "[reward] miss_scale", "(0, 1000]");
+    edited(K, L, "speed_sigma = 0.08", "speed_sigma = -0.08", 0, "[serve] speed_sigma", "[0, 10]");
     edited(K, L, "position = [4.0, 0.6, 1.6]", "position = [4.0, 0.6, 1.6, 1.0]", 0,
            "[serve] position", "3 numbers");
     edited(K, L, "launch_time = 0.0", "launch_time = 9.0", 0, "[serve] launch_time", "5]");
-    edited(K, L, "n_basis = 5", "n_basis = 0", 0, "[dmp] n_basis", "[1, 100]");
+    edited(K, L, "n_basis = 5", "n_basis = 0", 0, "[dmp] n_basis", "[1, 64]");
+    edited(K, L, "gravity = 9.81", "gravity = 1e9", 0, "[shuttle] gravity", "(0, 20]");
+    edited(K, L, "net_height = 1.524", "net_height = 1e9", 0, "[court] net_height", "(0, 10]");
+    edited(K, L, "x_des = 4.0", "x_des = -1e9", 0, "[reward] x_des", "[-50, 50]");
+    edited(K, L, "alpha_y = 25.0", "alpha_y = 1e12", 0, "[dmp] alpha_y", "(0, 1000]");
+    edited(K, L, "azimuth = 3.1416", "azimuth = 1e9", 0, "[serve] azimuth", "[-6.28");
     edited(K, L, "[serve]", "[serve]\nspeeed = 3.0", 0, "[serve] speeed", "unknown key");
     edited(K, L, "[court]", "[court]\nnet_x = [1", 0, ":", "expected ','");
     /* Tables owned by others are ignored, whatever TOML-subset values they hold. */
@@ -204,6 +252,7 @@ int main(int argc, char **argv)
     snprintf(tool_path, sizeof tool_path, "%s/racket.toml", dir);
     snprintf(task_path, sizeof task_path, "%s/tasks/wam_badminton.toml", dir);
     test_real_files();
+    test_file_kinds();
     test_robot_edits();
     test_tool_edits();
     test_task_edits();

@@ -52,6 +52,13 @@ def test_gravity_with_racket_differs_by_its_weight():
     [
         (["--gravity", "1,2,3"], "--gravity"),
         (["--gravity", "0,0,0,0,0,0,x"], "--gravity"),
+        (["--gravity", "0,,0,0,0,0,0,0"], "exactly 7 finite numbers"),
+        (["--gravity", "0,0,0,0,0,0,0,"], "exactly 7 finite numbers"),
+        (["--gravity", ",0,0,0,0,0,0,0"], "exactly 7 finite numbers"),
+        (["--gravity", "0,0,0,0,0,0,0,0"], "exactly 7 finite numbers"),
+        (["--gravity", "0,0,0,0,0,0,inf"], "exactly 7 finite numbers"),
+        (["--gravity", "0,0,0,0,0,0, 1"], "exactly 7 finite numbers"),
+        (["--gravity", ""], "exactly 7 finite numbers"),
         (["--rate", "abc"], "--rate"),
         (["--rate", "0"], "--rate"),
         (["--rate", "100000"], "--rate"),
@@ -75,3 +82,38 @@ def test_missing_config_file_is_an_error():
     r = run("--robot", "config/does_not_exist.toml", "--gravity", "0,0,0,0,0,0,0")
     assert r.returncode == 1
     assert "does_not_exist" in r.stderr
+
+
+@pytest.mark.parametrize("flag", ["--task", "--robot", "--tool"])
+@pytest.mark.parametrize("path,needle", [("/dev/zero", "not a regular file (a device)"),
+                                         ("config", "not a regular file (a directory)")])
+def test_config_must_be_a_regular_file(flag, path, needle):
+    # /dev/zero used to be read until memory ran out (about 500 MB/s).
+    r = run(flag, path, "--max-rollouts", "1", timeout=10)
+    assert r.returncode == 1
+    assert path in r.stderr and needle in r.stderr
+
+
+def test_oversized_config_is_refused(tmp_path):
+    big = tmp_path / "big.toml"
+    big.write_text("# padding\n" * 200_000)       # 2 MB, the limit is 1 MiB
+    r = run("--task", str(big), timeout=10)
+    assert r.returncode == 1
+    assert "limit for a config file" in r.stderr
+
+
+@pytest.mark.parametrize(
+    "edit,needle",
+    [
+        (("d     = [0.0, 0.0, 0.55", "d     = [0.0, 0.0, -1e9"), ":19: [dh] d[2] = -1e+09 out of range (must be in [-2, 2])"),
+        (("gravity = [0.0, 0.0, -9.805]", "gravity = [0.0, 0.0, -1e9]"), ":10: [robot] gravity[2] = -1e+09 out of range (must be in [-20, 20])"),
+    ],
+)
+def test_absurd_robot_values_name_file_line_and_range(tmp_path, edit, needle):
+    text = (ROOT / "config" / "wam7.toml").read_text()
+    assert edit[0] in text
+    bad = tmp_path / "robot.toml"
+    bad.write_text(text.replace(edit[0], edit[1], 1))
+    r = run("--robot", str(bad), "--gravity", "0,0,0,0,0,0,0")
+    assert r.returncode == 1
+    assert str(bad) + needle in r.stderr, r.stderr
