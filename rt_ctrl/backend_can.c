@@ -38,6 +38,8 @@ typedef struct {
     int32_t counts[WAM_DOF];
     unsigned got;                 /* replies seen in this cycle's window */
     unsigned missing_mask;        /* pucks missing in the last incomplete cycle */
+    unsigned owed;                /* pucks whose reply to the last GET P has not come */
+    int fence_pending;            /* last cycle fenced (no request): write owed off now */
     int fresh;                    /* this cycle has all 7 replies */
     int have_q;                   /* q below is valid */
     int missed;                   /* consecutive incomplete cycles */
@@ -197,13 +199,20 @@ static void handle_frame(can_be *b, const struct can_frame *f, int in_window)
             b->st.ignored_frames++;
             return;
         }
+        const unsigned bit = 1u << (from - 1);
         if (in_window) {
-            /* A second reply in one window means the first was a late one: keep the newest. */
+            /* The only request outstanding is this cycle's (older ones were answered
+             * or written off before it was sent). A puck answers in order, so of two
+             * replies in one window the first was the late one: keep the newest. */
+            if (b->got & bit)
+                b->st.late_replies++;
             b->counts[from - 1] = c;
-            b->got |= 1u << (from - 1);
+            b->got |= bit;
         } else {
+            /* Before this cycle's request: an answer to an earlier one, never used. */
             b->st.late_replies++;
         }
+        b->owed &= ~bit;
         return;
     }
     if (id.to == WAM_CAN_GRP_PROPERTY && id.from == WAM_CAN_SAFETY_ID) {
@@ -287,14 +296,47 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
             break;
     }
 
-    /* The position request goes out every cycle, whatever the state: the safety
-     * board treats silence as a heartbeat fault. */
-    struct can_frame req;
-    wam_can_encode_get(&req, wam_can_id_group(WAM_CAN_GRP_WAM), b->mp->p);
+    /* Fence. Replies carry no sequence number, so a reply is only used if no earlier
+     * request can still be answered when this cycle's goes out. Pucks whose last
+     * reply is owed are waited for (up to the window); if they stay silent, this
+     * cycle sends no request at all, so the next cycle's drain can take whatever
+     * still arrives as stale, and only then are the missing replies written off. */
+    int fenced = 0;
     b->got = 0;
     b->fresh = 0;
-    int src = b->tr.send(b->tr.ctx, &req, b->send_timeout_ns);
+    if (b->owed && b->fault) {
+        b->owed = 0;          /* faulted: the data drive no torque; keep requests flowing */
+    } else if (b->owed) {
+        if (b->fence_pending) {
+            b->st.lost_replies += __builtin_popcount(b->owed);
+            b->owed = 0;
+        } else {
+            b->st.fences++;
+            int64_t deadline = start + b->window_ns;
+            for (;;) {
+                int64_t left = deadline - now_ns(b);
+                if (!b->owed || left <= 0)
+                    break;
+                if (pump(b, left, 0) == CAN_SOCK_ERROR)
+                    break;
+            }
+            if (b->owed) {
+                b->fence_pending = 1;
+                fenced = 1;
+            }
+        }
+    }
+    int src = CAN_SOCK_NODATA;
+    if (!fenced) {
+        /* The position request goes out every cycle but a fenced one (one period):
+         * the safety board treats silence as a heartbeat fault. */
+        struct can_frame req;
+        wam_can_encode_get(&req, wam_can_id_group(WAM_CAN_GRP_WAM), b->mp->p);
+        b->fence_pending = 0;
+        src = b->tr.send(b->tr.ctx, &req, b->send_timeout_ns);
+    }
     if (src == CAN_SOCK_OK) {
+        b->owed = ALL_PUCKS;
         int64_t deadline = start + b->window_ns;
         for (;;) {
             int64_t left = deadline - now_ns(b);
@@ -335,10 +377,13 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
         b->st.nodata_cycles++;
         b->since_fresh++;
         b->missed++;
-        b->missing_mask = ALL_PUCKS & ~b->got;
+        b->missing_mask = fenced ? b->owed : ALL_PUCKS & ~b->got;
         char who[32];
         mask_list(b->missing_mask, who, sizeof who);
-        if (src != CAN_SOCK_OK)
+        if (fenced)
+            snprintf(hw->reason, sizeof hw->reason, "waiting for late position replies from "
+                     "puck(s) %s (fence, no request this cycle), %d cycle(s)", who, b->missed);
+        else if (src != CAN_SOCK_OK)
             snprintf(hw->reason, sizeof hw->reason, "GET P not sent on %s (%s), %d cycle(s)",
                      b->label, src == CAN_SOCK_NODATA ? "TX queue full" : strerror(tr_errno(b)),
                      b->missed);
@@ -346,7 +391,10 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
             snprintf(hw->reason, sizeof hw->reason, "no position reply from puck(s) %s, %d cycle(s)",
                      who, b->missed);
         if (b->missed >= b->cfg.missed_reply_cycles) {
-            if (src != CAN_SOCK_OK)
+            if (fenced)
+                latch(b, HW_ERROR, "position replies from puck(s) %s late for %d consecutive "
+                      "cycles (limit %d)", who, b->missed, b->cfg.missed_reply_cycles);
+            else if (src != CAN_SOCK_OK)
                 latch(b, HW_ERROR, "position request not sent on %s for %d consecutive cycles",
                       b->label, b->missed);
             else

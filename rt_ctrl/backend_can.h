@@ -9,7 +9,9 @@
  * VERS >= 61), read CTS/IPNM, check/set GRPA/B/C and PIDX, SET MODE=IDLE on
  * group 4, optional safety limits, zeroing check, initial safety MODE.
  *
- * Every cycle: read() drains late frames, sends GET P to group 4 and waits (ppoll
+ * Every cycle: read() drains late frames (never used), waits for replies still
+ * owed to the last request (the fence: a reply is used only if no earlier request
+ * can still be answered; docs/can.md), sends GET P to group 4 and waits (ppoll
  * bounded, reply_window * dt) for the 7 position replies; write() sends the two
  * packed torque frames only if torque is enabled (safety board seen IDLE then
  * ACTIVE, no fault, fresh replies this cycle), then, at safety_poll_hz, one GET
@@ -37,7 +39,9 @@ hw_backend *backend_can_create_cfg(const char *ifname, const wam_robot_params *r
 typedef struct {
     long cycles;             /* read() calls */
     long nodata_cycles;      /* cycles with at least one missing reply */
-    long late_replies;       /* position replies that arrived after their window */
+    long late_replies;       /* position replies to an earlier request: counted, never used */
+    long lost_replies;       /* owed replies written off after a fenced cycle */
+    long fences;             /* cycles that began by waiting for owed replies */
     long error_frames;       /* all CAN error frames seen */
     long ignored_frames;     /* frames that were neither replies nor errors */
     long torque_frames;      /* packed torque frames sent */

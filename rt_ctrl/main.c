@@ -266,6 +266,11 @@ int main(int argc, char **argv)
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
 
+    /* Lock memory before the backend starts: mlockall can take seconds (2.5-28 s in
+     * a VM), and once the CAN start-up is done the position requests must follow
+     * without such a gap (the safety board's heartbeat). */
+    char lock_err[256];
+    int locked = rt_lock_memory(lock_err, sizeof lock_err);
     kdl_dyn *dyn = kdl_dyn_create(&robot, &tool, err, sizeof err);
     if (!dyn) { fprintf(stderr, "%s: %s\n", prog, err); return 1; }
     hw_backend_config hc = { .ifname = o.can_if, .robot = &robot, .robot_path = o.robot,
@@ -302,7 +307,7 @@ int main(int argc, char **argv)
     br->verbose = o.verbose;
     /* No outcome of its own (can): OK results come from the observer (docs/rt_ctrl.md). */
     br->publish_ok = hw->rollout_outcome != NULL;
-    if (rt_lock_memory(err, sizeof err) != 0) fprintf(stderr, "%s: warning: %s\n", prog, err);
+    if (locked != 0) fprintf(stderr, "%s: warning: %s\n", prog, lock_err);
     if (rt_loop_start(rt, err, sizeof err) != 0) {
         fprintf(stderr, "%s: %s\n", prog, err);
         goto out;

@@ -20,6 +20,7 @@
 #define DT 0.002
 #define MAXQ 1024
 #define MAXLOG 40000
+#define ALL_PUCKS_MASK 0x7Fu
 
 typedef struct { int64_t t; struct can_frame f; int err; } qent;
 
@@ -524,8 +525,17 @@ static void test_missing_replies(void)
     CHECK(c.rr == HW_NODATA && strstr(hw->reason, "puck(s) 3"), "nodata: %d '%s'", c.rr, hw->reason);
     CHECK(count_torque(b, c.first_log) == 0, "no torque from stale data");
     b->drop_mask = 0;
+    /* The reply might still come: the next cycle is a fence (it waits, sends no
+     * request); the one after writes it off and is complete again. */
     c = run_cycle(b, hw, tau, 1);
-    CHECK(c.rr == HW_OK && count_torque(b, c.first_log) == 2, "recovers next cycle");
+    CHECK(c.rr == HW_NODATA && count_ids(b, c.first_log, 0x404) == 0 && strstr(hw->reason, "fence")
+          && strstr(hw->reason, "puck(s) 3") && count_torque(b, c.first_log) == 0,
+          "fence cycle: %d '%s'", c.rr, hw->reason);
+    c = run_cycle(b, hw, tau, 1);
+    CHECK(c.rr == HW_OK && count_torque(b, c.first_log) == 2, "recovers within 2 cycles");
+    backend_can_stats st0; backend_can_get_stats(hw, &st0);
+    CHECK(st0.lost_replies == 1 && st0.fences == 1, "lost %ld, fences %ld", st0.lost_replies,
+          st0.fences);
 
     /* A late reply (after the window): NODATA, then drained next cycle as late. */
     b->late_mask = 1u << 1; b->late_ns = 1500 * US;
@@ -538,7 +548,7 @@ static void test_missing_replies(void)
 
     /* missed_reply_cycles in a row: fault naming the puck, torque off, GET P goes on. */
     b->drop_mask = 1u << 4;
-    int fault_at = -1;
+    int fault_at = -1, prev404 = 1;
     for (int k = 0; k < 10; k++) {
         c = run_cycle(b, hw, tau, 1);
         if (c.rr == HW_ERROR && fault_at < 0) {
@@ -551,7 +561,11 @@ static void test_missing_replies(void)
             CHECK(count_ids(b, c.first_log, 0x404) == 2, "GET P + MODE=IDLE to group 4");
         }
         if (fault_at >= 0) CHECK(count_torque(b, c.first_log) == 0, "no torque after fault");
-        CHECK(count_ids(b, c.first_log, 0x404) >= 1, "position requests keep flowing");
+        /* Before the fault a fence skips at most every other request; after it,
+         * requests go out every cycle. */
+        int n404 = count_ids(b, c.first_log, 0x404);
+        CHECK(n404 >= 1 || (fault_at < 0 && prev404 >= 1), "position requests keep flowing (%d)", k);
+        prev404 = n404;
     }
     CHECK(fault_at == cfg.missed_reply_cycles - 1, "fault after %d cycles: %d", cfg.missed_reply_cycles,
           fault_at);
@@ -586,6 +600,8 @@ static void test_error_frames(void)
     cyc c = run_cycle(b, hw, tau, 1);
     CHECK(c.rr == HW_NODATA && count_torque(b, c.first_log) == 0, "stale reply not used: %d", c.rr);
     b->drop_mask = 0;
+    c = run_cycle(b, hw, tau, 1);   /* fence for puck 3's missing reply */
+    CHECK(c.rr == HW_NODATA, "fence: %d", c.rr);
     c = run_cycle(b, hw, tau, 1);
     CHECK(c.rr == HW_OK && count_torque(b, c.first_log) == 2, "lost arbitration: only counted");
     e.can_id = CAN_ERR_FLAG | CAN_ERR_CRTL; e.data[1] = CAN_ERR_CRTL_RX_WARNING;
@@ -820,6 +836,79 @@ static void test_safety_idle_fault(void)
     free(b);
 }
 
+
+/* Replies that come after the wait (the issue's HIL capture under load): those of
+ * cycle k must never be used as cycle k+1's, and the backend must be in step again
+ * within 2 cycles of the last late request (STALE_RESYNC_CYCLES). Every cycle has
+ * its own pose, so a reply from an earlier request is recognisable by its value. */
+#define STALE_RESYNC_CYCLES 2
+
+static int pose_matches(const hw_state *s, const double q[WAM_DOF])
+{
+    for (int i = 0; i < WAM_DOF; i++)
+        if (fabs(s->q[i] - q[i]) > 3e-4) return 0;
+    return 1;
+}
+
+static void stale_scenario(int64_t late_ns, int late_cycles, const char *what)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    cfg.missed_reply_cycles = 50;   /* watch resynchronisation, not the fault */
+    can_transport t;
+    hw_backend *hw = active(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    double tau[WAM_DOF] = {0.5, 0.5, 0.5, 0.5, 0.1, 0.1, 0.01};
+    double q[WAM_DOF];
+    const int K = 5, N = 40;
+    int stale_used = 0, first_ok_after = -1, torque_without_fresh = 0;
+    for (int k = 0; k < N; k++) {
+        for (int i = 0; i < WAM_DOF; i++) q[i] = 0.002 * k;   /* a new pose each cycle (from the start pose 0) */
+        set_pose(b, &r, q);
+        b->late_mask = (k >= K && k < K + late_cycles) ? ALL_PUCKS_MASK : 0;
+        b->late_ns = late_ns;
+        int64_t start = b->now;
+        int first = b->nlog;
+        hw_state s;
+        int rr = hw->read(hw, 0, &s);
+        hw->write(hw, tau, 1);
+        if (b->now < start + (int64_t)(DT * 1e9)) b->now = start + (int64_t)(DT * 1e9);
+        if (rr == HW_OK && !pose_matches(&s, q)) {
+            stale_used++;
+            fprintf(stderr, "%s: cycle %d used q[0] = %.4f, its own pose is %.4f\n", what, k,
+                    s.q[0], q[0]);
+        }
+        if (rr != HW_OK && count_torque(b, first) != 0) torque_without_fresh++;
+        if (k >= K + late_cycles && rr == HW_OK && first_ok_after < 0)
+            first_ok_after = k - (K + late_cycles - 1);
+    }
+    backend_can_stats st; backend_can_get_stats(hw, &st);
+    printf("test_backend_can: %s: stale used %d, in step %d cycle(s) after the last late "
+           "request, late %ld, lost %ld, fences %ld\n", what, stale_used, first_ok_after,
+           st.late_replies, st.lost_replies, st.fences);
+    CHECK(stale_used == 0, "%s: no cycle used an earlier request's replies (%d did)", what, stale_used);
+    CHECK(first_ok_after >= 1 && first_ok_after <= STALE_RESYNC_CYCLES,
+          "%s: in step within %d cycles: %d", what, STALE_RESYNC_CYCLES, first_ok_after);
+    CHECK(torque_without_fresh == 0, "%s: no torque frame in a cycle without fresh replies", what);
+    CHECK(st.torque_enabled, "%s: no fault", what);
+    CHECK(st.late_replies >= 7, "%s: late replies counted: %ld", what, st.late_replies);
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+static void test_stale_replies(void)
+{
+    /* One request answered 2.1 ms late: its replies land in the next window among
+     * that cycle's own (the old code kept "the newest" and used them). */
+    stale_scenario(DT * 1e9 + 100 * US, 1, "one late batch");
+    /* ... and 2.6 ms late: after that cycle's own. */
+    stale_scenario(DT * 1e9 + 600 * US, 1, "one later batch");
+    /* Three cycles of 1.2-period latency: the old code ran one request behind. */
+    stale_scenario((int64_t)(1.2 * DT * 1e9), 3, "latency 1.2 periods x3");
+    /* Replies just after the window (0.6 of the period). */
+    stale_scenario((int64_t)(0.6 * DT * 1e9), 4, "latency 0.6 periods x4");
+}
+
 static void test_config_keys(void)
 {
     can_config c; char err[256];
@@ -872,6 +961,7 @@ int main(void)
     test_safety_silent();
     test_lockstep();
     test_safety_idle_fault();
+    test_stale_replies();
     test_config_keys();
     return check_summary("test_backend_can");
 }
