@@ -39,7 +39,7 @@ typedef struct {
     unsigned got;                 /* replies seen in this cycle's window */
     unsigned missing_mask;        /* pucks missing in the last incomplete cycle */
     unsigned owed;                /* pucks whose reply to the last GET P has not come */
-    int fence_pending;            /* last cycle fenced (no request): write owed off now */
+    unsigned desync;              /* pucks out of step: a marker (GET STAT) is awaited */
     int fresh;                    /* this cycle has all 7 replies */
     int have_q;                   /* q below is valid */
     int missed;                   /* consecutive incomplete cycles */
@@ -215,6 +215,19 @@ static void handle_frame(can_be *b, const struct can_frame *f, int in_window)
         b->owed &= ~bit;
         return;
     }
+    if (id.to == WAM_CAN_GRP_PROPERTY && id.from >= 1 && id.from <= WAM_DOF) {
+        /* The answer to a marker (GET STAT): the puck answers in order, so every
+         * position reply it owed has come before this one. */
+        int prop; int32_t v;
+        const unsigned bit = 1u << (id.from - 1);
+        if (wam_can_parse_property(f, WAM_PROP_STAT, &prop, &v) == 0 && (b->desync & bit)) {
+            b->desync &= ~bit;
+            b->st.resyncs++;
+        } else {
+            b->st.ignored_frames++;
+        }
+        return;
+    }
     if (id.to == WAM_CAN_GRP_PROPERTY && id.from == WAM_CAN_SAFETY_ID) {
         int prop; int32_t v;
         if (wam_can_parse_property(f, -1, &prop, &v) != 0) {
@@ -296,35 +309,51 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
             break;
     }
 
-    /* Fence. Replies carry no sequence number, so a reply is only used if no earlier
-     * request can still be answered when this cycle's goes out. Pucks whose last
-     * reply is owed are waited for (up to the window); if they stay silent, this
-     * cycle sends no request at all, so the next cycle's drain can take whatever
-     * still arrives as stale, and only then are the missing replies written off. */
+    /* Fence. Replies carry no sequence number, so a reply is used only if no earlier
+     * request can still be answered when this cycle's request goes out:
+     * 1. replies owed to the last request are waited for (up to the window; a
+     *    merely late batch arrives here and is dropped as stale);
+     * 2. a puck that stays silent is out of step: it gets a marker (GET STAT to the
+     *    puck alone) and no position request goes out until every marker has been
+     *    answered; the puck answers in order, so all it owed came before.
+     * Faulted: nothing drives torque any more, so requests just keep flowing. */
     int fenced = 0;
     b->got = 0;
     b->fresh = 0;
-    if (b->owed && b->fault) {
-        b->owed = 0;          /* faulted: the data drive no torque; keep requests flowing */
-    } else if (b->owed) {
-        if (b->fence_pending) {
-            b->st.lost_replies += __builtin_popcount(b->owed);
-            b->owed = 0;
-        } else {
-            b->st.fences++;
-            int64_t deadline = start + b->window_ns;
-            for (;;) {
-                int64_t left = deadline - now_ns(b);
-                if (!b->owed || left <= 0)
-                    break;
-                if (pump(b, left, 0) == CAN_SOCK_ERROR)
-                    break;
-            }
-            if (b->owed) {
-                b->fence_pending = 1;
-                fenced = 1;
-            }
+    if (b->fault) {
+        b->owed = 0;
+        b->desync = 0;
+    }
+    if (b->owed) {
+        b->st.fences++;
+        int64_t deadline = start + b->window_ns;
+        for (;;) {
+            int64_t left = deadline - now_ns(b);
+            if (!b->owed || left <= 0)
+                break;
+            if (pump(b, left, 0) == CAN_SOCK_ERROR)
+                break;
         }
+        b->desync |= b->owed;
+        b->owed = 0;
+    }
+    if (b->desync) {
+        for (int p = 1; p <= WAM_DOF; p++)
+            if (b->desync & (1u << (p - 1))) {
+                struct can_frame m;
+                wam_can_encode_get(&m, wam_can_id_node(p), WAM_PROP_STAT);
+                if (b->tr.send(b->tr.ctx, &m, b->send_timeout_ns) == CAN_SOCK_OK)
+                    b->st.markers++;
+            }
+        int64_t deadline = start + b->window_ns;
+        for (;;) {
+            int64_t left = deadline - now_ns(b);
+            if (!b->desync || left <= 0)
+                break;
+            if (pump(b, left, 0) == CAN_SOCK_ERROR)
+                break;
+        }
+        fenced = b->desync != 0;
     }
     int src = CAN_SOCK_NODATA;
     if (!fenced) {
@@ -332,7 +361,6 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
          * the safety board treats silence as a heartbeat fault. */
         struct can_frame req;
         wam_can_encode_get(&req, wam_can_id_group(WAM_CAN_GRP_WAM), b->mp->p);
-        b->fence_pending = 0;
         src = b->tr.send(b->tr.ctx, &req, b->send_timeout_ns);
     }
     if (src == CAN_SOCK_OK) {
@@ -377,12 +405,12 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
         b->st.nodata_cycles++;
         b->since_fresh++;
         b->missed++;
-        b->missing_mask = fenced ? b->owed : ALL_PUCKS & ~b->got;
+        b->missing_mask = fenced ? b->desync : ALL_PUCKS & ~b->got;
         char who[32];
         mask_list(b->missing_mask, who, sizeof who);
         if (fenced)
-            snprintf(hw->reason, sizeof hw->reason, "waiting for late position replies from "
-                     "puck(s) %s (fence, no request this cycle), %d cycle(s)", who, b->missed);
+            snprintf(hw->reason, sizeof hw->reason, "puck(s) %s out of step: waiting for the "
+                     "marker reply (no position request this cycle), %d cycle(s)", who, b->missed);
         else if (src != CAN_SOCK_OK)
             snprintf(hw->reason, sizeof hw->reason, "GET P not sent on %s (%s), %d cycle(s)",
                      b->label, src == CAN_SOCK_NODATA ? "TX queue full" : strerror(tr_errno(b)),
@@ -392,8 +420,8 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
                      who, b->missed);
         if (b->missed >= b->cfg.missed_reply_cycles) {
             if (fenced)
-                latch(b, HW_ERROR, "position replies from puck(s) %s late for %d consecutive "
-                      "cycles (limit %d)", who, b->missed, b->cfg.missed_reply_cycles);
+                latch(b, HW_ERROR, "position replies from puck(s) %s late or out of step for %d "
+                      "consecutive cycles (limit %d)", who, b->missed, b->cfg.missed_reply_cycles);
             else if (src != CAN_SOCK_OK)
                 latch(b, HW_ERROR, "position request not sent on %s for %d consecutive cycles",
                       b->label, b->missed);

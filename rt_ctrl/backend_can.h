@@ -40,8 +40,9 @@ typedef struct {
     long cycles;             /* read() calls */
     long nodata_cycles;      /* cycles with at least one missing reply */
     long late_replies;       /* position replies to an earlier request: counted, never used */
-    long lost_replies;       /* owed replies written off after a fenced cycle */
     long fences;             /* cycles that began by waiting for owed replies */
+    long markers;            /* GET STAT markers sent to pucks out of step */
+    long resyncs;            /* markers answered: the puck is in step again */
     long error_frames;       /* all CAN error frames seen */
     long ignored_frames;     /* frames that were neither replies nor errors */
     long torque_frames;      /* packed torque frames sent */

@@ -44,6 +44,9 @@ typedef struct {
     int64_t late_ns;
     int64_t reply_ns;           /* per reply on the bus */
     int set_p_count;
+    unsigned hold_mask;         /* pucks whose every reply waits for the next GET P */
+    struct can_frame held[64];
+    int nheld;
 } fakebus;
 
 static void push(fakebus *b, int64_t t, const struct can_frame *f, int err)
@@ -58,6 +61,10 @@ static void reply_prop(fakebus *b, int node, int prop, int32_t v, int wide, int6
 {
     struct can_frame f;
     wam_can_encode_set(&f, wam_can_id_reply(node, WAM_CAN_GRP_PROPERTY), prop, v, wide ? 4 : 2);
+    if (node >= 1 && node <= 7 && (b->hold_mask & (1u << (node - 1)))) {
+        if (b->nheld < 64) b->held[b->nheld++] = f;
+        return;
+    }
     push(b, t, &f, 0);
 }
 
@@ -122,14 +129,21 @@ static int f_send(void *ctx, const struct can_frame *f, int64_t timeout_ns)
     }
     if (id.to == WAM_CAN_GRP_WAM && !set && prop == 48) {
         int k = 0;
+        /* Held replies go out after this request's others, like can_mock's "delay". */
+        struct can_frame rel[64];
+        int nrel = b->nheld;
+        memcpy(rel, b->held, sizeof(struct can_frame) * (size_t)nrel);
+        b->nheld = 0;
         for (int p = 7; p >= 1; p--) {   /* any order: answer from puck 7 down */
             if (!b->present[p] || (b->drop_mask & (1u << (p - 1)))) continue;
             struct can_frame r = { .can_id = wam_can_id_reply(p, WAM_CAN_GRP_POSITION), .len = 3 };
             wam_can_pos22_encode(b->pos[p], r.data);
             int64_t t = b->now + b->reply_ns * (++k);
             if (b->late_mask & (1u << (p - 1))) t += b->late_ns;
+            if (b->hold_mask & (1u << (p - 1))) { if (b->nheld < 64) b->held[b->nheld++] = r; continue; }
             push(b, t, &r, 0);
         }
+        for (int i = 0; i < nrel; i++) push(b, b->now + b->reply_ns * (++k), &rel[i], 0);
     } else if (id.to == WAM_CAN_GRP_WAM && set && prop == 8) {
         for (int p = 1; p <= 7; p++) b->mode[p] = v;
     } else if ((id.to == 1 || id.to == 2) && f->len == 8) {
@@ -528,14 +542,15 @@ static void test_missing_replies(void)
     /* The reply might still come: the next cycle is a fence (it waits, sends no
      * request); the one after writes it off and is complete again. */
     c = run_cycle(b, hw, tau, 1);
-    CHECK(c.rr == HW_NODATA && count_ids(b, c.first_log, 0x404) == 0 && strstr(hw->reason, "fence")
+    CHECK(c.rr == HW_NODATA && count_ids(b, c.first_log, 0x404) == 0 && count_ids(b, c.first_log, 0x003) == 1
+          && strstr(hw->reason, "out of step")
           && strstr(hw->reason, "puck(s) 3") && count_torque(b, c.first_log) == 0,
           "fence cycle: %d '%s'", c.rr, hw->reason);
     c = run_cycle(b, hw, tau, 1);
     CHECK(c.rr == HW_OK && count_torque(b, c.first_log) == 2, "recovers within 2 cycles");
     backend_can_stats st0; backend_can_get_stats(hw, &st0);
-    CHECK(st0.lost_replies == 1 && st0.fences == 1, "lost %ld, fences %ld", st0.lost_replies,
-          st0.fences);
+    CHECK(st0.markers == 1 && st0.resyncs == 1 && st0.fences == 1, "markers %ld, resyncs %ld, "
+          "fences %ld", st0.markers, st0.resyncs, st0.fences);
 
     /* A late reply (after the window): NODATA, then drained next cycle as late. */
     b->late_mask = 1u << 1; b->late_ns = 1500 * US;
@@ -884,14 +899,49 @@ static void stale_scenario(int64_t late_ns, int late_cycles, const char *what)
     }
     backend_can_stats st; backend_can_get_stats(hw, &st);
     printf("test_backend_can: %s: stale used %d, in step %d cycle(s) after the last late "
-           "request, late %ld, lost %ld, fences %ld\n", what, stale_used, first_ok_after,
-           st.late_replies, st.lost_replies, st.fences);
+           "request, late %ld, fences %ld, markers %ld\n", what, stale_used, first_ok_after,
+           st.late_replies, st.fences, st.markers);
     CHECK(stale_used == 0, "%s: no cycle used an earlier request's replies (%d did)", what, stale_used);
     CHECK(first_ok_after >= 1 && first_ok_after <= STALE_RESYNC_CYCLES,
           "%s: in step within %d cycles: %d", what, STALE_RESYNC_CYCLES, first_ok_after);
     CHECK(torque_without_fresh == 0, "%s: no torque frame in a cycle without fresh replies", what);
     CHECK(st.torque_enabled, "%s: no fault", what);
     CHECK(st.late_replies >= 7, "%s: late replies counted: %ld", what, st.late_replies);
+    hw_backend_destroy(hw);
+    free(b);
+}
+
+/* A puck that is always one request behind (every reply, markers included, comes
+ * out only with the next request): it cannot be brought back in step, so its
+ * replies are never used and the backend faults naming it. */
+static void test_always_one_behind(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t;
+    hw_backend *hw = active(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    double tau[WAM_DOF] = {0.5, 0, 0, 0, 0, 0, 0};
+    double q[WAM_DOF];
+    int stale_used = 0, fault_at = -1;
+    b->hold_mask = 1u << 2;
+    for (int k = 0; k < 20; k++) {
+        for (int i = 0; i < WAM_DOF; i++) q[i] = 0.002 * k;
+        set_pose(b, &r, q);
+        int64_t start = b->now;
+        hw_state s;
+        int rr = hw->read(hw, 0, &s);
+        hw->write(hw, tau, 1);
+        if (b->now < start + (int64_t)(DT * 1e9)) b->now = start + (int64_t)(DT * 1e9);
+        if (rr == HW_OK && fault_at < 0 && !pose_matches(&s, q)) stale_used++;
+        if (rr == HW_ERROR && fault_at < 0) {
+            fault_at = k;
+            CHECK(strstr(hw->reason, "puck(s) 3") != NULL, "reason '%s'", hw->reason);
+        }
+    }
+    CHECK(stale_used == 0, "one behind: never used (%d)", stale_used);
+    CHECK(fault_at >= 0 && fault_at < cfg.missed_reply_cycles, "faults within %d cycles: %d",
+          cfg.missed_reply_cycles, fault_at);
     hw_backend_destroy(hw);
     free(b);
 }
@@ -962,6 +1012,7 @@ int main(void)
     test_lockstep();
     test_safety_idle_fault();
     test_stale_replies();
+    test_always_one_behind();
     test_config_keys();
     return check_summary("test_backend_can");
 }
