@@ -42,11 +42,14 @@ class Rec:
 
 
 def parse(text: str) -> list[Rec]:
+    """Records in timestamp order. candump can print lines out of order (seen under
+    load); the sort is stable, so frames with equal timestamps keep their order."""
     out = []
     for line in text.splitlines():
         m = _LINE.match(line.strip())
         if m:
             out.append(Rec(float(m.group(1)), int(m.group(3), 16), bytes.fromhex(m.group(4))))
+    out.sort(key=lambda r: r.t)
     return out
 
 

@@ -137,6 +137,9 @@ def test_dmp_tracking_and_one_rollout_over_lcm(vcan, tmp_path):
 FAULTS = [
     # id, command at FAULT_AT, expected words in fault_reason (lower case), [can] keys
     ("missing-replies", "drop 3", ["puck(s) 3"], {"missed_reply_cycles": "2"}),
+    # puck 3 always one request behind (its replies come with the next cycle, after the
+    # wait): never used as that cycle's, the marker cannot resynchronise it -> fault
+    ("late-replies", "delay 3 1", ["puck(s) 3"], {"missed_reply_cycles": "2"}),
     ("corrupt-replies", "corrupt 5 1000 dlc", ["puck(s) 5"], {"missed_reply_cycles": "2"}),
     ("bus-off", "errframe busoff", ["bus-off"], {}),
     ("estop", "estop", ["e-stop"], {}),
