@@ -32,6 +32,12 @@ int validate_trajectory(const validate_ctx *v, const ctrl_job *job, char *reason
                  k.n_basis, job->t_hit, job->t_end);
         return -1;
     }
+    /* Validated against a margin inside the limits the RT loop enforces on the
+     * measured state: the arm lags and overshoots q_des by its tracking error, so a
+     * sample planned right at a limit would fault mid-strike (on CAN that fault
+     * latches). margin = 1 and pmargin = 0 would check the bare limits. */
+    const double vm = r->validation_margin > 0.0 ? r->validation_margin : 1.0;
+    const double pm = r->validation_position_margin;
     double y[WAM_DOF], yd[WAM_DOF], ydd[WAM_DOF];
     for (;;) {
         double t = dmp_time(&d);
@@ -42,14 +48,16 @@ int validate_trajectory(const validate_ctx *v, const ctrl_job *job, char *reason
                          y[j], yd[j], t);
                 return -1;
             }
-            if (y[j] < r->soft_pos_min[j] || y[j] > r->soft_pos_max[j]) {
-                snprintf(reason, n, "q_des[%d] = %f rad at t = %f s outside soft limits [%f, %f]",
-                         j + 1, y[j], t, r->soft_pos_min[j], r->soft_pos_max[j]);
+            double lo = r->soft_pos_min[j] + pm, hi = r->soft_pos_max[j] - pm;
+            if (y[j] < lo || y[j] > hi) {
+                snprintf(reason, n, "q_des[%d] = %f rad at t = %f s outside soft limits [%f, %f] "
+                         "less the validation margin %g rad", j + 1, y[j], t, r->soft_pos_min[j],
+                         r->soft_pos_max[j], pm);
                 return -1;
             }
-            if (fabs(yd[j]) > r->vel_max[j]) {
-                snprintf(reason, n, "qd_des[%d] = %f rad/s at t = %f s exceeds velocity limit %f",
-                         j + 1, yd[j], t, r->vel_max[j]);
+            if (fabs(yd[j]) > vm * r->vel_max[j]) {
+                snprintf(reason, n, "qd_des[%d] = %f rad/s at t = %f s exceeds %g of the velocity "
+                         "limit %f (%f)", j + 1, yd[j], t, vm, r->vel_max[j], vm * r->vel_max[j]);
                 return -1;
             }
         }
