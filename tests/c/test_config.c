@@ -181,11 +181,12 @@ static void test_robot_edits(void)
     edited(R, L, "[0.13488033, 0.11328369, 0.09046330", "[134.88033, 113.28369, 90.46330", 0,
            "[links] inertia[0]", "<= 10");
     edited(R, L, "ipnm = [2700.0", "ipnm = [-2700.0", 0, "[can] ipnm[0]", "(0, 1e+06]");
-    edited(R, L, "torque_max = [", "validation_margin = 0.3\ntorque_max = [", 0,
+    edited(R, L, "validation_margin = 0.9", "validation_margin = 0.3", 0,
            "[limits] validation_margin", "[0.5, 1]");
-    edited(R, L, "torque_max = [", "validation_position_margin = -0.1\ntorque_max = [", 0,
+    edited(R, L, "validation_position_margin = 0.05", "validation_position_margin = -0.1", 0,
            "[limits] validation_position_margin", "[0, 0.5]");
-    edited(R, L, "torque_max = [", "validation_margin = 0.8\ntorque_max = [", 1, NULL, NULL);
+    edited(R, L, "validation_margin = 0.9", "validation_margin = 0.8", 1, NULL, NULL);
+    edited(R, L, "validation_margin = 0.9\nvalidation_position_margin = 0.05\n", "", 1, NULL, NULL);
     /* Tables the loader does not read are ignored; [can] tolerates extra keys. */
     edited(R, L, NULL, "\n[safety]\ntip_speed = 2.0\nmode = \"x\"\n", 1, NULL, NULL);
     edited(R, L, "ipnm = [", "bitrate = 1000000\nipnm = [", 1, NULL, NULL);

@@ -16,7 +16,9 @@
 #include "controller.h"
 #include "validate.h"
 
+#ifndef N_SAMPLES
 #define N_SAMPLES 40
+#endif
 #define SEED 20261214u
 
 static wam_robot_params robot;
@@ -58,6 +60,8 @@ static void make_sample(ctrl_job *j, int k)
 }
 
 /* Play one job on a fresh sim; returns the fault kind (FAULT_NONE if it ran). */
+static double worst_meas, worst_des;   /* max |qd| / vel_max over the accepted runs */
+
 static int play(const ctrl_job *job, char *why, size_t n)
 {
     char err[256];
@@ -79,6 +83,11 @@ static int play(const ctrl_job *job, char *why, size_t n)
     why[0] = '\0';
     for (long k = 0; k < 6 * 500; k++) {
         unsigned ev = ctrl_cycle(&c, 0);
+        if (c.mode == CTRL_PLAYBACK)
+            for (int q = 0; q < WAM_DOF; q++) {
+                worst_meas = fmax(worst_meas, fabs(c.st.qd[q]) / robot.vel_max[q]);
+                worst_des = fmax(worst_des, fabs(c.qd_des[q]) / robot.vel_max[q]);
+            }
         if (ev & CTRL_EV_FAULT) {
             kind = c.fault.kind;
             fault_format(&c.fault, why, n);
@@ -102,6 +111,7 @@ static tally run_all(double margin, double pmargin, const char *label)
     r.validation_position_margin = pmargin;
     validate_ctx v = { .robot = &r, .task = &task, .dt = 0.002 };
     rng = SEED;
+    worst_meas = worst_des = 0;
     for (int k = 0; k < N_SAMPLES; k++) {
         static ctrl_job job;
         char reason[512];
@@ -121,8 +131,9 @@ static tally run_all(double margin, double pmargin, const char *label)
             printf("test_margin: %s: sample %d accepted, then faulted (other): %s\n", label, k, why);
         }
     }
-    printf("test_margin: %s: %d of %d accepted, %d faulted on a limit, %d otherwise\n", label,
-           t.accepted, N_SAMPLES, t.faulted_limit, t.faulted_other);
+    printf("test_margin: %s: %d of %d accepted, %d faulted on a limit, %d otherwise; "
+           "largest |qd|/velocity_max planned %.3f, measured %.3f\n", label, t.accepted,
+           N_SAMPLES, t.faulted_limit, t.faulted_other, worst_des, worst_meas);
     return t;
 }
 
@@ -135,7 +146,8 @@ int main(void)
     CHECK(robot.validation_margin == 0.9 && robot.validation_position_margin == 0.05,
           "config margins %g %g", robot.validation_margin, robot.validation_position_margin);
 
-    tally m = run_all(robot.validation_margin, robot.validation_position_margin, "with margins");
+    double vm = getenv("VM") ? atof(getenv("VM")) : robot.validation_margin;
+    tally m = run_all(vm, robot.validation_position_margin, "with margins");
     CHECK(m.accepted >= 5, "enough samples accepted to mean something: %d", m.accepted);
     CHECK(m.faulted_limit == 0, "no accepted sample faults on a limit: %d did", m.faulted_limit);
     CHECK(m.faulted_other == 0, "no accepted sample faults at all: %d did", m.faulted_other);

@@ -19,7 +19,7 @@ static double W[WAM_DOF * 5];
 static int encode_good(uint8_t *buf, int cap, const char *session)
 {
     static const double qs[WAM_DOF] = { 0.0, 0.6, 0.0, 1.6, 0.0, 0.2, 0.0 };
-    static const double qh[WAM_DOF] = { 0.6, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5 };
+    static const double qh[WAM_DOF] = { 0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5 };
     static const double qdh[WAM_DOF] = { 1.2, 0.8, 0.4, -1.5, 1.0, -0.8, 1.0 };
     wamlcm_policy_sample_t m;
     memset(&m, 0, sizeof m);

@@ -15,7 +15,7 @@ static double W[WAM_DOF * 8];
 static wamlcm_policy_sample_t good(void)
 {
     static const double qs[WAM_DOF] = { 0.0, 0.6, 0.0, 1.6, 0.0, 0.2, 0.0 };
-    static const double qh[WAM_DOF] = { 0.6, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5 };
+    static const double qh[WAM_DOF] = { 0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5 };
     static const double qdh[WAM_DOF] = { 1.2, 0.8, 0.4, -1.5, 1.0, -0.8, 1.0 };
     wamlcm_policy_sample_t m;
     memset(&m, 0, sizeof m);
@@ -92,11 +92,27 @@ int main(void)
     /* Too fast: qd_hit beyond the velocity limit. */
     m = good(); m.qd_hit[0] = 2.5;
     expect_reject(&m, "qd_des[1] = ");
-    expect_reject(&m, "exceeds velocity limit 2.000000");
+    expect_reject(&m, "exceeds 0.9 of the velocity limit 2.000000 (1.800000)");
     /* Too fast on the way: a short strike over a long distance (quintic peak speed). */
     m = good(); m.q_hit[0] = 2.0; m.qd_hit[0] = 0; m.t_hit = 0.5;
     expect_reject(&m, "qd_des[1] = ");
-    expect_reject(&m, "exceeds velocity limit 2.000000");
+    expect_reject(&m, "exceeds 0.9 of the velocity limit 2.000000 (1.800000)");
+    /* The validation margins (config: 0.9 of velocity_max, 0.05 rad inside the soft
+     * limits): a strike planned at 0.90-1.0 of joint 1's limit is refused, and
+     * accepted against the bare limits. */
+    m = good(); m.q_hit[0] = 0.6;            /* planned peak 1.80-1.81 rad/s of 2.0 */
+    expect_reject(&m, "exceeds 0.9 of the velocity limit 2.000000 (1.800000)");
+    {
+        wam_robot_params bare = robot;
+        bare.validation_margin = 1.0;
+        bare.validation_position_margin = 0.0;
+        validate_ctx vb = V;
+        vb.robot = &bare;
+        CHECK(validate_sample(&vb, &m, &job, reason, sizeof reason) == 0, "bare limits: %s", reason);
+        m = good(); m.t_hit = 1.0; m.t_end = 1.3; m.q_hit[1] = 1.87; m.qd_hit[1] = 0;
+        CHECK(validate_sample(&vb, &m, &job, reason, sizeof reason) == 0, "bare: %s", reason);
+        expect_reject(&m, "less the validation margin 0.05 rad");   /* 0.03 rad from the limit */
+    }
     /* Large weights push the trajectory out although goal and speeds are fine. */
     m = good(); for (int i = 0; i < m.n_weights; i++) W[i] = (i / 5 == 3) ? 400.0 : 0.0;
     expect_reject(&m, "[4] = ");

@@ -14,7 +14,9 @@ RT_CTRL = Path(os.environ.get("RT_CTRL", ROOT / "build" / "rt_ctrl"))
 
 # A strike from a ready pose inside the soft limits (the home pose is outside them).
 Q_START = [0.0, 0.6, 0.0, 1.6, 0.0, 0.2, 0.0]
-Q_HIT = [0.6, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5]
+# Joint 1 moves 0.5 rad: its planned peak speed (0.75 of the limit) stays inside the
+# validation margin (0.9 of velocity_max; 0.6 rad would plan 0.90).
+Q_HIT = [0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5]
 QD_HIT = [1.2, 0.8, 0.4, -1.5, 1.0, -0.8, 1.0]
 
 # wam_can.md §11 "model" rows (bare flange, g = 9.805), N·m.
