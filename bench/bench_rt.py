@@ -36,7 +36,7 @@ RT_CTRL = Path(os.environ.get("RT_CTRL", ROOT / "build" / "rt_ctrl"))
 URL = os.environ.get("LCM_DEFAULT_URL", "udpm://239.255.76.67:7667?ttl=0")
 
 Q_START = [0.0, 0.6, 0.0, 1.6, 0.0, 0.2, 0.0]
-Q_HIT = [0.6, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5]
+Q_HIT = [0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5]  # inside the validation margin (docs/rt_ctrl.md)
 QD_HIT = [1.2, 0.8, 0.4, -1.5, 1.0, -0.8, 1.0]
 
 
