@@ -101,12 +101,10 @@ static int check_inertia(const toml_doc *d, const char *table, const char *key, 
 
 #define TRY(x) do { if ((x)) goto fail; } while (0)
 
-int wam_robot_load(const char *path, wam_robot_params *r, char *err, size_t errlen)
+static int robot_from_doc(const toml_doc *d, wam_robot_params *r, char *err, size_t errlen)
 {
-    if (!path || !r) return verr(err, errlen, "wam_robot_load: NULL argument");
+    const char *path = toml_name(d);
     memset(r, 0, sizeof *r);
-    toml_doc *d = toml_parse_file(path, err, errlen);
-    if (!d) return -1;
 
     static const char *const k_dh[] = { "alpha", "a", "d", "theta", NULL };
     static const char *const k_links[] = { "mass", "com", "inertia", NULL };
@@ -220,11 +218,26 @@ int wam_robot_load(const char *path, wam_robot_params *r, char *err, size_t errl
                0.0, 0.5, err, errlen));
     }
     TRY(in(d, "sim", "substeps", -1, (double)r->sim_substeps, 1.0, 100.0, err, errlen));
-    toml_free(d);
     return 0;
 fail:
-    toml_free(d);
     return -1;
+}
+
+int wam_robot_load(const char *path, wam_robot_params *r, char *err, size_t errlen)
+{
+    if (!path || !r) return verr(err, errlen, "wam_robot_load: NULL argument");
+    memset(r, 0, sizeof *r);
+    toml_doc *d = toml_parse_file(path, err, errlen);
+    if (!d) return -1;
+    int rc = robot_from_doc(d, r, err, errlen);
+    toml_free(d);
+    return rc;
+}
+
+int wam_robot_load_doc(const toml_doc *d, wam_robot_params *r, char *err, size_t errlen)
+{
+    if (!d || !r) return verr(err, errlen, "wam_robot_load_doc: NULL argument");
+    return robot_from_doc(d, r, err, errlen);
 }
 
 static int normalise3(double v[3])
@@ -235,12 +248,10 @@ static int normalise3(double v[3])
     return 0;
 }
 
-int wam_tool_load(const char *path, wam_tool_params *t, char *err, size_t errlen)
+static int tool_from_doc(const toml_doc *d, wam_tool_params *t, char *err, size_t errlen)
 {
-    if (!path || !t) return verr(err, errlen, "wam_tool_load: NULL argument");
+    const char *path = toml_name(d);
     memset(t, 0, sizeof *t);
-    toml_doc *d = toml_parse_file(path, err, errlen);
-    if (!d) return -1;
     static const char *const k_tool[] = { "name", "mass", "com", "inertia", "head_center",
         "head_normal", "head_radius", "restitution", "tangential_keep", NULL };
     TRY(toml_check_keys(d, "tool", k_tool, err, errlen));
@@ -270,20 +281,33 @@ int wam_tool_load(const char *path, wam_tool_params *t, char *err, size_t errlen
     TRY(check_range(d, "tool", "restitution", -1, t->restitution, 0.0, 1.0, 0, err, errlen));
     TRY(check_range(d, "tool", "tangential_keep", -1, t->tangential_keep, 0.0, 1.0, 0, err, errlen));
     t->present = 1;
-    toml_free(d);
     return 0;
 fail:
-    toml_free(d);
     memset(t, 0, sizeof *t);
     return -1;
 }
 
-int wam_task_load(const char *path, wam_task_params *t, char *err, size_t errlen)
+int wam_tool_load(const char *path, wam_tool_params *t, char *err, size_t errlen)
 {
-    if (!path || !t) return verr(err, errlen, "wam_task_load: NULL argument");
+    if (!path || !t) return verr(err, errlen, "wam_tool_load: NULL argument");
     memset(t, 0, sizeof *t);
     toml_doc *d = toml_parse_file(path, err, errlen);
     if (!d) return -1;
+    int rc = tool_from_doc(d, t, err, errlen);
+    toml_free(d);
+    return rc;
+}
+
+int wam_tool_load_doc(const toml_doc *d, wam_tool_params *t, char *err, size_t errlen)
+{
+    if (!d || !t) return verr(err, errlen, "wam_tool_load_doc: NULL argument");
+    return tool_from_doc(d, t, err, errlen);
+}
+
+static int task_from_doc(const toml_doc *d, wam_task_params *t, char *err, size_t errlen)
+{
+    const char *path = toml_name(d);
+    memset(t, 0, sizeof *t);
     static const char *const k_court[] = { "net_x", "net_height", "half_length", "half_width", NULL };
     static const char *const k_shuttle[] = { "mass", "aero_length", "gravity", NULL };
     static const char *const k_serve[] = { "position", "speed", "elevation", "azimuth",
@@ -364,9 +388,24 @@ int wam_task_load(const char *path, wam_task_params *t, char *err, size_t errlen
     TRY(in_open(d, "dmp", "beta_y", -1, t->dmp_beta_y, 0.0, 1e3, err, errlen));
     TRY(in_open(d, "dmp", "alpha_x", -1, t->dmp_alpha_x, 0.0, 100.0, err, errlen));
     TRY(in_open(d, "dmp", "follow_through", -1, t->dmp_follow_through, 0.0, 10.0, err, errlen));
-    toml_free(d);
     return 0;
 fail:
-    toml_free(d);
     return -1;
+}
+
+int wam_task_load(const char *path, wam_task_params *t, char *err, size_t errlen)
+{
+    if (!path || !t) return verr(err, errlen, "wam_task_load: NULL argument");
+    memset(t, 0, sizeof *t);
+    toml_doc *d = toml_parse_file(path, err, errlen);
+    if (!d) return -1;
+    int rc = task_from_doc(d, t, err, errlen);
+    toml_free(d);
+    return rc;
+}
+
+int wam_task_load_doc(const toml_doc *d, wam_task_params *t, char *err, size_t errlen)
+{
+    if (!d || !t) return verr(err, errlen, "wam_task_load_doc: NULL argument");
+    return task_from_doc(d, t, err, errlen);
 }

@@ -91,4 +91,10 @@ int wam_robot_load(const char *path, wam_robot_params *out, char *err, size_t er
 int wam_tool_load(const char *path, wam_tool_params *out, char *err, size_t errlen);
 int wam_task_load(const char *path, wam_task_params *out, char *err, size_t errlen);
 
+/* The same checks on an already parsed document (toml_lite.h), e.g. from a string. */
+struct toml_doc;
+int wam_robot_load_doc(const struct toml_doc *d, wam_robot_params *out, char *err, size_t errlen);
+int wam_tool_load_doc(const struct toml_doc *d, wam_tool_params *out, char *err, size_t errlen);
+int wam_task_load_doc(const struct toml_doc *d, wam_task_params *out, char *err, size_t errlen);
+
 #endif
