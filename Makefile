@@ -48,6 +48,7 @@ CBENCH_SRCS := $(wildcard bench/*.c)
 CBENCHES    := $(patsubst bench/%.c,$(BUILD)/bench/%,$(CBENCH_SRCS))
 
 .PHONY: all setup sysdeps venv build lcmgen ctest asan-test vm-prep unit test run bench clean distclean
+.PHONY: fuzz fuzz-test soak
 all: build
 
 # The generated Python LCM types live in $(BUILD)/py; a .pth file puts them on the
@@ -132,8 +133,43 @@ unit: setup build ctest
 vm-prep: setup
 	@if [ -d /sys/module/vcan ] || modprobe -q vcan 2>/dev/null; then :; else scripts/vm_run.sh -F; fi
 
-test: setup build ctest asan-test vm-prep
+test: setup build ctest asan-test fuzz-test vm-prep
 	scripts/netns_run.sh $(VPY) -m pytest -q tests
+
+# ---- fuzzing (libFuzzer, clang, ASan + UBSan; tests/fuzz/README.md) ----------------
+FUZZ_BUILD  := $(BUILD)/fuzz
+FUZZ_CC     ?= clang
+FUZZ_SAN    := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
+FUZZ_CFLAGS := -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) \
+               -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS)
+FUZZ_TARGETS := sample can toml
+FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
+FUZZ_sample := tests/fuzz/fuzz_sample.c rt_ctrl/sample_wire.c rt_ctrl/validate.c rt_ctrl/dmp.c \
+               sim/wam_config.c sim/toml_lite.c
+FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_socket.c \
+               rt_ctrl/can_config.c sim/toml_lite.c
+FUZZ_toml   := tests/fuzz/fuzz_toml.c sim/toml_lite.c sim/wam_config.c rt_ctrl/can_config.c
+
+$(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C)
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -c $< -o $@
+$(FUZZ_BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) -std=c11 -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
+$(FUZZ_BUILD)/fuzz_sample: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_sample)) $(FUZZ_BUILD)/lcmgen/wamlcm_policy_sample_t.o
+	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
+$(FUZZ_BUILD)/fuzz_can: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_can))
+	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm
+$(FUZZ_BUILD)/fuzz_toml: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_toml))
+	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm
+
+fuzz: $(FUZZ_BINS)
+# Short bounded runs plus the regression inputs (part of `make test`).
+fuzz-test: fuzz
+	scripts/fuzz_run.sh quick $(FUZZ_BUILD) $(FUZZ_TARGETS)
+# >= 10^6 executions per target; prints executions and crashes per target.
+soak: fuzz
+	scripts/fuzz_run.sh soak $(FUZZ_BUILD) $(FUZZ_TARGETS)
 
 # ---- main job -------------------------------------------------------------------
 run: setup build
