@@ -3,6 +3,7 @@
 #   make run     set up, build, train the simulated WAM (runs/latest)
 #   make test    set up, build, run every test (C units, ASan/UBSan, pytest incl. LCM + vcan HIL)
 #   make bench   benchmark figures (bench/README.md)
+#   make soak    long fuzzing runs of the C decoders (tests/fuzz/README.md)
 #   make         build only (build/rt_ctrl, build/libwamsim.so, LCM bindings)
 #
 # Variables: BUILD (output dir), SAN (sanitizer flags), OPT, CC, CXX, PYTHON.
