@@ -27,7 +27,7 @@ for t in "$@"; do
   if ! "$bin" "${common[@]}" -runs=0 "tests/fuzz/regress/$t" "tests/fuzz/corpus/$t" >"$log.replay" 2>&1; then
     echo "fuzz $t: a committed input fails (see $log.replay)"; tail -30 "$log.replay"; fail=1; continue
   fi
-  nreg=$(find "tests/fuzz/regress/$t" -type f | wc -l)
+  nreg=$(find "tests/fuzz/regress/$t" -type f ! -name '.*' | wc -l)
   # 2. fuzz.
   start=$(date +%s)
   "$bin" "${common[@]}" "${run_opts[@]}" "$work" "tests/fuzz/corpus/$t" >"$log" 2>&1
