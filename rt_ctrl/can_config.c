@@ -44,7 +44,8 @@ static int opt_int(const toml_doc *d, const char *key, int *out, int lo, int hi,
     int v;
     TRY(toml_get_int(d, "can", key, &v, err, n));
     if (v < lo || v > hi) {
-        snprintf(err, n, "%s: [can] %s = %d out of range [%d, %d]", toml_name(d), key, v, lo, hi);
+        snprintf(err, n, "%s:%d: [can] %s = %d out of range [%d, %d]", toml_name(d),
+                 toml_get(d, "can", key)->line, key, v, lo, hi);
         return -1;
     }
     *out = v;
@@ -59,7 +60,8 @@ static int opt_num(const toml_doc *d, const char *key, double *out, double lo, d
     double v;
     TRY(toml_get_number(d, "can", key, &v, err, n));
     if (!(v >= lo && v <= hi)) {
-        snprintf(err, n, "%s: [can] %s = %g out of range [%g, %g]", toml_name(d), key, v, lo, hi);
+        snprintf(err, n, "%s:%d: [can] %s = %g out of range [%g, %g]", toml_name(d),
+                 toml_get(d, "can", key)->line, key, v, lo, hi);
         return -1;
     }
     *out = v;

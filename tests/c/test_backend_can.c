@@ -976,8 +976,8 @@ static void test_config_keys(void)
           && strstr(err, "zero_policy"), "bad policy: %s", err);
     CHECK(can_config_load_string("[can]\nerror_faults = [\"bus-off\"]\n", &c, err, sizeof err) == -1,
           "bad class: %s", err);
-    CHECK(can_config_load_string("[can]\nreply_window = 2.0\n", &c, err, sizeof err) == -1,
-          "range: %s", err);
+    CHECK(can_config_load_string("[can]\nreply_window = 2.0\n", &c, err, sizeof err) == -1
+          && strstr(err, "<string>:2: [can] reply_window = 2 out of range [0.05, 1]"), "range: %s", err);
     can_config_defaults(&c);
     CHECK(!c.lockstep && c.lockstep_reply_timeout == 0.5, "lockstep off by default");
     CHECK(can_config_load_string("[can]\nlockstep = true\nlockstep_reply_timeout = 2.0\n", &c, err,
