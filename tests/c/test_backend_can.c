@@ -852,7 +852,7 @@ static void test_safety_idle_fault(void)
 }
 
 
-/* Replies that come after the wait (the issue's HIL capture under load): those of
+/* Replies that come after the wait (seen in a HIL capture under load): those of
  * cycle k must never be used as cycle k+1's, and the backend must be in step again
  * within 2 cycles of the last late request (STALE_RESYNC_CYCLES). Every cycle has
  * its own pose, so a reply from an earlier request is recognisable by its value. */

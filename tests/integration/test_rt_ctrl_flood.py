@@ -1,4 +1,4 @@
-"""A flood of samples (the issue: 10,000 in 0.85 s, 65 answered): every sample id
+"""A flood of samples (probing saw 10,000 in 0.85 s get 65 answers): every sample id
 gets exactly one result (REJECTED "busy: queue full" is an answer), or its loss is
 counted: by rt_ctrl in controller_status_t (samples_dropped, rx_dropped) or by the
 kernel at this test's own socket. Runs only inside scripts/netns_run.sh."""
