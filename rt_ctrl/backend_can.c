@@ -38,6 +38,8 @@ typedef struct {
     int32_t counts[WAM_DOF];
     unsigned got;                 /* replies seen in this cycle's window */
     unsigned missing_mask;        /* pucks missing in the last incomplete cycle */
+    unsigned owed;                /* pucks whose reply to the last GET P has not come */
+    unsigned desync;              /* pucks out of step: a marker (GET STAT) is awaited */
     int fresh;                    /* this cycle has all 7 replies */
     int have_q;                   /* q below is valid */
     int missed;                   /* consecutive incomplete cycles */
@@ -197,12 +199,32 @@ static void handle_frame(can_be *b, const struct can_frame *f, int in_window)
             b->st.ignored_frames++;
             return;
         }
+        const unsigned bit = 1u << (from - 1);
         if (in_window) {
-            /* A second reply in one window means the first was a late one: keep the newest. */
+            /* The only request outstanding is this cycle's (older ones were answered
+             * or written off before it was sent). A puck answers in order, so of two
+             * replies in one window the first was the late one: keep the newest. */
+            if (b->got & bit)
+                b->st.late_replies++;
             b->counts[from - 1] = c;
-            b->got |= 1u << (from - 1);
+            b->got |= bit;
         } else {
+            /* Before this cycle's request: an answer to an earlier one, never used. */
             b->st.late_replies++;
+        }
+        b->owed &= ~bit;
+        return;
+    }
+    if (id.to == WAM_CAN_GRP_PROPERTY && id.from >= 1 && id.from <= WAM_DOF) {
+        /* The answer to a marker (GET STAT): the puck answers in order, so every
+         * position reply it owed has come before this one. */
+        int prop; int32_t v;
+        const unsigned bit = 1u << (id.from - 1);
+        if (wam_can_parse_property(f, WAM_PROP_STAT, &prop, &v) == 0 && (b->desync & bit)) {
+            b->desync &= ~bit;
+            b->st.resyncs++;
+        } else {
+            b->st.ignored_frames++;
         }
         return;
     }
@@ -287,14 +309,62 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
             break;
     }
 
-    /* The position request goes out every cycle, whatever the state: the safety
-     * board treats silence as a heartbeat fault. */
-    struct can_frame req;
-    wam_can_encode_get(&req, wam_can_id_group(WAM_CAN_GRP_WAM), b->mp->p);
+    /* Fence. Replies carry no sequence number, so a reply is used only if no earlier
+     * request can still be answered when this cycle's request goes out:
+     * 1. replies owed to the last request are waited for (up to the window; a
+     *    merely late batch arrives here and is dropped as stale);
+     * 2. a puck that stays silent is out of step: it gets a marker (GET STAT to the
+     *    puck alone) and no position request goes out until every marker has been
+     *    answered; the puck answers in order, so all it owed came before.
+     * Faulted: nothing drives torque any more, so requests just keep flowing. */
+    int fenced = 0;
     b->got = 0;
     b->fresh = 0;
-    int src = b->tr.send(b->tr.ctx, &req, b->send_timeout_ns);
+    if (b->fault) {
+        b->owed = 0;
+        b->desync = 0;
+    }
+    if (b->owed) {
+        b->st.fences++;
+        int64_t deadline = start + b->window_ns;
+        for (;;) {
+            int64_t left = deadline - now_ns(b);
+            if (!b->owed || left <= 0)
+                break;
+            if (pump(b, left, 0) == CAN_SOCK_ERROR)
+                break;
+        }
+        b->desync |= b->owed;
+        b->owed = 0;
+    }
+    if (b->desync) {
+        for (int p = 1; p <= WAM_DOF; p++)
+            if (b->desync & (1u << (p - 1))) {
+                struct can_frame m;
+                wam_can_encode_get(&m, wam_can_id_node(p), WAM_PROP_STAT);
+                if (b->tr.send(b->tr.ctx, &m, b->send_timeout_ns) == CAN_SOCK_OK)
+                    b->st.markers++;
+            }
+        int64_t deadline = start + b->window_ns;
+        for (;;) {
+            int64_t left = deadline - now_ns(b);
+            if (!b->desync || left <= 0)
+                break;
+            if (pump(b, left, 0) == CAN_SOCK_ERROR)
+                break;
+        }
+        fenced = b->desync != 0;
+    }
+    int src = CAN_SOCK_NODATA;
+    if (!fenced) {
+        /* The position request goes out every cycle but a fenced one (one period):
+         * the safety board treats silence as a heartbeat fault. */
+        struct can_frame req;
+        wam_can_encode_get(&req, wam_can_id_group(WAM_CAN_GRP_WAM), b->mp->p);
+        src = b->tr.send(b->tr.ctx, &req, b->send_timeout_ns);
+    }
     if (src == CAN_SOCK_OK) {
+        b->owed = ALL_PUCKS;
         int64_t deadline = start + b->window_ns;
         for (;;) {
             int64_t left = deadline - now_ns(b);
@@ -335,10 +405,13 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
         b->st.nodata_cycles++;
         b->since_fresh++;
         b->missed++;
-        b->missing_mask = ALL_PUCKS & ~b->got;
+        b->missing_mask = fenced ? b->desync : ALL_PUCKS & ~b->got;
         char who[32];
         mask_list(b->missing_mask, who, sizeof who);
-        if (src != CAN_SOCK_OK)
+        if (fenced)
+            snprintf(hw->reason, sizeof hw->reason, "puck(s) %s out of step: waiting for the "
+                     "marker reply (no position request this cycle), %d cycle(s)", who, b->missed);
+        else if (src != CAN_SOCK_OK)
             snprintf(hw->reason, sizeof hw->reason, "GET P not sent on %s (%s), %d cycle(s)",
                      b->label, src == CAN_SOCK_NODATA ? "TX queue full" : strerror(tr_errno(b)),
                      b->missed);
@@ -346,7 +419,10 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
             snprintf(hw->reason, sizeof hw->reason, "no position reply from puck(s) %s, %d cycle(s)",
                      who, b->missed);
         if (b->missed >= b->cfg.missed_reply_cycles) {
-            if (src != CAN_SOCK_OK)
+            if (fenced)
+                latch(b, HW_ERROR, "position replies from puck(s) %s late or out of step for %d "
+                      "consecutive cycles (limit %d)", who, b->missed, b->cfg.missed_reply_cycles);
+            else if (src != CAN_SOCK_OK)
                 latch(b, HW_ERROR, "position request not sent on %s for %d consecutive cycles",
                       b->label, b->missed);
             else

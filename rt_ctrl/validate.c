@@ -6,6 +6,8 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "sample_wire.h"
+
 #define MIN_T_HIT_PERIODS 10   /* below this the DMP's Euler step is near instability */
 
 static int finite_vec(const double *v, int n, const char *name, char *reason, size_t len)
@@ -30,6 +32,12 @@ int validate_trajectory(const validate_ctx *v, const ctrl_job *job, char *reason
                  k.n_basis, job->t_hit, job->t_end);
         return -1;
     }
+    /* Validated against a margin inside the limits the RT loop enforces on the
+     * measured state: the arm lags and overshoots q_des by its tracking error, so a
+     * sample planned right at a limit would fault mid-strike (on CAN that fault
+     * latches). margin = 1 and pmargin = 0 would check the bare limits. */
+    const double vm = r->validation_margin > 0.0 ? r->validation_margin : 1.0;
+    const double pm = r->validation_position_margin;
     double y[WAM_DOF], yd[WAM_DOF], ydd[WAM_DOF];
     for (;;) {
         double t = dmp_time(&d);
@@ -40,14 +48,16 @@ int validate_trajectory(const validate_ctx *v, const ctrl_job *job, char *reason
                          y[j], yd[j], t);
                 return -1;
             }
-            if (y[j] < r->soft_pos_min[j] || y[j] > r->soft_pos_max[j]) {
-                snprintf(reason, n, "q_des[%d] = %f rad at t = %f s outside soft limits [%f, %f]",
-                         j + 1, y[j], t, r->soft_pos_min[j], r->soft_pos_max[j]);
+            double lo = r->soft_pos_min[j] + pm, hi = r->soft_pos_max[j] - pm;
+            if (y[j] < lo || y[j] > hi) {
+                snprintf(reason, n, "q_des[%d] = %f rad at t = %f s outside soft limits [%f, %f] "
+                         "less the validation margin %g rad", j + 1, y[j], t, r->soft_pos_min[j],
+                         r->soft_pos_max[j], pm);
                 return -1;
             }
-            if (fabs(yd[j]) > r->vel_max[j]) {
-                snprintf(reason, n, "qd_des[%d] = %f rad/s at t = %f s exceeds velocity limit %f",
-                         j + 1, yd[j], t, r->vel_max[j]);
+            if (fabs(yd[j]) > vm * r->vel_max[j]) {
+                snprintf(reason, n, "qd_des[%d] = %f rad/s at t = %f s exceeds %g of the velocity "
+                         "limit %f (%f)", j + 1, yd[j], t, vm, r->vel_max[j], vm * r->vel_max[j]);
                 return -1;
             }
         }
@@ -118,4 +128,22 @@ int validate_sample(const validate_ctx *v, const wamlcm_policy_sample_t *m,
     job->n_basis = m->n_basis;
     memcpy(job->weights, m->weights, sizeof(double) * (size_t)m->n_weights);
     return validate_trajectory(v, job, reason, n);
+}
+
+int validate_packet(const validate_ctx *v, const void *buf, size_t len, ctrl_job *job,
+                    job_id *id, char *reason, size_t n)
+{
+    int rc = sample_wire_check(buf, len, id, reason, n);
+    if (rc != SAMPLE_WIRE_OK) return rc;
+    wamlcm_policy_sample_t m;
+    memset(&m, 0, sizeof m);
+    /* len was checked to be the exact size of a small packet. */
+    if (wamlcm_policy_sample_t_decode(buf, 0, (int)len, &m) != (int)len) {
+        snprintf(reason, n, "decode: LCM decoder refused a %zu-byte packet", len);
+        wamlcm_policy_sample_t_decode_cleanup(&m);
+        return SAMPLE_WIRE_REJECT;
+    }
+    rc = validate_sample(v, &m, job, reason, n) == 0 ? SAMPLE_WIRE_OK : SAMPLE_WIRE_REJECT;
+    wamlcm_policy_sample_t_decode_cleanup(&m);
+    return rc;
 }
