@@ -3,6 +3,7 @@
 #   make run     set up, build, train the simulated WAM (runs/latest)
 #   make test    set up, build, run every test (C units, ASan/UBSan, pytest incl. LCM + vcan HIL)
 #   make bench   benchmark figures (bench/README.md)
+#   make fresh-check   make run + make test on a bare Debian 12 root (docs/fresh-check.md)
 #   make         build only (build/rt_ctrl, build/libwamsim.so, LCM bindings)
 #
 # Variables: BUILD (output dir), SAN (sanitizer flags), OPT, CC, CXX, PYTHON.
@@ -19,14 +20,18 @@ USE_WERROR ?= 1
 VPY     := $(VENV)/bin/python
 PKGS    := lcm ode orocos-kdl eigen3
 WARN    := -Wall -Wextra $(if $(filter 1,$(USE_WERROR)),-Werror)
-PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
-PKG_LIBS   := $(shell pkg-config --libs $(PKGS) 2>/dev/null)
-REAL_CFLAGS   := -std=c11 -D_GNU_SOURCE -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
+# The pkg-config flags are read on first use by a recipe, i.e. after `setup` has
+# installed the packages (a parse-time $(shell) sees a bare machine without them on
+# the first `make run`), then kept. Hence `=` here and in the flags built from them.
+pkg_query = $(or $(shell pkg-config $(1) $(PKGS) 2>/dev/null),$(error pkg-config $(1) $(PKGS) failed: packages missing, run `make setup`))
+PKG_CFLAGS = $(eval PKG_CFLAGS := $(call pkg_query,--cflags))$(PKG_CFLAGS)
+PKG_LIBS   = $(eval PKG_LIBS := $(call pkg_query,--libs))$(PKG_LIBS)
+REAL_CFLAGS    = -std=c11 -D_GNU_SOURCE -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
                  -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS) $(CFLAGS)
-REAL_CXXFLAGS := -std=c++17 -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
+REAL_CXXFLAGS  = -std=c++17 -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
                  -Isim -Irt_ctrl $(PKG_CFLAGS) $(CXXFLAGS)
 REAL_LDFLAGS  := $(SAN) $(LDFLAGS)
-LIBS    := $(PKG_LIBS) -lpthread -lm
+LIBS     = $(PKG_LIBS) -lpthread -lm
 
 LCM_SRCS  := $(wildcard lcmtypes/*.lcm)
 LCM_NAMES := $(patsubst lcmtypes/%.lcm,%,$(LCM_SRCS))
@@ -48,6 +53,7 @@ CBENCH_SRCS := $(wildcard bench/*.c)
 CBENCHES    := $(patsubst bench/%.c,$(BUILD)/bench/%,$(CBENCH_SRCS))
 
 .PHONY: all setup sysdeps venv build lcmgen ctest asan-test vm-prep unit test run bench clean distclean
+.PHONY: fresh-check
 all: build
 
 # The generated Python LCM types live in $(BUILD)/py; a .pth file puts them on the
@@ -141,6 +147,11 @@ run: setup build
 
 bench: setup build $(CBENCHES)
 	scripts/netns_run.sh bench/run.sh $(BUILD)
+
+# `make run` then `make test` on a bare Debian 12 root (chroot) with a clone of the
+# committed HEAD; needs root; see docs/fresh-check.md.
+fresh-check:
+	scripts/fresh_check.sh
 
 clean:
 	rm -rf $(BUILD)

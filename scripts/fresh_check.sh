@@ -1,0 +1,169 @@
+#!/usr/bin/env bash
+# `make fresh-check`: the README's two commands on a bare Debian 12, as a new user runs them.
+#
+# 1. A bare Debian 12 root: `mmdebstrap --variant=apt` plus git, make, python3,
+#    python3-venv, sudo. Its tarball is cached in CACHE (default /var/cache/wam-risk/)
+#    under a name keyed by suite, mirrors, package list and apt options, so it is
+#    rebuilt when any of them changes, when it is missing, or when it is older than
+#    WAM_FRESH_MAX_AGE_DAYS (default 30).
+# 2. The tarball is unpacked into a scratch directory, the repository's committed HEAD
+#    is cloned into /root/wam-risk there (uncommitted changes are NOT tested), and the
+#    host's /etc/resolv.conf is copied in so apt and pip reach Debian and PyPI.
+# 3. In a private mount namespace (so every mount goes away with it, and removing the
+#    scratch root can never reach the host's /dev or /sys): proc, sys, dev (with pts,
+#    shm), a tmpfs on /run; then, chrooted, as root, with a clean environment:
+#        make run     then     make test
+#    Each must exit 0; each is limited to WAM_FRESH_TIMEOUT seconds (default 3600).
+# 4. The scratch root is removed afterwards (the cache is kept); on failure the
+#    clone's VM logs are copied next to the log first.
+#
+# Progress (a timestamp per phase) goes to stdout; everything, including the
+# output of both make commands, to LOG (default build/fresh-check/fresh-check.log
+# in this repository), whose tail is printed on failure. Safe to run twice; runs
+# are serialised by a lock in CACHE. Needs root; installs mmdebstrap if missing.
+#
+# Environment: WAM_FRESH_CACHE, WAM_FRESH_SCRATCH (parent of the scratch root,
+# default /var/tmp), WAM_FRESH_MIRROR (default http://deb.debian.org/debian),
+# WAM_FRESH_SECURITY (default http://deb.debian.org/debian-security),
+# WAM_FRESH_TIMEOUT, WAM_FRESH_MAX_AGE_DAYS, WAM_FRESH_KEEP=1 (keep the scratch root).
+# Passed into the root when set on the host: http_proxy, https_proxy, no_proxy and
+# PIP_CERT (the file is copied in; for sites whose TLS goes through an inspecting
+# proxy), and apt's Acquire::Check-Valid-Until / Check-Date "false".
+set -euo pipefail
+
+REPO=$(cd "$(dirname "$0")/.." && pwd)
+CACHE=${WAM_FRESH_CACHE:-/var/cache/wam-risk}
+SCRATCH_PARENT=${WAM_FRESH_SCRATCH:-/var/tmp}
+MIRROR=${WAM_FRESH_MIRROR:-http://deb.debian.org/debian}
+SECURITY=${WAM_FRESH_SECURITY:-http://deb.debian.org/debian-security}
+TMO=${WAM_FRESH_TIMEOUT:-3600}
+MAX_AGE=${WAM_FRESH_MAX_AGE_DAYS:-30}
+SUITE=bookworm
+INCLUDE=git,make,python3,python3-venv,sudo
+LOGDIR=$REPO/build/fresh-check
+LOG=$LOGDIR/fresh-check.log
+CLONE=/root/wam-risk
+
+T0=$(date +%s)
+phase() { printf '[%s +%4ds] %s\n' "$(date -u +%H:%M:%S)" $(( $(date +%s) - T0 )) "$*" | tee -a "$LOG"; }
+die() { phase "FAIL: $*"; exit 1; }
+
+[ "$(id -u)" -eq 0 ] || { echo "fresh_check: needs root (chroot, mounts, mmdebstrap)" >&2; exit 2; }
+mkdir -p "$LOGDIR" "$CACHE"
+: > "$LOG"
+
+exec 9>"$CACHE/.lock"
+flock -n 9 || { phase "waiting for another fresh-check to finish"; flock 9; }
+
+phase "fresh-check of $(git -C "$REPO" rev-parse --short HEAD) (committed HEAD; uncommitted changes are not tested); log $LOG"
+if [ -n "$(git -C "$REPO" status --porcelain --untracked-files=no)" ]; then
+  phase "note: the working tree has uncommitted changes; they are not part of this check"
+fi
+
+if ! command -v mmdebstrap >/dev/null; then
+  phase "installing mmdebstrap"
+  apt-get update -qq >>"$LOG" 2>&1
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends mmdebstrap >>"$LOG" 2>&1
+fi
+
+# ---- 1. the cached bare root ------------------------------------------------------
+APTOPTS=()
+eval "$(apt-config shell VALID Acquire::Check-Valid-Until CHKDATE Acquire::Check-Date)"
+case ${VALID:-} in false|no|0) APTOPTS+=(--aptopt='Acquire::Check-Valid-Until "false"') ;; esac
+case ${CHKDATE:-} in false|no|0) APTOPTS+=(--aptopt='Acquire::Check-Date "false"') ;; esac
+SOURCES=("deb $MIRROR $SUITE main" "deb $MIRROR $SUITE-updates main" "deb $SECURITY $SUITE-security main")
+KEY=$(printf '%s\n' "v1" "$SUITE" "$INCLUDE" "${SOURCES[@]}" "${APTOPTS[@]}" | sha256sum | cut -c1-12)
+TARBALL=$CACHE/debian12-apt-$KEY.tar
+if [ -s "$TARBALL" ] && [ -z "$(find "$TARBALL" -mtime +"$MAX_AGE")" ]; then
+  phase "bare root: cached $TARBALL"
+else
+  phase "bare root: mmdebstrap --variant=apt --include=$INCLUDE $SUITE (cache key $KEY)"
+  rm -f "$CACHE"/debian12-apt-*.tar "$CACHE"/debian12-apt-*.tar.part
+  mmdebstrap --variant=apt --include="$INCLUDE" "${APTOPTS[@]}" --format=tar \
+    "$SUITE" "$TARBALL.part" "${SOURCES[@]}" >>"$LOG" 2>&1 || die "mmdebstrap (see $LOG)"
+  mv "$TARBALL.part" "$TARBALL"
+  phase "bare root: cached $TARBALL ($(du -h "$TARBALL" | cut -f1))"
+fi
+
+# ---- 2. scratch root and clone ----------------------------------------------------
+mkdir -p "$SCRATCH_PARENT"
+R=$(mktemp -d "$SCRATCH_PARENT/wam-fresh.XXXXXX")
+RC=1
+cleanup() {
+  local rc=$?
+  # Processes left in the root (a stray daemon) would keep it busy; they are ours.
+  for p in /proc/[0-9]*; do
+    [ "$(readlink "$p/root" 2>/dev/null)" = "$R" ] && kill -9 "${p#/proc/}" 2>/dev/null || true
+  done
+  if [ "$RC" -ne 0 ] && [ -d "$R$CLONE/build/vm" ]; then
+    mkdir -p "$LOGDIR/artifacts"
+    find "$R$CLONE/build/vm" -maxdepth 2 \( -name '*.log' -o -name '*.xml' -o -name rc \) \
+      -exec cp --parents -t "$LOGDIR/artifacts" {} + 2>/dev/null || true
+  fi
+  # The mounts lived in the namespace of the chroot runs only; check anyway.
+  if grep -q " $R/" /proc/self/mounts; then
+    phase "unmounting leftovers under $R"
+    grep " $R/" /proc/self/mounts | awk '{print $2}' | sort -r | xargs -r -n1 umount -l || true
+  fi
+  if [ "${WAM_FRESH_KEEP:-0}" = 1 ]; then
+    phase "scratch root kept: $R"
+  elif ! grep -q " $R/" /proc/self/mounts; then
+    rm -rf --one-file-system "$R"
+  fi
+  if [ "$RC" -ne 0 ]; then
+    echo "---- tail of $LOG ----"
+    tail -n 60 "$LOG"
+    [ -d "$LOGDIR/artifacts" ] && echo "---- VM logs copied to $LOGDIR/artifacts"
+  fi
+  exit $rc
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+phase "scratch root $R: unpacking"
+tar -xf "$TARBALL" -C "$R" --numeric-owner
+cp -L /etc/resolv.conf "$R/etc/resolv.conf"
+git clone -q --no-hardlinks --no-checkout "$REPO" "$R$CLONE" >>"$LOG" 2>&1
+git -C "$R$CLONE" checkout -q --detach "$(git -C "$REPO" rev-parse HEAD)" >>"$LOG" 2>&1
+
+ENVV=(HOME=/root PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin TERM=dumb)
+for v in http_proxy https_proxy no_proxy HTTP_PROXY HTTPS_PROXY NO_PROXY; do
+  [ -n "${!v:-}" ] && ENVV+=("$v=${!v}")
+done
+if [ -n "${PIP_CERT:-}" ] && [ -f "$PIP_CERT" ]; then
+  mkdir -p "$R/etc/fresh-check"
+  cp -L "$PIP_CERT" "$R/etc/fresh-check/pip-cert.pem"
+  ENVV+=(PIP_CERT=/etc/fresh-check/pip-cert.pem)
+fi
+
+# ---- 3. the README's commands, chrooted ---------------------------------------------
+in_root() {   # in_root CMD...: run CMD in the root, in a mount namespace of its own
+  unshare --mount --propagation private -- bash -euc '
+    R=$1; shift
+    mount -t proc proc "$R/proc"
+    mount -t sysfs sysfs "$R/sys"
+    mount --rbind /dev "$R/dev"; mount --make-rslave "$R/dev"
+    mount -t tmpfs -o mode=755 tmpfs "$R/run"
+    trap "umount -R \"$R/run\" \"$R/dev\" \"$R/sys\" \"$R/proc\" 2>/dev/null || true" EXIT
+    chroot "$R" "$@"
+  ' fresh "$R" env -i "${ENVV[@]}" "$@"
+}
+
+for cmd in "make run" "make test"; do
+  phase "$cmd: start (in the root, as root, in $CLONE)"
+  echo "==== $cmd ====" >>"$LOG"
+  set +e
+  timeout --kill-after=30 "$TMO" bash -c "$(declare -f in_root); $(declare -p R ENVV); in_root bash -c 'cd $CLONE && $cmd'" \
+    >>"$LOG" 2>&1 </dev/null
+  rc=$?
+  set -e
+  [ $rc -eq 124 ] && die "$cmd: timed out after ${TMO}s"
+  [ $rc -eq 0 ] || die "$cmd: exit $rc"
+  phase "$cmd: passed"
+  case $cmd in
+    "make test") grep -E '^[0-9]+ passed|^=+ .*(passed|failed).* =+$|[0-9]+ (passed|failed)' "$LOG" | tail -n 3 | sed 's/^/    /' ;;
+  esac
+done
+
+RC=0
+phase "fresh-check passed: make run and make test exit 0 on a bare Debian 12 root ($(( $(date +%s) - T0 )) s)"
