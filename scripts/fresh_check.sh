@@ -112,7 +112,7 @@ cleanup() {
   fi
   if [ "$RC" -ne 0 ]; then
     echo "---- tail of $LOG ----"
-    tail -n 60 "$LOG"
+    tail -c 1000000 "$LOG" | tr '\r' '\n' | tail -n 60   # progress bars end lines with CR
     [ -d "$LOGDIR/artifacts" ] && echo "---- VM logs copied to $LOGDIR/artifacts"
   fi
   exit $rc
