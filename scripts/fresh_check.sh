@@ -50,10 +50,10 @@ die() { phase "FAIL: $*"; exit 1; }
 
 [ "$(id -u)" -eq 0 ] || { echo "fresh_check: needs root (chroot, mounts, mmdebstrap)" >&2; exit 2; }
 mkdir -p "$LOGDIR" "$CACHE"
-: > "$LOG"
-
 exec 9>"$CACHE/.lock"
-flock -n 9 || { phase "waiting for another fresh-check to finish"; flock 9; }
+flock -n 9 || { echo "fresh_check: waiting for another fresh-check to finish"; flock 9; }
+rm -rf "$LOGDIR/artifacts"
+: > "$LOG"
 
 phase "fresh-check of $(git -C "$REPO" rev-parse --short HEAD) (committed HEAD; uncommitted changes are not tested); log $LOG"
 if [ -n "$(git -C "$REPO" status --porcelain --untracked-files=no)" ]; then
@@ -97,8 +97,8 @@ cleanup() {
   done
   if [ "$RC" -ne 0 ] && [ -d "$R$CLONE/build/vm" ]; then
     mkdir -p "$LOGDIR/artifacts"
-    find "$R$CLONE/build/vm" -maxdepth 2 \( -name '*.log' -o -name '*.xml' -o -name rc \) \
-      -exec cp --parents -t "$LOGDIR/artifacts" {} + 2>/dev/null || true
+    (cd "$R$CLONE" && find build/vm -maxdepth 2 \( -name '*.log' -o -name '*.xml' -o -name rc \) \
+      -exec cp --parents -t "$LOGDIR/artifacts" {} +) 2>/dev/null || true
   fi
   # The mounts lived in the namespace of the chroot runs only; check anyway.
   if grep -q " $R/" /proc/self/mounts; then
