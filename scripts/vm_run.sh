@@ -15,7 +15,8 @@
 # site-packages (minus big packages the tests do not import) are copied once
 # into an ext4 image (cached next to the kernel, rebuilt when the venv changes),
 # attached as a virtio disk and bind-mounted over the same paths in the
-# guest: same paths, local block I/O. -P turns this off.
+# guest: same paths, local block I/O (for Debian's own python3, prefix /usr, only its
+# standard library, /usr/lib/python3.X). -P turns this off.
 #
 # Usage: scripts/vm_run.sh [-o OUT] [-t SECONDS] [-v] -- CMD [ARGS...]
 #        scripts/vm_run.sh -F     (only fetch the kernel and build the Python image;
@@ -100,17 +101,23 @@ DISK=()
 MOUNTS=""
 if [ $PYIMG = 1 ] && command -v mke2fs >/dev/null; then
   read -r PYPREFIX PYSITE < <("$VENV/bin/python" -c 'import sys, sysconfig; print(sys.base_prefix, sysconfig.get_paths()["purelib"])')
+  ver=$("$VENV/bin/python" -c 'import sys; print(f"python{sys.version_info[0]}.{sys.version_info[1]}")')
+  # Debian's own python3 has the prefix /usr: an image bound over it would hide the rest
+  # of /usr in the guest, so then only its standard library goes into the image.
+  case $PYPREFIX in
+    /usr|/usr/local|/) PYPARTS=("lib/$ver"); PYBIND=lib/$ver ;;
+    *) PYPARTS=(bin lib); PYBIND="" ;;
+  esac
   IMG=$CACHE/python.img
   KEY=$(printf '%s %s\n' "$PYPREFIX" "$PYSITE"; "$VENV/bin/python" -m pip freeze 2>/dev/null | md5sum)
   if [ ! -s "$IMG" ] || [ "$(cat "$IMG.key" 2>/dev/null)" != "$KEY" ]; then
     echo "vm_run: building the guest Python image (once per venv change)" >&2
     STAGE=$(mktemp -d "$CACHE/stage.XXXXXX")
     mkdir -p "$STAGE/prefix" "$STAGE/site"
-    ver=$("$VENV/bin/python" -c 'import sys; print(f"python{sys.version_info[0]}.{sys.version_info[1]}")')
     (cd "$PYPREFIX" && tar cf - --exclude="lib/$ver/test" --exclude="lib/$ver/site-packages" \
         --exclude="lib/$ver/config-*" --exclude="lib/$ver/idlelib" --exclude="lib/$ver/tkinter" \
         --exclude="lib/$ver/turtledemo" --exclude="lib/$ver/ensurepip" --exclude="lib/$ver/lib2to3" \
-        --exclude='*.a' --exclude='__pycache__/*.opt-*.pyc' bin lib) | tar xf - -C "$STAGE/prefix"
+        --exclude='*.a' --exclude='__pycache__/*.opt-*.pyc' "${PYPARTS[@]}") | tar xf - -C "$STAGE/prefix"
     for so in "$STAGE"/prefix/lib/libpython*.so*; do
       [ -L "$so" ] || strip --strip-debug "$so" 2>/dev/null || true
     done
@@ -127,7 +134,7 @@ if [ $PYIMG = 1 ] && command -v mke2fs >/dev/null; then
   DISK=("--qemu-opts=-drive file=$IMG,if=virtio,format=raw,readonly=on")
   MOUNTS=$(printf 'modprobe -q virtio_blk; modprobe -q ext4\n'
            printf 'mkdir -p /tmp/wampy; for i in $(seq 50); do [ -b /dev/vda ] && break; sleep 0.1; done\n'
-           printf 'if mount -o ro /dev/vda /tmp/wampy; then mount --bind /tmp/wampy/prefix %q && mount --bind /tmp/wampy/site %q; else echo "vm_run: python image not mounted, using 9p"; fi\n' "$PYPREFIX" "$PYSITE")
+           printf 'if mount -o ro /dev/vda /tmp/wampy; then mount --bind /tmp/wampy/prefix/%s %q && mount --bind /tmp/wampy/site %q; else echo "vm_run: python image not mounted, using 9p"; fi\n' "$PYBIND" "$PYPREFIX/$PYBIND" "$PYSITE")
 fi
 
 [ $FETCH_ONLY = 1 ] && exit 0
