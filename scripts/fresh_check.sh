@@ -109,6 +109,9 @@ cleanup() {
     phase "scratch root kept: $R"
   elif ! grep -q " $R/" /proc/self/mounts; then
     rm -rf --one-file-system "$R"
+    phase "scratch root removed"
+  else
+    phase "scratch root $R left in place: still mounted"
   fi
   if [ "$RC" -ne 0 ]; then
     echo "---- tail of $LOG ----"
