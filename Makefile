@@ -4,6 +4,7 @@
 #   make test    set up, build, run every test (C units, ASan/UBSan, pytest incl. LCM + vcan HIL)
 #   make bench   benchmark figures (bench/README.md)
 #   make soak    long fuzzing runs of the C decoders (tests/fuzz/README.md)
+#   make fresh-check   make run + make test on a bare Debian 12 root (docs/fresh-check.md)
 #   make         build only (build/rt_ctrl, build/libwamsim.so, LCM bindings)
 #   make install PREFIX=/opt/wam-risk   rt_ctrl, libwamsim.so, configs, the learner (docs/deploy.md)
 #   make wheel   the Python package as a wheel in build/dist/
@@ -26,15 +27,19 @@ VERSION_H := $(BUILD)/gen/wam_version.h
 VPY     := $(VENV)/bin/python
 PKGS    := lcm ode orocos-kdl eigen3
 WARN    := -Wall -Wextra $(if $(filter 1,$(USE_WERROR)),-Werror)
-PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
-PKG_LIBS   := $(shell pkg-config --libs $(PKGS) 2>/dev/null)
-REAL_CFLAGS   := -std=c11 -D_GNU_SOURCE -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
+# The pkg-config flags are read on first use by a recipe, i.e. after `setup` has
+# installed the packages (a parse-time $(shell) sees a bare machine without them on
+# the first `make run`), then kept. Hence `=` here and in the flags built from them.
+pkg_query = $(or $(shell pkg-config $(1) $(PKGS) 2>/dev/null),$(error pkg-config $(1) $(PKGS) failed: packages missing, run `make setup`))
+PKG_CFLAGS = $(eval PKG_CFLAGS := $(call pkg_query,--cflags))$(PKG_CFLAGS)
+PKG_LIBS   = $(eval PKG_LIBS := $(call pkg_query,--libs))$(PKG_LIBS)
+REAL_CFLAGS    = -std=c11 -D_GNU_SOURCE -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
                  -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS) $(CFLAGS)
-REAL_CXXFLAGS := -std=c++17 -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
+REAL_CXXFLAGS  = -std=c++17 -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
                  -Isim -Irt_ctrl $(PKG_CFLAGS) $(CXXFLAGS)
 REAL_CFLAGS   += -I$(BUILD)/gen
 REAL_LDFLAGS  := $(SAN) $(LDFLAGS)
-LIBS    := $(PKG_LIBS) -lpthread -lm
+LIBS     = $(PKG_LIBS) -lpthread -lm
 
 LCM_SRCS  := $(wildcard lcmtypes/*.lcm)
 LCM_NAMES := $(patsubst lcmtypes/%.lcm,%,$(LCM_SRCS))
@@ -59,6 +64,7 @@ CBENCHES    := $(patsubst bench/%.c,$(BUILD)/bench/%,$(CBENCH_SRCS))
 .PHONY: all setup sysdeps venv build lcmgen ctest asan-test vm-prep unit test run bench clean distclean \
 	install wheel FORCE
 .PHONY: fuzz fuzz-test soak
+.PHONY: fresh-check
 all: build
 
 # The generated Python LCM types (build/py/wamlcm) are the package wamlcm of the
@@ -157,7 +163,7 @@ test: setup build ctest asan-test fuzz-test vm-prep
 FUZZ_BUILD  := $(BUILD)/fuzz
 FUZZ_CC     ?= clang
 FUZZ_SAN    := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
-FUZZ_CFLAGS := -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) \
+FUZZ_CFLAGS  = -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) \
                -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS)
 FUZZ_TARGETS := sample can toml
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
@@ -220,6 +226,11 @@ install: wheel
 	    '$(PREFIX)/bin/rt_ctrl' '$(PREFIX)/lib/libwamsim.so' '$(PY_VENV)/bin/learner' > $(PREFIX)/bin/learner
 	chmod 755 $(PREFIX)/bin/learner
 	@echo "installed: $(PREFIX)/bin/rt_ctrl $(PREFIX)/bin/learner $(PREFIX)/lib/libwamsim.so $(PREFIX)/share/wam-risk/config"
+
+# `make run` then `make test` on a bare Debian 12 root (chroot) with a clone of the
+# committed HEAD; needs root; see docs/fresh-check.md.
+fresh-check:
+	scripts/fresh_check.sh
 
 clean:
 	rm -rf $(BUILD)
