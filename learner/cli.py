@@ -10,12 +10,16 @@ import sys
 SUBCOMMANDS = {
     "train": "learner.wam.train",
     "experiment": "learner.experiment",
+    "check-store": "learner.wam.store_check",
+    "export-store": "learner.wam.export",
 }
 
 EPILOG = """examples:
   learner train --task wam-badminton --algo reps --iterations 40 --rollouts 50 --workers 2 --out runs/demo
   learner experiment portfolio --algo rspg --seeds 5 --out runs/portfolio
   learner experiment toy-badminton --algo rsnpg --out runs/toy
+  learner check-store runs/demo            # counts, duplicates, missing results, replayed updates
+  learner export-store runs/demo --format csv
 """
 
 

@@ -4,7 +4,11 @@ One file (`run.sqlite` in the run directory), written as things happen, in WAL m
 a crash loses nothing that was completed. Results are keyed by sample id: the first
 result of a sample is kept and any later one (a duplicate, a late result of a resent
 sample) is counted in `dropped` and otherwise ignored, so nothing is counted twice even
-when a run is resumed and samples are sent again.
+when a run is resumed and samples are sent again. A batch's samples are inserted in one
+transaction together with its `batches` row (the count it must have), so a crash never
+leaves a short batch; an iteration's statistics and the policy it produced are written
+in one transaction too. The schema (docs/training.md "Run store") has a version in
+`PRAGMA user_version`; `migrate` upgrades older stores when they are opened.
 """
 
 from __future__ import annotations
@@ -12,13 +16,20 @@ from __future__ import annotations
 import json
 import sqlite3
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np
 
-__all__ = ["RunStore", "ResultRow", "RESULT_FIELDS"]
+__all__ = ["RunStore", "ResultRow", "RESULT_FIELDS", "SCHEMA_VERSION", "KINDS", "StoreVersionError", "migrate"]
+
+# Version 1: the first schema (no user_version set, so it reads 0). Version 2 adds
+# `batches` (the count each batch must have) and `sessions` (one row per learner process
+# working on the run, with its pool counters).
+SCHEMA_VERSION = 2
+KINDS = ("train", "eval_demo", "eval_final")
 
 # Outcome fields of rollout_result_t, stored one column each.
 RESULT_FIELDS = (
@@ -41,7 +52,7 @@ _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS samples (
     sample_id INTEGER PRIMARY KEY,
-    kind TEXT NOT NULL,                 -- 'train' or 'eval'
+    kind TEXT NOT NULL,                 -- 'train', 'eval_demo' or 'eval_final'
     iteration INTEGER NOT NULL,
     sample_index INTEGER NOT NULL,
     noise_seed INTEGER NOT NULL,
@@ -81,12 +92,64 @@ CREATE TABLE IF NOT EXISTS iterations (
 CREATE TABLE IF NOT EXISTS events (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
     t REAL NOT NULL,
-    kind TEXT NOT NULL,                 -- resend, worker_dead, duplicate, foreign, rejected, ...
+    kind TEXT NOT NULL,                 -- resend, worker_dead, dropped_<reason>, rejected, ...
     sample_id INTEGER,
     controller_id TEXT,
     detail TEXT NOT NULL
 );
 """
+
+# Tables added by version 2 (also created when an older store is migrated).
+_SCHEMA_V2 = """
+CREATE TABLE IF NOT EXISTS batches (
+    kind TEXT NOT NULL,
+    iteration INTEGER NOT NULL,
+    n INTEGER NOT NULL,                 -- samples the batch has (inserted with them)
+    created REAL NOT NULL,
+    PRIMARY KEY (kind, iteration)
+);
+CREATE TABLE IF NOT EXISTS sessions (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    started REAL NOT NULL,
+    ended REAL,                         -- NULL while running (or after a kill)
+    pid INTEGER NOT NULL,
+    state TEXT NOT NULL,                -- running, finished, interrupted, failed
+    argv TEXT NOT NULL,                 -- JSON: the command-line arguments
+    counters TEXT NOT NULL              -- JSON: the pool's counters of this session
+);
+"""
+
+
+class StoreVersionError(RuntimeError):
+    """The store was written by a newer version of the learner."""
+
+
+def migrate(db: sqlite3.Connection) -> int:
+    """Bring a store to SCHEMA_VERSION in one transaction; returns the version found.
+
+    Version 0/1 (no user_version): add `batches` (filled from the samples already stored,
+    so a short batch of an old run shows up in `learner check-store`) and `sessions`.
+    """
+    found = int(db.execute("PRAGMA user_version").fetchone()[0])
+    if found > SCHEMA_VERSION:
+        raise StoreVersionError(f"store schema version {found} is newer than this learner's {SCHEMA_VERSION}")
+    if found == SCHEMA_VERSION:
+        return found
+    has_samples = db.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'samples'").fetchone()
+    db.execute("BEGIN IMMEDIATE")
+    try:
+        for stmt in (_SCHEMA + _SCHEMA_V2).split(";"):
+            if stmt.strip():
+                db.execute(stmt)
+        if has_samples and found < 2:
+            db.execute("INSERT OR IGNORE INTO batches (kind, iteration, n, created)"
+                       " SELECT kind, iteration, COUNT(*), MIN(created) FROM samples GROUP BY kind, iteration")
+        db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+        db.execute("COMMIT")
+    except BaseException:
+        db.execute("ROLLBACK")
+        raise
+    return found
 
 
 @dataclass(frozen=True)
@@ -118,14 +181,43 @@ def _json(value: Any) -> str:
 class RunStore:
     """The run's SQLite file; every write is committed at once (autocommit)."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, readonly: bool = False) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._db = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=NORMAL")
-        self._db.executescript(_SCHEMA)
+        if readonly:
+            if not self.path.is_file():
+                raise FileNotFoundError(f"no run store at {self.path}")
+            self._db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, isolation_level=None,
+                                       check_same_thread=False)
+            self.version = int(self._db.execute("PRAGMA user_version").fetchone()[0])
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._db = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            self.version = migrate(self._db)  # the version found (0 for a new file)
         self.dropped = 0
+        self._in_tx = False
+
+    @contextmanager
+    def transaction(self):
+        """Everything inside commits together or not at all (nested uses join the outer)."""
+        if self._in_tx:
+            yield
+            return
+        self._db.execute("BEGIN IMMEDIATE")
+        self._in_tx = True
+        try:
+            yield
+        except BaseException:
+            self._in_tx = False
+            self._db.execute("ROLLBACK")
+            raise
+        self._in_tx = False
+        self._db.execute("COMMIT")
+
+    @property
+    def db(self) -> sqlite3.Connection:
+        return self._db
 
     def close(self) -> None:
         self._db.close()
@@ -155,6 +247,52 @@ class RunStore:
             (int(sample_id), kind, int(iteration), int(sample_index), int(noise_seed), _json(theta), _json(strike), time.time()),
         )
         return cur.rowcount == 1
+
+    def add_batch(self, kind: str, iteration: int, samples: list[tuple[int, int, int, np.ndarray, dict]]) -> None:
+        """All samples (sample_id, index, noise_seed, theta, strike) of a new batch and its
+        `batches` row, in one transaction: after a crash the batch is whole or absent."""
+        with self.transaction():
+            self._db.execute("INSERT INTO batches (kind, iteration, n, created) VALUES (?, ?, ?, ?)",
+                             (kind, int(iteration), len(samples), time.time()))
+            for sid, idx, seed, theta, strike in samples:
+                if not self.add_sample(sid, kind, iteration, idx, seed, theta, strike):
+                    raise ValueError(f"sample id {sid} exists already")
+
+    def top_up_batch(self, kind: str, iteration: int, n: int, samples: list[tuple[int, int, int, np.ndarray, dict]]) -> None:
+        """Complete a short batch of an older store (missing indices) and record its count."""
+        with self.transaction():
+            for sid, idx, seed, theta, strike in samples:
+                self.add_sample(sid, kind, iteration, idx, seed, theta, strike)
+            self._db.execute("INSERT OR REPLACE INTO batches (kind, iteration, n, created) VALUES (?, ?, ?, ?)",
+                             (kind, int(iteration), int(n), time.time()))
+
+    def batch_size(self, kind: str, iteration: int) -> int | None:
+        row = self._db.execute("SELECT n FROM batches WHERE kind = ? AND iteration = ?", (kind, int(iteration))).fetchone()
+        return None if row is None else int(row[0])
+
+    def batches(self) -> list[tuple[str, int, int]]:
+        return [(k, int(i), int(n)) for k, i, n in
+                self._db.execute("SELECT kind, iteration, n FROM batches ORDER BY kind, iteration")]
+
+    # ---- sessions ----
+    def start_session(self, argv: dict) -> int:
+        import os
+
+        cur = self._db.execute("INSERT INTO sessions (started, pid, state, argv, counters) VALUES (?, ?, 'running', ?, '{}')",
+                               (time.time(), os.getpid(), _json(argv)))
+        return int(cur.lastrowid)
+
+    def update_session(self, sid: int, counters: dict, state: str | None = None) -> None:
+        if state is None:
+            self._db.execute("UPDATE sessions SET counters = ? WHERE id = ?", (_json(counters), sid))
+        else:
+            self._db.execute("UPDATE sessions SET counters = ?, state = ?, ended = ? WHERE id = ?",
+                             (_json(counters), state, time.time(), sid))
+
+    def sessions(self) -> list[dict]:
+        rows = self._db.execute("SELECT id, started, ended, pid, state, argv, counters FROM sessions ORDER BY id").fetchall()
+        return [{"id": r[0], "started": r[1], "ended": r[2], "pid": r[3], "state": r[4], "argv": json.loads(r[5]),
+                 "counters": json.loads(r[6])} for r in rows]
 
     def mark_sent(self, sample_id: int) -> None:
         self._db.execute("UPDATE samples SET attempts = attempts + 1 WHERE sample_id = ?", (int(sample_id),))
@@ -230,6 +368,12 @@ class RunStore:
     def last_policy_iteration(self) -> int:
         row = self._db.execute("SELECT MAX(iteration) FROM policies").fetchone()
         return -1 if row[0] is None else int(row[0])
+
+    def finish_iteration(self, iteration: int, stats: dict, mean: np.ndarray, cov: np.ndarray, diagonal: bool) -> None:
+        """An iteration's statistics and the policy it produced (policy iteration+1), together."""
+        with self.transaction():
+            self.add_iteration(iteration, stats)
+            self.add_policy(iteration + 1, mean, cov, diagonal)
 
     def add_iteration(self, iteration: int, stats: dict) -> None:
         self._db.execute(

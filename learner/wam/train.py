@@ -5,99 +5,89 @@ learner.wam.task.ThetaMap), run them on the controller workers over LCM, store e
 result as it arrives, then update the policy with the chosen algorithm on the rewards
 the simulator reports. After the last iteration the final mean policy is evaluated on a
 fresh batch of serves; that return rate is `return_rate_final` (docs/training.md).
+
+Every flag and config key is checked before a controller starts (learner.wam.settings);
+bad input, a store that cannot be written, a full disk and Ctrl-C end with one line on
+stderr (exit 2, or 130 after Ctrl-C) and a consistent store that `--resume` continues.
 """
 
 from __future__ import annotations
 
 import argparse
-import inspect
-import json
+import errno
 import math
 import os
+import signal
+import sqlite3
+import subprocess
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from learner import algos
 from learner.policy import GaussianPolicy
-from learner.risk import entropic_risk
+from learner.wam.settings import TrainSettings, UsageError, check_flags, check_resume, check_settings, \
+    check_task_file, read_toml
 from learner.wam.store import RESULT_FIELDS, ResultRow, RunStore
+from learner.wam.summary import FAULT, OK, REJECTED, batch_inputs, batch_returns, build_summary, headline, stats, \
+    write_json
 from learner.wam.task import REPO_ROOT, TASK_FILES, Strike, TaskConfig, ThetaMap, design_demo, load_task
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
 
-__all__ = ["add_parser", "train", "TrainSettings", "batch_returns"]
+__all__ = ["add_parser", "train", "TrainSettings", "batch_returns", "make_updater", "policy_from_store",
+           "sampling_rng"]
 
 EXAMPLES = """examples:
   learner train --task wam-badminton --algo cmaes --iterations 30 --rollouts 24 --workers 2 --out runs/cma
   learner train --task wam-badminton --algo rsnpg --gamma 0.5 --iterations 60 --rollouts 40 --workers 2 --out runs/rsnpg
   learner train --task wam-badminton --algo reps --workers 2 --attach --out runs/attached
   learner train --task wam-badminton --out runs/cma --resume          # continue a crashed run
+  learner train --out runs/cma --resume --iterations 50               # extend it
 
 Settings not given on the command line come from the task config's [train] table.
+With --resume only --workers, --attach, --rt-ctrl and a larger --iterations may differ.
 Run inside scripts/netns_run.sh (LCM multicast on loopback only).
 """
 
-OK, REJECTED, FAULT = 0, 1, 2
+_stats = stats  # the name the rest of this module (and older callers) use
 
 
-@dataclass
-class TrainSettings:
-    algo: str
-    gamma: float
-    iterations: int
-    rollouts: int
-    workers: int
-    eval_rollouts: int
-    eval_initial: int
-    seed: int
-    algo_params: dict
-    reject_penalty: float
+class _Stop(Exception):
+    """SIGTERM: stop like Ctrl-C."""
 
-    @classmethod
-    def resolve(cls, args: argparse.Namespace, table: dict) -> "TrainSettings":
-        def pick(name: str, default: object) -> object:
-            v = getattr(args, name, None)
-            return table.get(name, default) if v is None else v
-
-        algo = str(pick("algo", "cmaes"))
-        params = dict(table.get(algo, {}))
-        return cls(
-            algo=algo,
-            gamma=float(pick("gamma", 0.0)),
-            iterations=int(pick("iterations", 30)),
-            rollouts=int(pick("rollouts", 24)),
-            workers=int(pick("workers", 2)),
-            eval_rollouts=int(pick("eval_rollouts", 100)),
-            eval_initial=int(pick("eval_initial", 0)),
-            seed=int(pick("seed", 0)),
-            algo_params=params,
-            reject_penalty=float(table.get("reject_penalty", 1.0)),
-        )
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
 
 
-def make_updater(s: TrainSettings) -> algos.PolicyUpdater:
+def make_updater(s: TrainSettings | dict) -> algos.PolicyUpdater:
     """The updater with its [train.<algo>] parameters, and γ where the algorithm has one."""
-    cls = algos.ALGORITHMS.get(s.algo)
+    import inspect
+
+    d = s if isinstance(s, dict) else s.as_dict()
+    cls = algos.ALGORITHMS.get(d["algo"])
     if cls is None:
-        raise ValueError(f"unknown algorithm {s.algo!r}; choose from {sorted(algos.ALGORITHMS)}")
-    params = dict(s.algo_params)
+        raise ValueError(f"unknown algorithm {d['algo']!r}; choose from {sorted(algos.ALGORITHMS)}")
+    params = dict(d["algo_params"])
     if "gamma" in inspect.signature(cls.__init__).parameters:
-        params["gamma"] = s.gamma
-    return algos.make(s.algo, **params)
+        params["gamma"] = d["gamma"]
+    return algos.make(d["algo"], **params)
 
 
-def batch_returns(rewards: np.ndarray, status: np.ndarray, penalty: float) -> np.ndarray:
-    """Rewards the update sees: rejected and faulted rollouts get the batch's worst
-    valid reward minus `penalty` (so they rank last without setting the reward scale);
-    if no rollout in the batch was valid they all get −penalty."""
-    r = np.asarray(rewards, float).copy()
-    bad = (np.asarray(status) != OK) | ~np.isfinite(r)
-    floor = float(r[~bad].min()) if np.any(~bad) else 0.0
-    r[bad] = floor - penalty
-    return r
+def policy_from_store(store: RunStore, iteration: int) -> GaussianPolicy | None:
+    got = store.policy(iteration)
+    if got is None:
+        return None
+    mean, cov, diag = got
+    return GaussianPolicy(mean, std=np.sqrt(cov)) if diag else GaussianPolicy(mean, cov)
+
+
+def sampling_rng(seed: int, iteration: int) -> np.random.Generator:
+    """The generator that samples iteration `iteration`'s θ: one per iteration, so a
+    resumed run draws what an uninterrupted one would."""
+    return np.random.default_rng(np.random.SeedSequence([seed, iteration]))
 
 
 def noise_seed(seed: int, sample_id: int) -> int:
@@ -129,19 +119,29 @@ class Runner:
         self.progress = progress
         self.next_id = store.max_sample_id() + 1
 
+    def _new(self, i: int, th: np.ndarray) -> tuple[int, int, int, np.ndarray, dict]:
+        sid = self.next_id
+        self.next_id += 1
+        return sid, i, noise_seed(self.seed, sid), th, strike_dict(self.tmap.strike(th))
+
     def run(self, kind: str, iteration: int, thetas: np.ndarray | None = None) -> list[dict]:
-        """Run (or finish) the batch `kind`/`iteration`; returns one result row per sample, in order."""
+        """Run (or finish) the batch `kind`/`iteration`; returns one result row per sample, in order.
+
+        A new batch is stored whole (one transaction) before anything is sent; a short
+        batch of an older store is topped up with `thetas` at its missing indices."""
         existing = self.store.samples(kind, iteration)
         if not existing:
             assert thetas is not None
-            for i, th in enumerate(thetas):
-                sid = self.next_id
-                self.next_id += 1
-                s = self.tmap.strike(th)
-                self.store.add_sample(sid, kind, iteration, i, noise_seed(self.seed, sid), th, strike_dict(s))
+            self.store.add_batch(kind, iteration, [self._new(i, th) for i, th in enumerate(thetas)])
+            existing = self.store.samples(kind, iteration)
+        elif thetas is not None and (len(existing) < len(thetas) or self.store.batch_size(kind, iteration) is None):
+            have = {r["sample_index"] for r in existing}
+            self.store.top_up_batch(kind, iteration, len(thetas),
+                                    [self._new(i, th) for i, th in enumerate(thetas) if i not in have])
             existing = self.store.samples(kind, iteration)
         jobs = [
-            Job(r["sample_id"], iteration, r["sample_index"], r["noise_seed"], self.tmap.strike(r["theta"]), kind)
+            Job(r["sample_id"], iteration, r["sample_index"], r["noise_seed"], self.tmap.strike(r["theta"]), kind,
+                attempt=r["attempts"] - 1)  # attempt numbers go on across sessions
             for r in existing if not self.store.has_result(r["sample_id"])
         ]
 
@@ -158,25 +158,9 @@ class Runner:
         if jobs:
             self.pool.run(jobs, on_result)
         rows = self.store.results(kind, iteration)
-        assert len(rows) == len(existing), "every sample of the batch has exactly one result"
+        if len(rows) != len(existing):
+            raise RuntimeError(f"batch {kind}/{iteration}: {len(rows)} results for {len(existing)} samples")
         return rows
-
-
-def _stats(rows: list[dict], gamma: float, penalty: float) -> dict:
-    status = np.array([r["status"] for r in rows])
-    rewards = np.array([r["reward"] if r["reward"] is not None else np.nan for r in rows], float)
-    returned = np.array([bool(r["returned"]) and r["status"] == OK for r in rows])
-    hit = np.array([bool(r["hit"]) and r["status"] == OK for r in rows])
-    R = batch_returns(rewards, status, penalty)
-    return {
-        "n": len(rows),
-        "return_rate": float(returned.mean()),
-        "hit_rate": float(hit.mean()),
-        "mean_reward": float(R.mean()),
-        "J_gamma_batch": float(entropic_risk(R, gamma)),
-        "rejected": int((status == REJECTED).sum()),
-        "faults": int((status == FAULT).sum()),
-    }
 
 
 def _plots(out: Path, store: RunStore, task: TaskConfig, summary: dict) -> dict[str, str]:
@@ -243,146 +227,318 @@ def _task_path(args: argparse.Namespace) -> Path:
     if args.config:
         return Path(args.config)
     if args.task not in TASK_FILES:
-        raise SystemExit(f"unknown task {args.task!r}; known: {sorted(TASK_FILES)}")
+        raise UsageError(f"--task {args.task}: unknown task; known: {', '.join(sorted(TASK_FILES))}")
     return REPO_ROOT / TASK_FILES[args.task]
 
 
-def train(args: argparse.Namespace) -> int:
-    t_start = time.monotonic()
-    task_path = _task_path(args)
-    task = load_task(task_path, args.robot, args.tool)
-    table = task.table("train")
-    s = TrainSettings.resolve(args, table)
+def _resume_hint(out: Path) -> str:
+    return f"learner train --out {out} --resume"
+
+
+def _store_message(exc: BaseException, db_path: Path) -> str:
+    """One line for a store that cannot be written (full disk, read-only, ...)."""
+    text = getattr(exc, "strerror", None) or str(exc)
+    code = getattr(exc, "errno", None)
+    if code == errno.ENOSPC or "full" in text.lower():
+        return (f"disk full writing {db_path} ({text}); the store keeps every completed rollout: free space and "
+                f"resume with: {_resume_hint(db_path.parent)}")
+    if code in (errno.EROFS, errno.EACCES, errno.EPERM) or "readonly" in text.lower() or "read-only" in text.lower():
+        return f"run store {db_path} cannot be written ({text}): make it writable or choose another --out"
+    return f"run store {db_path}: {type(exc).__name__}: {text}"
+
+
+def _has_run(db_path: Path) -> bool:
+    """True if the store holds a run (a session); an empty or unreadable file counts as one
+    only when unreadable (nothing is overwritten by mistake)."""
+    try:
+        with RunStore(db_path, readonly=True) as st:
+            return st.get_meta("session") is not None
+    except sqlite3.Error:
+        return True
+
+
+def _check_robot_tool(rt_ctrl: Path, robot: Path, tool: Path) -> None:
+    """rt_ctrl checks the robot and tool files the way the workers will (--gravity loads
+    both and exits), so a bad file is reported before any controller is started."""
+    if not rt_ctrl.is_file() or not os.access(rt_ctrl, os.X_OK):
+        raise UsageError(f"--rt-ctrl {rt_ctrl}: controller binary missing or not executable (run `make build`)")
+    try:
+        r = subprocess.run([str(rt_ctrl), "--robot", str(robot), "--tool", str(tool), "--gravity", "0,0,0,0,0,0,0"],
+                           capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise UsageError(f"--rt-ctrl {rt_ctrl}: cannot run it: {exc}") from None
+    if r.returncode != 0:
+        first = (r.stderr.strip().splitlines() or [f"exit code {r.returncode}"])[0]
+        raise UsageError(f"robot/tool config rejected by rt_ctrl: {first}")
+
+
+def _config_texts(store: RunStore) -> dict[str, str] | None:
+    texts = store.get_meta("config_texts")
+    if texts is None:  # stores written before config_texts: config_files in task, robot, tool order
+        files = store.get_meta("config_files")
+        if not files or len(files) != 3:
+            return None
+        texts = dict(zip(("task", "robot", "tool"), files.values()))
+    return texts
+
+
+def _prepare(args: argparse.Namespace) -> dict:
+    """Every check that needs no controller; returns what the run needs. UsageError on bad input."""
+    check_flags(args)
     out = Path(args.out)
     db_path = out / "run.sqlite"
-    if db_path.exists() and not args.resume:
-        raise SystemExit(f"{db_path} exists: choose a new --out, or pass --resume to continue that run")
-    out.mkdir(parents=True, exist_ok=True)
-    store = RunStore(db_path)
+    if args.resume:
+        if not db_path.is_file():
+            raise UsageError(f"--resume: {out} holds no run (no {db_path.name}); start it without --resume")
+    elif db_path.exists() and _has_run(db_path):
+        raise UsageError(f"{db_path} exists: choose a new --out, or pass --resume to continue that run")
+    given = {"task": _task_path(args), "robot": Path(args.robot) if args.robot else REPO_ROOT / "config/wam7.toml",
+             "tool": Path(args.tool) if args.tool else REPO_ROOT / "config/racket.toml"}
+    texts: dict[str, str] = {}
+    for name, p in given.items():
+        _, texts[name] = read_toml(p, {"task": "task config", "robot": "robot config", "tool": "tool config"}[name])
+    raw, _ = check_task_file(given["task"])
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot create it: {exc.strerror or exc}") from None
+    try:
+        store = RunStore(db_path)
+    except (sqlite3.Error, OSError) as exc:
+        raise UsageError(_store_message(exc, db_path)) from None
+    try:
+        ctx = _prepare_store(args, store, out, given, texts, raw)
+    except BaseException:
+        store.close()
+        raise
+    return ctx
 
-    demo = design_demo(task)
+
+def _prepare_store(args: argparse.Namespace, store: RunStore, out: Path, given: dict, texts: dict, raw: dict) -> dict:
+    db_path = store.path
+    session = store.get_meta("session") if args.resume else None
+    if args.resume:
+        if session is None:
+            raise UsageError(f"--resume: {db_path} holds no run (an empty store); start it without --resume")
+        stored_texts = _config_texts(store)
+        if stored_texts is None:
+            raise UsageError(f"--resume: {db_path} does not hold the config texts of its run")
+        for name, flag in (("task", args.config), ("robot", args.robot), ("tool", args.tool)):
+            if flag and texts[name] != stored_texts[name]:
+                raise UsageError(f"--{'config' if name == 'task' else name} {flag}: differs from the {name} config the run "
+                                 "in --out was made with; --resume uses the stored one (start a new --out to change it)")
+        texts = stored_texts
+        done = len(store.iterations())
+        settings = check_resume(store.get_meta("settings"), args, done)
+    else:
+        s = TrainSettings.resolve(args, raw["train"])
+        check_settings(s, "--rollouts" if args.rollouts is not None else f"{given['task']}: [train] rollouts")
+        settings = s.as_dict()
+    # Workers and the learner read the run's own copies of the configs: a file edited
+    # after the run started cannot reach a resumed run.
+    cfg_dir = out / "config"
+    paths = {name: cfg_dir / f"{name}.toml" for name in ("task", "robot", "tool")}
+    try:
+        cfg_dir.mkdir(exist_ok=True)
+        for name, p in paths.items():
+            if not p.exists() or p.read_text() != texts[name]:
+                p.write_text(texts[name])
+    except OSError as exc:
+        raise UsageError(_store_message(exc, db_path)) from None
+    raw, _ = check_task_file(paths["task"])
+    try:
+        task = load_task(paths["task"], paths["robot"], paths["tool"])
+    except (KeyError, ValueError, TypeError, IndexError) as exc:
+        raise UsageError(f"robot {given['robot']} / tool {given['tool']}: missing or bad entry {exc}") from None
+    if not args.attach:
+        _check_robot_tool(Path(args.rt_ctrl), paths["robot"], paths["tool"])
+    try:
+        demo = design_demo(task)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        raise UsageError(f"{given['task']}: [demo] cannot design the demonstration: {exc}") from None
     tmap = ThetaMap(demo.strike, task.dmp.n_basis)
     pol = task.table("policy")
-    std0 = tmap.std(float(pol["std_weights"]), pol["std_q_hit"], float(pol["std_t_hit"]))
+    try:
+        updater = make_updater(settings)
+    except ValueError as exc:
+        raise UsageError(f"{given['task']}: [train.{settings['algo']}]: {exc}") from None
+    argv = {k: v for k, v in vars(args).items() if k != "func"}
+    try:
+        with store.transaction():
+            if session is None:
+                session = f"{time.strftime('%Y%m%d%H%M%S')}-{os.getpid()}"
+                store.set_meta("session", session)
+                store.set_meta("settings", settings)
+                store.set_meta("args", argv)
+                store.set_meta("config_files", {str(given[n]): texts[n] for n in ("task", "robot", "tool")})
+                store.set_meta("config_texts", texts)
+                store.set_meta("demo", demo.summary())
+                store.set_meta("theta_layout", {k: [v.start, v.stop] for k, v in tmap.slices.items()})
+                std0 = tmap.std(float(pol["std_weights"]), pol["std_q_hit"], float(pol["std_t_hit"]))
+                p0 = GaussianPolicy(tmap.theta0(), std=std0)
+                store.add_policy(0, p0.mean, p0.cov, p0.diagonal)
+            elif settings != store.get_meta("settings"):
+                store.set_meta("settings", settings)  # --iterations extended
+            sess_id = store.start_session(argv)
+    except (sqlite3.Error, OSError) as exc:
+        raise UsageError(_store_message(exc, db_path)) from None
+    return dict(store=store, out=out, db_path=db_path, session=session, settings=settings, task=task, tmap=tmap,
+                updater=updater, sess_id=sess_id, paths=paths, given=given)
 
-    session = store.get_meta("session") if args.resume else None
-    start_it = 0
-    if session is None:
-        session = f"{time.strftime('%Y%m%d%H%M%S')}-{os.getpid()}"
-        store.set_meta("session", session)
-        store.set_meta("settings", vars(s))
-        store.set_meta("args", {k: v for k, v in vars(args).items() if k != "func"})
-        store.set_meta("config_files", {str(p): Path(p).read_text() for p in (task.path, task.robot_path, task.tool_path)})
-        store.set_meta("demo", demo.summary())
-        store.set_meta("theta_layout", {k: [v.start, v.stop] for k, v in tmap.slices.items()})
-        policy = GaussianPolicy(tmap.theta0(), std=std0)
-        store.add_policy(0, policy.mean, policy.cov, policy.diagonal)
-    else:
-        start_it = store.last_policy_iteration()
-        mean, cov, diag = store.policy(start_it)
-        policy = GaussianPolicy(mean, std=np.sqrt(cov)) if diag else GaussianPolicy(mean, cov)
-        s = TrainSettings(**store.get_meta("settings"))
-        print(f"resuming session {session} at iteration {start_it}", file=sys.stderr)
 
-    updater = make_updater(s)
-    rng = np.random.default_rng(np.random.SeedSequence([s.seed, start_it]))
-    ws = WorkerSpec(Path(args.rt_ctrl), task.robot_path, task.tool_path, task.path,
-                    rate_hz=float(table.get("rate_hz", 500.0)), realtime=bool(table.get("realtime", False)),
-                    log_dir=out / "workers")
+def train(args: argparse.Namespace) -> int:
+    """`learner train`; returns the exit code (0, 2 for bad input or a store that cannot be
+    written, 130 after Ctrl-C)."""
+    t_start = time.monotonic()
+
+    def on_term(signum: int, _frame: object) -> None:
+        raise _Stop(signum)
+
+    old_term = signal.signal(signal.SIGTERM, on_term) if _main_thread() else None
+    try:
+        try:
+            ctx = _prepare(args)
+        except UsageError as exc:
+            print(f"learner train: {exc}", file=sys.stderr)
+            return 2
+        return _run(args, ctx, t_start)
+    except (KeyboardInterrupt, _Stop) as exc:
+        code = 128 + (exc.signum if isinstance(exc, _Stop) else signal.SIGINT)
+        print(f"learner train: interrupted; every completed rollout is stored; resume with: {_resume_hint(Path(args.out))}",
+              file=sys.stderr)
+        return code
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _run(args: argparse.Namespace, ctx: dict, t_start: float) -> int:
+    store: RunStore = ctx["store"]
+    out: Path = ctx["out"]
+    settings: dict = ctx["settings"]
+    s = TrainSettings(**settings)
+    task: TaskConfig = ctx["task"]
+    tmap: ThetaMap = ctx["tmap"]
+    updater = ctx["updater"]
+    sess_id: int = ctx["sess_id"]
+    table = task.table("train")
+    start_it = store.last_policy_iteration()
+    if args.resume:
+        print(f"resuming session {ctx['session']} at iteration {start_it}", file=sys.stderr)
+    ws = WorkerSpec(Path(args.rt_ctrl), ctx["paths"]["robot"], ctx["paths"]["tool"], ctx["paths"]["task"],
+                    rate_hz=float(table["rate_hz"]), realtime=bool(table.get("realtime", False)), log_dir=out / "workers")
     pool = WorkerPool(
-        session,
-        heartbeat_timeout=float(table.get("heartbeat_timeout_s", 2.0)),
-        startup_timeout=float(table.get("startup_timeout_s", 30.0)),
-        result_timeout=float(table.get("result_timeout_s", 30.0)),
-        max_attempts=int(table.get("max_attempts", 5)),
-        depth=int(table.get("depth", 1)),
+        ctx["session"],
+        heartbeat_timeout=float(table["heartbeat_timeout_s"]),
+        startup_timeout=float(table["startup_timeout_s"]),
+        result_timeout=float(table["result_timeout_s"]),
+        max_attempts=int(table["max_attempts"]),
+        depth=int(table["depth"]),
         on_event=lambda kind, detail, sid, wid: (
             store.mark_sent(sid) if kind == "sent" else store.add_event(kind, detail, sid, wid)),
     )
+
+    def counters() -> dict:
+        return dict(pool.counters, respawns=pool.respawns, store_dropped=store.dropped)
+
+    def save_counters(state: str | None = None) -> None:
+        try:
+            store.update_session(sess_id, counters(), state)
+        except sqlite3.Error:
+            pass  # the store cannot be written (full disk): the message says so already
+
     from tqdm import tqdm
 
-    summary: dict = {"algo": s.algo, "algo_params": dict(s.algo_params), "gamma": s.gamma, "seed": s.seed, "session": session,
-                     "task_config": str(task.path), "out": str(out)}
+    extra: dict = {"task_config": str(ctx["given"]["task"]), "out": str(out), "workers": s.workers}
+    state, code = "failed", 2
     try:
+        if start_it > 0 and hasattr(updater, "reset"):
+            # A stateful updater (CMA-ES) continues where it was: replay the stored updates.
+            from learner.wam.store_check import replay_updates
+
+            bad = [r for r in replay_updates(store, settings, updater, start_it) if not r["match"]]
+            if bad:
+                print(f"learner train: warning: replaying the stored updates differs at iterations "
+                      f"{[r['iteration'] for r in bad][:5]}; the updater restarts from the stored policy", file=sys.stderr)
         ids = pool.attach(s.workers) if args.attach else pool.start(ws, s.workers)
-        summary["worker_ids"] = ids
-        total = s.eval_initial + max(0, s.iterations - start_it) * s.rollouts + s.eval_rollouts
-        bar = tqdm(total=total, desc="rollouts", unit="ro", file=sys.stderr, dynamic_ncols=True,
-                   disable=bool(args.quiet))
+        extra["worker_ids"] = ids
+        total = s.eval_initial + s.iterations * s.rollouts + s.eval_rollouts
+        bar = tqdm(total=total, initial=min(total, store.count_results()), desc="rollouts", unit="ro", file=sys.stderr,
+                   dynamic_ncols=True, disable=bool(args.quiet))
         runner = Runner(pool, store, tmap, s.seed, bar)
 
-        if s.eval_initial > 0 and start_it == 0:
+        if s.eval_initial > 0:
             bar.set_description("demo eval")
-            rows = runner.run("eval_demo", 0, np.repeat(tmap.theta0()[None], s.eval_initial, axis=0))
-            summary["demo_evaluation"] = _stats(rows, s.gamma, s.reject_penalty)
+            runner.run("eval_demo", 0, np.repeat(tmap.theta0()[None], s.eval_initial, axis=0))
 
         for it in range(start_it, s.iterations):
             bar.set_description(f"iter {it + 1}/{s.iterations}")
-            thetas = policy.sample(s.rollouts, rng)
-            rows = runner.run("train", it, thetas)
-            by_index = {r["sample_index"]: r for r in rows}
-            thetas = np.array([sm["theta"] for sm in store.samples("train", it)])  # as stored (resume-safe)
-            rewards = np.array([by_index[i]["reward"] if by_index[i]["reward"] is not None else np.nan
-                                for i in range(len(thetas))], float)
-            status = np.array([by_index[i]["status"] for i in range(len(thetas))])
-            R = batch_returns(rewards, status, s.reject_penalty)
+            policy = policy_from_store(store, it)
+            runner.run("train", it, policy.sample(s.rollouts, sampling_rng(s.seed, it)))
+            thetas, R, rows = batch_inputs(store, it, s.reject_penalty)  # as stored (resume-safe)
             new_policy, diag = updater.update(policy, thetas, R)
-            st = _stats(rows, s.gamma, s.reject_penalty)
+            st = stats(rows, s.gamma, s.reject_penalty)
             st.update({f"algo_{k}" if k == "J_gamma" else k: float(v) for k, v in diag.items()
                        if isinstance(v, (int, float, np.floating))})
             st["J_gamma"] = st["J_gamma_batch"]  # at the run's γ, whatever the updater uses
             st["mean_std"] = float(np.mean(policy.std))
-            store.add_iteration(it, st)
-            policy = new_policy
-            store.add_policy(it + 1, policy.mean, policy.cov, policy.diagonal)
+            store.finish_iteration(it, st, new_policy.mean, new_policy.cov, new_policy.diagonal)
+            save_counters()
             bar.set_postfix(ret=f"{100 * st['return_rate']:.0f}%", J=f"{st['J_gamma']:.3f}", hit=f"{100 * st['hit_rate']:.0f}%")
             if args.verbose:
                 tqdm.write(f"iteration {it:3d}: return rate {100 * st['return_rate']:5.1f} %  hit "
                            f"{100 * st['hit_rate']:5.1f} %  J_γ {st['J_gamma']:+.3f}  mean R {st['mean_reward']:+.3f}",
                            file=sys.stderr)
 
-        final = None
         if s.eval_rollouts > 0:
             bar.set_description("final eval")
-            rows = runner.run("eval_final", s.iterations, np.repeat(policy.mean[None], s.eval_rollouts, axis=0))
-            final = _stats(rows, s.gamma, s.reject_penalty)
-            summary["final_evaluation"] = final
+            final_policy = policy_from_store(store, s.iterations)
+            runner.run("eval_final", s.iterations, np.repeat(final_policy.mean[None], s.eval_rollouts, axis=0))
         bar.close()
+        state, code = "finished", 0
+    except (KeyboardInterrupt, _Stop):
+        state = "interrupted"
+        raise
     except PoolError as exc:
         print(f"learner train: {exc}", file=sys.stderr)
         return 2
+    except (sqlite3.Error, OSError) as exc:
+        print(f"learner train: {_store_message(exc, ctx['db_path'])}", file=sys.stderr)
+        return 2
     finally:
         pool.close()
+        save_counters(state)
+        if code != 0:
+            try:
+                store.close()
+            except sqlite3.Error:
+                pass
 
-    its = store.iterations()
-    summary.update(
-        iterations=len(its),
-        rollouts_per_iteration=s.rollouts,
-        rollouts_total=store.count_results(),
-        rollouts_train=store.count_results("train"),
-        return_rate_final=None if final is None else final["return_rate"],
-        return_rate_last_iteration=its[-1]["return_rate"] if its else None,
-        return_rate_per_iteration=[st["return_rate"] for st in its],
-        J_gamma_per_iteration=[st["J_gamma"] for st in its],
-        mean_reward_per_iteration=[st["mean_reward"] for st in its],
-        workers=s.workers,
-        rejected=sum(st["rejected"] for st in its),
-        faults=sum(st["faults"] for st in its),
-        pool=dict(pool.counters, respawns=pool.respawns),
-        dropped_results=pool.counters["duplicate"] + pool.counters["late"] + pool.counters["foreign"] + store.dropped,
-        wall_s=time.monotonic() - t_start,
-        store=str(db_path),
-    )
-    if its and "gamma_equiv" in its[-1]:  # REPS: its temperature as a risk sensitivity, γ = −1/η
-        # None where every return was equal: the dual then has no finite optimum (η → 0).
-        summary["gamma_equiv_per_iteration"] = [None if st.get("constant_returns") else st.get("gamma_equiv")
-                                                for st in its]
-    summary["plots"] = _plots(out, store, task, summary)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    store.close()
-    print(json.dumps(summary, indent=2))
+    from learner.wam.store_check import check_store
+
+    try:
+        defects = check_store(store, replay=False)
+        extra["wall_s"] = time.monotonic() - t_start
+        summary = build_summary(store, settings, extra)
+        summary["plots"] = _plots(out, store, task, summary)
+        write_json(out / "summary.json", summary)
+    except (sqlite3.Error, OSError) as exc:
+        print(f"learner train: {_store_message(exc, ctx['db_path'])}", file=sys.stderr)
+        return 2
+    finally:
+        store.close()
+    if defects:
+        print(f"learner train: the store fails its check: {defects[0]} ({len(defects)} defects; "
+              f"learner check-store {out})", file=sys.stderr)
+        return 1
+    print(headline(summary, out))
     return 0
-
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subparsers.add_parser(

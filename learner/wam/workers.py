@@ -6,8 +6,12 @@ heartbeat. It runs one batch of jobs at a time from the caller's thread (LCM han
 is single-threaded by design, see docs/training.md):
 
 - a job goes to a free live worker on "WAM_SAMPLE_<id>"; results come on "WAM_RESULT"
-  and are matched by sample_id; the first result of a job is accepted, everything else
-  (duplicates, late results of resent jobs, other sessions' results) is dropped;
+  and are matched by sample_id; a result counts only if it names a controller and an
+  attempt the job was really sent with in this session (anyone on the LAN can publish
+  on WAM_RESULT, docs/training.md "Trust model"); the first such result is accepted,
+  everything else (undecodable or out-of-range messages, other sessions' results,
+  results from controllers or attempts the job was never sent with, duplicates) is
+  dropped and counted by reason in `counters`;
 - a job without a result after `result_timeout` is resent to another worker (attempt+1);
 - a worker whose process exits or whose heartbeat stops is dead: its in-flight jobs are
   resent elsewhere and, if the pool started it, a replacement is started;
@@ -31,13 +35,25 @@ import lcm
 import wamlcm
 
 from learner.wam.task import Strike
+from learner.wam.wire import BadMessage, decode_result, decode_status
 
-__all__ = ["WorkerSpec", "Job", "WorkerPool", "PoolError", "RESULT_CHANNEL", "STATUS_CHANNEL"]
+__all__ = ["WorkerSpec", "Job", "WorkerPool", "PoolError", "RESULT_CHANNEL", "STATUS_CHANNEL", "COUNTERS", "DROP_REASONS"]
 
 RESULT_CHANNEL = "WAM_RESULT"
 STATUS_CHANNEL = "WAM_STATUS"
 SAMPLE_PREFIX = "WAM_SAMPLE_"
 BUSY_PREFIX = "queue:"  # rt_ctrl's reason when its queue is full (not the sample's fault)
+# Pool counters (summary.json "pool"). Dropped results by reason: malformed (not
+# decodable), invalid (a field out of range: NaN, overlong string, unknown status),
+# foreign (another session), unknown (a sample id this session never sent),
+# wrong_controller (the sample was never sent to that controller), wrong_attempt (sent
+# there, but not with that attempt: a replay), duplicate (same attempt as the accepted
+# result), late (another attempt of an already accepted sample). Heartbeats:
+# status_malformed, status_invalid.
+DROP_REASONS = ("malformed", "invalid", "foreign", "unknown", "wrong_controller", "wrong_attempt", "duplicate", "late")
+SEEN_MAX = 4096  # controllers remembered from heartbeats (attach)
+EVENTS_PER_REASON = 100  # events logged per drop reason and session; the counters count all
+COUNTERS = ("sent", "resent", "accepted", *DROP_REASONS, "status_malformed", "status_invalid", "dead")
 R = wamlcm.rollout_result_t
 S = wamlcm.controller_status_t
 
@@ -86,8 +102,9 @@ class Job:
     noise_seed: int
     strike: Strike
     kind: str = "train"
-    attempt: int = -1  # becomes 0 on the first send
+    attempt: int = -1  # attempt number of the last send (on the wire); -1: never sent
     tried: set[str] = field(default_factory=set)
+    sends: int = 0  # sends in this session (bounded by max_attempts)
 
 
 @dataclass
@@ -98,7 +115,7 @@ class _Worker:
     started: float = field(default_factory=time.monotonic)
     last_status: float | None = None
     status: object | None = None
-    inflight: dict[int, float] = field(default_factory=dict)  # sample_id -> send time
+    inflight: dict[int, tuple[int, float]] = field(default_factory=dict)  # sample_id -> (attempt, send time)
     alive: bool = True
     rollouts: int = 0
 
@@ -134,12 +151,16 @@ class WorkerPool:
         self.seen: dict[str, tuple[float, object]] = {}  # every controller heard, for attach
         self.spec: WorkerSpec | None = None
         self.respawns = 0
-        self.counters = {"sent": 0, "resent": 0, "accepted": 0, "duplicate": 0, "foreign": 0, "late": 0, "dead": 0}
+        self.counters = {name: 0 for name in COUNTERS}
         self._jobs: dict[int, Job] = {}
         self._done: set[int] = set()
         self._pending: deque[int] = deque()
         self._on_result: Callable[[Job, object], None] | None = None
         self._finished_ids: set[int] = set()  # every sample ever accepted by this pool
+        # Every (controller, attempt) each sample was sent with in this session: only a
+        # result naming one of these is the sample's (forged or stray results are not).
+        self._sends: dict[int, dict[int, str]] = {}
+        self._accepted_attempt: dict[int, int] = {}
         self.lc.subscribe(RESULT_CHANNEL, self._handle_result)
         self.lc.subscribe(STATUS_CHANNEL, self._handle_status)
 
@@ -149,12 +170,26 @@ class WorkerPool:
             self.on_event(kind, detail, sample_id, worker)
 
     # ---- LCM handlers ----
+    def _drop(self, reason: str, detail: str, sample_id: int | None = None, worker: str | None = None) -> None:
+        self.counters[reason] += 1
+        if self.counters[reason] <= EVENTS_PER_REASON:  # a flood is counted, not logged line by line
+            self._event(f"dropped_{reason}", detail, sample_id, worker)
+
     def _handle_status(self, channel: str, data: bytes) -> None:
+        # Never raises: an exception here would leave lc.handle() and stop the learner.
         try:
-            msg = S.decode(data)
-        except ValueError:
+            msg = decode_status(data)
+        except BadMessage as exc:
+            self.counters[f"status_{exc.kind}"] += 1
+            if self.counters[f"status_{exc.kind}"] <= EVENTS_PER_REASON:
+                self._event(f"status_{exc.kind}", f"{len(data)} bytes on {channel}: {exc.reason}")
             return
         now = time.monotonic()
+        if msg.controller_id not in self.seen and len(self.seen) >= SEEN_MAX:
+            # A flood of made-up ids must not grow this without bound: forget the silent.
+            self.seen = {k: v for k, v in self.seen.items() if now - v[0] < self.heartbeat_timeout}
+            if len(self.seen) >= SEEN_MAX:
+                return
         self.seen[msg.controller_id] = (now, msg)
         w = self.workers.get(msg.controller_id)
         if w is not None and w.alive:
@@ -162,34 +197,51 @@ class WorkerPool:
 
     def _handle_result(self, channel: str, data: bytes) -> None:
         try:
-            msg = R.decode(data)
-        except ValueError:
-            self._event("malformed_result", "undecodable message on WAM_RESULT")
+            msg = decode_result(data)
+        except BadMessage as exc:
+            self._drop(exc.kind, f"{len(data)} bytes on {channel}: {exc.reason}")
             return
+        sid, cid, attempt = msg.sample_id, msg.controller_id, msg.attempt
         if msg.session != self.session:
-            self.counters["foreign"] += 1
+            self.counters["foreign"] += 1  # another learner's traffic: normal, not an event
             return
-        w = self.workers.get(msg.controller_id)
-        if w is not None:
-            w.inflight.pop(msg.sample_id, None)
-        job = self._jobs.get(msg.sample_id)
-        if job is None or msg.sample_id in self._done:
-            kind = "duplicate" if msg.sample_id in self._finished_ids else "late"
-            self.counters[kind] += 1
-            self._event(kind, f"dropped result of sample {msg.sample_id} attempt {msg.attempt}", msg.sample_id, msg.controller_id)
+        sends = self._sends.get(sid)
+        if sends is None:
+            self._drop("unknown", f"result for sample {sid} this session never sent", sid, cid)
             return
+        if cid not in sends.values():
+            self._drop("wrong_controller", f"sample {sid} was never sent to {cid!r} (sent to {sorted(set(sends.values()))})",
+                       sid, cid)
+            return
+        if sends.get(attempt) != cid:
+            self._drop("wrong_attempt", f"sample {sid} was not sent to {cid!r} with attempt {attempt} "
+                       f"(its attempts there: {sorted(a for a, c in sends.items() if c == cid)})", sid, cid)
+            return
+        w = self.workers.get(cid)
+        job = self._jobs.get(sid)
+        if job is None or sid in self._done:
+            if w is not None and job is None:
+                w.inflight.pop(sid, None)
+            kind = "duplicate" if self._accepted_attempt.get(sid) == attempt else "late"
+            self._drop(kind, f"dropped result of sample {sid} attempt {attempt}", sid, cid)
+            return
+        if w is not None and w.inflight.get(sid, (None,))[0] == attempt:
+            del w.inflight[sid]
         if msg.status == R.STATUS_ABORTED or (msg.status == R.STATUS_REJECTED and msg.reason.startswith(BUSY_PREFIX)):
-            # Not about the sample: the controller shut down or was busy; send it again.
-            self._event("aborted" if msg.status == R.STATUS_ABORTED else "busy", msg.reason, msg.sample_id, msg.controller_id)
-            self._requeue(job, msg.controller_id)
+            # Not about the sample: the controller shut down or was busy; send it again
+            # (unless a newer attempt is already out).
+            self._event("aborted" if msg.status == R.STATUS_ABORTED else "busy", msg.reason, sid, cid)
+            if attempt == job.attempt:
+                self._requeue(job, cid)
             return
-        # Remove any other assignment of this job: it will come back as a duplicate.
+        # Remove any other assignment of this job: it will come back as a late result.
         for other in self.workers.values():
-            other.inflight.pop(msg.sample_id, None)
+            other.inflight.pop(sid, None)
         if w is not None:
             w.rollouts += 1
-        self._done.add(msg.sample_id)
-        self._finished_ids.add(msg.sample_id)
+        self._done.add(sid)
+        self._finished_ids.add(sid)
+        self._accepted_attempt[sid] = attempt
         self.counters["accepted"] += 1
         if self._on_result is not None:
             self._on_result(job, msg)
@@ -324,18 +376,20 @@ class WorkerPool:
             self._pending.append(job.sample_id)
 
     def _send(self, job: Job, w: _Worker) -> None:
+        if job.sends >= self.max_attempts:
+            raise PoolError(f"sample {job.sample_id} sent {job.sends} times without a result")
         job.attempt += 1
-        if job.attempt >= self.max_attempts:
-            raise PoolError(f"sample {job.sample_id} sent {job.attempt} times without a result")
+        job.sends += 1
         msg = job.strike.to_message(
             utime=int(time.time() * 1e6), session=self.session, iteration=job.iteration, sample_index=job.sample_index,
             sample_id=job.sample_id, attempt=job.attempt, noise_seed=job.noise_seed,
         )
+        self._sends.setdefault(job.sample_id, {})[job.attempt] = w.id
         self.lc.publish(SAMPLE_PREFIX + w.id, msg.encode())
-        w.inflight[job.sample_id] = time.monotonic()
+        w.inflight[job.sample_id] = (job.attempt, time.monotonic())
         job.tried.add(w.id)
         self.counters["sent"] += 1
-        if job.attempt > 0:
+        if job.sends > 1:
             self.counters["resent"] += 1
             self._event("resend", f"attempt {job.attempt}", job.sample_id, w.id)
         self._event("sent", f"attempt {job.attempt}", job.sample_id, w.id)
@@ -361,7 +415,7 @@ class WorkerPool:
     def _check_timeouts(self) -> None:
         now = time.monotonic()
         for w in self.workers.values():
-            for sid, t0 in list(w.inflight.items()):
+            for sid, (_, t0) in list(w.inflight.items()):
                 if now - t0 > self.result_timeout:
                     del w.inflight[sid]
                     job = self._jobs.get(sid)

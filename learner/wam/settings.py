@@ -1,0 +1,301 @@
+"""`learner train`'s settings: every flag and task-config key checked before anything runs.
+
+A bad value is a `UsageError` whose message names the flag (``--rollouts 0``) or the
+file and key (``config/tasks/x.toml:41: [demo] time_offset``) and what is allowed; the
+CLI prints it on one line and exits 2. Keys are never silently defaulted: a table the
+learner reads must hold every key it needs, and an unknown key (a typo) is an error that
+lists the allowed ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import math
+import os
+import re
+import tomllib
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+__all__ = ["UsageError", "TrainSettings", "check_task_file", "check_flags", "MIN_ROLLOUTS", "max_workers",
+           "RESUME_FIXED", "RESUME_FREE", "check_resume"]
+
+
+class UsageError(Exception):
+    """Bad input: printed as one line, exit code 2."""
+
+
+# Keys of each task-config table (the sim tables mirror sim/wam_config.c, which rt_ctrl
+# checks the same way). Every key listed is required except those in _OPTIONAL.
+TASK_KEYS: dict[str, tuple[str, ...]] = {
+    "court": ("net_x", "net_height", "half_length", "half_width"),
+    "shuttle": ("mass", "aero_length", "gravity"),
+    "serve": ("position", "speed", "elevation", "azimuth", "speed_sigma", "elevation_sigma", "azimuth_sigma",
+              "launch_time"),
+    "rollout": ("max_time", "dt_shuttle"),
+    "reward": ("kind", "x_des", "miss_penalty", "miss_scale"),
+    "dmp": ("n_basis", "alpha_y", "beta_y", "alpha_x", "follow_through"),
+    "demo": ("hit_x", "x_land", "out_elevation", "aim_offset", "time_offset", "q_pref", "ik_posture_weight",
+             "speed_fraction", "limit_margin", "windup", "bump", "bump_time", "follow_time"),
+    "policy": ("std_weights", "std_q_hit", "std_t_hit"),
+    "train": ("algo", "gamma", "iterations", "rollouts", "workers", "eval_rollouts", "eval_initial", "seed",
+              "reject_penalty", "rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s",
+              "max_attempts", "depth", "realtime"),
+}
+_OPTIONAL = {("train", "realtime")}
+# [train] keys that are pool mechanics, not part of the experiment.
+_POOL_KEYS = ("rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s", "max_attempts", "depth",
+              "realtime")
+
+MIN_ROLLOUTS = {"cmaes": 4}  # CMA-ES's smallest population; the others need 2 (a spread)
+MIN_ROLLOUTS_DEFAULT = 2
+MAX_ROLLOUTS = 100_000
+MAX_ITERATIONS = 100_000
+MAX_EVAL = 100_000
+MAX_ATTACH = 256
+
+
+def max_workers() -> int:
+    """Controllers `learner train` will start: 4 per core (a sim controller idles between
+    rollouts, but more than this only makes them wait for the CPU)."""
+    return 4 * (os.cpu_count() or 1)
+
+
+def _line_of(text: str, table: str, key: str | None) -> int | None:
+    """Line (1-based) of `key` inside `[table]` (or of the header when key is None)."""
+    header = re.compile(r"^\s*\[\s*" + re.escape(table) + r"\s*\]\s*(#.*)?$")
+    any_header = re.compile(r"^\s*\[")
+    inside = False
+    for n, line in enumerate(text.splitlines(), 1):
+        if header.match(line):
+            if key is None:
+                return n
+            inside = True
+            continue
+        if inside and any_header.match(line):
+            inside = False
+        if inside and re.match(r"^\s*\"?" + re.escape(key) + r"\"?\s*=", line):
+            return n
+    return None
+
+
+def _where(path: Path, text: str, table: str, key: str | None = None) -> str:
+    line = _line_of(text, table, key)
+    loc = f"{path}:{line}" if line else str(path)
+    return f"{loc}: [{table}]" + (f" {key}" if key else "")
+
+
+def read_toml(path: Path, what: str) -> tuple[dict, str]:
+    """(parsed, text) of a config file, or UsageError naming the file (and line)."""
+    p = Path(path)
+    if not p.exists():
+        raise UsageError(f"{what} {p}: no such file")
+    if not p.is_file():
+        raise UsageError(f"{what} {p}: not a regular file")
+    try:
+        raw = p.read_bytes()
+        if len(raw) > 1 << 20:
+            raise UsageError(f"{what} {p}: {len(raw)} bytes, more than a config file can be (1 MiB)")
+        text = raw.decode("utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{what} {p}: cannot read: {exc}") from None
+    try:
+        return tomllib.loads(text), text
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"{what} {p}: not valid TOML: {exc}") from None
+
+
+def _algo_params(algo: str) -> tuple[str, ...]:
+    from learner import algos
+
+    cls = algos.ALGORITHMS[algo]
+    return tuple(n for n in inspect.signature(cls.__init__).parameters if n not in ("self", "gamma"))
+
+
+def check_task_file(path: Path) -> tuple[dict, str]:
+    """Parse the task file and check its tables and keys (names, presence, [train] values)."""
+    from learner import algos
+
+    raw, text = read_toml(path, "task config")
+    for table, keys in TASK_KEYS.items():
+        t = raw.get(table)
+        if t is None:
+            raise UsageError(f"{path}: [{table}] table missing (keys: {', '.join(keys)})")
+        if not isinstance(t, dict):
+            raise UsageError(f"{path}: {table} must be a table")
+        for k, v in t.items():
+            if isinstance(v, dict) and table == "train":
+                if k not in algos.ALGORITHMS:
+                    raise UsageError(f"{_where(path, text, f'train.{k}')}: unknown algorithm table; "
+                                     f"allowed: {', '.join(f'[train.{a}]' for a in sorted(algos.ALGORITHMS))}")
+                allowed = _algo_params(k)
+                for pk in v:
+                    if pk not in allowed:
+                        raise UsageError(f"{_where(path, text, f'train.{k}', pk)}: unknown key; allowed: "
+                                         f"{', '.join(allowed) or '(none)'}")
+                continue
+            if k not in keys:
+                raise UsageError(f"{_where(path, text, table, k)}: unknown key; allowed: {', '.join(keys)}")
+        for k in keys:
+            if k not in t and (table, k) not in _OPTIONAL:
+                raise UsageError(f"{_where(path, text, table)}: key {k} missing (no default: it is part of the "
+                                 "experiment)")
+    extra = sorted(set(raw) - set(TASK_KEYS) - {"can"})
+    if extra:
+        raise UsageError(f"{_where(path, text, extra[0])}: unknown table; allowed: "
+                         f"{', '.join(f'[{t}]' for t in TASK_KEYS)}")
+    _check_numbers(path, text, raw)
+    return raw, text
+
+
+def _num(path: Path, text: str, table: str, key: str, value: Any, *, integer: bool = False,
+         lo: float | None = None, hi: float | None = None, lo_open: bool = False) -> None:
+    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok_type:
+        kind = "an integer" if integer else "a number"
+        raise UsageError(f"{_where(path, text, table, key)} = {value!r}: must be {kind}")
+    v = float(value)
+    bad = not math.isfinite(v) or (lo is not None and (v <= lo if lo_open else v < lo)) or (hi is not None and v > hi)
+    if bad:
+        rng = f"{'(' if lo_open else '['}{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
+        raise UsageError(f"{_where(path, text, table, key)} = {value!r}: must be finite and in {rng}")
+
+
+def _check_numbers(path: Path, text: str, raw: dict) -> None:
+    from learner import algos
+
+    t = raw["train"]
+    if t["algo"] not in algos.ALGORITHMS:
+        raise UsageError(f"{_where(path, text, 'train', 'algo')} = {t['algo']!r}: choose from "
+                         f"{', '.join(sorted(algos.ALGORITHMS))}")
+    n = lambda k, **kw: _num(path, text, "train", k, t[k], **kw)  # noqa: E731
+    n("gamma")
+    n("iterations", integer=True, lo=1, hi=MAX_ITERATIONS)
+    n("rollouts", integer=True, lo=MIN_ROLLOUTS.get(t["algo"], MIN_ROLLOUTS_DEFAULT), hi=MAX_ROLLOUTS)
+    n("workers", integer=True, lo=1, hi=max_workers())
+    n("eval_rollouts", integer=True, lo=0, hi=MAX_EVAL)
+    n("eval_initial", integer=True, lo=0, hi=MAX_EVAL)
+    n("seed", integer=True, lo=0, hi=2**63 - 1)
+    n("reject_penalty", lo=0, lo_open=True)
+    n("rate_hz", lo=50, hi=2000)
+    for k in ("heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s"):
+        n(k, lo=0, lo_open=True, hi=3600)
+    n("max_attempts", integer=True, lo=1, hi=100)
+    n("depth", integer=True, lo=1, hi=3)
+    if "realtime" in t and not isinstance(t["realtime"], bool):
+        raise UsageError(f"{_where(path, text, 'train', 'realtime')} = {t['realtime']!r}: must be true or false")
+    p = raw["policy"]
+    for k in ("std_weights", "std_t_hit"):
+        _num(path, text, "policy", k, p[k], lo=0, lo_open=True)
+    for v in (p["std_q_hit"] if isinstance(p["std_q_hit"], list) else [p["std_q_hit"]]):
+        _num(path, text, "policy", "std_q_hit", v, lo=0, lo_open=True)
+    _num(path, text, "dmp", "n_basis", raw["dmp"]["n_basis"], integer=True, lo=1, hi=50)
+
+
+@dataclass
+class TrainSettings:
+    """What defines an experiment (stored in the run's meta "settings")."""
+
+    algo: str
+    gamma: float
+    iterations: int
+    rollouts: int
+    workers: int
+    eval_rollouts: int
+    eval_initial: int
+    seed: int
+    algo_params: dict
+    reject_penalty: float
+
+    @classmethod
+    def resolve(cls, args: argparse.Namespace, table: dict) -> "TrainSettings":
+        """Flags where given, else the (already checked) [train] table."""
+        def pick(name: str) -> Any:
+            v = getattr(args, name, None)
+            return table[name] if v is None else v
+
+        algo = str(pick("algo"))
+        return cls(
+            algo=algo,
+            gamma=float(pick("gamma")),
+            iterations=int(pick("iterations")),
+            rollouts=int(pick("rollouts")),
+            workers=int(pick("workers")),
+            eval_rollouts=int(pick("eval_rollouts")),
+            eval_initial=int(pick("eval_initial")),
+            seed=int(pick("seed")),
+            algo_params=dict(table.get(algo, {})),
+            reject_penalty=float(table["reject_penalty"]),
+        )
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def check_flags(args: argparse.Namespace) -> None:
+    """Flag values that are wrong whatever the config says."""
+    def bad(flag: str, value: Any, allowed: str) -> UsageError:
+        return UsageError(f"--{flag} {value}: {allowed}")
+
+    if args.gamma is not None and not math.isfinite(args.gamma):
+        raise bad("gamma", args.gamma, "must be a finite number (> 0 risk-averse, < 0 risk-seeking)")
+    if args.iterations is not None and not 1 <= args.iterations <= MAX_ITERATIONS:
+        raise bad("iterations", args.iterations, f"must be in 1..{MAX_ITERATIONS}")
+    if args.rollouts is not None:
+        algo = args.algo
+        lo = MIN_ROLLOUTS.get(algo, MIN_ROLLOUTS_DEFAULT) if algo else MIN_ROLLOUTS_DEFAULT
+        if not lo <= args.rollouts <= MAX_ROLLOUTS:
+            who = f"{algo} needs" if algo in MIN_ROLLOUTS else "an update needs"
+            raise bad("rollouts", args.rollouts, f"must be in {lo}..{MAX_ROLLOUTS} ({who} at least {lo} per iteration)")
+    for flag in ("eval_rollouts", "eval_initial"):
+        v = getattr(args, flag)
+        if v is not None and not 0 <= v <= MAX_EVAL:
+            raise bad(flag.replace("_", "-"), v, f"must be in 0..{MAX_EVAL} (0: no evaluation)")
+    if args.seed is not None and not 0 <= args.seed <= 2**63 - 1:
+        raise bad("seed", args.seed, "must be an integer in 0..2^63-1")
+    if args.workers is not None:
+        hi = MAX_ATTACH if args.attach else max_workers()
+        why = "controllers to attach to" if args.attach else f"4 per core on this machine's {os.cpu_count()} cores"
+        if not 1 <= args.workers <= hi:
+            raise bad("workers", args.workers, f"must be in 1..{hi} ({why})")
+    if not args.out or not str(args.out).strip():
+        raise UsageError("--out '': give a run directory")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise bad("out", out, "exists and is not a directory")
+
+
+def check_settings(s: TrainSettings, where: str) -> None:
+    """The resolved settings (flags over [train]): the combination must work."""
+    lo = MIN_ROLLOUTS.get(s.algo, MIN_ROLLOUTS_DEFAULT)
+    if s.rollouts < lo:
+        raise UsageError(f"rollouts {s.rollouts} ({where}): {s.algo} needs at least {lo} rollouts per iteration")
+
+
+# ---- resume --------------------------------------------------------------------------------
+# A resumed run is the same experiment: these settings (flags or config) cannot change.
+RESUME_FIXED = ("algo", "gamma", "rollouts", "eval_rollouts", "eval_initial", "seed", "algo_params", "reject_penalty")
+# These may: the number of controllers and how they are found change nothing in the results;
+# --iterations may grow (the run is extended; the earlier final evaluation stays stored).
+RESUME_FREE = ("workers", "attach", "rt_ctrl", "quiet", "verbose", "iterations")
+
+
+def check_resume(stored: dict, args: argparse.Namespace, done_iterations: int) -> dict:
+    """The settings to continue with: the stored ones, with the allowed flags applied;
+    UsageError naming the flag, the stored and the new value for anything else."""
+    s = dict(stored)
+    for name in RESUME_FIXED:
+        v = getattr(args, name, None)
+        if v is not None and v != stored.get(name):
+            raise UsageError(f"--{name.replace('_', '-')} {v}: the run in --out was made with {stored.get(name)!r}; "
+                             "--resume continues the same experiment (start a new --out to change it)")
+    if args.iterations is not None:
+        if args.iterations < max(done_iterations, 1):
+            raise UsageError(f"--iterations {args.iterations}: the run in --out has {done_iterations} iterations done "
+                             f"(stored --iterations {stored['iterations']}); --resume can keep or extend it, not cut it")
+        s["iterations"] = int(args.iterations)
+    if args.workers is not None:
+        s["workers"] = int(args.workers)
+    return s
