@@ -1,0 +1,191 @@
+"""The worker pool's LCM handlers against hostile bytes and forged results (in-process
+LCM, memq://): nothing raises out of a handler, every dropped message is counted by
+reason, and only a result from the controller and attempt a sample was sent with counts."""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+
+import numpy as np
+import pytest
+import wamlcm
+
+from learner.wam import wire
+from learner.wam.task import Strike
+from learner.wam.workers import Job, WorkerPool
+
+R = wamlcm.rollout_result_t
+S = wamlcm.controller_status_t
+
+
+def result(**kw: object) -> R:
+    m = R()
+    m.utime, m.session, m.iteration, m.sample_index, m.sample_id, m.attempt = 1, "sess", 0, 0, 0, 0
+    m.controller_id, m.status, m.reason = "ctl-0", R.STATUS_OK, ""
+    m.hit, m.cleared_net, m.landed_in, m.returned = True, True, True, True
+    m.landing_x, m.landing_y, m.net_clearance, m.min_racket_distance, m.reward = 3.0, 0.5, 0.4, 0.0, 1.0
+    m.safety_events, m.max_tracking_error, m.sim_time, m.wall_time = 0, 0.01, 2.0, 0.1
+    for k, v in kw.items():
+        setattr(m, k, v)
+    return m
+
+
+def status(**kw: object) -> S:
+    m = S()
+    m.utime, m.controller_id, m.backend, m.mode, m.busy, m.current_sample_id = 1, "ctl-0", "sim", S.MODE_HOLD, False, -1
+    m.fault_reason, m.cycles, m.overruns, m.rate_hz = "", 10, 0, 500.0
+    m.compute_median_us = m.compute_p99_us = m.wake_latency_median_us = m.wake_latency_p99_us = 1.0
+    m.wake_latency_max_us, m.rollouts_done, m.samples_rejected = 1.0, 0, 0
+    for k, v in kw.items():
+        setattr(m, k, v)
+    return m
+
+
+def _huge_string_length(data: bytes) -> bytes:
+    # rollout_result_t: fingerprint (8), utime (8), then the session string's length (4).
+    return data[:16] + struct.pack(">I", 0xFFFFFFF0) + data[20:]
+
+
+GOOD = result().encode()
+MALFORMED = {
+    "truncated 18 bytes": GOOD[:18],
+    "truncated by one": GOOD[:-1],
+    "empty": b"",
+    "wrong fingerprint": b"\x00" * 8 + GOOD[8:],
+    "huge string length": _huge_string_length(GOOD),
+    "random": bytes(np.random.default_rng(0).integers(0, 256, 300, dtype=np.uint8)),
+}
+INVALID = {
+    "NaN reward": result(reward=math.nan),
+    "NaN landing": result(landing_x=math.nan),
+    "infinite reward": result(reward=math.inf),
+    "overlong session": result(session="s" * 200),
+    "overlong reason": result(reason="r" * 5000),
+    "empty controller id": result(controller_id=""),
+    "status out of range": result(status=9),
+    "negative sample id": result(sample_id=-4),
+    "negative attempt": result(attempt=-1),
+    "NUL in controller id": result(controller_id="ctl\x00-0"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(MALFORMED))
+def test_malformed_result_bytes_raise_bad_message_only(name: str) -> None:
+    with pytest.raises(wire.BadMessage) as exc:
+        wire.decode_result(MALFORMED[name])
+    assert exc.value.kind == "malformed"
+
+
+@pytest.mark.parametrize("name", sorted(INVALID))
+def test_out_of_range_result_fields_are_invalid(name: str) -> None:
+    with pytest.raises(wire.BadMessage) as exc:
+        wire.decode_result(INVALID[name].encode())
+    assert exc.value.kind == "invalid"
+
+
+def test_legitimate_infinities_pass() -> None:
+    m = wire.decode_result(result(net_clearance=-math.inf, min_racket_distance=math.inf).encode())
+    assert m.net_clearance == -math.inf
+
+
+def test_status_checks() -> None:
+    assert wire.decode_status(status().encode()).controller_id == "ctl-0"
+    for bad in (status(mode=11), status(rate_hz=math.nan), status(controller_id="x" * 40), status(current_sample_id=-7)):
+        with pytest.raises(wire.BadMessage):
+            wire.decode_status(bad.encode())
+    with pytest.raises(wire.BadMessage):
+        wire.decode_status(status().encode()[:18])
+
+
+@pytest.fixture
+def pool():
+    p = WorkerPool("sess", lcm_url="memq://", heartbeat_timeout=5.0)
+    yield p
+    p.close()
+
+
+def test_handlers_never_raise_and_count_by_reason(pool: WorkerPool) -> None:
+    events: list[str] = []
+    pool.on_event = lambda kind, detail, sid, wid: events.append(kind)
+    for data in MALFORMED.values():
+        pool._handle_result("WAM_RESULT", data)
+        pool._handle_status("WAM_STATUS", data)
+    for m in INVALID.values():
+        pool._handle_result("WAM_RESULT", m.encode())
+    pool._handle_status("WAM_STATUS", status(mode=42).encode())
+    # Over the real LCM path too: lc.handle() must not see an exception.
+    pool.lc.publish("WAM_RESULT", GOOD[:18])
+    pool.lc.publish("WAM_STATUS", GOOD[:18])
+    pool.poll(0.5)
+    assert pool.counters["malformed"] == len(MALFORMED) + 1
+    assert pool.counters["invalid"] == len(INVALID)
+    assert pool.counters["status_malformed"] == len(MALFORMED) + 1
+    assert pool.counters["status_invalid"] == 1
+    assert pool.counters["accepted"] == 0 and not pool.seen
+    assert events.count("dropped_malformed") == len(MALFORMED) + 1
+
+
+def _strike() -> Strike:
+    return Strike(np.zeros(7), np.full(7, 0.1), np.zeros(7), 0.5, 0.8, np.zeros((7, 5)))
+
+
+def test_only_results_from_the_controller_and_attempt_sent_count(pool: WorkerPool) -> None:
+    """A fake controller answers on memq; before it, a forger answers every sample with an
+    OK result from "evil", another with the right controller but a wrong attempt, and a
+    replay of an accepted result comes after: only the real results are accepted."""
+    sent: list[object] = []
+    pool.lc.subscribe("WAM_SAMPLE_ctl-0", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
+    pool.lc.publish("WAM_STATUS", status().encode())
+    assert pool.attach(1, wait_s=2.0) == ["ctl-0"]
+    real_reward = {i: -0.5 - i for i in range(6)}
+    answered: set[int] = set()
+    accepted: dict[int, object] = {}
+
+    def controller_tick() -> None:
+        pool.lc.publish("WAM_STATUS", status().encode())
+        for s in sent:
+            if s.sample_id in answered:
+                continue
+            answered.add(s.sample_id)
+            ids = dict(session=s.session, iteration=s.iteration, sample_index=s.sample_index, sample_id=s.sample_id)
+            pool.lc.publish("WAM_RESULT", result(controller_id="evil", attempt=s.attempt, reward=1.0, **ids).encode())
+            pool.lc.publish("WAM_RESULT", result(attempt=s.attempt + 7, reward=1.0, **ids).encode())
+            pool.lc.publish("WAM_RESULT", result(attempt=s.attempt, reward=real_reward[s.sample_id], returned=False,
+                                                 **ids).encode())
+            pool.lc.publish("WAM_RESULT", result(attempt=s.attempt, reward=1.0, **ids).encode())  # replayed copy
+
+    jobs = [Job(i, 0, i, 100 + i, _strike()) for i in range(6)]
+    t0 = time.monotonic()
+    pool.run(jobs, lambda j, m: accepted.__setitem__(j.sample_id, m), controller_tick)
+    assert time.monotonic() - t0 < 10
+    pool.poll(0.2)
+    assert sorted(accepted) == list(range(6))
+    assert all(m.controller_id == "ctl-0" and m.reward == real_reward[i] for i, m in accepted.items())
+    assert pool.counters["accepted"] == 6
+    assert pool.counters["wrong_controller"] == 6
+    assert pool.counters["wrong_attempt"] == 6
+    assert pool.counters["duplicate"] == 6
+    # a result for a sample this session never sent, and another session's
+    pool._handle_result("WAM_RESULT", result(sample_id=999).encode())
+    pool._handle_result("WAM_RESULT", result(session="other").encode())
+    assert pool.counters["unknown"] == 1 and pool.counters["foreign"] == 1
+
+
+def test_attempt_numbers_continue_from_the_store(pool: WorkerPool) -> None:
+    """A resumed sample is sent with the next attempt number, never one already used."""
+    sent: list[object] = []
+    pool.lc.subscribe("WAM_SAMPLE_ctl-0", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
+    pool.lc.publish("WAM_STATUS", status().encode())
+    pool.attach(1, wait_s=2.0)
+    got: list[object] = []
+
+    def tick() -> None:
+        pool.lc.publish("WAM_STATUS", status().encode())
+        for s in sent:
+            if s.attempt == 3 and not got:
+                pool.lc.publish("WAM_RESULT", result(session=s.session, sample_id=s.sample_id, attempt=s.attempt).encode())
+
+    pool.run([Job(5, 0, 0, 1, _strike(), attempt=2)], lambda j, m: got.append(m), tick)
+    assert [s.attempt for s in sent] == [3] and got[0].attempt == 3
