@@ -242,7 +242,8 @@ def _store_message(exc: BaseException, db_path: Path) -> str:
     if code == errno.ENOSPC or "full" in text.lower():
         return (f"disk full writing {db_path} ({text}); the store keeps every completed rollout: free space and "
                 f"resume with: {_resume_hint(db_path.parent)}")
-    if code in (errno.EROFS, errno.EACCES, errno.EPERM) or "readonly" in text.lower() or "read-only" in text.lower():
+    unwritable = not os.access(db_path.parent, os.W_OK) or (db_path.exists() and not os.access(db_path, os.W_OK))
+    if code in (errno.EROFS, errno.EACCES, errno.EPERM) or unwritable or "readonly" in text.lower():
         return f"run store {db_path} cannot be written ({text}): make it writable or choose another --out"
     return f"run store {db_path}: {type(exc).__name__}: {text}"
 
