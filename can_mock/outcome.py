@@ -18,6 +18,10 @@ Protocol:
   from the arm_state_t messages seen during playback.
 - If the controller reports MODE_FAULT during the rollout, nothing is
   published (the controller reports the fault itself).
+- Every LCM message is decoded with `decode_checked`: a message that does not
+  decode (truncated, wrong fingerprint, huge string length) or holds an
+  out-of-range field (NaN, overlong string, unknown mode) is dropped and counted
+  in ``dropped`` by channel kind; nothing a packet holds can stop the loop.
 
 Limitation: the PLAYBACK transition is learned from LCM, so the serve starts
 one status/state message later than playback did (tens of ms); in the sim
@@ -27,9 +31,11 @@ shuttle, but a strike tuned in sim can miss here.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 import tomllib
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import lcm
@@ -38,6 +44,54 @@ from .arm import MockArm
 
 PLAYBACK = 3
 FAULT = 4
+MODES = range(5)
+SESSION_MAX = 63       # rt_ctrl's session buffer (64 with its NUL)
+CONTROLLER_ID_MAX = 32
+REASON_MAX = 511
+MAX_WEIGHTS = 7 * 50
+SAMPLES_KEPT = 1024    # samples remembered for their ids and seeds (a flood must not grow this)
+
+
+class Dropped(ValueError):
+    """A message the stand-in cannot use."""
+
+
+def _finite(name: str, values) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise Dropped(f"{name} holds a non-finite value")
+
+
+def _string(name: str, v: str, limit: int) -> None:
+    if len(v) > limit or "\x00" in v:
+        raise Dropped(f"{name} longer than {limit} or holds a NUL")
+
+
+def decode_checked(cls, data: bytes):
+    """Decode one LCM message of type `cls` and check its fields; Dropped otherwise."""
+    try:
+        m = cls.decode(data)
+    except Exception as exc:  # struct.error, ValueError (fingerprint), anything the decoder raises
+        raise Dropped(f"malformed: {type(exc).__name__}") from None
+    name = cls.__name__
+    if name == "policy_sample_t":
+        _string("session", m.session, SESSION_MAX)
+        if m.sample_id < 0 or m.attempt < 0 or m.iteration < 0 or m.sample_index < 0:
+            raise Dropped("negative id")
+        if not 0 <= m.n_weights <= MAX_WEIGHTS or len(m.weights) != m.n_weights:
+            raise Dropped("n_weights out of range")
+        _finite("sample", [*m.q_start, *m.q_hit, *m.qd_hit, m.t_hit, m.t_end, *m.weights])
+    elif name == "controller_status_t":
+        _string("controller_id", m.controller_id, CONTROLLER_ID_MAX)
+        _string("fault_reason", m.fault_reason, REASON_MAX)
+        if m.mode not in MODES or m.current_sample_id < -1:
+            raise Dropped("mode or current_sample_id out of range")
+    elif name == "arm_state_t":
+        _string("controller_id", m.controller_id, CONTROLLER_ID_MAX)
+        if m.mode not in MODES:
+            raise Dropped("mode out of range")
+        _finite("state", [*m.q, *m.q_des])
+    return m
 
 
 @dataclass
@@ -60,7 +114,8 @@ class OutcomeStandIn:
             task = tomllib.load(f)
         self.max_time = float(task.get("rollout", {}).get("max_time", 5.0))
         self.lc = lcm.LCM(lcm_url) if lcm_url else lcm.LCM()
-        self.samples: dict[int, object] = {}
+        self.samples: "OrderedDict[int, object]" = OrderedDict()
+        self.dropped = {"sample": 0, "status": 0, "state": 0}
         self.served: set[int] = set()
         self.pending: _Rollout | None = None
         self.active: _Rollout | None = None
@@ -85,10 +140,24 @@ class OutcomeStandIn:
             self.lc.handle_timeout(100)
 
     # -- LCM side -------------------------------------------------------------------
+    def _decode(self, kind: str, cls, data: bytes):
+        try:
+            return decode_checked(cls, data)
+        except Dropped as exc:
+            self.dropped[kind] += 1
+            if self.dropped[kind] <= 100:  # a flood is counted, not logged line by line
+                self.log(f"outcome: dropped a {kind} message ({len(data)} bytes): {exc}")
+            return None
+
     def _on_sample(self, _ch: str, data: bytes) -> None:
-        s = self.wamlcm.policy_sample_t.decode(data)
+        s = self._decode("sample", self.wamlcm.policy_sample_t, data)
+        if s is None:
+            return
         with self._lock:
             self.samples[s.sample_id] = s
+            self.samples.move_to_end(s.sample_id)
+            while len(self.samples) > SAMPLES_KEPT:
+                self.samples.popitem(last=False)
 
     def _playback(self, sample_id: int) -> None:
         with self._lock:
@@ -99,8 +168,8 @@ class OutcomeStandIn:
         self.log(f"outcome: serve for sample {sample_id}")
 
     def _on_status(self, _ch: str, data: bytes) -> None:
-        m = self.wamlcm.controller_status_t.decode(data)
-        if m.controller_id != self.cid:
+        m = self._decode("status", self.wamlcm.controller_status_t, data)
+        if m is None or m.controller_id != self.cid:
             return
         if m.mode == PLAYBACK:
             self._playback(m.current_sample_id)
@@ -111,7 +180,9 @@ class OutcomeStandIn:
                 self.active = self.pending = None
 
     def _on_state(self, _ch: str, data: bytes) -> None:
-        m = self.wamlcm.arm_state_t.decode(data)
+        m = self._decode("state", self.wamlcm.arm_state_t, data)
+        if m is None:
+            return
         with self._lock:
             r = self.active or self.pending
             if m.mode == PLAYBACK and r is not None:

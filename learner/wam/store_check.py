@@ -8,7 +8,8 @@ What is checked (each failure is a defect; the command exits 1 if there is any):
 - every sample of a finished batch has exactly one result (results are keyed by sample
   id, so two are impossible; a result whose kind/iteration/index disagree with its
   sample, or without a sample, is a defect); stored status codes are final ones;
-- every noise seed is the one the run seed and the sample id give;
+- every noise seed is the one the run seed and the sample's place give (its kind,
+  iteration and index; the sample id in stores before noise_seeds = "position");
 - iterations 0..N-1 each have their statistics and policies 0..N exist; the statistics
   recomputed from the stored results equal the stored ones;
 - replay: each stored update policy(i) + batch i -> policy(i+1) is recomputed with the
@@ -71,7 +72,7 @@ def replay_updates(store: RunStore, settings: dict, updater: object | None = Non
 
 def check_store(store: RunStore, replay: bool = True, info: dict | None = None) -> list[str]:
     """Defects of the store (empty: none). `info` (if given) receives the figures."""
-    from learner.wam.train import noise_seed
+    from learner.wam.train import sample_seed
 
     info = {} if info is None else info
     defects: list[str] = []
@@ -135,7 +136,9 @@ def check_store(store: RunStore, replay: bool = True, info: dict | None = None) 
     if bad_status:
         defects.append(f"{bad_status} results with a status that is not final (OK, REJECTED, FAULT)")
     seed = int(settings["seed"])
-    wrong_seed = [sid for sid, ns in db.execute("SELECT sample_id, noise_seed FROM samples") if ns != noise_seed(seed, sid)]
+    rule = store.get_meta("noise_seeds", "sample_id")
+    wrong_seed = [sid for sid, ns, k, i, j in db.execute("SELECT sample_id, noise_seed, kind, iteration, sample_index "
+                                                         "FROM samples") if ns != sample_seed(rule, seed, sid, k, i, j)]
     if wrong_seed:
         defects.append(f"{len(wrong_seed)} samples whose noise seed is not the run's (first: sample {wrong_seed[0]})")
     # Iterations and policies.

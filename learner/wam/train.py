@@ -96,6 +96,22 @@ def noise_seed(seed: int, sample_id: int) -> int:
     return int(np.random.SeedSequence([seed, sample_id]).generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
 
+_KIND_CODE = {"train": 0, "eval_demo": 1, "eval_final": 2}
+
+
+def serve_seed(seed: int, kind: str, iteration: int, index: int) -> int:
+    """Serve-noise seed of a sample by its place in the run (runs since store schema 2,
+    meta noise_seeds = "position"): a resumed or extended run gives each batch the serves
+    an uninterrupted run would, and evaluation serves never repeat training ones."""
+    ss = np.random.SeedSequence([seed, 1 + _KIND_CODE[kind], iteration, index])
+    return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+
+
+def sample_seed(rule: str, seed: int, sample_id: int, kind: str, iteration: int, index: int) -> int:
+    """The noise seed under a store's rule: "position" (serve_seed) or "sample_id" (noise_seed, older runs)."""
+    return serve_seed(seed, kind, iteration, index) if rule == "position" else noise_seed(seed, sample_id)
+
+
 def strike_dict(s: Strike) -> dict:
     return {"q_start": s.q_start, "q_hit": s.q_hit, "qd_hit": s.qd_hit, "t_hit": s.t_hit, "t_end": s.t_end,
             "weights": s.weights}
@@ -118,11 +134,12 @@ class Runner:
         self.pool, self.store, self.tmap, self.seed = pool, store, tmap, seed
         self.progress = progress
         self.next_id = store.max_sample_id() + 1
+        self.seed_rule = store.get_meta("noise_seeds", "sample_id")
 
-    def _new(self, i: int, th: np.ndarray) -> tuple[int, int, int, np.ndarray, dict]:
+    def _new(self, kind: str, iteration: int, i: int, th: np.ndarray) -> tuple[int, int, int, np.ndarray, dict]:
         sid = self.next_id
         self.next_id += 1
-        return sid, i, noise_seed(self.seed, sid), th, strike_dict(self.tmap.strike(th))
+        return sid, i, sample_seed(self.seed_rule, self.seed, sid, kind, iteration, i), th, strike_dict(self.tmap.strike(th))
 
     def run(self, kind: str, iteration: int, thetas: np.ndarray | None = None) -> list[dict]:
         """Run (or finish) the batch `kind`/`iteration`; returns one result row per sample, in order.
@@ -132,12 +149,12 @@ class Runner:
         existing = self.store.samples(kind, iteration)
         if not existing:
             assert thetas is not None
-            self.store.add_batch(kind, iteration, [self._new(i, th) for i, th in enumerate(thetas)])
+            self.store.add_batch(kind, iteration, [self._new(kind, iteration, i, th) for i, th in enumerate(thetas)])
             existing = self.store.samples(kind, iteration)
         elif thetas is not None and (len(existing) < len(thetas) or self.store.batch_size(kind, iteration) is None):
             have = {r["sample_index"] for r in existing}
             self.store.top_up_batch(kind, iteration, len(thetas),
-                                    [self._new(i, th) for i, th in enumerate(thetas) if i not in have])
+                                    [self._new(kind, iteration, i, th) for i, th in enumerate(thetas) if i not in have])
             existing = self.store.samples(kind, iteration)
         jobs = [
             Job(r["sample_id"], iteration, r["sample_index"], r["noise_seed"], self.tmap.strike(r["theta"]), kind,
@@ -249,11 +266,16 @@ def _store_message(exc: BaseException, db_path: Path) -> str:
 
 
 def _has_run(db_path: Path) -> bool:
-    """True if the store holds a run (a session); an empty or unreadable file counts as one
-    only when unreadable (nothing is overwritten by mistake)."""
+    """True if the store holds a run (a session). A store killed before it held anything
+    is not a run (a read-write open rolls back its hot journal); one that cannot be read
+    counts as a run, so that nothing is overwritten by mistake."""
     try:
-        with RunStore(db_path, readonly=True) as st:
-            return st.get_meta("session") is not None
+        con = sqlite3.connect(db_path, timeout=10.0)
+        try:
+            has_meta = con.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'meta'").fetchone()
+            return bool(has_meta) and con.execute("SELECT 1 FROM meta WHERE key = 'session'").fetchone() is not None
+        finally:
+            con.close()
     except sqlite3.Error:
         return True
 
@@ -353,11 +375,20 @@ def _prepare_store(args: argparse.Namespace, store: RunStore, out: Path, given: 
         raise UsageError(f"robot {given['robot']} / tool {given['tool']}: missing or bad entry {exc}") from None
     if not args.attach:
         _check_robot_tool(Path(args.rt_ctrl), paths["robot"], paths["tool"])
-    try:
-        demo = design_demo(task)
-    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-        raise UsageError(f"{given['task']}: [demo] cannot design the demonstration: {exc}") from None
-    tmap = ThetaMap(demo.strike, task.dmp.n_basis)
+    stored_demo = store.get_meta("demo_strike") if session is not None else None
+    if stored_demo is not None:
+        # Resume: the demonstration designed when the run began (the design takes seconds).
+        demo = None
+        demo_strike = Strike(*(np.asarray(stored_demo[k], float) for k in ("q_start", "q_hit", "qd_hit")),
+                             float(stored_demo["t_hit"]), float(stored_demo["t_end"]),
+                             np.asarray(stored_demo["weights"], float))
+    else:
+        try:
+            demo = design_demo(task)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            raise UsageError(f"{given['task']}: [demo] cannot design the demonstration: {exc}") from None
+        demo_strike = demo.strike
+    tmap = ThetaMap(demo_strike, task.dmp.n_basis)
     pol = task.table("policy")
     try:
         updater = make_updater(settings)
@@ -370,16 +401,21 @@ def _prepare_store(args: argparse.Namespace, store: RunStore, out: Path, given: 
                 session = f"{time.strftime('%Y%m%d%H%M%S')}-{os.getpid()}"
                 store.set_meta("session", session)
                 store.set_meta("settings", settings)
+                store.set_meta("noise_seeds", "position")
                 store.set_meta("args", argv)
                 store.set_meta("config_files", {str(given[n]): texts[n] for n in ("task", "robot", "tool")})
                 store.set_meta("config_texts", texts)
                 store.set_meta("demo", demo.summary())
+                store.set_meta("demo_strike", strike_dict(demo.strike))
                 store.set_meta("theta_layout", {k: [v.start, v.stop] for k, v in tmap.slices.items()})
                 std0 = tmap.std(float(pol["std_weights"]), pol["std_q_hit"], float(pol["std_t_hit"]))
                 p0 = GaussianPolicy(tmap.theta0(), std=std0)
                 store.add_policy(0, p0.mean, p0.cov, p0.diagonal)
-            elif settings != store.get_meta("settings"):
-                store.set_meta("settings", settings)  # --iterations extended
+            else:
+                if settings != store.get_meta("settings"):
+                    store.set_meta("settings", settings)  # --iterations extended
+                if demo is not None:
+                    store.set_meta("demo_strike", strike_dict(demo.strike))
             sess_id = store.start_session(argv)
     except (sqlite3.Error, OSError) as exc:
         raise UsageError(_store_message(exc, db_path)) from None

@@ -278,18 +278,29 @@ class WorkerPool:
             return ""
         return w.log_path.read_bytes()[-n:].decode(errors="replace")
 
-    def _wait_ready(self, ids: list[str]) -> None:
+    def _wait_ready(self, ids: list[str]) -> list[str]:
         end = time.monotonic() + self.startup_timeout
+        ids = list(ids)
         while True:
             self.poll(0.05)
             waiting = [i for i in ids if self.workers[i].last_status is None]
             for i in waiting:
                 p = self.workers[i].proc
                 if p is not None and p.poll() is not None:
+                    if p.returncode < 0 and self.respawn and self.respawns < self.max_respawns:
+                        # Killed from outside during start-up (not a config error): replace it.
+                        self.workers[i].alive = False
+                        self.counters["dead"] += 1
+                        self._event("worker_dead", f"killed by signal {-p.returncode} before its first heartbeat", None, i)
+                        self.respawns += 1
+                        nid = f"{i.rsplit('-r', 1)[0]}-r{self.respawns}"
+                        self._spawn(nid)
+                        ids[ids.index(i)] = nid
+                        continue
                     raise PoolError(f"controller {i} exited with code {p.returncode} before its first heartbeat:\n"
                                     + self._log_tail(self.workers[i]))
             if not waiting:
-                return
+                return ids
             if time.monotonic() > end:
                 raise PoolError(f"no heartbeat on {STATUS_CHANNEL} from {waiting} within {self.startup_timeout:g} s "
                                 "(is LCM multicast routed? run inside scripts/netns_run.sh)")
@@ -303,8 +314,7 @@ class WorkerPool:
         ids = [f"{prefix}{i}" for i in range(k)]
         for i in ids:
             self._spawn(i)
-        self._wait_ready(ids)
-        return ids
+        return self._wait_ready(ids)
 
     def attach(self, k: int, wait_s: float | None = None) -> list[str]:
         """Use k controllers already running, found by heartbeat (a sim controller in fault
