@@ -52,7 +52,10 @@ def main() -> int:
     lc.subscribe("WAM_SAMPLE_.*", on_sample)
     print("ready", flush=True)
     while not stop:
-        lc.handle_timeout(100)
+        try:
+            lc.handle_timeout(100)
+        except OSError:  # EINTR when SIGTERM arrives
+            pass
     print(forged, flush=True)
     return 0
 

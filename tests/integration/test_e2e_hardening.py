@@ -170,7 +170,7 @@ def test_a_full_disk_stops_with_one_line_and_a_consistent_store(reference: Path,
     py = sys.executable
     argv = " ".join(train_argv(d / "run"))
     script = f"""
-mount -t tmpfs -o size=160k tmpfs {d} || exit 99
+mount -t tmpfs -o size=600k tmpfs {d} || exit 99
 {py} -m learner.cli {argv}; echo "rc=$?"
 {py} -m learner.cli check-store --json {d}/run > {tmp_path}/check1.json; echo "check=$?"
 mount -o remount,size=64m {d}
