@@ -3,6 +3,7 @@
 #   make run     set up, build, train the simulated WAM (runs/latest)
 #   make test    set up, build, run every test (C units, ASan/UBSan, pytest incl. LCM + vcan HIL)
 #   make bench   benchmark figures (bench/README.md)
+#   make soak    long fuzzing and kill -9 runs (figures printed)
 #   make         build only (build/rt_ctrl, build/libwamsim.so, LCM bindings)
 #
 # Variables: BUILD (output dir), SAN (sanitizer flags), OPT, CC, CXX, PYTHON.
@@ -138,6 +139,11 @@ test: setup build ctest asan-test vm-prep
 # ---- main job -------------------------------------------------------------------
 run: setup build
 	scripts/run_default.sh
+
+# Long runs (minutes): fuzzing for 10^6 inputs per target, the kill -9 soak.
+.PHONY: soak
+soak: setup build
+	scripts/soak_py.sh
 
 bench: setup build $(CBENCHES)
 	scripts/netns_run.sh bench/run.sh $(BUILD)

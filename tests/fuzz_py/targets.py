@@ -1,0 +1,218 @@
+"""Fuzz targets for every Python decoder that takes bytes from outside (atheris, libFuzzer).
+
+- ``result``: the learner's WAM_RESULT handler (WorkerPool._handle_result) with jobs in
+  flight, so decoded results reach the controller/attempt checks and acceptance;
+- ``status``: the learner's WAM_STATUS handler;
+- ``can_frame``: can_mock's frame parser (protocol decoders, parse_compact) and the
+  whole mock arm answering a sequence of frames (MockArm.handle + settle);
+- ``outcome_lcm``: can_mock's outcome stand-in decoding WAM_SAMPLE / WAM_STATUS /
+  WAM_STATE messages.
+
+A target may only raise AssertionError for a broken invariant; any other exception is a
+crash. `seeds(name)` gives valid inputs (the corpus seeds); `build(name)` returns the
+one-input function.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Callable
+
+ROOT = Path(__file__).resolve().parents[2]
+TARGETS = ("result", "status", "can_frame", "outcome_lcm")
+
+
+def _result(**kw: object) -> object:
+    import wamlcm
+
+    m = wamlcm.rollout_result_t()
+    m.utime, m.session, m.iteration, m.sample_index, m.sample_id, m.attempt = 1, "sess", 0, 0, 0, 0
+    m.controller_id, m.status, m.reason = "ctl-0", 0, ""
+    m.hit = m.cleared_net = m.landed_in = m.returned = True
+    m.landing_x, m.landing_y, m.net_clearance, m.min_racket_distance, m.reward = 3.0, 0.5, 0.4, 0.0, 1.0
+    m.safety_events, m.max_tracking_error, m.sim_time, m.wall_time = 0, 0.01, 2.0, 0.1
+    for k, v in kw.items():
+        setattr(m, k, v)
+    return m
+
+
+def _status(**kw: object) -> object:
+    import wamlcm
+
+    m = wamlcm.controller_status_t()
+    m.utime, m.controller_id, m.backend, m.mode, m.busy, m.current_sample_id = 1, "ctl-0", "sim", 1, False, -1
+    m.fault_reason, m.cycles, m.overruns, m.rate_hz = "", 10, 0, 500.0
+    m.compute_median_us = m.compute_p99_us = m.wake_latency_median_us = m.wake_latency_p99_us = 1.0
+    m.wake_latency_max_us, m.rollouts_done, m.samples_rejected = 1.0, 0, 0
+    for k, v in kw.items():
+        setattr(m, k, v)
+    return m
+
+
+def _sample(**kw: object) -> object:
+    import wamlcm
+
+    m = wamlcm.policy_sample_t()
+    m.utime, m.session, m.iteration, m.sample_index, m.sample_id, m.attempt, m.noise_seed = 1, "sess", 0, 0, 3, 0, 9
+    m.q_start, m.q_hit, m.qd_hit = [0.0] * 7, [0.1] * 7, [0.0] * 7
+    m.t_hit, m.t_end, m.n_basis, m.n_weights, m.weights = 0.5, 0.8, 5, 35, [0.0] * 35
+    for k, v in kw.items():
+        setattr(m, k, v)
+    return m
+
+
+def _state(**kw: object) -> object:
+    import wamlcm
+
+    m = wamlcm.arm_state_t()
+    m.utime, m.controller_id, m.t, m.mode = 1, "ctl-0", 0.5, 3
+    m.q = m.qd = m.q_des = m.tau_cmd = m.tau_meas = [0.0] * 7
+    for k, v in kw.items():
+        setattr(m, k, v)
+    return m
+
+
+def seeds(name: str) -> list[bytes]:
+    if name == "result":
+        return [_result().encode(), _result(sample_id=1, attempt=1, controller_id="ctl-1").encode(),
+                _result(status=3, reason="shutdown").encode(), _result(status=1, reason="queue: controller busy").encode(),
+                _result(net_clearance=-math.inf, min_racket_distance=math.inf).encode(), _result(session="x").encode()]
+    if name == "status":
+        return [_status().encode(), _status(mode=4, fault_reason="velocity limit").encode(),
+                _status(busy=True, current_sample_id=2).encode()]
+    if name == "can_frame":
+        # 2 bytes id (little-endian, bit 15: error frame), 1 byte length, data; frames back to back.
+        def f(can_id: int, data: bytes) -> bytes:
+            return can_id.to_bytes(2, "little") + bytes([len(data)]) + data
+        from can_mock import protocol as pr
+
+        get_p = f(pr.group_id(0, pr.GRP_WAM), bytes([pr.P]))
+        wake = f(pr.node_id(0, 1), pr.encode_set(5, 2))
+        mode = f(pr.group_id(0, pr.GRP_WHOLE_BUS), pr.encode_set(pr.MODE, pr.MODE_TORQUE))
+        torq = f(pr.group_id(0, pr.GRP_LOWER_WAM), pr.encode_torques([10, -10, 0, 5]))
+        torq2 = f(pr.group_id(0, pr.GRP_UPPER_WAM), pr.encode_torques([1, 2, 3]))
+        safety = f(pr.node_id(0, pr.SAFETY_ID), pr.encode_get(pr.S_PEN))
+        return [get_p, wake + mode, get_p + torq + torq2, safety, f(0x400, bytes([pr.VERS]))]
+    if name == "outcome_lcm":
+        return [b"\x00" + _sample().encode(), b"\x01" + _status(mode=3, current_sample_id=3).encode(),
+                b"\x02" + _state().encode(), b"\x01" + _status(mode=4).encode()]
+    raise KeyError(name)
+
+
+def _result_target() -> Callable[[bytes], None]:
+    from learner.wam.task import Strike
+    from learner.wam.workers import Job, WorkerPool, _Worker
+    import numpy as np
+
+    pool = WorkerPool("sess", lcm_url="memq://")
+    strike = Strike(np.zeros(7), np.zeros(7), np.zeros(7), 0.5, 0.8, np.zeros((7, 5)))
+    accepted: list[int] = []
+    for cid in ("ctl-0", "ctl-1"):
+        pool.workers[cid] = _Worker(cid, None, None, last_status=time.monotonic())
+
+    def reset() -> None:
+        pool._jobs = {i: Job(i, 0, i, i, strike, attempt=1) for i in range(3)}
+        pool._done = set()
+        pool._pending.clear()
+        pool._sends = {0: {0: "ctl-0"}, 1: {0: "ctl-0", 1: "ctl-1"}, 2: {0: "ctl-1"}}
+        pool.workers["ctl-0"].inflight = {0: (0, time.monotonic()), 1: (0, time.monotonic())}
+        pool.workers["ctl-1"].inflight = {1: (1, time.monotonic()), 2: (0, time.monotonic())}
+        pool._on_result = lambda job, msg: accepted.append(job.sample_id)
+
+    def one(data: bytes) -> None:
+        reset()
+        before = sum(pool.counters.values())
+        pool._handle_result("WAM_RESULT", data)
+        # Exactly one outcome per message: accepted, requeued (busy/aborted) or dropped by a reason.
+        assert sum(pool.counters.values()) - before <= 1
+        assert len(accepted) <= 1 or accepted[-1] in (0, 1, 2)
+        accepted.clear()
+
+    return one
+
+
+def _status_target() -> Callable[[bytes], None]:
+    from learner.wam.workers import WorkerPool
+
+    pool = WorkerPool("sess", lcm_url="memq://")
+
+    def one(data: bytes) -> None:
+        pool._handle_status("WAM_STATUS", data)
+        assert len(pool.seen) <= 4096
+        for cid, (_, m) in pool.seen.items():
+            assert isinstance(cid, str) and len(cid) <= 32 and 0 <= m.mode <= 4
+
+    return one
+
+
+def _frames(data: bytes):
+    from can_mock import protocol as pr
+
+    i = 0
+    while i + 3 <= len(data):
+        raw_id = int.from_bytes(data[i:i + 2], "little")
+        n = data[i + 2] % 9
+        payload = data[i + 3:i + 3 + n]
+        i += 3 + n
+        can_id = (pr.CAN_ERR_FLAG | (raw_id & 0x1FF)) if raw_id & 0x8000 else raw_id & 0x7FF
+        yield pr.Frame(can_id, bytes(payload))
+
+
+def _can_target() -> Callable[[bytes], None]:
+    from can_mock import protocol as pr
+    from can_mock.arm import MockArm
+    from can_mock.physics import StaticPlant
+    from can_mock.robot import RobotConfig
+
+    robot = RobotConfig.load(str(ROOT / "config/wam7.toml"))
+    state = {"arm": None, "n": 0, "t": 0.0}
+
+    def one(data: bytes) -> None:
+        if state["arm"] is None or state["n"] % 500 == 0:  # a fresh arm now and then: state, not history
+            state["arm"] = MockArm(robot=robot, plant=StaticPlant((0.0, -1.2, 0.0, 2.0, 0.0, 0.4, 0.0), 0.002),
+                                   period=0.002, awake=False)
+        state["n"] += 1
+        arm = state["arm"]
+        for frame in _frames(data):
+            d = frame.data
+            pr.decode_set(d), pr.decode_get(d), pr.decode_position(d), pr.decode_torques(d), pr.split_id(frame.can_id)
+            if len(d) >= 4:
+                pr.decode_pen(int.from_bytes(d[:4], "little"))
+            state["t"] += 0.002
+            for out in arm.handle(frame, state["t"]) + arm.settle(state["t"]):
+                assert 0 <= len(out.data) <= 8, out
+            frame.compact()
+        try:
+            pr.parse_compact(data.decode("latin-1"))
+        except ValueError:
+            pass
+
+    return one
+
+
+def _outcome_target() -> Callable[[bytes], None]:
+    from can_mock.arm import MockArm
+    from can_mock.outcome import OutcomeStandIn
+    from can_mock.physics import StaticPlant
+    from can_mock.robot import RobotConfig
+
+    robot = RobotConfig.load(str(ROOT / "config/wam7.toml"))
+    arm = MockArm(robot=robot, plant=StaticPlant((0.0,) * 7, 0.002), period=0.002, awake=False)
+    o = OutcomeStandIn(arm, "ctl-0", str(ROOT / "config/tasks/wam_badminton.toml"), lcm_url="memq://")
+
+    def one(data: bytes) -> None:
+        if not data:
+            return
+        handler = (o._on_sample, o._on_status, o._on_state)[data[0] % 3]
+        handler("WAM_X", data[1:])
+        assert len(o.samples) <= 1024
+        o.pending = o.active = None
+
+    return one
+
+
+def build(name: str) -> Callable[[bytes], None]:
+    return {"result": _result_target, "status": _status_target, "can_frame": _can_target,
+            "outcome_lcm": _outcome_target}[name]()

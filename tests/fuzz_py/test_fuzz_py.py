@@ -1,0 +1,57 @@
+"""The Python decoders under fuzzing: kept crash inputs replayed, and a short atheris run
+per target (`make soak` runs them for 10^6 inputs each, scripts/soak_py.sh)."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.fuzz_py.targets import TARGETS, build, seeds
+
+ROOT = Path(__file__).resolve().parents[2]
+REGRESSIONS = Path(__file__).with_name("regressions")
+# Inputs per target in `make test`: the arm target runs the whole mock per input (slower).
+RUNS = {"result": 20_000, "status": 20_000, "outcome_lcm": 20_000, "can_frame": 10_000}
+
+
+@pytest.mark.parametrize("target", TARGETS)
+def test_kept_inputs_and_seeds_do_not_crash(target: str) -> None:
+    one = build(target)
+    kept = sorted((REGRESSIONS / target).glob("*"))
+    assert kept, f"no kept inputs for {target}"
+    for p in kept:
+        one(p.read_bytes())
+    for s in seeds(target):
+        one(s)
+
+
+def test_kept_inputs_crashed_the_unchecked_decoders() -> None:
+    """The kept truncated packets are the ones that stopped the learner and the mock."""
+    import struct
+
+    import wamlcm
+
+    for name, cls in (("result/truncated-18-bytes", wamlcm.rollout_result_t),
+                      ("status/truncated-18-bytes", wamlcm.controller_status_t)):
+        with pytest.raises(struct.error):
+            cls.decode((REGRESSIONS / name).read_bytes())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", TARGETS)
+def test_short_fuzz_run(target: str, tmp_path: Path) -> None:
+    n = RUNS[target]
+    r = subprocess.run([sys.executable, "-m", "tests.fuzz_py.run", target, f"-runs={n}", "-seed=1",
+                        f"-artifact_prefix={tmp_path}/", str(tmp_path / "corpus")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=900,
+                       env=dict(os.environ, LCM_DEFAULT_URL="memq://"))
+    crashes = list(tmp_path.glob("crash-*")) + list(tmp_path.glob("timeout-*"))
+    assert r.returncode == 0 and not crashes, (r.stderr[-4000:], crashes)
+    done = re.search(r"Done (\d+) runs in (\d+) second", r.stderr)
+    assert done and int(done.group(1)) == n, r.stderr[-2000:]
+    print(f"fuzz {target}: {done.group(1)} inputs in {done.group(2)} s, 0 crashes")
