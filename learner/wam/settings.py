@@ -268,10 +268,11 @@ def check_flags(args: argparse.Namespace) -> None:
 
 
 def check_settings(s: TrainSettings, where: str) -> None:
-    """The resolved settings (flags over [train]): the combination must work."""
+    """The resolved settings (flags over [train]): the combination must work. `where`
+    names the source of the rollouts ("--rollouts" or "file: [train] rollouts =")."""
     lo = MIN_ROLLOUTS.get(s.algo, MIN_ROLLOUTS_DEFAULT)
     if s.rollouts < lo:
-        raise UsageError(f"rollouts {s.rollouts} ({where}): {s.algo} needs at least {lo} rollouts per iteration")
+        raise UsageError(f"{where} {s.rollouts}: {s.algo} needs at least {lo} rollouts per iteration")
 
 
 # ---- resume --------------------------------------------------------------------------------

@@ -355,7 +355,7 @@ def _prepare_store(args: argparse.Namespace, store: RunStore, out: Path, given: 
         settings = check_resume(store.get_meta("settings"), args, done)
     else:
         s = TrainSettings.resolve(args, raw["train"])
-        check_settings(s, "--rollouts" if args.rollouts is not None else f"{given['task']}: [train] rollouts")
+        check_settings(s, "--rollouts" if args.rollouts is not None else f"{given['task']}: [train] rollouts =")
         settings = s.as_dict()
     # Workers and the learner read the run's own copies of the configs: a file edited
     # after the run started cannot reach a resumed run.

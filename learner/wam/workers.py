@@ -149,6 +149,7 @@ class WorkerPool:
         self.on_event = on_event
         self.workers: dict[str, _Worker] = {}
         self.seen: dict[str, tuple[float, object]] = {}  # every controller heard, for attach
+        self._seen_pruned = 0.0
         self.spec: WorkerSpec | None = None
         self.respawns = 0
         self.counters = {name: 0 for name in COUNTERS}
@@ -186,8 +187,11 @@ class WorkerPool:
             return
         now = time.monotonic()
         if msg.controller_id not in self.seen and len(self.seen) >= SEEN_MAX:
-            # A flood of made-up ids must not grow this without bound: forget the silent.
-            self.seen = {k: v for k, v in self.seen.items() if now - v[0] < self.heartbeat_timeout}
+            # A flood of made-up ids must not grow this without bound: forget the silent
+            # ones (at most twice per heartbeat timeout, so a flood costs O(1) per message).
+            if now - self._seen_pruned > 0.5 * self.heartbeat_timeout:
+                self._seen_pruned = now
+                self.seen = {k: v for k, v in self.seen.items() if now - v[0] < self.heartbeat_timeout}
             if len(self.seen) >= SEEN_MAX:
                 return
         self.seen[msg.controller_id] = (now, msg)

@@ -18,7 +18,15 @@ from pathlib import Path
 
 import atheris
 
-with atheris.instrument_imports():
+# The heavy libraries are imported first, uninstrumented (instrumenting scipy takes minutes);
+# only the project's modules and the generated LCM decoders get coverage feedback.
+import numpy  # noqa: E402,F401
+import scipy.linalg  # noqa: E402,F401
+import scipy.optimize  # noqa: E402,F401
+import can  # noqa: E402,F401
+import lcm  # noqa: E402,F401
+
+with atheris.instrument_imports(include=["wamlcm", "learner", "can_mock"]):
     import wamlcm  # noqa: F401  (the generated decoders)
     import learner.wam.wire  # noqa: F401
     import learner.wam.workers  # noqa: F401

@@ -139,10 +139,14 @@ def _status_target() -> Callable[[bytes], None]:
     pool = WorkerPool("sess", lcm_url="memq://")
 
     def one(data: bytes) -> None:
+        before = dict(pool.counters)
         pool._handle_status("WAM_STATUS", data)
         assert len(pool.seen) <= 4096
-        for cid, (_, m) in pool.seen.items():
-            assert isinstance(cid, str) and len(cid) <= 32 and 0 <= m.mode <= 4
+        if pool.counters == before:  # accepted: what it stored is in range
+            cid = next(reversed(pool.seen)) if pool.seen else None
+            if cid is not None:
+                m = pool.seen[cid][1]
+                assert isinstance(cid, str) and 1 <= len(cid) <= 32 and 0 <= m.mode <= 4
 
     return one
 
