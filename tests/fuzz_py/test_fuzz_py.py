@@ -15,8 +15,8 @@ from tests.fuzz_py.targets import TARGETS, build, seeds
 
 ROOT = Path(__file__).resolve().parents[2]
 REGRESSIONS = Path(__file__).with_name("regressions")
-# Inputs per target in `make test`: the arm target runs the whole mock per input (slower).
-RUNS = {"result": 20_000, "status": 20_000, "outcome_lcm": 20_000, "can_frame": 10_000}
+# Inputs per target in `make test`.
+RUNS = {"result": 20_000, "status": 20_000, "outcome_lcm": 20_000, "can_frame": 20_000}
 
 
 @pytest.mark.parametrize("target", TARGETS)
