@@ -51,7 +51,6 @@ With --resume only --workers, --attach, --rt-ctrl and a larger --iterations may 
 Run inside scripts/netns_run.sh (LCM multicast on loopback only).
 """
 
-_stats = stats  # the name the rest of this module (and older callers) use
 
 
 class _Stop(Exception):

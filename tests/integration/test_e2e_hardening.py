@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.soak_py.kill_soak import compare, snapshot, soak
+from tests.soak_py.kill_soak import compare, soak
 
 pytestmark = pytest.mark.e2e
 
