@@ -17,6 +17,9 @@ ROOT = Path(__file__).resolve().parents[2]
 REGRESSIONS = Path(__file__).with_name("regressions")
 # Inputs per target in `make test`.
 RUNS = {"result": 20_000, "status": 20_000, "outcome_lcm": 20_000, "can_frame": 20_000}
+# Longest input: 128 bytes is up to 11 CAN frames per input for the arm (a longer one only
+# repeats frames and slows the run), 4096 for the LCM messages (longer than any valid one).
+MAX_LEN = {"result": 4096, "status": 4096, "outcome_lcm": 4096, "can_frame": 128}
 
 
 @pytest.mark.parametrize("target", TARGETS)
@@ -46,7 +49,7 @@ def test_kept_inputs_crashed_the_unchecked_decoders() -> None:
 @pytest.mark.parametrize("target", TARGETS)
 def test_short_fuzz_run(target: str, tmp_path: Path) -> None:
     n = RUNS[target]
-    r = subprocess.run([sys.executable, "-m", "tests.fuzz_py.run", target, f"-runs={n}", "-seed=1",
+    r = subprocess.run([sys.executable, "-m", "tests.fuzz_py.run", target, f"-runs={n}", "-seed=1", f"-max_len={MAX_LEN[target]}",
                         f"-artifact_prefix={tmp_path}/", str(tmp_path / "corpus")],
                        cwd=ROOT, capture_output=True, text=True, timeout=900,
                        env=dict(os.environ, LCM_DEFAULT_URL="memq://"))
