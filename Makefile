@@ -3,7 +3,6 @@
 #   make run     set up, build, train the simulated WAM (runs/latest)
 #   make test    set up, build, run every test (C units, ASan/UBSan, pytest incl. LCM + vcan HIL)
 #   make bench   benchmark figures (bench/README.md)
-#   make soak    long fuzzing and kill -9 runs (figures printed)
 #   make         build only (build/rt_ctrl, build/libwamsim.so, LCM bindings)
 #
 # Variables: BUILD (output dir), SAN (sanitizer flags), OPT, CC, CXX, PYTHON.
@@ -140,9 +139,12 @@ test: setup build ctest asan-test vm-prep
 run: setup build
 	scripts/run_default.sh
 
-# Long runs (minutes): fuzzing for 10^6 inputs per target, the kill -9 soak.
-.PHONY: soak
-soak: setup build
+# The Python part of `make soak` (long runs, figures printed): fuzzing 10^6 inputs per
+# Python target, the kill -9 soak of learner train. `soak` only depends on it, so the
+# target can gather other parts with their own recipe.
+.PHONY: soak soak-py
+soak: soak-py
+soak-py: setup build
 	scripts/soak_py.sh
 
 bench: setup build $(CBENCHES)
