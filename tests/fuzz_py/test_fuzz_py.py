@@ -34,15 +34,22 @@ def test_kept_inputs_and_seeds_do_not_crash(target: str) -> None:
 
 
 def test_kept_inputs_crashed_the_unchecked_decoders() -> None:
-    """The kept truncated packets are the ones that stopped the learner and the mock."""
+    """The 18-byte packets (kept as regressions/*/truncated-18-bytes) are what stopped the
+    learner: the generated decoders raise struct.error on them, which the old handlers did
+    not catch. Built from the current types, so a new field does not make this vacuous."""
     import struct
 
     import wamlcm
 
-    for name, cls in (("result/truncated-18-bytes", wamlcm.rollout_result_t),
-                      ("status/truncated-18-bytes", wamlcm.controller_status_t)):
+    from learner.wam import wire
+    from tests.fuzz_py.targets import _result, _status
+
+    for cls, msg in ((wamlcm.rollout_result_t, _result()), (wamlcm.controller_status_t, _status())):
+        data = msg.encode()[:18]
         with pytest.raises(struct.error):
-            cls.decode((REGRESSIONS / name).read_bytes())
+            cls.decode(data)
+        with pytest.raises(wire.BadMessage):
+            (wire.decode_result if cls is wamlcm.rollout_result_t else wire.decode_status)(data)
 
 
 @pytest.mark.slow
