@@ -2,7 +2,7 @@
 
     python -m tests.fuzz_py.run TARGET [libFuzzer flags] [CORPUS_DIR ...]
 
-e.g. `python -m tests.fuzz_py.run result -runs=20000 /tmp/corpus`. The learner's and
+e.g. `python -m tests.fuzz_py.run result -runs=20000 runs/corpus`. The learner's and
 can_mock's modules (and the generated LCM decoders) are instrumented for coverage. The
 corpus directories are seeded with valid messages of the target first. A crash (any
 exception other than the decoders' own rejections) ends the run with a non-zero status
