@@ -198,6 +198,14 @@ soak: fuzz
 run: setup build
 	scripts/run_default.sh
 
+# The Python part of `make soak` (long runs, figures printed): fuzzing 10^6 inputs per
+# Python target, the kill -9 soak of learner train. `soak` only depends on it, so the
+# target can gather other parts with their own recipe.
+.PHONY: soak soak-py
+soak: soak-py
+soak-py: setup build
+	scripts/soak_py.sh
+
 bench: setup build $(CBENCHES)
 	@bench/bench_mujoco.sh --setup $(BUILD)
 	scripts/netns_run.sh bench/run.sh $(BUILD)

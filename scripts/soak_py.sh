@@ -14,7 +14,8 @@ for t in result status outcome_lcm can_frame; do
     art="$out/fuzz-$t"
     mkdir -p "$art/corpus"
     echo "fuzz $t: $runs inputs"
-    LCM_DEFAULT_URL=memq:// "$py" -m tests.fuzz_py.run "$t" -runs="$runs" -artifact_prefix="$art/" \
+    max_len=4096; [ "$t" = can_frame ] && max_len=128   # as tests/fuzz_py/test_fuzz_py.py
+    LCM_DEFAULT_URL=memq:// "$py" -m tests.fuzz_py.run "$t" -runs="$runs" -max_len="$max_len" -artifact_prefix="$art/" \
         "$art/corpus" 2>&1 | grep -E "^Done|ERROR|crash-" || true
     if ls "$art"/crash-* >/dev/null 2>&1; then
         echo "fuzz $t: CRASH, input kept in $art (copy it to tests/fuzz_py/regressions/$t/)" >&2

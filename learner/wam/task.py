@@ -27,7 +27,6 @@ __all__ = [
     "Racket",
     "TaskConfig",
     "load_task",
-    "write_configs",
     "Strike",
     "ThetaMap",
     "serve_velocity",
@@ -186,21 +185,6 @@ def load_task(path: str | Path, robot_path: str | Path | None = None, tool_path:
     tool_path = Path(tool_path) if tool_path else config_file("racket.toml")
     robot = Robot.from_files(robot_path, tool_path)
     return TaskConfig(path, raw, robot, dmpmod.DMPConstants.from_table(raw["dmp"]), robot_path, tool_path)
-
-
-def write_configs(task: TaskConfig, dest: Path) -> list[Path]:
-    """Copy the run's task, robot and tool files into dest (the run directory's config/),
-    byte for byte, under their own names; returns the written paths."""
-    dest = Path(dest)
-    dest.mkdir(parents=True, exist_ok=True)
-    written = []
-    for src in (task.path, task.robot_path, task.tool_path):
-        target = dest / Path(src).name
-        if target in written:  # two inputs with one name: keep both
-            target = dest / f"{len(written)}-{Path(src).name}"
-        target.write_bytes(Path(src).read_bytes())
-        written.append(target)
-    return written
 
 
 # ---- shuttle flight -----------------------------------------------------------------
