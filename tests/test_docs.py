@@ -17,11 +17,11 @@ SKIP_DIRS = {".git", ".venv", "build", "runs", ".pytest_cache", "node_modules", 
 GENERATED_PREFIXES = ("build/", "runs/", ".venv/", "/", "~", "$", "<", "PREFIX/", "share/", "../")
 SOURCE_EXTS = {"md", "c", "h", "cpp", "py", "sh", "lcm", "toml", "cff", "txt", "yml", "yaml", "json", "png",
                "csv", "sqlite", "xml", "log", "so", "a", "pth", "whl"}
-# Files of the project's upbringing that are not in the repository; the facts they held
+# Files outside the repository, which the docs must not cite; the facts they held
 # are in docs/references.md and the pages that use them.
 FOREIGN = [re.compile(p) for p in (r"\bDESIGN\.md\b", r"\becosystem\.md\b", r"\breference/\w+\.md\b",
                                    r"\bwam_can\.md\b", r"\bseed-paper\.txt\b", r"\bstyle-anchors\.md\b",
-                                   r"/work/", r"\bshared/reference\b")]
+                                   r"(?<![\w./-])/work/", r"\bshared/reference\b")]
 
 LINK = re.compile(r"(?<!!)\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)|!\[[^\]]*\]\(([^)\s]+)\)")
 CODE = re.compile(r"`([^`\n]+)`")
