@@ -106,9 +106,14 @@ def build_summary(store: RunStore, settings: dict, extra: dict | None = None) ->
         wall_s_all_sessions=sum((x["ended"] or x["started"]) - x["started"] for x in sessions),
         store=str(store.path),
     )
-    if its and "gamma_equiv" in its[-1]:  # REPS: its temperature as a risk sensitivity, γ = −1/η
-        # None where every return was equal: the dual then has no finite optimum (η → 0).
-        s["gamma_equiv_per_iteration"] = [None if st.get("constant_returns") else st.get("gamma_equiv") for st in its]
+    if its and any("kl_active" in st or "gamma_equiv" in st for st in its):
+        # REPS: what each step did. Its temperature reads as a risk sensitivity γ = −1/η
+        # only where the KL bound was active; where it was not (ties, or the bound cannot
+        # bind), or every return was equal, there is no finite, meaningful η: None.
+        s["kl_active_per_iteration"] = [bool(st.get("kl_active")) for st in its]
+        s["ess_per_iteration"] = [st.get("ess") for st in its]
+        s["gamma_equiv_per_iteration"] = [st.get("gamma_equiv") if st.get("kl_active") and not st.get("constant_returns")
+                                          else None for st in its]
     return s
 
 
@@ -126,10 +131,14 @@ def write_json(path: Path, value: object) -> None:
 def headline(s: dict, out: Path | None = None) -> str:
     """The short table printed at the end of `learner train` (summary.json keeps the rest)."""
     lines = []
-    if "gamma_equiv_per_iteration" in s:
+    if "kl_active_per_iteration" in s:
+        act = s["kl_active_per_iteration"]
+        ess = sorted(v for v in s.get("ess_per_iteration", []) if v is not None)
         g = sorted(v for v in s["gamma_equiv_per_iteration"] if v is not None)
-        med = f"median {g[len(g) // 2]:.3g}" if g else "n/a"
-        risk = f"ε = {s['algo_params'].get('epsilon')}; its temperature as γ = −1/η: {med}, risk-seeking by construction"
+        med_g = f"median {g[len(g) // 2]:.3g}" if g else "undefined"
+        med_ess = f"{ess[len(ess) // 2]:.1f}" if ess else "n/a"
+        risk = (f"ε = {s['algo_params'].get('epsilon')}; KL bound active in {sum(act)} of {len(act)} iterations, "
+                f"median ESS {med_ess}; γ = −1/η where active: {med_g}")
     else:
         risk = f"γ = {s['gamma']:g}"
     lines.append(f"algorithm            {s['algo']} ({risk}), {s.get('workers', '?')} workers")
