@@ -6,8 +6,12 @@
  * Lifecycle: create (non-RT; may allocate, open sockets, wake pucks) -> per cycle
  * read -> (controller) -> write, all on the RT thread -> destroy (non-RT).
  *
- * RT rules for implementers: read, write, safety_ok and rollout_outcome run on the
- * RT thread every cycle: no allocation, no stdio, no blocking locks, bounded
+ * The shuttle outcome of a rollout is not the hardware's: it comes from a rollout
+ * observer (observer.h), which the sim backend provides and the CAN backend does not
+ * (the vision system, or a stand-in, publishes it there).
+ *
+ * RT rules for implementers: read, write and safety_ok run on the RT thread every
+ * cycle: no allocation, no stdio, no blocking locks, bounded
  * syscalls only (e.g. one send/poll window per cycle on CAN). rollout_begin runs on
  * the RT thread once per rollout and may take longer (sim: resets the ODE world).
  *
@@ -27,7 +31,8 @@
 
 #include <stddef.h>
 #include <stdint.h>
-#include "sim.h"          /* sim_outcome_t, WAM_DOF, wam_*_params */
+#include "observer.h"
+#include "wam_config.h"   /* WAM_DOF, wam_*_params */
 
 enum hw_return {
     HW_OK = 0,
@@ -77,10 +82,6 @@ struct hw_backend {
      * arm to q_start with a discrete DMP, docs/dmp.md). */
     int  (*rollout_begin)(hw_backend *hw, const double q_start[WAM_DOF], uint64_t noise_seed);
 
-    /* Shuttle outcome of the running rollout so far (out->done once final).
-     * sim only; NULL on can (the outcome comes from an external observer). */
-    int  (*rollout_outcome)(hw_backend *hw, sim_outcome_t *out);
-
     /* Hardware safety state. can: safety board / puck fault state, with the reason
      * written to reason[0..n) on failure; sim: always HW_OK. May be NULL (= OK). */
     int  (*safety_ok)(hw_backend *hw, char *reason, size_t n);
@@ -92,10 +93,12 @@ struct hw_backend {
 };
 
 /* Constructors. Return NULL on failure with a message in err.
- * dt is the control period (s). */
+ * dt is the control period (s). The sim backend also yields its rollout observer
+ * in *observer (may be NULL: not wanted), owned by the backend and valid until
+ * hw_backend_destroy. */
 hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_params *tool,
                                const wam_task_params *task, double dt,
-                               char *err, size_t n);
+                               rollout_observer **observer, char *err, size_t n);
 /* ifname: "can0" or "can0?config=FILE"; robot_path: the robot file whose [can]
  * keys (can_config.h) apply, NULL for none (FILE of the suffix is read after it). */
 hw_backend *backend_can_create(const char *ifname, const char *robot_path,
@@ -111,10 +114,12 @@ typedef struct {
     double dt;                          /* s */
 } hw_backend_config;
 
-/* Create the backend called name ("sim", "can"). Returns NULL with a message in
- * err if the name is unknown, not built in, or its constructor failed. */
+/* Create the backend called name ("sim", "can"). *observer receives the
+ * backend's own rollout observer (sim), or NULL when the outcome is external
+ * (can); owned by the backend. Returns NULL with a message in err if the name is
+ * unknown, not built in, or its constructor failed. */
 hw_backend *hw_backend_open(const char *name, const hw_backend_config *cfg,
-                            char *err, size_t n);
+                            rollout_observer **observer, char *err, size_t n);
 
 /* Write the comma-separated names of the backends built into this binary. */
 void hw_backend_names(char *buf, size_t n);

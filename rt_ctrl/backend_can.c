@@ -891,7 +891,6 @@ hw_backend *backend_can_create_transport(const can_transport *t, const char *lab
     b->hw.read = can_read;
     b->hw.write = can_write;
     b->hw.rollout_begin = NULL;
-    b->hw.rollout_outcome = NULL;
     b->hw.safety_ok = can_safety_ok;
     b->hw.destroy = can_destroy;
     b->hw.impl = b;

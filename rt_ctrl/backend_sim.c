@@ -3,8 +3,10 @@
  * lockstep: write() applies the torque for one control period and steps the world,
  * so the controller may run faster than real time. The plant starts at rest at the
  * robot's home pose moved just inside the soft limits; rollout_begin resets it at
- * q_start and arms the serve. */
+ * q_start and arms the serve. The world's shuttle outcome leaves through the
+ * sim observer (observer_sim.c), which this backend owns. */
 #include "backend.h"
+#include "observer_sim.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -13,6 +15,7 @@
 typedef struct {
     hw_backend base;
     sim_world *w;
+    rollout_observer obs;
     double tau_applied[WAM_DOF];
 } sim_backend;
 
@@ -47,13 +50,6 @@ static int sim_begin(hw_backend *hw, const double q_start[WAM_DOF], uint64_t noi
     return HW_OK;
 }
 
-static int sim_outcome_get(hw_backend *hw, sim_outcome_t *out)
-{
-    sim_backend *b = hw->impl;
-    sim_outcome(b->w, out);
-    return HW_OK;
-}
-
 static int sim_safety(hw_backend *hw, char *reason, size_t n)
 {
     (void)hw;
@@ -70,8 +66,10 @@ static void sim_destroy_backend(hw_backend *hw)
 }
 
 hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_params *tool,
-                               const wam_task_params *task, double dt, char *err, size_t n)
+                               const wam_task_params *task, double dt,
+                               rollout_observer **observer, char *err, size_t n)
 {
+    if (observer) *observer = NULL;
     sim_backend *b = calloc(1, sizeof *b);
     if (!b) { snprintf(err, n, "backend sim: out of memory"); return NULL; }
     char why[256] = "";
@@ -104,9 +102,10 @@ hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_par
     hw->read = sim_read;
     hw->write = sim_write;
     hw->rollout_begin = sim_begin;
-    hw->rollout_outcome = sim_outcome_get;
     hw->safety_ok = sim_safety;
     hw->destroy = sim_destroy_backend;
     hw->impl = b;
+    observer_sim_init(&b->obs, b->w);
+    if (observer) *observer = &b->obs;
     return hw;
 }

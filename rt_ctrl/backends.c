@@ -5,20 +5,23 @@
 #include <stdio.h>
 #include <string.h>
 
-static hw_backend *open_sim(const hw_backend_config *c, char *err, size_t n)
+static hw_backend *open_sim(const hw_backend_config *c, rollout_observer **obs,
+                            char *err, size_t n)
 {
-    return backend_sim_create(c->robot, c->tool, c->task, c->dt, err, n);
+    return backend_sim_create(c->robot, c->tool, c->task, c->dt, obs, err, n);
 }
 
 /* The CAN backend: the Barrett pucks over SocketCAN (rt_ctrl/backend_can.c). */
-static hw_backend *open_can(const hw_backend_config *c, char *err, size_t n)
+static hw_backend *open_can(const hw_backend_config *c, rollout_observer **obs,
+                            char *err, size_t n)
 {
+    *obs = NULL;   /* the outcome is external (vision system, HIL stand-in) */
     return backend_can_create(c->ifname, c->robot_path, c->robot, c->dt, err, n);
 }
 
 typedef struct {
     const char *name;
-    hw_backend *(*open)(const hw_backend_config *c, char *err, size_t n);
+    hw_backend *(*open)(const hw_backend_config *c, rollout_observer **obs, char *err, size_t n);
 } backend_entry;
 
 static const backend_entry table[] = {
@@ -29,10 +32,12 @@ static const backend_entry table[] = {
 /* Known names that this build may lack, for a clearer error. */
 static const char *const known[] = { "sim", "can" };
 
-hw_backend *hw_backend_open(const char *name, const hw_backend_config *cfg, char *err, size_t n)
+hw_backend *hw_backend_open(const char *name, const hw_backend_config *cfg,
+                            rollout_observer **observer, char *err, size_t n)
 {
+    *observer = NULL;
     for (size_t i = 0; i < sizeof table / sizeof table[0]; i++)
-        if (strcmp(table[i].name, name) == 0) return table[i].open(cfg, err, n);
+        if (strcmp(table[i].name, name) == 0) return table[i].open(cfg, observer, err, n);
     char names[128];
     hw_backend_names(names, sizeof names);
     for (size_t i = 0; i < sizeof known / sizeof known[0]; i++)

@@ -29,6 +29,7 @@ int ctrl_init(ctrl *c, const ctrl_config *cfg, char *err, size_t n)
     c->robot = cfg->robot;
     c->dyn = cfg->dyn;
     c->hw = cfg->hw;
+    c->obs = cfg->observer;
     c->dt = cfg->dt;
     c->max_time = cfg->task->rollout_max_time;
     c->feedforward = cfg->feedforward;
@@ -62,7 +63,7 @@ static void finish_job(ctrl *c, int status, double now)
     r->status = status;
     if (status == JOB_FAULT) r->fault = c->fault;
     if (status == JOB_ABORTED) r->abort_why = ABORT_SHUTDOWN;
-    if (c->hw->rollout_outcome && c->hw->rollout_outcome(c->hw, &r->outcome) == HW_OK)
+    if (c->obs && rollout_observer_get(c->obs, &r->outcome) == 0)
         r->has_outcome = 1;
     r->safety_events = c->job_safety_events;
     r->max_tracking_error = c->job_max_err;
@@ -214,10 +215,10 @@ static unsigned step_playback(ctrl *c, double now)
     /* After t_end: hold the final pose until the shuttle is done or max_time. */
     c->post_hold = 1;
     int done = 1;
-    if (c->hw->rollout_outcome) {
-        sim_outcome_t o;
+    if (c->obs) {
+        rollout_outcome o;
         done = c->t_roll >= c->max_time - 0.5 * c->dt
-               || (c->hw->rollout_outcome(c->hw, &o) == HW_OK && o.done);
+               || (rollout_observer_get(c->obs, &o) == 0 && o.done);
     }
     if (!done) return 0;
     finish_job(c, JOB_OK, now);

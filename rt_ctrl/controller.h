@@ -10,8 +10,9 @@
  *   HOLD     gravity + PD at a fixed pose (start-up pose, or the last rollout's end);
  *   PREPARE  sim: rollout_begin resets the plant at q_start (one cycle);
  *            can: discrete DMP from the current pose to q_start, then a settle check;
- *   PLAYBACK strike DMP on [0, t_end], then hold its final pose until the backend's
- *            outcome is done or the task's max_time (reported as PLAYBACK, busy);
+ *   PLAYBACK strike DMP on [0, t_end], then hold its final pose until the rollout
+ *            observer's outcome is done or the task's max_time (reported as
+ *            PLAYBACK, busy); without an observer (can) the job ends at t_end;
  *   FAULT    safe state: sim gravity hold with fault_kd damping; HW_SAFE_TORQUE_OFF
  *            backends get torque off. A new job clears it only on a backend with
  *            rollout_begin (sim: the plant is reset); elsewhere the fault latches.
@@ -25,6 +26,7 @@
 #include "dmp.h"
 #include "job.h"
 #include "kdl_dyn.h"
+#include "observer.h"
 #include "safety.h"
 
 enum ctrl_mode { CTRL_IDLE = 0, CTRL_HOLD = 1, CTRL_PREPARE = 2, CTRL_PLAYBACK = 3, CTRL_FAULT = 4 };
@@ -40,6 +42,7 @@ typedef struct {
     const wam_task_params  *task;
     kdl_dyn    *dyn;            /* owned by the caller */
     hw_backend *hw;             /* owned by the caller */
+    rollout_observer *observer; /* the rollout's judge (sim), NULL = external (can); owned by the caller */
     double      dt;             /* s, control period */
     int         feedforward;    /* add inverse-dynamics feedforward in PLAYBACK */
 } ctrl_config;
@@ -49,6 +52,7 @@ typedef struct {
     const wam_robot_params *robot;
     kdl_dyn    *dyn;
     hw_backend *hw;
+    rollout_observer *obs;      /* NULL: outcome external, jobs end at t_end */
     dmp_consts  dk;
     double      dt, max_time;
     int         feedforward;

@@ -6,6 +6,7 @@
 
 #include <stdint.h>
 #include "dmp.h"
+#include "observer.h"
 #include "safety.h"
 
 #define JOB_SESSION_LEN 64
@@ -35,8 +36,8 @@ typedef struct {
     int           status;          /* enum job_status */
     int           abort_why;       /* enum job_abort, for ABORTED and refused-in-fault */
     fault_info    fault;           /* FAULT (and refused-in-fault): why */
-    int           has_outcome;     /* outcome is valid (sim backend) */
-    sim_outcome_t outcome;
+    int           has_outcome;     /* outcome is valid (an observer gave it: sim) */
+    rollout_outcome outcome;
     int32_t       safety_events;
     double        max_tracking_error;  /* rad, over the playback */
     double        sim_time;            /* s, rollout time */

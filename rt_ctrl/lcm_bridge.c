@@ -51,7 +51,7 @@ static void publish_result(lcm_bridge *b, const job_id *id, int status, const ch
     m.net_clearance = 0.0;
     if (r) {
         if (r->has_outcome) {
-            const sim_outcome_t *o = &r->outcome;
+            const rollout_outcome *o = &r->outcome;
             m.hit = o->hit;
             m.cleared_net = o->cleared_net;
             m.landed_in = o->landed_in;

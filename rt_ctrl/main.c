@@ -295,7 +295,8 @@ int main(int argc, char **argv)
     if (!dyn) { fprintf(stderr, "%s: %s\n", prog, err); return 1; }
     hw_backend_config hc = { .ifname = o.can_if, .robot = &robot, .robot_path = o.robot,
                              .tool = &tool, .task = &task, .dt = dt };
-    hw_backend *hw = hw_backend_open(o.backend, &hc, err, sizeof err);
+    rollout_observer *obs = NULL;
+    hw_backend *hw = hw_backend_open(o.backend, &hc, &obs, err, sizeof err);
     if (!hw) {
         fprintf(stderr, "%s: %s\n", prog, err);
         kdl_dyn_destroy(dyn);
@@ -312,8 +313,8 @@ int main(int argc, char **argv)
     rt_loop *rt = calloc(1, sizeof *rt);
     lcm_bridge *br = calloc(1, sizeof *br);
     if (!c || !rt || !br) { fprintf(stderr, "%s: out of memory\n", prog); goto out; }
-    ctrl_config cc = { .robot = &robot, .task = &task, .dyn = dyn, .hw = hw, .dt = dt,
-                       .feedforward = o.feedforward };
+    ctrl_config cc = { .robot = &robot, .task = &task, .dyn = dyn, .hw = hw, .observer = obs,
+                       .dt = dt, .feedforward = o.feedforward };
     if (ctrl_init(c, &cc, err, sizeof err) != 0) { fprintf(stderr, "%s: %s\n", prog, err); goto out; }
     if (rt_loop_init(rt, c, o.rate, realtime, prio) != 0) {
         fprintf(stderr, "%s: cannot allocate the RT rings\n", prog);
@@ -325,8 +326,9 @@ int main(int argc, char **argv)
         goto out;
     }
     br->verbose = o.verbose;
-    /* No outcome of its own (can): OK results come from the observer (docs/rt_ctrl.md). */
-    br->publish_ok = hw->rollout_outcome != NULL;
+    /* No observer of its own (can): OK results come from the external observer
+     * (docs/rt_ctrl.md). */
+    br->publish_ok = obs != NULL;
     if (locked != 0) fprintf(stderr, "%s: warning: %s\n", prog, lock_err);
     if (rt_loop_start(rt, err, sizeof err) != 0) {
         fprintf(stderr, "%s: %s\n", prog, err);

@@ -17,7 +17,8 @@ typedef struct {
     double     tau[WAM_DOF];
     int        enabled;
     long       reads, writes, begins;
-    sim_outcome_t outcome;
+    rollout_outcome  outcome;
+    rollout_observer obs;       /* resettable fakes judge their rollouts (sim-like) */
 } fake_backend;
 
 static int fake_read(hw_backend *hw, double t, hw_state *out)
@@ -55,9 +56,9 @@ static int fake_begin(hw_backend *hw, const double q[WAM_DOF], uint64_t seed)
     return f->begin_rc;
 }
 
-static int fake_outcome(hw_backend *hw, sim_outcome_t *o)
+static int fake_outcome(rollout_observer *obs, rollout_outcome *o)
 {
-    fake_backend *f = hw->impl;
+    fake_backend *f = obs->impl;
     *o = f->outcome;
     return HW_OK;
 }
@@ -69,8 +70,8 @@ static int fake_safety(hw_backend *hw, char *reason, size_t n)
     return f->safety_rc;
 }
 
-/* resettable: sim-like (rollout_begin, outcome, damped hold on fault); otherwise
- * CAN-like (no reset, no outcome, torque off on fault). */
+/* resettable: sim-like (rollout_begin, an observer, damped hold on fault); otherwise
+ * CAN-like (no reset, no observer, torque off on fault). */
 static void fake_init(fake_backend *f, int resettable, const double q[WAM_DOF])
 {
     memset(f, 0, sizeof *f);
@@ -80,11 +81,19 @@ static void fake_init(fake_backend *f, int resettable, const double q[WAM_DOF])
     hw->read = fake_read;
     hw->write = fake_write;
     hw->rollout_begin = resettable ? fake_begin : NULL;
-    hw->rollout_outcome = resettable ? fake_outcome : NULL;
     hw->safety_ok = fake_safety;
     hw->impl = f;
     memcpy(f->st.q, q, sizeof f->st.q);
     f->outcome.done = 1;
+    f->obs.name = "fake";
+    f->obs.outcome = fake_outcome;
+    f->obs.impl = f;
+}
+
+/* The fake's observer: sim-like fakes have one, CAN-like ones do not (external). */
+static inline rollout_observer *fake_observer(fake_backend *f)
+{
+    return f->base.rollout_begin ? &f->obs : NULL;
 }
 
 #endif

@@ -278,7 +278,7 @@ static void test_startup_ok(void)
     CHECK(hw != NULL, "startup: %s", err);
     if (!hw) { free(b); return; }
     CHECK(strcmp(hw->name, "can") == 0 && (hw->flags & HW_SAFE_TORQUE_OFF), "vtable");
-    CHECK(hw->rollout_begin == NULL && hw->rollout_outcome == NULL, "no rollout hooks");
+    CHECK(hw->rollout_begin == NULL, "no rollout hook");
     /* GET STAT to 1..7 and 10 first, in that order. */
     static const uint32_t order[8] = {1, 2, 3, 4, 5, 6, 7, 10};
     for (int i = 0; i < 8; i++)

@@ -21,7 +21,7 @@ static double hold(const double q0[WAM_DOF], int compensate)
     char err[256];
     const double dt = 0.002;
     kdl_dyn *dyn = kdl_dyn_create(&robot, &tool, err, sizeof err);
-    hw_backend *hw = backend_sim_create(&robot, &tool, NULL, dt, err, sizeof err);
+    hw_backend *hw = backend_sim_create(&robot, &tool, NULL, dt, NULL, err, sizeof err);
     CHECK(dyn && hw, "create: %s", err);
     if (!dyn || !hw) return INFINITY;
     CHECK(hw->rollout_begin(hw, q0, 0) == HW_OK, "reset at the pose");

@@ -67,9 +67,10 @@ static int play(const ctrl_job *job, char *why, size_t n)
     char err[256];
     double dt = 0.002;
     kdl_dyn *dyn = kdl_dyn_create(&robot, &tool, err, sizeof err);
-    hw_backend *hw = backend_sim_create(&robot, &tool, &task, dt, err, sizeof err);
+    rollout_observer *obs = NULL;
+    hw_backend *hw = backend_sim_create(&robot, &tool, &task, dt, &obs, err, sizeof err);
     static ctrl c;
-    ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .hw = hw, .dt = dt,
+    ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .hw = hw, .observer = obs, .dt = dt,
                         .feedforward = 1 };
     int kind = -1;
     if (!dyn || !hw || ctrl_init(&c, &cfg, err, sizeof err) != 0) {

@@ -19,7 +19,7 @@ static void setup(ctrl *c, fake_backend *f, int resettable)
     char err[256];
     fake_init(f, resettable, Q0);
     ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .hw = &f->base,
-                        .dt = 0.002, .feedforward = 1 };
+                        .observer = fake_observer(f), .dt = 0.002, .feedforward = 1 };
     CHECK(ctrl_init(c, &cfg, err, sizeof err) == 0, "ctrl_init: %s", err);
     ctrl_cycle(c, 0.0);   /* idle -> hold */
 }
@@ -155,7 +155,7 @@ static void test_startup_outside_soft(void)
     char err[256];
     fake_init(&f, 1, robot.home_q);
     ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .hw = &f.base,
-                        .dt = 0.002, .feedforward = 1 };
+                        .observer = fake_observer(&f), .dt = 0.002, .feedforward = 1 };
     ctrl_init(&c, &cfg, err, sizeof err);
     for (int i = 0; i < 10; i++) ctrl_cycle(&c, 0);
     CHECK(c.mode == CTRL_HOLD, "holding the home pose is not a fault");

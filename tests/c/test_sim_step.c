@@ -51,7 +51,7 @@ static wam_tool_params tool;
 typedef struct {
     long   n;
     double q[MAX_CYCLES][WAM_DOF];
-    sim_outcome_t out;
+    rollout_outcome out;
     int    has_outcome;
     int    status;
 } trace;
@@ -72,11 +72,12 @@ static void strike(int step, int substeps, const double *weights, const double *
     r.sim_substeps = substeps;
     double dt = 0.002;
     kdl_dyn *dyn = kdl_dyn_create(&r, &tool, err, sizeof err);
-    hw_backend *hw = backend_sim_create(&r, &tool, &task, dt, err, sizeof err);
+    rollout_observer *obs = NULL;
+    hw_backend *hw = backend_sim_create(&r, &tool, &task, dt, &obs, err, sizeof err);
     CHECK(dyn && hw, "create: %s", err);
     if (!dyn || !hw) return;
     static ctrl c;
-    ctrl_config cfg = { .robot = &r, .task = &task, .dyn = dyn, .hw = hw, .dt = dt, .feedforward = 1 };
+    ctrl_config cfg = { .robot = &r, .task = &task, .dyn = dyn, .hw = hw, .observer = obs, .dt = dt, .feedforward = 1 };
     CHECK(ctrl_init(&c, &cfg, err, sizeof err) == 0, "%s", err);
     for (int i = 0; i < 5; i++) ctrl_cycle(&c, 0);
     ctrl_job j;

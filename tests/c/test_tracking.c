@@ -30,11 +30,12 @@ static run_stats run(int feedforward, const double *weights)
     run_stats rs = { 0 };
     double dt = 0.002;
     kdl_dyn *dyn = kdl_dyn_create(&robot, &tool, err, sizeof err);
-    hw_backend *hw = backend_sim_create(&robot, &tool, &task, dt, err, sizeof err);
+    rollout_observer *obs = NULL;
+    hw_backend *hw = backend_sim_create(&robot, &tool, &task, dt, &obs, err, sizeof err);
     CHECK(dyn && hw, "create: %s", err);
     if (!dyn || !hw) return rs;
     static ctrl c;
-    ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .hw = hw, .dt = dt,
+    ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .hw = hw, .observer = obs, .dt = dt,
                         .feedforward = feedforward };
     CHECK(ctrl_init(&c, &cfg, err, sizeof err) == 0, "%s", err);
     for (int i = 0; i < 5; i++) ctrl_cycle(&c, 0);   /* hold at home */
