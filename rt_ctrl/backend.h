@@ -31,6 +31,7 @@
 
 #include <stddef.h>
 #include <stdint.h>
+#include "backend_url.h"
 #include "observer.h"
 #include "wam_config.h"   /* WAM_DOF, wam_*_params */
 
@@ -63,9 +64,11 @@ typedef struct {
 } hw_state;
 
 typedef struct hw_backend hw_backend;
+typedef struct hw_backend_kind hw_backend_kind;
 
 struct hw_backend {
-    const char *name;         /* "sim" or "can" */
+    const hw_backend_kind *kind;   /* which registry entry made it (identity, not name) */
+    const char *name;         /* "sim" or "can": informational (status, messages) */
     unsigned    flags;        /* enum hw_flags */
     char        reason[HW_REASON_LEN];  /* why the last call did not return HW_OK */
 
@@ -92,21 +95,8 @@ struct hw_backend {
     void *impl;               /* backend private data */
 };
 
-/* Constructors. Return NULL on failure with a message in err.
- * dt is the control period (s). The sim backend also yields its rollout observer
- * in *observer (may be NULL: not wanted), owned by the backend and valid until
- * hw_backend_destroy. */
-hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_params *tool,
-                               const wam_task_params *task, double dt,
-                               rollout_observer **observer, char *err, size_t n);
-/* ifname: "can0" or "can0?config=FILE"; robot_path: the robot file whose [can]
- * keys (can_config.h) apply, NULL for none (FILE of the suffix is read after it). */
-hw_backend *backend_can_create(const char *ifname, const char *robot_path,
-                               const wam_robot_params *robot, double dt, char *err, size_t n);
-
-/* Name -> constructor table (rt_ctrl/backends.c). */
+/* What a backend needs from the rest of rt_ctrl to start. */
 typedef struct {
-    const char *ifname;                 /* can: SocketCAN interface, e.g. "can0" */
     const wam_robot_params *robot;
     const char *robot_path;             /* file robot was read from (can: its [can] keys); may be NULL */
     const wam_tool_params  *tool;       /* tool.present = 0 for none */
@@ -114,15 +104,49 @@ typedef struct {
     double dt;                          /* s */
 } hw_backend_config;
 
-/* Create the backend called name ("sim", "can"). *observer receives the
- * backend's own rollout observer (sim), or NULL when the outcome is external
- * (can); owned by the backend. Returns NULL with a message in err if the name is
- * unknown, not built in, or its constructor failed. */
-hw_backend *hw_backend_open(const char *name, const hw_backend_config *cfg,
+/* A registry entry (static const, one per backend file; the registry is backends.c).
+ * open() gets the parsed name, already checked against needs_target and options. */
+struct hw_backend_kind {
+    const char *scheme;                 /* "sim", "can" */
+    const char *usage;                  /* the name's form, e.g. "can://IFNAME[?config=FILE]" */
+    int         needs_target;           /* 1: TARGET required; 0: TARGET must be empty */
+    const char *const *options;         /* option keys it takes, NULL-terminated (NULL: none) */
+    hw_backend *(*open)(const hw_url *url, const hw_backend_config *cfg,
+                        rollout_observer **observer, char *err, size_t n);
+};
+
+extern const hw_backend_kind hw_backend_sim_kind;   /* backend_sim.c */
+extern const hw_backend_kind hw_backend_can_kind;   /* backend_can.c */
+
+/* Constructors. Return NULL on failure with a message in err.
+ * dt is the control period (s). The sim backend also yields its rollout observer
+ * in *observer (may be NULL: not wanted), owned by the backend and valid until
+ * hw_backend_destroy. */
+hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_params *tool,
+                               const wam_task_params *task, double dt,
+                               rollout_observer **observer, char *err, size_t n);
+/* Create the backend a URL-like name chooses (backend_url.h):
+ *     sim://                      the ODE plant in lockstep
+ *     can://IFNAME[?config=FILE]  the arm over SocketCAN; [can] keys from the robot
+ *                                 file, then from FILE, which wins (docs/can.md)
+ * *observer receives the backend's own rollout observer (sim), or NULL when the
+ * outcome is external (can); owned by the backend. Returns NULL with a message in
+ * err if the name does not parse, names no registered backend, has a target or an
+ * option the backend does not take, or the backend failed to start. */
+hw_backend *hw_backend_open(const char *url, const hw_backend_config *cfg,
                             rollout_observer **observer, char *err, size_t n);
 
-/* Write the comma-separated names of the backends built into this binary. */
-void hw_backend_names(char *buf, size_t n);
+/* Check a name without opening anything: the registry entry it chooses, with the
+ * parsed name in *out (may be NULL), or NULL with the same message hw_backend_open
+ * would give. */
+const hw_backend_kind *hw_backend_lookup(const char *url, hw_url *out, char *err, size_t n);
+
+/* Write the registered names' forms, comma-separated ("sim://, can://IFNAME[...]"). */
+void hw_backend_usage(char *buf, size_t n);
+
+/* What hw (with its observer, may be NULL) can do, as controller_status_t CAP_*
+ * bits, so that nothing downstream decides by the backend's name. */
+int32_t hw_backend_capabilities(const hw_backend *hw, const rollout_observer *obs);
 
 static inline void hw_backend_destroy(hw_backend *hw) { if (hw && hw->destroy) hw->destroy(hw); }
 

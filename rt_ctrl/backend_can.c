@@ -557,7 +557,7 @@ static void can_destroy(hw_backend *hw)
 
 int backend_can_get_stats(const hw_backend *hw, backend_can_stats *out)
 {
-    if (!hw || strcmp(hw->name, "can") != 0)
+    if (!hw || hw->kind != &hw_backend_can_kind)
         return -1;
     const can_be *b = (const can_be *)hw->impl;
     *out = b->st;
@@ -886,6 +886,7 @@ hw_backend *backend_can_create_transport(const can_transport *t, const char *lab
     b->poll_countdown = b->poll_every;
     wam_can_velfilt_init(&b->vf, b->cfg.velocity_cutoff);
 
+    b->hw.kind = &hw_backend_can_kind;
     b->hw.name = "can";
     b->hw.flags = HW_SAFE_TORQUE_OFF | (b->cfg.lockstep ? HW_LOCKSTEP : 0u);
     b->hw.read = can_read;
@@ -942,30 +943,34 @@ hw_backend *backend_can_create_cfg(const char *ifname, const wam_robot_params *r
     return hw;
 }
 
-hw_backend *backend_can_create(const char *ifname, const char *robot_path,
-                               const wam_robot_params *robot, double dt, char *err, size_t n)
+/* can://IFNAME[?config=FILE]. The [can] keys (can_config.h) come from the robot
+ * file (cfg->robot_path, may be NULL) and then from FILE, which wins. The
+ * outcome is external: no observer. */
+static hw_backend *can_open(const hw_url *url, const hw_backend_config *c,
+                            rollout_observer **observer, char *err, size_t n)
 {
-    /* "can0" or "can0?config=FILE". The [can] keys (can_config.h) come from the
-     * robot file (robot_path, may be NULL) and then from FILE, which wins. */
-    char name[IFNAMSIZ + 1];
-    const char *q = ifname ? strchr(ifname, '?') : NULL;
-    size_t len = q ? (size_t)(q - ifname) : (ifname ? strlen(ifname) : 0);
-    if (len == 0 || len >= sizeof name) {
-        snprintf(err, n, "CAN interface '%s': expected NAME or NAME?config=FILE",
-                 ifname ? ifname : "");
+    *observer = NULL;
+    if (strlen(url->target) >= IFNAMSIZ) {
+        snprintf(err, n, "CAN interface '%s': longer than %d characters", url->target,
+                 IFNAMSIZ - 1);
         return NULL;
     }
-    memcpy(name, ifname, len);
-    name[len] = '\0';
     can_config cfg;
     can_config_defaults(&cfg);
-    if (q && (strncmp(q + 1, "config=", 7) != 0 || !q[8])) {
-        snprintf(err, n, "CAN interface '%s': the only option is ?config=FILE", ifname);
+    const char *file = hw_url_get(url, "config");
+    if (c->robot_path && c->robot_path[0] && can_config_load(c->robot_path, &cfg, err, n) != 0)
         return NULL;
-    }
-    if (robot_path && robot_path[0] && can_config_load(robot_path, &cfg, err, n) != 0)
+    if (file && can_config_load(file, &cfg, err, n) != 0)
         return NULL;
-    if (q && can_config_load(q + 8, &cfg, err, n) != 0)
-        return NULL;
-    return backend_can_create_cfg(name, robot, &cfg, dt, err, n);
+    return backend_can_create_cfg(url->target, c->robot, &cfg, c->dt, err, n);
 }
+
+static const char *const can_options[] = { "config", NULL };
+
+const hw_backend_kind hw_backend_can_kind = {
+    .scheme = "can",
+    .usage = "can://IFNAME[?config=FILE]",
+    .needs_target = 1,
+    .options = can_options,
+    .open = can_open,
+};

@@ -1,7 +1,7 @@
 /* SPDX-License-Identifier: MIT */
 /* backend_can.h - the real arm's backend: Barrett pucks and safety board over
- * SocketCAN (docs/can.md). backend_can_create() (declared in backend.h) opens
- * a raw socket; the constructor here takes any frame transport and explicit
+ * SocketCAN (docs/can.md). Registered as can://IFNAME[?config=FILE]
+ * (hw_backend_can_kind, backend.h); backend_can_create_cfg() opens a raw socket; the constructor here takes any frame transport and explicit
  * settings, which is how the unit tests drive it with a scripted fake bus.
  *
  * Start-up (in the constructor, non-RT): find pucks 1-7 and the safety board
@@ -31,7 +31,7 @@ hw_backend *backend_can_create_transport(const can_transport *t, const char *lab
                                          const wam_robot_params *robot, const can_config *cfg,
                                          double dt, char *err, size_t n);
 
-/* Like backend_can_create() with explicit settings (cfg NULL = defaults). */
+/* On the SocketCAN interface ifname with explicit settings (cfg NULL = defaults). */
 hw_backend *backend_can_create_cfg(const char *ifname, const wam_robot_params *robot,
                                    const can_config *cfg, double dt, char *err, size_t n);
 

@@ -97,6 +97,7 @@ hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_par
         return NULL;
     }
     hw_backend *hw = &b->base;
+    hw->kind = &hw_backend_sim_kind;
     hw->name = "sim";
     hw->flags = HW_LOCKSTEP;
     hw->read = sim_read;
@@ -109,3 +110,19 @@ hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_par
     if (observer) *observer = &b->obs;
     return hw;
 }
+
+/* sim:// (no target, no options). */
+static hw_backend *sim_open(const hw_url *url, const hw_backend_config *c,
+                            rollout_observer **observer, char *err, size_t n)
+{
+    (void)url;
+    return backend_sim_create(c->robot, c->tool, c->task, c->dt, observer, err, n);
+}
+
+const hw_backend_kind hw_backend_sim_kind = {
+    .scheme = "sim",
+    .usage = "sim://",
+    .needs_target = 0,
+    .options = NULL,
+    .open = sim_open,
+};

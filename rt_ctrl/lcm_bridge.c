@@ -222,6 +222,7 @@ static void publish_status(lcm_bridge *b)
     m.utime = utime_now();
     m.controller_id = (char *)b->controller_id;
     m.backend = (char *)b->backend_name;
+    m.capabilities = b->capabilities;
     m.mode = (int8_t)atomic_load(&rt->mode);
     m.busy = n_inflight(b) > 0;
     m.current_sample_id = atomic_load(&rt->current_sample_id);

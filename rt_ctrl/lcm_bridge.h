@@ -51,6 +51,8 @@ typedef struct {
      * outcome stand-in) publishes the OK result with the outcome, so the learner
      * gets one result per sample; REJECTED / FAULT / ABORTED still come from here. */
     int          publish_ok;
+    /* controller_status_t.capabilities (CAP_* bits); default 0, set by main. */
+    int32_t      capabilities;
 
     char ch_sample[96], ch_state[96];
     bridge_slot  inflight[RT_MAX_INFLIGHT];

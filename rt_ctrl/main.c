@@ -36,9 +36,12 @@ static void print_usage(FILE *f, const char *prog)
 "with PD + gravity compensation (KDL) and reports each rollout's result.\n"
 "\n"
 "Options:\n"
-"  --backend sim|can    hardware: ODE simulation in lockstep, or the arm over SocketCAN\n"
-"                       (default sim)\n"
-"  --can-if NAME        SocketCAN interface for --backend can (default can0)\n"
+"  --backend URL        hardware, by name: sim:// (ODE simulation in lockstep) or\n"
+"                       can://IFNAME[?config=FILE] (the arm over SocketCAN; FILE's\n"
+"                       [can] keys win over the robot file's); default sim://.\n"
+"                       Aliases: sim = sim://, can = can://<--can-if>\n"
+"  --can-if NAME        SocketCAN interface for the alias --backend can (default can0;\n"
+"                       NAME?config=FILE also works)\n"
 "  --robot FILE         robot parameters (default " DEFAULT_ROBOT ")\n"
 "  --tool FILE|none     tool on the flange, payload of the dynamics and the sim\n"
 "                       (default " DEFAULT_TOOL ")\n"
@@ -70,8 +73,9 @@ static void print_usage(FILE *f, const char *prog)
 "  %s --backend sim --id sim0\n"
 "  %s --backend sim --realtime --rate 500 --max-rollouts 10\n"
 "  %s --backend can --can-if can0 --id wam0\n"
+"  %s --backend 'can://vcan0?config=rig.toml' --id wam0\n"
 "  %s --tool none --gravity 0,1.5708,0,0,0,0,0\n",
-        prog, DEFAULT_PRIO, prog, prog, prog, prog);
+        prog, DEFAULT_PRIO, prog, prog, prog, prog, prog);
     char dirs[CONFIG_PATH_LIST_LEN];
     config_path_describe(dirs, sizeof dirs);
     fprintf(f, "\nDefault configs (--robot, --tool, --task not given) come from the first of these\n"
@@ -138,7 +142,7 @@ static int valid_id(const char *s)
 typedef struct {
     const char *backend, *can_if, *robot, *tool, *task, *id, *lcm_url, *gravity;
     double rate;
-    int realtime, feedforward, verbose;
+    int realtime, feedforward, verbose, can_if_given;
     long priority;          /* -1: default */
     long max_rollouts;
 } options;
@@ -184,7 +188,7 @@ static int parse_args(int argc, char **argv, options *o)
     while ((c = getopt_long(argc, argv, ":h", longopts, NULL)) != -1) {
         switch (c) {
         case O_BACKEND: o->backend = optarg; break;
-        case O_CANIF: o->can_if = optarg; break;
+        case O_CANIF: o->can_if = optarg; o->can_if_given = 1; break;
         case O_ROBOT: o->robot = optarg; break;
         case O_TOOL: o->tool = optarg; break;
         case O_TASK: o->task = optarg; break;
@@ -219,8 +223,22 @@ static int parse_args(int argc, char **argv, options *o)
         }
     }
     if (optind < argc) return bad_arg(prog, "unexpected argument '%s'", argv[optind]);
-    if (strcmp(o->backend, "sim") != 0 && strcmp(o->backend, "can") != 0)
-        return bad_arg(prog, "--backend: '%s' is not one of sim, can", o->backend);
+    /* The aliases of the URL-like names (users and docs use them). */
+    static char url[HW_URL_TARGET_LEN + HW_URL_VALUE_LEN + 32];
+    if (strcmp(o->backend, "sim") == 0) {
+        o->backend = "sim://";
+    } else if (strcmp(o->backend, "can") == 0) {
+        if ((size_t)snprintf(url, sizeof url, "can://%s", o->can_if) >= sizeof url)
+            return bad_arg(prog, "--can-if: '%s' is too long", o->can_if);
+        o->backend = url;
+    } else if (!strstr(o->backend, "://")) {
+        return bad_arg(prog, "--backend: '%s' is not sim, can or a name like sim:// or can://can0", o->backend);
+    } else if (o->can_if_given) {
+        return bad_arg(prog, "--can-if goes with --backend can only, not with '%s'", o->backend);
+    }
+    char why[HW_REASON_LEN + HW_URL_VALUE_LEN];
+    if (!hw_backend_lookup(o->backend, NULL, why, sizeof why))
+        return bad_arg(prog, "--backend: %s", why);
     return -1;
 }
 
@@ -277,7 +295,6 @@ int main(int argc, char **argv)
     }
 
     const double dt = 1.0 / o.rate;
-    int is_can = strcmp(o.backend, "can") == 0;
 
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
@@ -293,7 +310,7 @@ int main(int argc, char **argv)
     int locked = rt_lock_memory(lock_err, sizeof lock_err);
     kdl_dyn *dyn = kdl_dyn_create(&robot, &tool, err, sizeof err);
     if (!dyn) { fprintf(stderr, "%s: %s\n", prog, err); return 1; }
-    hw_backend_config hc = { .ifname = o.can_if, .robot = &robot, .robot_path = o.robot,
+    hw_backend_config hc = { .robot = &robot, .robot_path = o.robot,
                              .tool = &tool, .task = &task, .dt = dt };
     rollout_observer *obs = NULL;
     hw_backend *hw = hw_backend_open(o.backend, &hc, &obs, err, sizeof err);
@@ -302,9 +319,10 @@ int main(int argc, char **argv)
         kdl_dyn_destroy(dyn);
         return 1;
     }
-    /* The real arm always runs at the wall-clock rate; a CAN test rig in lockstep
-     * ([can] lockstep) is paced by its simulated bus instead. */
-    int realtime = o.realtime || (is_can && !(hw->flags & HW_LOCKSTEP));
+    /* A backend that is not a lockstep plant (the real arm) always runs at the
+     * wall-clock rate; a CAN test rig in lockstep ([can] lockstep) is paced by its
+     * simulated bus instead. */
+    int realtime = o.realtime || !(hw->flags & HW_LOCKSTEP);
     /* A fast lockstep sim has no deadlines; SCHED_FIFO would only starve the learner. */
     int prio = o.priority >= 0 ? (int)o.priority : (realtime ? DEFAULT_PRIO : 0);
 
@@ -329,6 +347,7 @@ int main(int argc, char **argv)
     /* No observer of its own (can): OK results come from the external observer
      * (docs/rt_ctrl.md). */
     br->publish_ok = obs != NULL;
+    br->capabilities = hw_backend_capabilities(hw, obs);
     if (locked != 0) fprintf(stderr, "%s: warning: %s\n", prog, lock_err);
     if (rt_loop_start(rt, err, sizeof err) != 0) {
         fprintf(stderr, "%s: %s\n", prog, err);

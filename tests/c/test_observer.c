@@ -34,10 +34,10 @@ static void test_backends(void)
     CHECK(wam_tool_load("config/racket.toml", &tool, err, sizeof err) == 0, "%s", err);
     CHECK(wam_task_load("config/tasks/wam_badminton.toml", &task, err, sizeof err) == 0, "%s", err);
 
-    hw_backend_config hc = { .ifname = "wamnone0", .robot = &robot, .tool = &tool,
+    hw_backend_config hc = { .robot = &robot, .tool = &tool,
                              .task = &task, .dt = 0.002 };
     rollout_observer *obs = (rollout_observer *)&hc;   /* must be overwritten */
-    hw_backend *hw = hw_backend_open("sim", &hc, &obs, err, sizeof err);
+    hw_backend *hw = hw_backend_open("sim://", &hc, &obs, err, sizeof err);
     CHECK(hw != NULL, "sim opens: %s", err);
     CHECK(obs != NULL && obs->outcome != NULL, "sim yields its observer");
     if (hw && obs) {
@@ -50,7 +50,7 @@ static void test_backends(void)
     hw_backend_destroy(hw);
 
     obs = (rollout_observer *)&hc;
-    hw = hw_backend_open("can", &hc, &obs, err, sizeof err);
+    hw = hw_backend_open("can://wamnone0", &hc, &obs, err, sizeof err);
     CHECK(hw == NULL, "no such CAN interface");
     CHECK(obs == NULL, "can: no observer of its own");
     hw_backend_destroy(hw);
