@@ -29,9 +29,9 @@ WARN    := -Wall -Wextra $(if $(filter 1,$(USE_WERROR)),-Werror)
 PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS) 2>/dev/null)
 REAL_CFLAGS   := -std=c11 -D_GNU_SOURCE -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
-                 -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS) $(CFLAGS)
+                 -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS) $(CFLAGS)
 REAL_CXXFLAGS := -std=c++17 -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
-                 -Isim -Irt_ctrl $(PKG_CFLAGS) $(CXXFLAGS)
+                 -Icommon -Isim -Irt_ctrl $(PKG_CFLAGS) $(CXXFLAGS)
 REAL_CFLAGS   += -I$(BUILD)/gen
 REAL_LDFLAGS  := $(SAN) $(LDFLAGS)
 LIBS    := $(PKG_LIBS) -lpthread -lm
@@ -43,6 +43,10 @@ LCM_OBJS  := $(LCM_C:.c=.o)
 # Python types: always build/py, the directory pyproject.toml maps the package wamlcm to.
 LCM_PY_STAMP := build/py/.stamp
 
+# common/: the configuration library (TOML reader, robot/tool/task readers) that
+# sim/ and rt_ctrl/ both use; libwamsim carries it too (the Python side's ctypes).
+COMMON_SRCS := $(wildcard common/*.c)
+COMMON_OBJS := $(patsubst %.c,$(BUILD)/obj/%.o,$(COMMON_SRCS))
 SIM_SRCS  := $(wildcard sim/*.c)
 SIM_OBJS  := $(patsubst %.c,$(BUILD)/obj/%.o,$(SIM_SRCS))
 RT_SRCS   := $(wildcard rt_ctrl/*.c)
@@ -111,10 +115,13 @@ $(BUILD)/obj/%.o: %.cpp
 	@mkdir -p $(dir $@)
 	$(CXX) $(REAL_CXXFLAGS) -c $< -o $@
 
-$(BUILD)/libwamsim.a: $(SIM_OBJS)
+$(BUILD)/libwamcommon.a: $(COMMON_OBJS)
 	$(AR) rcs $@ $^
 
-$(BUILD)/libwamsim.so: $(SIM_OBJS)
+$(BUILD)/libwamsim.a: $(SIM_OBJS) $(COMMON_OBJS)
+	$(AR) rcs $@ $^
+
+$(BUILD)/libwamsim.so: $(SIM_OBJS) $(COMMON_OBJS)
 	$(CC) -shared $(REAL_LDFLAGS) -o $@ $^ $(LIBS)
 
 $(BUILD)/rt_ctrl: $(RT_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a
@@ -158,14 +165,14 @@ FUZZ_BUILD  := $(BUILD)/fuzz
 FUZZ_CC     ?= clang
 FUZZ_SAN    := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
 FUZZ_CFLAGS := -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) \
-               -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS)
+               -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS)
 FUZZ_TARGETS := sample can toml
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
 FUZZ_sample := tests/fuzz/fuzz_sample.c rt_ctrl/sample_wire.c rt_ctrl/validate.c rt_ctrl/dmp.c \
-               sim/wam_config.c sim/toml_lite.c
+               common/wam_config.c common/toml_lite.c
 FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_socket.c rt_ctrl/backend_url.c \
-               rt_ctrl/can_config.c sim/toml_lite.c
-FUZZ_toml   := tests/fuzz/fuzz_toml.c sim/toml_lite.c sim/wam_config.c rt_ctrl/can_config.c
+               rt_ctrl/can_config.c common/toml_lite.c
+FUZZ_toml   := tests/fuzz/fuzz_toml.c common/toml_lite.c common/wam_config.c rt_ctrl/can_config.c
 
 $(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C)
 	@mkdir -p $(dir $@)

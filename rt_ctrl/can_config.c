@@ -141,6 +141,11 @@ static int load_doc(const toml_doc *d, can_config *c, char *err, size_t n)
     return 0;
 }
 
+int can_config_load_doc(const toml_doc *d, can_config *c, char *err, size_t n)
+{
+    return load_doc(d, c, err, n);
+}
+
 int can_config_load(const char *path, can_config *c, char *err, size_t n)
 {
     toml_doc *d = toml_parse_file(path, err, n);

@@ -1,7 +1,7 @@
 /* SPDX-License-Identifier: MIT */
 /* can_config.h - the CAN backend's own settings: optional keys of the [can]
  * table of the robot file (config/wam7.toml), next to cts/ipnm/j2mp which the
- * robot loader (sim/wam_config.c) reads. Every key is optional; a missing key
+ * robot loader (common/wam_config.c) reads. Every key is optional; a missing key
  * keeps the default below. Unknown [can] keys are an error (catches typos).
  *
  *   [can]
@@ -71,6 +71,10 @@ void can_config_defaults(can_config *c);
 /* Read the optional [can] keys of a robot TOML file over the defaults already in
  * c. Returns 0, or -1 with "file:line: [can] key: what" in err. */
 int can_config_load(const char *path, can_config *c, char *err, size_t n);
+
+/* The same from a parsed document (tools that show what was read). */
+struct toml_doc;
+int can_config_load_doc(const struct toml_doc *d, can_config *c, char *err, size_t n);
 
 /* The same from a TOML string (tests). */
 int can_config_load_string(const char *text, can_config *c, char *err, size_t n);

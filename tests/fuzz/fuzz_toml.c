@@ -1,5 +1,5 @@
-/* fuzz_toml.c - libFuzzer target: the TOML reader (sim/toml_lite.c) and the config
- * readers on top of it (robot, tool, task: sim/wam_config.c; [can]:
+/* fuzz_toml.c - libFuzzer target: the TOML reader (common/toml_lite.c) and the config
+ * readers on top of it (robot, tool, task: common/wam_config.c; [can]:
  * rt_ctrl/can_config.c). The bytes are a config file's text. */
 #include <stdint.h>
 #include <stdlib.h>

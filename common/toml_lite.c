@@ -23,6 +23,7 @@ typedef struct {
     char table[TOML_NAME_MAX];
     char key[TOML_NAME_MAX];
     toml_value value;
+    int  read;                 /* looked up by toml_get (a loader used it) */
 } toml_entry;
 
 typedef struct {
@@ -456,8 +457,25 @@ int toml_has_table(const toml_doc *doc, const char *table)
 
 const toml_value *toml_get(const toml_doc *doc, const char *table, const char *key)
 {
-    const toml_entry *e = find_entry(doc, table, key);
-    return e ? &e->value : NULL;
+    /* The entries are the doc's own storage, not const: marking one as read is
+     * bookkeeping (toml_entry_at), not a change of the document. */
+    toml_entry *e = find_entry(doc, table, key);
+    if (!e) return NULL;
+    e->read = 1;
+    return &e->value;
+}
+
+size_t toml_n_entries(const toml_doc *doc) { return doc ? doc->n_entries : 0; }
+
+const toml_value *toml_entry_at(const toml_doc *doc, size_t i, const char **table,
+                                const char **key, int *was_read)
+{
+    if (!doc || i >= doc->n_entries) return NULL;
+    const toml_entry *e = &doc->entries[i];
+    if (table) *table = e->table;
+    if (key) *key = e->key;
+    if (was_read) *was_read = e->read;
+    return &e->value;
 }
 
 /* ---- typed getters --------------------------------------------------------- */

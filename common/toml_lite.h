@@ -53,6 +53,13 @@ int toml_has_table(const toml_doc *doc, const char *table);
 /* Raw lookup: NULL if absent. */
 const toml_value *toml_get(const toml_doc *doc, const char *table, const char *key);
 
+/* Every key of the document in file order: entry i's table ("" = root), key and
+ * value, and whether a lookup (toml_get or a typed getter) has used it. NULL past
+ * the end. For tools that show what a loader read (tests/tools/config_dump.c). */
+size_t toml_n_entries(const toml_doc *doc);
+const toml_value *toml_entry_at(const toml_doc *doc, size_t i, const char **table,
+                                const char **key, int *was_read);
+
 /* Typed getters: 0 on success, -1 with a message in err. */
 int toml_get_number(const toml_doc *doc, const char *table, const char *key,
                     double *out, char *err, size_t errlen);
