@@ -164,7 +164,7 @@ test: setup build ctest asan-test fuzz-test vm-prep
 FUZZ_BUILD  := $(BUILD)/fuzz
 FUZZ_CC     ?= clang
 FUZZ_SAN    := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
-FUZZ_CFLAGS := -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) \
+FUZZ_CFLAGS := -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) -MMD -MP \
                -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS)
 FUZZ_TARGETS := sample can toml
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))

@@ -5,7 +5,8 @@
  * length; values outside physical or logical limits are rejected with the field
  * and the limit named. Unknown keys are rejected in the tables this file owns
  * entirely (a typo there would otherwise silently fall back to nothing), and
- * tolerated in [robot], [can] and [dmp], which other components extend.
+ * tolerated in [robot] and [dmp], which other components extend. [can] belongs
+ * to the CAN backend's reader (rt_ctrl/can_config.c), which reads it whole.
  * Tables a loader does not know ([policy], [demo], [train], ...) are ignored. */
 #include "wam_config.h"
 #include "toml_lite.h"
@@ -69,9 +70,6 @@ static int in_open(const toml_doc *d, const char *t, const char *k, int i, doubl
 #define R_KP 1e5              /* N·m/rad */
 #define R_KD 1e4              /* N·m·s/rad */
 #define R_SIM_LOSS 1e3        /* N·m·s/rad, N·m */
-#define R_J2MP 1e3            /* motor rad per joint rad */
-#define R_IPNM 1e6            /* puck units per N·m */
-#define R_CTS 1e7             /* counts per revolution */
 #define R_COURT 50.0          /* m, court and serve coordinates */
 
 /* Inertia about the COM must be a physical (positive-definite) tensor whose
@@ -164,9 +162,6 @@ static int robot_from_doc(const toml_doc *d, wam_robot_params *r, char *err, siz
 
     TRY(toml_get_vec(d, "home", "q", r->home_q, N, err, errlen));
 
-    TRY(toml_get_ivec(d, "can", "cts", r->cts, N, err, errlen));
-    TRY(toml_get_vec(d, "can", "ipnm", r->ipnm, N, err, errlen));
-    TRY(toml_get_mat(d, "can", "j2mp", &r->j2mp[0][0], N, N, err, errlen));
 
     /* ---- values ---- */
     for (int k = 0; k < 3; k++) {
@@ -207,10 +202,6 @@ static int robot_from_doc(const toml_doc *d, wam_robot_params *r, char *err, siz
         /* Not checked against the limits: libbarrett's home puts J4 at 3.13 rad,
          * on the stop that the manual rounds to 3.1 rad. */
         TRY(in(d, "home", "q", i, r->home_q[i], -TWO_PI, TWO_PI, err, errlen));
-        TRY(in(d, "can", "cts", i, (double)r->cts[i], 1.0, R_CTS, err, errlen));
-        TRY(in_open(d, "can", "ipnm", i, r->ipnm[i], 0.0, R_IPNM, err, errlen));
-        for (int k = 0; k < N; k++)
-            TRY(in(d, "can", "j2mp", i, r->j2mp[i][k], -R_J2MP, R_J2MP, err, errlen));
     }
     /* Validation margins (optional, docs/rt_ctrl.md "Validation"). */
     r->validation_margin = 0.9;

@@ -2,7 +2,8 @@
 /* wam_config.h - robot, tool and task parameters read from TOML files.
  *
  * Both the simulator (sim/) and the controller (rt_ctrl/) are configured from
- * the same files, so the reader lives here and rt_ctrl links it from libwamsim.
+ * the same files, so the reader lives in common/, the configuration library both
+ * link (libwamsim carries it too, for the Python side's ctypes).
  * Files: config/wam7.toml (robot), config/racket.toml (tool),
  * config/tasks/wam_badminton.toml (task). Units: m, rad, kg, kg·m², N·m, s.
  *
@@ -10,7 +11,8 @@
  * file (and line), the [table] key and the expected type or the violated limit
  * written to err (always NUL-terminated, truncated to errlen). Every key a
  * loader reads is required; unknown keys are errors in the tables it owns
- * and tolerated in [robot], [can] and [dmp]; unknown tables are ignored.
+ * and tolerated in [robot] and [dmp]; unknown tables are ignored ([can] is
+ * the CAN backend's, rt_ctrl/can_config.h).
  * The accepted TOML subset is described in toml_lite.h and docs/sim.md.
  */
 #ifndef WAM_CONFIG_H
@@ -50,10 +52,6 @@ typedef struct {
     int    sim_substeps;
     int    sim_step;              /* [sim] step: WAM_SIM_STEP_* (docs/sim.md) */
     double home_q[WAM_DOF];       /* rad */
-    /* CAN / puck units (issue: CAN backend). */
-    int    cts[WAM_DOF];          /* counts per motor revolution */
-    double ipnm[WAM_DOF];         /* puck current units per motor N·m */
-    double j2mp[WAM_DOF][WAM_DOF];/* motor angle = j2mp * joint angle */
 } wam_robot_params;
 
 typedef struct {

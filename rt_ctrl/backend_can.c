@@ -729,8 +729,22 @@ static int startup_firmware(can_be *b, char *err, size_t n)
     return b->sp ? 0 : -1;
 }
 
-static int startup_units(can_be *b, const wam_robot_params *robot, char *err, size_t n)
+static int startup_units(can_be *b, char *err, size_t n)
 {
+    const can_config *u = &b->cfg;
+    if ((u->units & CAN_UNITS_ALL) != CAN_UNITS_ALL) {
+        char miss[32] = "";
+        static const struct { unsigned bit; const char *key; } keys[] = {
+            { CAN_UNITS_CTS, "cts" }, { CAN_UNITS_IPNM, "ipnm" }, { CAN_UNITS_J2MP, "j2mp" },
+        };
+        for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
+            if (!(u->units & keys[i].bit))
+                snprintf(miss + strlen(miss), sizeof miss - strlen(miss), "%s%s",
+                         miss[0] ? " " : "", keys[i].key);
+        snprintf(err, n, "[can] %s missing: the robot file (or the ?config= file) must give "
+                 "the motor units cts, ipnm and j2mp (docs/can.md)", miss);
+        return -1;
+    }
     int cts[WAM_DOF];
     double ipnm[WAM_DOF];
     for (int p = 1; p <= WAM_DOF; p++) {
@@ -744,17 +758,17 @@ static int startup_units(can_be *b, const wam_robot_params *robot, char *err, si
         }
         /* The puck's own values are what its firmware uses, so they win; a
          * mismatch means the config describes another arm: say so. */
-        if (c != robot->cts[p - 1])
+        if (c != u->cts[p - 1])
             say(b, "warning: puck %d CTS = %d, config [can] cts = %d; "
-                    "using the puck's value\n", p, c, robot->cts[p - 1]);
-        if (fabs((double)ip - robot->ipnm[p - 1]) > 0.5)
+                    "using the puck's value\n", p, c, u->cts[p - 1]);
+        if (fabs((double)ip - u->ipnm[p - 1]) > 0.5)
             say(b, "warning: puck %d IPNM = %d, config [can] ipnm = %g; "
-                    "using the puck's value\n", p, ip, robot->ipnm[p - 1]);
+                    "using the puck's value\n", p, ip, u->ipnm[p - 1]);
         cts[p - 1] = c;
         ipnm[p - 1] = ip;
     }
     char e2[128];
-    if (wam_can_xform_init(&b->x, robot->j2mp, cts, ipnm, e2, sizeof e2) != 0) {
+    if (wam_can_xform_init(&b->x, u->j2mp, cts, ipnm, e2, sizeof e2) != 0) {
         snprintf(err, n, "[can] j2mp/units: %s", e2);
         return -1;
     }
@@ -900,7 +914,7 @@ hw_backend *backend_can_create_transport(const can_transport *t, const char *lab
         say(b, "[can] lockstep = true: time-dilated test-rig mode, never use it on the real arm\n");
     drain(b);
     if (startup_find_and_wake(b, err, n) || startup_firmware(b, err, n)
-        || startup_units(b, robot, err, n) || startup_groups(b, err, n))
+        || startup_units(b, err, n) || startup_groups(b, err, n))
         goto fail;
     if (set_prop(b, (int)wam_can_id_group(WAM_CAN_GRP_WAM), b->mp->mode, WAM_MODE_IDLE, 2, err, n))
         goto fail;

@@ -1,5 +1,5 @@
 /* SPDX-License-Identifier: MIT */
-/* can_config.c - optional [can] keys of the robot file (see can_config.h). */
+/* can_config.c - the [can] table of the robot file, read once (see can_config.h). */
 #include "can_config.h"
 
 #include <math.h>
@@ -68,16 +68,61 @@ static int opt_num(const toml_doc *d, const char *key, double *out, double lo, d
     return 0;
 }
 
+static int range_err(const toml_doc *d, const char *key, const char *idx, double v,
+                     const char *range, char *err, size_t n)
+{
+    snprintf(err, n, "%s:%d: [can] %s%s = %g out of range %s", toml_name(d),
+             toml_get(d, "can", key)->line, key, idx, v, range);
+    return -1;
+}
+
+/* cts, ipnm, j2mp: each optional here (a later file may give it), all needed by
+ * the backend (c->units). */
+static int opt_units(const toml_doc *d, can_config *c, char *err, size_t n)
+{
+    char idx[32];   /* "[i][k]" with any two ints */
+    if (toml_get(d, "can", "cts")) {
+        TRY(toml_get_ivec(d, "can", "cts", c->cts, WAM_DOF, err, n));
+        for (int i = 0; i < WAM_DOF; i++)
+            if (c->cts[i] < 1 || c->cts[i] > 10000000) {
+                snprintf(idx, sizeof idx, "[%d]", i);
+                return range_err(d, "cts", idx, c->cts[i], "[1, 1e+07]", err, n);
+            }
+        c->units |= CAN_UNITS_CTS;
+    }
+    if (toml_get(d, "can", "ipnm")) {
+        TRY(toml_get_vec(d, "can", "ipnm", c->ipnm, WAM_DOF, err, n));
+        for (int i = 0; i < WAM_DOF; i++)
+            if (!(c->ipnm[i] > 0.0 && c->ipnm[i] <= 1e6)) {
+                snprintf(idx, sizeof idx, "[%d]", i);
+                return range_err(d, "ipnm", idx, c->ipnm[i], "(0, 1e+06]", err, n);
+            }
+        c->units |= CAN_UNITS_IPNM;
+    }
+    if (toml_get(d, "can", "j2mp")) {
+        TRY(toml_get_mat(d, "can", "j2mp", &c->j2mp[0][0], WAM_DOF, WAM_DOF, err, n));
+        for (int i = 0; i < WAM_DOF; i++)
+            for (int k = 0; k < WAM_DOF; k++)
+                if (!(fabs(c->j2mp[i][k]) <= 1e3)) {
+                    snprintf(idx, sizeof idx, "[%d][%d]", i, k);
+                    return range_err(d, "j2mp", idx, c->j2mp[i][k], "[-1000, 1000]", err, n);
+                }
+        c->units |= CAN_UNITS_J2MP;
+    }
+    return 0;
+}
+
 static int load_doc(const toml_doc *d, can_config *c, char *err, size_t n)
 {
     static const char *const allowed[] = {
-        "cts", "ipnm", "j2mp",   /* read by the robot loader */
+        "cts", "ipnm", "j2mp",
         "missed_reply_cycles", "reply_window", "position_jump_max", "velocity_cutoff",
         "probe_timeout", "wake_wait", "safety_poll_hz", "safety_missed_polls", "zero_policy",
         "ifault", "set_groups", "error_faults", "safety_tl1", "safety_tl2", "safety_vl1",
         "safety_vl2", "lockstep", "lockstep_reply_timeout", NULL,
     };
     TRY(toml_check_keys(d, "can", allowed, err, n));
+    TRY(opt_units(d, c, err, n));
     TRY(opt_int(d, "missed_reply_cycles", &c->missed_reply_cycles, 1, 1000, err, n));
     TRY(opt_num(d, "reply_window", &c->reply_window, 0.05, 1.0, err, n));
     TRY(opt_num(d, "position_jump_max", &c->position_jump_max, 1e-4, 10.0, err, n));

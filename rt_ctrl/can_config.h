@@ -1,10 +1,16 @@
 /* SPDX-License-Identifier: MIT */
-/* can_config.h - the CAN backend's own settings: optional keys of the [can]
- * table of the robot file (config/wam7.toml), next to cts/ipnm/j2mp which the
- * robot loader (common/wam_config.c) reads. Every key is optional; a missing key
- * keeps the default below. Unknown [can] keys are an error (catches typos).
+/* can_config.h - the CAN backend's settings: the [can] table of the robot file
+ * (config/wam7.toml). This is the one reader of [can]; the robot loader
+ * (common/wam_config.c) does not look at it. The motor units are required by the
+ * backend (in the robot file or the ?config= file); every other key is optional
+ * and a missing key keeps the default below. Unknown [can] keys are an error
+ * (catches typos).
  *
  *   [can]
+ *   cts = [4096, ...]            # 7 integers: encoder counts per motor revolution,
+ *                                # [1, 1e7] (the pucks' own CTS wins, with a warning)
+ *   ipnm = [2700.0, ...]         # 7 numbers: puck current units per motor N·m, (0, 1e6]
+ *   j2mp = [[-42.0, 0, ...], ...]  # 7x7: motor angle = j2mp * joint angle, [-1e3, 1e3]
  *   missed_reply_cycles = 5      # consecutive cycles with a missing/late position
  *                                # reply that make a fault (each such cycle sends
  *                                # no torque frame and reads HW_NODATA)
@@ -42,9 +48,18 @@
 
 #include <stddef.h>
 
+#include "wam_config.h"   /* WAM_DOF */
+
 enum can_zero_policy { CAN_ZERO_REFUSE = 0, CAN_ZERO_HOME = 1 };
 
+/* can_config.units: which of the motor-unit keys have been read. */
+enum { CAN_UNITS_CTS = 1, CAN_UNITS_IPNM = 2, CAN_UNITS_J2MP = 4, CAN_UNITS_ALL = 7 };
+
 typedef struct {
+    int      cts[WAM_DOF];          /* counts per motor revolution */
+    double   ipnm[WAM_DOF];         /* puck current units per motor N·m */
+    double   j2mp[WAM_DOF][WAM_DOF];/* motor angle = j2mp * joint angle */
+    unsigned units;                 /* CAN_UNITS_* read so far (the backend needs ALL) */
     int      missed_reply_cycles;
     double   reply_window;          /* fraction of dt, (0, 1] */
     double   position_jump_max;     /* rad per cycle */

@@ -199,25 +199,29 @@ static void fake_init(fakebus *b)
     b->pen = 3u << 26 | 1u << 24 | 0x38u << 16 | 0x1249;  /* no button, idle, all safe */
 }
 
+/* The WAM's motor units, as config/wam7.toml's [can] gives them. */
+static const double J2MP[WAM_DOF][WAM_DOF] = {
+    {-42, 0, 0, 0, 0, 0, 0}, {0, 28.25, -16.8155, 0, 0, 0, 0}, {0, -28.25, -16.8155, 0, 0, 0, 0},
+    {0, 0, 0, -18, 0, 0, 0}, {0, 0, 0, 0, 9.7, -9.7, 0}, {0, 0, 0, 0, 9.7, 9.7, 0},
+    {0, 0, 0, 0, 0, 0, -14.93},
+};
+static const double IPNM[WAM_DOF] = {2700, 2562, 2562, 2700, 4961, 4961, 17900};
+static const int CTS[WAM_DOF] = {4096, 4096, 4096, 4096, 4096, 4096, 4096};
+
 static void robot_init(wam_robot_params *r)
 {
     memset(r, 0, sizeof *r);
-    static const double J[WAM_DOF][WAM_DOF] = {
-        {-42, 0, 0, 0, 0, 0, 0}, {0, 28.25, -16.8155, 0, 0, 0, 0}, {0, -28.25, -16.8155, 0, 0, 0, 0},
-        {0, 0, 0, -18, 0, 0, 0}, {0, 0, 0, 0, 9.7, -9.7, 0}, {0, 0, 0, 0, 9.7, 9.7, 0},
-        {0, 0, 0, 0, 0, 0, -14.93},
-    };
-    static const double I[WAM_DOF] = {2700, 2562, 2562, 2700, 4961, 4961, 17900};
     static const double H[WAM_DOF] = {0, -2, 0, 3.13, 0, 0, 0};
-    memcpy(r->j2mp, J, sizeof J);
-    memcpy(r->ipnm, I, sizeof I);
     memcpy(r->home_q, H, sizeof H);
-    for (int i = 0; i < WAM_DOF; i++) r->cts[i] = 4096;
 }
 
 static void test_config(can_config *c)
 {
     can_config_defaults(c);
+    memcpy(c->j2mp, J2MP, sizeof J2MP);
+    memcpy(c->ipnm, IPNM, sizeof IPNM);
+    memcpy(c->cts, CTS, sizeof CTS);
+    c->units = CAN_UNITS_ALL;
     c->quiet = 1;
     c->wake_wait = 0.2;     /* keep virtual time short; the logic is the same */
 }
@@ -225,8 +229,9 @@ static void test_config(can_config *c)
 /* Put the fake arm at joint pose q. */
 static void set_pose(fakebus *b, const wam_robot_params *r, const double q[WAM_DOF])
 {
+    (void)r;
     wam_can_xform x; char err[64];
-    wam_can_xform_init(&x, r->j2mp, r->cts, r->ipnm, err, sizeof err);
+    wam_can_xform_init(&x, J2MP, CTS, IPNM, err, sizeof err);
     int32_t c[WAM_DOF];
     wam_can_joint_to_counts(&x, q, c);
     for (int p = 1; p <= 7; p++) b->pos[p] = c[p - 1];
@@ -344,6 +349,10 @@ static void test_startup_refusals(void)
 
     fake_init(b); b->vers[4] = 174;
     expect_fail(b, &cfg, "puck 4", "174", "old motor firmware");
+    can_config nounits = cfg;
+    nounits.units = CAN_UNITS_CTS;      /* ipnm and j2mp never read */
+    fake_init(b);
+    expect_fail(b, &nounits, "[can] ipnm j2mp missing", "motor units", "no motor units");
     fake_init(b); b->vers[10] = 60;
     expect_fail(b, &cfg, "safety", "60", "old safety firmware");
     fake_init(b); b->present[6] = 0;
@@ -384,7 +393,7 @@ static void test_startup_groups_and_units(void)
     wam_can_xform x;
     int cts[WAM_DOF]; double ip[WAM_DOF];
     for (int i = 0; i < WAM_DOF; i++) { cts[i] = 4096; ip[i] = b->ipnm[i + 1]; }
-    wam_can_xform_init(&x, r.j2mp, cts, ip, err, sizeof err);
+    wam_can_xform_init(&x, J2MP, cts, ip, err, sizeof err);
     double pu[WAM_DOF];
     wam_can_joint_to_puck_torque(&x, tau, pu);
     for (int i = 0; i < WAM_DOF; i++)

@@ -5,6 +5,7 @@
 #include "check.h"
 #include "wam_config.h"
 #include "toml_lite.h"
+#include "can_config.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -31,6 +32,12 @@ typedef int (*loader_fn)(const char *path, void *out, char *err, size_t errlen);
 static int load_robot(const char *p, void *o, char *e, size_t n) { return wam_robot_load(p, o, e, n); }
 static int load_tool(const char *p, void *o, char *e, size_t n) { return wam_tool_load(p, o, e, n); }
 static int load_task(const char *p, void *o, char *e, size_t n) { return wam_task_load(p, o, e, n); }
+/* The [can] table's one reader (the robot loader does not look at it). */
+static int load_can(const char *p, void *o, char *e, size_t n)
+{
+    can_config_defaults(o);
+    return can_config_load(p, o, e, n);
+}
 
 /* Copy src with the first `from` replaced by `to` (or `to` appended when from
  * is NULL), load it, and check the result and the message. */
@@ -57,7 +64,7 @@ static void edited(const char *src, loader_fn load, const char *from, const char
         fputs(to, f);
     }
     fclose(f);
-    static union { wam_robot_params r; wam_tool_params t; wam_task_params k; } out;
+    static union { wam_robot_params r; wam_tool_params t; wam_task_params k; can_config c; } out;
     char err[512] = "";
     int rc = load(path, &out, err, sizeof err);
     if (want_ok) {
@@ -92,7 +99,10 @@ static void test_real_files(void)
     CHECK(r.kp[1] == 2500.0 && r.kd[6] == 0.05 && r.fault_kd[0] == 20.0, "gains");
     CHECK(r.sim_damping[0] == 0.5 && r.sim_friction[6] == 0.005 && r.sim_substeps == 2, "sim");
     CHECK(r.home_q[1] == -2.0 && r.home_q[3] == 3.13, "home");
-    CHECK(r.cts[6] == 4096 && r.ipnm[6] == 17900.0 && r.j2mp[4][5] == -9.7 && r.j2mp[2][2] == -16.8155,
+    can_config c;
+    CHECK(load_can(robot_path, &c, err, sizeof err) == 0, "[can]: %s", err);
+    CHECK(c.units == CAN_UNITS_ALL, "[can] units all read");
+    CHECK(c.cts[6] == 4096 && c.ipnm[6] == 17900.0 && c.j2mp[4][5] == -9.7 && c.j2mp[2][2] == -16.8155,
           "can");
 
     CHECK(wam_tool_load(tool_path, &t, err, sizeof err) == 0, "tool: %s", err);
@@ -163,8 +173,12 @@ static void test_robot_edits(void)
     edited(R, L, "[0.13488033, 0.11328369, 0.09046330", "[0.01, 0.01, 0.09046330", 0,
            "[links] inertia[0]", "triangle");
     edited(R, L, "[-0.00443, 0.12189, -0.00066],\n", "", 0, "[links] com", "6 rows");
-    edited(R, L, "cts = [4096", "cts = [4096.5", 0, "[can] cts", "integer");
-    edited(R, L, "cts = [4096", "cts = [-4096", 0, "[can] cts[0]", "[1, 1e+07]");
+    edited(R, load_can, "cts = [4096", "cts = [4096.5", 0, "[can] cts", "integer");
+    edited(R, load_can, "cts = [4096", "cts = [-4096", 0, "[can] cts[0]", "[1, 1e+07]");
+    edited(R, load_can, "[0.0, 0.0, 0.0, -18.0", "[0.0, 0.0, 0.0, -1.8e4", 0, "[can] j2mp[3][3] = -18000", "[-1000, 1000]");
+    edited(R, load_can, "j2mp = [", "j2mp_typo = [", 0, "[can]", "j2mp_typo");
+    /* The robot loader leaves [can] to its reader: a broken unit does not stop the sim. */
+    edited(R, L, "cts = [4096", "cts = [-4096", 1, NULL, NULL);
     edited(R, L, "velocity_max = [2.0", "velocity_max = [0.0", 0, "[limits] velocity_max[0]", "(0, 50]");
     edited(R, L, "[gains]", "[gains", 0, ":", "expected ']'");
     /* Absurd finite values are refused with file:line and the allowed range. */
@@ -180,14 +194,15 @@ static void test_robot_edits(void)
     edited(R, L, "q = [0.0, -2.0", "q = [0.0, -200.0", 0, "[home] q[1]", "[-6.28");
     edited(R, L, "[0.13488033, 0.11328369, 0.09046330", "[134.88033, 113.28369, 90.46330", 0,
            "[links] inertia[0]", "<= 10");
-    edited(R, L, "ipnm = [2700.0", "ipnm = [-2700.0", 0, "[can] ipnm[0]", "(0, 1e+06]");
+    edited(R, load_can, "ipnm = [2700.0", "ipnm = [-2700.0", 0, "[can] ipnm[0]", "(0, 1e+06]");
     edited(R, L, "validation_margin = 0.9", "validation_margin = 0.3", 0,
            "[limits] validation_margin", "[0.5, 1]");
     edited(R, L, "validation_position_margin = 0.05", "validation_position_margin = -0.1", 0,
            "[limits] validation_position_margin", "[0, 0.5]");
     edited(R, L, "validation_margin = 0.9", "validation_margin = 0.8", 1, NULL, NULL);
     edited(R, L, "validation_margin = 0.9\nvalidation_position_margin = 0.05\n", "", 1, NULL, NULL);
-    /* Tables the loader does not read are ignored; [can] tolerates extra keys. */
+    /* Tables the loader does not read are ignored, [can] included (its reader
+     * refuses unknown keys, tests/c/test_backend_can.c). */
     edited(R, L, NULL, "\n[safety]\ntip_speed = 2.0\nmode = \"x\"\n", 1, NULL, NULL);
     edited(R, L, "ipnm = [", "bitrate = 1000000\nipnm = [", 1, NULL, NULL);
 }

@@ -178,10 +178,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     b.size = size;
     static wam_robot_params r;
     memset(&r, 0, sizeof r);
-    memcpy(r.j2mp, J2MP, sizeof J2MP);
-    for (int i = 0; i < WAM_DOF; i++) { r.cts[i] = 4096; r.ipnm[i] = 2700; }
     can_config cfg;
     can_config_defaults(&cfg);
+    memcpy(cfg.j2mp, J2MP, sizeof J2MP);
+    for (int i = 0; i < WAM_DOF; i++) { cfg.cts[i] = 4096; cfg.ipnm[i] = 2700; }
+    cfg.units = CAN_UNITS_ALL;
     cfg.quiet = 1;
     cfg.wake_wait = 0.0;
     can_transport t = { .ctx = &b, .send = t_send, .recv = t_recv, .now_ns = t_now,

@@ -109,8 +109,8 @@ def test_every_loader_kind_is_shipped() -> None:
 
 
 def test_robot_file_can_table_is_read_whole() -> None:
-    """Every [can] key of the robot file is read by a C reader (units by the robot
-    loader, the backend's settings by the [can] reader): none is only whitelisted."""
+    """Every [can] key of the robot file is read, by its one reader (rt_ctrl/can_config.c;
+    the robot loader leaves [can] alone): none is only whitelisted."""
     c = c_entries("robot", ROOT / "config" / "wam7.toml")
     unread = [e["key"] for e in c if e["table"] == "can" and not e["read"]]
     assert [e for e in c if e["table"] == "can"], "wam7.toml has a [can] table"
