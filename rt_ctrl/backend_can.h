@@ -24,6 +24,19 @@
 #include "can_config.h"
 #include "can_socket.h"
 
+/* Lifecycle (ros2_control's on_configure / on_activate):
+ *   configure: find and wake the pucks, check firmware, read the units, set the
+ *              groups (the bus is up, nothing is armed);
+ *   activate:  SET MODE=IDLE on the pucks, optional safety limits, the zeroing
+ *              check, the safety board's MODE; forgets any latched fault and the
+ *              cycle state, so torque flows again only after the board is seen
+ *              IDLE, then ACTIVE (Shift-Idle, Shift-Activate).
+ * The constructors do both. backend_can_activate clears a latched fault without a
+ * restart; call it from the thread that cycles the backend, between cycles (it
+ * takes start-up time: a few GETs and SETs). Returns 0, or -1 with err (the
+ * backend stays as it was left: faulted or not activated). */
+int backend_can_activate(hw_backend *hw, char *err, size_t n);
+
 /* Create on a transport (not owned; must outlive the backend). label names the
  * bus in messages (e.g. "vcan0"). cfg NULL = defaults. NULL on failure with a
  * message in err. */

@@ -10,266 +10,7 @@
 #include <string.h>
 #include <linux/can/error.h>
 
-#include "backend_can.h"
-#include "can_config.h"
-#include "check.h"
-#include "wam_can.h"
-
-#define MS 1000000LL
-#define US 1000LL
-#define DT 0.002
-#define MAXQ 1024
-#define MAXLOG 40000
-#define ALL_PUCKS_MASK 0x7Fu
-
-typedef struct { int64_t t; struct can_frame f; int err; } qent;
-
-typedef struct {
-    int64_t now;
-    qent q[MAXQ];
-    int qn;
-    struct { int64_t t; struct can_frame f; } log[MAXLOG];
-    int nlog;
-
-    /* nodes 1..7 motor, 10 safety */
-    int present[11], stat[11], vers[11];
-    int32_t cts[8], ipnm[8], grp[8][3], pidx[8], mode[8], pos[8];
-    int16_t torque[8];          /* last packed torque per puck (by PIDX) */
-    int torque_frames;
-    int safety_mode, zero, ifault, tl1, tl2;
-    uint32_t pen;
-    int safety_silent;          /* safety board ignores GETs */
-    unsigned drop_mask;         /* pucks that do not answer GET P */
-    unsigned late_mask;         /* pucks that answer GET P late */
-    int64_t late_ns;
-    int64_t reply_ns;           /* per reply on the bus */
-    int set_p_count;
-    unsigned hold_mask;         /* pucks whose every reply waits for the next GET P */
-    struct can_frame held[64];
-    int nheld;
-} fakebus;
-
-static void push(fakebus *b, int64_t t, const struct can_frame *f, int err)
-{
-    if (b->qn >= MAXQ) return;
-    int i = b->qn++;
-    while (i > 0 && b->q[i - 1].t > t) { b->q[i] = b->q[i - 1]; i--; }
-    b->q[i] = (qent){ t, *f, err };
-}
-
-static void reply_prop(fakebus *b, int node, int prop, int32_t v, int wide, int64_t t)
-{
-    struct can_frame f;
-    wam_can_encode_set(&f, wam_can_id_reply(node, WAM_CAN_GRP_PROPERTY), prop, v, wide ? 4 : 2);
-    if (node >= 1 && node <= 7 && (b->hold_mask & (1u << (node - 1)))) {
-        if (b->nheld < 64) b->held[b->nheld++] = f;
-        return;
-    }
-    push(b, t, &f, 0);
-}
-
-static void motor_get(fakebus *b, int p, int prop)
-{
-    int64_t t = b->now + b->reply_ns;
-    if (b->stat[p] == WAM_STAT_RESET && prop != WAM_PROP_STAT && prop != WAM_PROP_VERS) return;
-    switch (prop) {
-    case WAM_PROP_STAT: reply_prop(b, p, prop, b->stat[p], 0, t); break;
-    case WAM_PROP_VERS: reply_prop(b, p, prop, b->vers[p], 0, t); break;
-    case 8:  reply_prop(b, p, prop, b->mode[p], 0, t); break;
-    case 68: reply_prop(b, p, prop, b->cts[p], 1, t); break;
-    case 86: reply_prop(b, p, prop, b->ipnm[p], 0, t); break;
-    case 26: case 27: case 28: reply_prop(b, p, prop, b->grp[p][prop - 26], 0, t); break;
-    case 70: reply_prop(b, p, prop, b->pidx[p], 0, t); break;
-    case 48: reply_prop(b, p, prop, b->pos[p], 1, t); break;
-    default: break;
-    }
-}
-
-static void safety_get(fakebus *b, int prop)
-{
-    int64_t t = b->now + b->reply_ns;
-    if (b->safety_silent) return;
-    if (b->stat[10] == WAM_STAT_RESET && prop != WAM_PROP_STAT && prop != WAM_PROP_VERS) return;
-    switch (prop) {
-    case WAM_PROP_STAT: reply_prop(b, 10, prop, b->stat[10], 0, t); break;
-    case WAM_PROP_VERS: reply_prop(b, 10, prop, b->vers[10], 0, t); break;
-    case 8:  reply_prop(b, 10, prop, b->safety_mode, 0, t); break;
-    case 42: reply_prop(b, 10, prop, b->zero, 0, t); break;
-    case 43: reply_prop(b, 10, prop, (int32_t)b->pen, 1, t); break;
-    default: break;
-    }
-}
-
-static int f_send(void *ctx, const struct can_frame *f, int64_t timeout_ns)
-{
-    (void)timeout_ns;
-    fakebus *b = ctx;
-    if (b->nlog < MAXLOG) { b->log[b->nlog].t = b->now; b->log[b->nlog].f = *f; b->nlog++; }
-    wam_can_id_fields id;
-    if (wam_can_id_parse(f->can_id, &id) != 0 || f->len < 1) return CAN_SOCK_OK;
-    int set = f->data[0] & 0x80, prop = f->data[0] & 0x7F;
-    int32_t v = 0;
-    if (set) wam_can_parse_property(f, prop, NULL, &v);
-    if (!id.is_group) {
-        int n = id.to;
-        if (n > 10 || !b->present[n]) return CAN_SOCK_OK;
-        if (!set) { if (n == 10) safety_get(b, prop); else motor_get(b, n, prop); return CAN_SOCK_OK; }
-        if (prop == WAM_PROP_STAT) { b->stat[n] = v; return CAN_SOCK_OK; }
-        if (n == 10) {
-            if (prop == 42) b->zero = v;
-            if (prop == 55) b->ifault = v;
-            if (prop == 47) b->tl1 = v;
-            if (prop == 48) b->tl2 = v;
-        } else {
-            if (prop >= 26 && prop <= 28) b->grp[n][prop - 26] = v;
-            if (prop == 70) b->pidx[n] = v;
-            if (prop == 48) { b->pos[n] = v; b->set_p_count++; }
-        }
-        return CAN_SOCK_OK;
-    }
-    if (id.to == WAM_CAN_GRP_WAM && !set && prop == 48) {
-        int k = 0;
-        /* Held replies go out after this request's others, like can_mock's "delay". */
-        struct can_frame rel[64];
-        int nrel = b->nheld;
-        memcpy(rel, b->held, sizeof(struct can_frame) * (size_t)nrel);
-        b->nheld = 0;
-        for (int p = 7; p >= 1; p--) {   /* any order: answer from puck 7 down */
-            if (!b->present[p] || (b->drop_mask & (1u << (p - 1)))) continue;
-            struct can_frame r = { .can_id = wam_can_id_reply(p, WAM_CAN_GRP_POSITION), .len = 3 };
-            wam_can_pos22_encode(b->pos[p], r.data);
-            int64_t t = b->now + b->reply_ns * (++k);
-            if (b->late_mask & (1u << (p - 1))) t += b->late_ns;
-            if (b->hold_mask & (1u << (p - 1))) { if (b->nheld < 64) b->held[b->nheld++] = r; continue; }
-            push(b, t, &r, 0);
-        }
-        for (int i = 0; i < nrel; i++) push(b, b->now + b->reply_ns * (++k), &rel[i], 0);
-    } else if (id.to == WAM_CAN_GRP_WAM && set && prop == 8) {
-        for (int p = 1; p <= 7; p++) b->mode[p] = v;
-    } else if ((id.to == 1 || id.to == 2) && f->len == 8) {
-        int16_t vals[4];
-        wam_can_decode_torques(f, NULL, vals);
-        for (int p = (id.to == 1 ? 1 : 5); p <= (id.to == 1 ? 4 : 7); p++)
-            if (b->pidx[p] >= 1 && b->pidx[p] <= 4) b->torque[p] = vals[b->pidx[p] - 1];
-        b->torque_frames++;
-    }
-    return CAN_SOCK_OK;
-}
-
-static int f_recv(void *ctx, struct can_frame *f, int64_t timeout_ns)
-{
-    fakebus *b = ctx;
-    if (b->qn > 0 && b->q[0].t <= b->now + timeout_ns) {
-        if (b->q[0].t > b->now) b->now = b->q[0].t;
-        *f = b->q[0].f;
-        int err = b->q[0].err;
-        memmove(&b->q[0], &b->q[1], sizeof(qent) * (size_t)(b->qn - 1));
-        b->qn--;
-        return err ? CAN_SOCK_ERRFRAME : CAN_SOCK_OK;
-    }
-    b->now += timeout_ns > 0 ? timeout_ns : 0;
-    return CAN_SOCK_NODATA;
-}
-
-static int64_t f_now(void *ctx) { return ((fakebus *)ctx)->now; }
-static void f_sleep(void *ctx, int64_t ns) { ((fakebus *)ctx)->now += ns; }
-
-static can_transport fake_transport(fakebus *b)
-{
-    return (can_transport){ .ctx = b, .send = f_send, .recv = f_recv, .now_ns = f_now,
-                            .sleep_ns = f_sleep, .last_errno = NULL };
-}
-
-static void fake_init(fakebus *b)
-{
-    memset(b, 0, sizeof *b);
-    b->reply_ns = 75 * US;
-    b->late_ns = 5 * MS;
-    for (int p = 1; p <= 7; p++) {
-        b->present[p] = 1; b->stat[p] = WAM_STAT_READY; b->vers[p] = 190;
-        b->cts[p] = 4096;
-        b->grp[p][0] = 0; b->grp[p][1] = p <= 4 ? 1 : 2; b->grp[p][2] = 4;
-        b->pidx[p] = p <= 4 ? p : p - 4;
-        b->mode[p] = WAM_MODE_IDLE;
-    }
-    const int32_t ip[8] = {0, 2700, 2562, 2562, 2700, 4961, 4961, 17900};
-    memcpy(b->ipnm, ip, sizeof ip);
-    b->present[10] = 1; b->stat[10] = WAM_STAT_READY; b->vers[10] = 64;
-    b->safety_mode = WAM_SAFETY_IDLE; b->zero = 1;
-    b->pen = 3u << 26 | 1u << 24 | 0x38u << 16 | 0x1249;  /* no button, idle, all safe */
-}
-
-/* The WAM's motor units, as config/wam7.toml's [can] gives them. */
-static const double J2MP[WAM_DOF][WAM_DOF] = {
-    {-42, 0, 0, 0, 0, 0, 0}, {0, 28.25, -16.8155, 0, 0, 0, 0}, {0, -28.25, -16.8155, 0, 0, 0, 0},
-    {0, 0, 0, -18, 0, 0, 0}, {0, 0, 0, 0, 9.7, -9.7, 0}, {0, 0, 0, 0, 9.7, 9.7, 0},
-    {0, 0, 0, 0, 0, 0, -14.93},
-};
-static const double IPNM[WAM_DOF] = {2700, 2562, 2562, 2700, 4961, 4961, 17900};
-static const int CTS[WAM_DOF] = {4096, 4096, 4096, 4096, 4096, 4096, 4096};
-
-static void robot_init(wam_robot_params *r)
-{
-    memset(r, 0, sizeof *r);
-    static const double H[WAM_DOF] = {0, -2, 0, 3.13, 0, 0, 0};
-    memcpy(r->home_q, H, sizeof H);
-}
-
-static void test_config(can_config *c)
-{
-    can_config_defaults(c);
-    memcpy(c->j2mp, J2MP, sizeof J2MP);
-    memcpy(c->ipnm, IPNM, sizeof IPNM);
-    memcpy(c->cts, CTS, sizeof CTS);
-    c->units = CAN_UNITS_ALL;
-    c->quiet = 1;
-    c->wake_wait = 0.2;     /* keep virtual time short; the logic is the same */
-}
-
-/* Put the fake arm at joint pose q. */
-static void set_pose(fakebus *b, const wam_robot_params *r, const double q[WAM_DOF])
-{
-    (void)r;
-    wam_can_xform x; char err[64];
-    wam_can_xform_init(&x, J2MP, CTS, IPNM, err, sizeof err);
-    int32_t c[WAM_DOF];
-    wam_can_joint_to_counts(&x, q, c);
-    for (int p = 1; p <= 7; p++) b->pos[p] = c[p - 1];
-}
-
-typedef struct { int rr, rw; int first_log; } cyc;
-
-/* One control cycle: read, write, then sleep to the next period boundary. */
-static cyc run_cycle(fakebus *b, hw_backend *hw, const double tau[WAM_DOF], int enabled)
-{
-    cyc c;
-    int64_t start = b->now;
-    c.first_log = b->nlog;
-    hw_state s;
-    c.rr = hw->read(hw, 0.0, &s);
-    c.rw = hw->write(hw, tau, enabled);
-    if (b->now < start + (int64_t)(DT * 1e9)) b->now = start + (int64_t)(DT * 1e9);
-    return c;
-}
-
-static int count_ids(const fakebus *b, int from, uint32_t id)
-{
-    int n = 0;
-    for (int i = from; i < b->nlog; i++) if (b->log[i].f.can_id == id) n++;
-    return n;
-}
-
-static int count_torque(const fakebus *b, int from)
-{
-    return count_ids(b, from, 0x401) + count_ids(b, from, 0x402);
-}
-
-static hw_backend *make(fakebus *b, can_transport *t, const wam_robot_params *r,
-                        const can_config *cfg, char *err, size_t n)
-{
-    *t = fake_transport(b);
-    return backend_can_create_transport(t, "fake0", r, cfg, DT, err, n);
-}
+#include "fake_can_bus.h"
 
 /* ---- start-up --------------------------------------------------------------------- */
 
@@ -442,14 +183,6 @@ static void test_startup_zero_home(void)
 
 /* ---- cycles -------------------------------------------------------------------------- */
 
-static hw_backend *ready(fakebus *b, can_transport *t, wam_robot_params *r, can_config *cfg)
-{
-    fake_init(b); robot_init(r);
-    char err[256] = "";
-    hw_backend *hw = make(b, t, r, cfg, err, sizeof err);
-    CHECK(hw != NULL, "ready: %s", err);
-    return hw;
-}
 
 static void test_cycle_pattern(void)
 {
@@ -519,27 +252,14 @@ static void test_cycle_pattern(void)
     free(b);
 }
 
-static hw_backend *active(fakebus *b, can_transport *t, wam_robot_params *r, can_config *cfg)
-{
-    hw_backend *hw = ready(b, t, r, cfg);
-    if (!hw) return NULL;
-    double z[WAM_DOF] = {0};
-    run_cycle(b, hw, z, 1);
-    b->safety_mode = WAM_SAFETY_ACTIVE;
-    for (int k = 0; k < 25; k++) run_cycle(b, hw, z, 1);
-    backend_can_stats st;
-    backend_can_get_stats(hw, &st);
-    CHECK(st.torque_enabled && st.safety_mode == WAM_SAFETY_ACTIVE, "active");
-    return hw;
-}
 
 static void test_missing_replies(void)
 {
-    fakebus *b = calloc(1, sizeof *b);
-    wam_robot_params r; can_config cfg; test_config(&cfg);
-    can_transport t;
-    hw_backend *hw = active(b, &t, &r, &cfg);
-    if (!hw) { free(b); return; }
+    can_fixture fx;
+    fixture_init(&fx);
+    hw_backend *hw = fixture_active(&fx);
+    if (!hw) { fixture_end(&fx, NULL); return; }
+    fakebus *b = fx.b;
     double tau[WAM_DOF] = {1, 1, 1, 1, 0.1, 0.1, 0.01};
 
     /* One missing reply: that cycle reads NODATA and sends no torque frame. */
@@ -591,7 +311,7 @@ static void test_missing_replies(void)
         CHECK(n404 >= 1 || (fault_at < 0 && prev404 >= 1), "position requests keep flowing (%d)", k);
         prev404 = n404;
     }
-    CHECK(fault_at == cfg.missed_reply_cycles - 1, "fault after %d cycles: %d", cfg.missed_reply_cycles,
+    CHECK(fault_at == fx.cfg.missed_reply_cycles - 1, "fault after %d cycles: %d", fx.cfg.missed_reply_cycles,
           fault_at);
     CHECK(b->mode[1] == WAM_MODE_IDLE, "pucks idled");
     /* Replies come back: still no torque (the fault latches). */
@@ -600,17 +320,16 @@ static void test_missing_replies(void)
         c = run_cycle(b, hw, tau, 1);
         CHECK(c.rr == HW_OK && count_torque(b, c.first_log) == 0, "latched");
     }
-    hw_backend_destroy(hw);
-    free(b);
+    fixture_end(&fx, hw);
 }
 
 static void test_error_frames(void)
 {
-    fakebus *b = calloc(1, sizeof *b);
-    wam_robot_params r; can_config cfg; test_config(&cfg);
-    can_transport t;
-    hw_backend *hw = active(b, &t, &r, &cfg);
-    if (!hw) { free(b); return; }
+    can_fixture fx;
+    fixture_init(&fx);
+    hw_backend *hw = fixture_active(&fx);
+    if (!hw) { fixture_end(&fx, NULL); return; }
+    fakebus *b = fx.b;
     double tau[WAM_DOF] = {0};
 
     /* An error frame queued before a late reply: the drain goes past both, so the
@@ -641,17 +360,16 @@ static void test_error_frames(void)
     CHECK(count_torque(b, c.first_log) == 0, "no torque in the bus-off cycle");
     backend_can_stats st; backend_can_get_stats(hw, &st);
     CHECK(st.error_frames == 3, "error frames counted: %ld", st.error_frames);
-    hw_backend_destroy(hw);
-    free(b);
+    fixture_end(&fx, hw);
 }
 
 static void test_estop(void)
 {
-    fakebus *b = calloc(1, sizeof *b);
-    wam_robot_params r; can_config cfg; test_config(&cfg);
-    can_transport t;
-    hw_backend *hw = active(b, &t, &r, &cfg);
-    if (!hw) { free(b); return; }
+    can_fixture fx;
+    fixture_init(&fx);
+    hw_backend *hw = fixture_active(&fx);
+    if (!hw) { fixture_end(&fx, NULL); return; }
+    fakebus *b = fx.b;
     double tau[WAM_DOF] = {0.5, 0, 0, 0, 0, 0, 0};
     /* E-stop: the board drops to mode 0 and latches a heartbeat fault in PEN. */
     b->safety_mode = WAM_SAFETY_ESTOP;
@@ -670,6 +388,60 @@ static void test_estop(void)
     CHECK(fault_at >= 0 && fault_at <= 25, "E-stop detected at cycle %d", fault_at);
     char why[HW_REASON_LEN];
     CHECK(hw->safety_ok(hw, why, sizeof why) == HW_DEACTIVATE, "safety_ok: deactivate");
+    fixture_end(&fx, hw);
+}
+
+/* Lifecycle: a latched fault (E-stop) is cleared by backend_can_activate without
+ * a restart; torque flows again only after the board is seen IDLE, then ACTIVE. */
+static void test_fault_clear_activate(void)
+{
+    fakebus *b = calloc(1, sizeof *b);
+    wam_robot_params r; can_config cfg; test_config(&cfg);
+    can_transport t;
+    char err[256] = "";
+    hw_backend *hw = active(b, &t, &r, &cfg);
+    if (!hw) { free(b); return; }
+    double tau[WAM_DOF] = {0.5, 0, 0, 0, 0, 0, 0};
+    b->safety_mode = WAM_SAFETY_ESTOP;
+    int faulted = 0;
+    for (int k = 0; k < 40 && !faulted; k++) {
+        cyc c = run_cycle(b, hw, tau, 1);
+        faulted = c.rr == HW_DEACTIVATE || c.rw == HW_DEACTIVATE;
+    }
+    char why[HW_REASON_LEN];
+    CHECK(faulted && hw->safety_ok(hw, why, sizeof why) == HW_DEACTIVATE, "E-stop latched");
+    /* Still latched while nobody clears it, whatever the board does. */
+    b->safety_mode = WAM_SAFETY_IDLE;
+    for (int k = 0; k < 10; k++) run_cycle(b, hw, tau, 1);
+    b->safety_mode = WAM_SAFETY_ACTIVE;
+    int from = b->nlog;
+    for (int k = 0; k < 20; k++) run_cycle(b, hw, tau, 1);
+    CHECK(count_torque(b, from) == 0, "latched: no torque without activate");
+    CHECK(hw->safety_ok(hw, why, sizeof why) == HW_DEACTIVATE, "latched: still faulted");
+
+    /* The operator resets the board (Shift-Idle) and the backend is activated. */
+    b->safety_mode = WAM_SAFETY_IDLE;
+    CHECK(backend_can_activate(hw, err, sizeof err) == 0, "activate: %s", err);
+    CHECK(hw->safety_ok(hw, why, sizeof why) == HW_OK, "fault cleared: %s", why);
+    backend_can_stats st;
+    backend_can_get_stats(hw, &st);
+    CHECK(!st.torque_enabled && st.safety_mode == WAM_SAFETY_IDLE, "armed, not active yet");
+    from = b->nlog;
+    int bad = 0;
+    for (int k = 0; k < 5; k++) { cyc c = run_cycle(b, hw, tau, 1); bad += c.rr != HW_OK || c.rw != HW_OK; }
+    CHECK(count_torque(b, from) == 0, "IDLE: no torque");
+    b->safety_mode = WAM_SAFETY_ACTIVE;    /* Shift-Activate */
+    from = b->nlog;
+    for (int k = 0; k < 30; k++) { cyc c = run_cycle(b, hw, tau, 1); bad += c.rr != HW_OK || c.rw != HW_OK; }
+    CHECK(bad == 0, "cycles again without a fault (%d bad)", bad);
+    CHECK(count_torque(b, from) > 0, "torque flows again after IDLE -> ACTIVE");
+    backend_can_get_stats(hw, &st);
+    CHECK(st.torque_enabled, "torque enabled");
+
+    /* Not a CAN backend: refused, not misread. */
+    static hw_backend other;
+    CHECK(backend_can_activate(&other, err, sizeof err) == -1 && strstr(err, "not a CAN backend"),
+          "activate refuses another backend: %s", err);
     hw_backend_destroy(hw);
     free(b);
 }
@@ -679,11 +451,11 @@ static void test_estop(void)
  * two cycles. */
 static void test_estop_broadcast(void)
 {
-    fakebus *b = calloc(1, sizeof *b);
-    wam_robot_params r; can_config cfg; test_config(&cfg);
-    can_transport t;
-    hw_backend *hw = active(b, &t, &r, &cfg);
-    if (!hw) { free(b); return; }
+    can_fixture fx;
+    fixture_init(&fx);
+    hw_backend *hw = fixture_active(&fx);
+    if (!hw) { fixture_end(&fx, NULL); return; }
+    fakebus *b = fx.b;
     double tau[WAM_DOF] = {0.5, 0, 0, 0, 0, 0, 0};
     for (int k = 0; k < 3; k++) run_cycle(b, hw, tau, 1);   /* mid poll period */
     b->safety_mode = WAM_SAFETY_ESTOP;
@@ -698,8 +470,7 @@ static void test_estop_broadcast(void)
         CHECK(count_torque(b, c.first_log) == 0, "no torque after the announcement (%d)", k);
     }
     CHECK(fault_at >= 0 && fault_at <= 1, "fault within two cycles: %d", fault_at);
-    hw_backend_destroy(hw);
-    free(b);
+    fixture_end(&fx, hw);
 }
 
 static void test_active_at_start_and_disable(void)
@@ -734,18 +505,18 @@ static void test_active_at_start_and_disable(void)
 
 static void test_jump_and_velocity(void)
 {
-    fakebus *b = calloc(1, sizeof *b);
-    wam_robot_params r; can_config cfg; test_config(&cfg);
-    can_transport t;
-    hw_backend *hw = active(b, &t, &r, &cfg);
-    if (!hw) { free(b); return; }
+    can_fixture fx;
+    fixture_init(&fx);
+    hw_backend *hw = fixture_active(&fx);
+    if (!hw) { fixture_end(&fx, NULL); return; }
+    fakebus *b = fx.b;
     double tau[WAM_DOF] = {0};
     /* Constant joint velocity 0.5 rad/s on every joint: qd converges to 0.5. */
     double q[WAM_DOF] = {0};
     hw_state s;
     for (int k = 0; k < 200; k++) {
         for (int i = 0; i < WAM_DOF; i++) q[i] = 0.5 * DT * k;
-        set_pose(b, &r, q);
+        set_pose(b, &fx.r, q);
         int64_t start = b->now;
         hw->read(hw, 0, &s);
         hw->write(hw, tau, 1);
@@ -754,22 +525,21 @@ static void test_jump_and_velocity(void)
     for (int i = 0; i < WAM_DOF; i++) CHECK_NEAR(s.qd[i], 0.5, 0.02, "filtered velocity");
     /* A 0.3 rad step on joint 4 in one cycle: fault at once, no torque frame. */
     q[3] += 0.3;
-    set_pose(b, &r, q);
+    set_pose(b, &fx.r, q);
     cyc c = run_cycle(b, hw, tau, 1);
     CHECK(c.rr == HW_ERROR && strstr(hw->reason, "joint 4") && strstr(hw->reason, "jump"),
           "jump: %d '%s'", c.rr, hw->reason);
     CHECK(count_torque(b, c.first_log) == 0, "no torque on a jump");
-    hw_backend_destroy(hw);
-    free(b);
+    fixture_end(&fx, hw);
 }
 
 static void test_safety_silent(void)
 {
-    fakebus *b = calloc(1, sizeof *b);
-    wam_robot_params r; can_config cfg; test_config(&cfg);
-    can_transport t;
-    hw_backend *hw = active(b, &t, &r, &cfg);
-    if (!hw) { free(b); return; }
+    can_fixture fx;
+    fixture_init(&fx);
+    hw_backend *hw = fixture_active(&fx);
+    if (!hw) { fixture_end(&fx, NULL); return; }
+    fakebus *b = fx.b;
     double tau[WAM_DOF] = {0};
     b->safety_silent = 1;
     int fault = 0;
@@ -781,8 +551,7 @@ static void test_safety_silent(void)
         }
     }
     CHECK(fault, "silent safety board is a fault");
-    hw_backend_destroy(hw);
-    free(b);
+    fixture_end(&fx, hw);
 }
 
 /* [can] lockstep (test rigs): replies far later than a period still count for the
@@ -925,18 +694,18 @@ static void stale_scenario(int64_t late_ns, int late_cycles, const char *what)
  * replies are never used and the backend faults naming it. */
 static void test_always_one_behind(void)
 {
-    fakebus *b = calloc(1, sizeof *b);
-    wam_robot_params r; can_config cfg; test_config(&cfg);
-    can_transport t;
-    hw_backend *hw = active(b, &t, &r, &cfg);
-    if (!hw) { free(b); return; }
+    can_fixture fx;
+    fixture_init(&fx);
+    hw_backend *hw = fixture_active(&fx);
+    if (!hw) { fixture_end(&fx, NULL); return; }
+    fakebus *b = fx.b;
     double tau[WAM_DOF] = {0.5, 0, 0, 0, 0, 0, 0};
     double q[WAM_DOF];
     int stale_used = 0, fault_at = -1;
     b->hold_mask = 1u << 2;
     for (int k = 0; k < 20; k++) {
         for (int i = 0; i < WAM_DOF; i++) q[i] = 0.002 * k;
-        set_pose(b, &r, q);
+        set_pose(b, &fx.r, q);
         int64_t start = b->now;
         hw_state s;
         int rr = hw->read(hw, 0, &s);
@@ -949,10 +718,9 @@ static void test_always_one_behind(void)
         }
     }
     CHECK(stale_used == 0, "one behind: never used (%d)", stale_used);
-    CHECK(fault_at >= 0 && fault_at < cfg.missed_reply_cycles, "faults within %d cycles: %d",
-          cfg.missed_reply_cycles, fault_at);
-    hw_backend_destroy(hw);
-    free(b);
+    CHECK(fault_at >= 0 && fault_at < fx.cfg.missed_reply_cycles, "faults within %d cycles: %d",
+          fx.cfg.missed_reply_cycles, fault_at);
+    fixture_end(&fx, hw);
 }
 
 static void test_stale_replies(void)
@@ -1015,6 +783,7 @@ int main(void)
     test_error_frames();
     test_estop();
     test_estop_broadcast();
+    test_fault_clear_activate();
     test_active_at_start_and_disable();
     test_jump_and_velocity();
     test_safety_silent();
