@@ -91,10 +91,16 @@ $(BUILD)/lcmgen/wamlcm_%.c $(BUILD)/lcmgen/wamlcm_%.h: lcmtypes/%.lcm
 	@mkdir -p $(BUILD)/lcmgen
 	lcm-gen -c --c-cpath $(BUILD)/lcmgen --c-hpath $(BUILD)/lcmgen $<
 
-$(LCM_PY_STAMP): $(LCM_SRCS)
+$(LCM_PY_STAMP): $(LCM_SRCS) lcmtypes/channels.toml lcmtypes/gen_channels.py
 	@mkdir -p build/py
 	lcm-gen -p --ppath build/py $(LCM_SRCS)
+	python3 lcmtypes/gen_channels.py lcmtypes/channels.toml - build/py/wamlcm/channels.py
 	@touch $@
+
+# Channel names: one source (lcmtypes/channels.toml) for C and Python.
+CHANNELS_H := $(BUILD)/gen/wam_channels.h
+$(CHANNELS_H): lcmtypes/channels.toml lcmtypes/gen_channels.py
+	python3 lcmtypes/gen_channels.py lcmtypes/channels.toml $@ -
 
 # Rewritten only when the version or PREFIX changes, so nothing rebuilds otherwise.
 $(VERSION_H): FORCE
@@ -107,7 +113,7 @@ $(VERSION_H): FORCE
 $(BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	$(CC) -std=c11 -fPIC $(OPT) $(SAN) -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
 
-$(BUILD)/obj/%.o: %.c | $(LCM_C) $(VERSION_H)
+$(BUILD)/obj/%.o: %.c | $(LCM_C) $(VERSION_H) $(CHANNELS_H)
 	@mkdir -p $(dir $@)
 	$(CC) $(REAL_CFLAGS) -c $< -o $@
 

@@ -14,6 +14,7 @@
 #include "wamlcm_policy_sample_t.h"
 #include "wamlcm_rollout_result_t.h"
 #include "rx_drops.h"
+#include "wam_channels.h"
 #include "sample_wire.h"
 
 #define DEFAULT_URL "udpm://239.255.76.67:7667?ttl=0"
@@ -67,8 +68,8 @@ static void publish_result(lcm_bridge *b, const job_id *id, int status, const ch
         m.sim_time = r->sim_time;
         m.wall_time = r->wall_time;
     }
-    if (wamlcm_rollout_result_t_publish(b->lcm, "WAM_RESULT", &m) != 0)
-        fprintf(stderr, "rt_ctrl: lcm publish WAM_RESULT failed (sample %" PRId64 ")\n",
+    if (wamlcm_rollout_result_t_publish(b->lcm, WAM_CH_RESULT, &m) != 0)
+        fprintf(stderr, "rt_ctrl: lcm publish " WAM_CH_RESULT " failed (sample %" PRId64 ")\n",
                 id->sample_id);
 }
 
@@ -241,7 +242,7 @@ static void publish_status(lcm_bridge *b)
     m.samples_rejected = b->rejected;
     m.samples_dropped = b->dropped;
     m.rx_dropped = b->rx_dropped;
-    wamlcm_controller_status_t_publish(b->lcm, "WAM_STATUS", &m);
+    wamlcm_controller_status_t_publish(b->lcm, WAM_CH_STATUS, &m);
 }
 
 int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx *v,
@@ -263,8 +264,8 @@ int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx 
     b->backend_name = backend_name;
     b->max_rollouts = max_rollouts;
     b->publish_ok = 1;
-    snprintf(b->ch_sample, sizeof b->ch_sample, "WAM_SAMPLE_%s", controller_id);
-    snprintf(b->ch_state, sizeof b->ch_state, "WAM_STATE_%s", controller_id);
+    snprintf(b->ch_sample, sizeof b->ch_sample, WAM_CH_SAMPLE_PREFIX "%s", controller_id);
+    snprintf(b->ch_state, sizeof b->ch_state, WAM_CH_STATE_PREFIX "%s", controller_id);
     b->sub = lcm_subscribe(b->lcm, b->ch_sample, on_sample_raw, b);
     /* Unbounded: LCM's default (30) drops a burst silently. A flood is shed by age
      * in on_sample_raw instead, which is counted. */

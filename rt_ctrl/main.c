@@ -17,6 +17,7 @@
 #include "rt_setup.h"
 #include "validate.h"
 #include "wam_version.h"
+#include "wam_channels.h"
 
 /* Default configs, looked up by name in the config directories (config_path.h). */
 #define DEFAULT_ROBOT "wam7.toml"
@@ -354,7 +355,7 @@ int main(int argc, char **argv)
         goto out;
     }
     if (err[0]) fprintf(stderr, "%s: warning: %s\n", prog, err);
-    fprintf(stderr, "%s: backend %s, id %s, %.0f Hz%s%s, listening on WAM_SAMPLE_%s\n", prog,
+    fprintf(stderr, "%s: backend %s, id %s, %.0f Hz%s%s, listening on " WAM_CH_SAMPLE_PREFIX "%s\n", prog,
             hw->name, o.id, o.rate, realtime ? ", real time" : ", fast lockstep",
             rt->is_fifo ? ", SCHED_FIFO" : "", o.id);
 
