@@ -34,9 +34,9 @@ pkg_query = $(or $(shell pkg-config $(1) $(PKGS) 2>/dev/null),$(error pkg-config
 PKG_CFLAGS = $(eval PKG_CFLAGS := $(call pkg_query,--cflags))$(PKG_CFLAGS)
 PKG_LIBS   = $(eval PKG_LIBS := $(call pkg_query,--libs))$(PKG_LIBS)
 REAL_CFLAGS    = -std=c11 -D_GNU_SOURCE -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
-                 -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS) $(CFLAGS)
+                 -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS) $(CFLAGS)
 REAL_CXXFLAGS  = -std=c++17 -fPIC $(OPT) $(SAN) $(WARN) -MMD -MP \
-                 -Isim -Irt_ctrl $(PKG_CFLAGS) $(CXXFLAGS)
+                 -Icommon -Isim -Irt_ctrl $(PKG_CFLAGS) $(CXXFLAGS)
 REAL_CFLAGS   += -I$(BUILD)/gen
 REAL_LDFLAGS  := $(SAN) $(LDFLAGS)
 LIBS     = $(PKG_LIBS) -lpthread -lm
@@ -48,6 +48,10 @@ LCM_OBJS  := $(LCM_C:.c=.o)
 # Python types: always build/py, the directory pyproject.toml maps the package wamlcm to.
 LCM_PY_STAMP := build/py/.stamp
 
+# common/: the configuration library (TOML reader, robot/tool/task readers) that
+# sim/ and rt_ctrl/ both use; libwamsim carries it too (the Python side's ctypes).
+COMMON_SRCS := $(wildcard common/*.c)
+COMMON_OBJS := $(patsubst %.c,$(BUILD)/obj/%.o,$(COMMON_SRCS))
 SIM_SRCS  := $(wildcard sim/*.c)
 SIM_OBJS  := $(patsubst %.c,$(BUILD)/obj/%.o,$(SIM_SRCS))
 RT_SRCS   := $(wildcard rt_ctrl/*.c)
@@ -93,10 +97,16 @@ $(BUILD)/lcmgen/wamlcm_%.c $(BUILD)/lcmgen/wamlcm_%.h: lcmtypes/%.lcm
 	@mkdir -p $(BUILD)/lcmgen
 	lcm-gen -c --c-cpath $(BUILD)/lcmgen --c-hpath $(BUILD)/lcmgen $<
 
-$(LCM_PY_STAMP): $(LCM_SRCS)
+$(LCM_PY_STAMP): $(LCM_SRCS) lcmtypes/channels.toml lcmtypes/gen_channels.py
 	@mkdir -p build/py
 	lcm-gen -p --ppath build/py $(LCM_SRCS)
+	python3 lcmtypes/gen_channels.py lcmtypes/channels.toml - build/py/wamlcm/channels.py
 	@touch $@
+
+# Channel names: one source (lcmtypes/channels.toml) for C and Python.
+CHANNELS_H := $(BUILD)/gen/wam_channels.h
+$(CHANNELS_H): lcmtypes/channels.toml lcmtypes/gen_channels.py
+	python3 lcmtypes/gen_channels.py lcmtypes/channels.toml $@ -
 
 # Rewritten only when the version or PREFIX changes, so nothing rebuilds otherwise.
 $(VERSION_H): FORCE
@@ -109,7 +119,7 @@ $(VERSION_H): FORCE
 $(BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	$(CC) -std=c11 -fPIC $(OPT) $(SAN) -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
 
-$(BUILD)/obj/%.o: %.c | $(LCM_C) $(VERSION_H)
+$(BUILD)/obj/%.o: %.c | $(LCM_C) $(VERSION_H) $(CHANNELS_H)
 	@mkdir -p $(dir $@)
 	$(CC) $(REAL_CFLAGS) -c $< -o $@
 
@@ -117,10 +127,13 @@ $(BUILD)/obj/%.o: %.cpp
 	@mkdir -p $(dir $@)
 	$(CXX) $(REAL_CXXFLAGS) -c $< -o $@
 
-$(BUILD)/libwamsim.a: $(SIM_OBJS)
+$(BUILD)/libwamcommon.a: $(COMMON_OBJS)
 	$(AR) rcs $@ $^
 
-$(BUILD)/libwamsim.so: $(SIM_OBJS)
+$(BUILD)/libwamsim.a: $(SIM_OBJS) $(COMMON_OBJS)
+	$(AR) rcs $@ $^
+
+$(BUILD)/libwamsim.so: $(SIM_OBJS) $(COMMON_OBJS)
 	$(CC) -shared $(REAL_LDFLAGS) -o $@ $^ $(LIBS)
 
 $(BUILD)/rt_ctrl: $(RT_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a
@@ -163,15 +176,15 @@ test: setup build ctest asan-test fuzz-test vm-prep
 FUZZ_BUILD  := $(BUILD)/fuzz
 FUZZ_CC     ?= clang
 FUZZ_SAN    := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
-FUZZ_CFLAGS  = -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) \
-               -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS)
+FUZZ_CFLAGS  = -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) -MMD -MP \
+               -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS)
 FUZZ_TARGETS := sample can toml
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
 FUZZ_sample := tests/fuzz/fuzz_sample.c rt_ctrl/sample_wire.c rt_ctrl/validate.c rt_ctrl/dmp.c \
-               sim/wam_config.c sim/toml_lite.c
-FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_socket.c \
-               rt_ctrl/can_config.c sim/toml_lite.c
-FUZZ_toml   := tests/fuzz/fuzz_toml.c sim/toml_lite.c sim/wam_config.c rt_ctrl/can_config.c
+               common/wam_config.c common/toml_lite.c
+FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_startup.c rt_ctrl/can_safety.c rt_ctrl/can_socket.c rt_ctrl/backend_url.c \
+               rt_ctrl/can_config.c common/toml_lite.c
+FUZZ_toml   := tests/fuzz/fuzz_toml.c common/toml_lite.c common/wam_config.c rt_ctrl/can_config.c
 
 $(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C)
 	@mkdir -p $(dir $@)

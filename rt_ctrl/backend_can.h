@@ -1,7 +1,7 @@
 /* SPDX-License-Identifier: MIT */
 /* backend_can.h - the real arm's backend: Barrett pucks and safety board over
- * SocketCAN (docs/can.md). backend_can_create() (declared in backend.h) opens
- * a raw socket; the constructor here takes any frame transport and explicit
+ * SocketCAN (docs/can.md). Registered as can://IFNAME[?config=FILE]
+ * (hw_backend_can_kind, backend.h); backend_can_create_cfg() opens a raw socket; the constructor here takes any frame transport and explicit
  * settings, which is how the unit tests drive it with a scripted fake bus.
  *
  * Start-up (in the constructor, non-RT): find pucks 1-7 and the safety board
@@ -24,6 +24,19 @@
 #include "can_config.h"
 #include "can_socket.h"
 
+/* Lifecycle (ros2_control's on_configure / on_activate):
+ *   configure: find and wake the pucks, check firmware, read the units, set the
+ *              groups (the bus is up, nothing is armed);
+ *   activate:  SET MODE=IDLE on the pucks, optional safety limits, the zeroing
+ *              check, the safety board's MODE; forgets any latched fault and the
+ *              cycle state, so torque flows again only after the board is seen
+ *              IDLE, then ACTIVE (Shift-Idle, Shift-Activate).
+ * The constructors do both. backend_can_activate clears a latched fault without a
+ * restart; call it from the thread that cycles the backend, between cycles (it
+ * takes start-up time: a few GETs and SETs). Returns 0, or -1 with err (the
+ * backend stays as it was left: faulted or not activated). */
+int backend_can_activate(hw_backend *hw, char *err, size_t n);
+
 /* Create on a transport (not owned; must outlive the backend). label names the
  * bus in messages (e.g. "vcan0"). cfg NULL = defaults. NULL on failure with a
  * message in err. */
@@ -31,7 +44,7 @@ hw_backend *backend_can_create_transport(const can_transport *t, const char *lab
                                          const wam_robot_params *robot, const can_config *cfg,
                                          double dt, char *err, size_t n);
 
-/* Like backend_can_create() with explicit settings (cfg NULL = defaults). */
+/* On the SocketCAN interface ifname with explicit settings (cfg NULL = defaults). */
 hw_backend *backend_can_create_cfg(const char *ifname, const wam_robot_params *robot,
                                    const can_config *cfg, double dt, char *err, size_t n);
 
