@@ -15,7 +15,7 @@ is single-threaded by design, see docs/training.md):
 - a job without a result after `result_timeout` is resent to another worker (attempt+1);
 - a worker whose process exits or whose heartbeat stops is dead: its in-flight jobs are
   resent elsewhere and, if the pool started it, a replacement is started;
-- STATUS_ABORTED results and "queue: controller busy" rejections are resent; OK,
+- STATUS_ABORTED results and "busy: queue full" rejections are resent; OK,
   REJECTED (invalid sample) and FAULT results are final.
 """
 
@@ -33,16 +33,17 @@ from typing import Callable
 
 import lcm
 import wamlcm
+from wamlcm import channels
 
 from learner.wam.task import Strike
 from learner.wam.wire import BadMessage, decode_result, decode_status
 
 __all__ = ["WorkerSpec", "Job", "WorkerPool", "PoolError", "RESULT_CHANNEL", "STATUS_CHANNEL", "COUNTERS", "DROP_REASONS"]
 
-RESULT_CHANNEL = "WAM_RESULT"
-STATUS_CHANNEL = "WAM_STATUS"
-SAMPLE_PREFIX = "WAM_SAMPLE_"
-BUSY_PREFIX = "queue:"  # rt_ctrl's reason when its queue is full (not the sample's fault)
+RESULT_CHANNEL = channels.RESULT  # one source for every language: lcmtypes/channels.toml
+STATUS_CHANNEL = channels.STATUS
+SAMPLE_PREFIX = channels.SAMPLE_PREFIX
+BUSY_PREFIX = "busy:"  # rt_ctrl's reason when its queue is full (not the sample's fault)
 # Pool counters (summary.json "pool"). Dropped results by reason: malformed (not
 # decodable), invalid (a field out of range: NaN, overlong string, unknown status),
 # foreign (another session), unknown (a sample id this session never sent),
@@ -328,7 +329,7 @@ class WorkerPool:
             self.poll(0.1)
             now = time.monotonic()
             live = sorted(i for i, (t, m) in self.seen.items()
-                          if now - t < self.heartbeat_timeout and (m.mode != S.MODE_FAULT or m.backend == "sim"))
+                          if now - t < self.heartbeat_timeout and (m.mode != S.MODE_FAULT or m.capabilities & S.CAP_RESET))
             if len(live) >= k:
                 for i in live[:k]:
                     t, m = self.seen[i]

@@ -189,3 +189,33 @@ def test_attempt_numbers_continue_from_the_store(pool: WorkerPool) -> None:
 
     pool.run([Job(5, 0, 0, 1, _strike(), attempt=2)], lambda j, m: got.append(m), tick)
     assert [s.attempt for s in sent] == [3] and got[0].attempt == 3
+
+
+def test_a_busy_rejection_is_resent_not_counted(pool: WorkerPool) -> None:
+    """rt_ctrl answers "busy: queue full, …" when its queue is full: that says nothing
+    about the sample, so the pool sends it again (a new attempt) instead of storing it."""
+    sent: list[object] = []
+    pool.lc.subscribe("WAM_SAMPLE_ctl-0", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
+    pool.lc.publish("WAM_STATUS", status().encode())
+    assert pool.attach(1, wait_s=2.0) == ["ctl-0"]
+    answered: set[tuple[int, int]] = set()
+    accepted: dict[int, object] = {}
+
+    def controller_tick() -> None:
+        pool.lc.publish("WAM_STATUS", status().encode())
+        for s in sent:
+            if (s.sample_id, s.attempt) in answered:
+                continue
+            answered.add((s.sample_id, s.attempt))
+            ids = dict(session=s.session, iteration=s.iteration, sample_index=s.sample_index,
+                       sample_id=s.sample_id, attempt=s.attempt)
+            if s.attempt == 0:
+                busy = "busy: queue full, 3 samples in flight (limit 3)"
+                pool.lc.publish("WAM_RESULT", result(status=R.STATUS_REJECTED, reason=busy, **ids).encode())
+            else:
+                pool.lc.publish("WAM_RESULT", result(reward=-0.25, **ids).encode())
+
+    jobs = [Job(i, 0, i, 100 + i, _strike()) for i in range(3)]
+    pool.run(jobs, lambda j, m: accepted.__setitem__(j.sample_id, m), controller_tick)
+    assert sorted(accepted) == [0, 1, 2]
+    assert all(m.status == R.STATUS_OK and m.attempt == 1 for m in accepted.values())
