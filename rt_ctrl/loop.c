@@ -114,6 +114,7 @@ static void *rt_main(void *arg)
     const int lockstep = !rt->realtime && (c->hw->flags & HW_LOCKSTEP);
     const int64_t telem_ns = (int64_t)(rt->telem_period * (double)NSEC);
     int64_t next = now_ns(), last_telem = 0;
+    int last_mode = -1;
     long long overruns = 0;
 
     while (!atomic_load_explicit(&rt->stop, memory_order_relaxed)) {
@@ -125,7 +126,14 @@ static void *rt_main(void *arg)
         handle_events(rt, ctrl_cycle(c, now));
         flush(rt);
         publish_counters(rt);
-        if (t0 - last_telem >= telem_ns) { push_telem(rt); last_telem = t0; }
+        /* Decimated by wall clock, plus one record at every mode change: a fast
+         * simulated rollout can be shorter than the period, and its playback must
+         * still show on WAM_STATE. */
+        if (t0 - last_telem >= telem_ns || (int)c->mode != last_mode) {
+            push_telem(rt);
+            last_telem = t0;
+            last_mode = (int)c->mode;
+        }
         int64_t t1 = now_ns();
         stats_add_ns(&rt->compute, t1 - t0);
 
