@@ -23,8 +23,9 @@
 # are serialised by a lock in CACHE. Needs root; installs mmdebstrap if missing.
 #
 # Environment: WAM_FRESH_CACHE, WAM_FRESH_SCRATCH (parent of the scratch root,
-# default /var/tmp), WAM_FRESH_MIRROR (default http://deb.debian.org/debian),
-# WAM_FRESH_SECURITY (default http://deb.debian.org/debian-security),
+# default /var/tmp), WAM_FRESH_MIRROR and WAM_FRESH_SECURITY (the Debian and security
+# archives; default: the ones this machine's apt sources use for bookworm and
+# bookworm-security),
 # WAM_FRESH_TIMEOUT, WAM_FRESH_MAX_AGE_DAYS, WAM_FRESH_KEEP=1 (keep the scratch root).
 # Passed into the root when set on the host: http_proxy, https_proxy, no_proxy and
 # PIP_CERT (the file is copied in; for sites whose TLS goes through an inspecting
@@ -34,8 +35,26 @@ set -euo pipefail
 REPO=$(cd "$(dirname "$0")/.." && pwd)
 CACHE=${WAM_FRESH_CACHE:-/var/cache/wam-risk}
 SCRATCH_PARENT=${WAM_FRESH_SCRATCH:-/var/tmp}
-MIRROR=${WAM_FRESH_MIRROR:-http://deb.debian.org/debian}
-SECURITY=${WAM_FRESH_SECURITY:-http://deb.debian.org/debian-security}
+# The first URI the host's apt sources (deb822 .sources or one-line .list) give for a suite.
+host_uri() {
+  local want=$1
+  { awk -v want="$want" 'BEGIN { RS = ""; FS = "\n" }
+      { uri = ""; suites = ""; types = ""
+        for (i = 1; i <= NF; i++) {
+          if ($i ~ /^URIs:/)   { v = $i; sub(/^URIs:[ \t]*/, "", v); split(v, u, /[ \t]+/); uri = u[1] }
+          if ($i ~ /^Suites:/) { v = $i; sub(/^Suites:[ \t]*/, "", v); suites = " " v " " }
+          if ($i ~ /^Types:/)  { types = $i } }
+        if (uri != "" && types ~ /(^|[ \t])deb([ \t]|$)/ && index(suites, " " want " ")) print uri }' \
+      /etc/apt/sources.list.d/*.sources 2>/dev/null
+    grep -h '^deb ' /etc/apt/sources.list /etc/apt/sources.list.d/*.list 2>/dev/null |
+      sed 's/\[[^]]*\]//' | awk -v want="$want" '$3 == want { print $2 }'
+  } | head -n 1
+}
+MIRROR=${WAM_FRESH_MIRROR:-$(host_uri bookworm)}
+SECURITY=${WAM_FRESH_SECURITY:-$(host_uri bookworm-security)}
+[ -n "$MIRROR" ] && [ -n "$SECURITY" ] || {
+  echo "fresh_check: no bookworm / bookworm-security archive in this machine's apt sources; set WAM_FRESH_MIRROR and WAM_FRESH_SECURITY" >&2
+  exit 2; }
 TMO=${WAM_FRESH_TIMEOUT:-3600}
 MAX_AGE=${WAM_FRESH_MAX_AGE_DAYS:-30}
 SUITE=bookworm
@@ -143,11 +162,15 @@ fi
 in_root() {   # in_root CMD...: run CMD in the root, in a mount namespace of its own
   unshare --mount --propagation private -- bash -euc '
     R=$1; shift
+    # The root a mount point of its own, as / is on a real machine: `unshare -m`
+    # (tests that mount a small tmpfs or a read-only bind) makes / private, which
+    # fails on a plain chroot directory.
+    mount --bind "$R" "$R"
     mount -t proc proc "$R/proc"
     mount -t sysfs sysfs "$R/sys"
     mount --rbind /dev "$R/dev"; mount --make-rslave "$R/dev"
     mount -t tmpfs -o mode=755 tmpfs "$R/run"
-    trap "umount -R \"$R/run\" \"$R/dev\" \"$R/sys\" \"$R/proc\" 2>/dev/null || true" EXIT
+    trap "umount -R \"$R\" 2>/dev/null || true" EXIT
     chroot "$R" "$@"
   ' fresh "$R" env -i "${ENVV[@]}" "$@"
 }
