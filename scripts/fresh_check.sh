@@ -47,7 +47,7 @@ host_uri() {
         if (uri != "" && types ~ /(^|[ \t])deb([ \t]|$)/ && index(suites, " " want " ")) print uri }' \
       /etc/apt/sources.list.d/*.sources 2>/dev/null
     grep -h '^deb ' /etc/apt/sources.list /etc/apt/sources.list.d/*.list 2>/dev/null |
-      sed 's/\[[^]]*\]//' | awk -v want="$want" '$3 == want { print $2 }'
+      sed 's/\[[^]]*\]//' | awk -v want="$want" '$3 == want { print $2 }' || true
   } | head -n 1
 }
 MIRROR=${WAM_FRESH_MIRROR:-$(host_uri bookworm)}
