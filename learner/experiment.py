@@ -97,9 +97,11 @@ def _positive_int(value: object, name: str) -> int:
     return int(value)
 
 
-def _floats(value: object, name: str) -> tuple[float, ...]:
-    if not isinstance(value, list | tuple) or not value:
-        raise ValueError(f"{name} must be a non-empty list of numbers, got {value!r}")
+def parse_floats(value: object, name: str, n: int | None = None) -> tuple[float, ...]:
+    """A config list of finite numbers (exactly n of them when n is given), as floats."""
+    if not isinstance(value, list | tuple) or not value or (n is not None and len(value) != n):
+        what = "a non-empty list of numbers" if n is None else f"a list of {n} numbers"
+        raise ValueError(f"{name} must be {what}, got {value!r}")
     out = []
     for v in value:
         if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
@@ -129,9 +131,9 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
     epsilons = params.pop("epsilons", None)
     objective = RiskObjective.from_config(train, 0.0, risk_over=risk_over, serves_per_sample=serves_per_sample)
     if objective.risk_over == "system":
-        vals = _floats(values if values is not None else train.get("gammas", [0.0]), "gammas")
+        vals = parse_floats(values if values is not None else train.get("gammas", [0.0]), "gammas")
     elif algo == "reps":
-        vals = _floats(values if values is not None else epsilons, "reps epsilons")
+        vals = parse_floats(values if values is not None else epsilons, "reps epsilons")
         if any(v <= 0.0 for v in vals):
             raise ValueError(f"reps epsilons must be > 0, got {list(vals)}")
     elif algo in NEUTRAL_ALGOS:
@@ -139,10 +141,10 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
             raise ValueError(f"{algo} is risk-neutral and takes no γ (only γ = 0)")
         vals = (0.0,)
     else:
-        vals = _floats(values if values is not None else train.get("gammas", [0.0]), "gammas")
+        vals = parse_floats(values if values is not None else train.get("gammas", [0.0]), "gammas")
     n_seeds = _positive_int(seeds if seeds is not None else train.get("seeds", 5), "seeds")
-    mean = _floats(policy.get("init_mean"), "[policy] init_mean")
-    std = _floats(policy.get("init_std"), "[policy] init_std")
+    mean = parse_floats(policy.get("init_mean"), "[policy] init_mean")
+    std = parse_floats(policy.get("init_std"), "[policy] init_std")
     if len(mean) != dim or len(std) != dim:
         raise ValueError(f"[policy] init_mean and init_std must have {dim} entries, "
                          f"got {len(mean)} and {len(std)}")

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
+from learner.experiment import parse_floats
 from learner.objective import RiskObjective, exact_objective, make_updater
 from learner.policy import GaussianPolicy
 from learner.tasks import ToyBadmintonTask
@@ -84,17 +85,6 @@ def _pos_float(v: object, name: str) -> float:
     return float(v)
 
 
-def _float_tuple(v: object, name: str, n: int | None = None) -> tuple[float, ...]:
-    if not isinstance(v, list | tuple) or not v or (n is not None and len(v) != n):
-        raise ValueError(f"{name} must be a list of {n or 'one or more'} numbers, got {v!r}")
-    out = []
-    for x in v:
-        if isinstance(x, bool) or not isinstance(x, int | float) or not np.isfinite(x):
-            raise ValueError(f"{name} must hold finite numbers, got {x!r}")
-        out.append(float(x))
-    return tuple(out)
-
-
 def load(path: str | Path | None = None) -> tuple[ToyBadmintonTask, DemoSettings]:
     """Read the demonstration's TOML and the toy task it points to; errors name the key."""
     p = Path(path) if path else CONFIG_FILE
@@ -113,7 +103,7 @@ def load(path: str | Path | None = None) -> tuple[ToyBadmintonTask, DemoSettings
     estimators = tuple(_get(train, "train", "estimators"))
     if not estimators or any(e not in ESTIMATORS for e in estimators):
         raise ValueError(f"[train] estimators must be a list from {ESTIMATORS}, got {list(estimators)}")
-    stds = _float_tuple(_get(policy, "policy", "exploration_stds"), "[policy] exploration_stds")
+    stds = parse_floats(_get(policy, "policy", "exploration_stds"), "[policy] exploration_stds")
     if any(s <= 0 for s in stds):
         raise ValueError("[policy] exploration_stds must be > 0")
     algo = str(train.get("algo", "rsnpg"))
@@ -126,9 +116,9 @@ def load(path: str | Path | None = None) -> tuple[ToyBadmintonTask, DemoSettings
         raise ValueError(f"[train] bias_correct must be true or false, got {bc!r}")
     settings = DemoSettings(
         algo=algo, algo_params=params,
-        gammas=_float_tuple(_get(train, "train", "gammas"), "[train] gammas"),
+        gammas=parse_floats(_get(train, "train", "gammas"), "[train] gammas"),
         estimators=estimators, stds=stds,
-        init_mean=_float_tuple(_get(policy, "policy", "init_mean"), "[policy] init_mean", 2),  # type: ignore[arg-type]
+        init_mean=parse_floats(_get(policy, "policy", "init_mean"), "[policy] init_mean", 2),  # type: ignore[arg-type]
         seeds=tuple(range(_pos_int(train.get("seeds", 5), "[train] seeds"))),
         iterations=_pos_int(_get(train, "train", "iterations"), "[train] iterations"),
         rollouts=_pos_int(_get(train, "train", "rollouts"), "[train] rollouts"),
@@ -136,8 +126,8 @@ def load(path: str | Path | None = None) -> tuple[ToyBadmintonTask, DemoSettings
         bias_correct=bc, average_last=float(average),
         noise_nodes=_pos_int(exact.get("noise_nodes", 40), "[exact] noise_nodes"),
         exploration_nodes=_pos_int(exact.get("exploration_nodes", 24), "[exact] exploration_nodes"),
-        speed_bounds=_float_tuple(exact.get("speed_bounds", [2.0, 8.0]), "[exact] speed_bounds", 2),  # type: ignore[arg-type]
-        angle_bounds=_float_tuple(exact.get("angle_bounds", [0.0, 1.0]), "[exact] angle_bounds", 2),  # type: ignore[arg-type]
+        speed_bounds=parse_floats(exact.get("speed_bounds", [2.0, 8.0]), "[exact] speed_bounds", 2),  # type: ignore[arg-type]
+        angle_bounds=parse_floats(exact.get("angle_bounds", [0.0, 1.0]), "[exact] angle_bounds", 2),  # type: ignore[arg-type]
         learned_tol=_pos_float(claims.get("learned_tol", 0.1), "[claims] learned_tol"),
         shift_ratio=_pos_float(claims.get("shift_ratio", 0.5), "[claims] shift_ratio"),
         min_joint_shift=_pos_float(claims.get("min_joint_shift", 0.15), "[claims] min_joint_shift"),
