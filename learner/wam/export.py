@@ -15,7 +15,7 @@ import sqlite3
 import sys
 from pathlib import Path
 
-from learner.wam.store import RunStore
+from learner.wam.store import RunStore, store_file
 
 __all__ = ["export_csv", "add_parser"]
 
@@ -49,9 +49,8 @@ def export_csv(store: RunStore, dest: Path) -> dict[str, int]:
 
 
 def run(args: argparse.Namespace) -> int:
-    run_dir = Path(args.run)
-    path = run_dir / "run.sqlite" if run_dir.is_dir() else run_dir
-    if not path.is_file():
+    path = store_file(args.run)
+    if path is None:
         print(f"learner export-store: {args.run}: no run store (run.sqlite) there", file=sys.stderr)
         return 2
     dest = Path(args.dest) if args.dest else path.parent

@@ -23,7 +23,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-__all__ = ["RunStore", "ResultRow", "RESULT_FIELDS", "SCHEMA_VERSION", "KINDS", "StoreVersionError", "migrate"]
+__all__ = ["RunStore", "ResultRow", "RESULT_FIELDS", "SCHEMA_VERSION", "KINDS", "StoreVersionError", "migrate", "store_file"]
 
 # Version 1: the first schema (no user_version set, so it reads 0). Version 2 adds
 # `batches` (the count each batch must have) and `sessions` (one row per learner process
@@ -118,6 +118,14 @@ CREATE TABLE IF NOT EXISTS sessions (
     counters TEXT NOT NULL              -- JSON: the pool's counters of this session
 );
 """
+
+
+def store_file(run: str | Path) -> Path | None:
+    """The run store of a run directory (its run.sqlite) or a store file given directly;
+    None where there is none."""
+    p = Path(run)
+    p = p / "run.sqlite" if p.is_dir() else p
+    return p if p.is_file() else None
 
 
 class StoreVersionError(RuntimeError):

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learner.wam.store import SCHEMA_VERSION, RunStore
+from learner.wam.store import SCHEMA_VERSION, RunStore, store_file
 from learner.wam.summary import FAULT, OK, REJECTED, batch_inputs, stats
 
 __all__ = ["check_store", "replay_updates", "report", "add_parser"]
@@ -193,9 +193,8 @@ def report(info: dict, defects: list[str], path: Path) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    run_dir = Path(args.run)
-    path = run_dir / "run.sqlite" if run_dir.is_dir() else run_dir
-    if not path.is_file():
+    path = store_file(args.run)
+    if path is None:
         print(f"learner check-store: {args.run}: no run store (run.sqlite) there", file=sys.stderr)
         return 2
     import sqlite3
