@@ -232,6 +232,7 @@ class OutcomeStandIn:
         msg.net_clearance = nc if nc == nc and abs(nc) != float("inf") else -1e9
         msg.min_racket_distance = out.min_racket_distance
         msg.reward = out.reward
+        msg.impact_speed = getattr(out, "impact_speed", 0.0)
         msg.safety_events = 0
         msg.max_tracking_error = r.max_err
         msg.sim_time = sim_t

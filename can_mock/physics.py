@@ -41,6 +41,7 @@ class Outcome:
     min_racket_distance: float
     hit_time: float
     reward: float
+    impact_speed: float = 0.0
 
 
 class _COutcome(ctypes.Structure):
@@ -48,7 +49,8 @@ class _COutcome(ctypes.Structure):
                 ("landed_in", ctypes.c_int), ("returned", ctypes.c_int),
                 ("landing_x", ctypes.c_double), ("landing_y", ctypes.c_double),
                 ("net_clearance", ctypes.c_double), ("min_racket_distance", ctypes.c_double),
-                ("hit_time", ctypes.c_double), ("reward", ctypes.c_double)]
+                ("hit_time", ctypes.c_double), ("reward", ctypes.c_double),
+                ("impact_speed", ctypes.c_double)]
 
 
 _Vec = ctypes.c_double * DOF
@@ -123,7 +125,7 @@ class SimPlant:
                        landed_in=bool(o.landed_in), returned=bool(o.returned),
                        landing_x=o.landing_x, landing_y=o.landing_y, net_clearance=o.net_clearance,
                        min_racket_distance=o.min_racket_distance, hit_time=o.hit_time,
-                       reward=o.reward)
+                       reward=o.reward, impact_speed=o.impact_speed)
 
 
 class StaticPlant:

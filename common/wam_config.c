@@ -308,9 +308,10 @@ static int task_from_doc(const toml_doc *d, wam_task_params *t, char *err, size_
     const char *path = toml_name(d);
     memset(t, 0, sizeof *t);
     static const char *const k_court[] = { "net_x", "net_height", "half_length", "half_width", NULL };
-    static const char *const k_shuttle[] = { "mass", "aero_length", "gravity", NULL };
+    static const char *const k_shuttle[] = { "mass", "aero_length", "gravity", "aero_length_sigma",
+        "restitution_sigma", NULL };
     static const char *const k_serve[] = { "position", "speed", "elevation", "azimuth",
-        "speed_sigma", "elevation_sigma", "azimuth_sigma", "launch_time", NULL };
+        "speed_sigma", "elevation_sigma", "azimuth_sigma", "launch_time", "launch_time_sigma", NULL };
     static const char *const k_rollout[] = { "max_time", "dt_shuttle", NULL };
     static const char *const k_reward[] = { "kind", "x_des", "miss_penalty", "miss_scale", NULL };
     TRY(toml_check_keys(d, "court", k_court, err, errlen));
@@ -387,6 +388,19 @@ static int task_from_doc(const toml_doc *d, wam_task_params *t, char *err, size_
     TRY(in_open(d, "dmp", "beta_y", -1, t->dmp_beta_y, 0.0, 1e3, err, errlen));
     TRY(in_open(d, "dmp", "alpha_x", -1, t->dmp_alpha_x, 0.0, 100.0, err, errlen));
     TRY(in_open(d, "dmp", "follow_through", -1, t->dmp_follow_through, 0.0, 10.0, err, errlen));
+    /* Optional variability keys (0 when absent). */
+    if (toml_get(d, "serve", "launch_time_sigma")) {
+        TRY(toml_get_number(d, "serve", "launch_time_sigma", &t->serve_launch_time_sigma, err, errlen));
+        TRY(in(d, "serve", "launch_time_sigma", -1, t->serve_launch_time_sigma, 0.0, 1.0, err, errlen));
+    }
+    if (toml_get(d, "shuttle", "aero_length_sigma")) {
+        TRY(toml_get_number(d, "shuttle", "aero_length_sigma", &t->aero_length_sigma, err, errlen));
+        TRY(in(d, "shuttle", "aero_length_sigma", -1, t->aero_length_sigma, 0.0, 0.3, err, errlen));
+    }
+    if (toml_get(d, "shuttle", "restitution_sigma")) {
+        TRY(toml_get_number(d, "shuttle", "restitution_sigma", &t->restitution_sigma, err, errlen));
+        TRY(in(d, "shuttle", "restitution_sigma", -1, t->restitution_sigma, 0.0, 0.3, err, errlen));
+    }
     return 0;
 fail:
     return -1;

@@ -88,6 +88,11 @@ typedef struct {
     int    dmp_n_basis;
     double dmp_alpha_y, dmp_beta_y, dmp_alpha_x;
     double dmp_follow_through;    /* s, time constant of the post-hit goal */
+    /* Further system variability, drawn per rollout after the launch noise (all
+     * optional keys, default 0; docs/tasks.md "System variability"). */
+    double serve_launch_time_sigma;   /* s, 1-sigma launch-time jitter */
+    double aero_length_sigma;         /* relative 1-sigma of the shuttle's aero length */
+    double restitution_sigma;         /* relative 1-sigma of the racket-shuttle restitution */
 } wam_task_params;
 
 int wam_robot_load(const char *path, wam_robot_params *out, char *err, size_t errlen);

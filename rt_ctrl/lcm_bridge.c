@@ -62,6 +62,7 @@ static void publish_result(lcm_bridge *b, const job_id *id, int status, const ch
             m.net_clearance = o->net_clearance;
             m.min_racket_distance = o->min_racket_distance;
             m.reward = o->reward;
+            m.impact_speed = o->impact_speed;
         }
         m.safety_events = r->safety_events;
         m.max_tracking_error = r->max_tracking_error;

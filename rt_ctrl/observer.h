@@ -28,6 +28,7 @@ typedef struct {
     double min_racket_distance;  /* m, closest approach before the hit */
     double hit_time;             /* s, or -1 */
     double reward;               /* per the task's [reward] table */
+    double impact_speed;         /* m/s, measured racket speed at the hit (0 without one) */
 } rollout_outcome;
 
 typedef struct rollout_observer rollout_observer;

@@ -15,6 +15,7 @@ void observer_sim_convert(const sim_outcome_t *in, rollout_outcome *out)
     out->min_racket_distance = in->min_racket_distance;
     out->hit_time = in->hit_time;
     out->reward = in->reward;
+    out->impact_speed = in->impact_speed;
 }
 
 static int sim_observer_outcome(rollout_observer *obs, rollout_outcome *out)

@@ -21,6 +21,7 @@ void outcome_init(outcome_tracker *o, const wam_task_params *t)
     o->min_racket_distance = INFINITY;
     o->hit_time = -1.0;
     o->last_p[0] = o->last_p[1] = o->last_p[2] = 0.0;
+    o->impact_speed = 0.0;
 }
 
 int outcome_segment(outcome_tracker *o, const double p0[3], const double p1[3], double p_end[3])
@@ -78,6 +79,12 @@ void outcome_mark_hit(outcome_tracker *o, double time)
     o->min_racket_distance = 0.0;
 }
 
+void outcome_impact_speed(outcome_tracker *o, double speed)
+{
+    if (o->hit) return;   /* call before outcome_mark_hit: the first hit's speed */
+    o->impact_speed = speed;
+}
+
 void outcome_timeout(outcome_tracker *o)
 {
     if (o->done) return;
@@ -129,6 +136,7 @@ void outcome_fill(const outcome_tracker *o, const wam_task_params *t, sim_outcom
     out->net_clearance = o->net_clearance;
     out->min_racket_distance = o->min_racket_distance;
     out->hit_time = o->hit_time;
+    out->impact_speed = o->impact_speed;
     double deficit = o->hit_net ? -o->net_clearance : 0.0;   /* m below the net top */
     out->reward = outcome_reward(t, out, o->hit_net, deficit);
 }

@@ -21,6 +21,7 @@ typedef struct {
     double min_racket_distance;  /* before the first hit; +inf until measured */
     double hit_time;             /* -1 until hit */
     double last_p[3];            /* last known position (for max_time endings) */
+    double impact_speed;         /* m/s, racket point speed at the first hit; 0 until hit */
 } outcome_tracker;
 
 void outcome_init(outcome_tracker *o, const wam_task_params *task);
@@ -32,6 +33,8 @@ int outcome_segment(outcome_tracker *o, const double p0[3], const double p1[3], 
 /* Record the racket distance (only counts before the first hit) and a hit. */
 void outcome_racket_distance(outcome_tracker *o, double distance);
 void outcome_mark_hit(outcome_tracker *o, double time);
+/* Record the measured racket speed at the hit (kept from the first hit only). */
+void outcome_impact_speed(outcome_tracker *o, double speed);
 
 /* The rollout timed out in flight: landing point = last position. */
 void outcome_timeout(outcome_tracker *o);

@@ -58,6 +58,18 @@ void serve_draw(const wam_task_params *t, uint64_t noise_seed, serve_launch *out
     out->elevation = t->serve_elevation + t->serve_elevation_sigma * serve_rng_normal(&r);
     out->azimuth = t->serve_azimuth + t->serve_azimuth_sigma * serve_rng_normal(&r);
     if (out->speed < 0) out->speed = 0;   /* only reachable with absurd sigmas */
+    double n_time = serve_rng_normal(&r), n_aero = serve_rng_normal(&r), n_rest = serve_rng_normal(&r);
+    out->launch_time = t->serve_launch_time + t->serve_launch_time_sigma * n_time;
+    if (out->launch_time < 0) out->launch_time = 0;
+    if (out->launch_time > t->rollout_max_time) out->launch_time = t->rollout_max_time;
+    /* Relative sigmas are at most 0.3 (wam_config.c): clip at 3 sigma keeps both positive. */
+    double ka = t->aero_length_sigma * n_aero, kr = t->restitution_sigma * n_rest;
+    if (ka > 0.9) ka = 0.9;
+    if (ka < -0.9) ka = -0.9;
+    if (kr > 0.9) kr = 0.9;
+    if (kr < -0.9) kr = -0.9;
+    out->aero_length = t->aero_length * (1.0 + ka);
+    out->restitution_scale = 1.0 + kr;
     double ce = cos(out->elevation);
     for (int i = 0; i < 3; i++) out->position[i] = t->serve_position[i];
     out->velocity[0] = out->speed * ce * cos(out->azimuth);

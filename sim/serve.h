@@ -21,9 +21,13 @@ typedef struct {
     double speed, elevation, azimuth;   /* drawn values: m/s, rad, rad */
     double position[3];                 /* m, world */
     double velocity[3];                 /* m/s, world */
+    double launch_time;                 /* s after rollout start (jittered, in [0, max_time]) */
+    double aero_length;                 /* m, this shuttle's aerodynamic length */
+    double restitution_scale;           /* factor on the racket's restitution for this shuttle */
 } serve_launch;
 
-/* Draw the launch for noise_seed. Velocity direction: elevation above the
+/* Draw the launch for noise_seed (speed, elevation, azimuth, then launch time,
+ * aero length and restitution: the later draws leave the first three as they were). Velocity direction: elevation above the
  * horizontal, azimuth about +z from +x (pi = straight toward -x). */
 void serve_draw(const wam_task_params *task, uint64_t noise_seed, serve_launch *out);
 

@@ -153,6 +153,7 @@ int sim_reset(sim_world *w, const double q[WAM_DOF], uint64_t noise_seed)
     w->shuttle_phase = SHUTTLE_WAITING;
     if (w->has_task) {
         serve_draw(&w->task, noise_seed, &w->launch);
+        shuttle_model_init(&w->model, w->task.shuttle_gravity, w->launch.aero_length);
         outcome_init(&w->track, &w->task);
         for (int i = 0; i < 3; i++) {
             w->shuttle.p[i] = w->launch.position[i];
@@ -177,9 +178,13 @@ static void shuttle_impact(sim_world *w, const shuttle_state *s0, const shuttle_
         p_body[i] = hit->point[i] + (d_end->center[i] - hit->center[i]);
     }
     arm_point_velocity(w->arm, WAM_DOF, p_body, v_r);
-    contact_reflect(v_in, v_r, hit->normal, w->tool.restitution, w->tool.tangential_keep, out->v);
+    /* This shuttle's restitution: the racket's, varied per shuttle (serve.h). */
+    double e = w->tool.restitution * w->launch.restitution_scale;
+    if (e > 1.0) e = 1.0;
+    contact_reflect(v_in, v_r, hit->normal, e, w->tool.tangential_keep, out->v);
     for (int i = 0; i < 3; i++)
         out->p[i] = hit->point[i] + hit->side * CONTACT_SEPARATION * hit->normal[i];
+    outcome_impact_speed(&w->track, sqrt(v_r[0] * v_r[0] + v_r[1] * v_r[1] + v_r[2] * v_r[2]));
     outcome_mark_hit(&w->track, t_hit);
     double rest = (1.0 - hit->s) * w->h_shuttle;
     if (rest > 0) shuttle_rk4(&w->model, out, rest);
@@ -192,7 +197,7 @@ static void shuttle_advance(sim_world *w, double t0, const contact_disc *d0, con
     const int n = w->shuttle_substeps;
     for (int k = 0; k < n; k++) {
         double ta = t0 + k * w->h_shuttle;
-        if (w->shuttle_phase == SHUTTLE_WAITING && ta + 1e-12 >= w->task.serve_launch_time)
+        if (w->shuttle_phase == SHUTTLE_WAITING && ta + 1e-12 >= w->launch.launch_time)
             w->shuttle_phase = SHUTTLE_FLYING;
         if (w->shuttle_phase != SHUTTLE_FLYING || w->track.done) continue;
 

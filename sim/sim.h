@@ -32,6 +32,8 @@ typedef struct {
                                     before the hit (0 once hit, +inf without a racket) */
     double hit_time;             /* s, time of the hit (or -1) */
     double reward;               /* per task [reward] config, docs/tasks.md */
+    double impact_speed;         /* m/s, measured speed of the racket point that touched the
+                                    shuttle at the first hit (0 without a hit) */
 } sim_outcome_t;
 
 /* Create a world from parameters; tool may be NULL (bare flange) and task may be

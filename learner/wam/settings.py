@@ -31,20 +31,25 @@ class UsageError(Exception):
 # checks the same way). Every key listed is required except those in _OPTIONAL.
 TASK_KEYS: dict[str, tuple[str, ...]] = {
     "court": ("net_x", "net_height", "half_length", "half_width"),
-    "shuttle": ("mass", "aero_length", "gravity"),
+    "shuttle": ("mass", "aero_length", "gravity", "aero_length_sigma", "restitution_sigma"),
     "serve": ("position", "speed", "elevation", "azimuth", "speed_sigma", "elevation_sigma", "azimuth_sigma",
-              "launch_time"),
+              "launch_time", "launch_time_sigma"),
     "rollout": ("max_time", "dt_shuttle"),
     "reward": ("kind", "x_des", "miss_penalty", "miss_scale"),
     "dmp": ("n_basis", "alpha_y", "beta_y", "alpha_x", "follow_through"),
     "demo": ("hit_x", "x_land", "out_elevation", "aim_offset", "time_offset", "q_pref", "ik_posture_weight",
              "speed_fraction", "limit_margin", "windup", "bump", "bump_time", "follow_time"),
-    "policy": ("std_weights", "std_q_hit", "std_t_hit"),
+    "policy": ("std_weights", "std_q_hit", "std_t_hit", "std_speed_scale"),
     "train": ("algo", "gamma", "iterations", "rollouts", "workers", "eval_rollouts", "eval_initial", "seed",
               "reject_penalty", "rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s",
-              "max_attempts", "depth", "realtime"),
+              "max_attempts", "depth", "realtime", "risk_over", "serves_per_sample", "bias_correct"),
 }
-_OPTIONAL = {("train", "realtime")}
+# Optional keys: system variability beyond the launch noise (sim/serve.c, 0 when absent),
+# the learnable hitting-velocity scale (learner.wam.theta_speed) and the risk estimator
+# (learner.objective; joint with one serve per sample when absent).
+_OPTIONAL = {("train", "realtime"), ("shuttle", "aero_length_sigma"), ("shuttle", "restitution_sigma"),
+             ("serve", "launch_time_sigma"), ("policy", "std_speed_scale"), ("train", "risk_over"),
+             ("train", "serves_per_sample"), ("train", "bias_correct")}
 # [train] keys that are pool mechanics, not part of the experiment.
 _POOL_KEYS = ("rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s", "max_attempts", "depth",
               "realtime")
@@ -191,6 +196,18 @@ def _check_numbers(path: Path, text: str, raw: dict) -> None:
         _num(path, text, "policy", k, p[k], lo=0, lo_open=True)
     for v in (p["std_q_hit"] if isinstance(p["std_q_hit"], list) else [p["std_q_hit"]]):
         _num(path, text, "policy", "std_q_hit", v, lo=0, lo_open=True)
+    if "std_speed_scale" in p:
+        _num(path, text, "policy", "std_speed_scale", p["std_speed_scale"], lo=0, lo_open=True, hi=0.5)
+    if "risk_over" in t and t["risk_over"] not in ("joint", "system"):
+        raise UsageError(f"{_where(path, text, 'train', 'risk_over')} = {t['risk_over']!r}: must be \"joint\" or "
+                         "\"system\"")
+    if "serves_per_sample" in t:
+        n("serves_per_sample", integer=True, lo=1, hi=1000)
+        if t.get("risk_over", "joint") == "system" and t["serves_per_sample"] < 2:
+            raise UsageError(f"{_where(path, text, 'train', 'serves_per_sample')} = {t['serves_per_sample']}: "
+                             "risk_over = \"system\" needs at least 2 serves per sample")
+    if "bias_correct" in t and not isinstance(t["bias_correct"], bool):
+        raise UsageError(f"{_where(path, text, 'train', 'bias_correct')} = {t['bias_correct']!r}: must be true or false")
     _num(path, text, "dmp", "n_basis", raw["dmp"]["n_basis"], integer=True, lo=1, hi=50)
 
 
@@ -208,6 +225,10 @@ class TrainSettings:
     seed: int
     algo_params: dict
     reject_penalty: float
+    # The risk estimator (learner.objective.RiskObjective); runs stored before it have the
+    # defaults: joint, one serve per sample.
+    risk_over: str = "joint"
+    serves_per_sample: int = 1
 
     @classmethod
     def resolve(cls, args: argparse.Namespace, table: dict) -> "TrainSettings":
@@ -217,6 +238,9 @@ class TrainSettings:
             return table[name] if v is None else v
 
         algo = str(pick("algo"))
+        risk_over = str(pick("risk_over") if getattr(args, "risk_over", None) else table.get("risk_over", "joint"))
+        k = getattr(args, "serves_per_sample", None)
+        k = int(k if k is not None else table.get("serves_per_sample", 1 if risk_over == "joint" else 16))
         return cls(
             algo=algo,
             gamma=float(pick("gamma")),
@@ -228,6 +252,8 @@ class TrainSettings:
             seed=int(pick("seed")),
             algo_params=dict(table.get(algo, {})),
             reject_penalty=float(table["reject_penalty"]),
+            risk_over=risk_over,
+            serves_per_sample=k,
         )
 
     def as_dict(self) -> dict:
@@ -253,6 +279,11 @@ def check_flags(args: argparse.Namespace) -> None:
         v = getattr(args, flag)
         if v is not None and not 0 <= v <= MAX_EVAL:
             raise bad(flag.replace("_", "-"), v, f"must be in 0..{MAX_EVAL} (0: no evaluation)")
+    k = getattr(args, "serves_per_sample", None)
+    if k is not None and not 1 <= k <= 1000:
+        raise bad("serves-per-sample", k, "must be in 1..1000")
+    if getattr(args, "risk_over", None) == "system" and k is not None and k < 2:
+        raise bad("serves-per-sample", k, "--risk-over system needs at least 2 serves per sample")
     if args.seed is not None and not 0 <= args.seed <= 2**63 - 1:
         raise bad("seed", args.seed, "must be an integer in 0..2^63-1")
     if args.workers is not None:
@@ -273,11 +304,15 @@ def check_settings(s: TrainSettings, where: str) -> None:
     lo = MIN_ROLLOUTS.get(s.algo, MIN_ROLLOUTS_DEFAULT)
     if s.rollouts < lo:
         raise UsageError(f"{where} {s.rollouts}: {s.algo} needs at least {lo} rollouts per iteration")
+    if s.risk_over == "system" and s.serves_per_sample < 2:
+        raise UsageError(f"risk_over system with serves_per_sample {s.serves_per_sample}: needs at least 2 serves "
+                         "per sample (J_γ of one return is that return)")
 
 
 # ---- resume --------------------------------------------------------------------------------
 # A resumed run is the same experiment: these settings (flags or config) cannot change.
-RESUME_FIXED = ("algo", "gamma", "rollouts", "eval_rollouts", "eval_initial", "seed", "algo_params", "reject_penalty")
+RESUME_FIXED = ("algo", "gamma", "rollouts", "eval_rollouts", "eval_initial", "seed", "algo_params", "reject_penalty",
+                "risk_over", "serves_per_sample")
 # These may: the number of controllers and how they are found change nothing in the results;
 # --iterations may grow (the run is extended; the earlier final evaluation stays stored).
 RESUME_FREE = ("workers", "attach", "rt_ctrl", "quiet", "verbose", "iterations")

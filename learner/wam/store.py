@@ -27,8 +27,9 @@ __all__ = ["RunStore", "ResultRow", "RESULT_FIELDS", "SCHEMA_VERSION", "KINDS", 
 
 # Version 1: the first schema (no user_version set, so it reads 0). Version 2 adds
 # `batches` (the count each batch must have) and `sessions` (one row per learner process
-# working on the run, with its pool counters).
-SCHEMA_VERSION = 2
+# working on the run, with its pool counters). Version 3 adds the results column
+# `impact_speed` (the measured racket speed at the hit; NULL in rows of older runs).
+SCHEMA_VERSION = 3
 KINDS = ("train", "eval_demo", "eval_final")
 
 # Outcome fields of rollout_result_t, stored one column each.
@@ -46,6 +47,7 @@ RESULT_FIELDS = (
     "max_tracking_error",
     "sim_time",
     "wall_time",
+    "impact_speed",
 )
 
 _SCHEMA = """
@@ -74,7 +76,8 @@ CREATE TABLE IF NOT EXISTS results (
     hit INTEGER, cleared_net INTEGER, landed_in INTEGER, returned INTEGER,
     landing_x REAL, landing_y REAL, net_clearance REAL, min_racket_distance REAL,
     reward REAL, safety_events INTEGER, max_tracking_error REAL, sim_time REAL, wall_time REAL,
-    received REAL NOT NULL
+    received REAL NOT NULL,
+    impact_speed REAL                   -- m/s, schema 3 (NULL in rows of older runs)
 );
 CREATE INDEX IF NOT EXISTS results_iter ON results (kind, iteration);
 CREATE TABLE IF NOT EXISTS policies (
@@ -137,6 +140,7 @@ def migrate(db: sqlite3.Connection) -> int:
 
     Version 0/1 (no user_version): add `batches` (filled from the samples already stored,
     so a short batch of an old run shows up in `learner check-store`) and `sessions`.
+    Version < 3: add the results column `impact_speed` (NULL for the rows already there).
     """
     found = int(db.execute("PRAGMA user_version").fetchone()[0])
     if found > SCHEMA_VERSION:
@@ -152,6 +156,9 @@ def migrate(db: sqlite3.Connection) -> int:
         if has_samples and found < 2:
             db.execute("INSERT OR IGNORE INTO batches (kind, iteration, n, created)"
                        " SELECT kind, iteration, COUNT(*), MIN(created) FROM samples GROUP BY kind, iteration")
+        cols = {r[1] for r in db.execute("PRAGMA table_info(results)")}
+        if "impact_speed" not in cols:
+            db.execute("ALTER TABLE results ADD COLUMN impact_speed REAL")
         db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         db.execute("COMMIT")
     except BaseException:

@@ -46,6 +46,7 @@ def _expected(settings: dict) -> dict[str, int]:
 def replay_updates(store: RunStore, settings: dict, updater: object | None = None, upto: int | None = None) -> list[dict]:
     """Recompute policy(i+1) from policy(i) and batch i for i < upto (default: every stored
     iteration); one updater instance in order. Returns one dict per iteration."""
+    from learner.wam import risk_batch
     from learner.wam.train import make_updater, policy_from_store
 
     upd = updater if updater is not None else make_updater(settings)
@@ -58,7 +59,7 @@ def replay_updates(store: RunStore, settings: dict, updater: object | None = Non
             continue
         try:
             thetas, R, _ = batch_inputs(store, it, float(settings["reject_penalty"]))
-            new, _ = upd.update(pol, thetas, R)
+            new, _ = risk_batch.update(settings, upd, pol, thetas, R)
         except (ValueError, ArithmeticError) as exc:
             out.append({"iteration": it, "match": False, "error": str(exc)})
             continue

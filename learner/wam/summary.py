@@ -53,6 +53,14 @@ def batch_inputs(store: RunStore, iteration: int, penalty: float) -> tuple[np.nd
     return thetas, batch_returns(rewards, status, penalty), ordered
 
 
+def _impact_speed_mean(rows: list[dict], hit: np.ndarray) -> float | None:
+    """Mean measured racket speed at the hit (m/s) over the hits; None without hits or
+    for rows stored before the simulator reported it (schema < 3)."""
+    v = [r.get("impact_speed") for r, h in zip(rows, hit) if h]
+    v = [x for x in v if x is not None]
+    return float(np.mean(v)) if v else None
+
+
 def stats(rows: list[dict], gamma: float, penalty: float) -> dict:
     status = np.array([r["status"] for r in rows])
     rewards = np.array([r["reward"] if r["reward"] is not None else np.nan for r in rows], float)
@@ -65,6 +73,7 @@ def stats(rows: list[dict], gamma: float, penalty: float) -> dict:
         "hit_rate": float(hit.mean()),
         "mean_reward": float(R.mean()),
         "J_gamma_batch": float(entropic_risk(R, gamma)),
+        "impact_speed_mean": _impact_speed_mean(rows, hit),
         "rejected": int((status == REJECTED).sum()),
         "faults": int((status == FAULT).sum()),
     }

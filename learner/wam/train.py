@@ -35,6 +35,8 @@ from learner.wam.summary import FAULT, OK, REJECTED, batch_inputs, batch_returns
     write_json
 from learner.resources import config_file, rt_ctrl_binary
 from learner.wam.task import TASK_FILES, Strike, TaskConfig, ThetaMap, design_demo, load_task
+from learner.wam import risk_batch
+from learner.wam.theta_speed import policy_std, theta_map
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
 
 __all__ = ["add_parser", "train", "TrainSettings", "batch_returns", "make_updater", "policy_from_store",
@@ -67,6 +69,10 @@ def make_updater(s: TrainSettings | dict) -> algos.PolicyUpdater:
     import inspect
 
     d = s if isinstance(s, dict) else s.as_dict()
+    if d.get("risk_over", "joint") == "system":
+        from learner.wam.risk_batch import updater_of
+
+        return updater_of(d)
     cls = algos.ALGORITHMS.get(d["algo"])
     if cls is None:
         raise ValueError(f"unknown algorithm {d['algo']!r}; choose from {sorted(algos.ALGORITHMS)}")
@@ -136,12 +142,15 @@ class Runner:
         self.next_id = store.max_sample_id() + 1
         self.seed_rule = store.get_meta("noise_seeds", "sample_id")
 
-    def _new(self, kind: str, iteration: int, i: int, th: np.ndarray) -> tuple[int, int, int, np.ndarray, dict]:
+    def _new(self, kind: str, iteration: int, i: int, th: np.ndarray,
+             seeds: list[int] | None = None) -> tuple[int, int, int, np.ndarray, dict]:
         sid = self.next_id
         self.next_id += 1
-        return sid, i, sample_seed(self.seed_rule, self.seed, sid, kind, iteration, i), th, strike_dict(self.tmap.strike(th))
+        ns = seeds[i] if seeds is not None else sample_seed(self.seed_rule, self.seed, sid, kind, iteration, i)
+        return sid, i, ns, th, strike_dict(self.tmap.strike(th))
 
-    def run(self, kind: str, iteration: int, thetas: np.ndarray | None = None) -> list[dict]:
+    def run(self, kind: str, iteration: int, thetas: np.ndarray | None = None,
+            seeds: list[int] | None = None) -> list[dict]:
         """Run (or finish) the batch `kind`/`iteration`; returns one result row per sample, in order.
 
         A new batch is stored whole (one transaction) before anything is sent; a short
@@ -149,12 +158,13 @@ class Runner:
         existing = self.store.samples(kind, iteration)
         if not existing:
             assert thetas is not None
-            self.store.add_batch(kind, iteration, [self._new(kind, iteration, i, th) for i, th in enumerate(thetas)])
+            self.store.add_batch(kind, iteration, [self._new(kind, iteration, i, th, seeds) for i, th in enumerate(thetas)])
             existing = self.store.samples(kind, iteration)
         elif thetas is not None and (len(existing) < len(thetas) or self.store.batch_size(kind, iteration) is None):
             have = {r["sample_index"] for r in existing}
             self.store.top_up_batch(kind, iteration, len(thetas),
-                                    [self._new(kind, iteration, i, th) for i, th in enumerate(thetas) if i not in have])
+                                    [self._new(kind, iteration, i, th, seeds) for i, th in enumerate(thetas)
+                                     if i not in have])
             existing = self.store.samples(kind, iteration)
         jobs = [
             Job(r["sample_id"], iteration, r["sample_index"], r["noise_seed"], self.tmap.strike(r["theta"]), kind,
@@ -390,8 +400,8 @@ def _prepare_store(args: argparse.Namespace, store: RunStore, out: Path, given: 
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
             raise UsageError(f"{given['task']}: [demo] cannot design the demonstration: {exc}") from None
         demo_strike = demo.strike
-    tmap = ThetaMap(demo_strike, task.dmp.n_basis)
     pol = task.table("policy")
+    tmap = theta_map(demo_strike, task.dmp.n_basis, pol)
     try:
         updater = make_updater(settings)
     except ValueError as exc:
@@ -410,7 +420,7 @@ def _prepare_store(args: argparse.Namespace, store: RunStore, out: Path, given: 
                 store.set_meta("demo", demo.summary())
                 store.set_meta("demo_strike", strike_dict(demo.strike))
                 store.set_meta("theta_layout", {k: [v.start, v.stop] for k, v in tmap.slices.items()})
-                std0 = tmap.std(float(pol["std_weights"]), pol["std_q_hit"], float(pol["std_t_hit"]))
+                std0 = policy_std(tmap, pol)
                 p0 = GaussianPolicy(tmap.theta0(), std=std0)
                 store.add_policy(0, p0.mean, p0.cov, p0.diagonal)
             else:
@@ -507,7 +517,7 @@ def _run(args: argparse.Namespace, ctx: dict, t_start: float) -> int:
                       f"{[r['iteration'] for r in bad][:5]}; the updater restarts from the stored policy", file=sys.stderr)
         ids = pool.attach(s.workers) if args.attach else pool.start(ws, s.workers)
         extra["worker_ids"] = ids
-        total = s.eval_initial + s.iterations * s.rollouts + s.eval_rollouts
+        total = s.eval_initial + s.iterations * s.rollouts * s.serves_per_sample + s.eval_rollouts
         bar = tqdm(total=total, initial=min(total, store.count_results()), desc="rollouts", unit="ro", file=sys.stderr,
                    dynamic_ncols=True, disable=bool(args.quiet))
         runner = Runner(pool, store, tmap, s.seed, bar)
@@ -519,9 +529,10 @@ def _run(args: argparse.Namespace, ctx: dict, t_start: float) -> int:
         for it in range(start_it, s.iterations):
             bar.set_description(f"iter {it + 1}/{s.iterations}")
             policy = policy_from_store(store, it)
-            runner.run("train", it, policy.sample(s.rollouts, sampling_rng(s.seed, it)))
+            batch, seeds = risk_batch.expand(policy.sample(s.rollouts, sampling_rng(s.seed, it)), settings, it)
+            runner.run("train", it, batch, seeds)
             thetas, R, rows = batch_inputs(store, it, s.reject_penalty)  # as stored (resume-safe)
-            new_policy, diag = updater.update(policy, thetas, R)
+            new_policy, diag = risk_batch.update(settings, updater, policy, thetas, R)
             st = stats(rows, s.gamma, s.reject_penalty)
             st.update({f"algo_{k}" if k == "J_gamma" else k: float(v) for k, v in diag.items()
                        if isinstance(v, (int, float, np.floating))})
@@ -603,6 +614,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--rt-ctrl", dest="rt_ctrl", default=rt_ctrl_binary(),
                    help="controller binary (default: $WAM_RT_CTRL, build/rt_ctrl of the checkout, or rt_ctrl on PATH)")
     p.add_argument("--seed", type=int, help="seed of policy sampling and serve noise")
+    p.add_argument("--risk-over", dest="risk_over", choices=("joint", "system"),
+                   help="J_γ over exploration and serves pooled (joint, the seed paper's) or over the serves of each "
+                        "sample only (system: K common serves per θ); default [train] risk_over or joint")
+    p.add_argument("--serves-per-sample", dest="serves_per_sample", type=int,
+                   help="K serves each sampled θ is played on (default [train] serves_per_sample; 16 for system)")
     p.add_argument("--out", required=True, help="run directory (store, plots, summary.json)")
     p.add_argument("--resume", action="store_true", help="continue the run stored in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

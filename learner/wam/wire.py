@@ -32,7 +32,7 @@ MODES = (S.MODE_IDLE, S.MODE_HOLD, S.MODE_PREPARE, S.MODE_PLAYBACK, S.MODE_FAULT
 # shuttle never came near the racket); no field may be NaN.
 _MAY_BE_INF = frozenset({"net_clearance", "min_racket_distance"})
 _RESULT_FLOATS = ("landing_x", "landing_y", "net_clearance", "min_racket_distance", "reward",
-                  "max_tracking_error", "sim_time", "wall_time")
+                  "max_tracking_error", "sim_time", "wall_time", "impact_speed")
 _STATUS_FLOATS = ("rate_hz", "compute_median_us", "compute_p99_us", "wake_latency_median_us",
                   "wake_latency_p99_us", "wake_latency_max_us")
 
