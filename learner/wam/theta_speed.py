@@ -28,29 +28,32 @@ SPEED_SCALE_MIN = -0.9
 class SpeedThetaMap(ThetaMap):
     """θ = [w (7 × n_basis), Δq_hit (7), Δt_hit (1), s (1)]; ġ = (1 + s) q̇_hit,demo."""
 
+    def _plain(self) -> ThetaMap:
+        return ThetaMap(self.demo, self.n_basis)
+
     @property
     def dim(self) -> int:
-        return super().dim + 1
+        return self._plain().dim + 1
 
     @property
     def slices(self) -> dict[str, slice]:
-        s = dict(super().slices)
+        s = dict(self._plain().slices)
         n = s["dt_hit"].stop
         s["speed_scale"] = slice(n, n + 1)
         return s
 
     def theta0(self) -> np.ndarray:
-        return np.concatenate([super().theta0(), [0.0]])
+        return np.concatenate([self._plain().theta0(), [0.0]])
 
     def std(self, std_weights: float, std_q_hit: float | list[float], std_t_hit: float,
             std_speed_scale: float = 0.0) -> np.ndarray:
-        return np.concatenate([super().std(std_weights, std_q_hit, std_t_hit), [float(std_speed_scale)]])
+        return np.concatenate([self._plain().std(std_weights, std_q_hit, std_t_hit), [float(std_speed_scale)]])
 
     def strike(self, theta: np.ndarray) -> Strike:
         theta = np.asarray(theta, float)
         if theta.shape != (self.dim,):
             raise ValueError(f"θ must have shape ({self.dim},), got {theta.shape}")
-        base = ThetaMap.strike(self, theta[:-1])
+        base = self._plain().strike(theta[:-1])
         scale = 1.0 + max(float(theta[-1]), SPEED_SCALE_MIN)
         base.qd_hit = self.demo.qd_hit * scale
         return base
@@ -59,7 +62,7 @@ class SpeedThetaMap(ThetaMap):
         """Inverse of `strike` (ġ taken along the demonstration's q̇_hit)."""
         d = self.demo.qd_hit
         scale = float(strike.qd_hit @ d / (d @ d)) if float(d @ d) > 0 else 1.0
-        return np.concatenate([ThetaMap.theta(self, strike), [scale - 1.0]])
+        return np.concatenate([self._plain().theta(strike), [scale - 1.0]])
 
 
 def theta_map(demo: Strike, n_basis: int, policy_table: dict) -> ThetaMap:
