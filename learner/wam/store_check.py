@@ -39,7 +39,9 @@ _STAT_KEYS = ("n", "return_rate", "hit_rate", "mean_reward", "J_gamma_batch", "r
 
 
 def _expected(settings: dict) -> dict[str, int]:
-    return {"train": int(settings["rollouts"]), "eval_demo": int(settings["eval_initial"]),
+    # A training batch is N samples × K serves (learner.wam.risk_batch; K = 1 before it).
+    k = int(settings.get("serves_per_sample", 1))
+    return {"train": int(settings["rollouts"]) * k, "eval_demo": int(settings["eval_initial"]),
             "eval_final": int(settings["eval_rollouts"])}
 
 
@@ -73,6 +75,7 @@ def replay_updates(store: RunStore, settings: dict, updater: object | None = Non
 
 def check_store(store: RunStore, replay: bool = True, info: dict | None = None) -> list[str]:
     """Defects of the store (empty: none). `info` (if given) receives the figures."""
+    from learner.wam.risk_batch import crn_seed
     from learner.wam.train import sample_seed
 
     info = {} if info is None else info
@@ -138,8 +141,16 @@ def check_store(store: RunStore, replay: bool = True, info: dict | None = None) 
         defects.append(f"{bad_status} results with a status that is not final (OK, REJECTED, FAULT)")
     seed = int(settings["seed"])
     rule = store.get_meta("noise_seeds", "sample_id")
+    crn = settings.get("risk_over", "joint") == "system"
+    n_serves = int(settings.get("serves_per_sample", 1))
+
+    def want_seed(sid: int, k: str, i: int, j: int) -> int:
+        if crn and k == "train":  # the iteration's K common serves (learner.wam.risk_batch)
+            return crn_seed(seed, i, j % n_serves)
+        return sample_seed(rule, seed, sid, k, i, j)
+
     wrong_seed = [sid for sid, ns, k, i, j in db.execute("SELECT sample_id, noise_seed, kind, iteration, sample_index "
-                                                         "FROM samples") if ns != sample_seed(rule, seed, sid, k, i, j)]
+                                                         "FROM samples") if ns != want_seed(sid, k, i, j)]
     if wrong_seed:
         defects.append(f"{len(wrong_seed)} samples whose noise seed is not the run's (first: sample {wrong_seed[0]})")
     # Iterations and policies.
