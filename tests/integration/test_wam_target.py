@@ -49,13 +49,13 @@ def _play(tc: T.TaskConfig, strikes: list[T.Strike], n: int, tmp: Path, path: Pa
 def test_fixed_strike_landing_spread_is_the_stated_magnitude(target, tmp_path: Path) -> None:
     tc, tm = target
     (t,) = _play(tc, [tm.strike(tm.theta0())], 200, tmp_path, TARGET)
-    # docs/tasks.md "Targeted task": landing sd ≈ 0.31 m over 200 serves, ≈ 0.4 m short of
-    # x_des = 3.2 m, about 20 % misses.
+    # docs/tasks.md "Targeted task": landing sd ≈ 0.23 m over 200 serves (7 % of the 3.2 m
+    # from the net to x_des, 60 % of the strike's 0.38 m shortfall), about 7 % misses.
     assert t["ran"] == 200
-    assert 0.22 <= t["landing_x_sd"] <= 0.42, t
-    assert 0.65 <= t["hit_rate"] <= 0.92, t
-    # a real fraction (≥ 7 %) of the distance from the net to x_des
-    assert t["landing_x_sd"] >= 0.07 * abs(tc.raw["reward"]["x_des"] - tc.court["net_x"])
+    assert 0.17 <= t["landing_x_sd"] <= 0.32, t
+    assert 0.85 <= t["hit_rate"] <= 0.98, t
+    assert t["landing_x_sd"] >= 0.05 * abs(tc.raw["reward"]["x_des"] - tc.court["net_x"])
+    assert t["landing_x_sd"] >= 0.4 * abs(tc.raw["reward"]["x_des"] - t["landing_x_mean"])
 
 
 def test_same_strike_on_the_return_task_spreads_far_less(target, tmp_path: Path) -> None:
@@ -79,8 +79,9 @@ def test_hitting_velocity_scale_changes_the_measured_impact_speed(target, tmp_pa
     assert slow["impact_speed_mean"] < 0.9 * mid["impact_speed_mean"]
     assert fast["impact_speed_mean"] > 1.15 * mid["impact_speed_mean"]
     assert 1.5 < mid["impact_speed_mean"] < 8.0
-    # and faster hits land longer
+    # and faster hits land longer, with more spread (the seed paper's risk mechanism)
     assert slow["landing_x_mean"] < mid["landing_x_mean"] < fast["landing_x_mean"]
+    assert slow["landing_x_sd"] < fast["landing_x_sd"]
 
 
 def test_speed_scale_round_trip(target) -> None:
