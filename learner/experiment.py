@@ -649,4 +649,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         e.set_defaults(func=_run_cli)
     from learner import experiment_risk_over  # the joint-vs-system demonstration (its own options)
     experiment_risk_over.add_parser(sub)
+    from learner import experiment_wam_risk  # the WAM experiment (runs controllers; its own options)
+    experiment_wam_risk.add_parser(sub)
     return p

@@ -1,0 +1,398 @@
+"""`learner experiment wam-risk`: skills of varying riskiness on the simulated WAM.
+
+The seed paper's WAM experiment, which it could not finish on its robot: train the
+targeted WAM task (config/tasks/wam_badminton_target.toml: seed eq. 6 on the landing point,
+a realistic serve machine, shuttles and arm) at a risk-seeking, a neutral and a
+risk-averse γ with `learner train --risk-over system` (each θ on the iteration's K common
+serves, ρ_i = J_γ of its K returns, so exploration is not counted as risk), on several
+seeds; then play every final mean policy on the *same* fresh serves and report, per γ,
+where it lands (mean and sd of landing x), how fast it hits (the racket speed the
+simulator measures at contact), how often it returns, and J_γ of those returns.
+
+The paper's toy observation to test: risk-averse policies hit slower and land shorter
+with less spread, risk-seeking ones faster and longer. `--return-task` adds the paper's
+real-robot remark: does moderate risk aversion reach a better return rate than γ = 0 on
+the return task, at the same budget?
+
+Outputs in --out: summary.json (settings, one row per γ with per-seed values, claims,
+and the return-task rows when asked), summary.md, landing.png, speed.png, runs/ (one
+`learner train` run directory per γ and seed). Runs inside scripts/netns_run.sh.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import sys
+import tomllib
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from learner.experiment import parse_floats
+from learner.resources import config_file, rt_ctrl_binary
+from learner.risk import entropic_risk
+
+__all__ = ["NAME", "CONFIG_NAME", "Settings", "load", "run", "markdown", "write", "add_parser"]
+
+NAME = "wam-risk"
+CONFIG_NAME = "experiments/wam_risk.toml"
+ROW_KEYS = ("gamma", "seeds", "landing_x_mean", "landing_x_sd", "impact_speed_mean", "return_rate", "J_gamma")
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One sweep: a task, an algorithm, the γ values, the seeds and the budget."""
+
+    task: Path
+    algo: str
+    gammas: tuple[float, ...]
+    risk_over: str
+    seeds: tuple[int, ...]
+    iterations: int
+    rollouts: int
+    serves_per_sample: int
+
+
+@dataclass(frozen=True)
+class Settings:
+    target: Arm
+    returns: Arm
+    workers: int
+    eval_serves: int
+    eval_seed: int
+
+
+def _pos_int(v: object, name: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    return int(v)
+
+
+def _arm(t: dict, where: str) -> Arm:
+    for k in ("config", "algo", "gammas", "risk_over", "seeds", "iterations", "rollouts", "serves_per_sample"):
+        if k not in t and not (where == "[train]" and k == "config"):
+            raise ValueError(f"{where} {k} missing")
+    if t["risk_over"] not in ("joint", "system"):
+        raise ValueError(f"{where} risk_over must be \"joint\" or \"system\", got {t['risk_over']!r}")
+    first = int(t.get("first_seed", 1))
+    return Arm(task=Path(t["config"]), algo=str(t["algo"]), gammas=parse_floats(t["gammas"], f"{where} gammas"),
+               risk_over=t["risk_over"], seeds=tuple(range(first, first + _pos_int(t["seeds"], f"{where} seeds"))),
+               iterations=_pos_int(t["iterations"], f"{where} iterations"),
+               rollouts=_pos_int(t["rollouts"], f"{where} rollouts"),
+               serves_per_sample=_pos_int(t["serves_per_sample"], f"{where} serves_per_sample"))
+
+
+def load(path: str | Path | None = None) -> Settings:
+    p = Path(path) if path else config_file(CONFIG_NAME)
+    raw = tomllib.loads(p.read_text())
+    tr = dict(raw["train"])
+    tr["config"] = raw["task"]["config"]
+    target, ret = _arm(tr, "[train]"), _arm(raw["return_task"], "[return_task]")
+
+    def resolve(task: Path) -> Path:
+        return task if task.is_absolute() else (p.parent.parent / task if (p.parent.parent / task).is_file()
+                                                else config_file(str(task)))
+
+    return Settings(target=replace(target, task=resolve(target.task)), returns=replace(ret, task=resolve(ret.task)),
+                    workers=_pos_int(tr.get("workers", 2), "[train] workers"),
+                    eval_serves=_pos_int(raw["eval"]["serves"], "[eval] serves"), eval_seed=int(raw["eval"]["seed"]))
+
+
+def _train_one(arm: Arm, gamma: float, seed: int, out: Path, workers: int, rt_ctrl: str) -> Path:
+    """One `learner train` run (no evaluation inside it: the experiment evaluates)."""
+    from learner.wam import train as train_mod
+
+    p = argparse.ArgumentParser()
+    train_mod.add_parser(p.add_subparsers())
+    argv = ["train", "--config", str(arm.task), "--algo", arm.algo, f"--gamma={gamma!r}", "--risk-over", arm.risk_over,
+            "--serves-per-sample", str(arm.serves_per_sample), "--rollouts", str(arm.rollouts), "--iterations",
+            str(arm.iterations), "--workers", str(workers), "--seed", str(seed), "--eval-rollouts", "0",
+            "--eval-initial", "0", "--rt-ctrl", rt_ctrl, "--quiet", "--out", str(out)]
+    if (out / "run.sqlite").is_file():
+        argv.append("--resume")  # a finished run is kept; an interrupted one continues
+    args = p.parse_args(argv)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "train.log", "a") as log, contextlib.redirect_stdout(log):  # its headline
+        code = train_mod.train(args)
+    if code != 0:
+        raise RuntimeError(f"learner train for γ = {gamma:g}, seed {seed} failed (exit {code}); see {out}")
+    return out
+
+
+def _final_strike(run: Path, task: Path):
+    """The final mean policy's strike of a run, with the θ layout of its task."""
+    from learner.wam.store import RunStore
+    from learner.wam.task import Strike, load_task
+    from learner.wam.theta_speed import theta_map
+    from learner.wam.train import policy_from_store
+
+    store = RunStore(run / "run.sqlite", readonly=True)
+    try:
+        it = store.last_policy_iteration()
+        pol = policy_from_store(store, it)
+        d = store.get_meta("demo_strike")
+    finally:
+        store.close()
+    demo = Strike(*(np.asarray(d[k], float) for k in ("q_start", "q_hit", "qd_hit")), float(d["t_hit"]),
+                  float(d["t_end"]), np.asarray(d["weights"], float))
+    tc = load_task(task)
+    tm = theta_map(demo, tc.dmp.n_basis, tc.table("policy"))
+    speed = float(pol.mean[tm.slices["speed_scale"]][0]) if "speed_scale" in tm.slices else None
+    return tm.strike(pol.mean), speed, tc
+
+
+def _seed_row(rows: list[dict], gamma: float, seed: int, speed_scale: float | None) -> dict:
+    from learner.wam.evaluate import outcome_table
+
+    t = outcome_table(rows)
+    rew = np.array([r["reward"] if r["status"] == 0 and r["reward"] is not None else np.nan for r in rows], float)
+    rew = rew[np.isfinite(rew)]
+    return {"seed": seed, "landing_x_mean": t["landing_x_mean"], "landing_x_sd": t["landing_x_sd"],
+            "impact_speed_mean": t["impact_speed_mean"], "return_rate": t["return_rate"], "hit_rate": t["hit_rate"],
+            "mean_reward": t["mean_reward"], "J_gamma": float(entropic_risk(rew, gamma)) if rew.size else None,
+            "speed_scale": speed_scale, "evaluated": t["n"], "ran": t["ran"]}
+
+
+def _aggregate(gamma: float, per_seed: list[dict]) -> dict:
+    row: dict = {"gamma": gamma, "seeds": [s["seed"] for s in per_seed]}
+    for k in ("landing_x_mean", "landing_x_sd", "impact_speed_mean", "return_rate", "J_gamma", "hit_rate",
+              "mean_reward", "speed_scale"):
+        v = np.array([s[k] for s in per_seed if s[k] is not None], float)
+        row[k] = float(v.mean()) if v.size else None
+        row[f"{k}_seed_sd"] = float(v.std(ddof=1)) if v.size > 1 else None
+    row["per_seed"] = per_seed
+    return row
+
+
+def _sweep(arm: Arm, s: Settings, out: Path, rt_ctrl: str, progress: bool, label: str) -> list[dict]:
+    from learner.wam.evaluate import fresh_seeds, play
+
+    runs = []
+    for g in arm.gammas:
+        for seed in arm.seeds:
+            d = out / "runs" / f"{label}_g{g:+g}_s{seed}"
+            if progress:
+                print(f"wam-risk: training {label} γ = {g:+g}, seed {seed} -> {d}", file=sys.stderr, flush=True)
+            _train_one(arm, g, seed, d, s.workers, rt_ctrl)
+            runs.append((g, seed, d))
+    strikes, meta = [], []
+    tc = None
+    for g, seed, d in runs:
+        st, speed, tc = _final_strike(d, arm.task)
+        strikes.append(st)
+        meta.append((g, seed, speed))
+    if progress:
+        print(f"wam-risk: evaluating {len(strikes)} final mean policies on the same {s.eval_serves} serves",
+              file=sys.stderr, flush=True)
+    res = play(strikes, fresh_seeds(s.eval_seed, s.eval_serves), Path(rt_ctrl), tc.robot_path, tc.tool_path, arm.task,
+               workers=s.workers, log_dir=out / "eval_workers")
+    rows = []
+    for g in arm.gammas:
+        per = [_seed_row(r, gg, seed, speed) for r, (gg, seed, speed) in zip(res, meta) if gg == g]
+        rows.append(_aggregate(g, per))
+    return rows
+
+
+def _claims(rows: list[dict]) -> dict:
+    """The paper's observation, per pair of (most risk-seeking, most risk-averse) γ, and
+    whether each difference exceeds the seed-to-seed spread (2 standard errors)."""
+    by = sorted(rows, key=lambda r: r["gamma"])
+    seek, avr = by[0], by[-1]
+
+    def diff(key: str) -> dict:
+        a, b = seek[key], avr[key]
+        sa, sb = seek.get(f"{key}_seed_sd") or 0.0, avr.get(f"{key}_seed_sd") or 0.0
+        se = float(np.sqrt(sa ** 2 / len(seek["seeds"]) + sb ** 2 / len(avr["seeds"])))
+        enough = len(seek["seeds"]) > 1 and len(avr["seeds"]) > 1
+        return {"risk_seeking": a, "risk_averse": b, "averse_minus_seeking": b - a,
+                "standard_error": se if enough else None, "beyond_2se": bool(abs(b - a) > 2 * se) if enough else None}
+
+    out = {k: diff(k) for k in ("impact_speed_mean", "landing_x_mean", "landing_x_sd")}
+    out["averse_hits_slower"] = out["impact_speed_mean"]["averse_minus_seeking"] < 0
+    out["averse_lands_shorter"] = out["landing_x_mean"]["averse_minus_seeking"] < 0
+    out["averse_spreads_less"] = out["landing_x_sd"]["averse_minus_seeking"] < 0
+    return out
+
+
+def run(s: Settings, out: str | Path, return_task: bool = False, progress: bool = True,
+        rt_ctrl: str | None = None) -> dict:
+    o = Path(out)
+    o.mkdir(parents=True, exist_ok=True)
+    exe = rt_ctrl or rt_ctrl_binary()
+    rows = _sweep(s.target, s, o, exe, progress, "target")
+    summary: dict = {"experiment": NAME, "task": str(s.target.task.name), "algo": s.target.algo,
+                     "risk_over": s.target.risk_over, "iterations": s.target.iterations, "rollouts": s.target.rollouts,
+                     "serves_per_sample": s.target.serves_per_sample,
+                     "training_rollouts_per_run": s.target.iterations * s.target.rollouts * s.target.serves_per_sample,
+                     "eval_serves": s.eval_serves, "eval_seed": s.eval_seed, "rows": rows, "claims": _claims(rows)}
+    if return_task:
+        r = s.returns
+        rrows = _sweep(r, s, o, exe, progress, "return")
+        summary["return_task"] = {"task": str(r.task.name), "algo": r.algo, "risk_over": r.risk_over,
+                                  "iterations": r.iterations, "rollouts": r.rollouts,
+                                  "serves_per_sample": r.serves_per_sample, "rows": rrows}
+    return summary
+
+
+def _f(v: object, fmt: str = "{:.3f}") -> str:
+    return "–" if v is None else fmt.format(v)
+
+
+def markdown(summary: dict) -> str:
+    lines = [f"# wam-risk: {summary['task']}, {summary['algo']}, risk over {summary['risk_over']}", "",
+             f"{summary['iterations']} iterations × {summary['rollouts']} θ × {summary['serves_per_sample']} serves "
+             f"({summary['training_rollouts_per_run']} training rollouts per run); every final mean policy on the "
+             f"same {summary['eval_serves']} fresh serves. Mean over seeds ± seed-to-seed sd.", "",
+             "| γ | seeds | landing x [m] | landing sd [m] | impact speed [m/s] | speed scale s | return rate | J_γ |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in summary["rows"]:
+        lines.append(f"| {r['gamma']:+g} | {len(r['seeds'])} | {_f(r['landing_x_mean'])} ± {_f(r['landing_x_mean_seed_sd'])} "
+                     f"| {_f(r['landing_x_sd'])} ± {_f(r['landing_x_sd_seed_sd'])} "
+                     f"| {_f(r['impact_speed_mean'])} ± {_f(r['impact_speed_mean_seed_sd'])} "
+                     f"| {_f(r['speed_scale'], '{:+.3f}')} ± {_f(r['speed_scale_seed_sd'])} "
+                     f"| {_f(r['return_rate'], '{:.1%}')} ± {_f(r['return_rate_seed_sd'], '{:.1%}')} "
+                     f"| {_f(r['J_gamma'])} |")
+    c = summary["claims"]
+    lines += ["", "Risk-averse against risk-seeking (difference, and whether it exceeds 2 standard errors over seeds):", ""]
+    for k, word in (("impact_speed_mean", "impact speed"), ("landing_x_mean", "landing x"), ("landing_x_sd", "landing sd")):
+        d = c[k]
+        if d["standard_error"] is None:
+            lines.append(f"- {word}: {d['averse_minus_seeking']:+.3f} (one seed: no seed-to-seed spread)")
+        else:
+            lines.append(f"- {word}: {d['averse_minus_seeking']:+.3f} (se {d['standard_error']:.3f}; "
+                         f"{'beyond' if d['beyond_2se'] else 'within'} 2 se)")
+    if "return_task" in summary:
+        rt = summary["return_task"]
+        lines += ["", f"## Return task ({rt['task']}, {rt['algo']}, risk over {rt['risk_over']}, "
+                      f"{rt['iterations']} × {rt['rollouts']} rollouts)", "",
+                  "| γ | seeds | return rate (mean ± sd) | per seed |", "|---|---|---|---|"]
+        for r in rt["rows"]:
+            per = ", ".join(f"{s['return_rate']:.1%}" for s in r["per_seed"])
+            lines.append(f"| {r['gamma']:+g} | {len(r['seeds'])} | {r['return_rate']:.1%} ± "
+                         f"{_f(r['return_rate_seed_sd'], '{:.1%}')} | {per} |")
+    return "\n".join(lines) + "\n"
+
+
+def _plots(summary: dict, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = summary["rows"]
+    g = np.array([r["gamma"] for r in rows])
+    paths = []
+    for key, sd_key, ylabel, name in (("landing_x_mean", "landing_x_sd", "landing x [m]", "landing.png"),
+                                      ("impact_speed_mean", None, "measured racket speed at contact [m/s]",
+                                       "speed.png")):
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for r in rows:
+            ys = [s[key] for s in r["per_seed"] if s[key] is not None]
+            ax.scatter([r["gamma"]] * len(ys), ys, color="grey", s=14, zorder=2)
+        y = np.array([r[key] for r in rows], float)
+        e = np.array([r[f"{key}_seed_sd"] or 0.0 for r in rows], float)
+        ax.errorbar(g, y, yerr=e, fmt="o-", capsize=4, color="C0", label="mean over seeds ± seed sd", zorder=3)
+        if sd_key:
+            w = np.array([r[sd_key] for r in rows], float)
+            ax.fill_between(g, y - w, y + w, color="C0", alpha=0.15, label="± landing sd over the serves")
+        ax.set_xlabel("γ (> 0 risk-averse, < 0 risk-seeking)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{summary['task']}: final mean policies on {summary['eval_serves']} serves")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        p = out / name
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+def write(summary: dict, out: str | Path, plots: bool = True) -> list[Path]:
+    o = Path(out)
+    o.mkdir(parents=True, exist_ok=True)
+    (o / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    (o / "summary.md").write_text(markdown(summary))
+    written = [o / "summary.json", o / "summary.md"]
+    if plots:
+        written += _plots(summary, o)
+    return written
+
+
+def _run_cli(args: argparse.Namespace) -> int:
+    try:
+        s = load(args.config)
+        t = s.target
+        if args.gammas is not None:
+            t = replace(t, gammas=tuple(args.gammas))
+        if args.seeds is not None:
+            t = replace(t, seeds=tuple(range(t.seeds[0], t.seeds[0] + _pos_int(args.seeds, "--seeds"))))
+        for name in ("iterations", "rollouts", "serves_per_sample"):
+            v = getattr(args, name)
+            if v is not None:
+                t = replace(t, **{name: _pos_int(v, "--" + name.replace("_", "-"))})
+        if t.risk_over == "system" and t.serves_per_sample < 2:
+            raise ValueError("--serves-per-sample must be ≥ 2 with risk over the system")
+        r = s.returns
+        if args.return_seeds is not None:
+            r = replace(r, seeds=tuple(range(r.seeds[0], r.seeds[0] + _pos_int(args.return_seeds, "--return-seeds"))))
+        for name in ("iterations", "rollouts"):
+            v = getattr(args, f"return_{name}")
+            if v is not None:
+                r = replace(r, **{name: _pos_int(v, f"--return-{name}")})
+        s = replace(s, target=t, returns=r)
+        if args.eval_serves is not None:
+            s = replace(s, eval_serves=_pos_int(args.eval_serves, "--eval-serves"))
+        if args.workers is not None:
+            s = replace(s, workers=_pos_int(args.workers, "--workers"))
+    except (ValueError, KeyError, FileNotFoundError) as exc:
+        print(f"learner experiment {NAME}: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        summary = run(s, args.out, return_task=args.return_task, progress=not args.quiet, rt_ctrl=args.rt_ctrl)
+    except RuntimeError as exc:
+        print(f"learner experiment {NAME}: {exc}", file=sys.stderr)
+        return 1
+    written = write(summary, args.out, plots=not args.no_plots)
+    print(markdown(summary))
+    print("wrote " + ", ".join(str(p) for p in written), file=sys.stderr)
+    return 0
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of numbers, got {text!r}") from None
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register `wam-risk` under `learner experiment`."""
+    e = sub.add_parser(NAME, help="the targeted WAM task at risk-seeking, neutral and risk-averse γ (risk over the system)",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="examples (inside scripts/netns_run.sh):\n"
+                              "  learner experiment wam-risk --out runs/wam_risk\n"
+                              "  learner experiment wam-risk --return-task --out runs/wam_risk\n"
+                              "  learner experiment wam-risk --gammas=-3,0,3 --seeds 3 --iterations 60 --out runs/wam_risk\n")
+    e.add_argument("--gammas", type=_floats, metavar="LIST", help="comma-separated γ (write --gammas=-3,0,3)")
+    e.add_argument("--seeds", type=int, help="seeds per γ (default: config, 3)")
+    e.add_argument("--iterations", type=int, help="policy updates per run (default: config)")
+    e.add_argument("--rollouts", type=int, help="θ samples per iteration (default: config)")
+    e.add_argument("--serves-per-sample", dest="serves_per_sample", type=int, metavar="K",
+                   help="common serves per θ (default: config)")
+    e.add_argument("--eval-serves", dest="eval_serves", type=int, help="fresh serves of the evaluation (default 200)")
+    e.add_argument("--workers", type=int, help="controllers (default: config, 2)")
+    e.add_argument("--return-task", dest="return_task", action="store_true",
+                   help="also the return-task comparison of γ = 0 and moderate risk aversion")
+    e.add_argument("--return-seeds", dest="return_seeds", type=int, help="seeds of the return-task comparison")
+    e.add_argument("--return-iterations", dest="return_iterations", type=int, help="its iterations")
+    e.add_argument("--return-rollouts", dest="return_rollouts", type=int, help="its rollouts per iteration")
+    e.add_argument("--rt-ctrl", dest="rt_ctrl", default=None, help="controller binary (default: as learner train)")
+    e.add_argument("--config", help=f"experiment TOML (default: config/{CONFIG_NAME})")
+    e.add_argument("--out", required=True, help="output directory")
+    e.add_argument("--no-plots", dest="no_plots", action="store_true", help="skip the PNG plots")
+    e.add_argument("--quiet", action="store_true", help="no progress lines")
+    e.set_defaults(func=_run_cli)
+    return e

@@ -1,0 +1,67 @@
+"""`learner experiment wam-risk` end to end with a tiny budget: real controllers over LCM in
+the test namespace, the summary schema of docs/experiments.md, every final mean policy on
+the same serves."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.e2e
+
+ROOT = Path(__file__).resolve().parents[2]
+RT_CTRL = Path(os.environ.get("RT_CTRL", ROOT / "build" / "rt_ctrl"))
+ROW = ("gamma", "seeds", "landing_x_mean", "landing_x_sd", "impact_speed_mean", "return_rate", "J_gamma", "per_seed")
+SEED_ROW = ("seed", "landing_x_mean", "landing_x_sd", "impact_speed_mean", "return_rate", "J_gamma", "speed_scale")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _needs_controller_and_lcm() -> None:
+    if not (RT_CTRL.is_file() and os.access(RT_CTRL, os.X_OK)):
+        pytest.fail(f"{RT_CTRL} missing: build it with `make build`")
+    if os.environ.get("WAM_IN_NETNS") != "1":
+        pytest.fail("run inside scripts/netns_run.sh (LCM multicast needs the test namespace)")
+
+
+def test_tiny_wam_risk_writes_the_summary_schema(tmp_path: Path) -> None:
+    out = tmp_path / "wr"
+    cmd = [sys.executable, "-m", "learner", "experiment", "wam-risk", "--gammas=-3,0,3", "--seeds", "2",
+           "--iterations", "2", "--rollouts", "4", "--serves-per-sample", "2", "--eval-serves", "12",
+           "--rt-ctrl", str(RT_CTRL), "--quiet", "--out", str(out)]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["risk_over"] == "system" and s["eval_serves"] == 12
+    assert [row["gamma"] for row in s["rows"]] == [-3.0, 0.0, 3.0]
+    for row in s["rows"]:
+        for k in ROW:
+            assert k in row, k
+        assert row["seeds"] == [1, 2] and len(row["per_seed"]) == 2
+        for ps in row["per_seed"]:
+            for k in SEED_ROW:
+                assert k in ps, k
+            assert ps["evaluated"] == 12
+            if ps["impact_speed_mean"] is not None:  # measured in the sim: a real racket speed
+                assert 0.5 < ps["impact_speed_mean"] < 15.0
+        assert 0.0 <= row["return_rate"] <= 1.0
+        assert row["landing_x_mean_seed_sd"] is not None
+    for k in ("impact_speed_mean", "landing_x_mean", "landing_x_sd"):
+        assert "averse_minus_seeking" in s["claims"][k]
+    # each γ and seed trained with K common serves per θ: N·K samples per batch
+    run = out / "runs" / "target_g+3_s1"
+    settings = json.loads((run / "summary.json").read_text())
+    assert settings["rollouts_train"] == 2 * 4 * 2
+    for name in ("summary.md", "landing.png", "speed.png"):
+        assert (out / name).stat().st_size > 0
+    assert "| γ |" in (out / "summary.md").read_text()
+
+
+def test_bad_budget_is_a_clear_error(tmp_path: Path) -> None:
+    r = subprocess.run([sys.executable, "-m", "learner", "experiment", "wam-risk", "--serves-per-sample", "1",
+                        "--out", str(tmp_path / "x")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--serves-per-sample" in r.stderr
