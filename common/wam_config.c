@@ -341,8 +341,9 @@ static int task_from_doc(const toml_doc *d, wam_task_params *t, char *err, size_
     TRY(toml_get_string(d, "reward", "kind", kind, sizeof kind, err, errlen));
     if (!strcmp(kind, "return")) t->reward_kind = WAM_REWARD_RETURN;
     else if (!strcmp(kind, "distance")) t->reward_kind = WAM_REWARD_DISTANCE;
+    else if (!strcmp(kind, "return_graded")) t->reward_kind = WAM_REWARD_RETURN_GRADED;
     else {
-        verr(err, errlen, "%s:%d: [reward] kind = \"%s\": expected \"return\" or \"distance\"",
+        verr(err, errlen, "%s:%d: [reward] kind = \"%s\": expected \"return\", \"return_graded\" or \"distance\"",
              path, toml_get(d, "reward", "kind")->line, kind);
         goto fail;
     }

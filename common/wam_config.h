@@ -67,7 +67,7 @@ typedef struct {
     double tangential_keep;       /* fraction of tangential relative velocity kept */
 } wam_tool_params;
 
-enum wam_reward_kind { WAM_REWARD_RETURN = 0, WAM_REWARD_DISTANCE = 1 };
+enum wam_reward_kind { WAM_REWARD_RETURN = 0, WAM_REWARD_DISTANCE = 1, WAM_REWARD_RETURN_GRADED = 2 };
 
 typedef struct {
     double net_x, net_height, half_length, half_width;   /* m */

@@ -114,7 +114,13 @@ double outcome_reward(const wam_task_params *t, const sim_outcome_t *o, int hit_
         if (!o->hit) return -fabs(t->x_des - t->net_x) + miss_shaping;
         return -fabs(t->x_des - o->landing_x) - (hit_net ? net_deficit : 0.0);
     }
-    if (o->returned) return 1.0;
+    if (o->returned) {
+        if (t->reward_kind != WAM_REWARD_RETURN_GRADED) return 1.0;
+        /* Graded: 1 plus how close to x_des it landed, in (1, 2], so returns differ
+         * among themselves and still rank above every failure. */
+        double e = fabs(t->x_des - o->landing_x) / t->half_length;
+        return 2.0 - (e < 1.0 ? e : 1.0);
+    }
     if (!o->hit) return miss_shaping;
     double shortfall = hit_net ? net_deficit
                                : distance_to_opponent_half(t, o->landing_x, o->landing_y);

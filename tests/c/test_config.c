@@ -116,7 +116,7 @@ static void test_real_files(void)
     CHECK(k.shuttle_mass == 0.005 && k.aero_length == 4.6 && k.shuttle_gravity == 9.81, "shuttle");
     CHECK(k.serve_position[0] == 4.0 && k.serve_speed > 0 && k.serve_speed_sigma >= 0, "serve");
     CHECK(k.rollout_max_time == 5.0 && k.dt_shuttle == 0.00025, "rollout");
-    CHECK(k.reward_kind == WAM_REWARD_RETURN && k.x_des == 4.0 && k.miss_scale == 0.1, "reward");
+    CHECK(k.reward_kind == WAM_REWARD_RETURN_GRADED && k.x_des == 4.0 && k.miss_scale == 0.1, "reward");
     CHECK(k.dmp_n_basis == 5 && k.dmp_alpha_y == 25.0 && k.dmp_follow_through == 0.08, "dmp");
 
     CHECK(wam_robot_load("no/such.toml", &r, err, sizeof err) == -1 && strstr(err, "no/such.toml"),
@@ -237,8 +237,9 @@ static void test_task_edits(void)
     edited(K, L, "mass = 0.005", "mass = -0.005", 0, "[shuttle] mass", "(0, 1]");
     edited(K, L, "net_height = 1.524", "", 0, "[court] net_height", "missing");
     edited(K, L, "net_height = 1.524", "net_height = \"high\"", 0, "[court] net_height", "number");
-    edited(K, L, "kind = \"return\"", "kind = \"score\"", 0, "[reward] kind", "\"distance\"");
-    edited(K, L, "kind = \"return\"", "kind = \"distance\"", 1, NULL, NULL);
+    edited(K, L, "kind = \"return_graded\"", "kind = \"score\"", 0, "[reward] kind", "\"distance\"");
+    edited(K, L, "kind = \"return_graded\"", "kind = \"distance\"", 1, NULL, NULL);
+    edited(K, L, "kind = \"return_graded\"", "kind = \"return\"", 1, NULL, NULL);
     edited(K, L, "dt_shuttle = 0.00025", "dt_shuttle = 0", 0, "[rollout] dt_shuttle", "[1e-06, 0.01]");
     edited(K, L, "max_time = 5.0", "max_time = -1", 0, "[rollout] max_time", "(0, 600]");
     edited(K, L, "miss_scale = 0.1", "miss_scale = 0", 0, "[reward] miss_scale", "(0, 1000]");

@@ -235,6 +235,21 @@ static void test_outcome(const wam_task_params *task)
     o = fly(&td, -1, 0, 1.8, -10, 0, -2, 0, 0.25);
     CHECK_NEAR(o.reward, -fabs(4.0 - td.net_x) - 1.0 - 2.5, 1e-12, "distance reward for a miss");
 
+    /* "return_graded": a return scores 2 - |x_des - landing_x| / half_length, in (1, 2];
+     * failures score as with "return". */
+    wam_task_params tg = t;
+    tg.reward_kind = WAM_REWARD_RETURN_GRADED;
+    tg.x_des = 4.0;
+    o = fly(&tg, -1, 0, 1.8, 14, 0, 8, 1, 0);
+    CHECK(o.returned, "graded: the lob is returned");
+    CHECK_NEAR(o.reward, 2.0 - fabs(4.0 - o.landing_x) / tg.half_length, 1e-12, "graded reward of a return");
+    CHECK(o.reward > 1.0 && o.reward <= 2.0, "graded return in (1, 2]: %.3f", o.reward);
+    sim_outcome_t o2 = fly(&tg, -1, 0, 1.8, 12, 0, 7, 1, 0);
+    CHECK(o2.returned && o2.reward != o.reward, "two different returns score differently (%.4f, %.4f)",
+          o.reward, o2.reward);
+    sim_outcome_t of = fly(&tg, -1, 0, 1.0, 10, 0, 0, 1, 0), ofr = fly(&t, -1, 0, 1.0, 10, 0, 0, 1, 0);
+    CHECK_NEAR(of.reward, ofr.reward, 1e-12, "graded: a failed hit scores as with \"return\"");
+
     /* No racket at all: the shaping stays finite. */
     o = fly(&t, -1, 0, 1.8, -10, 0, -2, 0, INFINITY);
     CHECK(isfinite(o.reward), "miss without a racket: finite reward %.3f", o.reward);
