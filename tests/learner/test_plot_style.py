@@ -1,0 +1,55 @@
+"""The shared figure style: files, resolution, palette and γ ticks."""
+
+from __future__ import annotations
+
+import colorsys
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from learner import plot_style as ps
+
+
+def _png_dpi(path: Path) -> float:
+    """Pixels per inch from the PNG's pHYs chunk."""
+    data = path.read_bytes()
+    i = data.index(b"pHYs")
+    ppu_x, _ppu_y, unit = struct.unpack(">IIB", data[i + 4:i + 13])
+    assert unit == 1  # metre
+    return ppu_x * 0.0254
+
+
+def test_save_writes_png_at_dpi_and_pdf(tmp_path: Path) -> None:
+    fig, ax = ps.figure()
+    ax.plot([0, 1], [0, 1], label="a")
+    ps.legend_outside(ax)
+    paths = ps.save(fig, tmp_path / "sub" / "curve.png", caption_text="3 seeds, N = 30")
+    assert Path(paths["png"]).name == "curve.png" and Path(paths["pdf"]).name == "curve.pdf"
+    assert Path(paths["pdf"]).read_bytes()[:5] == b"%PDF-"
+    assert _png_dpi(Path(paths["png"])) >= ps.DPI - 1
+
+
+def test_gamma_zero_is_visible_and_sides_differ() -> None:
+    cols = ps.gamma_colors([-2.0, -0.5, 0.0, 0.5, 2.0])
+    for c in cols:
+        _h, lightness, _s = colorsys.rgb_to_hls(*c)
+        assert lightness < 0.6, c  # nothing fades into a white page
+    assert cols[2] == (0.0, 0.0, 0.0)
+    assert cols[0] != cols[4] and cols[0][0] > cols[0][2] and cols[4][2] > cols[4][0]  # seeking red, averse blue
+    assert len(set(cols)) == 5
+
+
+def test_gamma_axis_ticks_are_the_swept_values() -> None:
+    fig, ax = ps.figure()
+    gammas = [-10.0, -1.0, 0.0, 1.0, 10.0]
+    ax.plot(gammas, np.arange(5))
+    ps.gamma_axis(ax, gammas)
+    assert list(ax.get_xticks()) == gammas
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["-10", "-1", "0", "1", "10"]
+    assert ax.get_xscale() == "linear"  # one decade: no log axis needed
+    fig, ax = ps.figure()
+    wide = [-100.0, 0.0, 1.0]
+    ps.gamma_axis(ax, wide)
+    assert ax.get_xscale() == "symlog"
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["-100", "0", "1"]
