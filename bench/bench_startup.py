@@ -19,7 +19,9 @@ sys.path.insert(0, str(ROOT))
 
 from learner.blas import pin_blas_threads  # noqa: E402
 from learner.resources import config_file  # noqa: E402
-from learner.wam import task as T  # noqa: E402
+from learner.wam import flight  # noqa: E402
+from learner.wam.demo import design_demo  # noqa: E402
+from learner.wam.task_config import load_task  # noqa: E402
 from tests.learner.test_demo_flight import numpy_fly  # noqa: E402  (the former flight)
 
 
@@ -42,15 +44,15 @@ def main() -> None:
 
     cmd = [sys.executable, "-c", "import learner.wam.train"]
     imp = statistics.median(_wall(cmd) for _ in range(args.repeats))
-    load_w, load_c = timed(lambda: T.load_task(path), args.repeats)
-    tc = T.load_task(path)
-    c_w, c_c = timed(lambda: T.design_demo(tc), args.repeats)
-    c_fly = T.fly
-    T.fly = numpy_fly
+    load_w, load_c = timed(lambda: load_task(path), args.repeats)
+    tc = load_task(path)
+    c_w, c_c = timed(lambda: design_demo(tc), args.repeats)
+    c_fly = flight.fly
+    flight.fly = numpy_fly
     try:
-        np_w, np_c = timed(lambda: T.design_demo(tc), max(1, args.repeats // 2))
+        np_w, np_c = timed(lambda: design_demo(tc), max(1, args.repeats // 2))
     finally:
-        T.fly = c_fly
+        flight.fly = c_fly
     print(f"learner train start-up, median of {args.repeats}")
     print(f"{'step':<52} {'wall s':>8} {'CPU s':>8}")
     print(f"{'import learner.wam.train (fresh interpreter)':<52} {imp:>8.3f} {'':>8}")

@@ -20,7 +20,9 @@ sys.path.insert(0, str(ROOT))
 
 from learner.blas import pin_blas_threads  # noqa: E402
 from learner.resources import config_file  # noqa: E402
-from learner.wam import task as T  # noqa: E402
+from learner.wam.demo import design_demo  # noqa: E402
+from learner.wam.strike import ThetaMap  # noqa: E402
+from learner.wam.task_config import TaskConfig, load_task  # noqa: E402
 from learner.wam.store import RunStore  # noqa: E402
 from learner.wam.train import Runner  # noqa: E402
 from learner.wam.workers import WorkerPool, WorkerSpec  # noqa: E402
@@ -41,7 +43,7 @@ def _self_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def bench(k: int, depth: int, tc: T.TaskConfig, tmap: T.ThetaMap, tmp: Path) -> dict:
+def bench(k: int, depth: int, tc: TaskConfig, tmap: ThetaMap, tmp: Path) -> dict:
     rng = np.random.default_rng(0)
     thetas = tmap.theta0() + rng.normal(0, 1, (N_ROLLOUTS, tmap.dim)) * tmap.std(1.0, 0.02, 0.005)
     store = RunStore(tmp / f"bench-{k}-{depth}.sqlite")
@@ -70,8 +72,8 @@ def main() -> int:
     if not RT_CTRL.is_file():
         print(f"bench_train: {RT_CTRL} missing (make build)", file=sys.stderr)
         return 1
-    tc = T.load_task(config_file("tasks/wam_badminton.toml"))
-    tmap = T.ThetaMap(T.design_demo(tc).strike, tc.dmp.n_basis)
+    tc = load_task(config_file("tasks/wam_badminton.toml"))
+    tmap = ThetaMap(design_demo(tc).strike, tc.dmp.n_basis)
     print(f"{N_ROLLOUTS} rollouts per case around the demonstration, {os.cpu_count()} cores, store in SQLite (WAL)")
     print(f"{'workers':>7} {'in flight':>9} {'rollouts/s':>11} {'per CPU-s':>10} {'ms/rollout in rt_ctrl':>22}")
     with tempfile.TemporaryDirectory() as d:

@@ -1,7 +1,7 @@
 """`learner train`: risk-sensitive policy search for the WAM badminton return.
 
 One iteration: sample M strikes θ ~ N(μ, Σ) (θ = DMP weights, Δq_hit, Δt_hit; see
-learner.wam.task.ThetaMap), run them on the controller workers over LCM, store each
+learner.wam.strike.ThetaMap), run them on the controller workers over LCM, store each
 result as it arrives, then update the policy with the chosen algorithm on the rewards
 the simulator reports. After the last iteration the final mean policy is evaluated on a
 fresh batch of serves; that return rate is `return_rate_final` (docs/training.md).
@@ -34,7 +34,9 @@ from learner.wam.store import RESULT_FIELDS, ResultRow, RunStore
 from learner.wam.summary import FAULT, OK, REJECTED, batch_inputs, batch_returns, build_summary, headline, stats, \
     write_json
 from learner.resources import config_file, rt_ctrl_binary
-from learner.wam.task import TASK_FILES, Strike, TaskConfig, ThetaMap, design_demo, load_task
+from learner.wam.demo import design_demo
+from learner.wam.strike import Strike, ThetaMap
+from learner.wam.task_config import TASK_FILES, TaskConfig, load_task
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
 
 __all__ = ["add_parser", "train", "TrainSettings", "batch_returns", "make_updater", "policy_from_store",

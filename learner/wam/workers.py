@@ -35,7 +35,7 @@ import lcm
 import wamlcm
 from wamlcm import channels
 
-from learner.wam.task import Strike
+from learner.wam.strike import Strike
 from learner.wam.wire import BadMessage, decode_result, decode_status
 
 __all__ = ["WorkerSpec", "Job", "WorkerPool", "PoolError", "RESULT_CHANNEL", "STATUS_CHANNEL", "COUNTERS", "DROP_REASONS"]

@@ -102,7 +102,7 @@ def seeds(name: str) -> list[bytes]:
 
 
 def _result_target() -> Callable[[bytes], None]:
-    from learner.wam.task import Strike
+    from learner.wam.strike import Strike
     from learner.wam.workers import Job, WorkerPool, _Worker
     import numpy as np
 

@@ -16,7 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learner.wam import task as T
+from learner.wam.demo import design_demo
+from learner.wam.strike import ThetaMap
+from learner.wam.task_config import TaskConfig, load_task
 from learner.resources import config_file
 from learner.wam import train as train_mod
 from learner.wam.store import RunStore
@@ -39,16 +41,16 @@ def _needs_controller_and_lcm() -> None:
 
 
 @pytest.fixture(scope="module")
-def tc() -> T.TaskConfig:
-    return T.load_task(TASK)
+def tc() -> TaskConfig:
+    return load_task(TASK)
 
 
 @pytest.fixture(scope="module")
-def tmap(tc: T.TaskConfig) -> T.ThetaMap:
-    return T.ThetaMap(T.design_demo(tc).strike, tc.dmp.n_basis)
+def tmap(tc: TaskConfig) -> ThetaMap:
+    return ThetaMap(design_demo(tc).strike, tc.dmp.n_basis)
 
 
-def _spec(tc: T.TaskConfig, tmp: Path) -> WorkerSpec:
+def _spec(tc: TaskConfig, tmp: Path) -> WorkerSpec:
     return WorkerSpec(RT_CTRL, tc.robot_path, tc.tool_path, tc.path, log_dir=tmp / "workers")
 
 
@@ -88,7 +90,7 @@ def test_short_training_run_raises_the_return_rate(tmp_path: Path) -> None:
     assert db.execute("SELECT COUNT(*) FROM policies").fetchone()[0] == 15
 
 
-def test_invalid_samples_are_rejected_with_a_reason_and_the_run_goes_on(tc: T.TaskConfig, tmap: T.ThetaMap,
+def test_invalid_samples_are_rejected_with_a_reason_and_the_run_goes_on(tc: TaskConfig, tmap: ThetaMap,
                                                                          tmp_path: Path) -> None:
     good = tmap.strike(tmap.theta0())
     out_of_limits = tmap.strike(tmap.theta0())
@@ -121,7 +123,7 @@ def test_invalid_samples_are_rejected_with_a_reason_and_the_run_goes_on(tc: T.Ta
     assert r[1] == r.min() == -3.0
 
 
-def test_killing_a_worker_mid_rollout_loses_no_result(tc: T.TaskConfig, tmap: T.ThetaMap, tmp_path: Path) -> None:
+def test_killing_a_worker_mid_rollout_loses_no_result(tc: TaskConfig, tmap: ThetaMap, tmp_path: Path) -> None:
     n = 40
     rng = np.random.default_rng(0)
     thetas = tmap.theta0() + rng.normal(0, 1, (n, tmap.dim)) * tmap.std(1.0, 0.02, 0.005)
@@ -178,7 +180,7 @@ def test_killing_a_worker_mid_rollout_loses_no_result(tc: T.TaskConfig, tmap: T.
     store.close()
 
 
-def test_attach_and_drop_duplicate_and_foreign_results(tc: T.TaskConfig, tmap: T.ThetaMap, tmp_path: Path) -> None:
+def test_attach_and_drop_duplicate_and_foreign_results(tc: TaskConfig, tmap: ThetaMap, tmp_path: Path) -> None:
     proc = subprocess.Popen([str(RT_CTRL), "--backend", "sim", "--id", "attach-test", "--robot", str(tc.robot_path),
                              "--tool", str(tc.tool_path), "--task", str(tc.path)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

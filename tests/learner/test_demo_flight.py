@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from learner.resources import config_file
-from learner.wam import task as T
+from learner.wam import flight
+from learner.wam.demo import design_demo
+from learner.wam.task_config import TaskConfig, load_task
 
 
 def numpy_fly(p0, v0, duration, aero_length, gravity, dt=5e-4):
@@ -36,25 +38,25 @@ def numpy_fly(p0, v0, duration, aero_length, gravity, dt=5e-4):
 
 
 @pytest.fixture(scope="module")
-def tc() -> T.TaskConfig:
-    return T.load_task(config_file("tasks/wam_badminton.toml"))
+def tc() -> TaskConfig:
+    return load_task(config_file("tasks/wam_badminton.toml"))
 
 
-def test_c_flight_matches_numpy_rk4(tc: T.TaskConfig) -> None:
+def test_c_flight_matches_numpy_rk4(tc: TaskConfig) -> None:
     serve, sh = tc.serve, tc.shuttle
     p0 = np.asarray(serve["position"], float)
-    v0 = T.serve_velocity(serve)
+    v0 = flight.serve_velocity(serve)
     args = (float(tc.raw["rollout"]["max_time"]), float(sh["aero_length"]), float(sh["gravity"]))
-    t, P, V = T.fly(p0, v0, *args)
+    t, P, V = flight.fly(p0, v0, *args)
     t_ref, P_ref, V_ref = numpy_fly(p0, v0, *args)
     np.testing.assert_array_equal(t, t_ref)
     np.testing.assert_allclose(P, P_ref, rtol=0, atol=1e-12)  # m
     np.testing.assert_allclose(V, V_ref, rtol=0, atol=1e-12)  # m/s
 
 
-def test_c_flight_batch_is_each_flight(tc: T.TaskConfig) -> None:
+def test_c_flight_batch_is_each_flight(tc: TaskConfig) -> None:
     v = np.array([[8.0, 1.0, 6.0], [20.0, -2.0, 3.0], [0.0, 0.0, 0.0]])
-    _, P, V = T.fly(np.zeros(3), v, 0.7, 4.6, 9.81, dt=2e-3)
+    _, P, V = flight.fly(np.zeros(3), v, 0.7, 4.6, 9.81, dt=2e-3)
     assert P.shape == (351, 3, 3)
     for i in range(3):
         _, Pi, Vi = numpy_fly(np.zeros(3), v[i], 0.7, 4.6, 9.81, dt=2e-3)
@@ -64,22 +66,22 @@ def test_c_flight_batch_is_each_flight(tc: T.TaskConfig) -> None:
 
 def test_c_flight_rejects_bad_input() -> None:
     with pytest.raises(ValueError, match="aero_length"):
-        T.fly(np.zeros(3), np.ones(3), 0.1, 0.0, 9.81)
+        flight.fly(np.zeros(3), np.ones(3), 0.1, 0.0, 9.81)
     with pytest.raises(ValueError, match="non-finite"):
-        T.fly(np.zeros(3), np.array([np.nan, 0, 0]), 0.1, 4.6, 9.81)
+        flight.fly(np.zeros(3), np.array([np.nan, 0, 0]), 0.1, 4.6, 9.81)
     with pytest.raises(ValueError, match="3 coordinates"):
-        T.fly(np.zeros(2), np.ones(2), 0.1, 4.6, 9.81)
+        flight.fly(np.zeros(2), np.ones(2), 0.1, 4.6, 9.81)
 
 
-def test_demo_same_as_with_numpy_flight(tc: T.TaskConfig, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_demo_same_as_with_numpy_flight(tc: TaskConfig, monkeypatch: pytest.MonkeyPatch) -> None:
     """design_demo with the C flight = design_demo with the former numpy flight. The
     flights agree to 1e-12, so what the flight sets agrees to 1e-9 (arrival, face normal,
     racket velocity, hit point, m and m/s); the joint pose comes from an IK of a redundant
     arm that stops at its tolerance along the null space, so joint angles and velocities
     agree to 1e-5 rad, rad/s (measured: 7e-7, 1.4e-6), and the predicted landing to 1e-6 m."""
-    new = T.design_demo(tc)
-    monkeypatch.setattr(T, "fly", numpy_fly)
-    old = T.design_demo(tc)
+    new = design_demo(tc)
+    monkeypatch.setattr(flight, "fly", numpy_fly)
+    old = design_demo(tc)
     assert new.strike.t_hit == pytest.approx(old.strike.t_hit, abs=1e-12)
     assert new.nominal_arrival_time == pytest.approx(old.nominal_arrival_time, abs=1e-12)
     for a, b in ((new.nominal_arrival, old.nominal_arrival), (new.face_normal, old.face_normal),

@@ -13,7 +13,7 @@ import pytest
 import wamlcm
 
 from learner.wam import wire
-from learner.wam.task import Strike
+from learner.wam.strike import Strike
 from learner.wam.workers import Job, WorkerPool
 
 R = wamlcm.rollout_result_t
