@@ -27,7 +27,7 @@ import numpy as np
 
 from learner import algos
 from learner.objective import RISK_OVER, RiskObjective
-from learner.objective import make_updater as make_objective_updater
+from learner.objective import make_updater
 from learner.policy import GaussianPolicy
 from learner.resources import config_dir
 from learner.risk import entropic_risk
@@ -89,6 +89,14 @@ class Settings:
             gamma = value
         return RiskObjective(gamma=gamma, risk_over=self.risk_over,
                              serves_per_sample=self.serves_per_sample, bias_correct=self.bias_correct)
+
+    def updater_params(self, value: float) -> dict:
+        """The updater's parameters at sweep value `value`: [algos.<algo>], with ε = value
+        for reps at risk over joint (γ reaches the updater through `objective`)."""
+        params = dict(self.algo_params)
+        if self.algo == "reps" and self.risk_over == "joint":
+            params["epsilon"] = value
+        return params
 
 
 def _positive_int(value: object, name: str) -> int:
@@ -163,15 +171,6 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
     )
 
 
-def make_updater(settings: Settings, value: float) -> algos.PolicyUpdater:
-    """The updater for one sweep value: γ for rspg/rsnpg/rsppo (0 at risk over system, where
-    γ lives in ρ_i), ε for reps at risk over joint."""
-    params = dict(settings.algo_params)
-    if settings.algo == "reps" and settings.risk_over == "joint":
-        params["epsilon"] = value
-    return make_objective_updater(settings.algo, settings.objective(value), params)
-
-
 def iterations_to_converge(curve: Sequence[float], tol: float = CONVERGE_TOL) -> int:
     """First iteration after which the smoothed curve stays within tol·|improvement| of its end.
 
@@ -214,7 +213,7 @@ def train_one(task: PortfolioTask | ToyBadmintonTask, settings: Settings, value:
     noise (the same every iteration), so it is smooth and shows learning, not sampling noise.
     """
     rng, curve_seed, _ = _seeds(seed)
-    updater = make_updater(settings, value)
+    updater = make_updater(settings.algo, settings.objective(value), settings.updater_params(value))
     objective = settings.objective(value)
     policy = GaussianPolicy(np.array(settings.init_mean), std=np.array(settings.init_std))
     z = np.random.default_rng(curve_seed).standard_normal((settings.curve_samples, task.dim))
@@ -300,7 +299,8 @@ def run_experiment(experiment: str, settings: Settings, config: Mapping,
                         gamma = equiv
                 row: dict = {"gamma": gamma, "seed": seed}
                 if settings.algo == "reps":
-                    row["epsilon"] = value if settings.risk_over == "joint" else make_updater(settings, value).epsilon
+                    row["epsilon"] = value if settings.risk_over == "joint" else make_updater(
+                        settings.algo, settings.objective(value), settings.updater_params(value)).epsilon
                     row["gamma_equiv"] = equiv
                 g_eval = 0.0 if gamma is None else gamma
                 if isinstance(task, PortfolioTask):

@@ -15,11 +15,14 @@ import math
 import os
 import re
 import tomllib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["UsageError", "TrainSettings", "check_task_file", "check_flags", "MIN_ROLLOUTS", "max_workers",
+if TYPE_CHECKING:
+    from learner.algos import PolicyUpdater
+
+__all__ = ["UsageError", "TrainOptions", "TrainSettings", "check_task_file", "check_flags", "MIN_ROLLOUTS", "max_workers",
            "RESUME_FIXED", "RESUME_FREE", "check_resume"]
 
 
@@ -194,6 +197,49 @@ def _check_numbers(path: Path, text: str, raw: dict) -> None:
     _num(path, text, "dmp", "n_basis", raw["dmp"]["n_basis"], integer=True, lo=1, hi=50)
 
 
+@dataclass(kw_only=True)
+class TrainOptions:
+    """One `learner train` run, as the CLI's flags give it or a library caller does: the
+    experiment settings that override the task config's [train] table (None: the
+    table's value), the config files (None: the packaged ones), the run directory and
+    how the controllers are found. Fields in flag order (the run store keeps them as
+    its "args")."""
+
+    task: str = "wam-badminton"
+    config: str | Path | None = None
+    robot: str | Path | None = None
+    tool: str | Path | None = None
+    algo: str | None = None
+    gamma: float | None = None
+    iterations: int | None = None
+    rollouts: int | None = None
+    workers: int | None = None
+    attach: bool = False
+    eval_rollouts: int | None = None
+    eval_initial: int | None = None
+    rt_ctrl: str | Path = field(default_factory=lambda: _rt_ctrl_binary())
+    seed: int | None = None
+    out: str | Path
+    resume: bool = False
+    quiet: bool = False
+    verbose: bool = False
+
+    @classmethod
+    def from_namespace(cls, ns: argparse.Namespace) -> "TrainOptions":
+        """The options of parsed `learner train` flags (every flag is a field)."""
+        return cls(**{f.name: getattr(ns, f.name) for f in fields(cls)})
+
+    def as_args(self) -> dict:
+        """The options as JSON values, paths as strings."""
+        return {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(self).items()}
+
+
+def _rt_ctrl_binary() -> str:
+    from learner.resources import rt_ctrl_binary
+
+    return rt_ctrl_binary()
+
+
 @dataclass
 class TrainSettings:
     """What defines an experiment (stored in the run's meta "settings")."""
@@ -210,7 +256,7 @@ class TrainSettings:
     reject_penalty: float
 
     @classmethod
-    def resolve(cls, args: argparse.Namespace, table: dict) -> "TrainSettings":
+    def resolve(cls, args: TrainOptions, table: dict) -> "TrainSettings":
         """Flags where given, else the (already checked) [train] table."""
         def pick(name: str) -> Any:
             v = getattr(args, name, None)
@@ -233,8 +279,15 @@ class TrainSettings:
     def as_dict(self) -> dict:
         return asdict(self)
 
+    def updater(self) -> "PolicyUpdater":
+        """The updater (learner.objective.make_updater) with the [train.<algo>] parameters,
+        and the run's γ for the algorithms that weight by γ (risk over the joint)."""
+        from learner.objective import RiskObjective, make_updater
 
-def check_flags(args: argparse.Namespace) -> None:
+        return make_updater(self.algo, RiskObjective(self.gamma), self.algo_params)
+
+
+def check_flags(args: TrainOptions) -> None:
     """Flag values that are wrong whatever the config says."""
     def bad(flag: str, value: Any, allowed: str) -> UsageError:
         return UsageError(f"--{flag} {value}: {allowed}")
@@ -283,7 +336,7 @@ RESUME_FIXED = ("algo", "gamma", "rollouts", "eval_rollouts", "eval_initial", "s
 RESUME_FREE = ("workers", "attach", "rt_ctrl", "quiet", "verbose", "iterations")
 
 
-def check_resume(stored: dict, args: argparse.Namespace, done_iterations: int) -> dict:
+def check_resume(stored: dict, args: TrainOptions, done_iterations: int) -> dict:
     """The settings to continue with: the stored ones, with the allowed flags applied;
     UsageError naming the flag, the stored and the new value for anything else."""
     s = dict(stored)

@@ -46,9 +46,10 @@ def _expected(settings: dict) -> dict[str, int]:
 def replay_updates(store: RunStore, settings: dict, updater: object | None = None, upto: int | None = None) -> list[dict]:
     """Recompute policy(i+1) from policy(i) and batch i for i < upto (default: every stored
     iteration); one updater instance in order. Returns one dict per iteration."""
-    from learner.wam.train import make_updater, policy_from_store
+    from learner.wam.settings import TrainSettings
+    from learner.wam.train import policy_from_store
 
-    upd = updater if updater is not None else make_updater(settings)
+    upd = updater if updater is not None else TrainSettings(**settings).updater()
     n = len(store.iterations()) if upto is None else upto
     out = []
     for it in range(n):

@@ -28,7 +28,7 @@ import numpy as np
 
 from learner import algos
 from learner.policy import GaussianPolicy
-from learner.wam.settings import TrainSettings, UsageError, check_flags, check_resume, check_settings, \
+from learner.wam.settings import TrainOptions, TrainSettings, UsageError, check_flags, check_resume, check_settings, \
     check_task_file, read_toml
 from learner.wam.store import RESULT_FIELDS, ResultRow, RunStore
 from learner.wam.summary import FAULT, OK, REJECTED, batch_inputs, batch_returns, build_summary, headline, stats, \
@@ -39,7 +39,7 @@ from learner.wam.strike import Strike, ThetaMap
 from learner.wam.task_config import TASK_FILES, TaskConfig, load_task
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
 
-__all__ = ["add_parser", "train", "TrainSettings", "batch_returns", "make_updater", "policy_from_store",
+__all__ = ["add_parser", "train", "TrainOptions", "TrainSettings", "batch_returns", "policy_from_store",
            "sampling_rng"]
 
 EXAMPLES = """examples:
@@ -62,20 +62,6 @@ class _Stop(Exception):
     def __init__(self, signum: int) -> None:
         super().__init__(signum)
         self.signum = signum
-
-
-def make_updater(s: TrainSettings | dict) -> algos.PolicyUpdater:
-    """The updater with its [train.<algo>] parameters, and γ where the algorithm has one."""
-    import inspect
-
-    d = s if isinstance(s, dict) else s.as_dict()
-    cls = algos.ALGORITHMS.get(d["algo"])
-    if cls is None:
-        raise ValueError(f"unknown algorithm {d['algo']!r}; choose from {sorted(algos.ALGORITHMS)}")
-    params = dict(d["algo_params"])
-    if "gamma" in inspect.signature(cls.__init__).parameters:
-        params["gamma"] = d["gamma"]
-    return algos.make(d["algo"], **params)
 
 
 def policy_from_store(store: RunStore, iteration: int) -> GaussianPolicy | None:
@@ -242,7 +228,7 @@ def _plots(out: Path, store: RunStore, task: TaskConfig, summary: dict) -> dict[
     return paths
 
 
-def _task_path(args: argparse.Namespace) -> Path:
+def _task_path(args: TrainOptions) -> Path:
     if args.config:
         return Path(args.config)
     if args.task not in TASK_FILES:
@@ -307,7 +293,7 @@ def _config_texts(store: RunStore) -> dict[str, str] | None:
     return texts
 
 
-def _prepare(args: argparse.Namespace) -> dict:
+def _prepare(args: TrainOptions) -> dict:
     """Every check that needs no controller; returns what the run needs. UsageError on bad input."""
     check_flags(args)
     out = Path(args.out)
@@ -339,7 +325,7 @@ def _prepare(args: argparse.Namespace) -> dict:
     return ctx
 
 
-def _prepare_store(args: argparse.Namespace, store: RunStore, out: Path, given: dict, texts: dict, raw: dict) -> dict:
+def _prepare_store(args: TrainOptions, store: RunStore, out: Path, given: dict, texts: dict, raw: dict) -> dict:
     db_path = store.path
     session = store.get_meta("session") if args.resume else None
     if args.resume:
@@ -395,10 +381,10 @@ def _prepare_store(args: argparse.Namespace, store: RunStore, out: Path, given: 
     tmap = ThetaMap(demo_strike, task.dmp.n_basis)
     pol = task.table("policy")
     try:
-        updater = make_updater(settings)
+        updater = TrainSettings(**settings).updater()
     except ValueError as exc:
         raise UsageError(f"{given['task']}: [train.{settings['algo']}]: {exc}") from None
-    argv = {k: v for k, v in vars(args).items() if k != "func"}
+    argv = args.as_args()
     try:
         with store.transaction():
             if session is None:
@@ -427,9 +413,11 @@ def _prepare_store(args: argparse.Namespace, store: RunStore, out: Path, given: 
                 updater=updater, sess_id=sess_id, paths=paths, given=given)
 
 
-def train(args: argparse.Namespace) -> int:
-    """`learner train`; returns the exit code (0, 2 for bad input or a store that cannot be
-    written, 130 after Ctrl-C)."""
+def train(options: TrainOptions) -> int:
+    """One training run (`learner train`, or a library call); returns the exit code (0; 1
+    for a store that fails its check; 2 for bad input or a store that cannot be written;
+    128 + the signal after Ctrl-C or SIGTERM). Messages go to stderr, the headline to
+    stdout, the results to options.out (run.sqlite, summary.json, plots)."""
     t_start = time.monotonic()
 
     def on_term(signum: int, _frame: object) -> None:
@@ -438,14 +426,14 @@ def train(args: argparse.Namespace) -> int:
     old_term = signal.signal(signal.SIGTERM, on_term) if _main_thread() else None
     try:
         try:
-            ctx = _prepare(args)
+            ctx = _prepare(options)
         except UsageError as exc:
             print(f"learner train: {exc}", file=sys.stderr)
             return 2
-        return _run(args, ctx, t_start)
+        return _run(options, ctx, t_start)
     except (KeyboardInterrupt, _Stop) as exc:
         code = 128 + (exc.signum if isinstance(exc, _Stop) else signal.SIGINT)
-        print(f"learner train: interrupted; every completed rollout is stored; resume with: {_resume_hint(Path(args.out))}",
+        print(f"learner train: interrupted; every completed rollout is stored; resume with: {_resume_hint(Path(options.out))}",
               file=sys.stderr)
         return code
     finally:
@@ -459,7 +447,7 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def _run(args: argparse.Namespace, ctx: dict, t_start: float) -> int:
+def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
     store: RunStore = ctx["store"]
     out: Path = ctx["out"]
     settings: dict = ctx["settings"]
@@ -609,5 +597,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--resume", action="store_true", help="continue the run stored in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--verbose", action="store_true", help="one line per iteration")
-    p.set_defaults(func=train)
+    p.set_defaults(func=main)
     return p
+
+
+def main(args: argparse.Namespace) -> int:
+    """The CLI: the parsed flags as TrainOptions, then train()."""
+    return train(TrainOptions.from_namespace(args))

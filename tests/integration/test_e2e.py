@@ -4,7 +4,6 @@ controller binary is a failure, not a skip (build it with `make build`)."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -21,6 +20,7 @@ from learner.wam.strike import ThetaMap
 from learner.wam.task_config import TaskConfig, load_task
 from learner.resources import config_file
 from learner.wam import train as train_mod
+from learner.wam.settings import TrainOptions
 from learner.wam.store import RunStore
 from learner.wam.train import Runner
 from learner.wam.workers import Job, WorkerPool, WorkerSpec
@@ -54,20 +54,12 @@ def _spec(tc: TaskConfig, tmp: Path) -> WorkerSpec:
     return WorkerSpec(RT_CTRL, tc.robot_path, tc.tool_path, tc.path, log_dir=tmp / "workers")
 
 
-def _args(out: Path, **kw: object) -> argparse.Namespace:
-    p = argparse.ArgumentParser()
-    train_mod.add_parser(p.add_subparsers())
-    argv = ["train", "--rt-ctrl", str(RT_CTRL), "--out", str(out), "--quiet"]
-    for k, v in kw.items():
-        argv += [f"--{k.replace('_', '-')}", str(v)]
-    return p.parse_args(argv)
-
-
 def test_short_training_run_raises_the_return_rate(tmp_path: Path) -> None:
     out = tmp_path / "run"
     t0 = time.monotonic()
-    args = _args(out, algo="cmaes", iterations=14, rollouts=16, workers=2, eval_initial=30, eval_rollouts=40, seed=3)
-    assert train_mod.train(args) == 0
+    opts = TrainOptions(rt_ctrl=RT_CTRL, out=out, quiet=True, algo="cmaes", iterations=14, rollouts=16, workers=2,
+                        eval_initial=30, eval_rollouts=40, seed=3)
+    assert train_mod.train(opts) == 0  # a library call, no argparse
     assert time.monotonic() - t0 < 120
     s = json.loads((out / "summary.json").read_text())
     for key in ("iterations", "rollouts_total", "return_rate_final", "return_rate_per_iteration", "wall_s", "workers"):

@@ -17,7 +17,8 @@ from learner.wam.export import export_csv
 from learner.wam.store import SCHEMA_VERSION, ResultRow, RunStore
 from learner.wam.store_check import check_store
 from learner.wam.summary import batch_inputs, stats
-from learner.wam.train import make_updater, noise_seed, policy_from_store
+from learner.wam.settings import TrainSettings
+from learner.wam.train import noise_seed, policy_from_store
 
 ROOT = Path(__file__).resolve().parents[2]
 SETTINGS = {"algo": "cmaes", "gamma": 1.0, "iterations": 3, "rollouts": 6, "workers": 1, "eval_rollouts": 4,
@@ -63,7 +64,7 @@ def _make_run(path: Path, iterations: int = 3, finish: bool = True) -> RunStore:
     rng = np.random.default_rng(1)
     pol = GaussianPolicy(np.zeros(5), std=np.ones(5))
     st.add_policy(0, pol.mean, pol.cov, pol.diagonal)
-    upd = make_updater(s)
+    upd = TrainSettings(**s).updater()
     sid = 0
     for it in range(iterations):
         pol = policy_from_store(st, it)
@@ -200,9 +201,9 @@ def test_every_updater_is_deterministic_given_the_stored_data(algo: str) -> None
     th = pol.sample(12, rng)
     R = -np.sum((th - 0.5) ** 2, axis=1)
     s = dict(SETTINGS, algo=algo, algo_params={})
-    a, _ = make_updater(s).update(pol, th, R)
+    a, _ = TrainSettings(**s).updater().update(pol, th, R)
     np.random.seed(12345)  # global state must not matter
-    b, _ = make_updater(s).update(pol, th, R)
+    b, _ = TrainSettings(**s).updater().update(pol, th, R)
     assert np.array_equal(a.mean, b.mean) and np.array_equal(a.cov, b.cov)
 
 
