@@ -104,16 +104,14 @@ def load(path: str | Path | None = None) -> Settings:
 def _train_one(arm: Arm, gamma: float, seed: int, out: Path, workers: int, rt_ctrl: str) -> Path:
     """One `learner train` run (no evaluation inside it: the experiment evaluates)."""
     from learner.wam import train as train_mod
+    from learner.wam.settings import TrainOptions
 
-    p = argparse.ArgumentParser()
-    train_mod.add_parser(p.add_subparsers())
-    argv = ["train", "--config", str(arm.task), "--algo", arm.algo, f"--gamma={gamma!r}", "--risk-over", arm.risk_over,
-            "--serves-per-sample", str(arm.serves_per_sample), "--rollouts", str(arm.rollouts), "--iterations",
-            str(arm.iterations), "--workers", str(workers), "--seed", str(seed), "--eval-rollouts", "0",
-            "--eval-initial", "0", "--rt-ctrl", rt_ctrl, "--quiet", "--out", str(out)]
-    if (out / "run.sqlite").is_file():
-        argv.append("--resume")  # a finished run is kept; an interrupted one continues
-    args = p.parse_args(argv)
+    resume = (out / "run.sqlite").is_file()  # an interrupted run continues
+    args = TrainOptions(config=None if resume else arm.task, rt_ctrl=rt_ctrl, out=out, quiet=True, resume=resume,
+                        workers=workers, **({} if resume else dict(
+                            algo=arm.algo, gamma=float(gamma), risk_over=arm.risk_over,
+                            serves_per_sample=arm.serves_per_sample, rollouts=arm.rollouts, iterations=arm.iterations,
+                            seed=seed, eval_rollouts=0, eval_initial=0)))
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "train.log", "a") as log, contextlib.redirect_stdout(log):  # its headline
         code = train_mod.train(args)
@@ -125,7 +123,8 @@ def _train_one(arm: Arm, gamma: float, seed: int, out: Path, workers: int, rt_ct
 def _final_strike(run: Path, task: Path):
     """The final mean policy's strike of a run, with the θ layout of its task."""
     from learner.wam.store import RunStore
-    from learner.wam.task import Strike, load_task
+    from learner.wam.strike import Strike
+    from learner.wam.task_config import load_task
     from learner.wam.theta_speed import theta_map
     from learner.wam.train import policy_from_store
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learner.wam.task import Strike
+from learner.wam.strike import Strike
 from learner.wam.workers import Job, WorkerPool, WorkerSpec
 
 __all__ = ["fresh_seeds", "play", "outcome_table"]

@@ -3,7 +3,7 @@
 The seed paper's risk behaviour acts through the hitting velocity (risk-averse policies
 hit slower, risk-seeking faster), so the targeted task (config/tasks/wam_badminton_target.toml)
 adds one coordinate s, a relative scale of the demonstration's joint velocities at the
-hit, to θ = [w, Δq_hit, Δt_hit] (learner.wam.task.ThetaMap). A task whose [policy] table
+hit, to θ = [w, Δq_hit, Δt_hit] (learner.wam.strike.ThetaMap). A task whose [policy] table
 has `std_speed_scale` gets this layout; others keep the plain one. The controller's
 validation (rt_ctrl/validate.c: joint speed limits times the validation margin, soft
 position limits over the whole swing) rejects a sample whose scaled swing leaves the
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learner.wam.task import Strike, ThetaMap
+from learner.wam.strike import Strike, ThetaMap
 
 __all__ = ["SpeedThetaMap", "theta_map", "policy_std", "SPEED_SCALE_MIN"]
 

@@ -6,7 +6,6 @@ test namespace."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 from pathlib import Path
@@ -16,6 +15,7 @@ import pytest
 
 from learner.resources import config_file
 from learner.wam import train as train_mod
+from learner.wam.settings import TrainOptions
 
 pytestmark = pytest.mark.e2e
 
@@ -32,11 +32,9 @@ def _needs_controller_and_lcm() -> None:
 
 
 def _train(out: Path, config: Path) -> dict:
-    p = argparse.ArgumentParser()
-    train_mod.add_parser(p.add_subparsers())
-    args = p.parse_args(["train", "--config", str(config), "--rt-ctrl", str(RT_CTRL), "--iterations", "40",
-                         "--eval-initial", "0", "--eval-rollouts", "0", "--quiet", "--out", str(out)])
-    assert train_mod.train(args) == 0
+    opts = TrainOptions(config=config, rt_ctrl=RT_CTRL, iterations=40, eval_initial=0, eval_rollouts=0, quiet=True,
+                        out=out)
+    assert train_mod.train(opts) == 0
     return json.loads((out / "summary.json").read_text())
 
 

@@ -4,7 +4,6 @@ controller binary is a failure, not a skip (build it with `make build`)."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -16,9 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learner.wam import task as T
+from learner.wam.demo import design_demo
+from learner.wam.strike import ThetaMap
+from learner.wam.task_config import TaskConfig, load_task
 from learner.resources import config_file
 from learner.wam import train as train_mod
+from learner.wam.settings import TrainOptions
 from learner.wam.store import RunStore
 from learner.wam.train import Runner
 from learner.wam.workers import Job, WorkerPool, WorkerSpec
@@ -39,33 +41,25 @@ def _needs_controller_and_lcm() -> None:
 
 
 @pytest.fixture(scope="module")
-def tc() -> T.TaskConfig:
-    return T.load_task(TASK)
+def tc() -> TaskConfig:
+    return load_task(TASK)
 
 
 @pytest.fixture(scope="module")
-def tmap(tc: T.TaskConfig) -> T.ThetaMap:
-    return T.ThetaMap(T.design_demo(tc).strike, tc.dmp.n_basis)
+def tmap(tc: TaskConfig) -> ThetaMap:
+    return ThetaMap(design_demo(tc).strike, tc.dmp.n_basis)
 
 
-def _spec(tc: T.TaskConfig, tmp: Path) -> WorkerSpec:
+def _spec(tc: TaskConfig, tmp: Path) -> WorkerSpec:
     return WorkerSpec(RT_CTRL, tc.robot_path, tc.tool_path, tc.path, log_dir=tmp / "workers")
-
-
-def _args(out: Path, **kw: object) -> argparse.Namespace:
-    p = argparse.ArgumentParser()
-    train_mod.add_parser(p.add_subparsers())
-    argv = ["train", "--rt-ctrl", str(RT_CTRL), "--out", str(out), "--quiet"]
-    for k, v in kw.items():
-        argv += [f"--{k.replace('_', '-')}", str(v)]
-    return p.parse_args(argv)
 
 
 def test_short_training_run_raises_the_return_rate(tmp_path: Path) -> None:
     out = tmp_path / "run"
     t0 = time.monotonic()
-    args = _args(out, algo="cmaes", iterations=14, rollouts=16, workers=2, eval_initial=30, eval_rollouts=40, seed=3)
-    assert train_mod.train(args) == 0
+    opts = TrainOptions(rt_ctrl=RT_CTRL, out=out, quiet=True, algo="cmaes", iterations=14, rollouts=16, workers=2,
+                        eval_initial=30, eval_rollouts=40, seed=3)
+    assert train_mod.train(opts) == 0  # a library call, no argparse
     assert time.monotonic() - t0 < 120
     s = json.loads((out / "summary.json").read_text())
     for key in ("iterations", "rollouts_total", "return_rate_final", "return_rate_per_iteration", "wall_s", "workers"):
@@ -88,7 +82,7 @@ def test_short_training_run_raises_the_return_rate(tmp_path: Path) -> None:
     assert db.execute("SELECT COUNT(*) FROM policies").fetchone()[0] == 15
 
 
-def test_invalid_samples_are_rejected_with_a_reason_and_the_run_goes_on(tc: T.TaskConfig, tmap: T.ThetaMap,
+def test_invalid_samples_are_rejected_with_a_reason_and_the_run_goes_on(tc: TaskConfig, tmap: ThetaMap,
                                                                          tmp_path: Path) -> None:
     good = tmap.strike(tmap.theta0())
     out_of_limits = tmap.strike(tmap.theta0())
@@ -121,7 +115,7 @@ def test_invalid_samples_are_rejected_with_a_reason_and_the_run_goes_on(tc: T.Ta
     assert r[1] == r.min() == -3.0
 
 
-def test_killing_a_worker_mid_rollout_loses_no_result(tc: T.TaskConfig, tmap: T.ThetaMap, tmp_path: Path) -> None:
+def test_killing_a_worker_mid_rollout_loses_no_result(tc: TaskConfig, tmap: ThetaMap, tmp_path: Path) -> None:
     n = 40
     rng = np.random.default_rng(0)
     thetas = tmap.theta0() + rng.normal(0, 1, (n, tmap.dim)) * tmap.std(1.0, 0.02, 0.005)
@@ -178,7 +172,7 @@ def test_killing_a_worker_mid_rollout_loses_no_result(tc: T.TaskConfig, tmap: T.
     store.close()
 
 
-def test_attach_and_drop_duplicate_and_foreign_results(tc: T.TaskConfig, tmap: T.ThetaMap, tmp_path: Path) -> None:
+def test_attach_and_drop_duplicate_and_foreign_results(tc: TaskConfig, tmap: ThetaMap, tmp_path: Path) -> None:
     proc = subprocess.Popen([str(RT_CTRL), "--backend", "sim", "--id", "attach-test", "--robot", str(tc.robot_path),
                              "--tool", str(tc.tool_path), "--task", str(tc.path)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

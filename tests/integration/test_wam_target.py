@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 from learner.resources import config_file
-from learner.wam import task as T
+from learner.wam import demo as D
+from learner.wam import strike as S
+from learner.wam import task_config as TC
 from learner.wam.evaluate import fresh_seeds, outcome_table, play
 from learner.wam.theta_speed import SpeedThetaMap, theta_map
 
@@ -33,14 +35,14 @@ def _needs_controller_and_lcm() -> None:
 
 
 @pytest.fixture(scope="module")
-def target() -> tuple[T.TaskConfig, SpeedThetaMap]:
-    tc = T.load_task(TARGET)
-    tm = theta_map(T.design_demo(tc).strike, tc.dmp.n_basis, tc.table("policy"))
+def target() -> tuple[TC.TaskConfig, SpeedThetaMap]:
+    tc = TC.load_task(TARGET)
+    tm = theta_map(D.design_demo(tc).strike, tc.dmp.n_basis, tc.table("policy"))
     assert isinstance(tm, SpeedThetaMap)
     return tc, tm
 
 
-def _play(tc: T.TaskConfig, strikes: list[T.Strike], n: int, tmp: Path, path: Path) -> list[dict]:
+def _play(tc: TC.TaskConfig, strikes: list[S.Strike], n: int, tmp: Path, path: Path) -> list[dict]:
     res = play(strikes, fresh_seeds(5, n), RT_CTRL, tc.robot_path, tc.tool_path, path, workers=2,
                log_dir=tmp / "workers")
     return [outcome_table(r) for r in res]
@@ -62,7 +64,7 @@ def test_same_strike_on_the_return_task_spreads_far_less(target, tmp_path: Path)
     """The spread comes from the targeted task's variability, not from the strike."""
     tc, tm = target
     (t,) = _play(tc, [tm.strike(tm.theta0())], 100, tmp_path, TARGET)
-    plain = T.ThetaMap(tm.demo, tc.dmp.n_basis)
+    plain = S.ThetaMap(tm.demo, tc.dmp.n_basis)
     (r,) = _play(tc, [plain.strike(plain.theta0())], 100, tmp_path, RETURN)
     assert r["landing_x_sd"] is not None and r["landing_x_sd"] < 0.5 * t["landing_x_sd"], (r, t)
 
