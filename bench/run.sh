@@ -24,7 +24,7 @@ section "learner start-up: demonstration design (bench/bench_startup.py)"
 run $py bench/bench_startup.py
 section "controller: rollouts, per-cycle compute, wake-up latency vs cyclictest (bench/bench_rt.py)"
 run $py bench/bench_rt.py
-for extra in bench/bench_train.py bench/bench_hil.sh; do
+for extra in bench/bench_train.py bench/bench_efficiency.py bench/bench_hil.sh; do
   [ -e "$extra" ] || continue
   section "$extra"
   case "$extra" in *.py) run $py "$extra" ;; *) run bash "$extra" ;; esac
