@@ -45,14 +45,14 @@ TASK_KEYS: dict[str, tuple[str, ...]] = {
     "policy": ("std_weights", "std_q_hit", "std_t_hit", "std_speed_scale"),
     "train": ("algo", "gamma", "iterations", "rollouts", "workers", "eval_rollouts", "eval_initial", "seed",
               "reject_penalty", "rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s",
-              "max_attempts", "depth", "realtime", "risk_over", "serves_per_sample", "bias_correct"),
+              "max_attempts", "depth", "realtime", "risk_over", "serves_per_sample"),
 }
 # Optional keys: system variability beyond the launch noise (sim/serve.c, 0 when absent),
 # the learnable hitting-velocity scale (learner.wam.theta_speed) and the risk estimator
 # (learner.objective; joint with one serve per sample when absent).
 _OPTIONAL = {("train", "realtime"), ("shuttle", "aero_length_sigma"), ("shuttle", "restitution_sigma"),
              ("serve", "launch_time_sigma"), ("policy", "std_speed_scale"), ("train", "risk_over"),
-             ("train", "serves_per_sample"), ("train", "bias_correct")}
+             ("train", "serves_per_sample")}
 # [train] keys that are pool mechanics, not part of the experiment.
 _POOL_KEYS = ("rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s", "max_attempts", "depth",
               "realtime")
@@ -209,8 +209,6 @@ def _check_numbers(path: Path, text: str, raw: dict) -> None:
         if t.get("risk_over", "joint") == "system" and t["serves_per_sample"] < 2:
             raise UsageError(f"{_where(path, text, 'train', 'serves_per_sample')} = {t['serves_per_sample']}: "
                              "risk_over = \"system\" needs at least 2 serves per sample")
-    if "bias_correct" in t and not isinstance(t["bias_correct"], bool):
-        raise UsageError(f"{_where(path, text, 'train', 'bias_correct')} = {t['bias_correct']!r}: must be true or false")
     _num(path, text, "dmp", "n_basis", raw["dmp"]["n_basis"], integer=True, lo=1, hi=50)
 
 

@@ -1,0 +1,91 @@
+"""The WAM batch under --risk-over: N θ × K common serves, and the update it feeds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from learner.objective import RiskObjective
+from learner.policy import GaussianPolicy
+from learner.risk import entropic_risk_rows
+from learner.wam import risk_batch
+from learner.wam.settings import TrainSettings
+
+
+def _settings(**kw) -> dict:
+    d = dict(algo="rsnpg", gamma=2.0, iterations=3, rollouts=5, workers=1, eval_rollouts=0, eval_initial=0, seed=7,
+             algo_params={}, reject_penalty=1.0, risk_over="system", serves_per_sample=4)
+    d.update(kw)
+    return d
+
+
+def test_system_batch_shares_the_k_serves_across_samples_and_changes_them_per_iteration() -> None:
+    s = _settings()
+    thetas = np.arange(10.0).reshape(5, 2)
+    batch, seeds = risk_batch.expand(thetas, s, iteration=0)
+    assert batch.shape == (20, 2) and len(seeds) == 20
+    np.testing.assert_array_equal(batch[::4], thetas)  # sample i at indices 4i..4i+3
+    per_sample = np.array(seeds).reshape(5, 4)
+    assert (per_sample == per_sample[0]).all() and len(set(per_sample[0])) == 4  # CRN: same K serves
+    _, seeds1 = risk_batch.expand(thetas, s, iteration=1)
+    assert not set(seeds1) & set(seeds)  # a new iteration, new serves
+    assert risk_batch.expand(thetas, s, iteration=0)[1] == seeds  # fixed by the run seed
+    assert risk_batch.expand(thetas, _settings(seed=8), iteration=0)[1] != seeds
+
+
+def test_joint_batch_is_the_samples_themselves() -> None:
+    thetas = np.ones((5, 2))
+    batch, seeds = risk_batch.expand(thetas, _settings(risk_over="joint", serves_per_sample=1), 0)
+    assert seeds is None and batch.shape == (5, 2)
+
+
+def test_system_update_uses_the_per_sample_risk_with_a_risk_neutral_updater() -> None:
+    s = _settings()
+    rng = np.random.default_rng(3)
+    pol = GaussianPolicy(np.zeros(2), std=np.ones(2))
+    thetas = pol.sample(5, rng)
+    batch = np.repeat(thetas, 4, axis=0)
+    R = rng.normal(size=20)
+    upd = TrainSettings(**s).updater()
+    assert upd.gamma == 0.0  # rsnpg weights the ρ_i at γ = 0 under system
+    new, info = risk_batch.update(s, upd, pol, batch, R)
+    ref_upd = TrainSettings(**s).updater()
+    ref, _ = ref_upd.update(pol, thetas, entropic_risk_rows(R.reshape(5, 4), 2.0))
+    np.testing.assert_allclose(new.mean, ref.mean)
+    assert info["J_objective"] == pytest.approx(RiskObjective(2.0, "system", 4).estimate(R.reshape(5, 4)))
+
+
+def test_joint_updater_keeps_its_gamma() -> None:
+    assert TrainSettings(**_settings(risk_over="joint", serves_per_sample=1)).updater().gamma == 2.0
+
+
+def test_a_batch_that_is_not_n_by_k_is_refused() -> None:
+    pol = GaussianPolicy(np.zeros(2), std=np.ones(2))
+    with pytest.raises(ValueError, match="not N samples × 4 serves"):
+        risk_batch.update(_settings(), TrainSettings(**_settings()).updater(), pol, np.zeros((6, 2)), np.zeros(6))
+
+
+def test_bad_risk_flags_name_the_flag(tmp_path) -> None:
+    from learner.wam.settings import TrainOptions, UsageError, check_flags
+
+    with pytest.raises(UsageError, match="--serves-per-sample 0"):
+        check_flags(TrainOptions(out=tmp_path / "r", serves_per_sample=0))
+    with pytest.raises(UsageError, match="--risk-over system needs at least 2"):
+        check_flags(TrainOptions(out=tmp_path / "r", risk_over="system", serves_per_sample=1))
+
+
+def test_bad_risk_keys_name_the_file_and_key(tmp_path) -> None:
+    from learner.resources import config_file
+    from learner.wam.settings import UsageError, check_task_file
+
+    text = config_file("tasks/wam_badminton.toml").read_text()
+    bad = tmp_path / "t.toml"
+    bad.write_text(text.replace("[train]\n", '[train]\nrisk_over = "both"\n', 1))
+    with pytest.raises(UsageError, match=r"\[train\] risk_over = 'both'"):
+        check_task_file(bad)
+    bad.write_text(text.replace("[train]\n", '[train]\nrisk_over = "system"\nserves_per_sample = 1\n', 1))
+    with pytest.raises(UsageError, match=r"serves_per_sample = 1: risk_over = \"system\" needs at least 2"):
+        check_task_file(bad)
+    bad.write_text(text.replace("std_t_hit = 0.01", "std_t_hit = 0.01\nstd_speed_scale = 0.9", 1))
+    with pytest.raises(UsageError, match=r"\[policy\] std_speed_scale"):
+        check_task_file(bad)
