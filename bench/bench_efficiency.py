@@ -9,7 +9,8 @@ training rollouts spent before that policy (iteration × rollouts; evaluation ro
 not counted). "–" means the budget ran out first. Prints a table; not a timed test.
 
 Environment: BENCH_EFF_ALGOS (default reps,cmaes,rsnpg), BENCH_EFF_SEEDS (1,2,3),
-BENCH_EFF_ITERATIONS (150), BENCH_EFF_EVERY (5), BENCH_EFF_SERVES (100), RT_CTRL.
+BENCH_EFF_ITERATIONS (150), BENCH_EFF_EVERY (5), BENCH_EFF_SERVES (100), BENCH_EFF_CONFIG (a
+task file instead of the default one, e.g. a copy with another reward), RT_CTRL.
 Run inside scripts/netns_run.sh (make bench).
 """
 
@@ -42,12 +43,13 @@ SEEDS = [int(s) for s in os.environ.get("BENCH_EFF_SEEDS", "1,2,3").split(",")]
 ITERATIONS = int(os.environ.get("BENCH_EFF_ITERATIONS", "150"))
 EVERY = int(os.environ.get("BENCH_EFF_EVERY", "5"))
 SERVES = int(os.environ.get("BENCH_EFF_SERVES", "100"))
+CONFIG = Path(os.environ["BENCH_EFF_CONFIG"]) if os.environ.get("BENCH_EFF_CONFIG") else None
 TARGET = 0.95
 EVAL_SEED = 95
 
 
 def _train(algo: str, seed: int, out: Path) -> None:
-    opts = TrainOptions(algo=algo, seed=seed, iterations=ITERATIONS, eval_initial=0, eval_rollouts=0,
+    opts = TrainOptions(config=CONFIG, algo=algo, seed=seed, iterations=ITERATIONS, eval_initial=0, eval_rollouts=0,
                         rt_ctrl=RT_CTRL, quiet=True, out=out)
     with open(out.parent / f"{out.name}.log", "w") as log, contextlib.redirect_stdout(log):
         code = train_mod.train(opts)
@@ -78,10 +80,10 @@ def _rollouts_to_target(out: Path, task, serves: list[int]) -> tuple[int | None,
 
 
 def main() -> int:
-    task = load_task(config_file("tasks/wam_badminton.toml"))
+    task = load_task(CONFIG or config_file("tasks/wam_badminton.toml"))
     serves = fresh_seeds(EVAL_SEED, SERVES)
     per_iter = int(task.table("train")["rollouts"])
-    print(f"default task, {ITERATIONS} iterations × {per_iter} rollouts per run, mean policy every {EVERY} "
+    print(f"{task.path.name} ([reward] kind = {task.raw['reward']['kind']}), {ITERATIONS} iterations × {per_iter} rollouts per run, mean policy every {EVERY} "
           f"iterations on the same {SERVES} serves; training rollouts to ≥ {TARGET:.0%} (– : not within budget)")
     print(f"{'algo':8s} " + " ".join(f"{'seed ' + str(s):>9s}" for s in SEEDS) + f" {'median':>8s} {'wall s':>7s}")
     with tempfile.TemporaryDirectory(prefix="bench_eff_") as tmp:
