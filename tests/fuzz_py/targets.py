@@ -1,6 +1,6 @@
 """Fuzz targets for every Python decoder that takes bytes from outside (atheris, libFuzzer).
 
-- ``result``: the learner's WAM_RESULT handler (WorkerPool._handle_result) with jobs in
+- ``result``: the learner's WAM_RESULT handler (Dispatcher.handle_result) with jobs in
   flight, so decoded results reach the controller/attempt checks and acceptance;
 - ``status``: the learner's WAM_STATUS handler;
 - ``can_frame``: can_mock's frame parser (protocol decoders, parse_compact) and the
@@ -103,28 +103,30 @@ def seeds(name: str) -> list[bytes]:
 
 def _result_target() -> Callable[[bytes], None]:
     from learner.wam.strike import Strike
-    from learner.wam.workers import Job, WorkerPool, _Worker
+    from learner.wam.supervisor import Worker
+    from learner.wam.workers import Job, WorkerPool
     import numpy as np
 
     pool = WorkerPool("sess", lcm_url="memq://")
     strike = Strike(np.zeros(7), np.zeros(7), np.zeros(7), 0.5, 0.8, np.zeros((7, 5)))
     accepted: list[int] = []
     for cid in ("ctl-0", "ctl-1"):
-        pool.workers[cid] = _Worker(cid, None, None, last_status=time.monotonic())
+        pool.workers[cid] = Worker(cid, None, None, last_status=time.monotonic())
 
     def reset() -> None:
-        pool._jobs = {i: Job(i, 0, i, i, strike, attempt=1) for i in range(3)}
-        pool._done = set()
-        pool._pending.clear()
-        pool._sends = {0: {0: "ctl-0"}, 1: {0: "ctl-0", 1: "ctl-1"}, 2: {0: "ctl-1"}}
-        pool.workers["ctl-0"].inflight = {0: (0, time.monotonic()), 1: (0, time.monotonic())}
-        pool.workers["ctl-1"].inflight = {1: (1, time.monotonic()), 2: (0, time.monotonic())}
-        pool._on_result = lambda job, msg: accepted.append(job.sample_id)
+        d = pool.dispatcher
+        d.jobs = {i: Job(i, 0, i, i, strike, attempt=1) for i in range(3)}
+        d.done = set()
+        d.pending.clear()
+        d.sends = {0: {0: "ctl-0"}, 1: {0: "ctl-0", 1: "ctl-1"}, 2: {0: "ctl-1"}}
+        d.inflight = {"ctl-0": {0: (0, time.monotonic()), 1: (0, time.monotonic())},
+                      "ctl-1": {1: (1, time.monotonic()), 2: (0, time.monotonic())}}
+        d.on_result = lambda job, msg: accepted.append(job.sample_id)
 
     def one(data: bytes) -> None:
         reset()
         before = sum(pool.counters.values())
-        pool._handle_result("WAM_RESULT", data)
+        pool.dispatcher.handle_result("WAM_RESULT", data)
         # Exactly one outcome per message: accepted, requeued (busy/aborted) or dropped by a reason.
         assert sum(pool.counters.values()) - before <= 1
         assert len(accepted) <= 1 or accepted[-1] in (0, 1, 2)
@@ -140,7 +142,7 @@ def _status_target() -> Callable[[bytes], None]:
 
     def one(data: bytes) -> None:
         before = dict(pool.counters)
-        pool._handle_status("WAM_STATUS", data)
+        pool.supervisor.handle_status("WAM_STATUS", data)
         assert len(pool.seen) <= 4096
         if pool.counters == before:  # accepted: what it stored is in range
             cid = next(reversed(pool.seen)) if pool.seen else None

@@ -138,7 +138,7 @@ def test_killing_a_worker_mid_rollout_loses_no_result(tc: TaskConfig, tmap: Thet
                     return
                 if not frozen:
                     for w in pool.workers.values():
-                        if w.alive and w.inflight and w.proc is not None:
+                        if w.alive and pool.in_flight(w.id) and w.proc is not None:
                             os.kill(w.proc.pid, signal.SIGSTOP)
                             frozen.update(worker=w, at=time.monotonic())
                             break
@@ -146,7 +146,7 @@ def test_killing_a_worker_mid_rollout_loses_no_result(tc: TaskConfig, tmap: Thet
                 w = frozen["worker"]
                 if time.monotonic() - frozen["at"] < 0.3:  # type: ignore[operator]
                     return
-                if w.inflight:
+                if pool.in_flight(w.id):
                     os.kill(w.proc.pid, signal.SIGKILL)
                     killed.append(w.id)
                 else:

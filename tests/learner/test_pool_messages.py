@@ -110,11 +110,11 @@ def test_handlers_never_raise_and_count_by_reason(pool: WorkerPool) -> None:
     events: list[str] = []
     pool.on_event = lambda kind, detail, sid, wid: events.append(kind)
     for data in MALFORMED.values():
-        pool._handle_result("WAM_RESULT", data)
-        pool._handle_status("WAM_STATUS", data)
+        pool.dispatcher.handle_result("WAM_RESULT", data)
+        pool.supervisor.handle_status("WAM_STATUS", data)
     for m in INVALID.values():
-        pool._handle_result("WAM_RESULT", m.encode())
-    pool._handle_status("WAM_STATUS", status(mode=42).encode())
+        pool.dispatcher.handle_result("WAM_RESULT", m.encode())
+    pool.supervisor.handle_status("WAM_STATUS", status(mode=42).encode())
     # Over the real LCM path too: lc.handle() must not see an exception.
     pool.lc.publish("WAM_RESULT", GOOD[:18])
     pool.lc.publish("WAM_STATUS", GOOD[:18])
@@ -168,8 +168,8 @@ def test_only_results_from_the_controller_and_attempt_sent_count(pool: WorkerPoo
     assert pool.counters["wrong_attempt"] == 6
     assert pool.counters["duplicate"] == 6
     # a result for a sample this session never sent, and another session's
-    pool._handle_result("WAM_RESULT", result(sample_id=999).encode())
-    pool._handle_result("WAM_RESULT", result(session="other").encode())
+    pool.dispatcher.handle_result("WAM_RESULT", result(sample_id=999).encode())
+    pool.dispatcher.handle_result("WAM_RESULT", result(session="other").encode())
     assert pool.counters["unknown"] == 1 and pool.counters["foreign"] == 1
 
 
