@@ -20,9 +20,9 @@ sys.path.insert(0, str(ROOT))
 from learner.blas import pin_blas_threads  # noqa: E402
 from learner.resources import config_file  # noqa: E402
 from learner.wam import flight  # noqa: E402
+from learner.wam.flight import fly_numpy as numpy_fly  # noqa: E402  (the former flight)
 from learner.wam.demo import design_demo  # noqa: E402
 from learner.wam.task_config import load_task  # noqa: E402
-from tests.learner.test_demo_flight import numpy_fly  # noqa: E402  (the former flight)
 
 
 def timed(fn, repeats: int) -> tuple[float, float]:

@@ -89,3 +89,30 @@ def landing(p: np.ndarray, v: np.ndarray, court: dict, shuttle: dict, t_max: flo
         and abs(pl[1]) <= court["half_width"]
     )
     return {"net_clearance": clearance, "landing": pl, "returned": bool(clearance > 0 and land_in)}
+
+
+def fly_numpy(p0: np.ndarray, v0: np.ndarray, duration: float, aero_length: float, gravity: float,
+              dt: float = 5e-4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The same RK4 flight in numpy (the learner's former flight): the reference the C
+    flight is pinned to (tests/learner/test_demo_flight.py) and the baseline of
+    bench/bench_startup.py. Not used by the learner."""
+
+    def accel(v):
+        a = -np.linalg.norm(v, axis=-1, keepdims=True) * v / aero_length
+        a[..., 2] -= gravity
+        return a
+
+    n = int(np.ceil(duration / dt))
+    p, v = np.array(p0, float), np.array(v0, float)
+    P = np.empty((n + 1,) + p.shape)
+    V = np.empty_like(P)
+    P[0], V[0] = p, v
+    for k in range(n):
+        k1v = accel(v)
+        k2v = accel(v + 0.5 * dt * k1v)
+        k3v = accel(v + 0.5 * dt * k2v)
+        k4v = accel(v + dt * k3v)
+        p = p + dt / 6 * (v + 2 * (v + 0.5 * dt * k1v) + 2 * (v + 0.5 * dt * k2v) + (v + dt * k3v))
+        v = v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        P[k + 1], V[k + 1] = p, v
+    return np.arange(n + 1) * dt, P, V

@@ -12,7 +12,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from tests.hil.harness import rt_ctrl_path, sim_lib_path, vcan_ready  # noqa: E402
+from can_mock.rig import rt_ctrl_path, sim_lib_path, vcan_ready  # noqa: E402
 
 
 def pytest_configure(config):

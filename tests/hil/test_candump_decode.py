@@ -1,6 +1,6 @@
 """The test-side candump decoder: records come back in timestamp order."""
 
-from tests.hil import candump_decode as cd
+from can_mock import candump as cd
 
 
 def test_parse_sorts_by_timestamp_and_keeps_ties_in_order():

@@ -11,8 +11,8 @@ import time
 
 import pytest
 
-from tests.hil import candump_decode as cd
-from tests.hil.harness import CONTROLLER_ID, Q0, Rig
+from can_mock import candump as cd
+from can_mock.rig import CONTROLLER_ID, Q0, Rig
 
 pytestmark = [pytest.mark.hil, pytest.mark.hil_guest, pytest.mark.slow]
 

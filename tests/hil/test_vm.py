@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.hil.harness import ROOT, vcan_ready
+from can_mock.rig import ROOT, vcan_ready
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]
 

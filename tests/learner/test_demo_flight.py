@@ -1,6 +1,6 @@
 """The demonstration's shuttle flight comes from the simulator's C model (libwamsim.so,
 sim/flight.c): same flights and the same demonstration as the pure-numpy RK4 it
-replaced (kept here as the reference), to rounding."""
+replaced (learner.wam.flight.fly_numpy, the reference), to rounding."""
 
 from __future__ import annotations
 
@@ -9,32 +9,9 @@ import pytest
 
 from learner.resources import config_file
 from learner.wam import flight
+from learner.wam.flight import fly_numpy as numpy_fly
 from learner.wam.demo import design_demo
 from learner.wam.task_config import TaskConfig, load_task
-
-
-def numpy_fly(p0, v0, duration, aero_length, gravity, dt=5e-4):
-    """The learner's former flight: RK4 on dv/dt = g − |v| v / ℒ in numpy."""
-
-    def accel(v):
-        a = -np.linalg.norm(v, axis=-1, keepdims=True) * v / aero_length
-        a[..., 2] -= gravity
-        return a
-
-    n = int(np.ceil(duration / dt))
-    p, v = np.array(p0, float), np.array(v0, float)
-    P = np.empty((n + 1,) + p.shape)
-    V = np.empty_like(P)
-    P[0], V[0] = p, v
-    for k in range(n):
-        k1v = accel(v)
-        k2v = accel(v + 0.5 * dt * k1v)
-        k3v = accel(v + 0.5 * dt * k2v)
-        k4v = accel(v + dt * k3v)
-        p = p + dt / 6 * (v + 2 * (v + 0.5 * dt * k1v) + 2 * (v + 0.5 * dt * k2v) + (v + dt * k3v))
-        v = v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        P[k + 1], V[k + 1] = p, v
-    return np.arange(n + 1) * dt, P, V
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Decode a `candump -L` capture of a WAM bus into control cycles (test-side decoder).
+"""Decode a `candump -L` capture of a WAM bus into control cycles (the rig's own decoder).
 
 Written from the protocol reference independently of can_mock.protocol, so a
 capture is checked by a second reading of the bit layouts:

@@ -23,7 +23,7 @@ from typing import Callable
 
 from learner.resources import config_file
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 CHANNEL = os.environ.get("WAM_HIL_CHANNEL", "vcan0")
 CONTROLLER_ID = "hil"
 #: HIL control rate: the arm's normal 500 Hz. Under emulation the mock cannot keep
@@ -217,7 +217,7 @@ class Rig:
         """Cycle rate seen on the bus and the mock's reply latency (emulated VM: not representative)."""
         import json
         import statistics as stats
-        from . import candump_decode as cd
+        from can_mock import candump as cd
         recs = cd.parse(self.capture.read_text()) if self.capture.exists() else []
         t = [r.t for r in recs if cd.is_get_p(r)]
         periods = sorted(b - a for a, b in zip(t, t[1:]))
@@ -268,6 +268,6 @@ class Rig:
         return self.arm.board.mode == self.pr.SAFETY_ACTIVE and self.arm.stats.torque_frames > 4
 
     def records(self):
-        from . import candump_decode as cd
+        from can_mock import candump as cd
         time.sleep(0.3)
         return cd.parse(self.capture.read_text())

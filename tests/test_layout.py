@@ -1,0 +1,19 @@
+"""Layout rules: the benchmarks use the package (and bench/), never the tests."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_bench_does_not_import_or_run_tests() -> None:
+    files = [p for p in sorted((ROOT / "bench").rglob("*")) if p.is_file() and p.suffix in (".py", ".sh", ".c", "")]
+    assert files
+    bad = []
+    for p in files:
+        for n, line in enumerate(p.read_text(errors="replace").splitlines(), 1):
+            if re.search(r"\b(from|import)\s+tests\b|\btests/[\w/]+\.py\b|\btests\.(hil|learner|integration)\b", line):
+                bad.append(f"{p.relative_to(ROOT)}:{n}: {line.strip()}")
+    assert not bad, "\n".join(bad)
