@@ -1,17 +1,25 @@
 """WAM arm and racket kinematics on the learner side: standard-DH forward kinematics,
 the string-bed pose and its Jacobian, with the limits and home pose of config/wam7.toml
 and the racket of config/racket.toml. Used to design the demonstration and to check
-samples against the joint limits before they are sent."""
+samples against the joint limits before they are sent.
+
+The numpy FK (vectorised, called thousands of times by the design's IK) is a copy of the
+simulator's (sim/arm.c arm_fk); `c_frames` runs the C one through libwamsim.so, and
+tests/learner/test_kinematics_c.py pins the two together over random configurations."""
 
 from __future__ import annotations
 
+import ctypes
 import tomllib
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["DOF", "Robot", "Racket"]
+from learner.resources import sim_library
+
+__all__ = ["DOF", "Robot", "Racket", "c_frames"]
 
 DOF = 7
 
@@ -117,3 +125,29 @@ class Robot:
             J[:3, i] = np.cross(z, c - p)
             J[3:, i] = z
         return J
+
+
+_dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+
+
+@lru_cache(maxsize=1)
+def _lib() -> ctypes.CDLL:
+    lib = ctypes.CDLL(str(sim_library()))
+    f = lib.wamsim_robot_fk
+    f.restype = ctypes.c_int
+    f.argtypes = [ctypes.c_char_p, ctypes.c_size_t, _dp, _dp, ctypes.c_char_p, ctypes.c_size_t]
+    return lib
+
+
+def c_frames(robot_path: str | Path, q: np.ndarray) -> np.ndarray:
+    """The simulator's FK (sim/kinematics.h wamsim_robot_fk: the C reader of the robot
+    file, then arm_fk): world poses of the base and frames 1..7, shape (..., 8, 4, 4)."""
+    q = np.asarray(q, float)
+    if q.shape[-1:] != (DOF,):
+        raise ValueError(f"joint configurations must end in {DOF} angles, got shape {q.shape}")
+    flat = np.ascontiguousarray(q.reshape(-1, DOF))
+    out = np.empty((flat.shape[0], DOF + 1, 4, 4))
+    err = ctypes.create_string_buffer(256)
+    if _lib().wamsim_robot_fk(str(robot_path).encode(), flat.shape[0], flat, out, err, len(err)) != 0:
+        raise ValueError(err.value.decode(errors="replace"))
+    return out.reshape(q.shape[:-1] + (DOF + 1, 4, 4))
