@@ -30,6 +30,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from wamlcm import channels
 
 ROOT = Path(__file__).resolve().parents[1]
 RT_CTRL = Path(os.environ.get("RT_CTRL", ROOT / "build" / "rt_ctrl"))
@@ -65,8 +66,8 @@ class Bus:
         self.results: list = []
         self.status: list = []
         self.lock = threading.Lock()
-        self.lc.subscribe("WAM_RESULT", lambda c, d: self._add(self.results, wamlcm.rollout_result_t.decode(d)))
-        self.lc.subscribe("WAM_STATUS", lambda c, d: self._add(self.status, wamlcm.controller_status_t.decode(d)))
+        self.lc.subscribe(channels.RESULT, lambda c, d: self._add(self.results, wamlcm.rollout_result_t.decode(d)))
+        self.lc.subscribe(channels.STATUS, lambda c, d: self._add(self.status, wamlcm.controller_status_t.decode(d)))
         self.stop = False
         self.th = threading.Thread(target=self._run, daemon=True)
         self.th.start()
@@ -117,7 +118,7 @@ def bench_throughput(n: int) -> dict:
         cpu0, t0 = cpu_seconds(proc.pid), time.monotonic()
         sent = 0
         while sent < min(2, n):
-            bus.lc.publish(f"WAM_SAMPLE_{cid}", sample(sent).encode())
+            bus.lc.publish(f"{channels.SAMPLE_PREFIX}{cid}", sample(sent).encode())
             sent += 1
         while True:
             done = len(bus.results)
@@ -126,7 +127,7 @@ def bench_throughput(n: int) -> dict:
             if not bus.wait(lambda: len(bus.results) > done, 60):
                 sys.exit("rt_ctrl stopped answering")
             while sent < n and sent - len(bus.results) < 2:
-                bus.lc.publish(f"WAM_SAMPLE_{cid}", sample(sent).encode())
+                bus.lc.publish(f"{channels.SAMPLE_PREFIX}{cid}", sample(sent).encode())
                 sent += 1
         wall, cpu = time.monotonic() - t0, cpu_seconds(proc.pid) - cpu0
         bus.wait(lambda: bus.status and not bus.status[-1].busy, 2)

@@ -150,10 +150,11 @@ class Rig:
 
         self.lc = lcm.LCM()
         import wamlcm
+        from wamlcm import channels
         self.wamlcm = wamlcm
-        self.lc.subscribe("WAM_STATUS", lambda c, d: self.lcm_log.status.append(wamlcm.controller_status_t.decode(d)))
-        self.lc.subscribe("WAM_RESULT", lambda c, d: self.lcm_log.results.append(wamlcm.rollout_result_t.decode(d)))
-        self.lc.subscribe(f"WAM_STATE_{CONTROLLER_ID}",
+        self.lc.subscribe(channels.STATUS, lambda c, d: self.lcm_log.status.append(wamlcm.controller_status_t.decode(d)))
+        self.lc.subscribe(channels.RESULT, lambda c, d: self.lcm_log.results.append(wamlcm.rollout_result_t.decode(d)))
+        self.lc.subscribe(f"{channels.STATE_PREFIX}{CONTROLLER_ID}",
                           lambda c, d: self.lcm_log.states.append(wamlcm.arm_state_t.decode(d)))
         self.lcm_thread = threading.Thread(target=self._lcm_loop, name="lcm", daemon=True)
         self.lcm_thread.start()

@@ -17,3 +17,19 @@ def test_bench_does_not_import_or_run_tests() -> None:
             if re.search(r"\b(from|import)\s+tests\b|\btests/[\w/]+\.py\b|\btests\.(hil|learner|integration)\b", line):
                 bad.append(f"{p.relative_to(ROOT)}:{n}: {line.strip()}")
     assert not bad, "\n".join(bad)
+
+
+def test_channel_names_come_from_the_generated_module() -> None:
+    """LCM channel names are written once (lcmtypes/channels.toml); Python code uses
+    wamlcm.channels. Prose (docstrings, comments) may name them; code may not."""
+    pattern = re.compile(r"""f?["']WAM_(RESULT|STATUS|SAMPLE_|STATE_)[^"'<]*["']""")
+    bad = []
+    for top in ("learner", "can_mock", "bench", "tests"):
+        for p in sorted((ROOT / top).rglob("*.py")):
+            if p.name == "test_channels.py":  # tests the generator on literal input
+                continue
+            for n, line in enumerate(p.read_text().splitlines(), 1):
+                code = line.split("#", 1)[0]
+                if pattern.search(code) and not code.lstrip().startswith(('"""', "- ", "'")):
+                    bad.append(f"{p.relative_to(ROOT)}:{n}: {line.strip()}")
+    assert not bad, "\n".join(bad)

@@ -19,6 +19,7 @@ import math
 import time
 from pathlib import Path
 from typing import Callable
+from wamlcm import channels
 
 ROOT = Path(__file__).resolve().parents[2]
 TARGETS = ("result", "status", "can_frame", "outcome_lcm")
@@ -126,7 +127,7 @@ def _result_target() -> Callable[[bytes], None]:
     def one(data: bytes) -> None:
         reset()
         before = sum(pool.counters.values())
-        pool.dispatcher.handle_result("WAM_RESULT", data)
+        pool.dispatcher.handle_result(channels.RESULT, data)
         # Exactly one outcome per message: accepted, requeued (busy/aborted) or dropped by a reason.
         assert sum(pool.counters.values()) - before <= 1
         assert len(accepted) <= 1 or accepted[-1] in (0, 1, 2)
@@ -142,7 +143,7 @@ def _status_target() -> Callable[[bytes], None]:
 
     def one(data: bytes) -> None:
         before = dict(pool.counters)
-        pool.supervisor.handle_status("WAM_STATUS", data)
+        pool.supervisor.handle_status(channels.STATUS, data)
         assert len(pool.seen) <= 4096
         if pool.counters == before:  # accepted: what it stored is in range
             cid = next(reversed(pool.seen)) if pool.seen else None

@@ -18,6 +18,7 @@ import time
 
 import lcm
 import wamlcm
+from wamlcm import channels
 
 
 def main() -> int:
@@ -32,7 +33,7 @@ def main() -> int:
     def on_sample(channel: str, data: bytes) -> None:
         nonlocal forged
         s = wamlcm.policy_sample_t.decode(data)
-        target = channel[len("WAM_SAMPLE_"):]
+        target = channel[len(channels.SAMPLE_PREFIX):]
         for cid, attempt in [(a.evil_id, s.attempt)] + ([(target, s.attempt + 1000)] if a.wrong_attempt else []):
             m = wamlcm.rollout_result_t()
             m.utime = int(time.time() * 1e6)
@@ -41,7 +42,7 @@ def main() -> int:
             m.hit = m.cleared_net = m.landed_in = m.returned = True
             m.landing_x, m.landing_y, m.net_clearance, m.min_racket_distance, m.reward = 4.0, 0.0, 0.5, 0.0, 1.0
             m.safety_events, m.max_tracking_error, m.sim_time, m.wall_time = 0, 0.0, 1.0, 0.1
-            lc.publish("WAM_RESULT", m.encode())
+            lc.publish(channels.RESULT, m.encode())
             forged += 1
 
     def on_term(*_: object) -> None:
@@ -49,7 +50,7 @@ def main() -> int:
         stop = True
 
     signal.signal(signal.SIGTERM, on_term)
-    lc.subscribe("WAM_SAMPLE_.*", on_sample)
+    lc.subscribe(channels.SAMPLE_PREFIX + ".*", on_sample)
     print("ready", flush=True)
     while not stop:
         try:

@@ -24,6 +24,7 @@ from learner.wam.settings import TrainOptions
 from learner.wam.store import RunStore
 from learner.wam.train import Runner
 from learner.wam.workers import Job, WorkerPool, WorkerSpec
+from wamlcm import channels
 
 pytestmark = pytest.mark.e2e
 
@@ -192,8 +193,8 @@ def test_attach_and_drop_duplicate_and_foreign_results(tc: TaskConfig, tmap: The
 
             def inject_once(state: list[bool] = []) -> None:
                 if not state:
-                    pool.lc.publish("WAM_RESULT", dup.encode())
-                    pool.lc.publish("WAM_RESULT", foreign.encode())
+                    pool.lc.publish(channels.RESULT, dup.encode())
+                    pool.lc.publish(channels.RESULT, foreign.encode())
                     state.append(True)
 
             pool.run([Job(10, 1, 0, 10, tmap.strike(tmap.theta0()))], lambda j, m: more.append(m), inject_once)

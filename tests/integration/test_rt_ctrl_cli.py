@@ -8,6 +8,7 @@ import subprocess
 import pytest
 
 from rt_ctrl_util import GRAVITY_MODEL, ROOT, RT_CTRL
+from wamlcm import channels
 
 
 def run(*args: str, timeout: float = 20) -> subprocess.CompletedProcess:
@@ -22,7 +23,7 @@ def test_help_documents_every_option():
     assert r.stdout.startswith("Usage:")
     for opt in ("--backend", "--can-if", "--robot", "--tool", "--task", "--rate", "--id",
                 "--realtime", "--lcm-url", "--max-rollouts", "--gravity", "--priority",
-                "--no-feedforward", "Examples:", "WAM_SAMPLE_", "WAM_RESULT", "WAM_STATUS"):
+                "--no-feedforward", "Examples:", channels.SAMPLE_PREFIX, channels.RESULT, channels.STATUS):
         assert opt in r.stdout, opt
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from rt_ctrl_util import ROOT, RT_CTRL, strike_sample
+from wamlcm import channels
 
 pytestmark = [
     pytest.mark.e2e,
@@ -69,8 +70,8 @@ def test_flood_every_sample_answered_or_counted():
             with lock:
                 status.append(m)
 
-    lc.subscribe("WAM_RESULT", on_result).set_queue_capacity(0)
-    lc.subscribe("WAM_STATUS", on_status).set_queue_capacity(0)
+    lc.subscribe(channels.RESULT, on_result).set_queue_capacity(0)
+    lc.subscribe(channels.STATUS, on_status).set_queue_capacity(0)
     stop = threading.Event()
 
     def spin():
@@ -89,7 +90,7 @@ def test_flood_every_sample_answered_or_counted():
         # The flood: pre-encoded, published as fast as this process can (a
         # separate publisher socket, so the sender does not wait on the receiver).
         pub = lcm.LCM(URL)
-        ch = f"WAM_SAMPLE_{cid}"
+        ch = f"{channels.SAMPLE_PREFIX}{cid}"
         packets = []
         for i in range(N):
             m = strike_sample(i, session="flood", seed=i)

@@ -12,6 +12,7 @@ import time
 import pytest
 
 from rt_ctrl_util import ROOT, RT_CTRL, Listener, strike_sample
+from wamlcm import channels
 
 pytestmark = [
     pytest.mark.e2e,
@@ -34,16 +35,16 @@ def listener():
     import wamlcm
 
     cid = f"t{os.getpid()}"
-    lis = Listener(URL, {"WAM_RESULT": wamlcm.rollout_result_t,
-                         "WAM_STATUS": wamlcm.controller_status_t,
-                         f"WAM_STATE_{cid}": wamlcm.arm_state_t})
+    lis = Listener(URL, {channels.RESULT: wamlcm.rollout_result_t,
+                         channels.STATUS: wamlcm.controller_status_t,
+                         f"{channels.STATE_PREFIX}{cid}": wamlcm.arm_state_t})
     lis.cid = cid
     yield lis
     lis.close()
 
 
 def wait_up(lis, proc) -> None:
-    ok = lis.wait_for(lambda: any(s.controller_id == lis.cid for s in lis.get("WAM_STATUS")), 10)
+    ok = lis.wait_for(lambda: any(s.controller_id == lis.cid for s in lis.get(channels.STATUS)), 10)
     if not ok:
         proc.kill()
         out, err = proc.communicate()
@@ -51,7 +52,7 @@ def wait_up(lis, proc) -> None:
 
 
 def results_for(lis, sid):
-    return [r for r in lis.get("WAM_RESULT") if r.sample_id == sid and r.controller_id == lis.cid]
+    return [r for r in lis.get(channels.RESULT) if r.sample_id == sid and r.controller_id == lis.cid]
 
 
 def test_accept_reject_dedupe_and_exit(listener):
@@ -59,7 +60,7 @@ def test_accept_reject_dedupe_and_exit(listener):
     proc = start(lis.cid, "--max-rollouts", "2")
     try:
         wait_up(lis, proc)
-        ch = f"WAM_SAMPLE_{lis.cid}"
+        ch = f"{channels.SAMPLE_PREFIX}{lis.cid}"
         a = strike_sample(1, seed=5)
         lis.publish(ch, a)
         lis.publish(ch, a)                       # duplicate while queued/running: ignored
@@ -86,12 +87,12 @@ def test_accept_reject_dedupe_and_exit(listener):
     assert r1[0].max_tracking_error < 0.03
     assert len(r2) == 1 and r2[0].status == 1 and "n_weights: 30 != 7 * n_basis (35)" in r2[0].reason
     assert len(r3) == 1 and r3[0].status == 1 and "q_start[4]" in r3[0].reason
-    st = [s for s in lis.get("WAM_STATUS") if s.controller_id == lis.cid]
+    st = [s for s in lis.get(channels.STATUS) if s.controller_id == lis.cid]
     assert any(s.busy for s in st) and not st[-1].busy
     assert st[-1].backend == "sim" and st[-1].rate_hz == 500
     assert st[-1].rollouts_done == 2 and st[-1].samples_rejected == 2
     assert st[-1].cycles > 0 and st[-1].compute_median_us > 0
-    states = lis.get(f"WAM_STATE_{lis.cid}")
+    states = lis.get(f"{channels.STATE_PREFIX}{lis.cid}")
     assert states and any(s.mode == 3 for s in states)
 
 
@@ -100,8 +101,8 @@ def test_sigterm_aborts_running_sample(listener):
     proc = start(lis.cid, "--realtime")   # real time, so the rollout is still running
     try:
         wait_up(lis, proc)
-        lis.publish(f"WAM_SAMPLE_{lis.cid}", strike_sample(10))
-        assert lis.wait_for(lambda: any(s.busy for s in lis.get("WAM_STATUS")
+        lis.publish(f"{channels.SAMPLE_PREFIX}{lis.cid}", strike_sample(10))
+        assert lis.wait_for(lambda: any(s.busy for s in lis.get(channels.STATUS)
                                         if s.controller_id == lis.cid), 10)
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=10)

@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 import wamlcm
+from wamlcm import channels
 
 from learner.wam import wire
 from learner.wam.strike import Strike
@@ -110,14 +111,14 @@ def test_handlers_never_raise_and_count_by_reason(pool: WorkerPool) -> None:
     events: list[str] = []
     pool.on_event = lambda kind, detail, sid, wid: events.append(kind)
     for data in MALFORMED.values():
-        pool.dispatcher.handle_result("WAM_RESULT", data)
-        pool.supervisor.handle_status("WAM_STATUS", data)
+        pool.dispatcher.handle_result(channels.RESULT, data)
+        pool.supervisor.handle_status(channels.STATUS, data)
     for m in INVALID.values():
-        pool.dispatcher.handle_result("WAM_RESULT", m.encode())
-    pool.supervisor.handle_status("WAM_STATUS", status(mode=42).encode())
+        pool.dispatcher.handle_result(channels.RESULT, m.encode())
+    pool.supervisor.handle_status(channels.STATUS, status(mode=42).encode())
     # Over the real LCM path too: lc.handle() must not see an exception.
-    pool.lc.publish("WAM_RESULT", GOOD[:18])
-    pool.lc.publish("WAM_STATUS", GOOD[:18])
+    pool.lc.publish(channels.RESULT, GOOD[:18])
+    pool.lc.publish(channels.STATUS, GOOD[:18])
     pool.poll(0.5)
     assert pool.counters["malformed"] == len(MALFORMED) + 1
     assert pool.counters["invalid"] == len(INVALID)
@@ -136,25 +137,25 @@ def test_only_results_from_the_controller_and_attempt_sent_count(pool: WorkerPoo
     OK result from "evil", another with the right controller but a wrong attempt, and a
     replay of an accepted result comes after: only the real results are accepted."""
     sent: list[object] = []
-    pool.lc.subscribe("WAM_SAMPLE_ctl-0", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
-    pool.lc.publish("WAM_STATUS", status().encode())
+    pool.lc.subscribe(channels.SAMPLE_PREFIX + "ctl-0", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
+    pool.lc.publish(channels.STATUS, status().encode())
     assert pool.attach(1, wait_s=2.0) == ["ctl-0"]
     real_reward = {i: -0.5 - i for i in range(6)}
     answered: set[int] = set()
     accepted: dict[int, object] = {}
 
     def controller_tick() -> None:
-        pool.lc.publish("WAM_STATUS", status().encode())
+        pool.lc.publish(channels.STATUS, status().encode())
         for s in sent:
             if s.sample_id in answered:
                 continue
             answered.add(s.sample_id)
             ids = dict(session=s.session, iteration=s.iteration, sample_index=s.sample_index, sample_id=s.sample_id)
-            pool.lc.publish("WAM_RESULT", result(controller_id="evil", attempt=s.attempt, reward=1.0, **ids).encode())
-            pool.lc.publish("WAM_RESULT", result(attempt=s.attempt + 7, reward=1.0, **ids).encode())
-            pool.lc.publish("WAM_RESULT", result(attempt=s.attempt, reward=real_reward[s.sample_id], returned=False,
+            pool.lc.publish(channels.RESULT, result(controller_id="evil", attempt=s.attempt, reward=1.0, **ids).encode())
+            pool.lc.publish(channels.RESULT, result(attempt=s.attempt + 7, reward=1.0, **ids).encode())
+            pool.lc.publish(channels.RESULT, result(attempt=s.attempt, reward=real_reward[s.sample_id], returned=False,
                                                  **ids).encode())
-            pool.lc.publish("WAM_RESULT", result(attempt=s.attempt, reward=1.0, **ids).encode())  # replayed copy
+            pool.lc.publish(channels.RESULT, result(attempt=s.attempt, reward=1.0, **ids).encode())  # replayed copy
 
     jobs = [Job(i, 0, i, 100 + i, _strike()) for i in range(6)]
     t0 = time.monotonic()
@@ -168,24 +169,24 @@ def test_only_results_from_the_controller_and_attempt_sent_count(pool: WorkerPoo
     assert pool.counters["wrong_attempt"] == 6
     assert pool.counters["duplicate"] == 6
     # a result for a sample this session never sent, and another session's
-    pool.dispatcher.handle_result("WAM_RESULT", result(sample_id=999).encode())
-    pool.dispatcher.handle_result("WAM_RESULT", result(session="other").encode())
+    pool.dispatcher.handle_result(channels.RESULT, result(sample_id=999).encode())
+    pool.dispatcher.handle_result(channels.RESULT, result(session="other").encode())
     assert pool.counters["unknown"] == 1 and pool.counters["foreign"] == 1
 
 
 def test_attempt_numbers_continue_from_the_store(pool: WorkerPool) -> None:
     """A resumed sample is sent with the next attempt number, never one already used."""
     sent: list[object] = []
-    pool.lc.subscribe("WAM_SAMPLE_ctl-0", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
-    pool.lc.publish("WAM_STATUS", status().encode())
+    pool.lc.subscribe(channels.SAMPLE_PREFIX + "ctl-0", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
+    pool.lc.publish(channels.STATUS, status().encode())
     pool.attach(1, wait_s=2.0)
     got: list[object] = []
 
     def tick() -> None:
-        pool.lc.publish("WAM_STATUS", status().encode())
+        pool.lc.publish(channels.STATUS, status().encode())
         for s in sent:
             if s.attempt == 3 and not got:
-                pool.lc.publish("WAM_RESULT", result(session=s.session, sample_id=s.sample_id, attempt=s.attempt).encode())
+                pool.lc.publish(channels.RESULT, result(session=s.session, sample_id=s.sample_id, attempt=s.attempt).encode())
 
     pool.run([Job(5, 0, 0, 1, _strike(), attempt=2)], lambda j, m: got.append(m), tick)
     assert [s.attempt for s in sent] == [3] and got[0].attempt == 3
@@ -195,14 +196,14 @@ def test_a_busy_rejection_is_resent_not_counted(pool: WorkerPool) -> None:
     """rt_ctrl answers "busy: queue full, …" when its queue is full: that says nothing
     about the sample, so the pool sends it again (a new attempt) instead of storing it."""
     sent: list[object] = []
-    pool.lc.subscribe("WAM_SAMPLE_ctl-0", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
-    pool.lc.publish("WAM_STATUS", status().encode())
+    pool.lc.subscribe(channels.SAMPLE_PREFIX + "ctl-0", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
+    pool.lc.publish(channels.STATUS, status().encode())
     assert pool.attach(1, wait_s=2.0) == ["ctl-0"]
     answered: set[tuple[int, int]] = set()
     accepted: dict[int, object] = {}
 
     def controller_tick() -> None:
-        pool.lc.publish("WAM_STATUS", status().encode())
+        pool.lc.publish(channels.STATUS, status().encode())
         for s in sent:
             if (s.sample_id, s.attempt) in answered:
                 continue
@@ -211,9 +212,9 @@ def test_a_busy_rejection_is_resent_not_counted(pool: WorkerPool) -> None:
                        sample_id=s.sample_id, attempt=s.attempt)
             if s.attempt == 0:
                 busy = "busy: queue full, 3 samples in flight (limit 3)"
-                pool.lc.publish("WAM_RESULT", result(status=R.STATUS_REJECTED, reason=busy, **ids).encode())
+                pool.lc.publish(channels.RESULT, result(status=R.STATUS_REJECTED, reason=busy, **ids).encode())
             else:
-                pool.lc.publish("WAM_RESULT", result(reward=-0.25, **ids).encode())
+                pool.lc.publish(channels.RESULT, result(reward=-0.25, **ids).encode())
 
     jobs = [Job(i, 0, i, 100 + i, _strike()) for i in range(3)]
     pool.run(jobs, lambda j, m: accepted.__setitem__(j.sample_id, m), controller_tick)

@@ -8,6 +8,7 @@ import time
 import lcm
 import numpy as np
 import wamlcm
+from wamlcm import channels
 
 from learner.wam.dispatch import Dispatcher, Job
 from learner.wam.strike import Strike
@@ -43,8 +44,8 @@ def test_dispatcher_resends_a_lost_workers_job_elsewhere_with_the_next_attempt()
     d = Dispatcher(lc, "sess", workers, counters, lambda *a: None, depth=1)
     sent: list[tuple[str, int]] = []
     for w in workers:
-        lc.subscribe(f"WAM_SAMPLE_{w}", lambda ch, data: sent.append(
-            (ch.removeprefix("WAM_SAMPLE_"), wamlcm.policy_sample_t.decode(data).attempt)))
+        lc.subscribe(f"{channels.SAMPLE_PREFIX}{w}", lambda ch, data: sent.append(
+            (ch.removeprefix(channels.SAMPLE_PREFIX), wamlcm.policy_sample_t.decode(data).attempt)))
     d.begin([Job(7, 0, 0, 1, _strike())], lambda job, msg: None)
     d.dispatch()
     lc.handle_timeout(100)
