@@ -54,6 +54,28 @@ class _COutcome(ctypes.Structure):
 _Vec = ctypes.c_double * DOF
 
 
+def check_layout(lib: ctypes.CDLL, cls: type[ctypes.Structure], c_name: str) -> None:
+    """Fail loudly if the ctypes copy `cls` of the C struct `c_name` does not match the
+    library's own layout (sim/abi.h): size and every field's offset."""
+    lib.wamsim_sizeof.restype = ctypes.c_size_t
+    lib.wamsim_sizeof.argtypes = [ctypes.c_char_p]
+    lib.wamsim_offsetof.restype = ctypes.c_long
+    lib.wamsim_offsetof.argtypes = [ctypes.c_char_p, ctypes.c_char_p]
+    where = f"{lib._name}: {c_name}"
+    size = lib.wamsim_sizeof(c_name.encode())
+    if size == 0:
+        raise RuntimeError(f"{where}: the library does not describe this struct (sim/abi.c)")
+    if size != ctypes.sizeof(cls):
+        raise RuntimeError(f"{where} is {size} bytes, its ctypes copy {cls.__name__} {ctypes.sizeof(cls)}: "
+                           "the copy in can_mock/physics.py no longer matches sim/sim.h (or rebuild: make build)")
+    for name, *_ in cls._fields_:
+        off = lib.wamsim_offsetof(c_name.encode(), name.encode())
+        if off != getattr(cls, name).offset:
+            have = "no such field" if off < 0 else f"offset {off}"
+            raise RuntimeError(f"{where}.{name}: {have} in C, offset {getattr(cls, name).offset} in its ctypes copy "
+                               f"{cls.__name__}: the copy in can_mock/physics.py no longer matches sim/sim.h")
+
+
 def default_library() -> str:
     """$WAM_SIM_LIB, else build/libwamsim.so of the checkout (learner.resources.sim_library)."""
     from learner.resources import sim_library
@@ -79,6 +101,7 @@ class SimPlant:
         lib.sim_time.argtypes = [ctypes.c_void_p]
         lib.sim_time.restype = ctypes.c_double
         lib.sim_outcome.argtypes = [ctypes.c_void_p, ctypes.POINTER(_COutcome)]
+        check_layout(lib, _COutcome, "sim_outcome_t")
         self._lib = lib
         err = ctypes.create_string_buffer(512)
         enc = lambda s: s.encode() if s else None  # noqa: E731

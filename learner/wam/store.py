@@ -31,7 +31,8 @@ __all__ = ["RunStore", "ResultRow", "RESULT_FIELDS", "SCHEMA_VERSION", "KINDS", 
 SCHEMA_VERSION = 2
 KINDS = ("train", "eval_demo", "eval_final")
 
-# Outcome fields of rollout_result_t, stored one column each.
+# Outcome fields of rollout_result_t, stored one column each (names and column types
+# pinned to lcmtypes/rollout_result_t.lcm by tests/learner/test_store_result_fields.py).
 RESULT_FIELDS = (
     "hit",
     "cleared_net",
