@@ -89,6 +89,13 @@ struct hw_backend {
      * written to reason[0..n) on failure; sim: always HW_OK. May be NULL (= OK). */
     int  (*safety_ok)(hw_backend *hw, char *reason, size_t n);
 
+    /* Clear a latched fault and arm the hardware again without a restart (on the
+     * thread that cycles the backend, between cycles; may take start-up time).
+     * can: backend_can_activate (torque again only after the safety board is seen
+     * IDLE, then ACTIVE). NULL: not possible (sim needs none: each rollout resets
+     * the plant). Returns 0, or -1 with err. */
+    int  (*reactivate)(hw_backend *hw, char *err, size_t n);
+
     /* Release everything (non-RT). NULL-safe implementations expected. */
     void (*destroy)(hw_backend *hw);
 

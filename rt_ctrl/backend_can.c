@@ -490,6 +490,7 @@ hw_backend *backend_can_create_transport(const can_transport *t, const char *lab
     b->hw.rollout_begin = NULL;
     b->hw.safety_ok = can_safety_ok;
     b->hw.destroy = can_destroy;
+    b->hw.reactivate = backend_can_activate;
     b->hw.impl = b;
 
     memcpy(b->home_q, robot->home_q, sizeof b->home_q);

@@ -76,5 +76,6 @@ int32_t hw_backend_capabilities(const hw_backend *hw, const rollout_observer *ob
     if (hw->rollout_begin) caps |= WAMLCM_CONTROLLER_STATUS_T_CAP_RESET;
     if (obs) caps |= WAMLCM_CONTROLLER_STATUS_T_CAP_OUTCOME;
     if (hw->flags & HW_SAFE_TORQUE_OFF) caps |= WAMLCM_CONTROLLER_STATUS_T_CAP_SAFE_TORQUE_OFF;
+    if (hw->reactivate) caps |= WAMLCM_CONTROLLER_STATUS_T_CAP_REACTIVATE;
     return caps;
 }

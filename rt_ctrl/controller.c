@@ -331,3 +331,26 @@ unsigned ctrl_cycle(ctrl *c, double now)
     c->cycles++;
     return ev;
 }
+
+int ctrl_reactivate(ctrl *c, char *err, size_t n)
+{
+    if (c->mode != CTRL_FAULT) {
+        snprintf(err, n, "not in fault (mode %d): nothing to clear", c->mode);
+        return -1;
+    }
+    if (c->has_job) {
+        snprintf(err, n, "a job is running");
+        return -1;
+    }
+    if (!c->hw->reactivate) {
+        snprintf(err, n, "backend %s cannot be re-activated (restart rt_ctrl)", c->hw->name);
+        return -1;
+    }
+    if (c->hw->reactivate(c->hw, err, n) != 0) return -1;
+    c->fault = (fault_info){ .kind = FAULT_NONE, .joint = -1 };
+    c->mode = CTRL_IDLE;          /* the next good read holds where the arm is */
+    c->nodata = 0;
+    c->post_hold = 0;
+    c->prepare_settling = 0;
+    return 0;
+}

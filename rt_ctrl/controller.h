@@ -104,6 +104,12 @@ int ctrl_start(ctrl *c, const ctrl_job *job, double now);
  * Returns a mask of enum ctrl_event. */
 unsigned ctrl_cycle(ctrl *c, double now);
 
+/* Clear a latched fault on a backend that can re-arm (hw->reactivate): mode IDLE,
+ * then HOLD at the pose of the next good read. Between cycles, from the thread that
+ * cycles the controller. Returns 0, or -1 with err (not in fault, a job running,
+ * the backend cannot, or its reactivate failed; the controller stays as it was). */
+int ctrl_reactivate(ctrl *c, char *err, size_t n);
+
 /* Stop the running job (shutdown): result status ABORTED. Returns CTRL_EV_RESULT if
  * there was a job, else 0. The controller goes to HOLD (or stays in FAULT). */
 unsigned ctrl_abort(ctrl *c, double now);

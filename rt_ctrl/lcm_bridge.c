@@ -10,6 +10,7 @@
 #include <sys/time.h>
 
 #include "wamlcm_arm_state_t.h"
+#include "wamlcm_controller_command_t.h"
 #include "wamlcm_controller_status_t.h"
 #include "wamlcm_policy_sample_t.h"
 #include "wamlcm_rollout_result_t.h"
@@ -19,6 +20,7 @@
 
 #define DEFAULT_URL "udpm://239.255.76.67:7667?ttl=0"
 #define STATUS_PERIOD 0.1   /* s */
+#define COMMAND_MAX_BYTES 256   /* a controller_command_t is ~60 bytes: anything larger is not one */
 
 static int64_t utime_now(void)
 {
@@ -177,7 +179,7 @@ static void handle_result(lcm_bridge *b, const ctrl_result *r)
     char fault[BRIDGE_REASON_LEN];
     fault_format(&r->fault, fault, sizeof fault);
     if (r->status == JOB_FAULT && r->abort_why == ABORT_IN_FAULT)
-        snprintf(reason, sizeof reason, "controller in fault (latched, restart needed): %s", fault);
+        snprintf(reason, sizeof reason, "controller in fault (latched; reactivate or restart): %s", fault);
     else if (r->status == JOB_FAULT)
         snprintf(reason, sizeof reason, "%s", fault);
     else if (r->status == JOB_ABORTED)
@@ -186,6 +188,37 @@ static void handle_result(lcm_bridge *b, const ctrl_result *r)
         publish_result(b, &r->id, r->status, reason, r);
     retire(b, &r->id);
     publish_status(b);
+}
+
+/* WAM_COMMAND_<id>: an operator's command. Bounded before decoding; a command for
+ * another controller, an unknown one or one the backend cannot do is refused with a
+ * line on stderr, never queued. */
+static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    (void)channel;
+    lcm_bridge *b = user;
+    wamlcm_controller_command_t m;
+    if (rbuf->data_size > COMMAND_MAX_BYTES
+        || wamlcm_controller_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0) {
+        b->commands_refused++;
+        fprintf(stderr, "rt_ctrl: command dropped: not a controller_command_t (%u bytes)\n",
+                (unsigned)rbuf->data_size);
+        return;
+    }
+    if (!m.controller_id || strcmp(m.controller_id, b->controller_id) != 0) {
+        b->commands_refused++;
+    } else if (m.command != WAMLCM_CONTROLLER_COMMAND_T_COMMAND_REACTIVATE) {
+        b->commands_refused++;
+        fprintf(stderr, "rt_ctrl: command %d refused: unknown (COMMAND_REACTIVATE = %d)\n", m.command,
+                WAMLCM_CONTROLLER_COMMAND_T_COMMAND_REACTIVATE);
+    } else if (!(b->capabilities & WAMLCM_CONTROLLER_STATUS_T_CAP_REACTIVATE)) {
+        b->commands_refused++;
+        fprintf(stderr, "rt_ctrl: reactivate refused: backend %s cannot be re-activated (no CAP_REACTIVATE)\n",
+                b->backend_name);
+    } else {
+        atomic_store(&b->rt->reactivate_req, 1);   /* done by the RT thread between cycles */
+    }
+    wamlcm_controller_command_t_decode_cleanup(&m);
 }
 
 static void drain(lcm_bridge *b)
@@ -197,6 +230,16 @@ static void drain(lcm_bridge *b)
             fprintf(stderr, "rt_ctrl: fault: %s\n", b->fault_reason);
         } else if (ev->type == RT_EV_RESULT) {
             handle_result(b, &ev->result);
+        } else if (ev->type == RT_EV_REACTIVATE) {
+            if (ev->ok) {
+                b->reactivations++;
+                fprintf(stderr, "rt_ctrl: reactivated: fault cleared (was: %s)\n", b->fault_reason);
+                b->fault_reason[0] = '\0';
+            } else {
+                b->commands_refused++;
+                fprintf(stderr, "rt_ctrl: reactivate failed: %s\n", ev->reason);
+            }
+            publish_status(b);
         }
     }
     rt_telem s;
@@ -266,12 +309,21 @@ int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx 
     b->publish_ok = 1;
     snprintf(b->ch_sample, sizeof b->ch_sample, WAM_CH_SAMPLE_PREFIX "%s", controller_id);
     snprintf(b->ch_state, sizeof b->ch_state, WAM_CH_STATE_PREFIX "%s", controller_id);
+    snprintf(b->ch_command, sizeof b->ch_command, WAM_CH_COMMAND_PREFIX "%s", controller_id);
     b->sub = lcm_subscribe(b->lcm, b->ch_sample, on_sample_raw, b);
     /* Unbounded: LCM's default (30) drops a burst silently. A flood is shed by age
      * in on_sample_raw instead, which is counted. */
     if (b->sub) lcm_subscription_set_queue_capacity(b->sub, 0);
     if (!b->sub) {
         snprintf(err, n, "lcm subscribe %s failed", b->ch_sample);
+        lcm_destroy(b->lcm);
+        b->lcm = NULL;
+        return -1;
+    }
+    b->sub_command = lcm_subscribe(b->lcm, b->ch_command, on_command, b);
+    if (!b->sub_command) {
+        snprintf(err, n, "lcm subscribe %s failed", b->ch_command);
+        lcm_unsubscribe(b->lcm, b->sub);
         lcm_destroy(b->lcm);
         b->lcm = NULL;
         return -1;
@@ -321,6 +373,7 @@ void bridge_destroy(lcm_bridge *b)
 {
     if (!b->lcm) return;
     if (b->sub) lcm_unsubscribe(b->lcm, b->sub);
+    if (b->sub_command) lcm_unsubscribe(b->lcm, b->sub_command);
     lcm_destroy(b->lcm);
     b->lcm = NULL;
 }

@@ -14,6 +14,9 @@
  * Publishes "WAM_RESULT" (rollout_result_t), "WAM_STATUS" (controller_status_t, 10 Hz
  * and at once whenever busy/free changes: after accepting a sample and after a result)
  * and "WAM_STATE_<id>" (arm_state_t, the RT thread's decimated telemetry, ~50 Hz).
+ * Subscribes "WAM_COMMAND_<id>" (controller_command_t): COMMAND_REACTIVATE asks the
+ * RT thread to clear a latched fault (ctrl_reactivate) on a backend with
+ * CAP_REACTIVATE; the outcome is a line on stderr and a status at once.
  * All LCM calls happen on this one thread.
  */
 #ifndef RT_LCM_BRIDGE_H
@@ -54,7 +57,7 @@ typedef struct {
     /* controller_status_t.capabilities (CAP_* bits); default 0, set by main. */
     int32_t      capabilities;
 
-    char ch_sample[96], ch_state[96];
+    char ch_sample[96], ch_state[96], ch_command[96];
     bridge_slot  inflight[RT_MAX_INFLIGHT];
     job_id       recent[BRIDGE_RECENT];
     int          n_recent, recent_head;
@@ -66,6 +69,9 @@ typedef struct {
     char         fault_reason[BRIDGE_REASON_LEN];
     double       last_status;
     void        *sub;
+    void        *sub_command;      /* WAM_COMMAND_<id> */
+    long         reactivations;    /* latched faults cleared by COMMAND_REACTIVATE */
+    long         commands_refused; /* commands not done (not ours, unknown, cannot, failed) */
     ctrl_job     scratch_job;      /* preallocated: a job is large (weights) */
     rt_event     scratch_ev;
 } lcm_bridge;

@@ -31,6 +31,7 @@ int rt_loop_init(rt_loop *rt, ctrl *c, double rate_hz, int realtime, int fifo_pr
     if (spsc_init(&rt->events, 64, sizeof(rt_event)) != 0) return -1;
     if (spsc_init(&rt->telem, 256, sizeof(rt_telem)) != 0) return -1;
     atomic_init(&rt->stop, 0);
+    atomic_init(&rt->reactivate_req, 0);
     atomic_init(&rt->mode, CTRL_IDLE);
     atomic_init(&rt->running_job, 0);
     atomic_init(&rt->current_sample_id, -1);
@@ -80,6 +81,18 @@ static void handle_events(rt_loop *rt, unsigned ev)
     if (ev & CTRL_EV_RESULT) emit(rt, RT_EV_RESULT, &c->result, NULL);
 }
 
+/* A re-activation asked for by the non-RT thread: done between cycles, its outcome
+ * an event (lossless, like results). */
+static void reactivate(rt_loop *rt)
+{
+    if (!atomic_exchange_explicit(&rt->reactivate_req, 0, memory_order_acq_rel)) return;
+    if (rt->n_pending >= RT_PENDING_MAX) return;
+    rt_event *e = &rt->pending[rt->n_pending++];
+    e->type = RT_EV_REACTIVATE;
+    e->reason[0] = '\0';
+    e->ok = ctrl_reactivate(rt->c, e->reason, sizeof e->reason) == 0;
+}
+
 static void publish_counters(rt_loop *rt)
 {
     ctrl *c = rt->c;
@@ -120,6 +133,7 @@ static void *rt_main(void *arg)
     while (!atomic_load_explicit(&rt->stop, memory_order_relaxed)) {
         int64_t t0 = now_ns();
         double now = (double)t0 * 1e-9;
+        reactivate(rt);
         if (!ctrl_busy(c) && spsc_pop(&rt->jobs, &rt->job_buf) == 0)
             handle_events(rt, ctrl_start(c, &rt->job_buf, now) == CTRL_EV_RESULT
                                   ? CTRL_EV_RESULT : 0);

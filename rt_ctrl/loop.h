@@ -33,12 +33,14 @@ typedef struct {
     double q[WAM_DOF], qd[WAM_DOF], q_des[WAM_DOF], tau_cmd[WAM_DOF], tau_meas[WAM_DOF];
 } rt_telem;
 
-enum rt_event_type { RT_EV_RESULT = 1, RT_EV_FAULT = 2 };
+enum rt_event_type { RT_EV_RESULT = 1, RT_EV_FAULT = 2, RT_EV_REACTIVATE = 3 };
 
 typedef struct {
     int         type;               /* enum rt_event_type */
     ctrl_result result;             /* RT_EV_RESULT */
     fault_info  fault;              /* RT_EV_FAULT */
+    int         ok;                 /* RT_EV_REACTIVATE: 1 done, 0 refused (reason) */
+    char        reason[HW_REASON_LEN];
 } rt_event;
 
 #define RT_PENDING_MAX 8
@@ -56,6 +58,7 @@ typedef struct {
     spsc telem;                     /* rt_telem,  RT -> non-RT, lossy */
 
     atomic_int  stop;
+    atomic_int  reactivate_req;     /* non-RT sets 1: ctrl_reactivate between cycles */
     atomic_int  mode;
     atomic_int  running_job;        /* the controller has a job */
     atomic_llong current_sample_id; /* -1 when none */

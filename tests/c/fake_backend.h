@@ -12,11 +12,11 @@
 typedef struct {
     hw_backend base;
     hw_state   st;
-    int        read_rc, write_rc, safety_rc, begin_rc;
+    int        read_rc, write_rc, safety_rc, begin_rc, reactivate_rc;
     char       safety_reason[64];
     double     tau[WAM_DOF];
     int        enabled;
-    long       reads, writes, begins;
+    long       reads, writes, begins, reactivations;
     rollout_outcome  outcome;
     rollout_observer obs;       /* resettable fakes judge their rollouts (sim-like) */
 } fake_backend;
@@ -70,6 +70,20 @@ static int fake_safety(hw_backend *hw, char *reason, size_t n)
     return f->safety_rc;
 }
 
+/* CAN-like fakes can be re-activated (backend_can_activate's place): it counts, and
+ * fails with reactivate_rc != 0. */
+static int fake_reactivate(hw_backend *hw, char *err, size_t n)
+{
+    fake_backend *f = hw->impl;
+    if (f->reactivate_rc != 0) {
+        snprintf(err, n, "fake reactivate failed");
+        return -1;
+    }
+    f->reactivations++;
+    f->safety_rc = HW_OK;       /* the hardware's own fault is cleared too */
+    return 0;
+}
+
 /* resettable: sim-like (rollout_begin, an observer, damped hold on fault); otherwise
  * CAN-like (no reset, no observer, torque off on fault). */
 static void fake_init(fake_backend *f, int resettable, const double q[WAM_DOF])
@@ -82,6 +96,7 @@ static void fake_init(fake_backend *f, int resettable, const double q[WAM_DOF])
     hw->write = fake_write;
     hw->rollout_begin = resettable ? fake_begin : NULL;
     hw->safety_ok = fake_safety;
+    hw->reactivate = resettable ? NULL : fake_reactivate;
     hw->impl = f;
     memcpy(f->st.q, q, sizeof f->st.q);
     f->outcome.done = 1;

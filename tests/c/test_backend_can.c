@@ -11,6 +11,7 @@
 #include <linux/can/error.h>
 
 #include "fake_can_bus.h"
+#include "wamlcm_controller_status_t.h"
 
 /* ---- start-up --------------------------------------------------------------------- */
 
@@ -419,9 +420,12 @@ static void test_fault_clear_activate(void)
     CHECK(count_torque(b, from) == 0, "latched: no torque without activate");
     CHECK(hw->safety_ok(hw, why, sizeof why) == HW_DEACTIVATE, "latched: still faulted");
 
-    /* The operator resets the board (Shift-Idle) and the backend is activated. */
+    /* The operator resets the board (Shift-Idle) and the backend is activated, through
+     * the vtable as rt_ctrl's controller does it (ctrl_reactivate, CAP_REACTIVATE). */
     b->safety_mode = WAM_SAFETY_IDLE;
-    CHECK(backend_can_activate(hw, err, sizeof err) == 0, "activate: %s", err);
+    CHECK(hw->reactivate == backend_can_activate, "the CAN backend re-activates through its vtable");
+    CHECK(hw_backend_capabilities(hw, NULL) & WAMLCM_CONTROLLER_STATUS_T_CAP_REACTIVATE, "CAP_REACTIVATE advertised");
+    CHECK(hw->reactivate(hw, err, sizeof err) == 0, "activate: %s", err);
     CHECK(hw->safety_ok(hw, why, sizeof why) == HW_OK, "fault cleared: %s", why);
     backend_can_stats st;
     backend_can_get_stats(hw, &st);

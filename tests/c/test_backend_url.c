@@ -104,13 +104,16 @@ static void test_registry(void)
     CHECK(backend_can_get_stats(hw, &st) == -1, "a sim backend is not taken for a CAN one");
     hw_backend_destroy(hw);
 
-    /* CAN-like: no reset, no observer, torque off; with [can] lockstep also LOCKSTEP. */
+    /* CAN-like: no reset, no observer, torque off, re-activation; with [can] lockstep
+     * also LOCKSTEP. */
     static fake_backend f;
     const double q[WAM_DOF] = { 0 };
     fake_init(&f, 0, q);
-    CHECK(hw_backend_capabilities(&f.base, fake_observer(&f)) == 8, "can: SAFE_TORQUE_OFF = 8");
+    CHECK(hw_backend_capabilities(&f.base, fake_observer(&f)) == 24, "can: SAFE_TORQUE_OFF | REACTIVATE = 24");
     f.base.flags |= HW_LOCKSTEP;
-    CHECK(hw_backend_capabilities(&f.base, fake_observer(&f)) == 9, "can rig in lockstep: 9");
+    CHECK(hw_backend_capabilities(&f.base, fake_observer(&f)) == 25, "can rig in lockstep: 25");
+    f.base.reactivate = NULL;
+    CHECK(hw_backend_capabilities(&f.base, fake_observer(&f)) == 9, "without reactivate: 9");
 }
 
 int main(void)

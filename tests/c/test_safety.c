@@ -226,6 +226,52 @@ static void test_fault_during_job(void)
     CHECK(ctrl_abort(&c, 1.0) == 0, "nothing to abort");
 }
 
+/* A latched fault on a backend that can re-arm (CAN) is cleared by ctrl_reactivate
+ * without a restart: IDLE, then HOLD at the pose of the next read; jobs run again.
+ * Refused (controller unchanged) when not in fault, on a backend that cannot, or
+ * when the backend's reactivate fails. */
+static void test_reactivate(void)
+{
+    static ctrl c;
+    static fake_backend f;
+    char err[256];
+
+    setup(&c, &f, 0);
+    CHECK(ctrl_reactivate(&c, err, sizeof err) == -1 && strstr(err, "not in fault"),
+          "nothing to clear in HOLD: %s", err);
+    CHECK(c.mode == CTRL_HOLD && f.reactivations == 0, "HOLD untouched");
+
+    f.safety_rc = HW_DEACTIVATE;
+    snprintf(f.safety_reason, sizeof f.safety_reason, "safety board: E-stop");
+    expect_fault(&c, ctrl_cycle(&c, 0), "E-stop");
+    ctrl_job j = small_job();
+    CHECK(ctrl_start(&c, &j, 0) == CTRL_EV_RESULT && c.result.status == JOB_FAULT,
+          "latched: a job is refused");
+
+    f.reactivate_rc = -1;
+    CHECK(ctrl_reactivate(&c, err, sizeof err) == -1 && strstr(err, "fake reactivate failed"),
+          "a failed reactivate is reported: %s", err);
+    CHECK(c.mode == CTRL_FAULT && c.fault.kind != FAULT_NONE, "still in fault after a failed reactivate");
+
+    f.reactivate_rc = 0;
+    CHECK(ctrl_reactivate(&c, err, sizeof err) == 0, "reactivate: %s", err);
+    CHECK(c.mode == CTRL_IDLE && c.fault.kind == FAULT_NONE && f.reactivations == 1, "fault cleared, IDLE");
+    f.st.q[1] += 0.1;   /* the arm sagged while torque was off */
+    ctrl_cycle(&c, 0);
+    CHECK(c.mode == CTRL_HOLD && f.enabled == 1, "next read: HOLD, torque on");
+    CHECK(fabs(c.q_hold[1] - (Q0[1] + 0.1)) < 1e-12, "holds where the arm is now");
+    CHECK(ctrl_start(&c, &j, 0) == 0, "a job runs again");
+
+    /* A sim-like backend cannot (and need not: each rollout resets the plant). */
+    setup(&c, &f, 1);
+    f.safety_rc = HW_ERROR;
+    snprintf(f.safety_reason, sizeof f.safety_reason, "broken");
+    expect_fault(&c, ctrl_cycle(&c, 0), "broken");
+    CHECK(ctrl_reactivate(&c, err, sizeof err) == -1 && strstr(err, "cannot be re-activated"),
+          "sim-like: refused: %s", err);
+    CHECK(c.mode == CTRL_FAULT, "sim-like: still in fault");
+}
+
 int main(void)
 {
     char err[256];
@@ -240,6 +286,7 @@ int main(void)
     test_safe_states();
     test_startup_outside_soft();
     test_fault_during_job();
+    test_reactivate();
     kdl_dyn_destroy(dyn);
     return check_summary("test_safety");
 }

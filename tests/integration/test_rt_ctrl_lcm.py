@@ -113,3 +113,37 @@ def test_sigterm_aborts_running_sample(listener):
     assert lis.wait_for(lambda: results_for(lis, 10), 5)
     r = results_for(lis, 10)
     assert len(r) == 1 and r[0].status == 3 and "shutting down" in r[0].reason
+
+
+def test_reactivate_command_is_refused_without_the_capability(listener):
+    """The sim backend needs no re-activation (each rollout resets the plant): it does
+    not advertise CAP_REACTIVATE, refuses the command with a line on stderr, ignores a
+    command for another controller, and goes on serving samples."""
+    import wamlcm
+
+    lis = listener
+    S, C = wamlcm.controller_status_t, wamlcm.controller_command_t
+    proc = start(lis.cid, "--max-rollouts", "1")
+    try:
+        wait_up(lis, proc)
+        st = [s for s in lis.get(channels.STATUS) if s.controller_id == lis.cid][-1]
+        assert not st.capabilities & S.CAP_REACTIVATE and st.capabilities & S.CAP_RESET
+        for cid, command in ((lis.cid, C.COMMAND_REACTIVATE), ("someone-else", C.COMMAND_REACTIVATE), (lis.cid, 9)):
+            m = C()
+            m.utime, m.controller_id, m.command = int(time.time() * 1e6), cid, command
+            lis.publish(f"{channels.COMMAND_PREFIX}{lis.cid}", m)
+        lis.lc.publish(f"{channels.COMMAND_PREFIX}{lis.cid}", b"\x00" * 300)  # not a command
+        time.sleep(0.3)
+        lis.publish(f"{channels.SAMPLE_PREFIX}{lis.cid}", strike_sample(21))
+        assert lis.wait_for(lambda: results_for(lis, 21), 20)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    err = proc.stderr.read()
+    assert proc.returncode == 0, err
+    assert results_for(lis, 21)[0].status == 0
+    assert "reactivate refused: backend sim cannot be re-activated" in err
+    assert "command 9 refused: unknown" in err
+    assert "command dropped: not a controller_command_t (300 bytes)" in err
+    assert err.count("refused") == 2  # the other controller's command is ignored silently
