@@ -174,3 +174,33 @@ def test_fault_reaches_safe_state_within_two_cycles(vcan, tmp_path, name, comman
     # ... and keeps requesting positions (the safety board's heartbeat)
     assert max(by_index) >= FAULT_AT + 5
     assert puck_modes == [0] * 7
+
+
+def test_reactivate_clears_a_latched_estop_without_a_restart(vcan, tmp_path):
+    """E-stop latches the fault; after Shift-Idle, COMMAND_REACTIVATE on WAM_COMMAND_<id>
+    re-activates the CAN backend in the same rt_ctrl process (backend_can_activate):
+    HOLD again, and torque only after Shift-Activate."""
+    with Rig(tmp_path, asleep=False, activate_after=ACTIVATE_AT) as rig:
+        import wamlcm
+        from wamlcm import channels
+
+        C, S = wamlcm.controller_command_t, wamlcm.controller_status_t
+        rig.cmd(f"at {FAULT_AT} estop")
+        rig.wait(lambda: rig.last_status() is not None and rig.last_status().mode == MODE_FAULT,
+                 "status FAULT", 120, fault_ok=True)
+        assert rig.last_status().capabilities & S.CAP_REACTIVATE
+        pid = rig.rt.pid
+        rig.cmd("idle")                                   # Shift-Idle on the pendant
+        rig.wait_cycles(5, fault_ok=True)
+        m = C()
+        m.utime, m.controller_id, m.command = int(time.time() * 1e6), CONTROLLER_ID, C.COMMAND_REACTIVATE
+        rig.lc.publish(f"{channels.COMMAND_PREFIX}{CONTROLLER_ID}", m.encode())
+        rig.wait(lambda: "rt_ctrl: reactivated" in rig.rt_log(), "reactivated", 120, fault_ok=True)
+        rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "HOLD after re-activation", 120)
+        before = rig.arm.stats.torque_frames
+        rig.wait_cycles(20)
+        assert rig.arm.stats.torque_frames == before, "torque before Shift-Activate"
+        rig.cmd("activate")                               # Shift-Activate
+        rig.wait(lambda: rig.arm.stats.torque_frames > before + 10, "torque after Shift-Activate", 120)
+        assert rig.rt.pid == pid and rig.rt.poll() is None, "the same rt_ctrl process"
+        assert rig.last_status().mode == MODE_HOLD and rig.last_status().fault_reason == ""
