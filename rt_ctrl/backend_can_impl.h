@@ -10,6 +10,7 @@
 #include <stdint.h>
 
 #include "backend_can.h"
+#include "can_mailbox.h"
 #include "wam_can.h"
 
 #define NS_PER_S 1000000000.0
@@ -62,6 +63,8 @@ typedef struct {
     int pen_valid;
 
     double home_q[WAM_DOF];       /* rad, the robot's [home] (zeroing at activate) */
+
+    can_mailbox mbox;             /* start-up: property replies by node (can_startup.c) */
 
     /* fault: latched until the next backend_can_activate (or destroy) */
     int fault;                    /* HW_ERROR or HW_DEACTIVATE, 0 none */

@@ -20,12 +20,16 @@ static const char *node_name(int node, char *buf, size_t n)
     return buf;
 }
 
-/* GET prop from node; waits up to timeout_s for the matching group-6 reply.
+/* GET prop from node; waits up to timeout_s for node's reply. Every property reply
+ * that comes meanwhile is routed to its node's box (can_mailbox.h), so another
+ * node's answer is kept for it, not skipped; one already in node's box is from an
+ * earlier request and is dropped before this one is sent.
  * Returns 0, 1 on timeout, -1 on a bus error (message in err). */
 static int get_prop(can_be *b, int node, int prop, double timeout_s, int32_t *value,
                     char *err, size_t n)
 {
     struct can_frame f;
+    can_mbox_discard(&b->mbox, node, prop);
     wam_can_encode_get(&f, wam_can_id_node(node), prop);
     int rc = b->tr.send(b->tr.ctx, &f, (int64_t)(0.1 * NS_PER_S));
     if (rc != CAN_SOCK_OK) {
@@ -33,7 +37,6 @@ static int get_prop(can_be *b, int node, int prop, double timeout_s, int32_t *va
                  rc == CAN_SOCK_NODATA ? "TX queue full" : strerror(tr_errno(b)));
         return -1;
     }
-    const uint32_t want = wam_can_id_reply(node, WAM_CAN_GRP_PROPERTY);
     int64_t deadline = now_ns(b) + (int64_t)(timeout_s * NS_PER_S);
     for (;;) {
         int64_t left = deadline - now_ns(b);
@@ -57,12 +60,9 @@ static int get_prop(can_be *b, int node, int prop, double timeout_s, int32_t *va
             }
             continue;
         }
-        int p; int32_t v;
-        if (f.can_id == want && wam_can_parse_property(&f, prop, &p, &v) == 0) {
-            *value = v;
+        /* Not a node's property reply (positions, the 0x540 broadcast): not asked for. */
+        if (can_mbox_route(&b->mbox, &f) && can_mbox_take(&b->mbox, node, prop, value) == 0)
             return 0;
-        }
-        /* anything else (other replies, the 0x540 broadcast) is not ours: skip it */
     }
 }
 
@@ -98,6 +98,7 @@ static void drain(can_be *b)
     struct can_frame f;
     for (int i = 0; i < 256 && b->tr.recv(b->tr.ctx, &f, 0) != CAN_SOCK_NODATA; i++)
         ;
+    can_mbox_discard(&b->mbox, -1, -1);   /* what came before is stale too */
 }
 
 static int startup_find_and_wake(can_be *b, char *err, size_t n)

@@ -45,6 +45,23 @@ static void test_startup_ok(void)
     free(b);
 }
 
+/* Start-up routes property replies by node (can_mailbox.h): a reply of another node
+ * that comes while one node is asked is kept in its own box, and a reply already
+ * there when that node is asked (stale: before its request) is not taken as the
+ * answer. Here puck 5 "said" STAT = ERR before anyone asked: start-up still reads
+ * its real STAT (READY) and succeeds. */
+static void test_startup_routes_replies_by_node(void)
+{
+    can_fixture fx;
+    fixture_init(&fx);
+    reply_prop(fx.b, 5, WAM_PROP_STAT, WAM_STAT_ERR, 0, 0);
+    reply_prop(fx.b, 10, WAM_PROP_VERS, 1, 0, 0);
+    char err[256] = "";
+    hw_backend *hw = make(fx.b, &fx.t, &fx.r, &fx.cfg, err, sizeof err);
+    CHECK(hw != NULL, "start-up with stale replies of other nodes on the bus: %s", err);
+    fixture_end(&fx, hw);
+}
+
 static void test_startup_wake(void)
 {
     fakebus *b = calloc(1, sizeof *b); fake_init(b);
@@ -788,6 +805,7 @@ int main(void)
     test_estop();
     test_estop_broadcast();
     test_fault_clear_activate();
+    test_startup_routes_replies_by_node();
     test_active_at_start_and_disable();
     test_jump_and_velocity();
     test_safety_silent();
