@@ -58,7 +58,11 @@ typedef struct {
     spsc telem;                     /* rt_telem,  RT -> non-RT, lossy */
 
     atomic_int  stop;
-    atomic_int  reactivate_req;     /* non-RT sets 1: ctrl_reactivate between cycles */
+    /* Non-RT sets 1: ctrl_reactivate between cycles. The one exception to the rules
+     * above: only in FAULT (the hardware in its safe state, torque off on CAN), the
+     * backend's start-up steps run here (bounded GET/SET waits, its start-up lines on
+     * stderr) and the cycles pause for them, counted as overruns. */
+    atomic_int  reactivate_req;
     atomic_int  mode;
     atomic_int  running_job;        /* the controller has a job */
     atomic_llong current_sample_id; /* -1 when none */
