@@ -11,6 +11,7 @@
 #include <linux/can/error.h>
 
 #include "fake_can_bus.h"
+#include "wamlcm_controller_status_t.h"
 
 /* ---- start-up --------------------------------------------------------------------- */
 
@@ -42,6 +43,23 @@ static void test_startup_ok(void)
     CHECK(b->set_p_count == 0, "zeroed arm: no SET P");
     hw_backend_destroy(hw);
     free(b);
+}
+
+/* Start-up routes property replies by node (can_mailbox.h): a reply of another node
+ * that comes while one node is asked is kept in its own box, and a reply already
+ * there when that node is asked (stale: before its request) is not taken as the
+ * answer. Here puck 5 "said" STAT = ERR before anyone asked: start-up still reads
+ * its real STAT (READY) and succeeds. */
+static void test_startup_routes_replies_by_node(void)
+{
+    can_fixture fx;
+    fixture_init(&fx);
+    reply_prop(fx.b, 5, WAM_PROP_STAT, WAM_STAT_ERR, 0, 0);
+    reply_prop(fx.b, 10, WAM_PROP_VERS, 1, 0, 0);
+    char err[256] = "";
+    hw_backend *hw = make(fx.b, &fx.t, &fx.r, &fx.cfg, err, sizeof err);
+    CHECK(hw != NULL, "start-up with stale replies of other nodes on the bus: %s", err);
+    fixture_end(&fx, hw);
 }
 
 static void test_startup_wake(void)
@@ -419,9 +437,12 @@ static void test_fault_clear_activate(void)
     CHECK(count_torque(b, from) == 0, "latched: no torque without activate");
     CHECK(hw->safety_ok(hw, why, sizeof why) == HW_DEACTIVATE, "latched: still faulted");
 
-    /* The operator resets the board (Shift-Idle) and the backend is activated. */
+    /* The operator resets the board (Shift-Idle) and the backend is activated, through
+     * the vtable as rt_ctrl's controller does it (ctrl_reactivate, CAP_REACTIVATE). */
     b->safety_mode = WAM_SAFETY_IDLE;
-    CHECK(backend_can_activate(hw, err, sizeof err) == 0, "activate: %s", err);
+    CHECK(hw->reactivate == backend_can_activate, "the CAN backend re-activates through its vtable");
+    CHECK(hw_backend_capabilities(hw, NULL) & WAMLCM_CONTROLLER_STATUS_T_CAP_REACTIVATE, "CAP_REACTIVATE advertised");
+    CHECK(hw->reactivate(hw, err, sizeof err) == 0, "activate: %s", err);
     CHECK(hw->safety_ok(hw, why, sizeof why) == HW_OK, "fault cleared: %s", why);
     backend_can_stats st;
     backend_can_get_stats(hw, &st);
@@ -784,6 +805,7 @@ int main(void)
     test_estop();
     test_estop_broadcast();
     test_fault_clear_activate();
+    test_startup_routes_replies_by_node();
     test_active_at_start_and_disable();
     test_jump_and_velocity();
     test_safety_silent();

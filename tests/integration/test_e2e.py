@@ -24,6 +24,7 @@ from learner.wam.settings import TrainOptions
 from learner.wam.store import RunStore
 from learner.wam.train import Runner
 from learner.wam.workers import Job, WorkerPool, WorkerSpec
+from wamlcm import channels
 
 pytestmark = pytest.mark.e2e
 
@@ -138,7 +139,7 @@ def test_killing_a_worker_mid_rollout_loses_no_result(tc: TaskConfig, tmap: Thet
                     return
                 if not frozen:
                     for w in pool.workers.values():
-                        if w.alive and w.inflight and w.proc is not None:
+                        if w.alive and pool.in_flight(w.id) and w.proc is not None:
                             os.kill(w.proc.pid, signal.SIGSTOP)
                             frozen.update(worker=w, at=time.monotonic())
                             break
@@ -146,7 +147,7 @@ def test_killing_a_worker_mid_rollout_loses_no_result(tc: TaskConfig, tmap: Thet
                 w = frozen["worker"]
                 if time.monotonic() - frozen["at"] < 0.3:  # type: ignore[operator]
                     return
-                if w.inflight:
+                if pool.in_flight(w.id):
                     os.kill(w.proc.pid, signal.SIGKILL)
                     killed.append(w.id)
                 else:
@@ -192,8 +193,8 @@ def test_attach_and_drop_duplicate_and_foreign_results(tc: TaskConfig, tmap: The
 
             def inject_once(state: list[bool] = []) -> None:
                 if not state:
-                    pool.lc.publish("WAM_RESULT", dup.encode())
-                    pool.lc.publish("WAM_RESULT", foreign.encode())
+                    pool.lc.publish(channels.RESULT, dup.encode())
+                    pool.lc.publish(channels.RESULT, foreign.encode())
                     state.append(True)
 
             pool.run([Job(10, 1, 0, 10, tmap.strike(tmap.theta0()))], lambda j, m: more.append(m), inject_once)

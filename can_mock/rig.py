@@ -23,7 +23,7 @@ from typing import Callable
 
 from learner.resources import config_file
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 CHANNEL = os.environ.get("WAM_HIL_CHANNEL", "vcan0")
 CONTROLLER_ID = "hil"
 #: HIL control rate: the arm's normal 500 Hz. Under emulation the mock cannot keep
@@ -150,10 +150,11 @@ class Rig:
 
         self.lc = lcm.LCM()
         import wamlcm
+        from wamlcm import channels
         self.wamlcm = wamlcm
-        self.lc.subscribe("WAM_STATUS", lambda c, d: self.lcm_log.status.append(wamlcm.controller_status_t.decode(d)))
-        self.lc.subscribe("WAM_RESULT", lambda c, d: self.lcm_log.results.append(wamlcm.rollout_result_t.decode(d)))
-        self.lc.subscribe(f"WAM_STATE_{CONTROLLER_ID}",
+        self.lc.subscribe(channels.STATUS, lambda c, d: self.lcm_log.status.append(wamlcm.controller_status_t.decode(d)))
+        self.lc.subscribe(channels.RESULT, lambda c, d: self.lcm_log.results.append(wamlcm.rollout_result_t.decode(d)))
+        self.lc.subscribe(f"{channels.STATE_PREFIX}{CONTROLLER_ID}",
                           lambda c, d: self.lcm_log.states.append(wamlcm.arm_state_t.decode(d)))
         self.lcm_thread = threading.Thread(target=self._lcm_loop, name="lcm", daemon=True)
         self.lcm_thread.start()
@@ -217,7 +218,7 @@ class Rig:
         """Cycle rate seen on the bus and the mock's reply latency (emulated VM: not representative)."""
         import json
         import statistics as stats
-        from . import candump_decode as cd
+        from can_mock import candump as cd
         recs = cd.parse(self.capture.read_text()) if self.capture.exists() else []
         t = [r.t for r in recs if cd.is_get_p(r)]
         periods = sorted(b - a for a, b in zip(t, t[1:]))
@@ -268,6 +269,6 @@ class Rig:
         return self.arm.board.mode == self.pr.SAFETY_ACTIVE and self.arm.stats.torque_frames > 4
 
     def records(self):
-        from . import candump_decode as cd
+        from can_mock import candump as cd
         time.sleep(0.3)
         return cd.parse(self.capture.read_text())
