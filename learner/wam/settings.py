@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["UsageError", "TrainSettings", "check_task_file", "check_flags", "MIN_ROLLOUTS", "max_workers",
-           "RESUME_FIXED", "RESUME_FREE", "check_resume"]
+           "RESUME_FIXED", "RESUME_FREE", "check_resume", "ALGO_PARAM_FLAGS", "parse_set", "algo_overrides",
+           "check_algo_flags", "takes_gamma"]
 
 
 class UsageError(Exception):
@@ -226,7 +227,7 @@ class TrainSettings:
             eval_rollouts=int(pick("eval_rollouts")),
             eval_initial=int(pick("eval_initial")),
             seed=int(pick("seed")),
-            algo_params=dict(table.get(algo, {})),
+            algo_params={**dict(table.get(algo, {})), **algo_overrides(args, algo)},
             reject_penalty=float(table["reject_penalty"]),
         )
 
@@ -275,6 +276,99 @@ def check_settings(s: TrainSettings, where: str) -> None:
         raise UsageError(f"{where} {s.rollouts}: {s.algo} needs at least {lo} rollouts per iteration")
 
 
+# ---- algorithm parameters on the command line ---------------------------------------------
+# Flags for the parameters a sweep changes most; any other one is `--set train.ALGO.KEY=VALUE`.
+ALGO_PARAM_FLAGS: dict[str, str] = {"epsilon": "reps", "kl_bound": "rsnpg", "sigma0": "cmaes"}
+
+
+def takes_gamma(algo: str) -> bool:
+    """True if the algorithm's update uses γ (rspg, rsnpg, rsppo); REPS, CMA-ES and VPG do not."""
+    from learner import algos
+
+    return "gamma" in inspect.signature(algos.ALGORITHMS[algo].__init__).parameters
+
+
+def _set_value(text: str) -> Any:
+    """A --set value as TOML reads it (0.3, true, [1, 2], "x"); a bare word is a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def parse_set(items: list[str] | None) -> dict[tuple[str, str], Any]:
+    """--set train.ALGO.KEY=VALUE (or ALGO.KEY=VALUE) items as {(algo, key): value}."""
+    from learner import algos
+
+    out: dict[tuple[str, str], Any] = {}
+    for item in items or []:
+        name, eq, value = item.partition("=")
+        parts = name.strip().split(".")
+        if parts and parts[0] == "train":
+            parts = parts[1:]
+        if not eq or len(parts) != 2 or not value.strip():
+            raise UsageError(f"--set {item}: expected train.ALGO.KEY=VALUE, e.g. --set train.reps.epsilon=0.3 "
+                             "(the other train settings have flags: --gamma, --iterations, ...)")
+        algo, key = parts
+        if algo not in algos.ALGORITHMS:
+            raise UsageError(f"--set {item}: unknown algorithm {algo!r}; allowed: {', '.join(sorted(algos.ALGORITHMS))}")
+        allowed = _algo_params(algo)
+        if key not in allowed:
+            raise UsageError(f"--set {item}: {algo} has no parameter {key!r}; allowed: {', '.join(allowed) or '(none)'}")
+        out[(algo, key)] = _set_value(value.strip())
+    return out
+
+
+def algo_overrides(args: argparse.Namespace, algo: str) -> dict:
+    """The [train.<algo>] values the command line sets (--epsilon, --kl-bound, --sigma0, --set)."""
+    got = {k: v for (a, k), v in parse_set(getattr(args, "set", None)).items() if a == algo}
+    for key in ALGO_PARAM_FLAGS:
+        v = getattr(args, key, None)
+        if v is not None and key in _algo_params(algo):
+            got[key] = float(v)
+    return got
+
+
+def check_algo_flags(args: argparse.Namespace, algo: str, table: dict | None = None) -> None:
+    """A setting the run's algorithm ignores is an error, not a silent no-op: --gamma for an
+    algorithm without γ (REPS: γ_equiv = −1/η follows from its KL bound ε; CMA-ES and VPG are
+    risk-neutral), --epsilon / --kl-bound / --sigma0 / --set for a parameter it does not have."""
+    g = getattr(args, "gamma", None)
+    if g is not None and not takes_gamma(algo):
+        why = ("its γ_equiv = −1/η follows from the KL bound epsilon (--epsilon)" if algo == "reps"
+               else "it is risk-neutral")
+        raise UsageError(f"--gamma {g:g}: {algo} ignores γ ({why}); drop --gamma or choose rspg, rsnpg or rsppo "
+                         "(J_γ is reported at the task config's [train] gamma)")
+    for key in ALGO_PARAM_FLAGS:
+        v = getattr(args, key, None)
+        if v is not None:
+            if key not in _algo_params(algo):
+                has = [a for a in sorted(_algos()) if key in _algo_params(a)]
+                raise UsageError(f"--{key.replace('_', '-')} {v:g}: {algo} has no {key} (it is a parameter of "
+                                 f"{', '.join(has)}); drop it or choose that --algo")
+            if not math.isfinite(v) or v <= 0:
+                raise UsageError(f"--{key.replace('_', '-')} {v:g}: must be a finite number > 0")
+    for (a, k), _v in parse_set(getattr(args, "set", None)).items():
+        if a != algo:
+            raise UsageError(f"--set train.{a}.{k}: the run's algorithm is {algo}, which ignores [train.{a}]; "
+                             f"set train.{algo}.KEY or choose --algo {a}")
+    over = algo_overrides(args, algo)
+    if table is not None and over:
+        from learner import algos
+
+        try:  # the algorithm's own checks, so a bad value is named by its flag before anything starts
+            algos.ALGORITHMS[algo](**{**dict(table.get(algo, {})), **over})
+        except (TypeError, ValueError) as exc:
+            names = ", ".join(f"train.{algo}.{k}={v!r}" for k, v in over.items())
+            raise UsageError(f"{names}: {exc}") from None
+
+
+def _algos() -> dict:
+    from learner import algos
+
+    return algos.ALGORITHMS
+
+
 # ---- resume --------------------------------------------------------------------------------
 # A resumed run is the same experiment: these settings (flags or config) cannot change.
 RESUME_FIXED = ("algo", "gamma", "rollouts", "eval_rollouts", "eval_initial", "seed", "algo_params", "reject_penalty")
@@ -292,6 +386,13 @@ def check_resume(stored: dict, args: argparse.Namespace, done_iterations: int) -
         if v is not None and v != stored.get(name):
             raise UsageError(f"--{name.replace('_', '-')} {v}: the run in --out was made with {stored.get(name)!r}; "
                              "--resume continues the same experiment (start a new --out to change it)")
+    over = algo_overrides(args, str(stored.get("algo")))
+    changed = {k: v for k, v in over.items() if stored.get("algo_params", {}).get(k) != v}
+    if changed:
+        k, v = next(iter(changed.items()))
+        raise UsageError(f"train.{stored.get('algo')}.{k} = {v!r}: the run in --out was made with "
+                         f"{stored.get('algo_params', {}).get(k)!r}; --resume continues the same experiment "
+                         "(start a new --out to change it)")
     if args.iterations is not None:
         if args.iterations < max(done_iterations, 1):
             raise UsageError(f"--iterations {args.iterations}: the run in --out has {done_iterations} iterations done "

@@ -28,8 +28,8 @@ import numpy as np
 
 from learner import algos
 from learner.policy import GaussianPolicy
-from learner.wam.settings import TrainSettings, UsageError, check_flags, check_resume, check_settings, \
-    check_task_file, read_toml
+from learner.wam.settings import ALGO_PARAM_FLAGS, TrainSettings, UsageError, check_algo_flags, check_flags, \
+    check_resume, check_settings, check_task_file, parse_set, read_toml
 from learner.wam.store import RESULT_FIELDS, ResultRow, RunStore
 from learner.wam.summary import FAULT, OK, REJECTED, batch_inputs, batch_returns, build_summary, headline, stats, \
     write_json
@@ -43,6 +43,8 @@ __all__ = ["add_parser", "train", "TrainSettings", "batch_returns", "make_update
 EXAMPLES = """examples:
   learner train --task wam-badminton --algo cmaes --iterations 30 --rollouts 24 --workers 2 --out runs/cma
   learner train --task wam-badminton --algo rsnpg --gamma 0.5 --iterations 60 --rollouts 40 --workers 2 --out runs/rsnpg
+  learner train --task wam-badminton --algo reps --epsilon 0.3 --workers 2 --out runs/reps_eps03
+  learner train --task wam-badminton --algo reps --set train.reps.kl_regularised=false --out runs/reps_plain
   learner train --task wam-badminton --algo reps --workers 2 --attach --out runs/attached
   learner train --task wam-badminton --out runs/cma --resume          # continue a crashed run
   learner train --out runs/cma --resume --iterations 50               # extend it
@@ -321,6 +323,9 @@ def _prepare(args: argparse.Namespace) -> dict:
     for name, p in given.items():
         _, texts[name] = read_toml(p, {"task": "task config", "robot": "robot config", "tool": "tool config"}[name])
     raw, _ = check_task_file(given["task"])
+    parse_set(getattr(args, "set", None))
+    if not args.resume:
+        check_algo_flags(args, args.algo or raw["train"]["algo"], raw["train"])
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -593,6 +598,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--tool", help="tool config (default: config/racket.toml)")
     p.add_argument("--algo", choices=sorted(algos.ALGORITHMS), help="policy-search algorithm")
     p.add_argument("--gamma", type=float, help="risk sensitivity γ (> 0 risk-averse, < 0 risk-seeking)")
+    for key, algo in ALGO_PARAM_FLAGS.items():
+        p.add_argument(f"--{key.replace('_', '-')}", dest=key, type=float,
+                       help=f"{algo}'s {key} (default: the task config's [train.{algo}] {key})")
+    p.add_argument("--set", action="append", metavar="train.ALGO.KEY=VALUE",
+                   help="any algorithm parameter, e.g. --set train.reps.kl_regularised=false (repeatable)")
     p.add_argument("--iterations", type=int, help="policy updates")
     p.add_argument("--rollouts", type=int, help="rollouts (samples) per iteration")
     p.add_argument("--workers", type=int, help="controller workers (rt_ctrl --backend sim processes)")
