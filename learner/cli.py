@@ -15,6 +15,8 @@ SUBCOMMANDS = {
     "experiment": "learner.experiment",
     "check-store": "learner.wam.store_check",
     "export-store": "learner.wam.export",
+    "sweep": "learner.sweep.cli",
+    "compare": "learner.sweep.compare",
 }
 
 EPILOG = """examples:
@@ -23,6 +25,8 @@ EPILOG = """examples:
   learner experiment toy-badminton --algo rsnpg --out runs/toy
   learner check-store runs/demo            # counts, duplicates, missing results, replayed updates
   learner export-store runs/demo --format csv
+  learner sweep config/sweeps/toy_gamma.toml --out runs/sweep_toy --local
+  learner compare runs/a runs/b --out runs/cmp
 """
 
 

@@ -1,0 +1,284 @@
+"""The aggregate of a sweep (or of runs made separately): sweep.json, sweep.md and the figures.
+
+One row per grid point (the settings without the seed): for each final metric the mean, the
+sample standard deviation (ddof = 1; 0 with one seed) and the per-seed values; the learning
+curves per point as mean ± sd over seeds. Figures (PNG at 200 dpi + PDF, learner.plot_style):
+
+* learning_curves: each metric per iteration against rollouts, one line per grid point,
+  band = mean ± 1 sd over seeds;
+* final_vs_<axis>: each final metric against γ (or ε, or whichever numeric axis the grid
+  sweeps), one series per value of the other axes, every seed a point, mean ± sd bars.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from learner import plot_style as ps
+
+__all__ = ["aggregate", "write_aggregate", "load_runs", "METRIC_LABELS"]
+
+METRIC_LABELS = {
+    "return_rate": "return rate (final mean policy)",
+    "J_gamma": "J_γ",
+    "landing_x": "landing x [m]",
+    "impact_speed": "impact speed [m/s]",
+    "rollouts_to_95": "rollouts to 95 % return rate",
+    "rollouts_to_converge": "rollouts to converge",
+    "mean_speed": "launch speed [m/s]",
+    "mean_return": "mean return",
+    "std_return": "std of return",
+    "mean_abs_error": "mean abs. landing error [m]",
+}
+CURVE_LABELS = {"return_rate": "return rate (sampled policy)", "J_gamma": "J_γ (batch or curve)"}
+
+
+def _label(point: dict, axes: Sequence[str]) -> str:
+    keys = [k for k in axes if k in point and k != "seed"] or [k for k in point if k != "seed"]
+    parts = []
+    for k in keys:
+        v = point[k]
+        if v is None:
+            continue
+        parts.append(f"{'γ' if k == 'gamma' else 'ε' if k == 'epsilon' else k} = {v:g}" if isinstance(v, float)
+                     else f"{k} = {v}")
+    return ", ".join(parts) or "all"
+
+
+def _stats(values: list[float | None]) -> dict:
+    v = np.array([np.nan if x is None else float(x) for x in values], dtype=float)
+    ok = v[np.isfinite(v)]
+    return {"mean": float(ok.mean()) if ok.size else None,
+            "sd": float(ok.std(ddof=1)) if ok.size > 1 else (0.0 if ok.size else None),
+            "per_seed": [None if not math.isfinite(x) else float(x) for x in v]}
+
+
+def aggregate(runs: list[dict], axes: Sequence[str]) -> list[dict]:
+    """Rows of sweep.json from per-trial records {"settings", "metrics"} (finished trials)."""
+    groups: dict[str, list[dict]] = {}
+    for r in runs:
+        point = {k: v for k, v in r["settings"].items() if k != "seed"}
+        groups.setdefault(json.dumps(point, sort_keys=True), []).append(r)
+    rows = []
+    for key, members in groups.items():
+        members.sort(key=lambda r: r["settings"].get("seed", 0))
+        point = json.loads(key)
+        names = sorted({n for m in members for n in m["metrics"]["final"]})
+        row: dict[str, Any] = {"point": point, "label": _label(point, axes),
+                               "seeds": [m["settings"].get("seed") for m in members], "n": len(members),
+                               "trials": [m["id"] for m in members],
+                               "rollouts_per_iteration": members[0]["metrics"]["rollouts_per_iteration"],
+                               "gamma": members[0]["metrics"].get("gamma")}
+        for n in names:
+            row[n] = _stats([m["metrics"]["final"].get(n) for m in members])
+        curves = {}
+        for c in sorted({c for m in members for c in m["metrics"]["curves"]}):
+            arrs = [m["metrics"]["curves"].get(c) or [] for m in members]
+            length = min(len(a) for a in arrs)
+            a = np.array([[np.nan if x is None else x for x in arr[:length]] for arr in arrs], dtype=float)
+            curves[c] = {"mean": np.nanmean(a, axis=0).tolist() if length else [],
+                         "sd": (np.nanstd(a, axis=0, ddof=1) if a.shape[0] > 1 else np.zeros(length)).tolist()
+                         if length else [],
+                         "per_seed": a.tolist()}
+        row["curves"] = curves
+        rows.append(row)
+    rows.sort(key=lambda r: json.dumps([r["point"].get(k) for k in axes], sort_keys=True, default=str))
+    return rows
+
+
+def _fmt(s: dict | None, digits: int = 3) -> str:
+    if not s or s.get("mean") is None:
+        return "–"
+    return f"{s['mean']:.{digits}g} ± {s['sd']:.{digits}g}"
+
+
+def markdown(rows: list[dict], title: str, caption: str) -> str:
+    metrics = [m for m in METRIC_LABELS if any(m in r for r in rows)]
+    lines = [f"# {title}", "", caption + "; mean ± sd over seeds (sd with ddof = 1).", ""]
+    head = ["grid point", "seeds"] + [METRIC_LABELS[m] for m in metrics]
+    lines.append("| " + " | ".join(head) + " |")
+    lines.append("|" + "---|" * len(head))
+    for r in rows:
+        lines.append("| " + " | ".join([r["label"], str(r["n"])] + [_fmt(r.get(m)) for m in metrics]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _colors(rows: list[dict], axes: Sequence[str]) -> list:
+    gkey = next((k for k in ("gamma", "epsilon") if k in axes), None)
+    if gkey == "gamma" and all(isinstance(r["point"].get("gamma"), float) for r in rows) and \
+            len([k for k in axes if k not in ("seed", "gamma")]) == 0:
+        return ps.gamma_colors([r["point"]["gamma"] for r in rows])
+    return [ps.PALETTE[i % len(ps.PALETTE)] for i in range(len(rows))]
+
+
+def plot_curves(rows: list[dict], axes: Sequence[str], stem: Path, caption: str) -> dict[str, str]:
+    names = [c for c in ("return_rate", "J_gamma") if any(c in r["curves"] for r in rows)]
+    fig, axs = ps.figure(len(names), 1, height=2.6 * len(names) + 0.8, sharex=True, squeeze=False)
+    colors = _colors(rows, axes)
+    for ax, name in zip(axs[:, 0], names):
+        for r, col in zip(rows, colors):
+            c = r["curves"].get(name)
+            if not c or not c["mean"]:
+                continue
+            per = np.array(c["per_seed"], dtype=float)
+            x = np.arange(1, per.shape[1] + 1) * max(1, int(r["rollouts_per_iteration"] or 1))
+            scale = 100.0 if name == "return_rate" else 1.0
+            ps.band(ax, x, scale * per, color=col, label=r["label"])
+        ax.set_ylabel(("return rate [%]" if name == "return_rate" else CURVE_LABELS[name]))
+    axs[-1, 0].set_xlabel("training rollouts")
+    ps.legend_outside(axs[0, 0], fontsize=8)
+    return ps.save(fig, stem, caption_text=caption + "; line = mean, band = ± 1 sd over seeds")
+
+
+def _has_number(r: dict, k: str) -> bool:
+    v = r["point"].get(k)
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _numeric_axis(rows: list[dict], axes: Sequence[str]) -> str | None:
+    """The axis of the final-metric figure: γ if swept, else ε, else the first numeric axis
+    with two or more values (rows without it, e.g. REPS in a γ sweep, are left out)."""
+    for k in ("gamma", "epsilon", *axes):
+        if k in axes and k != "seed" and len({r["point"][k] for r in rows if _has_number(r, k)}) >= 2:
+            return k
+    return None
+
+
+def plot_final(rows: list[dict], axes: Sequence[str], stem: Path, caption: str) -> dict[str, str] | None:
+    """Each final metric against the numeric axis (γ first), one series per other-axes value."""
+    xkey = _numeric_axis(rows, axes)
+    if xkey is None:
+        return None
+    rows = [r for r in rows if _has_number(r, xkey)]
+    metrics = [m for m in METRIC_LABELS if any(r.get(m) and r[m].get("mean") is not None for r in rows)]
+    if not metrics:
+        return None
+    others = [k for k in axes if k not in (xkey, "seed")]
+    series: dict[str, list[dict]] = {}
+    for r in rows:
+        series.setdefault(_label({k: r["point"].get(k) for k in others}, others) if others else "", []).append(r)
+    xs = sorted({float(r["point"][xkey]) for r in rows})
+    ncols = 2 if len(metrics) > 3 else 1
+    nrows = -(-len(metrics) // ncols)
+    fig, grid = ps.figure(nrows, ncols, width=5.0 + 3.5 * ncols, height=2.3 * nrows + 0.8, squeeze=False)
+    for extra_ax in grid.flat[len(metrics):]:
+        extra_ax.set_visible(False)
+    axs = np.array(list(grid.flat[:len(metrics)]))[:, None]
+    rng = np.random.default_rng(0)
+    span = (max(xs) - min(xs)) or 1.0
+    for si, (name, members) in enumerate(series.items()):
+        col = ps.PALETTE[si % len(ps.PALETTE)]
+        members.sort(key=lambda r: r["point"][xkey])
+        for ax, m in zip(axs[:, 0], metrics):
+            x = np.array([float(r["point"][xkey]) for r in members])
+            mean = np.array([np.nan if r.get(m, {}).get("mean") is None else r[m]["mean"] for r in members])
+            sd = np.array([np.nan if r.get(m, {}).get("sd") is None else r[m]["sd"] for r in members])
+            scale = 100.0 if m == "return_rate" else 1.0
+            ax.errorbar(x, scale * mean, yerr=scale * sd, color=col, marker="o", ms=4, capsize=3, lw=1.2,
+                        label=name or "mean ± sd")
+            for r in members:
+                per = [v for v in r.get(m, {}).get("per_seed", []) if v is not None]
+                jit = (rng.random(len(per)) - 0.5) * 0.015 * span
+                ax.scatter(float(r["point"][xkey]) + jit, scale * np.array(per), s=10, color=col, alpha=0.45,
+                           linewidths=0, zorder=3)
+            ax.set_ylabel(METRIC_LABELS[m].replace("return rate", "return rate [%]") if m == "return_rate"
+                          else METRIC_LABELS[m])
+    for ax in axs[:, 0]:
+        if xkey == "gamma":
+            ps.gamma_axis(ax, xs)
+        else:
+            ax.set_xticks(xs)
+            ax.set_xticklabels([f"{v:g}" for v in xs])
+            ax.set_xlabel({"epsilon": "REPS KL bound ε"}.get(xkey, xkey))
+    if len(series) > 1 or next(iter(series)):
+        handles, labels = axs[0, 0].get_legend_handles_labels()
+        grid[0, -1].legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                           fontsize=8)  # right of the last column: covers no data
+    return ps.save(fig, stem, caption_text=caption + "; dots = seeds, bars = mean ± 1 sd")
+
+
+def caption_of(runs: list[dict], rows: list[dict], task: str) -> str:
+    seeds = sorted({r["settings"].get("seed") for r in runs}, key=str)
+    ns = sorted({r["metrics"]["rollouts_per_iteration"] for r in runs})
+    bits = [task, f"{len(seeds)} seed{'s' if len(seeds) != 1 else ''} per point", "N = " + "/".join(map(str, ns))]
+    for key, sym in (("epsilon", "ε"), ("reps.epsilon", "ε"), ("kl_bound", "kl_bound"), ("rsnpg.kl_bound", "kl_bound"),
+                     ("sigma0", "σ0"), ("cmaes.sigma0", "σ0")):
+        vals = sorted({r["point"][key] for r in rows if key in r["point"]})
+        if vals:
+            bits.append(f"{sym} = " + "/".join(f"{v:g}" for v in vals))
+    return ", ".join(bits)
+
+
+def write_aggregate(runs: list[dict], axes: Sequence[str], out: Path, task: str, extra: dict | None = None,
+                    title: str | None = None) -> dict:
+    """sweep.json, sweep.md and the figures in `out`; returns what sweep.json holds."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = aggregate(runs, axes)
+    caption = caption_of(runs, rows, task)
+    figures: dict[str, dict[str, str]] = {}
+    if rows:
+        figures["learning_curves"] = plot_curves(rows, axes, out / "learning_curves", caption)
+        xkey = _numeric_axis(rows, axes)
+        fin = plot_final(rows, axes, out / f"final_vs_{xkey}", caption) if xkey else None
+        if fin:
+            figures[f"final_vs_{xkey}"] = fin
+    doc = {"task": task, "axes": list(axes), "caption": caption, "rows": rows, "figures": figures, **(extra or {})}
+    tmp = out / "sweep.json.tmp"
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    tmp.replace(out / "sweep.json")
+    (out / "sweep.md").write_text(markdown(rows, title or f"Sweep of {task}", caption))
+    return doc
+
+
+def load_runs(paths: Sequence[Path]) -> tuple[list[dict], str]:
+    """Finished runs from sweep folders (DIR/trials/*), trial folders and `learner train` /
+    `learner experiment` run folders; returns (records, task name)."""
+    from learner.sweep.runner import trial_state
+    from learner.sweep.tasks import seed_metrics, sweep_tasks
+
+    tasks = sweep_tasks()
+    runs: list[dict] = []
+    names: set[str] = set()
+
+    def add(d: Path) -> None:
+        rec = trial_state(d)
+        if rec is not None:
+            if rec.get("state") != "finished":
+                return
+            t = tasks[rec["task"]]
+            runs.append({"id": rec["id"], "settings": rec["settings"], "metrics": t.metrics(d, rec["settings"])})
+            names.add(rec["task"])
+            return
+        s = json.loads((d / "summary.json").read_text())
+        if "rows" in s:  # learner experiment: one record per (value, seed)
+            t = tasks[s["task"]]
+            for i, row in enumerate(s["rows"]):
+                settings = {"algo": s["algo"], s["sweep"]: row.get(s["sweep"]) if s["sweep"] == "epsilon" else
+                            row.get("gamma"), "seed": row["seed"], "run": str(d)}
+                metrics = seed_metrics(dict(s, rows=[row]))
+                runs.append({"id": f"{d.name}#{i}", "settings": settings, "metrics": metrics})
+            names.add(s["task"])
+            return
+        settings = {k: s.get(k) for k in ("algo", "gamma", "seed")}
+        settings.update({f"{s['algo']}.{k}": v for k, v in (s.get("algo_params") or {}).items()})
+        settings["run"] = str(d)
+        t = tasks.get(s.get("task", "wam-badminton"), tasks["wam-badminton"])
+        runs.append({"id": d.name, "settings": settings, "metrics": t.metrics(d, settings)})
+        names.add(t.name)
+
+    for p in paths:
+        p = Path(p)
+        if (p / "trials").is_dir():
+            for d in sorted((p / "trials").iterdir()):
+                if d.is_dir() and (d / "trial.json").is_file():
+                    add(d)
+        elif (p / "summary.json").is_file() or (p / "trial.json").is_file():
+            add(p)
+        else:
+            raise ValueError(f"{p}: neither a sweep folder (trials/) nor a run folder (summary.json)")
+    return runs, ", ".join(sorted(names)) or "runs"

@@ -1,0 +1,50 @@
+"""`learner compare RUN_OR_SWEEP … --out DIR`: the figures and tables of `learner sweep` for
+runs made separately (`learner train` run folders, `learner experiment` folders, sweep folders
+or single trials), grouped by their settings without the seed."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+__all__ = ["add_parser"]
+
+
+def run(args: argparse.Namespace) -> int:
+    from learner.sweep.aggregate import load_runs, write_aggregate
+
+    try:
+        runs, task = load_runs([Path(p) for p in args.runs])
+    except (ValueError, OSError, KeyError) as exc:
+        print(f"learner compare: {exc}", file=sys.stderr)
+        return 2
+    if not runs:
+        print("learner compare: no finished run among the arguments", file=sys.stderr)
+        return 2
+    keys = sorted({k for r in runs for k in r["settings"]})
+    axes = [k for k in keys if k not in ("run",) and len({json.dumps(r["settings"].get(k)) for r in runs}) > 1]
+    if not [a for a in axes if a != "seed"]:
+        # only seeds differ: each argument is its own group
+        for r in runs:
+            r["settings"] = {k: v for k, v in r["settings"].items()}
+    else:
+        for r in runs:
+            r["settings"].pop("run", None)
+    doc = write_aggregate(runs, axes, Path(args.out), task, extra={"inputs": list(args.runs)},
+                          title=f"Comparison of {len(runs)} runs")
+    print(f"learner compare: {len(runs)} runs in {len(doc['rows'])} groups; wrote {Path(args.out) / 'sweep.json'}"
+          + "".join(f", {v['png']}" for v in doc["figures"].values()))
+    return 0
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("compare", help="sweep figures and tables for runs made separately",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                              epilog="examples:\n  learner compare runs/a runs/b runs/c --out runs/cmp\n"
+                                     "  learner compare runs/sweep_wam runs/extra_run --out runs/cmp\n")
+    p.add_argument("runs", nargs="+", help="run, trial or sweep folders")
+    p.add_argument("--out", required=True, help="folder for sweep.json, sweep.md and the figures")
+    p.set_defaults(func=run)
+    return p

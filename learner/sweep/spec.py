@@ -1,0 +1,200 @@
+"""The sweep spec (TOML): which task, which settings, which grid; checked before any trial runs.
+
+    task = "wam-badminton"        # a WAM task, toy-badminton or portfolio
+    [base]                        # settings of every trial (a list here is an axis too)
+    iterations = 20
+    seed = [1, 2, 3]
+    [[grid]]                      # the sweep is the union of the grids, each the product of its lists
+    algo = "rsnpg"
+    gamma = [-1.0, 0.0, 1.0]
+    [[grid]]
+    algo = "reps"
+    reps.epsilon = [0.3, 0.5]     # an algorithm parameter: ALGO.KEY
+
+A bad spec is a `SpecError` naming file:line, the key and what is allowed (or the limit).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from learner.sweep.tasks import SettingError, SweepTask, sweep_tasks
+
+__all__ = ["SpecError", "Trial", "Spec", "load_spec", "MAX_TRIALS"]
+
+MAX_TRIALS = 10_000
+_TOP_KEYS = ("task", "base", "grid")
+
+
+class SpecError(ValueError):
+    """Bad sweep spec: printed as one line, exit 2."""
+
+
+@dataclass
+class Trial:
+    """One grid point and seed: its id, settings (flat: `key` or `ALGO.KEY`) and where it came from."""
+
+    id: str
+    task: str
+    settings: dict[str, Any]
+    grid: int              # index of the [[grid]] table (0 without grids)
+    cpus: int = 1
+
+    @property
+    def point(self) -> dict[str, Any]:
+        """The grid point: the settings without the seed (trials of one point differ only in it)."""
+        return {k: v for k, v in self.settings.items() if k != "seed"}
+
+    def record(self) -> dict:
+        return {"id": self.id, "task": self.task, "settings": self.settings, "grid": self.grid, "cpus": self.cpus}
+
+
+@dataclass
+class Spec:
+    path: Path
+    task: SweepTask
+    trials: list[Trial]
+    axes: list[str]         # the keys whose value differs between trials
+    text: str
+
+
+def _line(text: str, key: str, section: str | None, index: int) -> int | None:
+    """Line of `key` in the `index`-th `[section]`/`[[section]]` (top level when section is None)."""
+    head = re.compile(r"^\s*\[\[?\s*([A-Za-z0-9_.\"-]+)\s*\]\]?")
+    first = key.split(".")[0]
+    keyre = re.compile(r"^\s*\"?" + re.escape(key) + r"\"?\s*=|^\s*\"?" + re.escape(first) + r"\"?\s*[.=]")
+    cur, seen = None, -1
+    for n, line in enumerate(text.splitlines(), 1):
+        m = head.match(line)
+        if m:
+            name = m.group(1).strip('"')
+            cur = name
+            if name == section:
+                seen += 1
+            if section is not None and name == f"{section}.{first}" and seen == index:
+                return n
+            continue
+        if (cur == section and (section is None or seen == index)) and keyre.match(line):
+            return n
+    return None
+
+
+def _flatten(table: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _trial_id(task: str, settings: dict, axes: list[str]) -> str:
+    digest = hashlib.sha256(json.dumps({"task": task, "settings": settings}, sort_keys=True).encode()).hexdigest()[:8]
+    parts = []
+    for k in axes:
+        if k in settings:
+            v = settings[k]
+            parts.append(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}")
+    name = re.sub(r"[^A-Za-z0-9=.,+-]", "_", "_".join(parts))[:80]
+    return f"{name}_{digest}" if name else digest
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Read and check the spec; every trial's settings checked the way its run will check them."""
+    p = Path(path)
+    if not p.is_file():
+        raise SpecError(f"{p}: no such file" if not p.exists() else f"{p}: not a regular file")
+    try:
+        text = p.read_text()
+        raw = tomllib.loads(text)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError(f"{p}: cannot read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{p}: not valid TOML: {exc}") from None
+
+    def where(key: str | None, section: str | None = None, index: int = 0) -> str:
+        line = _line(text, key, section, index) if key else None
+        sec = f"[{section}]" if section == "base" else (f"[[grid]] #{index + 1}" if section else "")
+        return f"{p}:{line}: " if line else f"{p}: " + (f"{sec} " if sec else "")
+
+    for k in raw:
+        if k not in _TOP_KEYS:
+            raise SpecError(f"{where(k)}{k}: unknown key; allowed: task, [base], [[grid]]")
+    tasks = sweep_tasks()
+    if "task" not in raw:
+        raise SpecError(f"{p}: task missing; choose from {', '.join(sorted(tasks))}")
+    if raw["task"] not in tasks:
+        raise SpecError(f"{where('task')}task = {raw['task']!r}: unknown task; choose from {', '.join(sorted(tasks))}")
+    task = tasks[raw["task"]]
+    base = raw.get("base", {})
+    if not isinstance(base, dict):
+        raise SpecError(f"{where('base')}base must be a table ([base])")
+    grids = raw.get("grid", [{}])
+    if isinstance(grids, dict):
+        grids = [grids]
+    if not isinstance(grids, list) or not grids or not all(isinstance(g, dict) for g in grids):
+        raise SpecError(f"{where('grid')}grid must be a table [grid] or tables [[grid]]")
+
+    def values(section: str, index: int, key: str, v: Any) -> list[Any]:
+        vs = v if isinstance(v, list) else [v]
+        if not vs:
+            raise SpecError(f"{where(key, section, index)}{key} = []: an axis needs at least one value")
+        out = []
+        for x in vs:
+            try:
+                out.append(task.check_value(key, x, p.parent))
+            except SettingError as exc:
+                raise SpecError(f"{where(key, section, index)}{key} = {x!r}: {exc}") from None
+        if len({json.dumps(x) for x in out}) != len(out):
+            raise SpecError(f"{where(key, section, index)}{key}: a value repeats (trials would be run twice)")
+        return out
+
+    base_flat = _flatten(base)
+    base_axes = {k: values("base", 0, k, v) for k, v in base_flat.items()}
+    trials: list[Trial] = []
+    points: list[tuple[int, dict, dict[str, str]]] = []  # (grid, settings, key -> section of origin)
+    for gi, grid in enumerate(grids):
+        flat = _flatten(grid)
+        axes = dict(base_axes)
+        origin = {k: "base" for k in base_axes}
+        for k, v in flat.items():
+            axes[k] = values("grid", gi, k, v)
+            origin[k] = "grid"
+        n = 1
+        for vs in axes.values():
+            n *= len(vs)
+        if len(points) + n > MAX_TRIALS:
+            raise SpecError(f"{p}: [[grid]] #{gi + 1} brings the sweep to {len(points) + n} trials; at most {MAX_TRIALS}")
+        keys = sorted(axes)
+        for combo in itertools.product(*(axes[k] for k in keys)):
+            points.append((gi, dict(zip(keys, combo)), origin))
+    seen: dict[str, int] = {}
+    for gi, s, _ in points:
+        key = json.dumps(s, sort_keys=True)
+        if key in seen:
+            raise SpecError(f"{p}: [[grid]] #{gi + 1} and #{seen[key] + 1} both hold the trial {s}; each trial once")
+        seen[key] = gi
+    keys_all = sorted({k for _, s, _ in points for k in s})
+    varying = [k for k in keys_all if len({json.dumps(s.get(k)) for _, s, _ in points}) > 1]
+    checked: dict[str, None] = {}
+    for gi, s, origin in points:
+        try:
+            task.check_trial(s)
+            cpus = task.cpus(s)
+        except SettingError as exc:
+            k = exc.key
+            loc = where(k, origin.get(k, "grid") if k else None, gi if k and origin.get(k) == "grid" else 0) if k else \
+                f"{p}: [[grid]] #{gi + 1}: "
+            raise SpecError(f"{loc}{k + ': ' if k else ''}{exc} (trial {s})") from None
+        tid = _trial_id(task.name, s, varying)
+        checked[tid] = None
+        trials.append(Trial(tid, task.name, s, gi, cpus))
+    return Spec(p, task, trials, varying, text)

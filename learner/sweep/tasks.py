@@ -1,0 +1,388 @@
+"""What `learner sweep` knows about each task: its settings, how one trial runs, what it reports.
+
+Two kinds of task, each a table entry elsewhere, so a new task needs no code here:
+
+* WAM tasks: every entry of `learner.wam.task.TASK_FILES`. A trial is one
+  `python -m learner train --task NAME … --out TRIAL` process; its settings are the flags of
+  `learner train` (read from its parser, so a new flag is a new sweep setting) and the
+  algorithm parameters `ALGO.KEY` (`--set train.ALGO.KEY=VALUE`). It resumes from its store.
+* Seed-paper tasks: every entry of `learner.experiment.CONFIG_FILES` (portfolio,
+  toy-badminton). A trial is one `python -m learner.sweep.toy_trial TRIAL` process that trains
+  one policy (one γ or ε, one seed). These keep no store: a killed trial restarts from
+  scratch, which gives the same numbers (every random draw comes from the seed), and the
+  restart is recorded in the trial's `trial.json`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import hashlib
+import json
+import math
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["SweepTask", "WamTask", "SeedTask", "sweep_tasks", "SettingError", "lcm_url", "seed_metrics"]
+
+
+class SettingError(ValueError):
+    """A trial setting that cannot work; `key` names the spec key (None: the trial as a whole)."""
+
+    def __init__(self, key: str | None, message: str) -> None:
+        super().__init__(message)
+        self.key = key
+
+
+def lcm_url(trial_id: str) -> str:
+    """The trial's own LCM provider: a multicast group and port from its id (ttl=0, never off
+    the machine), so concurrent trials' controllers and learners never hear each other."""
+    h = int(hashlib.sha256(trial_id.encode()).hexdigest(), 16)
+    a, b, port = 1 + h % 254, 1 + (h >> 8) % 254, 20000 + (h >> 16) % 20000
+    return f"udpm://239.255.{a}.{b}:{port}?ttl=0"
+
+
+def _algo_params(algo: str) -> tuple[str, ...]:
+    from learner.wam.settings import _algo_params as params
+
+    return params(algo)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)
+
+
+@dataclass
+class Setting:
+    """One allowed setting: its type (int, float, str, bool) and choices."""
+
+    kind: type
+    choices: tuple | None = None
+    help: str = ""
+
+    def check(self, key: str, value: Any) -> Any:
+        k = self.kind
+        if k is bool:
+            if not isinstance(value, bool):
+                raise SettingError(key, f"{value!r}: must be true or false")
+        elif k is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise SettingError(key, f"{value!r}: must be an integer")
+        elif k is float:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise SettingError(key, f"{value!r}: must be a finite number")
+            value = float(value)
+        elif not isinstance(value, str):
+            raise SettingError(key, f"{value!r}: must be a string")
+        if self.choices is not None and value not in self.choices:
+            raise SettingError(key, f"{value!r}: choose from {', '.join(map(str, self.choices))}")
+        return value
+
+
+@dataclass
+class SweepTask:
+    """A task `learner sweep` can run; subclasses say how."""
+
+    name: str
+    kind: str
+    settings: dict[str, Setting] = field(default_factory=dict)
+
+    def allowed(self) -> list[str]:
+        return sorted(self.settings) + ["ALGO.KEY (an algorithm parameter)"]
+
+    def check_value(self, key: str, value: Any, base_dir: Path) -> Any:
+        """One setting's value, type-checked (paths made absolute against the spec's folder)."""
+        from learner import algos
+
+        if "." in key:
+            algo, _, param = key.partition(".")
+            if algo not in algos.ALGORITHMS:
+                raise SettingError(key, f"unknown algorithm table {algo!r}; allowed: {', '.join(sorted(algos.ALGORITHMS))}")
+            if param not in _algo_params(algo):
+                raise SettingError(key, f"{algo} has no parameter {param!r}; allowed: "
+                                        f"{', '.join(_algo_params(algo)) or '(none)'}")
+            return value
+        if key not in self.settings:
+            raise SettingError(key, f"not a setting of task {self.name}; allowed: {', '.join(self.allowed())}")
+        v = self.settings[key].check(key, value)
+        if key in ("config", "robot", "tool"):
+            v = str((base_dir / v).resolve())
+        return v
+
+    def check_trial(self, s: dict) -> None:
+        raise NotImplementedError
+
+    def cpus(self, s: dict) -> int:
+        return 1
+
+    def command(self, s: dict, trial_dir: Path, resume: bool, python: str) -> list[str]:
+        raise NotImplementedError
+
+    def can_resume(self, trial_dir: Path) -> bool:
+        return False
+
+    def finished(self, trial_dir: Path) -> bool:
+        return (trial_dir / "summary.json").is_file()
+
+    def metrics(self, trial_dir: Path, s: dict) -> dict:
+        """{"curves": {name: [per iteration]}, "rollouts_per_iteration": N, "final": {name: value}}."""
+        raise NotImplementedError
+
+
+# ---- WAM tasks: `learner train` --------------------------------------------------------------
+
+_TRAIN_NOT_SETTINGS = {"help", "out", "resume", "quiet", "verbose", "attach", "rt_ctrl", "task", "set", "func"}
+
+
+def _train_parser() -> argparse.ArgumentParser:
+    from learner.wam import train
+
+    top = argparse.ArgumentParser(prog="learner")
+    sub = top.add_subparsers()
+    return train.add_parser(sub)
+
+
+def _train_settings() -> dict[str, Setting]:
+    out = {}
+    for a in _train_parser()._actions:
+        if a.dest in _TRAIN_NOT_SETTINGS or not a.option_strings:
+            continue
+        if isinstance(a, argparse._StoreTrueAction):
+            kind: type = bool
+        elif a.type in (int, float):
+            kind = a.type
+        else:
+            kind = str
+        out[a.dest] = Setting(kind, tuple(a.choices) if a.choices else None, a.help or "")
+    return out
+
+
+class WamTask(SweepTask):
+    """A task of `learner train` (config entry: learner.wam.task.TASK_FILES)."""
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name, "wam", _train_settings())
+        self._flags = {a.dest: a for a in _train_parser()._actions if a.option_strings}
+
+    def _argv(self, s: dict) -> list[str]:
+        argv = ["--task", self.name]
+        for k, v in sorted(s.items()):
+            if "." in k:
+                argv.append(f"--set=train.{k}={_toml_value(v)}")
+            elif isinstance(v, bool):
+                if v:
+                    argv.append(self._flags[k].option_strings[0])
+            else:
+                argv.append(f"{self._flags[k].option_strings[0]}={v}")
+        return argv
+
+    def _table(self, s: dict) -> dict:
+        from learner.resources import config_file
+        from learner.wam.settings import check_task_file
+        from learner.wam.task import TASK_FILES
+
+        path = Path(s["config"]) if "config" in s else config_file(TASK_FILES[self.name])
+        raw, _ = check_task_file(path)
+        return raw["train"]
+
+    def check_trial(self, s: dict) -> None:
+        """The checks `learner train` makes before it starts anything, in this process."""
+        from learner.wam.settings import TrainSettings, UsageError, check_algo_flags, check_flags, check_settings
+
+        argv = self._argv(s) + ["--out", "/nonexistent-sweep-check"]
+        try:
+            args = _train_parser().parse_args(argv)
+            check_flags(args)
+            table = self._table(s)
+            algo = args.algo or table["algo"]
+            for k in s:
+                if "." in k and k.split(".")[0] != algo:
+                    raise SettingError(k, f"the trial's algorithm is {algo}, which ignores [train.{k.split('.')[0]}]; "
+                                          f"put {k} in a [[grid]] with algo = \"{k.split('.')[0]}\"")
+            check_algo_flags(args, algo, table)
+            check_settings(TrainSettings.resolve(args, table), "rollouts =")
+        except UsageError as exc:
+            m = re.match(r"--([a-z0-9-]+)|(?:--set[= ])?train\.(\w+\.\w+)", str(exc))
+            key = None if m is None else (m.group(1).replace("-", "_") if m.group(1) else m.group(2))
+            raise SettingError(key if key in s else None, f"learner train would refuse it: {exc}") from None
+
+    def cpus(self, s: dict) -> int:
+        """Ray CPUs of one trial: one per controller it starts (the learner rides along: it is
+        busy 2–3 ms per rollout, a small part of a simulated rollout)."""
+        return int(s["workers"]) if "workers" in s else int(self._table(s)["workers"])
+
+    def command(self, s: dict, trial_dir: Path, resume: bool, python: str) -> list[str]:
+        return [python, "-m", "learner", "train", *self._argv(s), "--out", str(trial_dir), "--quiet",
+                *(["--resume"] if resume else [])]
+
+    def can_resume(self, trial_dir: Path) -> bool:
+        from learner.wam.train import _has_run
+
+        db = trial_dir / "run.sqlite"
+        return db.is_file() and _has_run(db)
+
+    def metrics(self, trial_dir: Path, s: dict) -> dict:
+        summary = json.loads((trial_dir / "summary.json").read_text())
+        curves = {"return_rate": summary.get("return_rate_per_iteration", []),
+                  "J_gamma": summary.get("J_gamma_per_iteration", [])}
+        n = int(summary.get("rollouts_per_iteration") or 0)
+        final: dict[str, float | None] = {"return_rate": summary.get("return_rate_final")}
+        fe = summary.get("final_evaluation") or {}
+        final["J_gamma"] = fe.get("J_gamma", curves["J_gamma"][-1] if curves["J_gamma"] else None)
+        hits = _final_hits(trial_dir / "run.sqlite", int(summary.get("iterations") or 0))
+        for name in ("landing_x", "impact_speed"):
+            vals = [h[name] for h in hits if h.get(name) is not None]
+            if vals or any(name in h for h in hits):
+                final[name] = float(sum(vals) / len(vals)) if vals else None
+        rr = curves["return_rate"]
+        first = next((i for i, r in enumerate(rr) if r is not None and r >= 0.95), None)
+        final["rollouts_to_95"] = None if first is None else float((first + 1) * n)
+        return {"curves": curves, "rollouts_per_iteration": n, "final": final, "gamma": summary.get("gamma")}
+
+
+def _final_hits(db: Path, iteration: int) -> list[dict]:
+    """The final evaluation's returned-or-hit OK results (landing point, impact speed where stored)."""
+    if not db.is_file():
+        return []
+    from learner.wam.store import RunStore
+    from learner.wam.summary import OK
+
+    store = RunStore(db, readonly=True)
+    try:
+        return [r for r in store.results("eval_final", iteration) if r["status"] == OK and r.get("hit")]
+    finally:
+        store.close()
+
+
+# ---- the seed paper's tasks: one policy per trial --------------------------------------------
+
+_SEED_SETTINGS = {
+    "algo": None,  # filled with the algorithm names
+    "gamma": Setting(float, help="risk sensitivity γ (rspg, rsnpg, rsppo; every algorithm at risk_over = system)"),
+    "epsilon": Setting(float, help="REPS KL bound ε (reps at risk_over = joint)"),
+    "seed": Setting(int),
+    "iterations": Setting(int),
+    "rollouts": Setting(int),
+    "eval_rollouts": Setting(int),
+    "curve_samples": Setting(int),
+    "risk_over": None,
+    "serves_per_sample": Setting(int),
+    "config": Setting(str, help="experiment TOML (default: config/experiments/<task>.toml)"),
+}
+
+
+class SeedTask(SweepTask):
+    """A task of `learner experiment` (config entry: learner.experiment.CONFIG_FILES)."""
+
+    def __init__(self, name: str) -> None:
+        from learner import algos
+        from learner.objective import RISK_OVER
+
+        st = dict(_SEED_SETTINGS)
+        st["algo"] = Setting(str, tuple(sorted(algos.ALGORITHMS)))
+        st["risk_over"] = Setting(str, tuple(RISK_OVER))
+        super().__init__(name, "seed", st)  # type: ignore[arg-type]
+
+    def config(self, s: dict) -> dict:
+        """The experiment config with the trial's settings in [train] and [algos.<algo>]."""
+        from learner.experiment import load_config
+
+        cfg = copy.deepcopy(load_config(self.name, s.get("config")))
+        train = cfg.setdefault("train", {})
+        for k in ("iterations", "rollouts", "eval_rollouts", "curve_samples", "risk_over", "serves_per_sample"):
+            if k in s:
+                train[k] = s[k]
+        if "algo" in s:
+            train["algo"] = s["algo"]
+        for k, v in s.items():
+            if "." in k:
+                a, _, p = k.partition(".")
+                cfg.setdefault("algos", {}).setdefault(a, {})[p] = v
+        return cfg
+
+    def settings_of(self, s: dict):  # type: ignore[no-untyped-def]
+        """(config, learner.experiment.Settings) of the trial; SettingError when it cannot work."""
+        from learner.experiment import RISK_ALGOS, settings_from_config
+        from learner.tasks import TASKS
+
+        try:
+            cfg = self.config(s)
+            algo = cfg["train"].get("algo", "rsnpg")
+            system = cfg["train"].get("risk_over", "joint") == "system"
+            for k in s:
+                if "." in k and k.split(".")[0] != algo:
+                    raise SettingError(k, f"the trial's algorithm is {algo}, which ignores [algos.{k.split('.')[0]}]; "
+                                          f"put {k} in a [[grid]] with algo = \"{k.split('.')[0]}\"")
+            if "gamma" in s and not system and algo not in RISK_ALGOS:
+                why = ("its γ_equiv = −1/η follows from its KL bound: sweep epsilon" if algo == "reps"
+                       else "it is risk-neutral")
+                raise SettingError("gamma", f"{algo} ignores γ at risk_over = joint ({why}); "
+                                            "drop gamma or use risk_over = \"system\"")
+            if "epsilon" in s and (algo != "reps" or system):
+                raise SettingError("epsilon", f"only reps at risk_over = joint sweeps its KL bound ε (this trial: {algo}, "
+                                              f"risk_over = {'system' if system else 'joint'}; set reps.epsilon instead)")
+            if algo == "reps" and not system and "epsilon" not in s:
+                eps = cfg.get("algos", {}).get("reps", {}).get("epsilon")
+                if eps is None:
+                    raise SettingError("epsilon", "reps at risk_over = joint needs epsilon (its KL bound)")
+                s = dict(s, epsilon=eps)
+            value = s.get("epsilon") if algo == "reps" and not system else s.get("gamma", 0.0)
+            task = TASKS[self.name].from_config(cfg)
+            settings = settings_from_config(cfg, task.dim, algo=algo, values=[float(value)], seeds=1,
+                                            first_seed=int(s.get("seed", 0)))
+            from learner.experiment import make_updater
+
+            make_updater(settings, settings.values[0])  # the algorithm's own parameter checks
+        except SettingError:
+            raise
+        except (ValueError, TypeError, KeyError) as exc:
+            raise SettingError(None, f"learner experiment {self.name} would refuse it: {exc}") from None
+        return cfg, settings
+
+    def check_trial(self, s: dict) -> None:
+        if "seed" in s and not 0 <= s["seed"] < 2**32:
+            raise SettingError("seed", f"{s['seed']}: must be in 0..2^32-1")
+        self.settings_of(s)
+
+    def command(self, s: dict, trial_dir: Path, resume: bool, python: str) -> list[str]:
+        return [python, "-m", "learner.sweep.toy_trial", str(trial_dir)]
+
+    def metrics(self, trial_dir: Path, s: dict) -> dict:
+        return seed_metrics(json.loads((trial_dir / "summary.json").read_text()))
+
+
+def seed_metrics(summary: dict) -> dict:
+    """The metrics of a `learner experiment` summary of one (value, seed) row."""
+    row = summary["rows"][0]
+    n = int(summary["settings"]["rollouts"])
+    final: dict[str, float | None] = {"J_gamma": row.get("J_gamma")}
+    for name in ("mean_landing_x", "mean_speed", "mean_return", "std_return", "mean_abs_error"):
+        if name in row:
+            final[name.replace("mean_landing_x", "landing_x")] = row[name]
+    final["rollouts_to_converge"] = float(row["iterations_to_converge"] * n)
+    return {"curves": {"J_gamma": row["learning_curve"]}, "rollouts_per_iteration": n, "final": final,
+            "gamma": row.get("gamma")}
+
+
+def sweep_tasks() -> dict[str, SweepTask]:
+    """Every task by name: the WAM tasks of TASK_FILES and the seed tasks of CONFIG_FILES."""
+    from learner.experiment import CONFIG_FILES
+    from learner.wam.task import TASK_FILES
+
+    out: dict[str, SweepTask] = {n: WamTask(n) for n in TASK_FILES}
+    out.update({n: SeedTask(n) for n in CONFIG_FILES})
+    return out
+
+
+if __name__ == "__main__":  # pragma: no cover - a listing for the docs
+    for name, t in sweep_tasks().items():
+        print(name, t.kind, ", ".join(t.allowed()), file=sys.stdout)

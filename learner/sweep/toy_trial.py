@@ -1,0 +1,40 @@
+"""One trial of a seed-paper task (portfolio, toy-badminton): `python -m learner.sweep.toy_trial TRIAL_DIR`.
+
+Reads TRIAL_DIR/trial.json (written by `learner sweep`), trains one policy at its γ or ε and
+seed, and writes what `learner experiment` writes for a sweep of one point: summary.json,
+summary.md and the plots. Exit 2 with one line on stderr for settings that cannot work.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def main(argv: list[str] | None = None) -> int:
+    from learner.blas import pin_blas_threads
+    from learner.experiment import run_experiment, write_outputs
+    from learner.sweep.tasks import SeedTask, SettingError
+
+    pin_blas_threads()
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        print("usage: python -m learner.sweep.toy_trial TRIAL_DIR", file=sys.stderr)
+        return 2
+    trial_dir = Path(args[0])
+    try:
+        rec = json.loads((trial_dir / "trial.json").read_text())
+        task = SeedTask(rec["task"])
+        cfg, settings = task.settings_of(rec["settings"])
+    except (OSError, ValueError, KeyError, SettingError) as exc:
+        print(f"toy_trial {trial_dir}: {exc}", file=sys.stderr)
+        return 2
+    summary, plot_data = run_experiment(rec["task"], settings, cfg)
+    summary["trial"] = {"id": rec["id"], "settings": rec["settings"]}
+    write_outputs(summary, plot_data, trial_dir)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
