@@ -39,7 +39,7 @@ CURVE_LABELS = {"return_rate": "return rate (sampled policy)", "J_gamma": "J_γ 
 
 
 def _label(point: dict, axes: Sequence[str]) -> str:
-    keys = [k for k in axes if k in point and k != "seed"] or [k for k in point if k != "seed"]
+    keys = [k for k in axes if k in point and k != "seed"] or [k for k in ("algo", "gamma", "epsilon") if k in point]
     parts = []
     for k in keys:
         v = point[k]

@@ -162,11 +162,22 @@ def _remote_trial(trial: dict, trial_dir: str, seed_bytes: bytes | None) -> tupl
         return rec, pack(d)
 
 
+# Ray on this machine must not reach out: no usage statistics, and the "usage disabled" notice
+# and cloud-metadata probes its head process still makes go to a closed local port instead
+# (HTTP(S)_PROXY; NO_PROXY keeps Ray's own gRPC on 127.0.0.1 direct).
+_RAY_ENV = {
+    "RAY_USAGE_STATS_ENABLED": "0", "RAY_BACKEND_LOG_LEVEL": "error",
+    "RAY_USAGE_STATS_REPORT_URL": "http://127.0.0.1:9/",
+    "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9",
+    "http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
+    "NO_PROXY": "127.0.0.1,localhost,::1", "no_proxy": "127.0.0.1,localhost,::1",
+}
+
+
 def ray_init(address: str | None, num_cpus: int | None) -> object:
     """ray.init on this machine (127.0.0.1 only, no dashboard, no usage statistics) or
     connected to an existing cluster at `address` (ray://HOST:PORT or auto)."""
-    os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
-    os.environ.setdefault("RAY_DISABLE_IMPORT_WARNING", "1")
+    os.environ.update(_RAY_ENV)
     try:
         import ray
     except ImportError:
@@ -174,6 +185,9 @@ def ray_init(address: str | None, num_cpus: int | None) -> object:
     if address:
         ray.init(address=address, log_to_driver=False)
     else:
+        # A single-node instance: Ray's own "cluster off" switch makes it take 127.0.0.1 as this
+        # node's address instead of asking the route to a public resolver which address it is.
+        os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
         ray.init(num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False, _node_ip_address="127.0.0.1",
                  log_to_driver=False, configure_logging=False)
     return ray

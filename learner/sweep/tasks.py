@@ -238,10 +238,12 @@ class WamTask(SweepTask):
         final: dict[str, float | None] = {"return_rate": summary.get("return_rate_final")}
         fe = summary.get("final_evaluation") or {}
         final["J_gamma"] = fe.get("J_gamma", curves["J_gamma"][-1] if curves["J_gamma"] else None)
+        from learner.wam.store import RESULT_FIELDS
+
         hits = _final_hits(trial_dir / "run.sqlite", int(summary.get("iterations") or 0))
         for name in ("landing_x", "impact_speed"):
-            vals = [h[name] for h in hits if h.get(name) is not None]
-            if vals or any(name in h for h in hits):
+            if name in RESULT_FIELDS:  # what the task's results hold (None: no hit to measure)
+                vals = [h[name] for h in hits if h.get(name) is not None]
                 final[name] = float(sum(vals) / len(vals)) if vals else None
         rr = curves["return_rate"]
         first = next((i for i, r in enumerate(rr) if r is not None and r >= 0.95), None)
