@@ -23,15 +23,15 @@ def run(args: argparse.Namespace) -> int:
     if not runs:
         print("learner compare: no finished run among the arguments", file=sys.stderr)
         return 2
-    keys = sorted({k for r in runs for k in r["settings"]})
-    axes = [k for k in keys if k not in ("run",) and len({json.dumps(r["settings"].get(k)) for r in runs}) > 1]
-    if not [a for a in axes if a != "seed"]:
-        # only seeds differ: each argument is its own group
-        for r in runs:
-            r["settings"] = {k: v for k, v in r["settings"].items()}
-    else:
+    # Runs are grouped by their settings without the seed; the folder a run came from tells
+    # runs apart only where two of them have the very same settings (then it is an axis).
+    same = len({json.dumps({k: v for k, v in r["settings"].items() if k != "run"}, sort_keys=True) for r in runs}) \
+        < len(runs)
+    if not same:
         for r in runs:
             r["settings"].pop("run", None)
+    keys = sorted({k for r in runs for k in r["settings"]})
+    axes = [k for k in keys if len({json.dumps(r["settings"].get(k)) for r in runs}) > 1]
     doc = write_aggregate(runs, axes, Path(args.out), task, extra={"inputs": list(args.runs)},
                           title=f"Comparison of {len(runs)} runs")
     print(f"learner compare: {len(runs)} runs in {len(doc['rows'])} groups; wrote {Path(args.out) / 'sweep.json'}"
