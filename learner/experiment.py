@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from learner import algos
+from learner import plot_style as ps
 from learner.objective import RISK_OVER, RiskObjective
 from learner.objective import make_updater as make_objective_updater
 from learner.policy import GaussianPolicy
@@ -409,133 +410,146 @@ def summary_markdown(summary: Mapping) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _gamma_axis(ax: object, key: str) -> None:
+def _value_colors(key: str, values: Sequence[float]) -> list:
+    """γ: the never-white diverging γ scale; ε: the palette in order."""
     if key == "gamma":
-        ax.set_xscale("symlog", linthresh=1.0)
-        ax.set_xlabel("γ  (> 0 risk-averse, < 0 risk-seeking)")
+        return ps.gamma_colors(values)
+    return [ps.PALETTE[i % len(ps.PALETTE)] for i in range(len(values))]
+
+
+def _gamma_axis(ax: object, key: str, values: Sequence[float]) -> None:
+    """Ticks at the swept values, printed as plain numbers."""
+    if key == "gamma":
+        ps.gamma_axis(ax, values, label="γ  (> 0 risk-averse, < 0 risk-seeking)")
     else:
         ax.set_xscale("log")
+        ax.set_xticks(list(values))
+        ax.set_xticklabels([f"{v:g}" for v in values])
+        ax.minorticks_off()
         ax.set_xlabel("REPS KL bound ε")
 
 
+def _caption(summary: Mapping) -> str:
+    """Seeds, N and the algorithm parameters of the sweep, for every figure."""
+    s = summary["settings"]
+    bits = [f"{summary['task']}, {summary['algo']}", f"{len(s['seeds'])} seeds per value",
+            f"{s['iterations']} iterations × N = {s['rollouts']} rollouts"]
+    params = {k: v for k, v in dict(s.get("algo_params") or {}).items()
+              if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    if summary["sweep"] != "epsilon" and "epsilon" in params and summary["algo"] == "reps":
+        bits.append(f"ε = {params['epsilon']:g}")
+    for k in ("kl_bound", "sigma0", "learning_rate", "clip"):
+        if k in params:
+            bits.append(f"{k} = {params[k]:g}")
+    if s.get("risk_over", "joint") != "joint":
+        bits.append(f"risk over {s['risk_over']}, K = {s.get('serves_per_sample')}")
+    return ", ".join(bits)
+
+
 def _plot_curves(summary: Mapping, path: Path) -> None:
-    import matplotlib.pyplot as plt
     key = summary["sweep"]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    cmap = plt.get_cmap("coolwarm")
+    fig, ax = ps.figure(width=7.5, height=4.5)
     values = [a[key] for a in summary["aggregate"]]
-    for i, value in enumerate(values):
+    for value, color in zip(values, _value_colors(key, values)):
         curves = np.array([r["learning_curve"] for r in summary["rows"] if float(r[key]) == value])
-        color = cmap(i / max(1, len(values) - 1))
-        ax.plot(np.arange(1, curves.shape[1] + 1), curves.mean(axis=0), color=color, label=f"{key} = {value:g}")
-        ax.fill_between(np.arange(1, curves.shape[1] + 1), curves.min(axis=0), curves.max(axis=0),
-                        color=color, alpha=0.15)
+        x = np.arange(1, curves.shape[1] + 1)
+        ps.band(ax, x, curves, color=color, label=f"{'γ' if key == 'gamma' else 'ε'} = {value:g}")
     ax.set_xlabel("iteration")
-    ax.set_ylabel("J_γ of the policy (γ of the run; mean return for REPS)")
-    ax.set_title(f"{summary['task']}: learning curves (mean, band = range over seeds)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    ax.set_ylabel("J_γ of the policy\n(γ of the run; mean return for REPS)")
+    ax.set_title(f"{summary['task']}: learning curves", loc="left", fontsize=10)
+    ps.legend_outside(ax, fontsize=8)
+    ps.save(fig, path, caption_text=_caption(summary) + "; line = mean, band = ± 1 sd over seeds")
 
 
 def _plot_portfolio(summary: Mapping, task: PortfolioTask, out: Path) -> list[str]:
-    import matplotlib.pyplot as plt
     key = summary["sweep"]
     aggs = summary["aggregate"]
-    cmap = plt.get_cmap("coolwarm")
-    fig, ax = plt.subplots(figsize=(7, 5))
+    sym = "γ" if key == "gamma" else "ε"
+    colors = _value_colors(key, [a[key] for a in aggs])
+    fig, ax = ps.figure(width=7.5, height=5)
     grid = np.concatenate([[0.0], np.geomspace(0.3, 1000.0, 60)])
     frontier = np.array([task.analytic(task.optimal_weights(g)) for g in grid])
-    ax.plot(np.sqrt(frontier[:, 1]), frontier[:, 0], "k-", lw=1, label="optimum of μ − γσ²/2, γ ≥ 0")
+    ax.plot(np.sqrt(frontier[:, 1]), frontier[:, 0], "-", color="0.3", lw=1, label="optimum of μ − γσ²/2, γ ≥ 0")
     sd = np.sqrt(np.diag(task.asset_cov))
-    ax.scatter(sd, task.asset_mean, marker="s", color="grey", label="single assets")
+    ax.scatter(sd, task.asset_mean, marker="s", color="0.5", label="single assets")
     for name, s, m in zip(task.names, sd, task.asset_mean):
         ax.annotate(name, (s, m), textcoords="offset points", xytext=(4, -10), fontsize=7)
-    for i, agg in enumerate(aggs):
-        color = cmap(i / max(1, len(aggs) - 1))
+    for agg, color in zip(aggs, colors):
         rows = [r for r in summary["rows"] if float(r[key]) == agg[key]]
         ax.scatter([r["std_return"] for r in rows], [r["mean_return"] for r in rows], color=color, s=12, alpha=0.5)
         ax.scatter([agg["std_return"]], [agg["mean_return"]], color=color, s=60, edgecolor="k",
-                   label=f"{key} = {agg[key]:g}")
+                   label=f"{sym} = {agg[key]:g}")
     ax.set_xlabel("std of portfolio return")
     ax.set_ylabel("mean portfolio return")
-    ax.set_title("Learned portfolios (small: seeds, large: mean over seeds)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "frontier.png", dpi=110)
-    plt.close(fig)
+    ax.set_title("Learned portfolios (small: seeds, large: mean over seeds)", loc="left", fontsize=10)
+    ps.legend_outside(ax, fontsize=7)
+    ps.save(fig, out / "frontier.png", caption_text=_caption(summary))
 
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = ps.figure(width=7.5, height=4.5)
     w = np.array([a["weights"] for a in aggs])
     labels = [f"{a[key]:g}" for a in aggs]
     bottom = np.zeros(len(aggs))
-    colors = plt.get_cmap("viridis")(np.linspace(0, 1, task.dim))
     for j in range(task.dim):
-        ax.bar(labels, w[:, j], bottom=bottom, color=colors[j], label=task.names[j])
+        ax.bar(labels, w[:, j], bottom=bottom, color=ps.PALETTE[j % len(ps.PALETTE)], label=task.names[j])
         bottom += w[:, j]
-    ax.set_xlabel(key)
+    ax.set_xlabel(f"{sym} (the swept values)")
     ax.set_ylabel("portfolio weight (mean over seeds)")
-    ax.set_title("Portfolio weights per sweep value")
-    ax.legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    fig.savefig(out / "weights.png", dpi=110)
-    plt.close(fig)
+    ax.set_title("Portfolio weights per sweep value", loc="left", fontsize=10)
+    ps.legend_outside(ax, fontsize=7)
+    ps.save(fig, out / "weights.png", caption_text=_caption(summary))
     return ["frontier.png", "weights.png"]
 
 
 def _plot_toy(summary: Mapping, landings: Mapping[float, np.ndarray], out: Path) -> list[str]:
-    import matplotlib.pyplot as plt
     key = summary["sweep"]
     aggs = summary["aggregate"]
+    sym = "γ" if key == "gamma" else "ε"
     x_des = summary["rows"][0]["x_des"]
-    cmap = plt.get_cmap("coolwarm")
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, (ax1, ax2) = ps.figure(1, 2, width=13, height=4.5)
     pooled = np.concatenate(list(landings.values()))
     span = (min(0.0, float(np.quantile(pooled, 0.001))), float(np.quantile(pooled, 0.995)))
-    for i, (value, samples) in enumerate(sorted(landings.items())):
-        ax1.hist(samples, bins=80, range=span, histtype="step", density=True,
-                 color=cmap(i / max(1, len(landings) - 1)), label=f"{key} = {value:g}")
-    ax1.axvline(x_des, color="k", ls="--", label="x_des")
+    items = sorted(landings.items())
+    for (value, samples), color in zip(items, _value_colors(key, [v for v, _ in items])):
+        ax1.hist(samples, bins=80, range=span, histtype="step", density=True, color=color, lw=1.3,
+                 label=f"{sym} = {value:g}")
+    ax1.axvline(x_des, color="0.3", ls="--", label="x_des")
     ax1.set_xlabel("landing x1 [m]")
     ax1.set_ylabel("density (learned shot, pooled over seeds)")
-    ax1.set_title("Landing distributions")
-    ax1.legend(fontsize=7)
+    ax1.set_title("Landing distributions", loc="left", fontsize=10)
+    ps.legend_outside(ax1, fontsize=7)
     vals = np.array([a[key] for a in aggs])
     ax2.errorbar(vals, [a["mean_landing_x"] for a in aggs], yerr=[a["mean_landing_x_sd"] for a in aggs],
-                 fmt="o-", capsize=3, label="mean landing x (± std over seeds)")
-    ax2.plot(vals, [a["median_landing_x"] for a in aggs], "s:", ms=4, label="median landing x")
-    ax2.axhline(x_des, color="k", ls="--", label="x_des")
-    _gamma_axis(ax2, key)
+                 fmt="o-", color=ps.PALETTE[0], capsize=3, label="mean landing x (± sd over seeds)")
+    ax2.plot(vals, [a["median_landing_x"] for a in aggs], "s:", color=ps.PALETTE[1], ms=4, label="median landing x")
+    for r in summary["rows"]:
+        ax2.scatter([r[key]], [r["mean_landing_x"]], s=8, color=ps.PALETTE[0], alpha=0.4, linewidths=0)
+    ax2.axhline(x_des, color="0.3", ls="--", label="x_des")
+    _gamma_axis(ax2, key, vals)
     ax2.set_ylabel("landing x [m]")
-    ax2.set_title("Mean landing point vs risk sensitivity")
-    ax2.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "landing.png", dpi=110)
-    plt.close(fig)
+    ax2.set_title("Mean landing point vs risk sensitivity (dots: seeds)", loc="left", fontsize=10)
+    ps.legend_outside(ax2, fontsize=7)
+    ps.save(fig, out / "landing.png", caption_text=_caption(summary))
 
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig, ax = ps.figure(width=6.5, height=4.5)
     ax.errorbar(vals, [a["mean_speed"] for a in aggs], yerr=[a["mean_speed_sd"] for a in aggs],
-                fmt="o-", capsize=3)
-    _gamma_axis(ax, key)
+                fmt="o-", color=ps.PALETTE[0], capsize=3, label="mean ± sd over seeds")
+    for r in summary["rows"]:
+        ax.scatter([r[key]], [r["mean_speed"]], s=8, color=ps.PALETTE[0], alpha=0.4, linewidths=0)
+    _gamma_axis(ax, key, vals)
     ax.set_ylabel("mean launch speed |v0| [m/s]")
-    ax.set_title("Launch speed vs risk sensitivity")
-    fig.tight_layout()
-    fig.savefig(out / "speed.png", dpi=110)
-    plt.close(fig)
+    ax.set_title("Launch speed vs risk sensitivity (dots: seeds)", loc="left", fontsize=10)
+    ps.save(fig, out / "speed.png", caption_text=_caption(summary))
     return ["landing.png", "speed.png"]
 
 
 def write_outputs(summary: Mapping, plot_data: Mapping, out: str | Path, plots: bool = True) -> list[Path]:
-    """Write summary.json, summary.md and (optionally) the PNG plots into `out`."""
+    """Write summary.json, summary.md and (optionally) the plots (PNG + PDF) into `out`."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     (out / "summary.md").write_text(summary_markdown(summary))
     written = [out / "summary.json", out / "summary.md"]
-    if plots:
-        import matplotlib
-        matplotlib.use("Agg")
+    if plots:  # PNG (200 dpi) and PDF of each, learner.plot_style
         names = ["learning_curves.png"]
         _plot_curves(summary, out / "learning_curves.png")
         if summary["task"] == "portfolio":

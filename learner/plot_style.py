@@ -92,17 +92,18 @@ def save(fig, stem: str | Path, *, caption_text: str | None = None) -> dict[str,
 
 def gamma_colors(gammas: Sequence[float]) -> list[tuple[float, float, float]]:
     """One colour per γ: orange-red for risk-seeking, black at 0, blue for risk-averse; the
-    shade deepens with |γ| relative to the largest |γ| on its side. Never white."""
+    shade deepens with the rank of |γ| among the swept values on its side (not with |γ|
+    itself, so a small γ next to a large one is not lost in the black of γ = 0). Never white."""
     g = np.asarray(list(gammas), dtype=float)
-    neg = max(float(-g.min()), 0.0) if g.size else 0.0
-    pos = max(float(g.max()), 0.0) if g.size else 0.0
+    neg = sorted({-v for v in g if v < 0})
+    pos = sorted({v for v in g if v > 0})
     out = []
     for v in g:
         if v < 0:
-            t = 0.45 + 0.55 * (-v / neg)
+            t = 0.55 + 0.45 * (neg.index(-v) + 1) / len(neg)
             c = (1 - t) * _NEUTRAL + t * _SEEKING
         elif v > 0:
-            t = 0.45 + 0.55 * (v / pos)
+            t = 0.55 + 0.45 * (pos.index(v) + 1) / len(pos)
             c = (1 - t) * _NEUTRAL + t * _AVERSE
         else:
             c = _NEUTRAL

@@ -40,6 +40,14 @@ def test_gamma_zero_is_visible_and_sides_differ() -> None:
     assert len(set(cols)) == 5
 
 
+def test_a_small_gamma_beside_a_large_one_stands_apart_from_zero() -> None:
+    cols = ps.gamma_colors([-50.0, -2.0, 0.0, 2.0, 50.0])
+    black = np.zeros(3)
+    for i in (1, 3):  # ±2 next to ±50: by magnitude alone they would be near-black
+        assert np.linalg.norm(np.array(cols[i]) - black) > 0.4, cols[i]
+        assert np.linalg.norm(np.array(cols[i]) - np.array(cols[i - 1 if i == 1 else i + 1])) > 0.1
+
+
 def test_gamma_axis_ticks_are_the_swept_values() -> None:
     fig, ax = ps.figure()
     gammas = [-10.0, -1.0, 0.0, 1.0, 10.0]
