@@ -312,12 +312,13 @@ def demo_markdown(summary: Mapping) -> str:
 
 
 def _plots(summary: Mapping, out: Path) -> list[Path]:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """landing_shift and optima, PNG (200 dpi) + PDF in learner.plot_style."""
+    from learner import plot_style as ps
+
     gammas = sorted({c["gamma"] for c in summary["cells"]})
-    colors = {"joint": "tab:red", "system": "tab:blue"}
-    fig, axes = plt.subplots(1, len(gammas), figsize=(5.5 * len(gammas), 4.2), squeeze=False)
+    colors = {"joint": ps.PALETTE[1], "system": ps.PALETTE[0]}
+    caption = _caption(summary)
+    fig, axes = ps.figure(1, len(gammas), width=5.0 * len(gammas) + 2.5, height=4.2, squeeze=False)
     for ax, g in zip(axes[0], gammas):
         for est in ESTIMATORS:
             cs = sorted((c for c in summary["cells"] if c["gamma"] == g and c["estimator"] == est),
@@ -328,17 +329,14 @@ def _plots(summary: Mapping, out: Path) -> list[Path]:
             ax.plot(x, [c["exact_landing_x"] for c in cs], "-", color=colors[est], label=f"{est}: exact optimum")
             ax.errorbar(x, [c["learned_landing_x"] for c in cs], yerr=[c["learned_landing_x_sd"] for c in cs],
                         fmt="o", color=colors[est], capsize=3, label=f"{est}: learned (± sd over seeds)")
-        ax.axhline(summary["x_des"], color="k", ls="--", lw=0.8, label="x_des")
+        ax.axhline(summary["x_des"], color="0.3", ls="--", lw=0.8, label="x_des")
         ax.set_xlabel("exploration std [m/s] (fixed)")
         ax.set_ylabel("mean landing x of the learned shot [m]")
-        ax.set_title(f"γ = {g:g}")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    p1 = out / "landing_shift.png"
-    fig.savefig(p1, dpi=110)
-    plt.close(fig)
+        ax.set_title(f"γ = {g:g}", loc="left", fontsize=10)
+    ps.legend_outside(axes[0][-1], fontsize=7)
+    p1 = Path(ps.save(fig, out / "landing_shift.png", caption_text=caption)["png"])
 
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig, ax = ps.figure(width=8.0, height=4.5)
     markers = {v: m for v, m in zip(sorted({c["exploration_std"] for c in summary["cells"]}), "os^vD")}
     for r in summary["rows"]:
         ax.scatter(*r["mean"], s=10, color=colors[r["estimator"]], marker=markers[r["exploration_std"]], alpha=0.4)
@@ -348,13 +346,26 @@ def _plots(summary: Mapping, out: Path) -> list[Path]:
                    label=f"γ={o['gamma']:g} {o['estimator']} std={o['exploration_std']:g}")
     ax.set_xlabel("v_x0 [m/s]")
     ax.set_ylabel("v_y0 [m/s]")
-    ax.set_title("Exact optima (large) and learned means (small)")
-    ax.legend(fontsize=6)
-    fig.tight_layout()
-    p2 = out / "optima.png"
-    fig.savefig(p2, dpi=110)
-    plt.close(fig)
+    ax.set_title("Exact optima (large) and learned means (small)", loc="left", fontsize=10)
+    ps.legend_outside(ax, fontsize=6)
+    p2 = Path(ps.save(fig, out / "optima.png", caption_text=caption)["png"])
     return [p1, p2]
+
+
+def _caption(summary: Mapping) -> str:
+    """Seeds, N and the algorithm of the demonstration, for its figures."""
+    s = summary.get("settings", {})
+    bits = [f"{NAME}, {s.get('algo', '')}"]
+    seeds = s.get("seeds")
+    if seeds is not None:
+        bits.append(f"{len(seeds) if isinstance(seeds, (list, tuple)) else seeds} seeds")
+    for k, label in (("rollouts", "N"), ("serves_per_sample", "K"), ("iterations", "iterations")):
+        if k in s:
+            bits.append(f"{label} = {s[k]}")
+    for k, v in dict(s.get("algo_params") or {}).items():
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            bits.append(f"{'ε' if k == 'epsilon' else k} = {v:g}")
+    return ", ".join(b for b in bits if b)
 
 
 def write_demo(summary: Mapping, out: str | Path, plots: bool = True) -> list[Path]:
