@@ -35,7 +35,7 @@ METRIC_LABELS = {
     "std_return": "std of return",
     "mean_abs_error": "mean abs. landing error [m]",
 }
-CURVE_LABELS = {"return_rate": "return rate (sampled policy)", "J_gamma": "J_γ (batch or curve)"}
+CURVE_LABELS = {"return_rate": "return rate (sampled policy)", "J_gamma": "J_γ at the trial's γ"}
 
 
 def _label(point: dict, axes: Sequence[str]) -> str:
@@ -87,14 +87,23 @@ def aggregate(runs: list[dict], axes: Sequence[str]) -> list[dict]:
                          "per_seed": a.tolist()}
         row["curves"] = curves
         rows.append(row)
-    rows.sort(key=lambda r: json.dumps([r["point"].get(k) for k in axes], sort_keys=True, default=str))
+    def order(v: Any) -> tuple:
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            return (0, float(v), "")
+        return (1, 0.0, json.dumps(v, sort_keys=True, default=str))
+
+    rows.sort(key=lambda r: [order(r["point"].get(k)) for k in axes])
     return rows
+
+
+def _num(v: float, digits: int) -> str:
+    return f"{v:.0f}" if abs(v) >= 10 ** digits else f"{v:.{digits}g}"
 
 
 def _fmt(s: dict | None, digits: int = 3) -> str:
     if not s or s.get("mean") is None:
         return "–"
-    return f"{s['mean']:.{digits}g} ± {s['sd']:.{digits}g}"
+    return f"{_num(s['mean'], digits)} ± {_num(s['sd'], digits)}"
 
 
 def markdown(rows: list[dict], title: str, caption: str) -> str:

@@ -188,9 +188,8 @@ class WamTask(SweepTask):
     def _table(self, s: dict) -> dict:
         from learner.resources import config_file
         from learner.wam.settings import check_task_file
-        from learner.wam.task import TASK_FILES
 
-        path = Path(s["config"]) if "config" in s else config_file(TASK_FILES[self.name])
+        path = Path(s["config"]) if "config" in s else config_file(wam_task_files()[self.name])
         raw, _ = check_task_file(path)
         return raw["train"]
 
@@ -375,12 +374,20 @@ def seed_metrics(summary: dict) -> dict:
             "gamma": row.get("gamma")}
 
 
+def wam_task_files() -> dict[str, str]:
+    """The WAM tasks of `learner train --task` (name -> config file)."""
+    try:
+        from learner.wam.task_config import TASK_FILES
+    except ImportError:  # before the split of learner.wam.task
+        from learner.wam.task import TASK_FILES  # type: ignore[no-redef]
+    return dict(TASK_FILES)
+
+
 def sweep_tasks() -> dict[str, SweepTask]:
     """Every task by name: the WAM tasks of TASK_FILES and the seed tasks of CONFIG_FILES."""
     from learner.experiment import CONFIG_FILES
-    from learner.wam.task import TASK_FILES
 
-    out: dict[str, SweepTask] = {n: WamTask(n) for n in TASK_FILES}
+    out: dict[str, SweepTask] = {n: WamTask(n) for n in wam_task_files()}
     out.update({n: SeedTask(n) for n in CONFIG_FILES})
     return out
 

@@ -54,7 +54,10 @@ gamma = 0.5
 
 
 def test_a_small_grid_on_a_local_ray_instance(tmp_path: Path) -> None:
-    pytest.importorskip("ray", reason="Ray is the sweep extra: pip install '.[sweep]' (make setup installs it)")
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        pytest.fail("Ray missing: it is the sweep extra, pip install '.[sweep]' (`make setup` installs it)")
     _needs_netns()
     spec = tmp_path / "spec.toml"
     spec.write_text(WAM_SPEC)
