@@ -2,7 +2,7 @@
 
 Two kinds of task, each a table entry elsewhere, so a new task needs no code here:
 
-* WAM tasks: every entry of `learner.wam.task.TASK_FILES`. A trial is one
+* WAM tasks: every entry of `learner.wam.task_config.TASK_FILES`. A trial is one
   `python -m learner train --task NAME … --out TRIAL` process; its settings are the flags of
   `learner train` (read from its parser, so a new flag is a new sweep setting) and the
   algorithm parameters `ALGO.KEY` (`--set train.ALGO.KEY=VALUE`). It resumes from its store.
@@ -167,7 +167,7 @@ def _train_settings() -> dict[str, Setting]:
 
 
 class WamTask(SweepTask):
-    """A task of `learner train` (config entry: learner.wam.task.TASK_FILES)."""
+    """A task of `learner train` (config entry: learner.wam.task_config.TASK_FILES)."""
 
     def __init__(self, name: str) -> None:
         super().__init__(name, "wam", _train_settings())
@@ -340,9 +340,10 @@ class SeedTask(SweepTask):
             task = TASKS[self.name].from_config(cfg)
             settings = settings_from_config(cfg, task.dim, algo=algo, values=[float(value)], seeds=1,
                                             first_seed=int(s.get("seed", 0)))
-            from learner.experiment import make_updater
+            from learner.objective import make_updater
 
-            make_updater(settings, settings.values[0])  # the algorithm's own parameter checks
+            # the algorithm's own parameter checks
+            make_updater(settings.algo, settings.objective(settings.values[0]), settings.updater_params(settings.values[0]))
         except SettingError:
             raise
         except (ValueError, TypeError, KeyError) as exc:
@@ -376,10 +377,8 @@ def seed_metrics(summary: dict) -> dict:
 
 def wam_task_files() -> dict[str, str]:
     """The WAM tasks of `learner train --task` (name -> config file)."""
-    try:
-        from learner.wam.task_config import TASK_FILES
-    except ImportError:  # before the split of learner.wam.task
-        from learner.wam.task import TASK_FILES  # type: ignore[no-redef]
+    from learner.wam.task_config import TASK_FILES
+
     return dict(TASK_FILES)
 
 

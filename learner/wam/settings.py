@@ -15,11 +15,14 @@ import math
 import os
 import re
 import tomllib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["UsageError", "TrainSettings", "check_task_file", "check_flags", "MIN_ROLLOUTS", "max_workers",
+if TYPE_CHECKING:
+    from learner.algos import PolicyUpdater
+
+__all__ = ["UsageError", "TrainOptions", "TrainSettings", "check_task_file", "check_flags", "MIN_ROLLOUTS", "max_workers",
            "RESUME_FIXED", "RESUME_FREE", "check_resume", "ALGO_PARAM_FLAGS", "parse_set", "algo_overrides",
            "check_algo_flags", "takes_gamma"]
 
@@ -195,6 +198,55 @@ def _check_numbers(path: Path, text: str, raw: dict) -> None:
     _num(path, text, "dmp", "n_basis", raw["dmp"]["n_basis"], integer=True, lo=1, hi=50)
 
 
+@dataclass(kw_only=True)
+class TrainOptions:
+    """One `learner train` run, as the CLI's flags give it or a library caller does: the
+    experiment settings that override the task config's [train] table (None: the
+    table's value), the config files (None: the packaged ones), the run directory and
+    how the controllers are found. Fields in flag order (the run store keeps them as
+    its "args")."""
+
+    task: str = "wam-badminton"
+    config: str | Path | None = None
+    robot: str | Path | None = None
+    tool: str | Path | None = None
+    algo: str | None = None
+    gamma: float | None = None
+    # [train.<algo>] parameters: --epsilon (reps), --kl-bound (rsnpg), --sigma0 (cmaes), and
+    # any one as "train.ALGO.KEY=VALUE" (--set)
+    epsilon: float | None = None
+    kl_bound: float | None = None
+    sigma0: float | None = None
+    set: list[str] | None = None
+    iterations: int | None = None
+    rollouts: int | None = None
+    workers: int | None = None
+    attach: bool = False
+    eval_rollouts: int | None = None
+    eval_initial: int | None = None
+    rt_ctrl: str | Path = field(default_factory=lambda: _rt_ctrl_binary())
+    seed: int | None = None
+    out: str | Path
+    resume: bool = False
+    quiet: bool = False
+    verbose: bool = False
+
+    @classmethod
+    def from_namespace(cls, ns: argparse.Namespace) -> "TrainOptions":
+        """The options of parsed `learner train` flags (every flag is a field)."""
+        return cls(**{f.name: getattr(ns, f.name) for f in fields(cls)})
+
+    def as_args(self) -> dict:
+        """The options as JSON values, paths as strings."""
+        return {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(self).items()}
+
+
+def _rt_ctrl_binary() -> str:
+    from learner.resources import rt_ctrl_binary
+
+    return rt_ctrl_binary()
+
+
 @dataclass
 class TrainSettings:
     """What defines an experiment (stored in the run's meta "settings")."""
@@ -211,7 +263,7 @@ class TrainSettings:
     reject_penalty: float
 
     @classmethod
-    def resolve(cls, args: argparse.Namespace, table: dict) -> "TrainSettings":
+    def resolve(cls, args: TrainOptions, table: dict) -> "TrainSettings":
         """Flags where given, else the (already checked) [train] table."""
         def pick(name: str) -> Any:
             v = getattr(args, name, None)
@@ -234,8 +286,15 @@ class TrainSettings:
     def as_dict(self) -> dict:
         return asdict(self)
 
+    def updater(self) -> "PolicyUpdater":
+        """The updater (learner.objective.make_updater) with the [train.<algo>] parameters,
+        and the run's γ for the algorithms that weight by γ (risk over the joint)."""
+        from learner.objective import RiskObjective, make_updater
 
-def check_flags(args: argparse.Namespace) -> None:
+        return make_updater(self.algo, RiskObjective(self.gamma), self.algo_params)
+
+
+def check_flags(args: TrainOptions) -> None:
     """Flag values that are wrong whatever the config says."""
     def bad(flag: str, value: Any, allowed: str) -> UsageError:
         return UsageError(f"--{flag} {value}: {allowed}")
@@ -319,7 +378,7 @@ def parse_set(items: list[str] | None) -> dict[tuple[str, str], Any]:
     return out
 
 
-def algo_overrides(args: argparse.Namespace, algo: str) -> dict:
+def algo_overrides(args: "TrainOptions | argparse.Namespace", algo: str) -> dict:
     """The [train.<algo>] values the command line sets (--epsilon, --kl-bound, --sigma0, --set)."""
     got = {k: v for (a, k), v in parse_set(getattr(args, "set", None)).items() if a == algo}
     for key in ALGO_PARAM_FLAGS:
@@ -329,7 +388,7 @@ def algo_overrides(args: argparse.Namespace, algo: str) -> dict:
     return got
 
 
-def check_algo_flags(args: argparse.Namespace, algo: str, table: dict | None = None) -> None:
+def check_algo_flags(args: "TrainOptions | argparse.Namespace", algo: str, table: dict | None = None) -> None:
     """A setting the run's algorithm ignores is an error, not a silent no-op: --gamma for an
     algorithm without γ (REPS: γ_equiv = −1/η follows from its KL bound ε; CMA-ES and VPG are
     risk-neutral), --epsilon / --kl-bound / --sigma0 / --set for a parameter it does not have."""
@@ -377,7 +436,7 @@ RESUME_FIXED = ("algo", "gamma", "rollouts", "eval_rollouts", "eval_initial", "s
 RESUME_FREE = ("workers", "attach", "rt_ctrl", "quiet", "verbose", "iterations")
 
 
-def check_resume(stored: dict, args: argparse.Namespace, done_iterations: int) -> dict:
+def check_resume(stored: dict, args: TrainOptions, done_iterations: int) -> dict:
     """The settings to continue with: the stored ones, with the allowed flags applied;
     UsageError naming the flag, the stored and the new value for anything else."""
     s = dict(stored)
