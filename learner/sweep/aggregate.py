@@ -35,6 +35,7 @@ METRIC_LABELS = {
     "std_return": "std of return",
     "mean_abs_error": "mean abs. landing error [m]",
 }
+_SYMBOLS = {"gamma": "γ", "epsilon": "ε", "sigma0": "σ0"}
 CURVE_LABELS = {"return_rate": "return rate (sampled policy)", "J_gamma": "J_γ at the trial's γ"}
 
 
@@ -45,8 +46,8 @@ def _label(point: dict, axes: Sequence[str]) -> str:
         v = point[k]
         if v is None:
             continue
-        parts.append(f"{'γ' if k == 'gamma' else 'ε' if k == 'epsilon' else k} = {v:g}" if isinstance(v, float)
-                     else f"{k} = {v}")
+        name = _SYMBOLS.get(k.rsplit(".", 1)[-1], k.rsplit(".", 1)[-1])
+        parts.append(f"{name} = {v:g}" if isinstance(v, float) else f"{name} = {v}")
     return ", ".join(parts) or "all"
 
 
@@ -195,8 +196,7 @@ def plot_final(rows: list[dict], axes: Sequence[str], stem: Path, caption: str) 
                 jit = (rng.random(len(per)) - 0.5) * 0.015 * span
                 ax.scatter(float(r["point"][xkey]) + jit, scale * np.array(per), s=10, color=col, alpha=0.45,
                            linewidths=0, zorder=3)
-            ax.set_ylabel(METRIC_LABELS[m].replace("return rate", "return rate [%]") if m == "return_rate"
-                          else METRIC_LABELS[m])
+            ax.set_ylabel("return rate [%], final mean policy" if m == "return_rate" else METRIC_LABELS[m])
     for ax in axs[:, 0]:
         if xkey == "gamma":
             ps.gamma_axis(ax, xs)
@@ -212,9 +212,10 @@ def plot_final(rows: list[dict], axes: Sequence[str], stem: Path, caption: str) 
 
 
 def caption_of(runs: list[dict], rows: list[dict], task: str) -> str:
-    seeds = sorted({r["settings"].get("seed") for r in runs}, key=str)
+    per = sorted({r["n"] for r in rows}) or [0]
+    seeds = f"{per[0]}" if per[0] == per[-1] else f"{per[0]}–{per[-1]}"
     ns = sorted({r["metrics"]["rollouts_per_iteration"] for r in runs})
-    bits = [task, f"{len(seeds)} seed{'s' if len(seeds) != 1 else ''} per point", "N = " + "/".join(map(str, ns))]
+    bits = [task, f"{seeds} seed{'s' if per[-1] != 1 else ''} per point", "N = " + "/".join(map(str, ns))]
     for key, sym in (("epsilon", "ε"), ("reps.epsilon", "ε"), ("kl_bound", "kl_bound"), ("rsnpg.kl_bound", "kl_bound"),
                      ("sigma0", "σ0"), ("cmaes.sigma0", "σ0")):
         vals = sorted({r["point"][key] for r in rows if key in r["point"]})
@@ -233,7 +234,8 @@ def write_aggregate(runs: list[dict], axes: Sequence[str], out: Path, task: str,
     if rows:
         figures["learning_curves"] = plot_curves(rows, axes, out / "learning_curves", caption)
         xkey = _numeric_axis(rows, axes)
-        fin = plot_final(rows, axes, out / f"final_vs_{xkey}", caption) if xkey else None
+        shown = [r for r in rows if _has_number(r, xkey)] if xkey else []
+        fin = plot_final(rows, axes, out / f"final_vs_{xkey}", caption_of(runs, shown, task)) if xkey else None
         if fin:
             figures[f"final_vs_{xkey}"] = fin
     doc = {"task": task, "axes": list(axes), "caption": caption, "rows": rows, "figures": figures, **(extra or {})}

@@ -222,7 +222,9 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
                 unpack(data, trials_dir / t.id)
             done += 1
             out.append(rec)
-            progress(done, len(trials), t, rec, time.monotonic() - t0)
+            last = rec["attempts"][-1] if rec.get("attempts") else {}
+            took = last.get("ended", 0.0) - last.get("started", 0.0) if "ended" in last else time.monotonic() - t0
+            progress(done, len(trials), t, rec, took)
         return out
     finally:
         ray.shutdown()
