@@ -168,6 +168,8 @@ def _remote_trial(trial: dict, trial_dir: str, seed_bytes: bytes | None) -> tupl
 _RAY_ENV = {
     "RAY_USAGE_STATS_ENABLED": "0", "RAY_BACKEND_LOG_LEVEL": "error",
     "RAY_USAGE_STATS_REPORT_URL": "http://127.0.0.1:9/",
+}
+_RAY_LOCAL_ENV = {  # for the instance this process starts only (a cluster's address must stay reachable)
     "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9",
     "http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
     "NO_PROXY": "127.0.0.1,localhost,::1", "no_proxy": "127.0.0.1,localhost,::1",
@@ -188,6 +190,7 @@ def ray_init(address: str | None, num_cpus: int | None) -> object:
         # A single-node instance: Ray's own "cluster off" switch makes it take 127.0.0.1 as this
         # node's address instead of asking the route to a public resolver which address it is.
         os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+        os.environ.update(_RAY_LOCAL_ENV)
         ray.init(num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False, _node_ip_address="127.0.0.1",
                  log_to_driver=False, configure_logging=False)
     return ray
@@ -217,7 +220,10 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
             t = pending.pop(ready[0])
-            rec, data = ray.get(ready[0])
+            try:
+                rec, data = ray.get(ready[0])
+            except Exception as exc:  # the task itself failed (its worker or node died): the trial reruns next time
+                rec, data = {**t.record(), "state": "failed", "attempts": [{"mode": "?", "error": f"Ray task: {exc}"}]}, None
             if data is not None:
                 unpack(data, trials_dir / t.id)
             done += 1

@@ -195,3 +195,45 @@ def test_a_trial_killed_mid_run_is_resumed_not_restarted(tmp_path: Path) -> None
     check = subprocess.run([sys.executable, "-m", "learner", "check-store", str(db.parent)], cwd=ROOT,
                            capture_output=True, text=True, timeout=120)
     assert check.returncode == 0, check.stdout + check.stderr
+
+
+def test_without_a_shared_filesystem_trial_folders_come_back_as_bytes(tmp_path: Path) -> None:
+    """The remote-cluster path on a local instance: each task works in a scratch folder of
+    its node and returns the folder as tar.gz bytes, unpacked into DIR/trials/<id>/."""
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        pytest.fail("Ray missing: it is the sweep extra, pip install '.[sweep]' (`make setup` installs it)")
+    _needs_netns()
+    from learner.sweep.runner import run_ray
+    from learner.sweep.spec import load_spec
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text(TOY_SPEC.replace("seed = [0, 1]", "seed = [0]"))
+    s = load_spec(spec)
+    trials_dir = tmp_path / "sweep" / "trials"
+    trials_dir.mkdir(parents=True)
+    seen: list[str] = []
+    recs = run_ray(s.trials, trials_dir, lambda i, n, t, rec, dt: seen.append(t.id), num_cpus=2, shared_fs=False)
+    assert sorted(seen) == sorted(t.id for t in s.trials) and all(r["state"] == "finished" for r in recs)
+    for t in s.trials:
+        d = trials_dir / t.id
+        rec = json.loads((d / "trial.json").read_text())
+        assert rec["state"] == "finished" and (d / "summary.json").is_file() and (d / "landing.png").is_file()
+        ran_in = Path(rec["attempts"][0]["argv"][-1])
+        assert ran_in != d and ran_in.name == t.id  # it ran elsewhere; what is here came back as bytes
+
+
+def test_pack_and_unpack_replace_a_folder(tmp_path: Path) -> None:
+    from learner.sweep.runner import pack, unpack
+
+    src = tmp_path / "a"
+    (src / "sub").mkdir(parents=True)
+    (src / "x.txt").write_text("one")
+    (src / "sub" / "y.bin").write_bytes(bytes(range(256)))
+    dest = tmp_path / "b"
+    dest.mkdir()
+    (dest / "stale").write_text("old")
+    unpack(pack(src), dest)
+    assert (dest / "x.txt").read_text() == "one" and (dest / "sub" / "y.bin").read_bytes() == bytes(range(256))
+    assert not (dest / "stale").exists()
