@@ -137,9 +137,10 @@ def legend_outside(ax, **kwargs: object) -> None:  # type: ignore[no-untyped-def
 
 def band(ax, x: np.ndarray, values: np.ndarray, *, color: object, label: str | None = None,
          alpha: float = 0.2) -> None:  # type: ignore[no-untyped-def]
-    """Mean line with a ±1 sd band over the rows of `values` (one row per seed)."""
+    """Mean line with a ±1 sd band over the rows of `values` (one row per seed; the sample
+    sd, ddof = 1, as sweep.json reports it; no band for one row)."""
     v = np.atleast_2d(np.asarray(values, dtype=float))
     mean = np.nanmean(v, axis=0)
-    sd = np.nanstd(v, axis=0) if v.shape[0] > 1 else np.zeros_like(mean)
+    sd = np.nanstd(v, axis=0, ddof=1) if v.shape[0] > 1 else np.zeros_like(mean)
     ax.plot(x, mean, color=color, label=label)
     ax.fill_between(x, mean - sd, mean + sd, color=color, alpha=alpha, linewidth=0)

@@ -184,7 +184,6 @@ def load_spec(path: str | Path) -> Spec:
         seen[key] = gi
     keys_all = sorted({k for _, s, _ in points for k in s})
     varying = [k for k in keys_all if len({json.dumps(s.get(k)) for _, s, _ in points}) > 1]
-    checked: dict[str, None] = {}
     for gi, s, origin in points:
         try:
             task.check_trial(s)
@@ -195,6 +194,5 @@ def load_spec(path: str | Path) -> Spec:
                 f"{p}: [[grid]] #{gi + 1}: "
             raise SpecError(f"{loc}{k + ': ' if k else ''}{exc} (trial {s})") from None
         tid = _trial_id(task.name, s, varying)
-        checked[tid] = None
         trials.append(Trial(tid, task.name, s, gi, cpus))
     return Spec(p, task, trials, varying, text)

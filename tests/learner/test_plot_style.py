@@ -61,3 +61,13 @@ def test_gamma_axis_ticks_are_the_swept_values() -> None:
     ps.gamma_axis(ax, wide)
     assert ax.get_xscale() == "symlog"
     assert [t.get_text() for t in ax.get_xticklabels()] == ["-100", "0", "1"]
+
+
+def test_band_is_mean_plus_minus_the_sample_sd() -> None:
+    fig, ax = ps.figure()
+    vals = np.array([[0.0, 1.0], [2.0, 5.0], [4.0, 6.0]])
+    ps.band(ax, np.array([0.0, 1.0]), vals, color=ps.PALETTE[0])
+    ys = ax.collections[0].get_paths()[0].vertices[:, 1]
+    sd = vals.std(axis=0, ddof=1)
+    assert np.isclose(ys.max(), (vals.mean(axis=0) + sd).max()) and np.isclose(ys.min(), (vals.mean(axis=0) - sd).min())
+    assert np.allclose(ax.lines[0].get_ydata(), vals.mean(axis=0))
