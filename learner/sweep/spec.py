@@ -4,12 +4,15 @@
     [base]                        # settings of every trial (a list here is an axis too)
     iterations = 20
     seed = [1, 2, 3]
-    [[grid]]                      # the sweep is the union of the grids, each the product of its lists
+    [grids.risk]                  # the sweep is the union of the grids, each the product of its lists
     algo = "rsnpg"
     gamma = [-1.0, 0.0, 1.0]
-    [[grid]]
+    [grids.reps]
     algo = "reps"
-    reps.epsilon = [0.3, 0.5]     # an algorithm parameter: ALGO.KEY
+    [grids.reps.reps]             # algorithm parameters (ALGO.KEY): [train.reps] epsilon
+    epsilon = [0.3, 0.5]
+
+([[grid]] tables and one [grid] work as well; dotted keys `reps.epsilon = …` too.)
 
 A bad spec is a `SpecError` naming file:line, the key and what is allowed (or the limit).
 """
@@ -30,7 +33,7 @@ from learner.sweep.tasks import SettingError, SweepTask, sweep_tasks
 __all__ = ["SpecError", "Trial", "Spec", "load_spec", "MAX_TRIALS"]
 
 MAX_TRIALS = 10_000
-_TOP_KEYS = ("task", "base", "grid")
+_TOP_KEYS = ("task", "base", "grids", "grid")
 
 
 class SpecError(ValueError):
@@ -44,7 +47,7 @@ class Trial:
     id: str
     task: str
     settings: dict[str, Any]
-    grid: int              # index of the [[grid]] table (0 without grids)
+    grid: int              # number of its grid in the spec ([grids.NAME] first, then [[grid]])
     cpus: int = 1
 
     @property
@@ -120,14 +123,14 @@ def load_spec(path: str | Path) -> Spec:
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{p}: not valid TOML: {exc}") from None
 
-    def where(key: str | None, section: str | None = None, index: int = 0) -> str:
+    def where(key: str | None, section: str | None = None, index: int = 0, label: str | None = None) -> str:
         line = _line(text, key, section, index) if key else None
-        sec = f"[{section}]" if section == "base" else (f"[[grid]] #{index + 1}" if section else "")
+        sec = label or (f"[{section}]" if section else "")
         return f"{p}:{line}: " if line else f"{p}: " + (f"{sec} " if sec else "")
 
     for k in raw:
         if k not in _TOP_KEYS:
-            raise SpecError(f"{where(k)}{k}: unknown key; allowed: task, [base], [[grid]]")
+            raise SpecError(f"{where(k)}{k}: unknown key; allowed: task, [base], [grids.NAME], [[grid]], [grid]")
     tasks = sweep_tasks()
     if "task" not in raw:
         raise SpecError(f"{p}: task missing; choose from {', '.join(sorted(tasks))}")
@@ -137,42 +140,53 @@ def load_spec(path: str | Path) -> Spec:
     base = raw.get("base", {})
     if not isinstance(base, dict):
         raise SpecError(f"{where('base')}base must be a table ([base])")
-    grids = raw.get("grid", [{}])
-    if isinstance(grids, dict):
-        grids = [grids]
-    if not isinstance(grids, list) or not grids or not all(isinstance(g, dict) for g in grids):
+    # The grids: named tables [grids.NAME] (the TOML subset every config of the project is
+    # in), or an array [[grid]], or one [grid]. Each: (section, index, label, table).
+    grids: list[tuple[str, int, str, dict]] = []
+    named = raw.get("grids", {})
+    if not isinstance(named, dict) or not all(isinstance(g, dict) for g in named.values()):
+        raise SpecError(f"{where('grids')}grids must hold tables [grids.NAME]")
+    grids += [(f"grids.{name}", 0, f"[grids.{name}]", g) for name, g in named.items()]
+    arr = raw.get("grid", [])
+    if isinstance(arr, dict):
+        grids.append(("grid", 0, "[grid]", arr))
+    elif isinstance(arr, list) and all(isinstance(g, dict) for g in arr):
+        grids += [("grid", i, f"[[grid]] #{i + 1}", g) for i, g in enumerate(arr)]
+    else:
         raise SpecError(f"{where('grid')}grid must be a table [grid] or tables [[grid]]")
+    if not grids:
+        grids = [("base", 0, "[base]", {})]
 
-    def values(section: str, index: int, key: str, v: Any) -> list[Any]:
+    def values(section: str, index: int, label: str, key: str, v: Any) -> list[Any]:
+        at = where(key, section, index, label)
         vs = v if isinstance(v, list) else [v]
         if not vs:
-            raise SpecError(f"{where(key, section, index)}{key} = []: an axis needs at least one value")
+            raise SpecError(f"{at}{key} = []: an axis needs at least one value")
         out = []
         for x in vs:
             try:
                 out.append(task.check_value(key, x, p.parent))
             except SettingError as exc:
-                raise SpecError(f"{where(key, section, index)}{key} = {x!r}: {exc}") from None
+                raise SpecError(f"{at}{key} = {x!r}: {exc}") from None
         if len({json.dumps(x) for x in out}) != len(out):
-            raise SpecError(f"{where(key, section, index)}{key}: a value repeats (trials would be run twice)")
+            raise SpecError(f"{at}{key}: a value repeats (trials would be run twice)")
         return out
 
-    base_flat = _flatten(base)
-    base_axes = {k: values("base", 0, k, v) for k, v in base_flat.items()}
+    base_axes = {k: values("base", 0, "[base]", k, v) for k, v in _flatten(base).items()}
     trials: list[Trial] = []
-    points: list[tuple[int, dict, dict[str, str]]] = []  # (grid, settings, key -> section of origin)
-    for gi, grid in enumerate(grids):
-        flat = _flatten(grid)
+    # (grid number, settings, key -> (section, index, label) it came from)
+    points: list[tuple[int, dict, dict[str, tuple[str, int, str]]]] = []
+    for gi, (section, index, label, grid) in enumerate(grids):
         axes = dict(base_axes)
-        origin = {k: "base" for k in base_axes}
-        for k, v in flat.items():
-            axes[k] = values("grid", gi, k, v)
-            origin[k] = "grid"
+        origin = {k: ("base", 0, "[base]") for k in base_axes}
+        for k, v in _flatten(grid).items():
+            axes[k] = values(section, index, label, k, v)
+            origin[k] = (section, index, label)
         n = 1
         for vs in axes.values():
             n *= len(vs)
         if len(points) + n > MAX_TRIALS:
-            raise SpecError(f"{p}: [[grid]] #{gi + 1} brings the sweep to {len(points) + n} trials; at most {MAX_TRIALS}")
+            raise SpecError(f"{p}: {label} brings the sweep to {len(points) + n} trials; at most {MAX_TRIALS}")
         keys = sorted(axes)
         for combo in itertools.product(*(axes[k] for k in keys)):
             points.append((gi, dict(zip(keys, combo)), origin))
@@ -180,7 +194,7 @@ def load_spec(path: str | Path) -> Spec:
     for gi, s, _ in points:
         key = json.dumps(s, sort_keys=True)
         if key in seen:
-            raise SpecError(f"{p}: [[grid]] #{gi + 1} and #{seen[key] + 1} both hold the trial {s}; each trial once")
+            raise SpecError(f"{p}: {grids[gi][2]} and {grids[seen[key]][2]} both hold the trial {s}; each trial once")
         seen[key] = gi
     keys_all = sorted({k for _, s, _ in points for k in s})
     varying = [k for k in keys_all if len({json.dumps(s.get(k)) for _, s, _ in points}) > 1]
@@ -190,8 +204,7 @@ def load_spec(path: str | Path) -> Spec:
             cpus = task.cpus(s)
         except SettingError as exc:
             k = exc.key
-            loc = where(k, origin.get(k, "grid") if k else None, gi if k and origin.get(k) == "grid" else 0) if k else \
-                f"{p}: [[grid]] #{gi + 1}: "
+            loc = where(k, *origin[k]) if k in origin else f"{p}: {grids[gi][2]}: "
             raise SpecError(f"{loc}{k + ': ' if k else ''}{exc} (trial {s})") from None
         tid = _trial_id(task.name, s, varying)
         trials.append(Trial(tid, task.name, s, gi, cpus))

@@ -206,7 +206,7 @@ class WamTask(SweepTask):
             for k in s:
                 if "." in k and k.split(".")[0] != algo:
                     raise SettingError(k, f"the trial's algorithm is {algo}, which ignores [train.{k.split('.')[0]}]; "
-                                          f"put {k} in a [[grid]] with algo = \"{k.split('.')[0]}\"")
+                                          f"put {k} in a grid of its own with algo = \"{k.split('.')[0]}\"")
             check_algo_flags(args, algo, table)
             check_settings(TrainSettings.resolve(args, table), "rollouts =")
         except UsageError as exc:
@@ -322,7 +322,7 @@ class SeedTask(SweepTask):
             for k in s:
                 if "." in k and k.split(".")[0] != algo:
                     raise SettingError(k, f"the trial's algorithm is {algo}, which ignores [algos.{k.split('.')[0]}]; "
-                                          f"put {k} in a [[grid]] with algo = \"{k.split('.')[0]}\"")
+                                          f"put {k} in a grid of its own with algo = \"{k.split('.')[0]}\"")
             if "gamma" in s and not system and algo not in RISK_ALGOS:
                 why = ("its γ_equiv = −1/η follows from its KL bound: sweep epsilon" if algo == "reps"
                        else "it is risk-neutral")

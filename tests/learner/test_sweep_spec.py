@@ -42,6 +42,11 @@ BAD = {
     "workers over the limit": ('task = "wam-badminton"\n[base]\nworkers = 999\n', ["spec.toml:3", "workers", "1.."]),
     "cmaes rollouts": ('task = "wam-badminton"\n[base]\nalgo = "cmaes"\nrollouts = 3\n',
                        ["spec.toml:4", "rollouts", "at least 4"]),
+    "named grid ignored gamma": ('task = "wam-badminton"\n[grids.r]\nalgo = "reps"\ngamma = [1.0]\n',
+                                 ["spec.toml:4", "gamma", "reps ignores γ"]),
+    "named grid unknown param": ('task = "wam-badminton"\n[grids.r]\nalgo = "reps"\n[grids.r.reps]\nepsln = 0.3\n',
+                                 ["spec.toml:4", "reps.epsln", "reps has no parameter 'epsln'"]),
+    "grids not tables": ('task = "toy-badminton"\ngrids = 3\n', ["grids must hold tables"]),
     "duplicate trial": ('task = "toy-badminton"\n[[grid]]\ngamma = [1.0]\n[[grid]]\ngamma = [1.0, 2.0]\n',
                         ["both hold the trial"]),
     "too many trials": ('task = "toy-badminton"\n[base]\nseed = [' + ", ".join(map(str, range(200))) + ']\n'
@@ -86,3 +91,20 @@ def test_wam_settings_are_the_train_flags_and_cpus_count_controllers(tmp_path: P
     assert "--epsilon=0.3" in argv and "--set=train.reps.kl_regularised=false" in argv and "--workers=2" in argv
     assert "--resume" not in argv
     assert "--resume" in sweep_tasks()["wam-badminton"].command(s.trials[0].settings, tmp_path / "t", True, "python")
+
+
+def test_named_grids_and_arrays_of_grids_make_one_union(tmp_path: Path) -> None:
+    text = ('task = "toy-badminton"\n[base]\nseed = [0, 1]\n'
+            '[grids.risk]\nalgo = "rsnpg"\ngamma = [-1.0, 1.0]\n'
+            '[grids.reps]\nalgo = "reps"\n[grids.reps.reps]\nkl_regularised = [true, false]\n'
+            '[[grid]]\nalgo = "vpg"\n')
+    s = load_spec(spec(tmp_path, text))
+    assert len(s.trials) == 2 * 2 + 2 * 2 + 2
+    assert {t.settings.get("reps.kl_regularised") for t in s.trials if t.settings["algo"] == "reps"} == {True, False}
+
+
+def test_the_shipped_sweep_specs_are_valid() -> None:
+    specs = sorted((Path(__file__).resolve().parents[2] / "config" / "sweeps").glob("*.toml"))
+    assert specs
+    for p in specs:
+        assert load_spec(p).trials, p
