@@ -92,17 +92,18 @@ def save(fig, stem: str | Path, *, caption_text: str | None = None) -> dict[str,
 
 def gamma_colors(gammas: Sequence[float]) -> list[tuple[float, float, float]]:
     """One colour per γ: orange-red for risk-seeking, black at 0, blue for risk-averse; the
-    shade deepens with |γ| relative to the largest |γ| on its side. Never white."""
+    shade deepens with the rank of |γ| among the swept values on its side (not with |γ|
+    itself, so a small γ next to a large one is not lost in the black of γ = 0). Never white."""
     g = np.asarray(list(gammas), dtype=float)
-    neg = max(float(-g.min()), 0.0) if g.size else 0.0
-    pos = max(float(g.max()), 0.0) if g.size else 0.0
+    neg = sorted({-v for v in g if v < 0})
+    pos = sorted({v for v in g if v > 0})
     out = []
     for v in g:
         if v < 0:
-            t = 0.45 + 0.55 * (-v / neg)
+            t = 0.55 + 0.45 * (neg.index(-v) + 1) / len(neg)
             c = (1 - t) * _NEUTRAL + t * _SEEKING
         elif v > 0:
-            t = 0.45 + 0.55 * (v / pos)
+            t = 0.55 + 0.45 * (pos.index(v) + 1) / len(pos)
             c = (1 - t) * _NEUTRAL + t * _AVERSE
         else:
             c = _NEUTRAL
@@ -136,9 +137,10 @@ def legend_outside(ax, **kwargs: object) -> None:  # type: ignore[no-untyped-def
 
 def band(ax, x: np.ndarray, values: np.ndarray, *, color: object, label: str | None = None,
          alpha: float = 0.2) -> None:  # type: ignore[no-untyped-def]
-    """Mean line with a ±1 sd band over the rows of `values` (one row per seed)."""
+    """Mean line with a ±1 sd band over the rows of `values` (one row per seed; the sample
+    sd, ddof = 1, as sweep.json reports it; no band for one row)."""
     v = np.atleast_2d(np.asarray(values, dtype=float))
     mean = np.nanmean(v, axis=0)
-    sd = np.nanstd(v, axis=0) if v.shape[0] > 1 else np.zeros_like(mean)
+    sd = np.nanstd(v, axis=0, ddof=1) if v.shape[0] > 1 else np.zeros_like(mean)
     ax.plot(x, mean, color=color, label=label)
     ax.fill_between(x, mean - sd, mean + sd, color=color, alpha=alpha, linewidth=0)
