@@ -11,8 +11,8 @@ import time
 
 import pytest
 
-from tests.hil import candump_decode as cd
-from tests.hil.harness import CONTROLLER_ID, Q0, Rig
+from can_mock import candump as cd
+from can_mock.rig import CONTROLLER_ID, Q0, Rig
 
 pytestmark = [pytest.mark.hil, pytest.mark.hil_guest, pytest.mark.slow]
 
@@ -109,11 +109,13 @@ def test_dmp_tracking_and_one_rollout_over_lcm(vcan, tmp_path):
     with Rig(tmp_path, asleep=False, activate_after=ACTIVATE_AT, outcome=True) as rig:
         _wait_hold(rig, 20)
         msg = _sample(rig.wamlcm, 101)
-        rig.lc.publish(f"WAM_SAMPLE_{CONTROLLER_ID}", msg.encode())
+        from wamlcm import channels
+
+        rig.lc.publish(f"{channels.SAMPLE_PREFIX}{CONTROLLER_ID}", msg.encode())
         rig.wait(lambda: any(s.mode == MODE_PLAYBACK for s in rig.lcm_log.states), "PLAYBACK", 90)
         rig.wait(lambda: 101 in rig.standin.published, "stand-in result", 150)
         rig.wait(lambda: any(r.sample_id == 101 and r.status == 0 and r.min_racket_distance > 0
-                             for r in rig.lcm_log.results), "WAM_RESULT over LCM", 60)
+                             for r in rig.lcm_log.results), f"{channels.RESULT} over LCM", 60)
         rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "back to HOLD", 120)
         states = list(rig.lcm_log.states)
         results = [r for r in rig.lcm_log.results if r.sample_id == 101]
@@ -172,3 +174,33 @@ def test_fault_reaches_safe_state_within_two_cycles(vcan, tmp_path, name, comman
     # ... and keeps requesting positions (the safety board's heartbeat)
     assert max(by_index) >= FAULT_AT + 5
     assert puck_modes == [0] * 7
+
+
+def test_reactivate_clears_a_latched_estop_without_a_restart(vcan, tmp_path):
+    """E-stop latches the fault; after Shift-Idle, COMMAND_REACTIVATE on WAM_COMMAND_<id>
+    re-activates the CAN backend in the same rt_ctrl process (backend_can_activate):
+    HOLD again, and torque only after Shift-Activate."""
+    with Rig(tmp_path, asleep=False, activate_after=ACTIVATE_AT) as rig:
+        import wamlcm
+        from wamlcm import channels
+
+        C, S = wamlcm.controller_command_t, wamlcm.controller_status_t
+        rig.cmd(f"at {FAULT_AT} estop")
+        rig.wait(lambda: rig.last_status() is not None and rig.last_status().mode == MODE_FAULT,
+                 "status FAULT", 120, fault_ok=True)
+        assert rig.last_status().capabilities & S.CAP_REACTIVATE
+        pid = rig.rt.pid
+        rig.cmd("idle")                                   # Shift-Idle on the pendant
+        rig.wait_cycles(5, fault_ok=True)
+        m = C()
+        m.utime, m.controller_id, m.command = int(time.time() * 1e6), CONTROLLER_ID, C.COMMAND_REACTIVATE
+        rig.lc.publish(f"{channels.COMMAND_PREFIX}{CONTROLLER_ID}", m.encode())
+        rig.wait(lambda: "rt_ctrl: reactivated" in rig.rt_log(), "reactivated", 120, fault_ok=True)
+        rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "HOLD after re-activation", 120)
+        before = rig.arm.stats.torque_frames
+        rig.wait_cycles(20)
+        assert rig.arm.stats.torque_frames == before, "torque before Shift-Activate"
+        rig.cmd("activate")                               # Shift-Activate
+        rig.wait(lambda: rig.arm.stats.torque_frames > before + 10, "torque after Shift-Activate", 120)
+        assert rig.rt.pid == pid and rig.rt.poll() is None, "the same rt_ctrl process"
+        assert rig.last_status().mode == MODE_HOLD and rig.last_status().fault_reason == ""
