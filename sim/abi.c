@@ -17,6 +17,7 @@ static const abi_field outcome_fields[] = {
     F(sim_outcome_t, landed_in), F(sim_outcome_t, returned), F(sim_outcome_t, landing_x),
     F(sim_outcome_t, landing_y), F(sim_outcome_t, net_clearance),
     F(sim_outcome_t, min_racket_distance), F(sim_outcome_t, hit_time), F(sim_outcome_t, reward),
+    F(sim_outcome_t, impact_speed),
 };
 #undef F
 
