@@ -178,13 +178,14 @@ FUZZ_CC     ?= clang
 FUZZ_SAN    := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
 FUZZ_CFLAGS  = -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) -MMD -MP \
                -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS)
-FUZZ_TARGETS := sample can toml
+FUZZ_TARGETS := sample can toml strike
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
 FUZZ_sample := tests/fuzz/fuzz_sample.c rt_ctrl/sample_wire.c rt_ctrl/validate.c rt_ctrl/dmp.c \
                common/wam_config.c common/toml_lite.c
 FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_startup.c rt_ctrl/can_safety.c rt_ctrl/can_socket.c rt_ctrl/backend_url.c \
                rt_ctrl/can_config.c common/toml_lite.c
 FUZZ_toml   := tests/fuzz/fuzz_toml.c common/toml_lite.c common/wam_config.c rt_ctrl/can_config.c
+FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/json_lite.c rt_ctrl/strike_file.c
 
 $(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C)
 	@mkdir -p $(dir $@)
@@ -197,6 +198,8 @@ $(FUZZ_BUILD)/fuzz_sample: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_sample)) 
 $(FUZZ_BUILD)/fuzz_can: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_can))
 	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm
 $(FUZZ_BUILD)/fuzz_toml: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_toml))
+	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm
+$(FUZZ_BUILD)/fuzz_strike: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_strike))
 	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm
 
 fuzz: $(FUZZ_BINS)

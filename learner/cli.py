@@ -15,6 +15,7 @@ SUBCOMMANDS = {
     "experiment": "learner.experiment",
     "check-store": "learner.wam.store_check",
     "export-store": "learner.wam.export",
+    "export": "learner.wam.strike_file",
 }
 
 EPILOG = """examples:
@@ -23,6 +24,7 @@ EPILOG = """examples:
   learner experiment toy-badminton --algo rsnpg --out runs/toy
   learner check-store runs/demo            # counts, duplicates, missing results, replayed updates
   learner export-store runs/demo --format csv
+  learner export runs/demo --out strike.json   # the final mean strike, for rt_ctrl --strike
 """
 
 

@@ -242,6 +242,7 @@ static void publish_status(lcm_bridge *b)
     m.samples_rejected = b->rejected;
     m.samples_dropped = b->dropped;
     m.rx_dropped = b->rx_dropped;
+    m.config_hash = b->config_hash;
     wamlcm_controller_status_t_publish(b->lcm, WAM_CH_STATUS, &m);
 }
 

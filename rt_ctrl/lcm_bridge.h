@@ -53,6 +53,8 @@ typedef struct {
     int          publish_ok;
     /* controller_status_t.capabilities (CAP_* bits); default 0, set by main. */
     int32_t      capabilities;
+    /* controller_status_t.config_hash (common/config_hash.h); "" until main sets it. */
+    char         config_hash[24];
 
     char ch_sample[96], ch_state[96];
     bridge_slot  inflight[RT_MAX_INFLIGHT];

@@ -9,12 +9,14 @@
 #include <string.h>
 
 #include "backend.h"
+#include "config_hash.h"
 #include "config_path.h"
 #include "controller.h"
 #include "kdl_dyn.h"
 #include "lcm_bridge.h"
 #include "loop.h"
 #include "rt_setup.h"
+#include "strike_play.h"
 #include "validate.h"
 #include "wam_version.h"
 #include "wam_channels.h"
@@ -62,6 +64,14 @@ static void print_usage(FILE *f, const char *prog)
 "  --no-feedforward     PD + gravity only, no inverse-dynamics feedforward\n"
 "  --gravity q1,...,q7  print the 7 gravity-compensation torques (N·m) at q (rad) for\n"
 "                       the robot and tool, space-separated on one line, and exit\n"
+"  --strike FILE        play the strike in FILE (learner export) once on the backend,\n"
+"                       print its result and exit (no LCM); --rate defaults to the\n"
+"                       file's rate_hz. Exit 0 played, 1 fault or error, 2 refused\n"
+"  --speed F            with --strike: play it F times as fast, 0 < F <= 1 (default 1;\n"
+"                       0.25 for the first run of a strike on the real arm)\n"
+"  --allow-config-mismatch  with --strike: play a file whose config_hash is not this\n"
+"                       controller's (robot, tool, task) hash (a warning instead)\n"
+"  --config-hash        print the hash of the robot, tool and task files and exit\n"
 "  --verbose            log rejected and duplicate samples to stderr\n"
 "  --version            print the version and exit\n"
 "  -h, --help           this text\n"
@@ -75,8 +85,9 @@ static void print_usage(FILE *f, const char *prog)
 "  %s --backend sim --realtime --rate 500 --max-rollouts 10\n"
 "  %s --backend can --can-if can0 --id wam0\n"
 "  %s --backend 'can://vcan0?config=rig.toml' --id wam0\n"
-"  %s --tool none --gravity 0,1.5708,0,0,0,0,0\n",
-        prog, DEFAULT_PRIO, prog, prog, prog, prog, prog);
+"  %s --tool none --gravity 0,1.5708,0,0,0,0,0\n"
+"  %s --strike strike.json --speed 0.25 --backend can --can-if can0\n",
+        prog, DEFAULT_PRIO, prog, prog, prog, prog, prog, prog);
     char dirs[CONFIG_PATH_LIST_LEN];
     config_path_describe(dirs, sizeof dirs);
     fprintf(f, "\nDefault configs (--robot, --tool, --task not given) come from the first of these\n"
@@ -141,9 +152,9 @@ static int valid_id(const char *s)
 }
 
 typedef struct {
-    const char *backend, *can_if, *robot, *tool, *task, *id, *lcm_url, *gravity;
-    double rate;
-    int realtime, feedforward, verbose, can_if_given;
+    const char *backend, *can_if, *robot, *tool, *task, *id, *lcm_url, *gravity, *strike;
+    double rate, speed;
+    int realtime, feedforward, verbose, can_if_given, rate_given, speed_given, allow_mismatch, print_hash;
     long priority;          /* -1: default */
     long max_rollouts;
 } options;
@@ -160,7 +171,8 @@ static int bad_arg(const char *prog, const char *fmt, const char *what)
 static int parse_args(int argc, char **argv, options *o)
 {
     enum { O_BACKEND = 256, O_CANIF, O_ROBOT, O_TOOL, O_TASK, O_RATE, O_ID, O_REALTIME,
-           O_PRIO, O_URL, O_MAXR, O_NOFF, O_GRAV, O_VERBOSE };
+           O_PRIO, O_URL, O_MAXR, O_NOFF, O_GRAV, O_VERBOSE, O_STRIKE, O_SPEED, O_ALLOW_MM,
+           O_CFG_HASH };
     static const struct option longopts[] = {
         { "backend", required_argument, NULL, O_BACKEND },
         { "can-if", required_argument, NULL, O_CANIF },
@@ -176,6 +188,10 @@ static int parse_args(int argc, char **argv, options *o)
         { "no-feedforward", no_argument, NULL, O_NOFF },
         { "gravity", required_argument, NULL, O_GRAV },
         { "verbose", no_argument, NULL, O_VERBOSE },
+        { "strike", required_argument, NULL, O_STRIKE },
+        { "speed", required_argument, NULL, O_SPEED },
+        { "allow-config-mismatch", no_argument, NULL, O_ALLOW_MM },
+        { "config-hash", no_argument, NULL, O_CFG_HASH },
         { "help", no_argument, NULL, 'h' },
         { "version", no_argument, NULL, 'V' },
         { NULL, 0, NULL, 0 },
@@ -183,7 +199,7 @@ static int parse_args(int argc, char **argv, options *o)
     const char *prog = argv[0];
     /* robot, tool, task NULL: the defaults, found by config_path_default in main */
     *o = (options){ .backend = "sim", .can_if = "can0", .id = "sim0", .rate = 500.0,
-                    .feedforward = 1, .priority = -1 };
+                    .feedforward = 1, .priority = -1, .speed = 1.0 };
     int c;
     opterr = 0;
     while ((c = getopt_long(argc, argv, ":h", longopts, NULL)) != -1) {
@@ -196,6 +212,7 @@ static int parse_args(int argc, char **argv, options *o)
         case O_RATE:
             if (parse_double(optarg, &o->rate) != 0 || o->rate < 50.0 || o->rate > 2000.0)
                 return bad_arg(prog, "--rate: '%s' is not a number in 50..2000 Hz", optarg);
+            o->rate_given = 1;
             break;
         case O_ID:
             if (!valid_id(optarg))
@@ -215,6 +232,14 @@ static int parse_args(int argc, char **argv, options *o)
         case O_NOFF: o->feedforward = 0; break;
         case O_GRAV: o->gravity = optarg; break;
         case O_VERBOSE: o->verbose = 1; break;
+        case O_STRIKE: o->strike = optarg; break;
+        case O_SPEED:
+            if (parse_double(optarg, &o->speed) != 0 || !(o->speed > 0.0 && o->speed <= 1.0))
+                return bad_arg(prog, "--speed: '%s' is not a number in (0, 1]", optarg);
+            o->speed_given = 1;
+            break;
+        case O_ALLOW_MM: o->allow_mismatch = 1; break;
+        case O_CFG_HASH: o->print_hash = 1; break;
         case 'h': print_usage(stdout, prog); return 0;
         case 'V': printf("rt_ctrl %s\n", WAM_RISK_VERSION); return 0;
         case ':':
@@ -224,6 +249,8 @@ static int parse_args(int argc, char **argv, options *o)
         }
     }
     if (optind < argc) return bad_arg(prog, "unexpected argument '%s'", argv[optind]);
+    if (!o->strike && (o->speed_given || o->allow_mismatch))
+        return bad_arg(prog, "%s goes with --strike FILE only", o->speed_given ? "--speed" : "--allow-config-mismatch");
     /* The aliases of the URL-like names (users and docs use them). */
     static char url[HW_URL_TARGET_LEN + HW_URL_VALUE_LEN + 32];
     if (strcmp(o->backend, "sim") == 0) {
@@ -260,6 +287,39 @@ static int run_gravity(const char *prog, const options *o, const wam_robot_param
     return 0;
 }
 
+/* --strike: validate, play once, print. Returns the exit status. */
+static int run_strike(const char *prog, const options *o, const strike_file *s, const validate_ctx *v,
+                      rt_loop *rt, hw_backend *hw, const char *cfg_hash)
+{
+    static ctrl_job job;
+    char reason[512], fault[512];
+    if (strike_job(v, s, o->speed, &job, reason, sizeof reason) != 0) {
+        fprintf(stderr, "%s: --strike %s: refused: %s (the dmp, checked as a sample)\n", prog, o->strike, reason);
+        return 2;
+    }
+    char msg[256] = "";
+    if (rt_loop_start(rt, msg, sizeof msg) != 0) {
+        fprintf(stderr, "%s: %s\n", prog, msg);
+        return 1;
+    }
+    if (msg[0]) fprintf(stderr, "%s: warning: %s\n", prog, msg);
+    fprintf(stderr, "%s: playing %s%s%s%s on %s at speed %g, %.0f Hz, config hash %s\n", prog, o->strike,
+            s->source[0] ? " (" : "", s->source, s->source[0] ? ")" : "", hw->name, o->speed, o->rate,
+            cfg_hash);
+    ctrl_result r;
+    /* PREPARE on the real arm moves to q_start first; max_time covers the playback. */
+    double timeout = v->task->rollout_max_time + 60.0;
+    int rc = strike_play(rt, &job, &stop_signal, timeout, &r, fault, sizeof fault);
+    rt_loop_stop(rt);
+    if (rc != 0) {
+        fprintf(stderr, "%s: --strike: %s\n", prog, stop_signal ? "interrupted" : "no result in time");
+        return stop_signal ? 128 + stop_signal : 1;
+    }
+    strike_print_result(stdout, &r, fault);
+    fflush(stdout);
+    return r.status == JOB_OK ? 0 : 1;
+}
+
 int main(int argc, char **argv)
 {
     const char *prog = argv[0];
@@ -293,6 +353,35 @@ int main(int argc, char **argv)
     if (wam_task_load(o.task, &task, err, sizeof err) != 0) {
         fprintf(stderr, "%s: %s\n", prog, err);
         return 1;
+    }
+    char cfg_hash[CONFIG_HASH_HEX_LEN];
+    if (config_hash_files(o.robot, o.tool, o.task, cfg_hash, err, sizeof err) != 0) {
+        fprintf(stderr, "%s: %s\n", prog, err);
+        return 1;
+    }
+    if (o.print_hash) {
+        printf("%s\n", cfg_hash);
+        return 0;
+    }
+    static strike_file strike;
+    if (o.strike) {
+        if (strike_file_load(o.strike, &strike, err, sizeof err) != 0) {
+            fprintf(stderr, "%s: --strike %s\n", prog, err);
+            return 2;
+        }
+        if (strcmp(strike.config_hash, cfg_hash) != 0) {
+            fprintf(stderr, "%s: %s: --strike %s: config_hash %s (the configs it was learned with) differs "
+                    "from this controller's %s (robot %s, tool %s, task %s)%s\n", prog,
+                    o.allow_mismatch ? "warning" : "refused", o.strike, strike.config_hash, cfg_hash, o.robot,
+                    o.tool, o.task, o.allow_mismatch ? "; playing it anyway (--allow-config-mismatch)"
+                    : "; pass the run's config files (RUN/config/) or --allow-config-mismatch");
+            if (!o.allow_mismatch) return 2;
+        }
+        if (!o.rate_given) o.rate = strike.rate_hz;
+        else if (o.rate != strike.rate_hz)
+            fprintf(stderr, "%s: warning: --rate %g differs from the strike's rate_hz %g: the DMP is "
+                    "integrated at another step\n", prog, o.rate, strike.rate_hz);
+        strike_scale_task(&task, o.speed);
     }
 
     const double dt = 1.0 / o.rate;
@@ -340,6 +429,10 @@ int main(int argc, char **argv)
         goto out;
     }
     validate_ctx v = { .robot = &robot, .task = &task, .dt = dt };
+    if (o.strike) {
+        rc = run_strike(prog, &o, &strike, &v, rt, hw, cfg_hash);
+        goto out;
+    }
     if (bridge_init(br, o.lcm_url, rt, &v, o.id, hw->name, o.max_rollouts, err, sizeof err) != 0) {
         fprintf(stderr, "%s: %s\n", prog, err);
         goto out;
@@ -349,6 +442,7 @@ int main(int argc, char **argv)
      * (docs/rt_ctrl.md). */
     br->publish_ok = obs != NULL;
     br->capabilities = hw_backend_capabilities(hw, obs);
+    snprintf(br->config_hash, sizeof br->config_hash, "%s", cfg_hash);
     if (locked != 0) fprintf(stderr, "%s: warning: %s\n", prog, lock_err);
     if (rt_loop_start(rt, err, sizeof err) != 0) {
         fprintf(stderr, "%s: %s\n", prog, err);
@@ -358,6 +452,7 @@ int main(int argc, char **argv)
     fprintf(stderr, "%s: backend %s, id %s, %.0f Hz%s%s, listening on " WAM_CH_SAMPLE_PREFIX "%s\n", prog,
             hw->name, o.id, o.rate, realtime ? ", real time" : ", fast lockstep",
             rt->is_fifo ? ", SCHED_FIFO" : "", o.id);
+    fprintf(stderr, "%s: config hash %s (robot %s, tool %s, task %s)\n", prog, cfg_hash, o.robot, o.tool, o.task);
 
     int br_rc = bridge_run(br, &stop_signal);
     rt_loop_stop(rt);

@@ -14,7 +14,7 @@ case "$mode" in
   soak)  run_opts=(-runs=1000000) ;;
   *) echo "usage: $0 quick|soak DIR TARGET..." >&2; exit 2 ;;
 esac
-declare -A maxlen=([sample]=4096 [can]=1536 [toml]=8192)
+declare -A maxlen=([sample]=4096 [can]=1536 [toml]=8192 [strike]=8192)
 fail=0
 for t in "$@"; do
   bin="$dir/fuzz_$t"

@@ -36,6 +36,12 @@ from learner.wam.summary import FAULT, OK, REJECTED, batch_inputs, batch_returns
 from learner.resources import config_file, rt_ctrl_binary
 from learner.wam.task import TASK_FILES, Strike, TaskConfig, ThetaMap, design_demo, load_task
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
+from learner.wam.config_hash import config_hash_files
+
+
+def run_config_hash(paths: dict) -> str:
+    """The hash of the run's own config copies: only controllers reporting it are used."""
+    return config_hash_files(paths["robot"], paths["tool"], paths["task"])
 
 __all__ = ["add_parser", "train", "TrainSettings", "batch_returns", "make_updater", "policy_from_store",
            "sampling_rng"]
@@ -481,6 +487,8 @@ def _run(args: argparse.Namespace, ctx: dict, t_start: float) -> int:
         depth=int(table["depth"]),
         on_event=lambda kind, detail, sid, wid: (
             store.mark_sent(sid) if kind == "sent" else store.add_event(kind, detail, sid, wid)),
+        config_hash=run_config_hash(ctx["paths"]),
+        config_desc=", ".join(str(ctx["paths"][k]) for k in ("robot", "tool", "task")),
     )
 
     def counters() -> dict:

@@ -25,6 +25,7 @@ SESSION_MAX = 63
 CONTROLLER_ID_MAX = 32
 REASON_MAX = 511
 BACKEND_MAX = 16
+CONFIG_HASH_LEN = 16  # common/config_hash.h: 16 hex digits ("" from a controller that has none)
 ID_MAX = 2**53  # sample ids, seeds and counters the learner creates stay far below this
 STATUS_CODES = (R.STATUS_OK, R.STATUS_REJECTED, R.STATUS_FAULT, R.STATUS_ABORTED)
 MODES = (S.MODE_IDLE, S.MODE_HOLD, S.MODE_PREPARE, S.MODE_PLAYBACK, S.MODE_FAULT)
@@ -91,6 +92,7 @@ def check_status(m: object) -> object:
     _string(m, "controller_id", CONTROLLER_ID_MAX, 1)
     _string(m, "backend", BACKEND_MAX)
     _string(m, "fault_reason", REASON_MAX)
+    _string(m, "config_hash", CONFIG_HASH_LEN)
     if m.mode not in MODES:
         raise BadMessage("invalid", f"mode = {m.mode} not one of {MODES}")
     _int(m, "current_sample_id", -1, ID_MAX)

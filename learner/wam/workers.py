@@ -16,7 +16,10 @@ is single-threaded by design, see docs/training.md):
 - a worker whose process exits or whose heartbeat stops is dead: its in-flight jobs are
   resent elsewhere and, if the pool started it, a replacement is started;
 - STATUS_ABORTED results and "busy: queue full" rejections are resent; OK,
-  REJECTED (invalid sample) and FAULT results are final.
+  REJECTED (invalid sample) and FAULT results are final;
+- given the run's `config_hash` (learner.wam.config_hash), only controllers whose
+  heartbeat carries that hash are used: attach skips the others and says which, a
+  started or used controller that reports another hash is an error or dead.
 """
 
 from __future__ import annotations
@@ -137,6 +140,8 @@ class WorkerPool:
         respawn: bool = True,
         max_respawns: int = 4,
         on_event: Callable[[str, str, int | None, str | None], None] | None = None,
+        config_hash: str | None = None,
+        config_desc: str = "",
     ) -> None:
         self.session = session or uuid.uuid4().hex[:12]
         self.lc = lcm.LCM(lcm_url) if lcm_url else lcm.LCM()
@@ -148,6 +153,8 @@ class WorkerPool:
         self.respawn = respawn
         self.max_respawns = max_respawns
         self.on_event = on_event
+        self.config_hash = config_hash
+        self.config_desc = config_desc  # the run's config files, for messages
         self.workers: dict[str, _Worker] = {}
         self.seen: dict[str, tuple[float, object]] = {}  # every controller heard, for attach
         self._seen_pruned = 0.0
@@ -261,6 +268,16 @@ class WorkerPool:
             self.lc.handle()
 
     # ---- workers ----
+    def _hash_ok(self, msg: object) -> bool:
+        return self.config_hash is None or getattr(msg, "config_hash", "") == self.config_hash
+
+    def _hash_mismatch(self, cid: str, msg: object) -> str:
+        theirs = getattr(msg, "config_hash", "") or "(none)"
+        files = f" ({self.config_desc})" if self.config_desc else ""
+        return (f"controller {cid} runs configs with hash {theirs}, this run's robot/tool/task configs{files} hash "
+                f"{self.config_hash}: start it with the run's files (rt_ctrl --robot --tool --task; "
+                "rt_ctrl --config-hash prints its hash)")
+
     def _spawn(self, worker_id: str) -> _Worker:
         assert self.spec is not None
         log = None
@@ -289,6 +306,10 @@ class WorkerPool:
         while True:
             self.poll(0.05)
             waiting = [i for i in ids if self.workers[i].last_status is None]
+            for i in ids:
+                st = self.workers[i].status
+                if st is not None and not self._hash_ok(st):
+                    raise PoolError(self._hash_mismatch(i, st))
             for i in waiting:
                 p = self.workers[i].proc
                 if p is not None and p.poll() is not None:
@@ -328,8 +349,10 @@ class WorkerPool:
         while True:
             self.poll(0.1)
             now = time.monotonic()
-            live = sorted(i for i, (t, m) in self.seen.items()
-                          if now - t < self.heartbeat_timeout and (m.mode != S.MODE_FAULT or m.capabilities & S.CAP_RESET))
+            heard = sorted(i for i, (t, m) in self.seen.items()
+                           if now - t < self.heartbeat_timeout and (m.mode != S.MODE_FAULT or m.capabilities & S.CAP_RESET))
+            live = [i for i in heard if self._hash_ok(self.seen[i][1])]
+            refused = [i for i in heard if i not in live]
             if len(live) >= k:
                 for i in live[:k]:
                     t, m = self.seen[i]
@@ -337,7 +360,8 @@ class WorkerPool:
                 self._event("attached", ",".join(live[:k]))
                 return live[:k]
             if now > end:
-                raise PoolError(f"found {len(live)} live controllers on {STATUS_CHANNEL} ({live}), need {k}")
+                why = "".join(f"; refused {self._hash_mismatch(i, self.seen[i][1])}" for i in refused[:3])
+                raise PoolError(f"found {len(live)} live controllers on {STATUS_CHANNEL} ({live}), need {k}{why}")
 
     def live_workers(self) -> list[str]:
         return [w.id for w in self.workers.values() if w.alive]
@@ -370,6 +394,8 @@ class WorkerPool:
                 self._mark_dead(w, f"no heartbeat for {now - w.last_status:.1f} s")
             elif w.last_status is None and now - w.started > self.startup_timeout:
                 self._mark_dead(w, "no heartbeat after start")
+            elif w.status is not None and not self._hash_ok(w.status):
+                self._mark_dead(w, self._hash_mismatch(w.id, w.status))
             elif w.status is not None and w.status.mode == S.MODE_FAULT and not w.inflight:
                 self._event("worker_fault", w.status.fault_reason, None, w.id)
 

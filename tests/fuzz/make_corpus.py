@@ -78,8 +78,25 @@ def toml_seeds() -> dict[str, bytes]:
     return seeds
 
 
+def strike_seeds() -> dict[str, bytes]:
+    import json
+
+    dmp = {"n_basis": 5, "q_start": [0.0, 0.6, 0.0, 1.6, 0.0, 0.2, 0.0], "q_hit": [0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5],
+           "qd_hit": [1.2, 0.8, 0.4, -1.5, 1.0, -0.8, 1.0], "t_hit": 0.5, "t_end": 0.8,
+           "weights": [[0.05 * ((k % 5) - 2) for k in range(5)] for _ in range(7)]}
+    doc = {"format": "wam-risk-strike", "version": 1, "config_hash": "f35d3f1e2a90bdb2", "rate_hz": 500.0,
+           "noise_seed": 4611686018427387904, "dmp": dmp, "theta": [0.0] * 43,
+           "configs": {"robot": "config/robot.toml"}, "source": {"run": "runs/r\u00e9", "description": "sample 3"},
+           "units": {"q_hit": "rad"}, "outcome": {"returned": 1, "landing_x": 3.25, "reward": None}}
+    seeds = {"valid": json.dumps(doc, indent=1).encode(), "valid_compact": json.dumps(doc).encode(),
+             "valid_ascii": json.dumps({**doc, "source": {"description": "r\u00e9 \ud83d\ude00"}}).encode()}
+    seeds["bad_rows"] = json.dumps({**doc, "dmp": {**dmp, "weights": dmp["weights"][:6]}}).encode()
+    seeds["nested"] = b"[" * 20 + b"]" * 20
+    return seeds
+
+
 def main() -> None:
-    for name, fn in (("sample", sample_seeds), ("can", can_seeds), ("toml", toml_seeds)):
+    for name, fn in (("sample", sample_seeds), ("can", can_seeds), ("toml", toml_seeds), ("strike", strike_seeds)):
         d = OUT / name
         if d.exists():
             shutil.rmtree(d)

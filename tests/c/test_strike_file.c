@@ -1,0 +1,161 @@
+/* test_strike_file.c - the strike file reader (rt_ctrl --strike) and the config hash.
+ * A valid file parses to the DMP it holds; every hostile variant is refused with a
+ * reason naming the field (or line and column) and the limit; the hash matches the
+ * vectors the Python side pins (tests/learner/test_config_hash.py). */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "check.h"
+#include "config_hash.h"
+#include "json_lite.h"
+#include "strike_file.h"
+
+static char doc[16384];
+
+/* A valid file; `extra` is spliced in as the last top-level member(s). */
+static const char *good(const char *extra)
+{
+    snprintf(doc, sizeof doc,
+             "{\"format\": \"wam-risk-strike\", \"version\": 1, \"config_hash\": \"0123456789abcdef\",\n"
+             " \"rate_hz\": 500.0, \"noise_seed\": 9007199254740993,\n"
+             " \"dmp\": {\"n_basis\": 2, \"q_start\": [0, 0.6, 0, 1.6, 0, 0.2, 0],\n"
+             "   \"q_hit\": [0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5], \"qd_hit\": [1.2, 0.8, 0.4, -1.5, 1.0, -0.8, 1.0],\n"
+             "   \"t_hit\": 0.5, \"t_end\": 0.8,\n"
+             "   \"weights\": [[1, 2], [3, 4], [5, 6], [7, 8], [9, 10], [11, 12], [13, -1.5e-3]]},\n"
+             " \"theta\": [1, 2], \"source\": {\"description\": \"run r, sample 3 \\u00e9\"}%s}",
+             extra);
+    return doc;
+}
+
+static int parse(const char *text, strike_file *s, char *err, size_t n)
+{
+    return strike_file_parse(text, strlen(text), s, err, n);
+}
+
+/* text refused, and the reason contains `want`. */
+static void refused(const char *text, const char *want)
+{
+    static strike_file s;
+    char err[256] = "";
+    int rc = parse(text, &s, err, sizeof err);
+    CHECK(rc == -1 && strstr(err, want) != NULL, "want refusal with '%s', got rc %d '%s'", want, rc, err);
+}
+
+/* good() with `from` replaced by `to` (first occurrence). */
+static const char *edit(const char *from, const char *to)
+{
+    static char out[16384];
+    const char *g = good("");
+    const char *p = strstr(g, from);
+    if (!p) { snprintf(out, sizeof out, "%s", g); return out; }
+    snprintf(out, sizeof out, "%.*s%s%s", (int)(p - g), g, to, p + strlen(from));
+    return out;
+}
+
+static void test_valid(void)
+{
+    static strike_file s;
+    char err[256] = "";
+    CHECK(parse(good(""), &s, err, sizeof err) == 0, "valid file refused: %s", err);
+    CHECK(strcmp(s.config_hash, "0123456789abcdef") == 0, "hash %s", s.config_hash);
+    CHECK(s.noise_seed == 9007199254740993LL, "integer seed read exactly (not via double): %lld", (long long)s.noise_seed);
+    CHECK(s.n_basis == 2 && s.weights[0] == 1 && s.weights[13] == -1.5e-3, "weights joint-major");
+    CHECK(s.q_hit[6] == 0.5 && s.qd_hit[3] == -1.5 && s.t_hit == 0.5 && s.t_end == 0.8, "dmp fields");
+    CHECK(strcmp(s.source, "run r, sample 3 \xc3\xa9") == 0, "\\u escape decoded to UTF-8: '%s'", s.source);
+    CHECK(parse(good(", \"outcome\": {\"returned\": true, \"x\": null}, \"units\": {}"), &s, err, sizeof err) == 0,
+          "optional members accepted: %s", err);
+}
+
+static void test_fields(void)
+{
+    refused(edit("\"wam-risk-strike\"", "\"other\""), "format: not \"wam-risk-strike\"");
+    refused(edit("\"version\": 1", "\"version\": 2"), "version: unsupported");
+    refused(edit("\"0123456789abcdef\"", "\"0123456789ABCDEF\""), "config_hash: not 16 lower-case hex digits");
+    refused(edit("\"0123456789abcdef\"", "\"0123\""), "config_hash: not 16");
+    refused(edit("\"rate_hz\": 500.0", "\"rate_hz\": 10"), "rate_hz: 10 outside 50..2000 Hz");
+    refused(edit("\"rate_hz\": 500.0", "\"rate_hz\": \"500\""), "rate_hz: is a string, expected a number");
+    refused(edit("9007199254740993", "-1"), "noise_seed: not an integer in 0..2^63-1");
+    refused(edit("9007199254740993", "1.5"), "noise_seed: not an integer");
+    refused(edit("9007199254740993", "99999999999999999999"), "noise_seed: not an integer");
+    refused(edit("\"n_basis\": 2", "\"n_basis\": 65"), "dmp.n_basis: not an integer in 1..64");
+    refused(edit("[0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5]", "[0.5, 0.9]"), "dmp.q_hit: 2 numbers, expected 7");
+    refused(edit("[0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5]", "[0.5, 0.9, 0.2, true, 0.3, -0.2, 0.5]"),
+            "dmp.q_hit[3]: is a boolean, expected a number");
+    refused(edit("\"t_end\": 0.8", "\"t_end\": 1e999"), "dmp.t_end: not a finite number");
+    refused(edit("[13, -1.5e-3]", "[13]"), "dmp.weights[6]: 1 numbers, expected 2");
+    refused(edit("[[1, 2], ", "["), "dmp.weights: 6 rows, expected 7");
+    refused(edit("\"t_hit\": 0.5,", ""), "dmp.t_hit: missing");
+    refused(edit("\"t_hit\": 0.5,", "\"t_hit\": 0.5, \"t_hit\": 0.6,"), "dmp.t_hit: given twice");
+    refused(edit("\"t_hit\": 0.5,", "\"t_hit\": 0.5, \"tau\": 1,"), "dmp.tau: unknown key");
+    refused(good(", \"speed\": 1"), "speed: unknown key");
+    refused(good(", \"theta\": 3"), "theta: given twice");
+    refused(edit("\"theta\": [1, 2]", "\"theta\": 3"), "theta: is a number");
+    refused("[1, 2]", "top level is an array");
+}
+
+static void test_grammar(void)
+{
+    refused(good(","), "not valid JSON: line 7");
+    refused(edit("0.5, \"t_end\"", "0.5,, \"t_end\""), "not valid JSON");
+    refused(edit("500.0", "NaN"), "not valid JSON");
+    refused(edit("500.0", "0500"), "leading zero");
+    refused(edit("500.0", "5."), "digits must follow '.'");
+    refused(edit("\"run r", "'run r"), "not valid JSON");
+    refused(edit("sample 3", "sample\t3"), "control character in a string");
+    refused(edit("\\u00e9", "\\ud800"), "high surrogate without its low half");
+    refused(edit("\\u00e9", "\\x41"), "bad escape");
+    refused(good("} trailing"), "text after the value");
+    refused("{\"format\": \"wam-risk-strike\"", "unterminated object");
+    refused("", "expected a value, found the end");
+    /* nesting and size bounds */
+    char deep[256] = "";
+    for (int i = 0; i < 40; i++) strcat(deep, "[");
+    refused(deep, "nested deeper than 16 levels");
+    size_t big = STRIKE_MAX_TOKENS * 2 + 8;
+    char *many = malloc(big * 2 + 16);
+    size_t k = 0;
+    many[k++] = '[';
+    for (size_t i = 0; i < STRIKE_MAX_TOKENS + 4; i++) { many[k++] = '0'; many[k++] = ','; }
+    many[k++] = '0'; many[k++] = ']'; many[k] = '\0';
+    refused(many, "too many values");
+    free(many);
+    static strike_file s;
+    char err[128];
+    char nul[] = "{\"a\": \"x\0y\"}";
+    CHECK(strike_file_parse(nul, sizeof nul - 1, &s, err, sizeof err) == -1 && strstr(err, "NUL byte"),
+          "NUL refused: %s", err);
+    CHECK(strike_file_parse(good(""), STRIKE_FILE_MAX + 1, &s, err, sizeof err) == -1 && strstr(err, "more than the limit"),
+          "oversize refused before reading: %s", err);
+}
+
+static void test_hash_vectors(void)
+{
+    /* Pinned with learner.wam.config_hash (tests/learner/test_config_hash.py). */
+    config_hash c;
+    char hex[CONFIG_HASH_HEX_LEN];
+    config_hash_init(&c);
+    config_hash_part(&c, "robot", "a", 1);
+    config_hash_part(&c, "tool", NULL, 0);
+    config_hash_part(&c, "task", "xyz", 3);
+    config_hash_hex(&c, hex);
+    CHECK(strcmp(hex, "2927d99eaa093450") == 0, "parts vector: %s", hex);
+    config_hash_init(&c);
+    config_hash_part(&c, "robot", "", 0);
+    config_hash_part(&c, "tool", "", 0);
+    config_hash_part(&c, "task", "", 0);
+    config_hash_hex(&c, hex);
+    CHECK(strcmp(hex, "e66ac08e092f06cc") == 0, "empty vector: %s", hex);
+    char err[256];
+    CHECK(config_hash_files("/nonexistent/robot.toml", "none", "x", hex, err, sizeof err) == -1
+          && strstr(err, "/nonexistent/robot.toml: cannot open"), "missing file named: %s", err);
+}
+
+int main(void)
+{
+    test_valid();
+    test_fields();
+    test_grammar();
+    test_hash_vectors();
+    return check_summary("test_strike_file");
+}
