@@ -16,6 +16,7 @@ SUBCOMMANDS = {
     "check-store": "learner.wam.store_check",
     "export-store": "learner.wam.export",
     "export": "learner.wam.strike_file",
+    "play": "learner.wam.play",
 }
 
 EPILOG = """examples:
@@ -25,6 +26,7 @@ EPILOG = """examples:
   learner check-store runs/demo            # counts, duplicates, missing results, replayed updates
   learner export-store runs/demo --format csv
   learner export runs/demo --out strike.json   # the final mean strike, for rt_ctrl --strike
+  learner play runs/demo --out runs/demo/play   # replay it on the simulator: trace.npz, 3-D figure, GIF, tracking
 """
 
 

@@ -13,6 +13,7 @@
 #include "wamlcm_controller_status_t.h"
 #include "wamlcm_policy_sample_t.h"
 #include "wamlcm_rollout_result_t.h"
+#include "wamlcm_rollout_trace_t.h"
 #include "rx_drops.h"
 #include "wam_channels.h"
 #include "sample_wire.h"
@@ -171,6 +172,49 @@ static void retire(lcm_bridge *b, const job_id *id)
     b->finished++;
 }
 
+/* The rollout's full-rate trace (rt_ctrl --trace), once, before its result. */
+static void publish_trace(lcm_bridge *b, const job_id *id)
+{
+    if (!b->rt->trace) return;
+    rollout_trace *t = trace_ready(b->rt->trace, id);
+    if (!t) return;
+    wamlcm_rollout_trace_t m;
+    memset(&m, 0, sizeof m);
+    m.utime = utime_now();
+    m.session = (char *)id->session;
+    m.iteration = id->iteration;
+    m.sample_index = id->sample_index;
+    m.sample_id = id->sample_id;
+    m.attempt = id->attempt;
+    m.controller_id = (char *)b->controller_id;
+    m.status = (int8_t)t->status;
+    m.dt = b->rt->trace->dt;
+    m.truncated = t->truncated;
+    m.has_scene = t->has_scene;
+    m.n = (int32_t)t->n;
+    m.t = t->t;
+    m.mode = (int8_t *)t->mode;
+    m.q = t->rows[0];
+    m.qd = t->rows[1];
+    m.q_des = t->rows[2];
+    m.qd_des = t->rows[3];
+    m.tau_cmd = t->rows[4];
+    m.tau_meas = t->rows[5];
+    m.racket_pos = t->rows[6];
+    m.racket_vel = t->rows[7];
+    m.racket_normal = t->rows[8];
+    m.shuttle_pos = t->rows[9];
+    m.hit = t->outcome.hit;
+    m.contact_index = t->contact_index;
+    m.returned = t->outcome.returned;
+    m.landing_x = t->outcome.landing_x;
+    m.landing_y = t->outcome.landing_y;
+    if (wamlcm_rollout_trace_t_publish(b->lcm, b->ch_trace, &m) != 0)
+        fprintf(stderr, "rt_ctrl: lcm publish %s failed (sample %" PRId64 ", %ld samples)\n", b->ch_trace,
+                id->sample_id, t->n);
+    trace_release(t);
+}
+
 static void handle_result(lcm_bridge *b, const ctrl_result *r)
 {
     char reason[BRIDGE_REASON_LEN + 64] = "";
@@ -182,6 +226,7 @@ static void handle_result(lcm_bridge *b, const ctrl_result *r)
         snprintf(reason, sizeof reason, "%s", fault);
     else if (r->status == JOB_ABORTED)
         snprintf(reason, sizeof reason, "controller shutting down");
+    publish_trace(b, &r->id);
     if (r->status != JOB_OK || b->publish_ok)
         publish_result(b, &r->id, r->status, reason, r);
     retire(b, &r->id);
@@ -267,6 +312,7 @@ int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx 
     b->publish_ok = 1;
     snprintf(b->ch_sample, sizeof b->ch_sample, WAM_CH_SAMPLE_PREFIX "%s", controller_id);
     snprintf(b->ch_state, sizeof b->ch_state, WAM_CH_STATE_PREFIX "%s", controller_id);
+    snprintf(b->ch_trace, sizeof b->ch_trace, WAM_CH_TRACE_PREFIX "%s", controller_id);
     b->sub = lcm_subscribe(b->lcm, b->ch_sample, on_sample_raw, b);
     /* Unbounded: LCM's default (30) drops a burst silently. A flood is shed by age
      * in on_sample_raw instead, which is counted. */

@@ -56,7 +56,7 @@ typedef struct {
     /* controller_status_t.config_hash (common/config_hash.h); "" until main sets it. */
     char         config_hash[24];
 
-    char ch_sample[96], ch_state[96];
+    char ch_sample[96], ch_state[96], ch_trace[96];
     bridge_slot  inflight[RT_MAX_INFLIGHT];
     job_id       recent[BRIDGE_RECENT];
     int          n_recent, recent_head;

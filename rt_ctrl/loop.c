@@ -41,6 +41,7 @@ int rt_loop_init(rt_loop *rt, ctrl *c, double rate_hz, int realtime, int fifo_pr
     stats_init(&rt->compute);
     stats_init(&rt->wake);
     rt->n_pending = 0;
+    rt->trace = NULL;
     rt->started = 0;
     return 0;
 }
@@ -75,6 +76,8 @@ static void flush(rt_loop *rt)
 static void handle_events(rt_loop *rt, unsigned ev)
 {
     ctrl *c = rt->c;
+    /* The trace is complete before its result leaves (the publisher sends it first). */
+    if (rt->trace && (ev & CTRL_EV_RESULT)) trace_end(rt->trace, &c->result);
     /* A fault before the result, so the reason is known when the result arrives. */
     if (ev & CTRL_EV_FAULT) emit(rt, RT_EV_FAULT, NULL, &c->fault);
     if (ev & CTRL_EV_RESULT) emit(rt, RT_EV_RESULT, &c->result, NULL);
@@ -120,10 +123,15 @@ static void *rt_main(void *arg)
     while (!atomic_load_explicit(&rt->stop, memory_order_relaxed)) {
         int64_t t0 = now_ns();
         double now = (double)t0 * 1e-9;
-        if (!ctrl_busy(c) && spsc_pop(&rt->jobs, &rt->job_buf) == 0)
-            handle_events(rt, ctrl_start(c, &rt->job_buf, now) == CTRL_EV_RESULT
-                                  ? CTRL_EV_RESULT : 0);
-        handle_events(rt, ctrl_cycle(c, now));
+        if (!ctrl_busy(c) && spsc_pop(&rt->jobs, &rt->job_buf) == 0) {
+            int started = ctrl_start(c, &rt->job_buf, now);
+            if (started == 0 && rt->trace) trace_begin(rt->trace, &rt->job_buf.id);
+            handle_events(rt, started == CTRL_EV_RESULT ? CTRL_EV_RESULT : 0);
+        }
+        int had_job = ctrl_busy(c);
+        unsigned ev = ctrl_cycle(c, now);
+        if (rt->trace && had_job) trace_sample(rt->trace, c);
+        handle_events(rt, ev);
         flush(rt);
         publish_counters(rt);
         /* Decimated by wall clock, plus one record at every mode change: a fast

@@ -23,6 +23,7 @@
 #include "controller.h"
 #include "spsc.h"
 #include "stats.h"
+#include "trace.h"
 
 #define RT_QUEUE_DEPTH 2            /* jobs waiting (the running one not counted) */
 #define RT_MAX_INFLIGHT (RT_QUEUE_DEPTH + 1)
@@ -50,6 +51,7 @@ typedef struct {
     int     realtime;               /* sleep to the rate always (wake latency measured) */
     int     fifo_prio;              /* > 0: request SCHED_FIFO at this priority */
     double  telem_period;           /* s of wall clock between telemetry records */
+    trace_rec *trace;               /* full-rate rollout traces (--trace), NULL: off */
 
     spsc jobs;                      /* ctrl_job,  non-RT -> RT */
     spsc events;                    /* rt_event,  RT -> non-RT, lossless */

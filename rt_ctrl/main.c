@@ -71,6 +71,8 @@ static void print_usage(FILE *f, const char *prog)
 "                       0.25 for the first run of a strike on the real arm)\n"
 "  --allow-config-mismatch  with --strike: play a file whose config_hash is not this\n"
 "                       controller's (robot, tool, task) hash (a warning instead)\n"
+"  --trace              send each rollout's full-rate trace (rollout_trace_t) on\n"
+"                       WAM_TRACE_<id> after it ends (off by default)\n"
 "  --config-hash        print the hash of the robot, tool and task files and exit\n"
 "  --verbose            log rejected and duplicate samples to stderr\n"
 "  --version            print the version and exit\n"
@@ -154,7 +156,7 @@ static int valid_id(const char *s)
 typedef struct {
     const char *backend, *can_if, *robot, *tool, *task, *id, *lcm_url, *gravity, *strike;
     double rate, speed;
-    int realtime, feedforward, verbose, can_if_given, rate_given, speed_given, allow_mismatch, print_hash;
+    int realtime, feedforward, verbose, can_if_given, trace, rate_given, speed_given, allow_mismatch, print_hash;
     long priority;          /* -1: default */
     long max_rollouts;
 } options;
@@ -172,7 +174,7 @@ static int parse_args(int argc, char **argv, options *o)
 {
     enum { O_BACKEND = 256, O_CANIF, O_ROBOT, O_TOOL, O_TASK, O_RATE, O_ID, O_REALTIME,
            O_PRIO, O_URL, O_MAXR, O_NOFF, O_GRAV, O_VERBOSE, O_STRIKE, O_SPEED, O_ALLOW_MM,
-           O_CFG_HASH };
+           O_CFG_HASH, O_TRACE };
     static const struct option longopts[] = {
         { "backend", required_argument, NULL, O_BACKEND },
         { "can-if", required_argument, NULL, O_CANIF },
@@ -192,6 +194,7 @@ static int parse_args(int argc, char **argv, options *o)
         { "speed", required_argument, NULL, O_SPEED },
         { "allow-config-mismatch", no_argument, NULL, O_ALLOW_MM },
         { "config-hash", no_argument, NULL, O_CFG_HASH },
+        { "trace", no_argument, NULL, O_TRACE },
         { "help", no_argument, NULL, 'h' },
         { "version", no_argument, NULL, 'V' },
         { NULL, 0, NULL, 0 },
@@ -240,6 +243,7 @@ static int parse_args(int argc, char **argv, options *o)
             break;
         case O_ALLOW_MM: o->allow_mismatch = 1; break;
         case O_CFG_HASH: o->print_hash = 1; break;
+        case O_TRACE: o->trace = 1; break;
         case 'h': print_usage(stdout, prog); return 0;
         case 'V': printf("rt_ctrl %s\n", WAM_RISK_VERSION); return 0;
         case ':':
@@ -428,6 +432,17 @@ int main(int argc, char **argv)
         fprintf(stderr, "%s: cannot allocate the RT rings\n", prog);
         goto out;
     }
+    static trace_rec traces;
+    if (o.trace) {
+        /* The whole rollout: max_time of playback plus the PREPARE move and settle on
+         * the real arm (at most a few seconds). */
+        long cap = (long)((task.rollout_max_time + 10.0) * o.rate) + 16;
+        if (trace_init(&traces, cap, dt) != 0) {
+            fprintf(stderr, "%s: --trace: cannot allocate %ld samples\n", prog, cap);
+            goto out;
+        }
+        rt->trace = &traces;
+    }
     validate_ctx v = { .robot = &robot, .task = &task, .dt = dt };
     if (o.strike) {
         rc = run_strike(prog, &o, &strike, &v, rt, hw, cfg_hash);
@@ -467,5 +482,6 @@ out:
     free(c);
     hw_backend_destroy(hw);
     kdl_dyn_destroy(dyn);
+    if (o.trace) trace_free(&traces);
     return rc;
 }

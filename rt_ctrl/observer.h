@@ -35,6 +35,9 @@ typedef struct rollout_observer rollout_observer;
 struct rollout_observer {
     const char *name;            /* "sim", ... (informational) */
     int  (*outcome)(rollout_observer *obs, rollout_outcome *out);
+    /* Optional (NULL: none): where the racket and the shuttle are now, for traces
+     * (rt_ctrl --trace). m, court frame; normal is a unit vector. Returns 0 or -1. */
+    int  (*scene)(rollout_observer *obs, double racket[3], double normal[3], double shuttle[3]);
     void *impl;                  /* observer private data */
 };
 

@@ -25,9 +25,18 @@ static int sim_observer_outcome(rollout_observer *obs, rollout_outcome *out)
     return 0;
 }
 
+static int sim_observer_scene(rollout_observer *obs, double racket[3], double normal[3], double shuttle[3])
+{
+    double v[3];
+    sim_get_racket(obs->impl, racket, normal);
+    (void)sim_get_shuttle(obs->impl, shuttle, v);   /* before launch: the launch point */
+    return 0;
+}
+
 void observer_sim_init(rollout_observer *obs, const sim_world *w)
 {
     obs->name = "sim";
     obs->outcome = sim_observer_outcome;
+    obs->scene = sim_observer_scene;
     obs->impl = (void *)w;   /* read only: sim_outcome takes a const world */
 }
