@@ -90,7 +90,7 @@ $(VENV)/.stamp: pyproject.toml | $(LCM_PY_STAMP)
 	@touch $@
 
 # ---- build ------------------------------------------------------------------
-build: $(BUILD)/rt_ctrl $(BUILD)/libwamsim.so $(LCM_PY_STAMP) $(TOOLS)
+build: $(BUILD)/rt_ctrl $(BUILD)/libwamsim.so $(LCM_PY_STAMP) $(TOOLS) spy-jar
 lcmgen: $(LCM_C) $(LCM_PY_STAMP)
 
 $(BUILD)/lcmgen/wamlcm_%.c $(BUILD)/lcmgen/wamlcm_%.h: lcmtypes/%.lcm
@@ -102,6 +102,14 @@ $(LCM_PY_STAMP): $(LCM_SRCS) lcmtypes/channels.toml lcmtypes/gen_channels.py
 	lcm-gen -p --ppath build/py $(LCM_SRCS)
 	python3 lcmtypes/gen_channels.py lcmtypes/channels.toml - build/py/wamlcm/channels.py
 	@touch $@
+
+# The LCM types for lcm-spy (docs/lcm.md), compiled against the lcm wheel's lcm.jar;
+# skipped, with a line saying so, where there is no JDK.
+SPY_JAR := $(BUILD)/java/wamlcm_types.jar
+.PHONY: spy-jar
+spy-jar:
+	@mkdir -p $(dir $(SPY_JAR))
+	@scripts/build_spy_jar.sh $(SPY_JAR) "$$($(VPY) -c 'import lcm, pathlib; print(pathlib.Path(lcm.__file__).resolve().parent.parent / "share/java/lcm.jar")' 2>/dev/null)" $(LCM_SRCS)
 
 # Channel names: one source (lcmtypes/channels.toml) for C and Python.
 CHANNELS_H := $(BUILD)/gen/wam_channels.h

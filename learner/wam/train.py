@@ -37,6 +37,7 @@ from learner.resources import config_file, rt_ctrl_binary
 from learner.wam.task import TASK_FILES, Strike, TaskConfig, ThetaMap, design_demo, load_task
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
 from learner.wam.config_hash import config_hash_files
+from learner.wam.lcm_log import LcmLogger
 
 
 def run_config_hash(paths: dict) -> str:
@@ -504,7 +505,10 @@ def _run(args: argparse.Namespace, ctx: dict, t_start: float) -> int:
 
     extra: dict = {"task_config": str(ctx["given"]["task"]), "out": str(out), "workers": s.workers}
     state, code = "failed", 2
+    lcm_log = None if getattr(args, "no_lcm_log", False) else LcmLogger(out, getattr(args, "lcm_url", None))
     try:
+        if lcm_log is not None and lcm_log.start() is None:
+            print("learner train: warning: no lcm-logger found; the run's LCM log is not written", file=sys.stderr)
         if start_it > 0 and hasattr(updater, "reset"):
             # A stateful updater (CMA-ES) continues where it was: replay the stored updates.
             from learner.wam.store_check import replay_updates
@@ -560,6 +564,8 @@ def _run(args: argparse.Namespace, ctx: dict, t_start: float) -> int:
         return 2
     finally:
         pool.close()
+        if lcm_log is not None:
+            lcm_log.stop()
         save_counters(state)
         if code != 0:
             try:
@@ -614,6 +620,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--out", required=True, help="run directory (store, plots, summary.json)")
     p.add_argument("--resume", action="store_true", help="continue the run stored in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-lcm-log", dest="no_lcm_log", action="store_true",
+                   help="do not record the run's LCM channels into RUN/lcm.log.NN (docs/lcm.md)")
     p.add_argument("--verbose", action="store_true", help="one line per iteration")
     p.set_defaults(func=train)
     return p
