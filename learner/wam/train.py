@@ -312,9 +312,23 @@ def _config_texts(store: RunStore) -> dict[str, str] | None:
     return texts
 
 
+def _check_lcm_url(url: str | None) -> None:
+    """--lcm-url: a URL LCM can open (on udpm, with its multicast route present)."""
+    if not url:
+        return
+    import lcm
+
+    try:
+        lcm.LCM(url)
+    except (RuntimeError, OSError) as exc:
+        raise UsageError(f"--lcm-url {url}: LCM cannot open it ({exc}; a provider such as "
+                         "udpm://239.255.76.67:7667?ttl=1, and a multicast route on the interface)") from None
+
+
 def _prepare(args: argparse.Namespace) -> dict:
     """Every check that needs no controller; returns what the run needs. UsageError on bad input."""
     check_flags(args)
+    _check_lcm_url(getattr(args, "lcm_url", None))
     out = Path(args.out)
     db_path = out / "run.sqlite"
     if args.resume:
@@ -478,9 +492,11 @@ def _run(args: argparse.Namespace, ctx: dict, t_start: float) -> int:
     if args.resume:
         print(f"resuming session {ctx['session']} at iteration {start_it}", file=sys.stderr)
     ws = WorkerSpec(Path(args.rt_ctrl), ctx["paths"]["robot"], ctx["paths"]["tool"], ctx["paths"]["task"],
-                    rate_hz=float(table["rate_hz"]), realtime=bool(table.get("realtime", False)), log_dir=out / "workers")
+                    rate_hz=float(table["rate_hz"]), realtime=bool(table.get("realtime", False)), log_dir=out / "workers",
+                    extra_args=["--lcm-url", args.lcm_url] if getattr(args, "lcm_url", None) else [])
     pool = WorkerPool(
         ctx["session"],
+        lcm_url=getattr(args, "lcm_url", None),
         heartbeat_timeout=float(table["heartbeat_timeout_s"]),
         startup_timeout=float(table["startup_timeout_s"]),
         result_timeout=float(table["result_timeout_s"]),
@@ -620,6 +636,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--out", required=True, help="run directory (store, plots, summary.json)")
     p.add_argument("--resume", action="store_true", help="continue the run stored in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--lcm-url", dest="lcm_url", metavar="URL",
+                   help="LCM provider of the learner and the controllers it starts (default: $LCM_DEFAULT_URL, "
+                   "else LCM's default); e.g. udpm://239.255.76.67:7667?ttl=1 for controllers on other hosts of the LAN")
     p.add_argument("--no-lcm-log", dest="no_lcm_log", action="store_true",
                    help="do not record the run's LCM channels into RUN/lcm.log.NN (docs/lcm.md)")
     p.add_argument("--verbose", action="store_true", help="one line per iteration")
