@@ -253,7 +253,7 @@ def play(run: Path, choice: StrikeChoice, out: Path, *, serves: int = 1, realtim
          rt_ctrl: Path | None = None, lcm_url: str | None = None) -> dict:
     """Record and render; returns what play.json holds."""
     from learner.resources import rt_ctrl_binary
-    from learner.wam.task import load_task
+    from learner.wam.task_config import load_task
 
     path = store_file(run)
     if path is None:

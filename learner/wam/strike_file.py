@@ -86,7 +86,7 @@ class StrikeChoice:
 
 
 def _mean_strike(store: RunStore, iteration: int) -> tuple[list[float], dict]:
-    from learner.wam.task import Strike, ThetaMap
+    from learner.wam.strike import Strike, ThetaMap
 
     got = store.policy(iteration)
     if got is None:
@@ -201,7 +201,7 @@ def read_strike(path: Path) -> dict:
 
 def strike_from_doc(doc: dict) -> Any:
     """The learner's Strike of a strike file."""
-    from learner.wam.task import Strike
+    from learner.wam.strike import Strike
 
     d = doc["dmp"]
     return Strike(np.asarray(d["q_start"], float), np.asarray(d["q_hit"], float), np.asarray(d["qd_hit"], float),

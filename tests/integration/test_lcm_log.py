@@ -20,6 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rt_ctrl_util import Listener  # noqa: E402
 
 from learner.wam import train as train_mod
+from learner.wam.settings import TrainOptions
 from learner.wam.lcm_log import lcm_tool, logger_binary
 
 pytestmark = pytest.mark.e2e
@@ -42,7 +43,7 @@ def _needs_controller_and_lcm() -> None:
 def _train(out: Path, *extra: str) -> int:
     p = argparse.ArgumentParser()
     train_mod.add_parser(p.add_subparsers())
-    return train_mod.train(p.parse_args(["train", "--rt-ctrl", str(RT_CTRL), "--out", str(out), "--quiet", *SHORT, *extra]))
+    return train_mod.train(TrainOptions.from_namespace(p.parse_args(["train", "--rt-ctrl", str(RT_CTRL), "--out", str(out), "--quiet", *SHORT, *extra])))
 
 
 def _procs_naming(text: str) -> list[int]:

@@ -18,6 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rt_ctrl_util import Listener, strike_sample  # noqa: E402
 
 from learner.wam import train as train_mod
+from learner.wam.settings import TrainOptions
 
 pytestmark = pytest.mark.e2e
 
@@ -41,7 +42,7 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     args = p.parse_args(["train", "--rt-ctrl", str(RT_CTRL), "--out", str(out), "--quiet", "--algo", "cmaes",
                          "--iterations", "1", "--rollouts", "4", "--workers", "1", "--eval-initial", "1",
                          "--eval-rollouts", "1", "--seed", "2"])
-    assert train_mod.train(args) == 0
+    assert train_mod.train(TrainOptions.from_namespace(args)) == 0
     return out
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from learner.wam import train as train_mod
+from learner.wam.settings import TrainOptions
 from learner.wam.config_hash import config_hash_files
 
 pytestmark = pytest.mark.e2e
@@ -45,7 +46,7 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("strike") / "run"
     args = _train_args(out, "--algo", "cmaes", "--iterations", "1", "--rollouts", "4", "--workers", "1",
                        "--eval-initial", "2", "--eval-rollouts", "2", "--seed", "5")
-    assert train_mod.train(args) == 0
+    assert train_mod.train(TrainOptions.from_namespace(args)) == 0
     return out
 
 
