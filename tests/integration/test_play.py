@@ -82,8 +82,10 @@ def test_play_writes_trace_and_figures_at_the_full_rate(run_dir: Path, tmp_path:
 def test_no_trace_without_the_flag() -> None:
     import wamlcm
 
-    url = os.environ.get("LCM_DEFAULT_URL")
-    lis = Listener(url, {"WAM_RESULT": wamlcm.rollout_result_t, "WAM_TRACE_notrace": wamlcm.rollout_trace_t,
+    from learner.wam.play import trace_url
+
+    # a trace is a burst of a few hundred kB: the listener needs a large receive buffer
+    lis = Listener(trace_url(None), {"WAM_RESULT": wamlcm.rollout_result_t, "WAM_TRACE_notrace": wamlcm.rollout_trace_t,
                          "WAM_TRACE_traced": wamlcm.rollout_trace_t})
     procs = [subprocess.Popen([str(RT_CTRL), "--id", i, *extra], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
              for i, extra in (("notrace", []), ("traced", ["--trace"]))]
