@@ -17,6 +17,7 @@ SUBCOMMANDS = {
     "export-store": "learner.wam.export",
     "export": "learner.wam.strike_file",
     "play": "learner.wam.play",
+    "observe": "learner.wam.observer",
 }
 
 EPILOG = """examples:
@@ -26,6 +27,7 @@ EPILOG = """examples:
   learner check-store runs/demo            # counts, duplicates, missing results, replayed updates
   learner export-store runs/demo --format csv
   learner export runs/demo --out strike.json   # the final mean strike, for rt_ctrl --strike
+  learner observe --operator --id wam0      # judge strikes on the real arm at the terminal
   learner play runs/demo --out runs/demo/play   # replay it on the simulator: trace.npz, 3-D figure, GIF, tracking
 """
 
