@@ -626,12 +626,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--out", required=True, help="run directory (store, plots, summary.json)")
     p.add_argument("--resume", action="store_true", help="continue the run stored in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--verbose", action="store_true", help="one line per iteration")
     p.add_argument("--lcm-url", dest="lcm_url", metavar="URL",
                    help="LCM provider of the learner and the controllers it starts (default: $LCM_DEFAULT_URL, "
                    "else LCM's default); e.g. udpm://239.255.76.67:7667?ttl=1 for controllers on other hosts of the LAN")
     p.add_argument("--no-lcm-log", dest="no_lcm_log", action="store_true",
                    help="do not record the run's LCM channels into RUN/lcm.log.NN (docs/lcm.md)")
-    p.add_argument("--verbose", action="store_true", help="one line per iteration")
     p.set_defaults(func=main)
     return p
 
