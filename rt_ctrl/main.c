@@ -311,8 +311,10 @@ static int run_strike(const char *prog, const options *o, const strike_file *s, 
             s->source[0] ? " (" : "", s->source, s->source[0] ? ")" : "", hw->name, o->speed, o->rate,
             cfg_hash);
     ctrl_result r;
-    /* PREPARE on the real arm moves to q_start first; max_time covers the playback. */
-    double timeout = v->task->rollout_max_time + 60.0;
+    /* Activation by the operator, PREPARE's move to q_start, then max_time of playback. */
+    double timeout = v->task->rollout_max_time + 300.0;
+    if (!(hw->flags & HW_LOCKSTEP))
+        fprintf(stderr, "%s: the strike starts once the arm holds (Shift-Activate on the pendant)\n", prog);
     int rc = strike_play(rt, &job, &stop_signal, timeout, &r, fault, sizeof fault);
     rt_loop_stop(rt);
     if (rc != 0) {

@@ -40,9 +40,25 @@ int strike_play(rt_loop *rt, const ctrl_job *job, volatile sig_atomic_t *stop, d
 {
     static rt_event ev;   /* large: off the stack */
     fault[0] = '\0';
-    if (spsc_push(&rt->jobs, job) != 0) return -1;
     double end = rt_now() + timeout_s;
+    /* The strike starts from HOLD: on the real arm only after Shift-Activate. */
+    int pushed = 0;
     while (!*stop && rt_now() < end) {
+        if (!pushed) {
+            int mode = atomic_load(&rt->mode);
+            if (mode == CTRL_FAULT) {
+                while (spsc_pop(&rt->events, &ev) == 0)
+                    if (ev.type == RT_EV_FAULT) fault_format(&ev.fault, fault, n);
+                memset(out, 0, sizeof *out);
+                out->id = job->id;
+                out->status = JOB_FAULT;
+                return 0;
+            }
+            if (mode == CTRL_HOLD) {
+                if (spsc_push(&rt->jobs, job) != 0) return -1;
+                pushed = 1;
+            }
+        }
         while (spsc_pop(&rt->events, &ev) == 0) {
             if (ev.type == RT_EV_FAULT) {
                 fault_format(&ev.fault, fault, n);

@@ -26,8 +26,9 @@ int strike_job(const validate_ctx *v, const strike_file *s, double speed, ctrl_j
 /* Scale the task's time constants for speed F (see above). */
 void strike_scale_task(wam_task_params *task, double speed);
 
-/* Run job on the started loop; waits at most timeout_s. Returns 0 with *out (and
- * fault text for a FAULT), -1 on timeout or a stop signal. */
+/* Run job on the started loop once the controller holds (HOLD: on the real arm after
+ * Shift-Activate); waits at most timeout_s in all. Returns 0 with *out (and the fault
+ * text for a FAULT, also a fault before the start), -1 on timeout or a stop signal. */
 int strike_play(rt_loop *rt, const ctrl_job *job, volatile sig_atomic_t *stop, double timeout_s,
                 ctrl_result *out, char *fault, size_t n);
 
