@@ -12,11 +12,12 @@ OK result of each strike the controller played to its end:
   observer heard on `WAM_SAMPLE_<id>`: session, iteration, sample_index, sample_id,
   attempt, and `controller_id` = the controller's id. The learner accepts only a result
   naming the controller and the attempt it sent the sample with;
-- **when**: after the controller's heartbeat (`WAM_STATUS`) showed the sample running
-  (`current_sample_id`, mode PLAYBACK) and then no longer running (the strike ended; the
-  controller holds its final pose). A controller that reports FAULT meanwhile publishes
-  the FAULT result itself: the observer publishes nothing for that sample. One result
-  per (sample, attempt).
+- **when**: once per strike that started (the controller's heartbeat on `WAM_STATUS`
+  showed the sample in PLAYBACK), as soon as the outcome is known: this operator
+  observer asks when the sample is no longer running (the strike ended), the simulated
+  one publishes when its shuttle landed. A controller that reports FAULT meanwhile
+  publishes the FAULT result itself: the observer publishes nothing for that sample.
+  One result per (sample, attempt).
 
 Two observers keep this contract: `learner observe --operator` (`OperatorObserver`: a
 person at the terminal answers after each strike) and the simulated one of the
