@@ -129,10 +129,11 @@ def strike_document(store: RunStore, choice: StrikeChoice, run_label: str = "") 
     else:
         it = store.last_policy_iteration() if choice.final else int(choice.iteration)  # type: ignore[arg-type]
         theta, strike = _mean_strike(store, it)
-        kind = "eval_final" if choice.final else ("eval_demo" if it == 0 else None)
         source.update(kind="mean", iteration=it, description=f"{'final mean policy' if choice.final else 'mean of policy'}"
                       f" {it}")
-        evals = [s for s in store.samples(kind, it if kind == "eval_final" else 0)] if kind else []
+        # A final evaluation of policy `it` (stored under its iteration; an extended run
+        # keeps its earlier ones), or for policy 0 the demonstration's evaluation.
+        evals = store.samples("eval_final", it) + (store.samples("eval_demo", 0) if it == 0 else [])
         first = next((s for s in evals if _same_strike(s["strike"], strike)), None)
         if first is not None:
             seed = int(first["noise_seed"])

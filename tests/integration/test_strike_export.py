@@ -104,9 +104,15 @@ def test_export_sample_then_play_reproduces_it(run_dir: Path, tmp_path: Path) ->
     _assert_reproduces(doc, _play(run_dir, out))
 
 
-def test_export_iteration_out_of_range_is_refused(run_dir: Path, tmp_path: Path) -> None:
+def test_export_iteration(run_dir: Path, tmp_path: Path) -> None:
     r = _learner("export", str(run_dir), "--iteration", "7", "--out", str(tmp_path / "x.json"))
     assert r.returncode == 2 and "--iteration 7: the run has policies 0..1" in r.stderr, r.stderr
+    # policy 0's mean is the demonstration: the demonstration evaluation's outcome comes along
+    out = tmp_path / "demo.json"
+    assert _learner("export", str(run_dir), "--iteration", "0", "--out", str(out)).returncode == 0
+    doc = json.loads(out.read_text())
+    assert doc["source"]["iteration"] == 0 and "outcome" in doc
+    _assert_reproduces(doc, _play(run_dir, out))
 
 
 def test_slow_play_and_mismatched_hash(run_dir: Path, tmp_path: Path) -> None:
