@@ -12,6 +12,7 @@ import time
 import pytest
 
 from rt_ctrl_util import ROOT, RT_CTRL, Listener, strike_sample
+from wamlcm import channels
 
 pytestmark = [
     pytest.mark.e2e,
@@ -34,16 +35,16 @@ def listener():
     import wamlcm
 
     cid = f"t{os.getpid()}"
-    lis = Listener(URL, {"WAM_RESULT": wamlcm.rollout_result_t,
-                         "WAM_STATUS": wamlcm.controller_status_t,
-                         f"WAM_STATE_{cid}": wamlcm.arm_state_t})
+    lis = Listener(URL, {channels.RESULT: wamlcm.rollout_result_t,
+                         channels.STATUS: wamlcm.controller_status_t,
+                         f"{channels.STATE_PREFIX}{cid}": wamlcm.arm_state_t})
     lis.cid = cid
     yield lis
     lis.close()
 
 
 def wait_up(lis, proc) -> None:
-    ok = lis.wait_for(lambda: any(s.controller_id == lis.cid for s in lis.get("WAM_STATUS")), 10)
+    ok = lis.wait_for(lambda: any(s.controller_id == lis.cid for s in lis.get(channels.STATUS)), 10)
     if not ok:
         proc.kill()
         out, err = proc.communicate()
@@ -51,7 +52,7 @@ def wait_up(lis, proc) -> None:
 
 
 def results_for(lis, sid):
-    return [r for r in lis.get("WAM_RESULT") if r.sample_id == sid and r.controller_id == lis.cid]
+    return [r for r in lis.get(channels.RESULT) if r.sample_id == sid and r.controller_id == lis.cid]
 
 
 def test_accept_reject_dedupe_and_exit(listener):
@@ -59,7 +60,7 @@ def test_accept_reject_dedupe_and_exit(listener):
     proc = start(lis.cid, "--max-rollouts", "2")
     try:
         wait_up(lis, proc)
-        ch = f"WAM_SAMPLE_{lis.cid}"
+        ch = f"{channels.SAMPLE_PREFIX}{lis.cid}"
         a = strike_sample(1, seed=5)
         lis.publish(ch, a)
         lis.publish(ch, a)                       # duplicate while queued/running: ignored
@@ -86,12 +87,12 @@ def test_accept_reject_dedupe_and_exit(listener):
     assert r1[0].max_tracking_error < 0.03
     assert len(r2) == 1 and r2[0].status == 1 and "n_weights: 30 != 7 * n_basis (35)" in r2[0].reason
     assert len(r3) == 1 and r3[0].status == 1 and "q_start[4]" in r3[0].reason
-    st = [s for s in lis.get("WAM_STATUS") if s.controller_id == lis.cid]
+    st = [s for s in lis.get(channels.STATUS) if s.controller_id == lis.cid]
     assert any(s.busy for s in st) and not st[-1].busy
     assert st[-1].backend == "sim" and st[-1].rate_hz == 500
     assert st[-1].rollouts_done == 2 and st[-1].samples_rejected == 2
     assert st[-1].cycles > 0 and st[-1].compute_median_us > 0
-    states = lis.get(f"WAM_STATE_{lis.cid}")
+    states = lis.get(f"{channels.STATE_PREFIX}{lis.cid}")
     assert states and any(s.mode == 3 for s in states)
 
 
@@ -100,8 +101,8 @@ def test_sigterm_aborts_running_sample(listener):
     proc = start(lis.cid, "--realtime")   # real time, so the rollout is still running
     try:
         wait_up(lis, proc)
-        lis.publish(f"WAM_SAMPLE_{lis.cid}", strike_sample(10))
-        assert lis.wait_for(lambda: any(s.busy for s in lis.get("WAM_STATUS")
+        lis.publish(f"{channels.SAMPLE_PREFIX}{lis.cid}", strike_sample(10))
+        assert lis.wait_for(lambda: any(s.busy for s in lis.get(channels.STATUS)
                                         if s.controller_id == lis.cid), 10)
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=10)
@@ -112,3 +113,37 @@ def test_sigterm_aborts_running_sample(listener):
     assert lis.wait_for(lambda: results_for(lis, 10), 5)
     r = results_for(lis, 10)
     assert len(r) == 1 and r[0].status == 3 and "shutting down" in r[0].reason
+
+
+def test_reactivate_command_is_refused_without_the_capability(listener):
+    """The sim backend needs no re-activation (each rollout resets the plant): it does
+    not advertise CAP_REACTIVATE, refuses the command with a line on stderr, ignores a
+    command for another controller, and goes on serving samples."""
+    import wamlcm
+
+    lis = listener
+    S, C = wamlcm.controller_status_t, wamlcm.controller_command_t
+    proc = start(lis.cid, "--max-rollouts", "1")
+    try:
+        wait_up(lis, proc)
+        st = [s for s in lis.get(channels.STATUS) if s.controller_id == lis.cid][-1]
+        assert not st.capabilities & S.CAP_REACTIVATE and st.capabilities & S.CAP_RESET
+        for cid, command in ((lis.cid, C.COMMAND_REACTIVATE), ("someone-else", C.COMMAND_REACTIVATE), (lis.cid, 9)):
+            m = C()
+            m.utime, m.controller_id, m.command = int(time.time() * 1e6), cid, command
+            lis.publish(f"{channels.COMMAND_PREFIX}{lis.cid}", m)
+        lis.lc.publish(f"{channels.COMMAND_PREFIX}{lis.cid}", b"\x00" * 300)  # not a command
+        time.sleep(0.3)
+        lis.publish(f"{channels.SAMPLE_PREFIX}{lis.cid}", strike_sample(21))
+        assert lis.wait_for(lambda: results_for(lis, 21), 20)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    err = proc.stderr.read()
+    assert proc.returncode == 0, err
+    assert results_for(lis, 21)[0].status == 0
+    assert "reactivate refused: backend sim cannot be re-activated" in err
+    assert "command 9 refused: unknown" in err
+    assert "command dropped: not a controller_command_t (300 bytes)" in err
+    assert err.count("refused") == 2  # the other controller's command is ignored silently
