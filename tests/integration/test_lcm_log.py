@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+from wamlcm import channels as CH
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rt_ctrl_util import Listener  # noqa: E402
@@ -77,17 +78,17 @@ def test_train_writes_a_log_that_replays(tmp_path: Path) -> None:
     con = sqlite3.connect(out / "run.sqlite")
     n_results = con.execute("SELECT COUNT(*) FROM results").fetchone()[0]
     con.close()
-    assert channels.get("WAM_RESULT", 0) >= n_results == 4
-    assert any(c.startswith("WAM_SAMPLE_") for c in channels) and channels.get("WAM_STATUS", 0) > 0
+    assert channels.get(CH.RESULT, 0) >= n_results == 4
+    assert any(c.startswith(CH.SAMPLE_PREFIX) for c in channels) and channels.get(CH.STATUS, 0) > 0
     # replay it: lcm-logplayer publishes the recorded messages again
     url = os.environ["LCM_DEFAULT_URL"]
-    lis = Listener(url, {"WAM_RESULT": wamlcm.rollout_result_t})
+    lis = Listener(url, {CH.RESULT: wamlcm.rollout_result_t})
     try:
         player = lcm_tool("lcm-logplayer")
         assert player is not None
         r = subprocess.run([str(player), "--speed=8", f"--lcm-url={url}", str(log)], capture_output=True, timeout=60)
         assert r.returncode == 0, r.stderr
-        assert lis.wait_for(lambda: len(lis.get("WAM_RESULT")) >= n_results, 5)
+        assert lis.wait_for(lambda: len(lis.get(CH.RESULT)) >= n_results, 5)
     finally:
         lis.close()
     # --resume: a second file, the first kept

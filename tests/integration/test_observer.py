@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from wamlcm import channels as CH
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rt_ctrl_util import Listener, strike_sample  # noqa: E402
@@ -48,7 +49,7 @@ def test_operator_answers_become_results() -> None:
     inp = rd
     out = io.StringIO()
     obs = OperatorObserver("arm7", TASK, timeout=1.5, inp=inp, out=out)
-    lis = Listener(os.environ.get("LCM_DEFAULT_URL"), {"WAM_RESULT": wamlcm.rollout_result_t})
+    lis = Listener(os.environ.get("LCM_DEFAULT_URL"), {CH.RESULT: wamlcm.rollout_result_t})
 
     def pump(seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -56,14 +57,14 @@ def test_operator_answers_become_results() -> None:
             obs.step(0.02)
 
     def strike(sid: int, attempt: int, fault: bool = False) -> None:
-        lis.publish("WAM_SAMPLE_arm7", strike_sample(sid, session="obs-test", attempt=attempt))
+        lis.publish(CH.SAMPLE_PREFIX + "arm7", strike_sample(sid, session="obs-test", attempt=attempt))
         pump(0.2)
         for mode in (2, 3, 3):
-            lis.publish("WAM_STATUS", _status("arm7", mode, sid))
+            lis.publish(CH.STATUS, _status("arm7", mode, sid))
             pump(0.1)
-        lis.publish("WAM_STATUS", _status("arm7", 4 if fault else 1, sid if fault else -1))
+        lis.publish(CH.STATUS, _status("arm7", 4 if fault else 1, sid if fault else -1))
         pump(0.1)
-        lis.publish("WAM_STATUS", _status("arm7", 4 if fault else 1, -1))
+        lis.publish(CH.STATUS, _status("arm7", 4 if fault else 1, -1))
 
     try:
         os.write(wr, b"y\n\n")  # returned; landing point not seen
@@ -76,11 +77,11 @@ def test_operator_answers_become_results() -> None:
         pump(0.5)
         strike(4, 0)              # nobody answers
         pump(3.0)
-        lis.publish("WAM_STATUS", _status("other", 3, 9))  # another controller: ignored
+        lis.publish(CH.STATUS, _status("other", 3, 9))  # another controller: ignored
         pump(0.3)
-        assert lis.wait_for(lambda: len(lis.get("WAM_RESULT")) >= 3, 5)
+        assert lis.wait_for(lambda: len(lis.get(CH.RESULT)) >= 3, 5)
         time.sleep(0.3)
-        res = {m.sample_id: m for m in lis.get("WAM_RESULT")}
+        res = {m.sample_id: m for m in lis.get(CH.RESULT)}
     finally:
         lis.close()
         os.close(wr)

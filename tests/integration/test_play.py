@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from wamlcm import channels as CH
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rt_ctrl_util import Listener, strike_sample  # noqa: E402
@@ -85,8 +86,8 @@ def test_no_trace_without_the_flag() -> None:
     from learner.wam.play import trace_url
 
     # a trace is a burst of a few hundred kB: the listener needs a large receive buffer
-    lis = Listener(trace_url(None), {"WAM_RESULT": wamlcm.rollout_result_t, "WAM_TRACE_notrace": wamlcm.rollout_trace_t,
-                         "WAM_TRACE_traced": wamlcm.rollout_trace_t})
+    lis = Listener(trace_url(None), {CH.RESULT: wamlcm.rollout_result_t, CH.TRACE_PREFIX + "notrace": wamlcm.rollout_trace_t,
+                         CH.TRACE_PREFIX + "traced": wamlcm.rollout_trace_t})
     procs = [subprocess.Popen([str(RT_CTRL), "--id", i, *extra], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
              for i, extra in (("notrace", []), ("traced", ["--trace"]))]
     try:
@@ -95,12 +96,12 @@ def test_no_trace_without_the_flag() -> None:
         time.sleep(1.0)
         for k, i in enumerate(("notrace", "traced")):
             m = strike_sample(10 + k, session="trace-test")
-            lis.publish(f"WAM_SAMPLE_{i}", m)
-        assert lis.wait_for(lambda: len([m for m in lis.get("WAM_RESULT") if m.session == "trace-test"]) == 2, 30)
-        assert lis.wait_for(lambda: len(lis.get("WAM_TRACE_traced")) == 1, 5)
+            lis.publish(CH.SAMPLE_PREFIX + i, m)
+        assert lis.wait_for(lambda: len([m for m in lis.get(CH.RESULT) if m.session == "trace-test"]) == 2, 30)
+        assert lis.wait_for(lambda: len(lis.get(CH.TRACE_PREFIX + "traced")) == 1, 5)
         time.sleep(0.5)
-        assert lis.get("WAM_TRACE_notrace") == []
-        tr = lis.get("WAM_TRACE_traced")[0]
+        assert lis.get(CH.TRACE_PREFIX + "notrace") == []
+        tr = lis.get(CH.TRACE_PREFIX + "traced")[0]
         assert tr.sample_id == 11 and tr.n == len(tr.t) and tr.n > 100
     finally:
         for p in procs:
