@@ -17,6 +17,9 @@ SUBCOMMANDS = {
     "export-store": "learner.wam.export",
     "sweep": "learner.sweep.cli",
     "compare": "learner.sweep.compare",
+    "export": "learner.wam.strike_file",
+    "play": "learner.wam.play",
+    "observe": "learner.wam.observer",
 }
 
 EPILOG = """examples:
@@ -27,6 +30,9 @@ EPILOG = """examples:
   learner export-store runs/demo --format csv
   learner sweep config/sweeps/toy_gamma.toml --out runs/sweep_toy --local
   learner compare runs/a runs/b --out runs/cmp
+  learner export runs/demo --out strike.json   # the final mean strike, for rt_ctrl --strike
+  learner observe --operator --id wam0      # judge strikes on the real arm at the terminal
+  learner play runs/demo --out runs/demo/play   # replay it on the simulator: trace.npz, 3-D figure, GIF, tracking
 """
 
 

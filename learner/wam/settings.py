@@ -247,6 +247,8 @@ class TrainOptions:
     resume: bool = False
     quiet: bool = False
     verbose: bool = False
+    lcm_url: str | None = None  # the learner's, its workers' and its log's LCM provider
+    no_lcm_log: bool = False  # True: no RUN/lcm.log.NN (docs/lcm.md)
 
     @classmethod
     def from_namespace(cls, ns: argparse.Namespace) -> "TrainOptions":

@@ -98,6 +98,8 @@ class Supervisor:
         max_respawns: int = 4,
         on_dead: Callable[[str], None] | None = None,
         in_flight: Callable[[str], int] | None = None,
+        config_hash: str | None = None,
+        config_desc: str = "",
     ) -> None:
         self.counters = counters
         self._event = event
@@ -108,6 +110,8 @@ class Supervisor:
         self.max_respawns = max_respawns
         self.on_dead = on_dead
         self.in_flight = in_flight
+        self.config_hash = config_hash  # None: any controller; else only those reporting it
+        self.config_desc = config_desc  # the run's config files, for messages
         self.workers: dict[str, Worker] = {}
         self.seen: dict[str, tuple[float, object]] = {}  # every controller heard, for attach
         self._seen_pruned = 0.0
@@ -138,6 +142,17 @@ class Supervisor:
         if w is not None and w.alive:
             w.last_status, w.status = now, msg
 
+    # ---- config hash (learner.wam.config_hash) ----
+    def hash_ok(self, msg: object) -> bool:
+        return self.config_hash is None or getattr(msg, "config_hash", "") == self.config_hash
+
+    def hash_mismatch(self, cid: str, msg: object) -> str:
+        theirs = getattr(msg, "config_hash", "") or "(none)"
+        files = f" ({self.config_desc})" if self.config_desc else ""
+        return (f"controller {cid} runs configs with hash {theirs}, this run's robot/tool/task configs{files} hash "
+                f"{self.config_hash}: start it with the run's files (rt_ctrl --robot --tool --task; "
+                "rt_ctrl --config-hash prints its hash)")
+
     # ---- processes ----
     def _spawn(self, worker_id: str) -> Worker:
         assert self.spec is not None
@@ -167,6 +182,10 @@ class Supervisor:
         while True:
             self._poll(0.05)
             waiting = [i for i in ids if self.workers[i].last_status is None]
+            for i in ids:
+                st = self.workers[i].status
+                if st is not None and not self.hash_ok(st):
+                    raise PoolError(self.hash_mismatch(i, st))
             for i in waiting:
                 p = self.workers[i].proc
                 if p is not None and p.poll() is not None:
@@ -206,8 +225,10 @@ class Supervisor:
         while True:
             self._poll(0.1)
             now = time.monotonic()
-            live = sorted(i for i, (t, m) in self.seen.items()
-                          if now - t < self.heartbeat_timeout and (m.mode != S.MODE_FAULT or m.capabilities & S.CAP_RESET))
+            heard = sorted(i for i, (t, m) in self.seen.items()
+                           if now - t < self.heartbeat_timeout and (m.mode != S.MODE_FAULT or m.capabilities & S.CAP_RESET))
+            live = [i for i in heard if self.hash_ok(self.seen[i][1])]
+            refused = [i for i in heard if i not in live]
             if len(live) >= k:
                 for i in live[:k]:
                     t, m = self.seen[i]
@@ -215,7 +236,8 @@ class Supervisor:
                 self._event("attached", ",".join(live[:k]), None, None)
                 return live[:k]
             if now > end:
-                raise PoolError(f"found {len(live)} live controllers on {STATUS_CHANNEL} ({live}), need {k}")
+                why = "".join(f"; refused {self.hash_mismatch(i, self.seen[i][1])}" for i in refused[:3])
+                raise PoolError(f"found {len(live)} live controllers on {STATUS_CHANNEL} ({live}), need {k}{why}")
 
     def live_workers(self) -> list[str]:
         return [w.id for w in self.workers.values() if w.alive]
@@ -247,6 +269,8 @@ class Supervisor:
                 self.mark_dead(w, f"no heartbeat for {now - w.last_status:.1f} s")
             elif w.last_status is None and now - w.started > self.startup_timeout:
                 self.mark_dead(w, "no heartbeat after start")
+            elif w.status is not None and not self.hash_ok(w.status):
+                self.mark_dead(w, self.hash_mismatch(w.id, w.status))
             elif (w.status is not None and w.status.mode == S.MODE_FAULT
                   and not (self.in_flight(w.id) if self.in_flight is not None else 0)):
                 self._event("worker_fault", w.status.fault_reason, None, w.id)

@@ -40,6 +40,13 @@ from learner.wam.strike import Strike, ThetaMap
 from learner.wam.task_config import TASK_FILES, TaskConfig, load_task
 from learner.wam.theta_speed import policy_std, theta_map
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
+from learner.wam.config_hash import config_hash_files
+from learner.wam.lcm_log import LcmLogger
+
+
+def run_config_hash(paths: dict) -> str:
+    """The hash of the run's own config copies: only controllers reporting it are used."""
+    return config_hash_files(paths["robot"], paths["tool"], paths["task"])
 
 __all__ = ["add_parser", "train", "TrainOptions", "TrainSettings", "batch_returns", "policy_from_store",
            "sampling_rng"]
@@ -319,9 +326,23 @@ def _config_texts(store: RunStore) -> dict[str, str] | None:
     return texts
 
 
+def _check_lcm_url(url: str | None) -> None:
+    """--lcm-url: a URL LCM can open (on udpm, with its multicast route present)."""
+    if not url:
+        return
+    import lcm
+
+    try:
+        lcm.LCM(url)
+    except (RuntimeError, OSError) as exc:
+        raise UsageError(f"--lcm-url {url}: LCM cannot open it ({exc}; a provider such as "
+                         "udpm://239.255.76.67:7667?ttl=1, and a multicast route on the interface)") from None
+
+
 def _prepare(args: TrainOptions) -> dict:
     """Every check that needs no controller; returns what the run needs. UsageError on bad input."""
     check_flags(args)
+    _check_lcm_url(getattr(args, "lcm_url", None))
     out = Path(args.out)
     db_path = out / "run.sqlite"
     if args.resume:
@@ -490,9 +511,11 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
     if args.resume:
         print(f"resuming session {ctx['session']} at iteration {start_it}", file=sys.stderr)
     ws = WorkerSpec(Path(args.rt_ctrl), ctx["paths"]["robot"], ctx["paths"]["tool"], ctx["paths"]["task"],
-                    rate_hz=float(table["rate_hz"]), realtime=bool(table.get("realtime", False)), log_dir=out / "workers")
+                    rate_hz=float(table["rate_hz"]), realtime=bool(table.get("realtime", False)), log_dir=out / "workers",
+                    extra_args=["--lcm-url", args.lcm_url] if getattr(args, "lcm_url", None) else [])
     pool = WorkerPool(
         ctx["session"],
+        lcm_url=getattr(args, "lcm_url", None),
         heartbeat_timeout=float(table["heartbeat_timeout_s"]),
         startup_timeout=float(table["startup_timeout_s"]),
         result_timeout=float(table["result_timeout_s"]),
@@ -500,6 +523,8 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
         depth=int(table["depth"]),
         on_event=lambda kind, detail, sid, wid: (
             store.mark_sent(sid) if kind == "sent" else store.add_event(kind, detail, sid, wid)),
+        config_hash=run_config_hash(ctx["paths"]),
+        config_desc=", ".join(str(ctx["paths"][k]) for k in ("robot", "tool", "task")),
     )
 
     def counters() -> dict:
@@ -515,7 +540,10 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
 
     extra: dict = {"task_config": str(ctx["given"]["task"]), "out": str(out), "workers": s.workers}
     state, code = "failed", 2
+    lcm_log = None if getattr(args, "no_lcm_log", False) else LcmLogger(out, getattr(args, "lcm_url", None))
     try:
+        if lcm_log is not None and lcm_log.start() is None:
+            print("learner train: warning: no lcm-logger found; the run's LCM log is not written", file=sys.stderr)
         if start_it > 0 and hasattr(updater, "reset"):
             # A stateful updater (CMA-ES) continues where it was: replay the stored updates.
             from learner.wam.store_check import replay_updates
@@ -572,6 +600,8 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
         return 2
     finally:
         pool.close()
+        if lcm_log is not None:
+            lcm_log.stop()
         save_counters(state)
         if code != 0:
             try:
@@ -637,6 +667,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--resume", action="store_true", help="continue the run stored in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--verbose", action="store_true", help="one line per iteration")
+    p.add_argument("--lcm-url", dest="lcm_url", metavar="URL",
+                   help="LCM provider of the learner and the controllers it starts (default: $LCM_DEFAULT_URL, "
+                   "else LCM's default); e.g. udpm://239.255.76.67:7667?ttl=1 for controllers on other hosts of the LAN")
+    p.add_argument("--no-lcm-log", dest="no_lcm_log", action="store_true",
+                   help="do not record the run's LCM channels into RUN/lcm.log.NN (docs/lcm.md)")
     p.set_defaults(func=main)
     return p
 

@@ -17,7 +17,10 @@ is single-threaded by design, see docs/training.md):
   resent elsewhere and, if the pool started it, a replacement is started;
   (process supervision: learner/wam/supervisor.py; job dispatch: learner/wam/dispatch.py)
 - STATUS_ABORTED results and "busy: queue full" rejections are resent; OK,
-  REJECTED (invalid sample) and FAULT results are final.
+  REJECTED (invalid sample) and FAULT results are final;
+- given the run's `config_hash` (learner.wam.config_hash), only controllers whose
+  heartbeat carries that hash are used: attach skips the others and says which, a
+  started or used controller that reports another hash is an error or dead.
 """
 
 from __future__ import annotations
@@ -59,13 +62,16 @@ class WorkerPool:
         respawn: bool = True,
         max_respawns: int = 4,
         on_event: Callable[[str, str, int | None, str | None], None] | None = None,
+        config_hash: str | None = None,
+        config_desc: str = "",
     ) -> None:
         self.session = session or uuid.uuid4().hex[:12]
         self.lc = lcm.LCM(lcm_url) if lcm_url else lcm.LCM()
         self.on_event = on_event
         self.counters = {name: 0 for name in COUNTERS}
         self.supervisor = Supervisor(self.counters, self._event, self.poll, heartbeat_timeout=heartbeat_timeout,
-                                     startup_timeout=startup_timeout, respawn=respawn, max_respawns=max_respawns)
+                                     startup_timeout=startup_timeout, respawn=respawn, max_respawns=max_respawns,
+                                     config_hash=config_hash, config_desc=config_desc)
         self.dispatcher = Dispatcher(self.lc, self.session, self.supervisor.workers, self.counters, self._event,
                                      result_timeout=result_timeout, max_attempts=max_attempts, depth=depth)
         self.supervisor.on_dead = self.dispatcher.worker_lost
