@@ -275,36 +275,42 @@ def markdown(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _plots(summary: dict, out: Path) -> list[Path]:
-    import matplotlib
+def _caption(summary: dict) -> str:
+    seeds = max((len(r["seeds"]) for r in summary["rows"]), default=0)
+    return (f"{summary['algo']}, risk over {summary['risk_over']}, {seeds} seeds per γ, "
+            f"{summary['iterations']} iterations × {summary['rollouts']} θ × {summary['serves_per_sample']} serves; "
+            f"final mean policies on {summary['eval_serves']} serves")
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def _plots(summary: dict, out: Path) -> list[Path]:
+    from learner import plot_style as ps
 
     rows = summary["rows"]
-    g = np.array([r["gamma"] for r in rows])
+    g = [float(r["gamma"]) for r in rows]
+    colors = ps.gamma_colors(g)
     paths = []
     for key, sd_key, ylabel, name in (("landing_x_mean", "landing_x_sd", "landing x [m]", "landing.png"),
                                       ("impact_speed_mean", None, "measured racket speed at contact [m/s]",
                                        "speed.png")):
-        fig, ax = plt.subplots(figsize=(6, 4))
-        for r in rows:
-            ys = [s[key] for s in r["per_seed"] if s[key] is not None]
-            ax.scatter([r["gamma"]] * len(ys), ys, color="grey", s=14, zorder=2)
-        y = np.array([r[key] for r in rows], float)
+        fig, ax = ps.figure(width=7.0, height=4.5)
+        y = np.array([np.nan if r[key] is None else r[key] for r in rows], float)
         e = np.array([r[f"{key}_seed_sd"] or 0.0 for r in rows], float)
-        ax.errorbar(g, y, yerr=e, fmt="o-", capsize=4, color="C0", label="mean over seeds ± seed sd", zorder=3)
+        ax.plot(g, y, "-", color="0.6", lw=1, zorder=1)
         if sd_key:
-            w = np.array([r[sd_key] for r in rows], float)
-            ax.fill_between(g, y - w, y + w, color="C0", alpha=0.15, label="± landing sd over the serves")
-        ax.set_xlabel("γ (> 0 risk-averse, < 0 risk-seeking)")
+            w = np.array([np.nan if r[sd_key] is None else r[sd_key] for r in rows], float)
+            ax.fill_between(g, y - w, y + w, color=ps.PALETTE[0], alpha=0.12, linewidth=0,
+                            label="± landing sd over the serves")
+        for r, color, yi, ei in zip(rows, colors, y, e):
+            ys = [s[key] for s in r["per_seed"] if s[key] is not None]
+            ax.scatter([r["gamma"]] * len(ys), ys, color=color, s=12, alpha=0.45, linewidths=0, zorder=2)
+            ax.errorbar([r["gamma"]], [yi], yerr=[ei], fmt="o", capsize=4, color=color, zorder=3,
+                        label=f"γ = {r['gamma']:g}: mean over seeds ± seed sd")
+        ps.gamma_axis(ax, g, label="risk parameter γ (> 0 risk-averse, < 0 risk-seeking)")
         ax.set_ylabel(ylabel)
-        ax.set_title(f"{summary['task']}: final mean policies on {summary['eval_serves']} serves")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
+        ax.set_title(f"{summary['task']} (dots: seeds)", loc="left", fontsize=10)
+        ps.legend_outside(ax, fontsize=7)
         p = out / name
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
+        ps.save(fig, p, caption_text=_caption(summary))
         paths.append(p)
     return paths
 

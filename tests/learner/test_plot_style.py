@@ -71,3 +71,24 @@ def test_band_is_mean_plus_minus_the_sample_sd() -> None:
     sd = vals.std(axis=0, ddof=1)
     assert np.isclose(ys.max(), (vals.mean(axis=0) + sd).max()) and np.isclose(ys.min(), (vals.mean(axis=0) - sd).min())
     assert np.allclose(ax.lines[0].get_ydata(), vals.mean(axis=0))
+
+
+def test_wam_risk_plots_use_the_shared_style(tmp_path: Path) -> None:
+    """`learner experiment wam-risk` writes landing.png / speed.png at the style's DPI, each
+    with its PDF, like every other experiment."""
+    from learner.experiment_wam_risk import _plots
+
+    def seed(s: int, x: float, v: float) -> dict:
+        return {"seed": s, "landing_x_mean": x, "impact_speed_mean": v}
+
+    rows = [{"gamma": g, "seeds": [1, 2], "landing_x_mean": x, "landing_x_sd": 0.3, "landing_x_mean_seed_sd": 0.1,
+             "impact_speed_mean": v, "impact_speed_mean_seed_sd": None,
+             "per_seed": [seed(1, x - 0.1, v), seed(2, x + 0.1, v)]}
+            for g, x, v in ((-1.0, 4.2, 9.0), (0.0, 4.0, 8.5), (2.0, 3.7, 8.0))]
+    summary = {"task": "wam_badminton_target.toml", "algo": "rsnpg", "risk_over": "system", "iterations": 2,
+               "rollouts": 4, "serves_per_sample": 2, "eval_serves": 12, "rows": rows}
+    paths = _plots(summary, tmp_path)
+    assert [p.name for p in paths] == ["landing.png", "speed.png"]
+    for p in paths:
+        assert _png_dpi(p) >= ps.DPI - 1
+        assert p.with_suffix(".pdf").read_bytes()[:5] == b"%PDF-"
