@@ -143,23 +143,29 @@ def solve_dual(returns: np.ndarray, epsilon: float, algorithm: str = "LD_LBFGS",
 
 
 def _weighted_fit(policy: GaussianPolicy, thetas: np.ndarray, p: np.ndarray,
-                  prior_weight: float, unbiased: bool) -> tuple[np.ndarray, np.ndarray]:
+                  prior_weight: float, unbiased: bool, cov_rate: float = 1.0,
+                  about_old_mean: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Weighted Gaussian fit shrunk towards `policy` with weight `prior_weight` (0 = plain ML).
 
-    μ = (Σ p θ + λ μ₀)/(1 + λ), Σ = (Σ p ΔΔᵀ / Z + λ Σ₀ + λ δδᵀ)/(1 + λ) with Δ = θ − μ,
-    δ = μ − μ₀. Returns (mean, cov) for a full policy or (mean, variances) for a diagonal.
+    μ = (Σ p θ + λ μ₀)/(1 + λ), Σ = (S + λ Σ₀ + λ δδᵀ)/(1 + λ) with δ = μ − μ₀ and the
+    sample scatter S = c·Σ p ΔΔᵀ / Z + (1 − c)·Σ₀, c = `cov_rate` (1 = the plain weighted
+    ML scatter; below 1 the old covariance keeps weight 1 − c, as in CMA-ES's rank-μ
+    update). Δ = θ − μ, or θ − μ₀ with `about_old_mean` (then Z = 1: the scatter of the
+    successful steps, which grows the variance along a direction that keeps paying).
+    Returns (mean, cov) for a full policy or (mean, variances) for a diagonal.
     """
     lam = prior_weight
     mu0 = policy.mean
     mean = (p @ thetas + lam * mu0) / (1.0 + lam)
-    delta = thetas - mean
-    z = 1.0 - float(p @ p) if unbiased else 1.0
+    delta = thetas - (mu0 if about_old_mean else mean)
+    z = 1.0 - float(p @ p) if unbiased and not about_old_mean else 1.0
     dm = mean - mu0
+    c = cov_rate
     if policy.diagonal:
-        spread = (p @ (delta * delta)) / z
+        spread = c * (p @ (delta * delta)) / z + (1.0 - c) * policy.std**2
         var = (spread + lam * policy.std**2 + lam * dm * dm) / (1.0 + lam)
         return mean, var
-    spread = (delta.T * p) @ delta / z
+    spread = c * ((delta.T * p) @ delta / z) + (1.0 - c) * policy.cov
     cov = (spread + lam * policy.cov + lam * np.outer(dm, dm)) / (1.0 + lam)
     return mean, 0.5 * (cov + cov.T)
 
@@ -202,13 +208,27 @@ class REPS(PolicyUpdater):
         kl_regularised (bool): use the wMAP fit instead of plain weighted ML.
         unbiased (bool): normalise the ML covariance by 1 − Σp² instead of 1.
         algorithm (str): NLopt algorithm for the dual ("LD_LBFGS", "LD_MMA", "LD_SLSQP", …).
+        cov_rate (float): weight c ∈ (0, 1] of the new weighted scatter in the covariance,
+            Σ ← c·S_w + (1 − c)·Σ_old (1 = plain weighted ML). Below 1 the covariance cannot
+            collapse within a few iterations when N is near dim θ (the rank-μ learning rate
+            of CMA-ES; a wMAP prior on Σ only, in the sense of Abdolmaleki et al. 2015).
+        cov_about_old_mean (bool): take the scatter about the old mean instead of the new
+            one, so the covariance grows along the direction the weighted samples moved.
     """
 
     name = "reps"
 
     def __init__(self, epsilon: float = 0.5, kl_regularised: bool = False, unbiased: bool = True,
-                 algorithm: str = "LD_LBFGS") -> None:
+                 algorithm: str = "LD_LBFGS", cov_rate: float = 1.0,
+                 cov_about_old_mean: bool = False) -> None:
         self.epsilon = check_positive(epsilon, "epsilon")
+        rate = float(cov_rate)
+        if not (np.isfinite(rate) and 0.0 < rate <= 1.0):
+            raise ValueError(f"cov_rate = {cov_rate!r}: must be in (0, 1] (1 = plain weighted ML covariance)")
+        self.cov_rate = rate
+        if not isinstance(cov_about_old_mean, (bool, np.bool_)):
+            raise ValueError(f"cov_about_old_mean = {cov_about_old_mean!r}: must be true or false")
+        self.cov_about_old_mean = bool(cov_about_old_mean)
         self.kl_regularised = bool(kl_regularised)
         self.unbiased = bool(unbiased)
         self.algorithm = str(algorithm)
@@ -217,7 +237,8 @@ class REPS(PolicyUpdater):
                   p: np.ndarray) -> tuple[GaussianPolicy, float]:
         def fit(lam: float) -> GaussianPolicy | None:
             try:
-                return _make_policy(policy, *_weighted_fit(policy, thetas, p, lam, False))
+                return _make_policy(policy, *_weighted_fit(policy, thetas, p, lam, False, self.cov_rate,
+                                                           self.cov_about_old_mean))
             except ValueError:
                 return None
 
@@ -255,7 +276,8 @@ class REPS(PolicyUpdater):
         if self.kl_regularised:
             new, reg = self._fit_wmap(policy, t, p)
         else:
-            mean, second = _weighted_fit(policy, t, p, 0.0, self.unbiased)
+            mean, second = _weighted_fit(policy, t, p, 0.0, self.unbiased, self.cov_rate,
+                                         self.cov_about_old_mean)
             try:
                 new = _make_policy(policy, mean, second)
             except ValueError as exc:

@@ -195,3 +195,60 @@ def test_small_epsilon_reps_step_points_along_rspg_with_gamma_minus_one_over_eta
     small = cosine(0.02)
     assert small > 0.99
     assert small > cosine(0.5)  # the correspondence is a small-step one
+
+
+@pytest.mark.parametrize("diagonal", [True, False], ids=["diag", "full"])
+@pytest.mark.parametrize("rate", [0.2, 0.6])
+def test_cov_rate_keeps_the_old_covariance_with_weight_one_minus_rate(diagonal: bool, rate: float) -> None:
+    rng = np.random.default_rng(11)
+    policy = (GaussianPolicy(np.zeros(3), std=np.array([1.0, 0.5, 2.0])) if diagonal
+              else GaussianPolicy(np.zeros(3), np.eye(3) + 0.3))
+    thetas = policy.sample(150, rng)
+    r = -np.sum((thetas - 1.0) ** 2, axis=1)
+    full, info_full = make("reps", epsilon=0.5).update(policy, thetas, r)
+    new, info = make("reps", epsilon=0.5, cov_rate=rate).update(policy, thetas, r)
+    # the E-step (dual, weights, KL bound) and the mean are those of plain REPS
+    assert info["eta"] == info_full["eta"] and info["kl_active"] == 1.0
+    np.testing.assert_allclose(new.mean, full.mean, rtol=1e-12)
+    np.testing.assert_allclose(new.cov, rate * full.cov + (1 - rate) * policy.cov, rtol=1e-10)
+    # the step in covariance is smaller, so is the Gaussian KL of the update
+    assert new.kl(policy) < full.kl(policy)
+
+
+def test_cov_rate_slows_the_collapse_of_the_exploration() -> None:
+    # a few dozen weighted ML steps with N near dim θ shrink the std geometrically; rate 0.2 does not
+    rng = np.random.default_rng(2)
+    d = 20
+
+    def run(**kw: object) -> float:
+        policy = GaussianPolicy(np.zeros(d), std=np.ones(d))
+        algo = make("reps", epsilon=0.5, kl_regularised=True, **kw)
+        for _ in range(15):
+            thetas = policy.sample(30, rng)
+            policy, info = algo.update(policy, thetas, -np.sum((thetas - 3.0) ** 2, axis=1))
+            assert info["kl_active"] == 1.0
+        return float(np.mean(policy.std))
+
+    assert run(cov_rate=0.2) > 1.5 * run()
+
+
+def test_cov_about_old_mean_grows_the_variance_along_the_step() -> None:
+    rng = np.random.default_rng(4)
+    policy = GaussianPolicy(np.zeros(2), std=np.ones(2))
+    thetas = policy.sample(200, rng)
+    r = 5.0 * thetas[:, 0]  # pays along dimension 0 only
+    centred, _ = make("reps", epsilon=1.0).update(policy, thetas, r)
+    old, info = make("reps", epsilon=1.0, cov_about_old_mean=True).update(policy, thetas, r)
+    p = sample_weights(r, info["eta"])
+    np.testing.assert_allclose(old.mean, centred.mean, rtol=1e-12)
+    np.testing.assert_allclose(old.std**2, p @ (thetas - policy.mean) ** 2, rtol=1e-10)
+    assert old.std[0] > centred.std[0] and old.std[0] > 0.95  # the paying direction keeps its reach
+    assert old.std[1] == pytest.approx(centred.std[1], rel=0.1)  # the other one barely changes
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.1, 1.5, float("nan")])
+def test_cov_rate_outside_0_1_is_refused(bad: float) -> None:
+    with pytest.raises(ValueError, match=r"cov_rate = .*must be in \(0, 1\]"):
+        make("reps", cov_rate=bad)
+    with pytest.raises(ValueError, match="cov_about_old_mean"):
+        make("reps", cov_about_old_mean="yes")

@@ -113,6 +113,13 @@ def test_a_typo_in_an_algorithm_table(tmp_path: Path) -> None:
     assert_usage_error(r, "[train.reps] epsilom: unknown key; allowed: epsilon")
 
 
+def test_a_bad_reps_m_step_value_names_the_table_and_the_limit(tmp_path: Path) -> None:
+    cfg = task_variant(tmp_path, lambda t: t.replace("[train.reps]\n", "[train.reps]\ncov_rate = 1.5\n", 1)
+                       if "cov_rate" not in t else re.sub(r"(?m)^cov_rate = .*$", "cov_rate = 1.5", t))
+    r = run_train("--config", str(cfg), "--out", str(tmp_path / "run"))
+    assert_usage_error(r, "[train.reps]", "cov_rate = 1.5: must be in (0, 1]")
+
+
 def test_bad_toml_and_bad_values(tmp_path: Path) -> None:
     cfg = task_variant(tmp_path, lambda t: t.replace("time_offset = 0.02", "time_offset = = 0.02"))
     assert_usage_error(run_train("--config", str(cfg), "--out", str(tmp_path / "r1")), "not valid TOML", "line")
