@@ -257,6 +257,25 @@ class Rig:
             time.sleep(0.05)
         raise AssertionError(f"timed out waiting for {what}; mock {self.arm.status()}\nrt_ctrl:\n{self.rt_log()}")
 
+    def wait_arm(self, pred: Callable[[], bool], what: str, cycles: int, wall: float = 400.0,
+                 fault_ok: bool = False) -> None:
+        """Wait until pred() holds, within `cycles` more control cycles of the mocked arm.
+
+        The rig runs in time-dilated lockstep, so the budget of a functional check is arm
+        time (cycles), not wall time: a loaded machine slows the cycles, not the verdict.
+        `wall` only catches a rig that stopped cycling altogether."""
+        limit = self.arm.cycle + cycles
+
+        def done() -> bool:
+            if pred():
+                return True
+            if self.arm.cycle >= limit:
+                raise AssertionError(f"{what} did not happen within {cycles} control cycles; "
+                                     f"mock {self.arm.status()}\nrt_ctrl:\n{self.rt_log()}")
+            return False
+
+        self.wait(done, what, wall, fault_ok)
+
     def wait_cycles(self, n: int, timeout: float = 120.0, fault_ok: bool = False) -> None:
         target = self.arm.cycle + n
         self.wait(lambda: self.arm.cycle >= target, f"cycle {target}", timeout, fault_ok)

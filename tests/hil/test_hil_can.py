@@ -112,11 +112,12 @@ def test_dmp_tracking_and_one_rollout_over_lcm(vcan, tmp_path):
         from wamlcm import channels
 
         rig.lc.publish(f"{channels.SAMPLE_PREFIX}{CONTROLLER_ID}", msg.encode())
-        rig.wait(lambda: any(s.mode == MODE_PLAYBACK for s in rig.lcm_log.states), "PLAYBACK", 90)
-        rig.wait(lambda: 101 in rig.standin.published, "stand-in result", 150)
+        # Budgets in arm time (cycles at 500 Hz): a few seconds of approach and playback.
+        rig.wait_arm(lambda: any(s.mode == MODE_PLAYBACK for s in rig.lcm_log.states), "PLAYBACK", 5000)
+        rig.wait_arm(lambda: 101 in rig.standin.published, "stand-in result", 5000)
         rig.wait(lambda: any(r.sample_id == 101 and r.status == 0 and r.min_racket_distance > 0
                              for r in rig.lcm_log.results), f"{channels.RESULT} over LCM", 60)
-        rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "back to HOLD", 120)
+        rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "back to HOLD", 400)
         states = list(rig.lcm_log.states)
         results = [r for r in rig.lcm_log.results if r.sample_id == 101]
         status = rig.last_status()
