@@ -121,13 +121,33 @@ def pack(folder: Path) -> bytes:
     return buf.getvalue()
 
 
+def _safe_extract(tar: tarfile.TarFile, dest: Path) -> None:
+    """Extract only plain files and folders inside `dest`: the bytes come from another host.
+
+    Python's own "data" filter does this where it exists (3.11.4+); Debian 12 ships 3.11.2,
+    so the same checks are made here first, and the filter is used on top when present."""
+    members = []
+    for m in tar.getmembers():
+        path = Path(m.name)
+        if path.is_absolute() or ".." in path.parts:
+            raise ValueError(f"trial archive: member {m.name!r} points outside the trial folder")
+        if not (m.isfile() or m.isdir()):
+            raise ValueError(f"trial archive: member {m.name!r} is not a plain file or folder")
+        m.mode = (m.mode & 0o755) | (0o700 if m.isdir() else 0o600)
+        members.append(m)
+    if hasattr(tarfile, "data_filter"):
+        tar.extractall(dest, members=members, filter="data")
+    else:
+        tar.extractall(dest, members=members)
+
+
 def unpack(data: bytes, folder: Path) -> None:
     """Replace `folder`'s contents with the tar.gz `data` (written to a sibling, then swapped)."""
     tmp = folder.with_name(folder.name + ".incoming")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     with tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
-        tar.extractall(tmp, filter="data")
+        _safe_extract(tar, tmp)
     old = folder.with_name(folder.name + ".old")
     shutil.rmtree(old, ignore_errors=True)
     if folder.exists():

@@ -237,3 +237,37 @@ def test_pack_and_unpack_replace_a_folder(tmp_path: Path) -> None:
     unpack(pack(src), dest)
     assert (dest / "x.txt").read_text() == "one" and (dest / "sub" / "y.bin").read_bytes() == bytes(range(256))
     assert not (dest / "stale").exists()
+
+
+@pytest.mark.parametrize("python_filter", [True, False], ids=["with-data-filter", "python-3.11.2"])
+def test_unpack_refuses_members_outside_the_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                   python_filter: bool) -> None:
+    """Trial bytes come from another host; Debian 12's Python (3.11.2) has no tarfile filter."""
+    import io
+    import tarfile
+
+    from learner.sweep.runner import pack, unpack
+
+    if not python_filter:
+        monkeypatch.delattr(tarfile, "data_filter", raising=False)
+    src = tmp_path / "a"
+    src.mkdir()
+    (src / "x.txt").write_text("one")
+    dest = tmp_path / "b"
+    unpack(pack(src), dest)
+    assert (dest / "x.txt").read_text() == "one"
+
+    for name, kind in (("../evil.txt", tarfile.REGTYPE), ("/abs.txt", tarfile.REGTYPE), ("link", tarfile.SYMTYPE)):
+        buf = io.BytesIO()
+        with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+            info = tarfile.TarInfo(name)
+            info.type = kind
+            if kind == tarfile.SYMTYPE:
+                info.linkname = "/etc/passwd"
+                tar.addfile(info)
+            else:
+                info.size = 3
+                tar.addfile(info, io.BytesIO(b"bad"))
+        with pytest.raises(ValueError, match="trial archive"):
+            unpack(buf.getvalue(), tmp_path / "c")
+    assert not (tmp_path / "evil.txt").exists()
