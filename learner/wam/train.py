@@ -203,7 +203,14 @@ def _caption(summary: dict) -> str:
 
 def _plots(out: Path, store: RunStore, task: TaskConfig, summary: dict) -> dict[str, str]:
     """learning_curve and landing_points (PNG at 200 dpi + PDF, learner.plot_style);
-    returns the PNG paths (the PDFs sit beside them)."""
+    returns the PNG paths (the PDFs sit beside them); none, with a warning, where
+    matplotlib is not installed (e.g. a lean image on the robot's PC): the run is kept."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print("learner train: warning: matplotlib is not installed; no plots written "
+              "(the store and summary.json are)", file=sys.stderr)
+        return {}
     from learner import plot_style as ps
 
     its = store.iterations()
