@@ -109,7 +109,7 @@ if [ $PYIMG = 1 ] && command -v mke2fs >/dev/null; then
     *) PYPARTS=(bin lib); PYBIND="" ;;
   esac
   IMG=$CACHE/python.img
-  KEY=$(printf '%s %s\n' "$PYPREFIX" "$PYSITE"; "$VENV/bin/python" -m pip freeze 2>/dev/null | md5sum)
+  KEY=$(printf '%s %s layout-2\n' "$PYPREFIX" "$PYSITE"; "$VENV/bin/python" -m pip freeze 2>/dev/null | md5sum)
   if [ ! -s "$IMG" ] || [ "$(cat "$IMG.key" 2>/dev/null)" != "$KEY" ]; then
     echo "vm_run: building the guest Python image (once per venv change)" >&2
     STAGE=$(mktemp -d "$CACHE/stage.XXXXXX")
@@ -121,9 +121,11 @@ if [ $PYIMG = 1 ] && command -v mke2fs >/dev/null; then
     for so in "$STAGE"/prefix/lib/libpython*.so*; do
       [ -L "$so" ] || strip --strip-debug "$so" 2>/dev/null || true
     done
-    (cd "$PYSITE" && tar cf - --exclude='scipy' --exclude='scipy.libs' --exclude='matplotlib' \
+    # scipy and nlopt stay in: `learner train --attach` (the attached-training HIL test)
+    # needs them; matplotlib and its kin do not (train skips its plots without it).
+    (cd "$PYSITE" && tar cf - --exclude='scipy/*/tests' --exclude='matplotlib' \
         --exclude='mpl_toolkits' --exclude='fontTools' --exclude='PIL' --exclude='pillow.libs' \
-        --exclude='pip' --exclude='contourpy' --exclude='kiwisolver' --exclude='nlopt*' .) | tar xf - -C "$STAGE/site"
+        --exclude='pip' --exclude='contourpy' --exclude='kiwisolver' .) | tar xf - -C "$STAGE/site"
     size=$(( $(du -sm "$STAGE" | cut -f1) * 13 / 10 + 32 ))
     rm -f "$IMG"
     mke2fs -q -t ext4 -O ^has_journal -L wampy -d "$STAGE" "$IMG" "${size}M"

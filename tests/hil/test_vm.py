@@ -26,10 +26,10 @@ def test_hil_suite_in_vm():
         subprocess.run(["rm", "-rf", str(out)], check=True)
     out.mkdir(parents=True)
     junit = out / "junit.xml"
-    cmd = [str(ROOT / "scripts" / "vm_run.sh"), "-o", str(out), "-t", "480", "--",
+    cmd = [str(ROOT / "scripts" / "vm_run.sh"), "-o", str(out), "-t", "1200", "--",
            "python", "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "hil_guest",
            "-rA", f"--junitxml={junit}", "tests/hil"]
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=560)
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=1260)
     log = proc.stdout[-12000:] + proc.stderr[-3000:]
     assert junit.exists(), f"guest produced no junit (exit {proc.returncode}):\n{log}"
     suite = ET.parse(junit).getroot()
