@@ -68,7 +68,7 @@ CBENCHES    := $(patsubst bench/%.c,$(BUILD)/bench/%,$(CBENCH_SRCS))
 .PHONY: all setup sysdeps venv build lcmgen ctest asan-test vm-prep unit test run bench clean distclean \
 	install wheel FORCE
 .PHONY: fuzz fuzz-test soak
-.PHONY: fresh-check
+.PHONY: fresh-check hil-train
 all: build
 
 # The generated Python LCM types (build/py/wamlcm) are the package wamlcm of the
@@ -179,6 +179,17 @@ vm-prep: setup
 
 test: setup build ctest asan-test fuzz-test vm-prep
 	scripts/netns_run.sh $(VPY) -m pytest -q tests
+
+# One attached training iteration against can_mock with the operator observer answering
+# from a script (tests/hil/test_hil_train.py): ~9 min of emulated guest time, so it has
+# its own target instead of lengthening make test.
+hil-train: setup build vm-prep
+	@if [ -d /sys/module/vcan ] || modprobe -q vcan 2>/dev/null; then \
+	  scripts/netns_run.sh $(VPY) -m pytest -q -m hil_train -rA tests/hil; \
+	else \
+	  scripts/netns_run.sh scripts/vm_run.sh -o $(BUILD)/vm/hil-train -t 1200 -- \
+	    python -m pytest -q -p no:cacheprovider -m hil_train -rA tests/hil; \
+	fi
 
 # ---- fuzzing (libFuzzer, clang, ASan + UBSan; tests/fuzz/README.md) ----------------
 FUZZ_BUILD  := $(BUILD)/fuzz

@@ -18,6 +18,8 @@ from can_mock.rig import rt_ctrl_path, sim_lib_path, vcan_ready  # noqa: E402
 def pytest_configure(config):
     config.addinivalue_line("markers", "hil_guest: needs a real SocketCAN interface (vcan0); "
                                        "run directly or inside the VM by tests/hil/test_vm.py")
+    config.addinivalue_line("markers", "hil_train: an attached training iteration on vcan (about 9 min in the "
+                                       "emulated guest): make hil-train, not part of make test")
 
 
 @pytest.fixture(scope="session")

@@ -23,7 +23,7 @@ import pytest
 from can_mock.rig import CONTROLLER_ID, ROOT, Rig
 from learner.resources import config_file
 
-pytestmark = [pytest.mark.hil, pytest.mark.hil_guest, pytest.mark.slow]
+pytestmark = [pytest.mark.hil, pytest.mark.hil_train, pytest.mark.slow]
 
 MODE_HOLD = 1
 # One answer set per strike, in the order the controller plays them (sample order):
