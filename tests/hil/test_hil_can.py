@@ -197,7 +197,9 @@ def test_reactivate_clears_a_latched_estop_without_a_restart(vcan, tmp_path):
         m.utime, m.controller_id, m.command = int(time.time() * 1e6), CONTROLLER_ID, C.COMMAND_REACTIVATE
         rig.lc.publish(f"{channels.COMMAND_PREFIX}{CONTROLLER_ID}", m.encode())
         rig.wait(lambda: "rt_ctrl: reactivated" in rig.rt_log(), "reactivated", 120, fault_ok=True)
-        rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "HOLD after re-activation", 120)
+        # fault_ok: until the first status after re-activation arrives, the newest one is the
+        # FAULT of before; a real new fault shows in the HOLD/fault_reason checks below.
+        rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "HOLD after re-activation", 120, fault_ok=True)
         before = rig.arm.stats.torque_frames
         rig.wait_cycles(20)
         assert rig.arm.stats.torque_frames == before, "torque before Shift-Activate"
