@@ -106,6 +106,14 @@ def _positive_int(value: object, name: str) -> int:
     return int(value)
 
 
+def float_list_arg(text: str) -> list[float]:
+    """argparse type of a comma-separated list of numbers (--gammas -3,0,3)."""
+    try:
+        return [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of numbers, got {text!r}") from None
+
+
 def parse_floats(value: object, name: str, n: int | None = None) -> tuple[float, ...]:
     """A config list of finite numbers (exactly n of them when n is given), as floats."""
     if not isinstance(value, list | tuple) or not value or (n is not None and len(value) != n):

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-from learner.experiment import parse_floats
+from learner.experiment import float_list_arg, parse_floats
 from learner.objective import RiskObjective, exact_objective, make_updater
 from learner.policy import GaussianPolicy
 from learner.tasks import ToyBadmintonTask
@@ -411,21 +411,14 @@ def _run_cli(args: argparse.Namespace) -> int:
     return 0
 
 
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(t) for t in text.split(",") if t.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a comma-separated list of numbers, got {text!r}") from None
-
-
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the `toy-badminton-system` experiment under `learner experiment`."""
     e = sub.add_parser(NAME, help="risk over the system alone vs joint: optimum against exploration std",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  learner experiment toy-badminton-system --out runs/toy_system\n"
                               "  learner experiment toy-badminton-system --gammas 1 --stds 0.05,0.3 --out runs/toy_system_g1\n")
-    e.add_argument("--gammas", type=_floats, metavar="LIST", help="comma-separated γ (default: config)")
-    e.add_argument("--stds", type=_floats, metavar="LIST", help="fixed exploration stds, m/s (default: config)")
+    e.add_argument("--gammas", type=float_list_arg, metavar="LIST", help="comma-separated γ (default: config)")
+    e.add_argument("--stds", type=float_list_arg, metavar="LIST", help="fixed exploration stds, m/s (default: config)")
     e.add_argument("--seeds", type=int, help="number of seeds (default: config, 5)")
     e.add_argument("--first-seed", dest="first_seed", type=int, default=0, help="first seed (default 0)")
     e.add_argument("--iterations", type=int, help="policy updates per run (default: config)")

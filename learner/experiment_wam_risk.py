@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learner.experiment import parse_floats
+from learner.experiment import float_list_arg, parse_floats
 from learner.resources import config_file, rt_ctrl_binary
 from learner.risk import entropic_risk
 
@@ -366,13 +366,6 @@ def _run_cli(args: argparse.Namespace) -> int:
     return 0
 
 
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(t) for t in text.split(",") if t.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a comma-separated list of numbers, got {text!r}") from None
-
-
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register `wam-risk` under `learner experiment`."""
     e = sub.add_parser(NAME, help="the targeted WAM task at risk-seeking, neutral and risk-averse γ (risk over the system)",
@@ -381,7 +374,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                               "  learner experiment wam-risk --out runs/wam_risk\n"
                               "  learner experiment wam-risk --return-task --out runs/wam_risk\n"
                               "  learner experiment wam-risk --gammas=-3,0,3 --seeds 3 --iterations 60 --out runs/wam_risk\n")
-    e.add_argument("--gammas", type=_floats, metavar="LIST", help="comma-separated γ (write --gammas=-3,0,3)")
+    e.add_argument("--gammas", type=float_list_arg, metavar="LIST", help="comma-separated γ (write --gammas=-3,0,3)")
     e.add_argument("--seeds", type=int, help="seeds per γ (default: config, 3)")
     e.add_argument("--iterations", type=int, help="policy updates per run (default: config)")
     e.add_argument("--rollouts", type=int, help="θ samples per iteration (default: config)")
