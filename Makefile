@@ -25,7 +25,7 @@ VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
 VERSION_H := $(BUILD)/gen/wam_version.h
 
 VPY     := $(VENV)/bin/python
-PKGS    := lcm ode orocos-kdl eigen3
+PKGS    := lcm ode orocos-kdl eigen3 tomlplusplus
 WARN    := -Wall -Wextra $(if $(filter 1,$(USE_WERROR)),-Werror)
 # The pkg-config flags are read on first use by a recipe, i.e. after `setup` has
 # installed the packages (a parse-time $(shell) sees a bare machine without them on
@@ -50,8 +50,10 @@ LCM_PY_STAMP := build/py/.stamp
 
 # common/: the configuration library (TOML reader, robot/tool/task readers) that
 # sim/ and rt_ctrl/ both use; libwamsim carries it too (the Python side's ctypes).
+# Its one C++ file (toml_parse.cpp) parses TOML 1.0 with toml++.
 COMMON_SRCS := $(wildcard common/*.c)
-COMMON_OBJS := $(patsubst %.c,$(BUILD)/obj/%.o,$(COMMON_SRCS))
+COMMON_CXX  := $(wildcard common/*.cpp)
+COMMON_OBJS := $(patsubst %.c,$(BUILD)/obj/%.o,$(COMMON_SRCS)) $(patsubst %.cpp,$(BUILD)/obj/%.o,$(COMMON_CXX))
 SIM_SRCS  := $(wildcard sim/*.c)
 SIM_OBJS  := $(patsubst %.c,$(BUILD)/obj/%.o,$(SIM_SRCS))
 RT_SRCS   := $(wildcard rt_ctrl/*.c)
@@ -142,7 +144,7 @@ $(BUILD)/libwamsim.a: $(SIM_OBJS) $(COMMON_OBJS)
 	$(AR) rcs $@ $^
 
 $(BUILD)/libwamsim.so: $(SIM_OBJS) $(COMMON_OBJS)
-	$(CC) -shared $(REAL_LDFLAGS) -o $@ $^ $(LIBS)
+	$(CXX) -shared $(REAL_LDFLAGS) -o $@ $^ $(LIBS)
 
 $(BUILD)/rt_ctrl: $(RT_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a
 	$(CXX) $(REAL_LDFLAGS) -o $@ $^ $(LIBS)
@@ -194,31 +196,40 @@ hil-train: setup build vm-prep
 # ---- fuzzing (libFuzzer, clang, ASan + UBSan; tests/fuzz/README.md) ----------------
 FUZZ_BUILD  := $(BUILD)/fuzz
 FUZZ_CC     ?= clang
+FUZZ_CXX    ?= clang++
 FUZZ_SAN    := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
 FUZZ_CFLAGS  = -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) -MMD -MP \
                -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS)
+FUZZ_CXXFLAGS = -std=c++17 -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) -MMD -MP -Icommon $(PKG_CFLAGS)
+# The config reader: storage and getters (C) and the toml++ parse (C++).
+FUZZ_TOML_READER := common/toml_config.c common/toml_parse.cpp
+fuzz_objs = $(patsubst %,$(FUZZ_BUILD)/obj/%.o,$(basename $(1)))
 FUZZ_TARGETS := sample can toml strike
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
 FUZZ_sample := tests/fuzz/fuzz_sample.c rt_ctrl/sample_wire.c rt_ctrl/validate.c rt_ctrl/dmp.c \
-               common/wam_config.c common/toml_lite.c
+               common/wam_config.c $(FUZZ_TOML_READER)
 FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_startup.c rt_ctrl/can_mailbox.c rt_ctrl/can_safety.c rt_ctrl/can_socket.c rt_ctrl/backend_url.c \
-               rt_ctrl/can_config.c common/toml_lite.c
-FUZZ_toml   := tests/fuzz/fuzz_toml.c common/toml_lite.c common/wam_config.c rt_ctrl/can_config.c
+               rt_ctrl/can_config.c $(FUZZ_TOML_READER)
+FUZZ_toml   := tests/fuzz/fuzz_toml.c $(FUZZ_TOML_READER) common/wam_config.c rt_ctrl/can_config.c
 FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/json_lite.c rt_ctrl/strike_file.c
 
 $(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C)
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) $(FUZZ_CFLAGS) -c $< -o $@
+$(FUZZ_BUILD)/obj/%.o: %.cpp
+	@mkdir -p $(dir $@)
+	$(FUZZ_CXX) $(FUZZ_CXXFLAGS) -c $< -o $@
 $(FUZZ_BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) -std=c11 -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
-$(FUZZ_BUILD)/fuzz_sample: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_sample)) $(FUZZ_BUILD)/lcmgen/wamlcm_policy_sample_t.o
-	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
-$(FUZZ_BUILD)/fuzz_can: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_can))
-	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm
-$(FUZZ_BUILD)/fuzz_toml: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_toml))
-	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm
-$(FUZZ_BUILD)/fuzz_strike: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_strike))
+# Linked by clang++: the targets that read TOML carry toml_parse.cpp.
+$(FUZZ_BUILD)/fuzz_sample: $(call fuzz_objs,$(FUZZ_sample)) $(FUZZ_BUILD)/lcmgen/wamlcm_policy_sample_t.o
+	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
+$(FUZZ_BUILD)/fuzz_can: $(call fuzz_objs,$(FUZZ_can))
+	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
+$(FUZZ_BUILD)/fuzz_toml: $(call fuzz_objs,$(FUZZ_toml))
+	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
+$(FUZZ_BUILD)/fuzz_strike: $(call fuzz_objs,$(FUZZ_strike))
 	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm
 
 fuzz: $(FUZZ_BINS)

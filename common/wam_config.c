@@ -9,7 +9,7 @@
  * to the CAN backend's reader (rt_ctrl/can_config.c), which reads it whole.
  * Tables a loader does not know ([policy], [demo], [train], ...) are ignored. */
 #include "wam_config.h"
-#include "toml_lite.h"
+#include "toml_config.h"
 
 #include <math.h>
 #include <stdarg.h>

@@ -13,7 +13,7 @@
  * loader reads is required; unknown keys are errors in the tables it owns
  * and tolerated in [robot] and [dmp]; unknown tables are ignored ([can] is
  * the CAN backend's, rt_ctrl/can_config.h).
- * The accepted TOML subset is described in toml_lite.h and docs/sim.md.
+ * The accepted TOML subset is described in toml_config.h and docs/sim.md.
  */
 #ifndef WAM_CONFIG_H
 #define WAM_CONFIG_H
@@ -99,7 +99,7 @@ int wam_robot_load(const char *path, wam_robot_params *out, char *err, size_t er
 int wam_tool_load(const char *path, wam_tool_params *out, char *err, size_t errlen);
 int wam_task_load(const char *path, wam_task_params *out, char *err, size_t errlen);
 
-/* The same checks on an already parsed document (toml_lite.h), e.g. from a string. */
+/* The same checks on an already parsed document (toml_config.h), e.g. from a string. */
 struct toml_doc;
 int wam_robot_load_doc(const struct toml_doc *d, wam_robot_params *out, char *err, size_t errlen);
 int wam_tool_load_doc(const struct toml_doc *d, wam_tool_params *out, char *err, size_t errlen);

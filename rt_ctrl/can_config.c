@@ -7,7 +7,7 @@
 #include <string.h>
 #include <linux/can/error.h>
 
-#include "toml_lite.h"
+#include "toml_config.h"
 
 static const struct { const char *name; unsigned bit; } err_classes[] = {
     {"tx-timeout", CAN_ERR_TX_TIMEOUT}, {"lostarb", CAN_ERR_LOSTARB}, {"crtl", CAN_ERR_CRTL},

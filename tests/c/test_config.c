@@ -4,7 +4,7 @@
  * the limit. Run from the repository root, or pass the config dir as argv[1]. */
 #include "check.h"
 #include "wam_config.h"
-#include "toml_lite.h"
+#include "toml_config.h"
 #include "can_config.h"
 
 #include <stdio.h>
@@ -254,7 +254,7 @@ static void test_task_edits(void)
     edited(K, L, "alpha_y = 25.0", "alpha_y = 1e12", 0, "[dmp] alpha_y", "(0, 1000]");
     edited(K, L, "azimuth = 3.1416", "azimuth = 1e9", 0, "[serve] azimuth", "[-6.28");
     edited(K, L, "[serve]", "[serve]\nspeeed = 3.0", 0, "[serve] speeed", "unknown key");
-    edited(K, L, "[court]", "[court]\nnet_x = [1", 0, ":", "expected ','");
+    edited(K, L, "[court]", "[court]\nnet_x = [1", 0, ":", "expected comma");
     /* Tables owned by others are ignored, whatever TOML-subset values they hold. */
     edited(K, L, NULL,
            "\n[policy_x]\ninit_sigma = [0.1, 0.2]\nkind = \"gaussian\"\n[demo_x]\nq = [[1, 2], [3, 4]]\n"

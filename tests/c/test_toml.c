@@ -1,7 +1,7 @@
-/* test_toml.c - the TOML-subset reader: accepted syntax, typed getters, and
+/* test_toml.c - the config reader (TOML 1.0 through toml++): accepted syntax, typed getters, and
  * error messages that name file:line and the key for bad input. */
 #include "check.h"
-#include "toml_lite.h"
+#include "toml_config.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -110,34 +110,91 @@ static void bad(const char *text, int line, const char *hint)
     toml_free(d);
 }
 
+/* Documents that are not TOML 1.0: each refused with name:line and toml++'s reason. */
 static void test_bad(void)
 {
-    bad("x = \n", 1, "missing value");
-    bad("[t]\nx = 1\nx = 2\n", 3, "defined twice");
-    bad("[t]\n[t]\n", 2, "defined twice");
-    bad("x = 1 2\n", 1, "end of line");
-    bad("x = [1, 2\n", 2, "unterminated array");
-    bad("x = [1 2]\n", 1, "expected ','");
-    bad("x = \"abc\n", 1, "unterminated string");
-    bad("x = {a = 1}\n", 1, "inline tables");
-    bad("[[t]]\n", 1, "arrays of tables");
-    bad("a.b = 1\n", 1, "dotted keys");
-    bad("\"q\" = 1\n", 1, "quoted");
-    bad("x = 1979-05-27\n", 1, "unsupported value");
-    bad("x = inf\n", 1, "unsupported value");
-    bad("x = nan\n", 1, "unsupported value");
-    bad("x = 0x10\n", 1, "unsupported value");
-    bad("x = 1.\n", 1, "malformed number");
-    bad("x = .5\n", 1, "unsupported value");
-    bad("x = 1__0\n", 1, "'_'");
-    bad("x = 1e400\n", 1, "out of range");
+    bad("x = \n", 1, "value");
+    bad("[t]\nx = 1\nx = 2\n", 3, "redefine");
+    bad("[t]\n[t]\n", 2, "redefine");
+    bad("x = 1 2\n", 1, "expected");
+    bad("x = [1, 2\n", 1, "end-of-file");
+    bad("x = [1 2]\n", 1, "array");
+    bad("x = \"abc\n", 1, "string");
+    bad("x = {a = 1,}\n", 1, "inline table");
+    bad("a = 1\na.b = 2\n", 2, "a");
+    bad("x = 1.\n", 1, "floating-point");
+    bad("x = .5\n", 1, "floating-point");
+    bad("x = 1__0\n", 1, "underscores");
     bad("x = \"\\q\"\n", 1, "escape");
-    bad("x = TRUE\n", 1, "unsupported value");
-    bad("\n\n# c\n[t\n", 4, "expected ']'");
-    bad("[t]\nx 1\n", 2, "expected '='");
-    bad("x = [[[[[[[[[1]]]]]]]]]\n", 1, "nested too deeply");
-    bad("x = \"\"\"abc\"\"\"\n", 1, "multi-line strings");
-    bad("= 3\n", 1, "expected a key");
+    bad("x = TRUE\n", 1, "boolean");
+    bad("\n\n# c\n[t\n", 4, "");
+    bad("[t]\nx 1\n", 2, "");
+    bad("x = 1979-13-27\n", 1, "date");
+    bad("= 3\n", 1, "keys");
+}
+
+/* TOML 1.0 beyond what the shipped files use: accepted, flattened to dotted table
+ * names, and what no loader can use (inf, nan, dates, tables in arrays) refused by the
+ * getters with file:line. */
+static const char *FULL =
+    "title = \"\"\"two\nlines\"\"\"\n"          /* 1-2 */
+    "hex = 0x10\n"                                 /* 3 */
+    "big = 9007199254740993\n"                     /* 4 */
+    "pos = inf\n"                                  /* 5 */
+    "nan_ = nan\n"                                 /* 6 */
+    "when = 1979-05-27T07:32:00Z\n"                /* 7 */
+    "arm.joint.count = 7\n"                        /* 8 */
+    "pt = { x = 1.5, y = { z = 2 } }\n"            /* 9 */
+    "[[grid]]\n"                                   /* 10 */
+    "gamma = 1\n"                                  /* 11 */
+    "[[grid]]\n"                                   /* 12 */
+    "gamma = 2\n"                                  /* 13 */
+    "[\"quoted key\"]\n"                            /* 14 */
+    "v = [1, inf]\n";                              /* 15 */
+
+static void test_full(void)
+{
+    char err[256] = "", s[32];
+    int n;
+    double x, v[2];
+    toml_doc *d = toml_parse_string(FULL, "full.toml", err, sizeof err);
+    CHECK(d != NULL, "TOML 1.0 document refused: %s", err);
+    if (!d) return;
+    CHECK(toml_get_string(d, "", "title", s, sizeof s, err, sizeof err) == 0 && !strcmp(s, "two\nlines"),
+          "multi-line string");
+    CHECK(toml_get_int(d, "", "hex", &n, err, sizeof err) == 0 && n == 16, "hex integer");
+    const toml_value *b = toml_get(d, "", "big");
+    CHECK(b && b->is_integer && b->integer == 9007199254740993LL, "64-bit integer kept exactly");
+    CHECK(toml_get_int(d, "", "big", &n, err, sizeof err) == -1 && strstr(err, "full.toml:4:") &&
+          strstr(err, "32-bit"), "int range: %s", err);
+    CHECK(toml_get_number(d, "", "pos", &x, err, sizeof err) == -1 && strstr(err, "full.toml:5:") &&
+          strstr(err, "finite"), "inf refused: %s", err);
+    CHECK(toml_get_number(d, "", "nan_", &x, err, sizeof err) == -1 && strstr(err, "finite"),
+          "nan refused: %s", err);
+    const toml_value *w = toml_get(d, "", "when");
+    CHECK(w && w->type == TOML_DATETIME && !strcmp(w->string, "1979-05-27T07:32:00+00:00"),
+          "date-time as ISO text: %s", w ? w->string : "(none)");
+    CHECK(toml_get_number(d, "", "when", &x, err, sizeof err) == -1 && strstr(err, "date-time"),
+          "date-time refused as a number: %s", err);
+    CHECK(toml_get_int(d, "arm.joint", "count", &n, err, sizeof err) == 0 && n == 7, "dotted key");
+    CHECK(toml_has_table(d, "arm") && toml_has_table(d, "arm.joint"), "dotted key tables");
+    CHECK(toml_get_number(d, "pt", "x", &x, err, sizeof err) == 0 && x == 1.5, "inline table");
+    CHECK(toml_get_int(d, "pt.y", "z", &n, err, sizeof err) == 0 && n == 2, "nested inline table");
+    const toml_value *g = toml_get(d, "", "grid");
+    CHECK(g && g->type == TOML_ARRAY && g->n_items == 2 && g->items[1].type == TOML_TABLE &&
+          g->items[1].n_items == 1 && !strcmp(g->items[1].keys[0], "gamma") &&
+          g->items[1].items[0].integer == 2, "array of tables");
+    CHECK(toml_get_number(d, "", "grid", &x, err, sizeof err) == -1 && strstr(err, "array"),
+          "array of tables refused as a number");
+    CHECK(toml_get_vec(d, "quoted key", "v", v, 2, err, sizeof err) == -1 && strstr(err, "full.toml:15:")
+          && strstr(err, "element 1"), "inf in a vector refused: %s", err);
+    /* File order, whatever order toml++ keeps its tables in. */
+    const char *table, *key;
+    CHECK(toml_entry_at(d, 0, &table, &key, NULL) && !strcmp(key, "title"), "first entry");
+    CHECK(toml_entry_at(d, 6, &table, &key, NULL) && !strcmp(table, "arm.joint") && !strcmp(key, "count"),
+          "entries in file order: 6 is [%s] %s", table, key);
+    toml_free(d);
+    bad("\"a.b\" = { c = 1 }\n[a]\nb.c = 2\n", 3, "quoted name");
 }
 
 static void test_file(void)
@@ -165,6 +222,7 @@ int main(void)
 {
     test_good();
     test_bad();
+    test_full();
     test_file();
     return check_summary("test_toml");
 }

@@ -6,7 +6,7 @@
 #include <string.h>
 
 #include "can_config.h"
-#include "toml_lite.h"
+#include "toml_config.h"
 #include "wam_config.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)

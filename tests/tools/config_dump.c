@@ -15,11 +15,12 @@
  *   config_dump robot config/wam7.toml
  *   config_dump raw config/experiments/toy_badminton.toml
  */
+#include <math.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "can_config.h"
-#include "toml_lite.h"
+#include "toml_config.h"
 #include "wam_config.h"
 
 static void put_string(const char *s)
@@ -37,15 +38,24 @@ static void put_string(const char *s)
     putchar('"');
 }
 
+/* JSON as Python's json module reads it: NaN and Infinity for the non-finite floats,
+ * a date-time as {"datetime": ISO text}, a table inside an array as an object. */
 static void put_value(const toml_value *v)
 {
     switch (v->type) {
     case TOML_NUMBER:
-        if (v->is_integer) printf("%.0f", v->number);
+        if (v->is_integer) printf("%lld", v->integer);
+        else if (isnan(v->number)) printf("NaN");
+        else if (isinf(v->number)) printf(v->number > 0 ? "Infinity" : "-Infinity");
         else printf("%.17g", v->number);
         break;
     case TOML_STRING: put_string(v->string); break;
     case TOML_BOOL: printf(v->boolean ? "true" : "false"); break;
+    case TOML_DATETIME:
+        printf("{\"datetime\": ");
+        put_string(v->string);
+        putchar('}');
+        break;
     case TOML_ARRAY:
         putchar('[');
         for (size_t i = 0; i < v->n_items; i++) {
@@ -53,6 +63,16 @@ static void put_value(const toml_value *v)
             put_value(&v->items[i]);
         }
         putchar(']');
+        break;
+    case TOML_TABLE:
+        putchar('{');
+        for (size_t i = 0; i < v->n_items; i++) {
+            if (i) printf(", ");
+            put_string(v->keys[i]);
+            printf(": ");
+            put_value(&v->items[i]);
+        }
+        putchar('}');
         break;
     }
 }

@@ -1,37 +1,37 @@
 /* SPDX-License-Identifier: MIT */
-/* toml_lite.h - a strict reader for the TOML subset our config files use.
+/* toml_config.h - config files as full TOML 1.0 (read by toml++, common/toml_parse.cpp),
+ * held as a flat list of (table, key, value) entries with typed getters that check
+ * what the loaders need and name file:line, the [table] and the key when they refuse.
  *
- * Accepted:
- *   # comments (full line or after a value)
- *   [table] headers (bare names: letters, digits, '_', '-', '.'; each at most once)
- *   key = value        (bare keys; a key at most once per table; keys before the
- *                       first header live in the root table "")
- *   value: number (integer or float: [+-]digits[.digits][(e|E)[+-]digits], '_'
- *          between digits allowed), "basic string" (escapes \" \\ \n \t \r),
- *          'literal string', true / false, or an array [v, v, ...] of values
- *          (nested arrays make matrices; arrays may span lines, a trailing comma
- *          is allowed, comments may appear between elements).
- * Anything else (inline tables, [[arrays of tables]], dates, multi-line
- * strings, inf/nan, quoted keys) is an error naming file:line.
- *
- * Typed getters write an error naming file:line, the [table] key and what was
- * expected when a key is missing or has the wrong type or length.
+ * Tables are named by their dotted path: the keys of [beta.gamma], of beta.gamma.k = 1
+ * and of beta = { gamma = { k = 1 } } all live in table "beta.gamma"; keys before the
+ * first header live in the root table "". Every other value is an entry: numbers
+ * (is_integer for TOML integers), strings, booleans, date-times (kept as their ISO text,
+ * refused by every getter), arrays, and tables inside arrays (arrays of tables and
+ * inline tables in arrays, TOML_TABLE with keys[] beside items[]). A getter of a
+ * number refuses inf and nan: no physical parameter is either.
  */
-#ifndef TOML_LITE_H
-#define TOML_LITE_H
+#ifndef TOML_CONFIG_H
+#define TOML_CONFIG_H
 
 #include <stddef.h>
 
-typedef enum { TOML_NUMBER, TOML_STRING, TOML_BOOL, TOML_ARRAY } toml_type;
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef enum { TOML_NUMBER, TOML_STRING, TOML_BOOL, TOML_ARRAY, TOML_DATETIME, TOML_TABLE } toml_type;
 
 typedef struct toml_value {
     toml_type type;
     int    line;               /* line where the value starts */
-    int    is_integer;         /* TOML_NUMBER written without '.', 'e' */
+    int    is_integer;         /* TOML_NUMBER that is a TOML integer */
+    long long integer;         /* its exact value (number holds it as a double) */
     double number;
     int    boolean;
-    char  *string;             /* TOML_STRING, NUL-terminated */
-    struct toml_value *items;  /* TOML_ARRAY */
+    char  *string;             /* TOML_STRING (NUL-terminated), TOML_DATETIME (ISO 8601) */
+    struct toml_value *items;  /* TOML_ARRAY elements; TOML_TABLE values */
+    char **keys;               /* TOML_TABLE: keys[i] names items[i] */
     size_t n_items;
 } toml_value;
 
@@ -40,8 +40,8 @@ typedef struct toml_doc toml_doc;
 /* Largest config file accepted (bytes); ours are a few KiB. */
 #define TOML_MAX_FILE (1 << 20)
 
-/* Parse a file / a string (name is used in messages). NULL on error, with
- * "name:line: what" in err. A file must be a regular file of at most
+/* Parse a file / a string (name is used in messages) as TOML 1.0. NULL on error,
+ * with "name:line: what" in err. A file must be a regular file of at most
  * TOML_MAX_FILE bytes (a device such as /dev/zero, a pipe or a directory is
  * refused before anything is read). */
 toml_doc *toml_parse_file(const char *path, char *err, size_t errlen);
@@ -84,4 +84,8 @@ int toml_get_mat(const toml_doc *doc, const char *table, const char *key,
 int toml_check_keys(const toml_doc *doc, const char *table, const char *const *allowed,
                     char *err, size_t errlen);
 
+#ifdef __cplusplus
+}
 #endif
+
+#endif /* TOML_CONFIG_H */
