@@ -13,7 +13,7 @@
  * loader reads is required; unknown keys are errors in the tables it owns
  * and tolerated in [robot] and [dmp]; unknown tables are ignored ([can] is
  * the CAN backend's, rt_ctrl/can_config.h).
- * The accepted TOML subset is described in toml_config.h and docs/sim.md.
+ * Config files are TOML 1.0 (toml_config.h, docs/sim.md).
  */
 #ifndef WAM_CONFIG_H
 #define WAM_CONFIG_H

@@ -140,8 +140,7 @@ def load_spec(path: str | Path) -> Spec:
     base = raw.get("base", {})
     if not isinstance(base, dict):
         raise SpecError(f"{where('base')}base must be a table ([base])")
-    # The grids: named tables [grids.NAME] (the TOML subset every config of the project is
-    # in), or an array [[grid]], or one [grid]. Each: (section, index, label, table).
+    # The grids: named tables [grids.NAME], or an array [[grid]], or one [grid]. Each: (section, index, label, table).
     grids: list[tuple[str, int, str, dict]] = []
     named = raw.get("grids", {})
     if not isinstance(named, dict) or not all(isinstance(g, dict) for g in named.values()):

@@ -255,7 +255,7 @@ static void test_task_edits(void)
     edited(K, L, "azimuth = 3.1416", "azimuth = 1e9", 0, "[serve] azimuth", "[-6.28");
     edited(K, L, "[serve]", "[serve]\nspeeed = 3.0", 0, "[serve] speeed", "unknown key");
     edited(K, L, "[court]", "[court]\nnet_x = [1", 0, ":", "expected comma");
-    /* Tables owned by others are ignored, whatever TOML-subset values they hold. */
+    /* Tables owned by others are ignored, whatever TOML values they hold. */
     edited(K, L, NULL,
            "\n[policy_x]\ninit_sigma = [0.1, 0.2]\nkind = \"gaussian\"\n[demo_x]\nq = [[1, 2], [3, 4]]\n"
            "[train_x.sub]\nalgorithm = \"reps\"\nrisk = true\n[train_x.empty]\n", 1, NULL, NULL);
