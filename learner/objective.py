@@ -41,6 +41,7 @@ import numpy as np
 
 from learner import algos
 from learner.risk import check_gamma, entropic_risk, entropic_risk_rows, plugin_bias_correction
+from learner.risk_measures import MEASURES, Entropic, RiskMeasure, make_measure
 
 __all__ = ["RISK_OVER", "GAMMA_ALGOS", "RiskObjective", "NoiseTask", "sample_values",
            "make_updater", "exact_objective"]
@@ -68,7 +69,7 @@ def _check_risk_over(value: object) -> str:
 
 
 def sample_values(returns: np.ndarray, gamma: float, risk_over: str,
-                  bias_correct: bool = False) -> np.ndarray:
+                  bias_correct: bool = False, measure: RiskMeasure | None = None) -> np.ndarray:
     """Per-sample values of an (N, K) return matrix for each estimator.
 
     joint: the N·K returns, row-major (sample i's K returns together), for the updater to
@@ -81,6 +82,11 @@ def sample_values(returns: np.ndarray, gamma: float, risk_over: str,
         raise ValueError(f"returns must be an (N, K) matrix (samples × serves), got shape {r.shape}")
     if mode == "joint":
         return np.array(r.ravel(), dtype=float)
+    if measure is not None and not isinstance(measure, Entropic):
+        if bias_correct:
+            raise ValueError("bias_correct is the entropic plug-in's correction; "
+                             f"the {measure.name} measure has none")
+        return measure.rows(r)
     rho = entropic_risk_rows(r, gamma)
     if bias_correct:
         rho = rho - plugin_bias_correction(r, gamma)
@@ -92,16 +98,31 @@ class RiskObjective:
     """The risk estimator of a run: γ, joint or system, K serves per sample.
 
     Build it from a config table with `from_config` (keys `risk_over`, `serves_per_sample`,
-    `bias_correct`) and give it the run's γ.
+    `bias_correct`, `risk_measure` with `risk_alpha` or `risk_lambda`) and give it the run's γ.
+    `measure` is "entropic" (J_γ, the default), "cvar" (`measure_param` = α) or
+    "mean_variance" (`measure_param` = λ); the last two need γ = 0.
     """
 
     gamma: float = 0.0
     risk_over: str = "joint"
     serves_per_sample: int = 1
     bias_correct: bool = False
+    measure: str = "entropic"
+    measure_param: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gamma", check_gamma(self.gamma))
+        if self.measure not in MEASURES:
+            raise ValueError(f"risk measure {self.measure!r}: choose from {', '.join(MEASURES)}")
+        if self.measure != "entropic":
+            if self.gamma != 0.0:
+                raise ValueError(f"gamma = {self.gamma:g} with the {self.measure} measure: γ is the entropic one's")
+            if self.measure_param is None:
+                raise ValueError(f"the {self.measure} measure needs its parameter "
+                                 f"({'alpha' if self.measure == 'cvar' else 'lambda'})")
+            make_measure(self.measure, self.measure_param)   # checks the range
+        elif self.measure_param is not None:
+            raise ValueError("the entropic measure's parameter is gamma, not measure_param")
         _check_risk_over(self.risk_over)
         k = self.serves_per_sample
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
@@ -126,7 +147,24 @@ class RiskObjective:
         bc = table.get("bias_correct", False)
         if not isinstance(bc, bool):
             raise ValueError(f"[train] bias_correct must be true or false, got {bc!r}")
-        return cls(gamma=gamma, risk_over=mode, serves_per_sample=int(k), bias_correct=bc and mode == "system")
+        measure = table.get("risk_measure", "entropic")
+        if measure not in MEASURES:
+            raise ValueError(f"[train] risk_measure must be one of {MEASURES}, got {measure!r}")
+        key = {"cvar": "risk_alpha", "mean_variance": "risk_lambda"}.get(measure)
+        param = None
+        if key is not None:
+            param = table.get(key)
+            if isinstance(param, bool) or not isinstance(param, int | float):
+                raise ValueError(f"[train] {key} must be a number for risk_measure = \"{measure}\", got {param!r}")
+        return cls(gamma=gamma, risk_over=mode, serves_per_sample=int(k), bias_correct=bc and mode == "system",
+                   measure=measure, measure_param=None if param is None else float(param))
+
+    @property
+    def risk_measure(self) -> RiskMeasure:
+        """The measure object (Entropic at γ for the default)."""
+        if self.measure == "entropic":
+            return Entropic(self.gamma)
+        return make_measure(self.measure, float(self.measure_param))
 
     @property
     def updater_gamma(self) -> float:
@@ -156,7 +194,7 @@ class RiskObjective:
 
     def values(self, returns: np.ndarray) -> np.ndarray:
         """`sample_values` with this objective's γ, mode and bias correction."""
-        return sample_values(returns, self.gamma, self.risk_over, self.bias_correct)
+        return sample_values(returns, self.gamma, self.risk_over, self.bias_correct, self.risk_measure)
 
     def update_inputs(self, thetas: np.ndarray, returns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(θ, values) for `updater.update`: pooled pairs (joint) or (θ_i, ρ_i) (system)."""
@@ -173,7 +211,7 @@ class RiskObjective:
         """This batch's estimate of the objective: J_γ of all returns (joint), mean ρ_i (system)."""
         r = np.asarray(returns, dtype=float)
         if self.risk_over == "joint":
-            return entropic_risk(r.ravel(), self.gamma)
+            return self.risk_measure.value(r.ravel())
         return float(np.mean(self.values(r)))
 
     def update(self, updater: algos.PolicyUpdater, policy: object, thetas: np.ndarray,
@@ -196,8 +234,15 @@ def make_updater(algo: str, objective: RiskObjective, params: Mapping[str, objec
     p = dict(params or {})
     if "gamma" in p:
         raise ValueError(f"give γ through the objective, not as a {algo} parameter")
+    if "measure" in p:
+        raise ValueError(f"give the risk measure through the objective, not as a {algo} parameter")
     if algo in GAMMA_ALGOS:
         p["gamma"] = objective.updater_gamma
+        if objective.measure != "entropic" and objective.risk_over == "joint":
+            p["measure"] = objective.risk_measure
+    elif objective.measure != "entropic" and objective.risk_over == "joint":
+        raise ValueError(f"{algo} has no risk weighting of its own: use risk_over = \"system\" "
+                         f"for the {objective.measure} measure, or one of {', '.join(GAMMA_ALGOS)}")
     return algos.make(algo, **p)
 
 

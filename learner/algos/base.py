@@ -8,8 +8,9 @@ import numpy as np
 
 from learner.policy import GaussianPolicy
 from learner.risk import check_returns, entropic_risk
+from learner.risk_measures import CVaR, Entropic, MeanVariance, RiskMeasure
 
-__all__ = ["PolicyUpdater", "check_batch", "apply_step", "batch_diagnostics"]
+__all__ = ["PolicyUpdater", "check_batch", "apply_step", "batch_diagnostics", "resolve_measure"]
 
 # Halvings tried before giving up on a step that leaves the valid parameter set (σ ≤ 0).
 _MAX_HALVINGS = 40
@@ -76,10 +77,32 @@ def apply_step(policy: GaussianPolicy, step: np.ndarray) -> tuple[GaussianPolicy
 
 
 def batch_diagnostics(old: GaussianPolicy, new: GaussianPolicy, returns: np.ndarray,
-                      gamma: float) -> dict[str, float]:
-    """The diagnostics every updater reports."""
-    return {
+                      gamma: float, measure: RiskMeasure | None = None) -> dict[str, float]:
+    """The diagnostics every updater reports (and "J_measure" for a CVaR / mean–variance one)."""
+    info = {
         "J_gamma": entropic_risk(returns, gamma),
         "mean_return": float(np.mean(returns)),
         "kl": new.kl(old),
     }
+    if measure is not None:
+        info["J_measure"] = measure.value(returns)
+    return info
+
+
+def resolve_measure(gamma: float, measure: RiskMeasure | None) -> RiskMeasure | None:
+    """The non-entropic measure an updater optimises instead of J_γ, or None for J_γ itself.
+
+    γ and a measure are exclusive: a CVaR or mean–variance updater has γ = 0 (its J_gamma
+    diagnostic is then the batch mean); an Entropic measure is the same as giving its γ.
+    """
+    if measure is None:
+        return None
+    if not isinstance(measure, (Entropic, CVaR, MeanVariance)):
+        raise ValueError(f"measure must be a learner.risk_measures measure, got {type(measure).__name__}")
+    if isinstance(measure, Entropic):
+        if gamma not in (0.0, measure.gamma):
+            raise ValueError(f"gamma = {gamma:g} and an entropic measure at γ = {measure.gamma:g}: give one")
+        return None
+    if gamma != 0.0:
+        raise ValueError(f"gamma = {gamma:g} with the {measure.name} measure: γ belongs to the entropic one")
+    return measure

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from learner.algos.base import PolicyUpdater, apply_step, batch_diagnostics, check_batch, check_positive
+from learner.algos.base import (PolicyUpdater, apply_step, batch_diagnostics, check_batch, check_positive,
+                                resolve_measure)
 from learner.algos.rspg import gradient, restrict_to_mean
 from learner.policy import GaussianPolicy
 from learner.risk import check_gamma
+from learner.risk_measures import RiskMeasure
 
 __all__ = ["RSNPG"]
 
@@ -27,13 +29,16 @@ class RSNPG(PolicyUpdater):
         kl_bound (float): target KL(new ‖ old) of one step, in nats.
         additive_baseline (bool): subtract the mean transformed reward (see rspg).
         update_std (bool): also update the std / Cholesky parameters.
+        measure (RiskMeasure | None): optimise CVaR or mean–variance instead of J_γ (γ = 0).
     """
 
     name = "rsnpg"
 
     def __init__(self, gamma: float = 0.0, kl_bound: float = 0.05,
-                 additive_baseline: bool = True, update_std: bool = True) -> None:
+                 additive_baseline: bool = True, update_std: bool = True,
+                 measure: RiskMeasure | None = None) -> None:
         self.gamma = check_gamma(gamma)
+        self.measure = resolve_measure(self.gamma, measure)
         self.kl_bound = check_positive(kl_bound, "kl_bound")
         self.additive_baseline = bool(additive_baseline)
         self.update_std = bool(update_std)
@@ -41,7 +46,7 @@ class RSNPG(PolicyUpdater):
     def update(self, policy: GaussianPolicy, thetas: np.ndarray,
                returns: np.ndarray) -> tuple[GaussianPolicy, dict[str, float]]:
         t, r = check_batch(policy, thetas, returns)
-        grad = gradient(policy, t, r, self.gamma, self.additive_baseline)
+        grad = gradient(policy, t, r, self.gamma, self.additive_baseline, self.measure)
         if not self.update_std:
             grad = restrict_to_mean(policy, grad)
         direction = policy.natural_gradient(grad)
@@ -53,7 +58,7 @@ class RSNPG(PolicyUpdater):
         else:
             alpha = 0.0  # flat batch (e.g. all returns equal): no information, no step
         new, scale = apply_step(policy, alpha * direction)
-        info = batch_diagnostics(policy, new, r, self.gamma)
+        info = batch_diagnostics(policy, new, r, self.gamma, self.measure)
         info.update(grad_norm=float(np.linalg.norm(grad)), step_size=alpha * scale,
                     kl_quadratic=0.5 * (alpha * scale) ** 2 * quad, step_scale=scale)
         return new, info

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from learner.algos.base import PolicyUpdater, batch_diagnostics, check_batch, check_positive
+from learner.algos.base import PolicyUpdater, batch_diagnostics, check_batch, check_positive, resolve_measure
 from learner.policy import GaussianPolicy
 from learner.risk import check_gamma, transformed_returns
+from learner.risk_measures import RiskMeasure
 
 __all__ = ["RSPPO"]
 
@@ -75,13 +76,16 @@ class RSPPO(PolicyUpdater):
         epochs (int): full-batch Adam steps on the surrogate.
         learning_rate (float): Adam step size (in old-policy std units).
         update_std (bool): also update the std / Cholesky parameters.
+        measure (RiskMeasure | None): the advantage of CVaR or mean–variance instead of J_γ (γ = 0).
     """
 
     name = "rsppo"
 
     def __init__(self, gamma: float = 0.0, clip: float = 0.2, epochs: int = 10,
-                 learning_rate: float = 0.05, update_std: bool = True) -> None:
+                 learning_rate: float = 0.05, update_std: bool = True,
+                 measure: RiskMeasure | None = None) -> None:
         self.gamma = check_gamma(gamma)
+        self.measure = resolve_measure(self.gamma, measure)
         self.clip = check_positive(clip, "clip")
         if int(epochs) != epochs or epochs < 1:
             raise ValueError(f"epochs must be a positive integer, got {epochs!r}")
@@ -104,7 +108,8 @@ class RSPPO(PolicyUpdater):
     def update(self, policy: GaussianPolicy, thetas: np.ndarray,
                returns: np.ndarray) -> tuple[GaussianPolicy, dict[str, float]]:
         t, r = check_batch(policy, thetas, returns)
-        adv = transformed_returns(r, self.gamma, additive_baseline=True)
+        adv = (self.measure.advantages(r) if self.measure is not None
+               else transformed_returns(r, self.gamma, additive_baseline=True))
         logp_old = policy.log_pdf(t)
         coords = _Whitened(policy)
         x = coords.start.copy()
@@ -137,7 +142,7 @@ class RSPPO(PolicyUpdater):
             x = cand
             current = coords.policy(x)
         surrogate, _, clip_frac = self._surrogate(current, t, logp_old, adv)
-        info = batch_diagnostics(policy, current, r, self.gamma)
+        info = batch_diagnostics(policy, current, r, self.gamma, self.measure)
         info.update(grad_norm=grad_norm, surrogate=surrogate, clip_fraction=clip_frac,
                     step_halvings=float(halvings))
         return current, info

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from learner.risk import entropic_risk
+from learner.risk_measures import CVaR
 from learner.wam.store import RunStore
 
 __all__ = ["OK", "REJECTED", "FAULT", "ABORTED", "batch_returns", "stats", "batch_inputs", "build_summary",
@@ -73,6 +74,7 @@ def stats(rows: list[dict], gamma: float, penalty: float) -> dict:
         "hit_rate": float(hit.mean()),
         "mean_reward": float(R.mean()),
         "J_gamma_batch": float(entropic_risk(R, gamma)),
+        "CVaR_0.1_batch": CVaR(0.1).value(R),
         "impact_speed_mean": _impact_speed_mean(rows, hit),
         "rejected": int((status == REJECTED).sum()),
         "faults": int((status == FAULT).sum()),
@@ -107,6 +109,7 @@ def build_summary(store: RunStore, settings: dict, extra: dict | None = None) ->
         return_rate_per_iteration=[st["return_rate"] for st in its],
         J_gamma_per_iteration=[st["J_gamma"] for st in its],
         mean_reward_per_iteration=[st["mean_reward"] for st in its],
+        CVaR_0_1_per_iteration=[st.get("CVaR_0.1_batch") for st in its],
         rejected=sum(st["rejected"] for st in its),
         faults=sum(st["faults"] for st in its),
         pool=pool,
