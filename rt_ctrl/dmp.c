@@ -33,6 +33,10 @@ static int common_init(dmp *d, const dmp_consts *k, double dt, double tau, doubl
     if (!(k->n_basis >= 1 && k->n_basis <= DMP_MAX_BASIS) || !(dt > 0.0) || !(tau > 0.0)
         || !(t_end >= 0.0) || !isfinite(t_end))
         return -1;
+    /* The grid in range before lround: t_end/dt beyond a long's range (t_end 1e17 s
+     * at 2 ms) would overflow it and leave a grid that covers nothing. */
+    double steps = t_end / dt;
+    if (!(steps <= (double)DMP_MAX_STEPS)) return -1;
     memset(d, 0, sizeof *d);
     d->k = *k;
     d->dt = dt;

@@ -17,6 +17,10 @@
 #include "wam_config.h"
 
 #define DMP_MAX_BASIS 64
+/* Most outputs of one playback: 2^31 (12 days at 2 kHz); a longer t_end/dt is refused
+ * by dmp_init_*, so round(t_end/dt) never overflows. The strike paths have much lower
+ * bounds of their own (validate.h, strike_play.h). */
+#define DMP_MAX_STEPS 2147483647L
 
 typedef struct {
     int    n_basis;
@@ -47,7 +51,8 @@ void dmp_consts_from_task(const wam_task_params *task, dmp_consts *out);
 
 /* Strike DMP from rest at y0 to (g, gd) at t_hit, played until t_end. weights are
  * joint-major (7 × n_basis, rad) or NULL for zero. Returns 0, or -1 if an argument
- * is out of range (n_basis not in 1..DMP_MAX_BASIS, t_hit <= 0, t_end < t_hit, dt <= 0). */
+ * is out of range (n_basis not in 1..DMP_MAX_BASIS, t_hit <= 0, t_end < t_hit, dt <= 0,
+ * t_end/dt > DMP_MAX_STEPS). */
 int dmp_init_strike(dmp *d, const dmp_consts *k, double dt,
                     const double y0[WAM_DOF], const double g[WAM_DOF],
                     const double gd[WAM_DOF], double t_hit, double t_end,

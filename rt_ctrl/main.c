@@ -16,6 +16,7 @@
 #include "lcm_bridge.h"
 #include "loop.h"
 #include "rt_setup.h"
+#include "strike_limits.h"
 #include "strike_play.h"
 #include "validate.h"
 #include "wam_version.h"
@@ -67,8 +68,8 @@ static void print_usage(FILE *f, const char *prog)
 "  --strike FILE        play the strike in FILE (learner export) once on the backend,\n"
 "                       print its result and exit (no LCM); --rate defaults to the\n"
 "                       file's rate_hz. Exit 0 played, 1 fault or error, 2 refused\n"
-"  --speed F            with --strike: play it F times as fast, 0 < F <= 1 (default 1;\n"
-"                       0.25 for the first run of a strike on the real arm)\n"
+"  --speed F            with --strike: play it F times as fast, max_time/600 s <= F <= 1\n"
+"                       (default 1; 0.25 for the first run of a strike on the real arm)\n"
 "  --allow-config-mismatch  with --strike: play a file whose config_hash is not this\n"
 "                       controller's (robot, tool, task) hash (a warning instead)\n"
 "  --trace              send each rollout's full-rate trace (rollout_trace_t) on\n"
@@ -307,9 +308,10 @@ static int run_strike(const char *prog, const options *o, const strike_file *s, 
         return 1;
     }
     if (msg[0]) fprintf(stderr, "%s: warning: %s\n", prog, msg);
+    char source[4 * sizeof s->source];
+    strike_text_safe(s->source, source, sizeof source);   /* the file's text, for a terminal */
     fprintf(stderr, "%s: playing %s%s%s%s on %s at speed %g, %.0f Hz, config hash %s\n", prog, o->strike,
-            s->source[0] ? " (" : "", s->source, s->source[0] ? ")" : "", hw->name, o->speed, o->rate,
-            cfg_hash);
+            source[0] ? " (" : "", source, source[0] ? ")" : "", hw->name, o->speed, o->rate, cfg_hash);
     ctrl_result r;
     /* Activation by the operator, PREPARE's move to q_start, then max_time of playback. */
     double timeout = v->task->rollout_max_time + 300.0;
@@ -372,7 +374,9 @@ int main(int argc, char **argv)
     static strike_file strike;
     if (o.strike) {
         if (strike_file_load(o.strike, &strike, err, sizeof err) != 0) {
-            fprintf(stderr, "%s: --strike %s\n", prog, err);
+            char safe[sizeof err];
+            strike_text_safe(err, safe, sizeof safe);   /* it may quote the file's text */
+            fprintf(stderr, "%s: --strike %s\n", prog, safe);
             return 2;
         }
         if (strcmp(strike.config_hash, cfg_hash) != 0) {
@@ -387,6 +391,13 @@ int main(int argc, char **argv)
         else if (o.rate != strike.rate_hz)
             fprintf(stderr, "%s: warning: --rate %g differs from the strike's rate_hz %g: the DMP is "
                     "integrated at another step\n", prog, o.rate, strike.rate_hz);
+        double speed_min = strike_speed_min(&task);
+        if (!(o.speed >= speed_min)) {
+            fprintf(stderr, "%s: --speed: %g below %g, the slowest for this task: the slowed rollout "
+                    "(max_time %g s / speed) must fit in %g s of playback (docs/rt_ctrl.md)\n", prog, o.speed,
+                    speed_min, task.rollout_max_time, STRIKE_PLAY_MAX_S);
+            return 2;
+        }
         strike_scale_task(&task, o.speed);
     }
 
@@ -406,6 +417,25 @@ int main(int argc, char **argv)
     int locked = rt_lock_memory(lock_err, sizeof lock_err);
     kdl_dyn *dyn = kdl_dyn_create(&robot, &tool, err, sizeof err);
     if (!dyn) { fprintf(stderr, "%s: %s\n", prog, err); return 1; }
+    if (o.strike) {
+        double rate_min, lambda;
+        int joint;
+        if (strike_rate_min(dyn, &robot, &task, &strike, &rate_min, &joint, &lambda, err, sizeof err) != 0) {
+            fprintf(stderr, "%s: --strike %s: %s\n", prog, o.strike, err);
+            kdl_dyn_destroy(dyn);
+            return 1;
+        }
+        if (o.rate < rate_min) {
+            char why[160];
+            if (joint) snprintf(why, sizeof why, "kp/(2 kd) of joint %d", joint);
+            else snprintf(why, sizeof why, "half of lambda_max(M(q)^-1 Kd), %.0f 1/s at the strike's poses", lambda);
+            fprintf(stderr, "%s: %s: %g Hz below %.0f Hz, the lowest control rate at which the joint PD "
+                    "is stable on this arm (%s; docs/rt_ctrl.md)\n", prog, o.rate_given ? "--rate" : "rate_hz",
+                    o.rate, ceil(rate_min), why);
+            kdl_dyn_destroy(dyn);
+            return 2;
+        }
+    }
     hw_backend_config hc = { .robot = &robot, .robot_path = o.robot,
                              .tool = &tool, .task = &task, .dt = dt };
     rollout_observer *obs = NULL;
@@ -438,7 +468,11 @@ int main(int argc, char **argv)
     if (o.trace) {
         /* The whole rollout: max_time of playback plus the PREPARE move and settle on
          * the real arm (at most a few seconds). */
-        long cap = (long)((task.rollout_max_time + 10.0) * o.rate) + 16;
+        double want = (task.rollout_max_time + 10.0) * o.rate + 16.0;
+        long cap = want < (double)TRACE_MAX_SAMPLES ? (long)want : TRACE_MAX_SAMPLES;
+        if (cap < (long)want)
+            fprintf(stderr, "%s: warning: --trace: a rollout of %.0f samples is cut at %ld (the trace buffer's "
+                    "limit)\n", prog, want, cap);
         if (trace_init(&traces, cap, dt) != 0) {
             fprintf(stderr, "%s: --trace: cannot allocate %ld samples\n", prog, cap);
             goto out;

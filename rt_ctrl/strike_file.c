@@ -3,10 +3,13 @@
 #include "strike_file.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "json_lite.h"
 
@@ -114,6 +117,59 @@ static int parse_dmp(ctx *c, int dmp, strike_file *s)
     return 0;
 }
 
+long strike_utf8_invalid(const char *buf, size_t len)
+{
+    const unsigned char *p = (const unsigned char *)buf;
+    size_t i = 0;
+    while (i < len) {
+        unsigned c = p[i];
+        size_t k;
+        unsigned cp, min;
+        if (c < 0x80) { i++; continue; }
+        if (c >= 0xC2 && c <= 0xDF) { k = 1; cp = c & 0x1F; min = 0x80; }
+        else if (c >= 0xE0 && c <= 0xEF) { k = 2; cp = c & 0x0F; min = 0x800; }
+        else if (c >= 0xF0 && c <= 0xF4) { k = 3; cp = c & 0x07; min = 0x10000; }
+        else return (long)i;
+        if (len - i <= k) return (long)i;
+        for (size_t j = 1; j <= k; j++) {
+            if ((p[i + j] & 0xC0) != 0x80) return (long)i;
+            cp = (cp << 6) | (p[i + j] & 0x3F);
+        }
+        if (cp < min || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) return (long)i;
+        i += k + 1;
+    }
+    return -1;
+}
+
+void strike_text_safe(const char *in, char *out, size_t n)
+{
+    static const char hex[] = "0123456789abcdef";
+    if (n == 0) return;
+    size_t o = 0;
+    const unsigned char *p = (const unsigned char *)in;
+    for (size_t i = 0; p[i]; i++) {
+        unsigned c = p[i];
+        /* C0 controls, DEL, and the C1 controls U+0080..U+009F (UTF-8 C2 80..C2 9F),
+         * which a terminal may also act on, become \xHH; bytes that are not UTF-8
+         * (never in a parsed file) likewise. */
+        int ctl = c < 0x20 || c == 0x7F;
+        int c1 = c == 0xC2 && p[i + 1] >= 0x80 && p[i + 1] <= 0x9F;
+        int bad = c >= 0x80 && strike_utf8_invalid((const char *)p + i, strnlen((const char *)p + i, 4)) == 0;
+        if (ctl || c1 || bad) {
+            if (c1) c = p[++i];
+            if (o + 4 >= n) break;
+            out[o++] = '\\'; out[o++] = 'x'; out[o++] = hex[c >> 4]; out[o++] = hex[c & 15];
+            continue;
+        }
+        size_t k = c < 0x80 ? 1 : c < 0xE0 ? 2 : c < 0xF0 ? 3 : 4;   /* valid: whole sequence */
+        if (o + k >= n) break;
+        memcpy(out + o, p + i, k);
+        o += k;
+        i += k - 1;
+    }
+    out[o] = '\0';
+}
+
 int strike_file_parse(const char *buf, size_t len, strike_file *s, char *err, size_t errlen)
 {
     static json_tok toks[STRIKE_MAX_TOKENS];   /* non-RT, one parse at a time */
@@ -122,6 +178,12 @@ int strike_file_parse(const char *buf, size_t len, strike_file *s, char *err, si
     if (len > STRIKE_FILE_MAX) {
         char d[64];
         snprintf(d, sizeof d, "%zu bytes, more than the limit of %d", len, STRIKE_FILE_MAX);
+        return bad(&c, "file", "%s", d);
+    }
+    long bad_at = strike_utf8_invalid(buf, len);
+    if (bad_at >= 0) {
+        char d[64];
+        snprintf(d, sizeof d, "not valid UTF-8 (byte %ld)", bad_at + 1);
         return bad(&c, "file", "%s", d);
     }
     char jerr[160];
@@ -166,15 +228,36 @@ int strike_file_parse(const char *buf, size_t len, strike_file *s, char *err, si
 
 int strike_file_load(const char *path, strike_file *s, char *err, size_t errlen)
 {
-    FILE *f = fopen(path, "rb");
-    if (!f) {
+    /* O_NONBLOCK: opening a FIFO (or a device) must not wait for a writer; only a
+     * regular file is read at all. */
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+    if (fd < 0) {
         snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
         return -1;
     }
+    struct stat st;
+    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+        snprintf(err, errlen, "%s: file: not a regular file", path);
+        close(fd);
+        return -1;
+    }
+    if (st.st_size > STRIKE_FILE_MAX) {
+        snprintf(err, errlen, "%s: file: %lld bytes, more than the limit of %d", path, (long long)st.st_size,
+                 STRIKE_FILE_MAX);
+        close(fd);
+        return -1;
+    }
     char *buf = malloc(STRIKE_FILE_MAX + 1);
-    size_t n = buf ? fread(buf, 1, STRIKE_FILE_MAX + 1, f) : 0;
-    int rd_err = !buf || ferror(f);
-    fclose(f);
+    size_t n = 0;
+    int rd_err = !buf;
+    while (buf && n <= STRIKE_FILE_MAX) {
+        ssize_t r = read(fd, buf + n, STRIKE_FILE_MAX + 1 - n);
+        if (r < 0 && errno == EINTR) continue;
+        if (r < 0) { rd_err = 1; break; }
+        if (r == 0) break;
+        n += (size_t)r;
+    }
+    close(fd);
     if (rd_err) {
         snprintf(err, errlen, "%s: cannot read", path);
         free(buf);

@@ -13,6 +13,10 @@
  *                  weights: 7 arrays of n_basis numbers (rad, joint 1..7) }
  *   optional, read by people and the learner, not by rt_ctrl (type-checked only):
  *   configs {}, source {}, units {}, theta [], outcome {}
+ * The text must be UTF-8 (RFC 8259 §8.1): a file with an invalid sequence is
+ * refused ("file: not valid UTF-8 (byte N)"). Strings may hold any character, also
+ * a control character written as \u001b; rt_ctrl writes them to a terminal only
+ * through strike_text_safe.
  * Any other key is refused. Each error names the field and the limit, e.g.
  * "dmp.q_hit: 6 numbers, expected 7", "rate_hz: 10 outside 50..2000 Hz".
  * The DMP's limits (soft joint limits, velocities, t_end vs the task's max_time)
@@ -46,7 +50,17 @@ typedef struct {
 /* Parse and check buf[0..len). Returns 0, or -1 with err ("field: why"). */
 int strike_file_parse(const char *buf, size_t len, strike_file *s, char *err, size_t errlen);
 
-/* Read path (at most STRIKE_FILE_MAX bytes) and parse it; err names the file. */
+/* Read path and parse it; err names the file. Only a regular file of at most
+ * STRIKE_FILE_MAX bytes is read: it is opened without blocking (a FIFO never holds
+ * it up) and checked with fstat ("file: not a regular file"). */
 int strike_file_load(const char *path, strike_file *s, char *err, size_t errlen);
+
+/* Byte offset of the first invalid UTF-8 sequence in buf (overlong forms,
+ * surrogates and code points past U+10FFFF are invalid), or -1 if it is all valid. */
+long strike_utf8_invalid(const char *buf, size_t len);
+
+/* in for a terminal: C0 and C1 control characters, DEL and non-UTF-8 bytes written as
+ * \xHH, the rest copied; out holds at most n - 1 characters (cut, never split). */
+void strike_text_safe(const char *in, char *out, size_t n);
 
 #endif

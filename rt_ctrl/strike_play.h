@@ -3,7 +3,7 @@
  * on the configured backend, without LCM (the first run of a learned movement on the
  * real arm needs no learner).
  *
- * strike_job builds the job: the file's DMP, time-scaled by speed F (0 < F <= 1:
+ * strike_job builds the job: the file's DMP, time-scaled by speed F (strike_limits.h: F_min <= F <= 1:
  * t_hit/F, t_end/F, qd_hit·F; the caller scales the task's follow-through and
  * max_time by 1/F too, so the whole movement is q(F·t) of the learned one), then the
  * sample checks of validate.h. strike_play hands it to the RT thread and waits for

@@ -18,6 +18,9 @@
 
 #define TRACE_BUFFERS 2
 #define TRACE_ROWS 10
+/* Most samples per buffer (441 bytes each, two buffers, locked in memory): 131 s at
+ * 500 Hz. A longer rollout is cut (`truncated`). */
+#define TRACE_MAX_SAMPLES 65536L
 
 enum trace_state { TRACE_FREE = 0, TRACE_RECORDING = 1, TRACE_READY = 2 };
 

@@ -27,6 +27,13 @@ static void test_basis(void)
     /* Argument checks. */
     CHECK(dmp_init_strike(&d, &K, DT, y0, g, gd, 0.0, 0.6, NULL) == -1, "t_hit 0");
     CHECK(dmp_init_strike(&d, &K, DT, y0, g, gd, 0.5, 0.4, NULL) == -1, "t_end < t_hit");
+    /* A grid longer than DMP_MAX_STEPS (--speed 1e-17: t_end 8e16 s) is refused, not
+     * rounded through an overflowing lround into a grid that covers nothing. */
+    CHECK(dmp_init_strike(&d, &K, DT, y0, g, gd, 0.5e17, 0.8e17, NULL) == -1, "t_end/dt overflow refused");
+    CHECK(dmp_init_strike(&d, &K, DT, y0, g, gd, 0.5, DMP_MAX_STEPS * DT * 1.0001, NULL) == -1,
+          "t_end/dt just past DMP_MAX_STEPS refused");
+    CHECK(dmp_init_strike(&d, &K, DT, y0, g, gd, 0.5, 1000.0, NULL) == 0 && d.n_steps == 500001,
+          "long grid kept: %ld steps", d.n_steps);
     dmp_consts bad = K;
     bad.n_basis = 0;
     CHECK(dmp_init_strike(&d, &bad, DT, y0, g, gd, 0.5, 0.6, NULL) == -1, "n_basis 0");

@@ -5,6 +5,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
 
 #include "check.h"
 #include "config_hash.h"
@@ -129,6 +132,60 @@ static void test_grammar(void)
           "oversize refused before reading: %s", err);
 }
 
+static void test_utf8_and_terminal_text(void)
+{
+    /* invalid UTF-8 anywhere is refused, naming the byte */
+    refused(edit("run r", "run \xff"), "file: not valid UTF-8 (byte");
+    refused(edit("run r", "run \xc0\xaf"), "not valid UTF-8");            /* overlong '/' */
+    refused(edit("run r", "run \xed\xa0\x80"), "not valid UTF-8");        /* encoded surrogate */
+    refused(edit("run r", "run \xf4\x90\x80\x80"), "not valid UTF-8");   /* past U+10FFFF */
+    refused(edit("run r", "run \xe2\x82"), "not valid UTF-8");            /* cut sequence */
+    CHECK(strike_utf8_invalid("a\xc3\xa9\xe2\x82\xac\xf0\x9f\x8e\xbe", 10) == -1, "valid multi-byte accepted");
+    CHECK(strike_utf8_invalid("ab\x80", 3) == 2, "stray continuation at byte offset 2");
+    static strike_file s;
+    char err[256] = "";
+    CHECK(parse(edit("run r", "run \xe2\x82\xac"), &s, err, sizeof err) == 0, "raw UTF-8 accepted: %s", err);
+    /* a control character written as an escape parses, but never reaches a terminal raw */
+    CHECK(parse(edit("run r", "run \\u001b[2J \\u009b r"), &s, err, sizeof err) == 0, "escaped ESC parses: %s", err);
+    CHECK(strchr(s.source, 0x1b) != NULL, "decoded ESC kept in the field");
+    char safe[256];
+    strike_text_safe(s.source, safe, sizeof safe);
+    CHECK(strcmp(safe, "run \\x1b[2J \\x9b r, sample 3 \xc3\xa9") == 0, "ESC and C1 CSI escaped, UTF-8 kept: '%s'", safe);
+    strike_text_safe("a\x7f\tb\xff", safe, sizeof safe);
+    CHECK(strcmp(safe, "a\\x7f\\x09b\\xff") == 0, "DEL, tab, non-UTF-8 escaped: '%s'", safe);
+    strike_text_safe("\x1b\x1b\x1b", safe, 6);
+    CHECK(strcmp(safe, "\\x1b") == 0, "cut at the limit, never inside an escape: '%s'", safe);
+    /* an unknown key with a control character is named escaped once printed */
+    CHECK(parse(good(", \"k\\u001b\": 1"), &s, err, sizeof err) == -1, "unknown key refused");
+    strike_text_safe(err, safe, sizeof safe);
+    CHECK(strstr(safe, "k\\x1b: unknown key") != NULL && !strchr(safe, 0x1b), "key escaped: '%s'", safe);
+}
+
+static void test_load_regular_files_only(void)
+{
+    static strike_file s;
+    char err[512], dir[] = "/tmp/test_strike_XXXXXX";
+    CHECK(mkdtemp(dir) != NULL, "mkdtemp");
+    char fifo[64], big[64], ok[64];
+    snprintf(fifo, sizeof fifo, "%s/fifo", dir);
+    snprintf(big, sizeof big, "%s/big.json", dir);
+    snprintf(ok, sizeof ok, "%s/ok.json", dir);
+    /* a FIFO without a writer: refused at once (it blocked forever before) */
+    CHECK(mkfifo(fifo, 0600) == 0, "mkfifo");
+    time_t t0 = time(NULL);
+    CHECK(strike_file_load(fifo, &s, err, sizeof err) == -1 && strstr(err, "file: not a regular file"), "FIFO: %s", err);
+    CHECK(time(NULL) - t0 <= 2, "FIFO refused without waiting");
+    CHECK(strike_file_load(dir, &s, err, sizeof err) == -1 && strstr(err, "not a regular file"), "directory: %s", err);
+    CHECK(strike_file_load("/dev/zero", &s, err, sizeof err) == -1 && strstr(err, "not a regular file"), "device: %s", err);
+    FILE *f = fopen(big, "w");
+    CHECK(f && fseek(f, STRIKE_FILE_MAX, SEEK_SET) == 0 && fputc(' ', f) != EOF && fclose(f) == 0, "big file");
+    CHECK(strike_file_load(big, &s, err, sizeof err) == -1 && strstr(err, "more than the limit"), "oversize: %s", err);
+    f = fopen(ok, "w");
+    CHECK(f && fputs(good(""), f) >= 0 && fclose(f) == 0, "ok file");
+    CHECK(strike_file_load(ok, &s, err, sizeof err) == 0 && s.n_basis == 2, "regular file read: %s", err);
+    unlink(fifo); unlink(big); unlink(ok); rmdir(dir);
+}
+
 static void test_hash_vectors(void)
 {
     /* Pinned with learner.wam.config_hash (tests/learner/test_config_hash.py). */
@@ -156,6 +213,8 @@ int main(void)
     test_valid();
     test_fields();
     test_grammar();
+    test_utf8_and_terminal_text();
+    test_load_regular_files_only();
     test_hash_vectors();
     return check_summary("test_strike_file");
 }

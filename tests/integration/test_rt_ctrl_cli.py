@@ -119,3 +119,89 @@ def test_absurd_robot_values_name_file_line_and_range(tmp_path, edit, needle):
     r = run("--robot", str(bad), "--gravity", "0,0,0,0,0,0,0")
     assert r.returncode == 1
     assert str(bad) + needle in r.stderr, r.stderr
+
+
+# ---- rt_ctrl --strike refuses what it cannot play (no LCM: the file is played directly) ----
+
+def _strike_file(tmp_path, name: str = "s.json", **top) -> "Path":
+    import json
+
+    doc = json.loads((ROOT / "tests" / "fuzz" / "corpus" / "strike" / "valid").read_text())
+    doc["config_hash"] = run("--config-hash").stdout.strip()
+    doc.update(top)
+    path = tmp_path / name
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _one_line_refusal(r: subprocess.CompletedProcess, *needles: str) -> None:
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert r.stdout == "" and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    for n in needles:
+        assert n in r.stderr, (n, r.stderr)
+
+
+@pytest.mark.parametrize("speed", ["1e-17", "1e-6", "0.005", "1e-300"])
+def test_strike_speed_below_the_derived_minimum_is_refused(tmp_path, speed):
+    # 1e-17 overflowed lround(t_end/dt) and printed "status ok" without playing; 1e-6
+    # never ended; --trace 1e-300 asked for -9e18 samples. max_time 5 s / 600 s = 0.00833.
+    extra = ["--trace"] if speed == "1e-300" else []
+    r = run("--strike", str(_strike_file(tmp_path)), "--speed", speed, *extra, timeout=30)
+    _one_line_refusal(r, "--speed: ", "below 0.00833333", "600 s of playback")
+
+
+def test_strike_speed_at_the_minimum_plays(tmp_path):
+    r = run("--strike", str(_strike_file(tmp_path)), "--speed", "0.0084", timeout=120)
+    assert r.returncode == 0 and "status ok" in r.stdout, r.stderr
+    assert float(r.stdout.split("sim_time ")[1].split()[0]) > 0.8 / 0.0084, r.stdout
+
+
+@pytest.mark.parametrize("rate", [50, 300, 400])
+def test_strike_rate_below_the_pd_stability_bound_is_refused(tmp_path, rate):
+    # rate_hz 50 passed every check and then faulted on joint 7's velocity mid-strike
+    # (so do 300 and 380 Hz on the sim); the bound is half of lambda_max(M^-1 Kd), 411 Hz
+    # at this strike's poses.
+    r = run("--strike", str(_strike_file(tmp_path, rate_hz=float(rate))), timeout=30)
+    _one_line_refusal(r, f"rate_hz: {rate} Hz below 411 Hz", "joint PD is stable")
+
+
+def test_strike_rate_flag_is_checked_too(tmp_path):
+    r = run("--strike", str(_strike_file(tmp_path)), "--rate", "200", timeout=30)
+    assert r.returncode == 2 and "--rate: 200 Hz below 411 Hz" in r.stderr, r.stderr
+
+
+def test_strike_at_the_learned_rate_plays(tmp_path):
+    r = run("--strike", str(_strike_file(tmp_path, rate_hz=500.0)), timeout=60)
+    assert r.returncode == 0 and "status ok" in r.stdout, r.stderr
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dir", "dev"])
+def test_strike_reads_regular_files_only(tmp_path, kind):
+    import os
+
+    if kind == "fifo":
+        path = tmp_path / "fifo"
+        os.mkfifo(path)   # no writer: opening it blocked rt_ctrl forever
+    else:
+        path = tmp_path if kind == "dir" else "/dev/zero"
+    r = run("--strike", str(path), timeout=10)
+    _one_line_refusal(r, "file: not a regular file")
+
+
+def test_strike_invalid_utf8_is_refused(tmp_path):
+    path = _strike_file(tmp_path, source={"description": "XX"})
+    path.write_bytes(path.read_bytes().replace(b'"XX"', b'"\xff\xfe"'))
+    _one_line_refusal(run("--strike", str(path), timeout=10), "file: not valid UTF-8 (byte")
+
+
+def test_strike_control_characters_never_reach_the_terminal(tmp_path):
+    path = _strike_file(tmp_path, source={"description": "a\u001b[2J\u009bb"})
+    assert b"\\u001b" in path.read_bytes()
+    r = subprocess.run([str(RT_CTRL), "--strike", str(path)], cwd=ROOT, capture_output=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert b"\x1b" not in r.stderr + r.stdout and b"\xc2\x9b" not in r.stderr + r.stdout
+    assert b"(a\\x1b[2J\\x9bb)" in r.stderr, r.stderr
+    # an unknown key is named escaped as well
+    bad = _strike_file(tmp_path, "k.json", **{"k\u001b": 1})
+    r = subprocess.run([str(RT_CTRL), "--strike", str(bad)], cwd=ROOT, capture_output=True, timeout=10)
+    assert r.returncode == 2 and b"k\\x1b: unknown key" in r.stderr and b"\x1b" not in r.stderr, r.stderr

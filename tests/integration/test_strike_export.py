@@ -149,6 +149,26 @@ def test_slow_play_and_mismatched_hash(run_dir: Path, tmp_path: Path) -> None:
     assert r.returncode == 2 and "dmp.t_hit: is a string, expected a number" in r.stderr, r.stderr
 
 
+def test_learned_strike_outside_the_derived_ranges_is_refused(run_dir: Path, tmp_path: Path) -> None:
+    # Both passed every check and then faulted on a velocity limit mid-strike: now one
+    # line naming the field and the limit, exit 2, nothing played (docs/rt_ctrl.md).
+    out = tmp_path / "strike.json"
+    assert _learner("export", str(run_dir), "--out", str(out)).returncode == 0
+    r = _play(run_dir, out, "--speed", "0.005")
+    assert r.returncode == 2 and r.stdout == "" and len(r.stderr.splitlines()) == 1, r.stderr
+    assert "--speed: 0.005 below 0.00833333" in r.stderr, r.stderr
+    doc = json.loads(out.read_text())
+    doc["rate_hz"] = 50.0
+    slow = tmp_path / "rate50.json"
+    slow.write_text(json.dumps(doc))
+    r = _play(run_dir, slow)
+    assert r.returncode == 2 and r.stdout == "" and len(r.stderr.splitlines()) == 1, r.stderr
+    assert "rate_hz: 50 Hz below" in r.stderr and "joint PD is stable" in r.stderr, r.stderr
+    # inside the ranges the same strike plays
+    r = _play(run_dir, out, "--speed", "0.25")
+    assert r.returncode == 0 and "status ok" in r.stdout, r.stderr
+
+
 def test_attach_refuses_a_controller_with_other_configs(run_dir: Path, tmp_path: Path) -> None:
     cfg = tmp_path / "cfg"
     cfg.mkdir()
