@@ -25,7 +25,7 @@ VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
 VERSION_H := $(BUILD)/gen/wam_version.h
 
 VPY     := $(VENV)/bin/python
-PKGS    := lcm ode orocos-kdl eigen3
+PKGS    := lcm ode orocos-kdl eigen3 jansson
 WARN    := -Wall -Wextra $(if $(filter 1,$(USE_WERROR)),-Werror)
 # The pkg-config flags are read on first use by a recipe, i.e. after `setup` has
 # installed the packages (a parse-time $(shell) sees a bare machine without them on
@@ -204,7 +204,7 @@ FUZZ_sample := tests/fuzz/fuzz_sample.c rt_ctrl/sample_wire.c rt_ctrl/validate.c
 FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_startup.c rt_ctrl/can_mailbox.c rt_ctrl/can_safety.c rt_ctrl/can_socket.c rt_ctrl/backend_url.c \
                rt_ctrl/can_config.c common/toml_lite.c
 FUZZ_toml   := tests/fuzz/fuzz_toml.c common/toml_lite.c common/wam_config.c rt_ctrl/can_config.c
-FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/json_lite.c rt_ctrl/strike_file.c
+FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/strike_file.c
 
 $(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C)
 	@mkdir -p $(dir $@)
@@ -219,7 +219,7 @@ $(FUZZ_BUILD)/fuzz_can: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_can))
 $(FUZZ_BUILD)/fuzz_toml: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_toml))
 	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm
 $(FUZZ_BUILD)/fuzz_strike: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_strike))
-	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm
+	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
 
 fuzz: $(FUZZ_BINS)
 # Short bounded runs plus the regression inputs (part of `make test`).

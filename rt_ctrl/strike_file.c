@@ -11,109 +11,194 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "json_lite.h"
+#include <jansson.h>
+
+/* Nesting and value bounds of a strike file (jansson's own depth limit is 2048). */
+#define STRIKE_MAX_DEPTH 16
 
 typedef struct {
-    json_doc d;
-    char    *err;
-    size_t   errlen;
+    char  *err;
+    size_t errlen;
 } ctx;
 
 static int bad(ctx *c, const char *field, const char *fmt, const char *detail)
 {
-    char why[192];
+    char why[256];
     snprintf(why, sizeof why, fmt, detail);
     snprintf(c->err, c->errlen, "%s: %s", field, why);
     return -1;
 }
 
-/* The member `key` of obj, required or optional, of one JSON type (0: any). */
-static int member(ctx *c, int obj, const char *key, const char *field, int type, int required, int *out)
+static const char *type_name(const json_t *v)
 {
-    int v = json_get(&c->d, obj, key);
-    if (v == -2) return bad(c, field, "%s", "given twice");
-    if (v == -1) {
-        if (required) return bad(c, field, "%s", "missing");
-        *out = -1;
-        return 0;
+    switch (json_typeof(v)) {
+    case JSON_OBJECT: return "an object";
+    case JSON_ARRAY: return "an array";
+    case JSON_STRING: return "a string";
+    case JSON_INTEGER: case JSON_REAL: return "a number";
+    case JSON_TRUE: case JSON_FALSE: return "a boolean";
+    case JSON_NULL: return "null";
     }
-    if (type && c->d.tok[v].type != type)
-        return bad(c, field, "is %s", json_type_name(c->d.tok[v].type));
-    *out = v;
+    return "nothing";
+}
+
+/* The member `key` of obj, required or optional: *out, or NULL when absent and
+ * optional. Duplicate keys never get here (JSON_REJECT_DUPLICATES). */
+static int member(ctx *c, const json_t *obj, const char *key, const char *field, int required, json_t **out)
+{
+    *out = json_object_get(obj, key);
+    if (!*out && required) return bad(c, field, "%s", "missing");
     return 0;
 }
 
-static int number(ctx *c, int t, const char *field, double *out)
+static int number(ctx *c, const json_t *v, const char *field, double *out)
 {
-    if (c->d.tok[t].type != JSON_NUMBER) return bad(c, field, "is %s, expected a number", json_type_name(c->d.tok[t].type));
-    if (json_number(&c->d, t, out) != 0) return bad(c, field, "%s", "not a finite number");
+    if (!json_is_number(v)) return bad(c, field, "is %s, expected a number", type_name(v));
+    *out = json_number_value(v);
+    if (!isfinite(*out)) return bad(c, field, "%s", "not a finite number");
     return 0;
 }
 
-static int array_n(ctx *c, int arr, const char *field, int n, double *out)
+/* An integer written without fraction or exponent (jansson: JSON_INTEGER). */
+static int integer(const json_t *v, int64_t *out)
 {
-    if (c->d.tok[arr].type != JSON_ARRAY) return bad(c, field, "is %s, expected an array", json_type_name(c->d.tok[arr].type));
-    if (c->d.tok[arr].size != n) {
+    if (!json_is_integer(v)) return -1;
+    *out = (int64_t)json_integer_value(v);
+    return 0;
+}
+
+static int array_n(ctx *c, const json_t *arr, const char *field, int n, double *out)
+{
+    if (!json_is_array(arr)) return bad(c, field, "is %s, expected an array", type_name(arr));
+    if (json_array_size(arr) != (size_t)n) {
         char d[64];
-        snprintf(d, sizeof d, "%d numbers, expected %d", c->d.tok[arr].size, n);
+        snprintf(d, sizeof d, "%zu numbers, expected %d", json_array_size(arr), n);
         return bad(c, field, "%s", d);
     }
-    int i = 0;
-    for (int t = c->d.tok[arr].first; t >= 0; t = c->d.tok[t].next, i++) {
+    for (int i = 0; i < n; i++) {
         char f[64];
         snprintf(f, sizeof f, "%s[%d]", field, i);
-        if (number(c, t, f, &out[i]) != 0) return -1;
+        if (number(c, json_array_get(arr, (size_t)i), f, &out[i]) != 0) return -1;
     }
     return 0;
 }
 
-static int check_keys(ctx *c, int obj, const char *where, const char *const *allowed)
+static int check_keys(ctx *c, const json_t *obj, const char *where, const char *const *allowed)
 {
-    for (int k = c->d.tok[obj].first; k >= 0; k = c->d.tok[k].next) {
+    const char *key;
+    json_t *v;
+    json_object_foreach((json_t *)obj, key, v) {
         int ok = 0;
-        for (const char *const *a = allowed; *a; a++) {
-            size_t n = strlen(*a);
-            if (c->d.tok[k].end - c->d.tok[k].start == n && memcmp(c->d.src + c->d.tok[k].start, *a, n) == 0) ok = 1;
-        }
+        for (const char *const *a = allowed; *a; a++)
+            if (strcmp(key, *a) == 0) ok = 1;
         if (!ok) {
-            char key[48];
-            if (json_string(&c->d, k, key, sizeof key) != 0) snprintf(key, sizeof key, "(unprintable)");
             char f[96];
-            snprintf(f, sizeof f, "%s%s", where, key);
+            snprintf(f, sizeof f, "%s%.47s", where, key);
             return bad(c, f, "%s", "unknown key");
         }
     }
     return 0;
 }
 
-static int parse_dmp(ctx *c, int dmp, strike_file *s)
+/* Depth and value count of the whole document: bounds of this reader, tighter than jansson's. */
+static int walk(const json_t *v, int depth, long *count)
+{
+    if (++*count > STRIKE_MAX_TOKENS) return -1;
+    if (depth > STRIKE_MAX_DEPTH) return -2;
+    if (json_is_array(v)) {
+        size_t i;
+        json_t *e;
+        json_array_foreach((json_t *)v, i, e) {
+            int r = walk(e, depth + 1, count);
+            if (r) return r;
+        }
+    } else if (json_is_object(v)) {
+        const char *k;
+        json_t *e;
+        json_object_foreach((json_t *)v, k, e) {
+            ++*count;   /* the key */
+            int r = walk(e, depth + 1, count);
+            if (r) return r;
+        }
+    }
+    return 0;
+}
+
+static int parse_dmp(ctx *c, const json_t *dmp, strike_file *s)
 {
     static const char *const keys[] = { "n_basis", "q_start", "q_hit", "qd_hit", "t_hit", "t_end", "weights", NULL };
     if (check_keys(c, dmp, "dmp.", keys) != 0) return -1;
-    int t;
+    json_t *t;
     int64_t nb;
-    if (member(c, dmp, "n_basis", "dmp.n_basis", JSON_NUMBER, 1, &t) != 0) return -1;
-    if (json_int64(&c->d, t, &nb) != 0 || nb < 1 || nb > DMP_MAX_BASIS)
+    if (member(c, dmp, "n_basis", "dmp.n_basis", 1, &t) != 0) return -1;
+    if (integer(t, &nb) != 0 || nb < 1 || nb > DMP_MAX_BASIS)
         return bad(c, "dmp.n_basis", "%s", "not an integer in 1..64");
     s->n_basis = (int32_t)nb;
-    if (member(c, dmp, "q_start", "dmp.q_start", 0, 1, &t) != 0 || array_n(c, t, "dmp.q_start", WAM_DOF, s->q_start) != 0) return -1;
-    if (member(c, dmp, "q_hit", "dmp.q_hit", 0, 1, &t) != 0 || array_n(c, t, "dmp.q_hit", WAM_DOF, s->q_hit) != 0) return -1;
-    if (member(c, dmp, "qd_hit", "dmp.qd_hit", 0, 1, &t) != 0 || array_n(c, t, "dmp.qd_hit", WAM_DOF, s->qd_hit) != 0) return -1;
-    if (member(c, dmp, "t_hit", "dmp.t_hit", 0, 1, &t) != 0 || number(c, t, "dmp.t_hit", &s->t_hit) != 0) return -1;
-    if (member(c, dmp, "t_end", "dmp.t_end", 0, 1, &t) != 0 || number(c, t, "dmp.t_end", &s->t_end) != 0) return -1;
-    int w;
-    if (member(c, dmp, "weights", "dmp.weights", JSON_ARRAY, 1, &w) != 0) return -1;
-    if (c->d.tok[w].size != WAM_DOF) {
+    if (member(c, dmp, "q_start", "dmp.q_start", 1, &t) != 0 || array_n(c, t, "dmp.q_start", WAM_DOF, s->q_start) != 0) return -1;
+    if (member(c, dmp, "q_hit", "dmp.q_hit", 1, &t) != 0 || array_n(c, t, "dmp.q_hit", WAM_DOF, s->q_hit) != 0) return -1;
+    if (member(c, dmp, "qd_hit", "dmp.qd_hit", 1, &t) != 0 || array_n(c, t, "dmp.qd_hit", WAM_DOF, s->qd_hit) != 0) return -1;
+    if (member(c, dmp, "t_hit", "dmp.t_hit", 1, &t) != 0 || number(c, t, "dmp.t_hit", &s->t_hit) != 0) return -1;
+    if (member(c, dmp, "t_end", "dmp.t_end", 1, &t) != 0 || number(c, t, "dmp.t_end", &s->t_end) != 0) return -1;
+    json_t *w;
+    if (member(c, dmp, "weights", "dmp.weights", 1, &w) != 0) return -1;
+    if (!json_is_array(w)) return bad(c, "dmp.weights", "is %s", type_name(w));
+    if (json_array_size(w) != WAM_DOF) {
         char d[64];
-        snprintf(d, sizeof d, "%d rows, expected %d (one per joint)", c->d.tok[w].size, WAM_DOF);
+        snprintf(d, sizeof d, "%zu rows, expected %d (one per joint)", json_array_size(w), WAM_DOF);
         return bad(c, "dmp.weights", "%s", d);
     }
-    int j = 0;
-    for (int row = c->d.tok[w].first; row >= 0; row = c->d.tok[row].next, j++) {
+    for (int j = 0; j < WAM_DOF; j++) {
         char f[48];
         snprintf(f, sizeof f, "dmp.weights[%d]", j);
-        if (array_n(c, row, f, s->n_basis, &s->weights[j * s->n_basis]) != 0) return -1;
+        if (array_n(c, json_array_get(w, (size_t)j), f, s->n_basis, &s->weights[j * s->n_basis]) != 0) return -1;
     }
+    return 0;
+}
+
+static int parse_doc(ctx *c, const json_t *root, strike_file *s)
+{
+    if (!json_is_object(root)) return bad(c, "file", "top level is %s, expected an object", type_name(root));
+    static const char *const keys[] = { "format", "version", "config_hash", "rate_hz", "noise_seed", "dmp",
+                                        "configs", "source", "units", "theta", "outcome", NULL };
+    if (check_keys(c, root, "", keys) != 0) return -1;
+    json_t *t;
+    if (member(c, root, "format", "format", 1, &t) != 0) return -1;
+    if (!json_is_string(t)) return bad(c, "format", "is %s", type_name(t));
+    if (strcmp(json_string_value(t), STRIKE_FORMAT) != 0) return bad(c, "format", "%s", "not \"" STRIKE_FORMAT "\"");
+    int64_t v;
+    if (member(c, root, "version", "version", 1, &t) != 0) return -1;
+    if (!json_is_number(t)) return bad(c, "version", "is %s", type_name(t));
+    if (integer(t, &v) != 0 || v != STRIKE_VERSION)
+        return bad(c, "version", "%s", "unsupported (this rt_ctrl reads version 1)");
+    if (member(c, root, "config_hash", "config_hash", 1, &t) != 0) return -1;
+    if (!json_is_string(t)) return bad(c, "config_hash", "is %s", type_name(t));
+    const char *h = json_string_value(t);
+    if (json_string_length(t) != 16 || strspn(h, "0123456789abcdef") != 16)
+        return bad(c, "config_hash", "%s", "not 16 lower-case hex digits");
+    memcpy(s->config_hash, h, 17);
+    if (member(c, root, "rate_hz", "rate_hz", 1, &t) != 0 || number(c, t, "rate_hz", &s->rate_hz) != 0) return -1;
+    if (!(s->rate_hz >= 50.0 && s->rate_hz <= 2000.0)) {
+        char d[64];
+        snprintf(d, sizeof d, "%g outside 50..2000 Hz", s->rate_hz);
+        return bad(c, "rate_hz", "%s", d);
+    }
+    if (member(c, root, "noise_seed", "noise_seed", 1, &t) != 0) return -1;
+    if (!json_is_number(t)) return bad(c, "noise_seed", "is %s", type_name(t));
+    if (integer(t, &s->noise_seed) != 0 || s->noise_seed < 0)
+        return bad(c, "noise_seed", "%s", "not an integer in 0..2^63-1");
+    if (member(c, root, "dmp", "dmp", 1, &t) != 0) return -1;
+    if (!json_is_object(t)) return bad(c, "dmp", "is %s", type_name(t));
+    if (parse_dmp(c, t, s) != 0) return -1;
+    static const char *const objs[] = { "configs", "source", "units", "outcome" };
+    for (size_t i = 0; i < sizeof objs / sizeof *objs; i++) {
+        t = json_object_get(root, objs[i]);
+        if (t && !json_is_object(t)) return bad(c, objs[i], "is %s", type_name(t));
+    }
+    t = json_object_get(root, "theta");
+    if (t && !json_is_array(t)) return bad(c, "theta", "is %s", type_name(t));
+    json_t *src = json_object_get(root, "source"), *d = src ? json_object_get(src, "description") : NULL;
+    if (json_is_string(d) && json_string_length(d) < sizeof s->source)
+        memcpy(s->source, json_string_value(d), json_string_length(d) + 1);
     return 0;
 }
 
@@ -172,7 +257,6 @@ void strike_text_safe(const char *in, char *out, size_t n)
 
 int strike_file_parse(const char *buf, size_t len, strike_file *s, char *err, size_t errlen)
 {
-    static json_tok toks[STRIKE_MAX_TOKENS];   /* non-RT, one parse at a time */
     ctx c = { .err = err, .errlen = errlen };
     memset(s, 0, sizeof *s);
     if (len > STRIKE_FILE_MAX) {
@@ -186,44 +270,30 @@ int strike_file_parse(const char *buf, size_t len, strike_file *s, char *err, si
         snprintf(d, sizeof d, "not valid UTF-8 (byte %ld)", bad_at + 1);
         return bad(&c, "file", "%s", d);
     }
-    char jerr[160];
-    if (json_parse(&c.d, buf, len, toks, STRIKE_MAX_TOKENS, jerr, sizeof jerr) != 0)
-        return bad(&c, "not valid JSON", "%s", jerr);
-    if (c.d.tok[0].type != JSON_OBJECT) return bad(&c, "file", "top level is %s, expected an object", json_type_name(c.d.tok[0].type));
-    static const char *const keys[] = { "format", "version", "config_hash", "rate_hz", "noise_seed", "dmp",
-                                        "configs", "source", "units", "theta", "outcome", NULL };
-    if (check_keys(&c, 0, "", keys) != 0) return -1;
-    int t;
-    if (member(&c, 0, "format", "format", JSON_STRING, 1, &t) != 0) return -1;
-    if (!json_string_eq(&c.d, t, STRIKE_FORMAT)) return bad(&c, "format", "%s", "not \"" STRIKE_FORMAT "\"");
-    int64_t v;
-    if (member(&c, 0, "version", "version", JSON_NUMBER, 1, &t) != 0) return -1;
-    if (json_int64(&c.d, t, &v) != 0 || v != STRIKE_VERSION)
-        return bad(&c, "version", "%s", "unsupported (this rt_ctrl reads version 1)");
-    if (member(&c, 0, "config_hash", "config_hash", JSON_STRING, 1, &t) != 0) return -1;
-    if (json_string(&c.d, t, s->config_hash, sizeof s->config_hash) != 0 || strlen(s->config_hash) != 16
-        || strspn(s->config_hash, "0123456789abcdef") != 16)
-        return bad(&c, "config_hash", "%s", "not 16 lower-case hex digits");
-    if (member(&c, 0, "rate_hz", "rate_hz", 0, 1, &t) != 0 || number(&c, t, "rate_hz", &s->rate_hz) != 0) return -1;
-    if (!(s->rate_hz >= 50.0 && s->rate_hz <= 2000.0)) {
+    const char *nul = memchr(buf, '\0', len);
+    if (nul) {
         char d[64];
-        snprintf(d, sizeof d, "%g outside 50..2000 Hz", s->rate_hz);
-        return bad(&c, "rate_hz", "%s", d);
+        snprintf(d, sizeof d, "NUL byte in the text (byte %zu)", (size_t)(nul - buf) + 1);
+        return bad(&c, "not valid JSON", "%s", d);
     }
-    if (member(&c, 0, "noise_seed", "noise_seed", JSON_NUMBER, 1, &t) != 0) return -1;
-    if (json_int64(&c.d, t, &s->noise_seed) != 0 || s->noise_seed < 0)
-        return bad(&c, "noise_seed", "%s", "not an integer in 0..2^63-1");
-    if (member(&c, 0, "dmp", "dmp", JSON_OBJECT, 1, &t) != 0 || parse_dmp(&c, t, s) != 0) return -1;
-    static const char *const objs[] = { "configs", "source", "units", "outcome" };
-    for (size_t i = 0; i < sizeof objs / sizeof *objs; i++)
-        if (member(&c, 0, objs[i], objs[i], JSON_OBJECT, 0, &t) != 0) return -1;
-    if (member(&c, 0, "theta", "theta", JSON_ARRAY, 0, &t) != 0) return -1;
-    int src;
-    if (member(&c, 0, "source", "source", JSON_OBJECT, 0, &src) == 0 && src >= 0) {
-        int d = json_get(&c.d, src, "description");
-        if (d >= 0 && json_string(&c.d, d, s->source, sizeof s->source) != 0) s->source[0] = '\0';
+    /* RFC 8259 only (jansson refuses comments, trailing commas, NaN, leading zeros,
+     * lone surrogates, \u0000, text after the value); a key given twice is refused. */
+    json_error_t je;
+    json_t *root = json_loadb(buf, len, JSON_REJECT_DUPLICATES, &je);
+    if (!root) {
+        char d[200];
+        snprintf(d, sizeof d, "line %d, column %d: %.150s", je.line, je.column, je.text);
+        return bad(&c, "not valid JSON", "%s", d);
     }
-    return 0;
+    long count = 0;
+    int w = walk(root, 1, &count);
+    int rc;
+    if (w == -1) rc = bad(&c, "file", "%s", "too many values (limit " STRIKE_MAX_TOKENS_STR ")");
+    else if (w == -2) rc = bad(&c, "file", "%s", "nested deeper than 16 levels");
+    else rc = parse_doc(&c, root, s);
+    json_decref(root);
+    if (rc != 0) memset(s, 0, sizeof *s);
+    return rc;
 }
 
 int strike_file_load(const char *path, strike_file *s, char *err, size_t errlen)

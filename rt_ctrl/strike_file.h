@@ -1,7 +1,9 @@
 /* SPDX-License-Identifier: MIT */
 /* strike_file.h - a learned strike as a file (`learner export`, `rt_ctrl --strike`).
  *
- * JSON (json_lite.h: strict, bounded), format "wam-risk-strike", version 1:
+ * JSON read by jansson (RFC 8259 only, duplicate keys refused), within the bounds of
+ * this reader: at most STRIKE_FILE_MAX bytes, 16 levels, STRIKE_MAX_TOKENS values and
+ * keys. Format "wam-risk-strike", version 1:
  *   format       "wam-risk-strike"
  *   version      1
  *   config_hash  16 hex digits: the robot/tool/task configs it was learned with
@@ -34,7 +36,8 @@
 #define STRIKE_FORMAT "wam-risk-strike"
 #define STRIKE_VERSION 1
 #define STRIKE_FILE_MAX (256 * 1024)   /* bytes; a strike file is a few kB */
-#define STRIKE_MAX_TOKENS 2048
+#define STRIKE_MAX_TOKENS 2048       /* values and keys of the whole document */
+#define STRIKE_MAX_TOKENS_STR "2048"
 
 typedef struct {
     char    config_hash[CONFIG_HASH_HEX_LEN];

@@ -11,7 +11,6 @@
 
 #include "check.h"
 #include "config_hash.h"
-#include "json_lite.h"
 #include "strike_file.h"
 
 static char doc[16384];
@@ -80,19 +79,19 @@ static void test_fields(void)
     refused(edit("\"rate_hz\": 500.0", "\"rate_hz\": \"500\""), "rate_hz: is a string, expected a number");
     refused(edit("9007199254740993", "-1"), "noise_seed: not an integer in 0..2^63-1");
     refused(edit("9007199254740993", "1.5"), "noise_seed: not an integer");
-    refused(edit("9007199254740993", "99999999999999999999"), "noise_seed: not an integer");
+    refused(edit("9007199254740993", "99999999999999999999"), "not valid JSON: line 2, column 53: too big integer");
     refused(edit("\"n_basis\": 2", "\"n_basis\": 65"), "dmp.n_basis: not an integer in 1..64");
     refused(edit("[0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5]", "[0.5, 0.9]"), "dmp.q_hit: 2 numbers, expected 7");
     refused(edit("[0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5]", "[0.5, 0.9, 0.2, true, 0.3, -0.2, 0.5]"),
             "dmp.q_hit[3]: is a boolean, expected a number");
-    refused(edit("\"t_end\": 0.8", "\"t_end\": 1e999"), "dmp.t_end: not a finite number");
+    refused(edit("\"t_end\": 0.8", "\"t_end\": 1e999"), "line 5, column 31: real number overflow");
     refused(edit("[13, -1.5e-3]", "[13]"), "dmp.weights[6]: 1 numbers, expected 2");
     refused(edit("[[1, 2], ", "["), "dmp.weights: 6 rows, expected 7");
     refused(edit("\"t_hit\": 0.5,", ""), "dmp.t_hit: missing");
-    refused(edit("\"t_hit\": 0.5,", "\"t_hit\": 0.5, \"t_hit\": 0.6,"), "dmp.t_hit: given twice");
+    refused(edit("\"t_hit\": 0.5,", "\"t_hit\": 0.5, \"t_hit\": 0.6,"), "duplicate object key near '\"t_hit\"'");
     refused(edit("\"t_hit\": 0.5,", "\"t_hit\": 0.5, \"tau\": 1,"), "dmp.tau: unknown key");
     refused(good(", \"speed\": 1"), "speed: unknown key");
-    refused(good(", \"theta\": 3"), "theta: given twice");
+    refused(good(", \"theta\": 3"), "duplicate object key near '\"theta\"'");
     refused(edit("\"theta\": [1, 2]", "\"theta\": 3"), "theta: is a number");
     refused("[1, 2]", "top level is an array");
 }
@@ -102,26 +101,34 @@ static void test_grammar(void)
     refused(good(","), "not valid JSON: line 7");
     refused(edit("0.5, \"t_end\"", "0.5,, \"t_end\""), "not valid JSON");
     refused(edit("500.0", "NaN"), "not valid JSON");
-    refused(edit("500.0", "0500"), "leading zero");
-    refused(edit("500.0", "5."), "digits must follow '.'");
+    refused(edit("500.0", "0500"), "line 2, column 13: invalid token");
+    refused(edit("500.0", "5."), "invalid token near '5.'");
     refused(edit("\"run r", "'run r"), "not valid JSON");
-    refused(edit("sample 3", "sample\t3"), "control character in a string");
-    refused(edit("\\u00e9", "\\ud800"), "high surrogate without its low half");
-    refused(edit("\\u00e9", "\\x41"), "bad escape");
-    refused(good("} trailing"), "text after the value");
-    refused("{\"format\": \"wam-risk-strike\"", "unterminated object");
-    refused("", "expected a value, found the end");
+    refused(edit("sample 3", "sample\t3"), "control character 0x9");
+    refused(edit("\\u00e9", "\\ud800"), "invalid Unicode '\\uD800'");
+    refused(edit("\\u00e9", "\\x41"), "invalid escape");
+    refused(good("} trailing"), "end of file expected near 'trailing'");
+    refused("{\"format\": \"wam-risk-strike\"", "'}' expected near end of file");
+    refused("", "not valid JSON: line 1, column 0: '[' or '{' expected");
     /* nesting and size bounds */
     char deep[256] = "";
     for (int i = 0; i < 40; i++) strcat(deep, "[");
-    refused(deep, "nested deeper than 16 levels");
+    for (int i = 0; i < 40; i++) strcat(deep, "]");
+    refused(deep, "file: nested deeper than 16 levels");
+    /* 16 levels of values pass the bound (and then fail as a strike), 17 do not */
+    char lv[128];
+    snprintf(lv, sizeof lv, "{\"configs\": %s}", "[[[[[[[[[[[[[[0]]]]]]]]]]]]]]");   /* object, 14 arrays, the 0 */
+    refused(lv, "format: missing");
+    snprintf(lv, sizeof lv, "{\"configs\": %s}", "[[[[[[[[[[[[[[[0]]]]]]]]]]]]]]]");
+    refused(lv, "nested deeper than 16 levels");
+    refused("{\"\\u0000\": 1}", "not valid JSON");   /* \u0000 never reaches a C string */
     size_t big = STRIKE_MAX_TOKENS * 2 + 8;
     char *many = malloc(big * 2 + 16);
     size_t k = 0;
     many[k++] = '[';
     for (size_t i = 0; i < STRIKE_MAX_TOKENS + 4; i++) { many[k++] = '0'; many[k++] = ','; }
     many[k++] = '0'; many[k++] = ']'; many[k] = '\0';
-    refused(many, "too many values");
+    refused(many, "file: too many values (limit 2048)");
     free(many);
     static strike_file s;
     char err[128];

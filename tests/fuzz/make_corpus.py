@@ -92,6 +92,9 @@ def strike_seeds() -> dict[str, bytes]:
              "valid_ascii": json.dumps({**doc, "source": {"description": "r\u00e9 \ud83d\ude00"}}).encode()}
     seeds["bad_rows"] = json.dumps({**doc, "dmp": {**dmp, "weights": dmp["weights"][:6]}}).encode()
     seeds["nested"] = b"[" * 20 + b"]" * 20
+    seeds["control_chars"] = json.dumps({**doc, "source": {"description": "a\u001b[2J\u009b"}}).encode()
+    seeds["bad_utf8"] = json.dumps({**doc, "source": {"description": "XX"}}).encode().replace(b'"XX"', b'"\xff\xc0\xaf"')
+    seeds["duplicate"] = json.dumps(doc).encode().replace(b'"version": 1,', b'"version": 1, "version": 1,')
     return seeds
 
 
