@@ -111,8 +111,11 @@ int strike_rate_min(kdl_dyn *dyn, const wam_robot_params *robot, const wam_task_
     dmp_consts k;
     dmp_consts_from_task(task, &k);
     k.n_basis = s->n_basis;
-    int have_dmp = dmp_init_strike(&d, &k, 1.0 / s->rate_hz, s->q_start, s->q_hit, s->qd_hit, s->t_hit,
-                                   s->t_end, s->weights) == 0;
+    /* A t_end past max_time is refused by the sample checks; its path is not walked
+     * here (t_end 1e9 s would be 5e11 steps). */
+    int have_dmp = s->t_end <= task->rollout_max_time
+                   && dmp_init_strike(&d, &k, 1.0 / s->rate_hz, s->q_start, s->q_hit, s->qd_hit, s->t_hit,
+                                      s->t_end, s->weights) == 0;
     long steps = have_dmp ? d.n_steps : 1, stride = steps / STRIKE_RATE_POSES + 1;
     double y[WAM_DOF], yd[WAM_DOF], ydd[WAM_DOF];
     memcpy(y, s->q_start, sizeof y);

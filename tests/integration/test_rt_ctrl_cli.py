@@ -170,6 +170,17 @@ def test_strike_rate_flag_is_checked_too(tmp_path):
     assert r.returncode == 2 and "--rate: 200 Hz below 411 Hz" in r.stderr, r.stderr
 
 
+def test_strike_with_a_huge_t_end_is_refused_at_once(tmp_path):
+    import json
+
+    path = _strike_file(tmp_path)
+    doc = json.loads(path.read_text())
+    doc["dmp"]["t_end"] = 1e9
+    path.write_text(json.dumps(doc))
+    r = run("--strike", str(path), timeout=10)
+    _one_line_refusal(r, "t_end: 1000000000.000000 s exceeds rollout max_time 5.000000")
+
+
 def test_strike_at_the_learned_rate_plays(tmp_path):
     r = run("--strike", str(_strike_file(tmp_path, rate_hz=500.0)), timeout=60)
     assert r.returncode == 0 and "status ok" in r.stdout, r.stderr
