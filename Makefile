@@ -25,7 +25,7 @@ VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
 VERSION_H := $(BUILD)/gen/wam_version.h
 
 VPY     := $(VENV)/bin/python
-PKGS    := lcm ode orocos-kdl eigen3 tomlplusplus
+PKGS    := lcm ode orocos-kdl eigen3 tomlplusplus jansson
 WARN    := -Wall -Wextra $(if $(filter 1,$(USE_WERROR)),-Werror)
 # The pkg-config flags are read on first use by a recipe, i.e. after `setup` has
 # installed the packages (a parse-time $(shell) sees a bare machine without them on
@@ -211,7 +211,7 @@ FUZZ_sample := tests/fuzz/fuzz_sample.c rt_ctrl/sample_wire.c rt_ctrl/validate.c
 FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_startup.c rt_ctrl/can_mailbox.c rt_ctrl/can_safety.c rt_ctrl/can_socket.c rt_ctrl/backend_url.c \
                rt_ctrl/can_config.c $(FUZZ_TOML_READER)
 FUZZ_toml   := tests/fuzz/fuzz_toml.c $(FUZZ_TOML_READER) common/wam_config.c rt_ctrl/can_config.c
-FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/json_lite.c rt_ctrl/strike_file.c
+FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/strike_file.c
 
 $(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C)
 	@mkdir -p $(dir $@)
@@ -222,15 +222,9 @@ $(FUZZ_BUILD)/obj/%.o: %.cpp
 $(FUZZ_BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) -std=c11 -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
-# Linked by clang++: the targets that read TOML carry toml_parse.cpp.
-$(FUZZ_BUILD)/fuzz_sample: $(call fuzz_objs,$(FUZZ_sample)) $(FUZZ_BUILD)/lcmgen/wamlcm_policy_sample_t.o
-	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
-$(FUZZ_BUILD)/fuzz_can: $(call fuzz_objs,$(FUZZ_can))
-	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
-$(FUZZ_BUILD)/fuzz_toml: $(call fuzz_objs,$(FUZZ_toml))
-	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
-$(FUZZ_BUILD)/fuzz_strike: $(call fuzz_objs,$(FUZZ_strike))
-	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm
+               rt_ctrl/can_config.c $(FUZZ_TOML_READER)
+FUZZ_toml   := tests/fuzz/fuzz_toml.c $(FUZZ_TOML_READER) common/wam_config.c rt_ctrl/can_config.c
+FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/strike_file.c
 
 fuzz: $(FUZZ_BINS)
 # Short bounded runs plus the regression inputs (part of `make test`).

@@ -5,10 +5,12 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
 
 #include "check.h"
 #include "config_hash.h"
-#include "json_lite.h"
 #include "strike_file.h"
 
 static char doc[16384];
@@ -77,19 +79,19 @@ static void test_fields(void)
     refused(edit("\"rate_hz\": 500.0", "\"rate_hz\": \"500\""), "rate_hz: is a string, expected a number");
     refused(edit("9007199254740993", "-1"), "noise_seed: not an integer in 0..2^63-1");
     refused(edit("9007199254740993", "1.5"), "noise_seed: not an integer");
-    refused(edit("9007199254740993", "99999999999999999999"), "noise_seed: not an integer");
+    refused(edit("9007199254740993", "99999999999999999999"), "not valid JSON: line 2, column 53: too big integer");
     refused(edit("\"n_basis\": 2", "\"n_basis\": 65"), "dmp.n_basis: not an integer in 1..64");
     refused(edit("[0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5]", "[0.5, 0.9]"), "dmp.q_hit: 2 numbers, expected 7");
     refused(edit("[0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5]", "[0.5, 0.9, 0.2, true, 0.3, -0.2, 0.5]"),
             "dmp.q_hit[3]: is a boolean, expected a number");
-    refused(edit("\"t_end\": 0.8", "\"t_end\": 1e999"), "dmp.t_end: not a finite number");
+    refused(edit("\"t_end\": 0.8", "\"t_end\": 1e999"), "line 5, column 31: real number overflow");
     refused(edit("[13, -1.5e-3]", "[13]"), "dmp.weights[6]: 1 numbers, expected 2");
     refused(edit("[[1, 2], ", "["), "dmp.weights: 6 rows, expected 7");
     refused(edit("\"t_hit\": 0.5,", ""), "dmp.t_hit: missing");
-    refused(edit("\"t_hit\": 0.5,", "\"t_hit\": 0.5, \"t_hit\": 0.6,"), "dmp.t_hit: given twice");
+    refused(edit("\"t_hit\": 0.5,", "\"t_hit\": 0.5, \"t_hit\": 0.6,"), "duplicate object key near '\"t_hit\"'");
     refused(edit("\"t_hit\": 0.5,", "\"t_hit\": 0.5, \"tau\": 1,"), "dmp.tau: unknown key");
     refused(good(", \"speed\": 1"), "speed: unknown key");
-    refused(good(", \"theta\": 3"), "theta: given twice");
+    refused(good(", \"theta\": 3"), "duplicate object key near '\"theta\"'");
     refused(edit("\"theta\": [1, 2]", "\"theta\": 3"), "theta: is a number");
     refused("[1, 2]", "top level is an array");
 }
@@ -99,26 +101,34 @@ static void test_grammar(void)
     refused(good(","), "not valid JSON: line 7");
     refused(edit("0.5, \"t_end\"", "0.5,, \"t_end\""), "not valid JSON");
     refused(edit("500.0", "NaN"), "not valid JSON");
-    refused(edit("500.0", "0500"), "leading zero");
-    refused(edit("500.0", "5."), "digits must follow '.'");
+    refused(edit("500.0", "0500"), "line 2, column 13: invalid token");
+    refused(edit("500.0", "5."), "invalid token near '5.'");
     refused(edit("\"run r", "'run r"), "not valid JSON");
-    refused(edit("sample 3", "sample\t3"), "control character in a string");
-    refused(edit("\\u00e9", "\\ud800"), "high surrogate without its low half");
-    refused(edit("\\u00e9", "\\x41"), "bad escape");
-    refused(good("} trailing"), "text after the value");
-    refused("{\"format\": \"wam-risk-strike\"", "unterminated object");
-    refused("", "expected a value, found the end");
+    refused(edit("sample 3", "sample\t3"), "control character 0x9");
+    refused(edit("\\u00e9", "\\ud800"), "invalid Unicode '\\uD800'");
+    refused(edit("\\u00e9", "\\x41"), "invalid escape");
+    refused(good("} trailing"), "end of file expected near 'trailing'");
+    refused("{\"format\": \"wam-risk-strike\"", "'}' expected near end of file");
+    refused("", "not valid JSON: line 1, column 0: '[' or '{' expected");
     /* nesting and size bounds */
     char deep[256] = "";
     for (int i = 0; i < 40; i++) strcat(deep, "[");
-    refused(deep, "nested deeper than 16 levels");
+    for (int i = 0; i < 40; i++) strcat(deep, "]");
+    refused(deep, "file: nested deeper than 16 levels");
+    /* 16 levels of values pass the bound (and then fail as a strike), 17 do not */
+    char lv[128];
+    snprintf(lv, sizeof lv, "{\"configs\": %s}", "[[[[[[[[[[[[[[0]]]]]]]]]]]]]]");   /* object, 14 arrays, the 0 */
+    refused(lv, "format: missing");
+    snprintf(lv, sizeof lv, "{\"configs\": %s}", "[[[[[[[[[[[[[[[0]]]]]]]]]]]]]]]");
+    refused(lv, "nested deeper than 16 levels");
+    refused("{\"\\u0000\": 1}", "not valid JSON");   /* \u0000 never reaches a C string */
     size_t big = STRIKE_MAX_TOKENS * 2 + 8;
     char *many = malloc(big * 2 + 16);
     size_t k = 0;
     many[k++] = '[';
     for (size_t i = 0; i < STRIKE_MAX_TOKENS + 4; i++) { many[k++] = '0'; many[k++] = ','; }
     many[k++] = '0'; many[k++] = ']'; many[k] = '\0';
-    refused(many, "too many values");
+    refused(many, "file: too many values (limit 2048)");
     free(many);
     static strike_file s;
     char err[128];
@@ -127,6 +137,60 @@ static void test_grammar(void)
           "NUL refused: %s", err);
     CHECK(strike_file_parse(good(""), STRIKE_FILE_MAX + 1, &s, err, sizeof err) == -1 && strstr(err, "more than the limit"),
           "oversize refused before reading: %s", err);
+}
+
+static void test_utf8_and_terminal_text(void)
+{
+    /* invalid UTF-8 anywhere is refused, naming the byte */
+    refused(edit("run r", "run \xff"), "file: not valid UTF-8 (byte");
+    refused(edit("run r", "run \xc0\xaf"), "not valid UTF-8");            /* overlong '/' */
+    refused(edit("run r", "run \xed\xa0\x80"), "not valid UTF-8");        /* encoded surrogate */
+    refused(edit("run r", "run \xf4\x90\x80\x80"), "not valid UTF-8");   /* past U+10FFFF */
+    refused(edit("run r", "run \xe2\x82"), "not valid UTF-8");            /* cut sequence */
+    CHECK(strike_utf8_invalid("a\xc3\xa9\xe2\x82\xac\xf0\x9f\x8e\xbe", 10) == -1, "valid multi-byte accepted");
+    CHECK(strike_utf8_invalid("ab\x80", 3) == 2, "stray continuation at byte offset 2");
+    static strike_file s;
+    char err[256] = "";
+    CHECK(parse(edit("run r", "run \xe2\x82\xac"), &s, err, sizeof err) == 0, "raw UTF-8 accepted: %s", err);
+    /* a control character written as an escape parses, but never reaches a terminal raw */
+    CHECK(parse(edit("run r", "run \\u001b[2J \\u009b r"), &s, err, sizeof err) == 0, "escaped ESC parses: %s", err);
+    CHECK(strchr(s.source, 0x1b) != NULL, "decoded ESC kept in the field");
+    char safe[256];
+    strike_text_safe(s.source, safe, sizeof safe);
+    CHECK(strcmp(safe, "run \\x1b[2J \\x9b r, sample 3 \xc3\xa9") == 0, "ESC and C1 CSI escaped, UTF-8 kept: '%s'", safe);
+    strike_text_safe("a\x7f\tb\xff", safe, sizeof safe);
+    CHECK(strcmp(safe, "a\\x7f\\x09b\\xff") == 0, "DEL, tab, non-UTF-8 escaped: '%s'", safe);
+    strike_text_safe("\x1b\x1b\x1b", safe, 6);
+    CHECK(strcmp(safe, "\\x1b") == 0, "cut at the limit, never inside an escape: '%s'", safe);
+    /* an unknown key with a control character is named escaped once printed */
+    CHECK(parse(good(", \"k\\u001b\": 1"), &s, err, sizeof err) == -1, "unknown key refused");
+    strike_text_safe(err, safe, sizeof safe);
+    CHECK(strstr(safe, "k\\x1b: unknown key") != NULL && !strchr(safe, 0x1b), "key escaped: '%s'", safe);
+}
+
+static void test_load_regular_files_only(void)
+{
+    static strike_file s;
+    char err[512], dir[] = "/tmp/test_strike_XXXXXX";
+    CHECK(mkdtemp(dir) != NULL, "mkdtemp");
+    char fifo[64], big[64], ok[64];
+    snprintf(fifo, sizeof fifo, "%s/fifo", dir);
+    snprintf(big, sizeof big, "%s/big.json", dir);
+    snprintf(ok, sizeof ok, "%s/ok.json", dir);
+    /* a FIFO without a writer: refused at once (it blocked forever before) */
+    CHECK(mkfifo(fifo, 0600) == 0, "mkfifo");
+    time_t t0 = time(NULL);
+    CHECK(strike_file_load(fifo, &s, err, sizeof err) == -1 && strstr(err, "file: not a regular file"), "FIFO: %s", err);
+    CHECK(time(NULL) - t0 <= 2, "FIFO refused without waiting");
+    CHECK(strike_file_load(dir, &s, err, sizeof err) == -1 && strstr(err, "not a regular file"), "directory: %s", err);
+    CHECK(strike_file_load("/dev/zero", &s, err, sizeof err) == -1 && strstr(err, "not a regular file"), "device: %s", err);
+    FILE *f = fopen(big, "w");
+    CHECK(f && fseek(f, STRIKE_FILE_MAX, SEEK_SET) == 0 && fputc(' ', f) != EOF && fclose(f) == 0, "big file");
+    CHECK(strike_file_load(big, &s, err, sizeof err) == -1 && strstr(err, "more than the limit"), "oversize: %s", err);
+    f = fopen(ok, "w");
+    CHECK(f && fputs(good(""), f) >= 0 && fclose(f) == 0, "ok file");
+    CHECK(strike_file_load(ok, &s, err, sizeof err) == 0 && s.n_basis == 2, "regular file read: %s", err);
+    unlink(fifo); unlink(big); unlink(ok); rmdir(dir);
 }
 
 static void test_hash_vectors(void)
@@ -156,6 +220,8 @@ int main(void)
     test_valid();
     test_fields();
     test_grammar();
+    test_utf8_and_terminal_text();
+    test_load_regular_files_only();
     test_hash_vectors();
     return check_summary("test_strike_file");
 }
