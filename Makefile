@@ -222,9 +222,15 @@ $(FUZZ_BUILD)/obj/%.o: %.cpp
 $(FUZZ_BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) -std=c11 -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
-               rt_ctrl/can_config.c $(FUZZ_TOML_READER)
-FUZZ_toml   := tests/fuzz/fuzz_toml.c $(FUZZ_TOML_READER) common/wam_config.c rt_ctrl/can_config.c
-FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/strike_file.c
+# Linked by clang++: the targets that read TOML carry toml_parse.cpp.
+$(FUZZ_BUILD)/fuzz_sample: $(call fuzz_objs,$(FUZZ_sample)) $(FUZZ_BUILD)/lcmgen/wamlcm_policy_sample_t.o
+	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
+$(FUZZ_BUILD)/fuzz_can: $(call fuzz_objs,$(FUZZ_can))
+	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
+$(FUZZ_BUILD)/fuzz_toml: $(call fuzz_objs,$(FUZZ_toml))
+	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
+$(FUZZ_BUILD)/fuzz_strike: $(call fuzz_objs,$(FUZZ_strike))
+	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
 
 fuzz: $(FUZZ_BINS)
 # Short bounded runs plus the regression inputs (part of `make test`).
