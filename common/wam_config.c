@@ -12,6 +12,7 @@
 #include "toml_config.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
@@ -311,7 +312,8 @@ static int task_from_doc(const toml_doc *d, wam_task_params *t, char *err, size_
     static const char *const k_shuttle[] = { "mass", "aero_length", "gravity", "aero_length_sigma",
         "restitution_sigma", NULL };
     static const char *const k_serve[] = { "position", "speed", "elevation", "azimuth",
-        "speed_sigma", "elevation_sigma", "azimuth_sigma", "launch_time", "launch_time_sigma", NULL };
+        "speed_sigma", "elevation_sigma", "azimuth_sigma", "launch_time", "launch_time_sigma",
+        "speed_range", "elevation_range", "azimuth_range", "height_range", "launch_time_range", NULL };
     static const char *const k_rollout[] = { "max_time", "dt_shuttle", NULL };
     static const char *const k_reward[] = { "kind", "x_des", "miss_penalty", "miss_scale", NULL };
     TRY(toml_check_keys(d, "court", k_court, err, errlen));
@@ -401,6 +403,41 @@ static int task_from_doc(const toml_doc *d, wam_task_params *t, char *err, size_
     if (toml_get(d, "shuttle", "restitution_sigma")) {
         TRY(toml_get_number(d, "shuttle", "restitution_sigma", &t->restitution_sigma, err, errlen));
         TRY(in(d, "shuttle", "restitution_sigma", -1, t->restitution_sigma, 0.0, 0.3, err, errlen));
+    }
+    /* The varied serve machine's ranges: a launch stays a launch (speed > 0, elevation
+     * inside (-pi/2, pi/2), launch point above the floor, launch inside the rollout). */
+    static const struct { const char *key; size_t off; double hi; } ranges[] = {
+        { "speed_range", offsetof(wam_task_params, serve_speed_range), 20.0 },
+        { "elevation_range", offsetof(wam_task_params, serve_elevation_range), 0.5 },
+        { "azimuth_range", offsetof(wam_task_params, serve_azimuth_range), 0.5 },
+        { "height_range", offsetof(wam_task_params, serve_height_range), 1.0 },
+        { "launch_time_range", offsetof(wam_task_params, serve_launch_time_range), 1.0 },
+    };
+    for (size_t i = 0; i < sizeof ranges / sizeof ranges[0]; i++) {
+        if (!toml_get(d, "serve", ranges[i].key)) continue;
+        double *v = (double *)((char *)t + ranges[i].off);
+        TRY(toml_get_number(d, "serve", ranges[i].key, v, err, errlen));
+        TRY(in(d, "serve", ranges[i].key, -1, *v, 0.0, ranges[i].hi, err, errlen));
+    }
+    if (t->serve_speed_range >= t->serve_speed) {
+        verr(err, errlen, "%s: [serve] speed_range = %g: must be below speed = %g (a serve needs a positive speed)",
+             path, t->serve_speed_range, t->serve_speed);
+        goto fail;
+    }
+    if (fabs(t->serve_elevation) + t->serve_elevation_range >= M_PI / 2) {
+        verr(err, errlen, "%s: [serve] elevation_range = %g: |elevation| + range must stay below pi/2",
+             path, t->serve_elevation_range);
+        goto fail;
+    }
+    if (t->serve_height_range >= t->serve_position[2]) {
+        verr(err, errlen, "%s: [serve] height_range = %g: must be below the launch height %g m",
+             path, t->serve_height_range, t->serve_position[2]);
+        goto fail;
+    }
+    if (t->serve_launch_time_range > t->serve_launch_time) {
+        verr(err, errlen, "%s: [serve] launch_time_range = %g: must be at most launch_time = %g s",
+             path, t->serve_launch_time_range, t->serve_launch_time);
+        goto fail;
     }
     return 0;
 fail:

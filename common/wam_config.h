@@ -93,6 +93,14 @@ typedef struct {
     double serve_launch_time_sigma;   /* s, 1-sigma launch-time jitter */
     double aero_length_sigma;         /* relative 1-sigma of the shuttle's aero length */
     double restitution_sigma;         /* relative 1-sigma of the racket-shuttle restitution */
+    /* A serve machine that varies its serve on purpose (optional, default 0): uniform
+     * offsets in [-range, +range] drawn after everything above, so that a task without
+     * them serves exactly as before (docs/tasks.md "A varied serve machine"). */
+    double serve_speed_range;         /* m/s */
+    double serve_elevation_range;     /* rad */
+    double serve_azimuth_range;       /* rad */
+    double serve_height_range;        /* m, of the launch point */
+    double serve_launch_time_range;   /* s */
 } wam_task_params;
 
 int wam_robot_load(const char *path, wam_robot_params *out, char *err, size_t errlen);

@@ -70,8 +70,20 @@ void serve_draw(const wam_task_params *t, uint64_t noise_seed, serve_launch *out
     if (kr < -0.9) kr = -0.9;
     out->aero_length = t->aero_length * (1.0 + ka);
     out->restitution_scale = 1.0 + kr;
+    /* The varied serve machine: uniform offsets drawn last, so a task without ranges
+     * (all 0) draws the same numbers as before and gets the same serve. */
+    double u_speed = serve_rng_uniform(&r), u_elev = serve_rng_uniform(&r), u_az = serve_rng_uniform(&r);
+    double u_height = serve_rng_uniform(&r), u_time = serve_rng_uniform(&r);
+    out->speed += t->serve_speed_range * (2.0 * u_speed - 1.0);
+    out->elevation += t->serve_elevation_range * (2.0 * u_elev - 1.0);
+    out->azimuth += t->serve_azimuth_range * (2.0 * u_az - 1.0);
+    out->launch_time += t->serve_launch_time_range * (2.0 * u_time - 1.0);
+    if (out->speed < 0) out->speed = 0;
+    if (out->launch_time < 0) out->launch_time = 0;
+    if (out->launch_time > t->rollout_max_time) out->launch_time = t->rollout_max_time;
     double ce = cos(out->elevation);
     for (int i = 0; i < 3; i++) out->position[i] = t->serve_position[i];
+    out->position[2] += t->serve_height_range * (2.0 * u_height - 1.0);
     out->velocity[0] = out->speed * ce * cos(out->azimuth);
     out->velocity[1] = out->speed * ce * sin(out->azimuth);
     out->velocity[2] = out->speed * sin(out->elevation);

@@ -37,7 +37,8 @@ TASK_KEYS: dict[str, tuple[str, ...]] = {
     "court": ("net_x", "net_height", "half_length", "half_width"),
     "shuttle": ("mass", "aero_length", "gravity", "aero_length_sigma", "restitution_sigma"),
     "serve": ("position", "speed", "elevation", "azimuth", "speed_sigma", "elevation_sigma", "azimuth_sigma",
-              "launch_time", "launch_time_sigma"),
+              "launch_time", "launch_time_sigma", "speed_range", "elevation_range", "azimuth_range",
+              "height_range", "launch_time_range"),
     "rollout": ("max_time", "dt_shuttle"),
     "reward": ("kind", "x_des", "miss_penalty", "miss_scale"),
     "dmp": ("n_basis", "alpha_y", "beta_y", "alpha_x", "follow_through"),
@@ -53,7 +54,8 @@ TASK_KEYS: dict[str, tuple[str, ...]] = {
 # (learner.objective; joint with one serve per sample when absent).
 _OPTIONAL = {("train", "realtime"), ("shuttle", "aero_length_sigma"), ("shuttle", "restitution_sigma"),
              ("serve", "launch_time_sigma"), ("policy", "std_speed_scale"), ("train", "risk_over"),
-             ("train", "serves_per_sample")}
+             ("train", "serves_per_sample"), ("serve", "speed_range"), ("serve", "elevation_range"),
+             ("serve", "azimuth_range"), ("serve", "height_range"), ("serve", "launch_time_range")}
 # [train] keys that are pool mechanics, not part of the experiment.
 _POOL_KEYS = ("rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s", "max_attempts", "depth",
               "realtime")

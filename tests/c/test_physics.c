@@ -155,6 +155,30 @@ static void test_serve(const wam_task_params *task)
     t0.serve_speed_sigma = t0.serve_elevation_sigma = t0.serve_azimuth_sigma = 0;
     serve_draw(&t0, 5, &a);
     CHECK(a.speed == task->serve_speed && a.azimuth == task->serve_azimuth, "no noise, nominal serve");
+    /* The varied serve machine: uniform offsets inside the ranges, drawn after
+     * everything else, so that the noise of a seed is the same with and without them. */
+    wam_task_params tv = *task;
+    tv.serve_speed_range = 1.5;
+    tv.serve_azimuth_range = 0.05;
+    tv.serve_height_range = 0.1;
+    tv.serve_launch_time_range = 0.02;
+    double lo_az = 1e9, hi_az = -1e9;
+    for (uint64_t s = 0; s < 4000; s++) {
+        serve_launch plain, varied;
+        serve_draw(task, s, &plain);
+        serve_draw(&tv, s, &varied);
+        double dv = varied.speed - plain.speed, da = varied.azimuth - plain.azimuth;
+        double dh = varied.position[2] - plain.position[2];
+        CHECK(fabs(dv) <= 1.5 && fabs(da) <= 0.05 && fabs(dh) <= 0.1 &&
+              fabs(varied.launch_time - plain.launch_time) <= 0.02 + 1e-15,
+              "seed %llu: offsets inside the ranges", (unsigned long long)s);
+        CHECK(varied.aero_length == plain.aero_length && varied.restitution_scale == plain.restitution_scale &&
+              varied.elevation == plain.elevation, "seed %llu: the other draws unchanged",
+              (unsigned long long)s);
+        if (da < lo_az) lo_az = da;
+        if (da > hi_az) hi_az = da;
+    }
+    CHECK(lo_az < -0.049 && hi_az > 0.049, "azimuth offsets fill the range: [%.4f, %.4f]", lo_az, hi_az);
     /* Standard normal generator. */
     serve_rng r;
     serve_rng_seed(&r, 0);
