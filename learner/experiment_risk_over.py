@@ -30,6 +30,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from learner.experiment import float_list_arg, parse_floats
+from learner.local_model import check_degree, check_width
 from learner.objective import RiskObjective, exact_objective, make_updater
 from learner.policy import GaussianPolicy
 from learner.tasks import ToyBadmintonTask
@@ -39,7 +40,7 @@ __all__ = ["NAME", "CONFIG_FILE", "DemoSettings", "load", "exact_objective_of", 
 
 NAME = "toy-badminton-system"
 CONFIG_FILE = Path(__file__).resolve().parents[1] / "config" / "experiments" / "toy_badminton_system.toml"
-ESTIMATORS = ("joint", "system")
+ESTIMATORS = ("joint", "system", "local")
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,9 @@ class DemoSettings:
     learned_tol: float
     shift_ratio: float
     min_joint_shift: float
+    local_width: float = 0.1      # the local estimator's model width h, m/s
+    local_degree: int = 2
+    local_max_shift: float = 0.05  # m: the local optimum "does not move" below this
 
 
 def _get(table: Mapping, section: str, key: str) -> object:
@@ -131,9 +135,12 @@ def load(path: str | Path | None = None) -> tuple[ToyBadmintonTask, DemoSettings
         learned_tol=_pos_float(claims.get("learned_tol", 0.1), "[claims] learned_tol"),
         shift_ratio=_pos_float(claims.get("shift_ratio", 0.5), "[claims] shift_ratio"),
         min_joint_shift=_pos_float(claims.get("min_joint_shift", 0.15), "[claims] min_joint_shift"),
+        local_width=check_width(train.get("local_width", 0.1), "[train] local_width"),
+        local_degree=check_degree(train.get("local_degree", 2), "[train] local_degree"),
+        local_max_shift=_pos_float(claims.get("local_max_shift", 0.05), "[claims] local_max_shift"),
     )
-    if settings.serves_per_sample < 2 and "system" in settings.estimators:
-        raise ValueError("[train] serves_per_sample must be ≥ 2 for the system estimator")
+    if settings.serves_per_sample < 2 and {"system", "local"} & set(settings.estimators):
+        raise ValueError("[train] serves_per_sample must be ≥ 2 for the system and local estimators")
     return task, settings
 
 
@@ -147,7 +154,7 @@ def exact_objective_of(task: ToyBadmintonTask, mean: np.ndarray, std: float, gam
     nn = max(8, s.noise_nodes // 2) if coarse else s.noise_nodes
     ne = max(6, s.exploration_nodes // 2) if coarse else s.exploration_nodes
     return exact_objective(lambda th: task.system_risk(th, gamma, nn), np.asarray(mean, float),
-                           np.full(2, std), gamma, estimator, ne)
+                           np.full(2, std), gamma, estimator, ne, width=s.local_width)
 
 
 def exact_optimum(task: ToyBadmintonTask, std: float, gamma: float, estimator: str,
@@ -179,7 +186,8 @@ def train_mean(task: ToyBadmintonTask, s: DemoSettings, gamma: float, estimator:
     same random numbers for the same seed.
     """
     objective = RiskObjective(gamma=gamma, risk_over=estimator, serves_per_sample=s.serves_per_sample,
-                              bias_correct=s.bias_correct and estimator == "system")
+                              bias_correct=s.bias_correct and estimator != "joint",
+                              local_width=s.local_width, local_degree=s.local_degree)
     updater = make_updater(s.algo, objective, s.algo_params)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
     policy = GaussianPolicy(np.array(s.init_mean), std=np.full(2, std))
@@ -204,7 +212,7 @@ def _shot(task: ToyBadmintonTask, u: np.ndarray, std: float, gamma: float, estim
 
 def run_demo(task: ToyBadmintonTask, s: DemoSettings, progress: bool = False) -> dict:
     """Exact optima, learned optima over seeds, shifts and claims (the summary.json dict)."""
-    optima, rows, cells, shifts, claims = [], [], [], [], []
+    optima, rows, cells, shifts, claims, local_claims = [], [], [], [], [], []
     total = len(s.gammas) * len(s.estimators) * len(s.stds)
     done = 0
     for gamma in s.gammas:
@@ -250,11 +258,21 @@ def run_demo(task: ToyBadmintonTask, s: DemoSettings, progress: bool = False) ->
                   "exact_rho_loss": by[(est, lo)]["cell"]["exact_rho"] - b["cell"]["exact_rho"]}
             shifts.append(sh)
             per_est[est] = sh
+        def learned_ok(est: str) -> bool:
+            return all(abs(c["learned_minus_exact"]) <= s.learned_tol
+                       for c in cells if c["gamma"] == gamma and c["estimator"] == est)
+
+        if "local" in per_est:
+            loc = per_est["local"]
+            local_claims.append({
+                "gamma": gamma, "exact_shift": loc["exact_shift"], "learned_shift": loc["learned_shift"],
+                "learned_shift_sd": loc["learned_shift_sd"],
+                "local_learned_within_tol_of_exact": learned_ok("local"),
+                "local_still_exact": bool(abs(loc["exact_shift"]) < s.local_max_shift),
+                "local_still_learned": bool(abs(loc["learned_shift"]) < s.local_max_shift),
+            })
         if {"joint", "system"} <= set(per_est):
             j, y = per_est["joint"], per_est["system"]
-            def learned_ok(est: str) -> bool:
-                return all(abs(c["learned_minus_exact"]) <= s.learned_tol
-                           for c in cells if c["gamma"] == gamma and c["estimator"] == est)
 
             claims.append({
                 "gamma": gamma,
@@ -270,7 +288,7 @@ def run_demo(task: ToyBadmintonTask, s: DemoSettings, progress: bool = False) ->
     settings = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(s).items()}
     settings["algo_params"] = dict(s.algo_params)
     return {"task": NAME, "x_des": task.x_des, "settings": settings, "optima": optima, "rows": rows,
-            "cells": cells, "shifts": shifts, "claims": claims}
+            "cells": cells, "shifts": shifts, "claims": claims, "local_claims": local_claims}
 
 
 def demo_markdown(summary: Mapping) -> str:
@@ -308,6 +326,16 @@ def demo_markdown(summary: Mapping) -> str:
                          f"{yn[c['joint_moves_exact']]} / {yn[c['joint_moves_learned']]} | "
                          f"{yn[c['system_moves_less_exact']]} / {yn[c['system_moves_less_learned']]} | "
                          f"{c['shift_ratio_exact']:.2f} / {c['shift_ratio_learned']:.2f} |")
+    if summary.get("local_claims"):
+        yn = {True: "yes", False: "no"}
+        lines += ["", f"Local estimator (model width h = {s['local_width']:g} m/s, degree {s['local_degree']}): "
+                  f"its optimum \"does not move\" if it shifts < {s['local_max_shift']:g} m:", "",
+                  "| γ | exact shift [m] | learned shift [m] | learned ≈ exact | does not move (exact / learned) |",
+                  "|---|---|---|---|---|"]
+        for c in summary["local_claims"]:
+            lines.append(f"| {c['gamma']:g} | {c['exact_shift']:+.3f} | {c['learned_shift']:+.3f} ± "
+                         f"{c['learned_shift_sd']:.3f} | {yn[c['local_learned_within_tol_of_exact']]} | "
+                         f"{yn[c['local_still_exact']]} / {yn[c['local_still_learned']]} |")
     return "\n".join(lines) + "\n"
 
 
@@ -316,7 +344,7 @@ def _plots(summary: Mapping, out: Path) -> list[Path]:
     from learner import plot_style as ps
 
     gammas = sorted({c["gamma"] for c in summary["cells"]})
-    colors = {"joint": ps.PALETTE[1], "system": ps.PALETTE[0]}
+    colors = {"joint": ps.PALETTE[1], "system": ps.PALETTE[0], "local": ps.PALETTE[2]}
     caption = _caption(summary)
     fig, axes = ps.figure(1, len(gammas), width=5.0 * len(gammas) + 2.5, height=4.2, squeeze=False)
     for ax, g in zip(axes[0], gammas):
@@ -386,6 +414,11 @@ def _run_cli(args: argparse.Namespace) -> int:
         over: dict = {}
         if args.gammas is not None:
             over["gammas"] = tuple(args.gammas)
+        if args.estimators is not None:
+            bad = [e for e in args.estimators if e not in ESTIMATORS]
+            if not args.estimators or bad:
+                raise ValueError(f"--estimators must be a comma-separated list from {ESTIMATORS}, got {bad}")
+            over["estimators"] = tuple(args.estimators)
         if args.stds is not None:
             if len(args.stds) < 2 or min(args.stds) <= 0:
                 raise ValueError("--stds needs at least two exploration stds > 0")
@@ -418,6 +451,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                        epilog="examples:\n  learner experiment toy-badminton-system --out runs/toy_system\n"
                               "  learner experiment toy-badminton-system --gammas 1 --stds 0.05,0.3 --out runs/toy_system_g1\n")
     e.add_argument("--gammas", type=float_list_arg, metavar="LIST", help="comma-separated γ (default: config)")
+    e.add_argument("--estimators", type=lambda v: [x.strip() for x in v.split(",") if x.strip()],
+                   metavar="LIST", help=f"comma-separated from {', '.join(ESTIMATORS)} (default: config)")
     e.add_argument("--stds", type=float_list_arg, metavar="LIST", help="fixed exploration stds, m/s (default: config)")
     e.add_argument("--seeds", type=int, help="number of seeds (default: config, 5)")
     e.add_argument("--first-seed", dest="first_seed", type=int, default=0, help="first seed (default 0)")

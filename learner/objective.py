@@ -14,6 +14,11 @@ an (N, K) matrix of returns R_ik. The two estimators turn it into what the updat
   exp(−γR_ik) (optionally bias-corrected, see `learner.risk.plugin_bias_correction`), and
   the updater gets one (θ_i, ρ_i) per sample and is risk-neutral over them: exploration is
   search, not risk, so its own γ-weighting must not be applied a second time.
+* ``local``: ρ near the mean rather than averaged over π. The batch is played as under
+  ``system``; a polynomial model of ρ is fitted to the (θ_i, ρ_i), importance-weighted to
+  N(μ, diag(h²)) with h = min(`local_width`, σ), and the updater gets the model linearised
+  at the mean, so its optimum does not move with the exploration width
+  (`learner.local_model`).
 
 How each algorithm consumes the values (`update_inputs` + `make_updater`):
 
@@ -42,10 +47,11 @@ import numpy as np
 from learner import algos
 from learner.risk import check_gamma, entropic_risk, entropic_risk_rows, plugin_bias_correction
 
-__all__ = ["RISK_OVER", "GAMMA_ALGOS", "RiskObjective", "NoiseTask", "sample_values",
+__all__ = ["RISK_OVER", "CRN_MODES", "GAMMA_ALGOS", "RiskObjective", "NoiseTask", "sample_values",
            "make_updater", "exact_objective"]
 
-RISK_OVER = ("joint", "system")
+RISK_OVER = ("joint", "system", "local")
+CRN_MODES = ("system", "local")  # ρ_i per sample over K common serves
 GAMMA_ALGOS = ("rspg", "rsnpg", "rsppo")  # updaters with their own γ-weighting over samples
 
 
@@ -99,6 +105,8 @@ class RiskObjective:
     risk_over: str = "joint"
     serves_per_sample: int = 1
     bias_correct: bool = False
+    local_width: float = 0.1   # risk_over = "local": the model's width h (θ units)
+    local_degree: int = 2      # risk_over = "local": degree of the model (1 or 2)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gamma", check_gamma(self.gamma))
@@ -106,11 +114,15 @@ class RiskObjective:
         k = self.serves_per_sample
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
             raise ValueError(f"serves_per_sample must be a positive integer, got {k!r}")
-        if self.risk_over == "system" and k < 2:
-            raise ValueError("risk_over = \"system\" needs serves_per_sample ≥ 2 (J_γ of one "
+        if self.risk_over in CRN_MODES and k < 2:
+            raise ValueError(f"risk_over = \"{self.risk_over}\" needs serves_per_sample ≥ 2 (J_γ of one "
                              "return is that return: no risk is left)")
-        if self.bias_correct and self.risk_over != "system":
-            raise ValueError("bias_correct applies to risk_over = \"system\" only")
+        if self.bias_correct and self.risk_over not in CRN_MODES:
+            raise ValueError("bias_correct applies to risk_over = \"system\" or \"local\" only")
+        if self.risk_over == "local":
+            from learner.local_model import check_degree, check_width
+            object.__setattr__(self, "local_width", check_width(self.local_width))
+            object.__setattr__(self, "local_degree", check_degree(self.local_degree))
 
     @classmethod
     def from_config(cls, table: Mapping, gamma: float, *, risk_over: str | None = None,
@@ -126,11 +138,17 @@ class RiskObjective:
         bc = table.get("bias_correct", False)
         if not isinstance(bc, bool):
             raise ValueError(f"[train] bias_correct must be true or false, got {bc!r}")
-        return cls(gamma=gamma, risk_over=mode, serves_per_sample=int(k), bias_correct=bc and mode == "system")
+        local = {}
+        if mode == "local":
+            from learner.local_model import check_degree, check_width
+            local = {"local_width": check_width(table.get("local_width", 0.1), "[train] local_width"),
+                     "local_degree": check_degree(table.get("local_degree", 2), "[train] local_degree")}
+        return cls(gamma=gamma, risk_over=mode, serves_per_sample=int(k),
+                   bias_correct=bc and mode in CRN_MODES, **local)
 
     @property
     def updater_gamma(self) -> float:
-        """γ of the updater's own weighting over samples: γ for joint, 0 for system."""
+        """γ of the updater's own weighting over samples: γ for joint, 0 for system and local."""
         return self.gamma if self.risk_over == "joint" else 0.0
 
     def serve_seeds(self, rng: np.random.Generator) -> np.ndarray:
@@ -179,6 +197,12 @@ class RiskObjective:
     def update(self, updater: algos.PolicyUpdater, policy: object, thetas: np.ndarray,
                returns: np.ndarray) -> tuple[object, dict]:
         """One update from an (N, K) return matrix; info gains "J_objective"."""
+        if self.risk_over == "local":  # the model's ρ at the mean (learner.local_model)
+            from learner.local_model import policy_local_values
+            t, rho = self.update_inputs(thetas, returns)
+            v, model = policy_local_values(policy, t, rho, self.local_width, self.local_degree)
+            new, info = updater.update(policy, t, v)
+            return new, {**info, "J_objective": model.value, "local_ess": model.ess}
         t, v = self.update_inputs(thetas, returns)
         new, info = updater.update(policy, t, v)
         info = dict(info)
@@ -202,19 +226,24 @@ def make_updater(algo: str, objective: RiskObjective, params: Mapping[str, objec
 
 
 def exact_objective(rho: Callable[[np.ndarray], np.ndarray], mean: np.ndarray, std: np.ndarray,
-                    gamma: float, risk_over: str, nodes: int = 24) -> float:
+                    gamma: float, risk_over: str, nodes: int = 24, width: float | None = None) -> float:
     """The exact objective of a diagonal Gaussian policy N(mean, diag(std²)) by quadrature.
 
     `rho(thetas (M, d)) -> (M,)` must be the exact system risk ρ(θ) = J_γ(R | θ). Since
     E_ξ[exp(−γR(θ, ξ))] = exp(−γρ(θ)), the joint objective is the entropic risk of ρ over
     exploration, −(1/γ) log E_θ[exp(−γρ(θ))], and the system objective is E_θ[ρ(θ)]:
-    the joint one adds the risk over exploration on top. Gauss-Hermite, `nodes` per
-    dimension (product grid, so keep d small).
+    the joint one adds the risk over exploration on top. The local objective (`width` = h)
+    is the system one at std min(σ, h). Gauss-Hermite, `nodes` per dimension (product grid,
+    so keep d small).
     """
     mode = _check_risk_over(risk_over)
     g = check_gamma(gamma)
     mu = np.asarray(mean, dtype=float)
     sd = np.asarray(std, dtype=float)
+    if mode == "local":
+        if width is None:
+            raise ValueError("the local objective needs its width")
+        sd, mode = np.minimum(sd, width), "system"
     x, w = np.polynomial.hermite_e.hermegauss(int(nodes))
     w = w / w.sum()
     grids = np.meshgrid(*([x] * mu.size), indexing="ij")

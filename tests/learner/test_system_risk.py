@@ -271,7 +271,8 @@ def test_toy_system_optimum_moves_less_with_exploration_than_joint() -> None:
     from learner.experiment_risk_over import load, run_demo
 
     task, s = load()
-    s = replace(s, gammas=(2.0,), stds=(0.05, 0.5), seeds=tuple(range(5)), iterations=80, rollouts=50,
+    s = replace(s, gammas=(2.0,), estimators=("joint", "system"), stds=(0.05, 0.5), seeds=tuple(range(5)),
+                iterations=80, rollouts=50,
                 serves_per_sample=256, noise_nodes=16, exploration_nodes=10)
     summary = run_demo(task, s)
     for c in summary["cells"]:
@@ -329,10 +330,12 @@ def test_cli_toy_badminton_system_writes_its_outputs(tmp_path) -> None:  # type:
                      "--quiet", "--out", str(out)])
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert len(summary["rows"]) == 2 * 2 * 2 and len(summary["cells"]) == 4 and len(summary["shifts"]) == 2
+    assert len(summary["rows"]) == 3 * 2 * 2 and len(summary["cells"]) == 6 and len(summary["shifts"]) == 3
+    assert "local_still_learned" in summary["local_claims"][0]
     for key in ("system_learned_within_tol_of_exact", "joint_moves_exact", "system_moves_less_learned",
                 "shift_ratio_exact"):
         assert key in summary["claims"][0]
     for name in ("summary.md", "landing_shift.png", "optima.png"):
         assert (out / name).stat().st_size > 0, name
     assert cli.main(["experiment", "toy-badminton-system", "--stds", "0.1", "--out", str(out)]) == 2
+    assert cli.main(["experiment", "toy-badminton-system", "--estimators", "system,nope", "--out", str(out)]) == 2
