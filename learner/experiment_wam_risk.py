@@ -75,8 +75,8 @@ def _arm(t: dict, where: str) -> Arm:
     for k in ("config", "algo", "gammas", "risk_over", "seeds", "iterations", "rollouts", "serves_per_sample"):
         if k not in t and not (where == "[train]" and k == "config"):
             raise ValueError(f"{where} {k} missing")
-    if t["risk_over"] not in ("joint", "system"):
-        raise ValueError(f"{where} risk_over must be \"joint\" or \"system\", got {t['risk_over']!r}")
+    if t["risk_over"] not in ("joint", "system", "local"):
+        raise ValueError(f"{where} risk_over must be \"joint\", \"system\" or \"local\", got {t['risk_over']!r}")
     first = int(t.get("first_seed", 1))
     return Arm(task=Path(t["config"]), algo=str(t["algo"]), gammas=parse_floats(t["gammas"], f"{where} gammas"),
                risk_over=t["risk_over"], seeds=tuple(range(first, first + _pos_int(t["seeds"], f"{where} seeds"))),
@@ -338,8 +338,8 @@ def _run_cli(args: argparse.Namespace) -> int:
             v = getattr(args, name)
             if v is not None:
                 t = replace(t, **{name: _pos_int(v, "--" + name.replace("_", "-"))})
-        if t.risk_over == "system" and t.serves_per_sample < 2:
-            raise ValueError("--serves-per-sample must be ≥ 2 with risk over the system")
+        if t.risk_over in ("system", "local") and t.serves_per_sample < 2:
+            raise ValueError(f"--serves-per-sample must be ≥ 2 with risk over {t.risk_over}")
         r = s.returns
         if args.return_seeds is not None:
             r = replace(r, seeds=tuple(range(r.seeds[0], r.seeds[0] + _pos_int(args.return_seeds, "--return-seeds"))))

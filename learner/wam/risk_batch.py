@@ -8,6 +8,9 @@ numbers: serve k has one noise seed for every θ_i), so the batch holds N·K rol
 stored at sample_index i·K + k. The update sees ρ_i = J_γ of sample i's K returns and is
 risk-neutral over the ρ_i (learner.objective.RiskObjective): exploration is search, not
 risk. joint with K > 1 pools the N·K pairs (θ_i repeated), each with a fresh serve.
+
+local: laid out as system; the update fits a model of ρ near the mean to the (θ_i, ρ_i)
+(learner.local_model, [train] local_width and local_degree).
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from learner import algos
-from learner.objective import RiskObjective, make_updater as objective_updater
+from learner.objective import CRN_MODES, RiskObjective, make_updater as objective_updater
 from learner.policy import GaussianPolicy
 
 __all__ = ["objective_of", "updater_of", "expand", "crn_seed", "update", "system_values"]
@@ -25,7 +28,9 @@ def objective_of(settings: dict, bias_correct: bool = False) -> RiskObjective:
     mode = settings.get("risk_over", "joint")
     return RiskObjective(gamma=float(settings["gamma"]), risk_over=mode,
                          serves_per_sample=int(settings.get("serves_per_sample", 1)),
-                         bias_correct=bool(bias_correct) and mode == "system")
+                         bias_correct=bool(bias_correct) and mode in CRN_MODES,
+                         local_width=float(settings.get("local_width", 0.1)),
+                         local_degree=int(settings.get("local_degree", 2)))
 
 
 def updater_of(settings: dict) -> algos.PolicyUpdater:
@@ -46,7 +51,7 @@ def expand(thetas: np.ndarray, settings: dict, iteration: int) -> tuple[np.ndarr
     or None for the position rule). joint with K = 1 is the batch itself."""
     k = int(settings.get("serves_per_sample", 1))
     t = np.repeat(np.atleast_2d(thetas), k, axis=0)
-    if settings.get("risk_over", "joint") != "system":
+    if settings.get("risk_over", "joint") not in CRN_MODES:
         return t, None
     seeds = [crn_seed(int(settings["seed"]), iteration, j) for j in range(k)]
     return t, seeds * int(np.atleast_2d(thetas).shape[0])
@@ -69,7 +74,7 @@ def update(settings: dict, updater: algos.PolicyUpdater, policy: GaussianPolicy,
     """One policy update from a stored batch (N·K rows in sample order) under the run's
     estimator; info gains J_objective (J_γ pooled for joint, mean ρ_i for system)."""
     k = int(settings.get("serves_per_sample", 1))
-    if settings.get("risk_over", "joint") != "system" and k == 1:
+    if settings.get("risk_over", "joint") == "joint" and k == 1:
         return updater.update(policy, thetas, returns)
     t, r = _split(np.asarray(thetas, float), returns, k)
     return objective_of(settings).update(updater, policy, t, r)

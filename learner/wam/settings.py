@@ -46,14 +46,14 @@ TASK_KEYS: dict[str, tuple[str, ...]] = {
     "policy": ("std_weights", "std_q_hit", "std_t_hit", "std_speed_scale"),
     "train": ("algo", "gamma", "iterations", "rollouts", "workers", "eval_rollouts", "eval_initial", "seed",
               "reject_penalty", "rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s",
-              "max_attempts", "depth", "realtime", "risk_over", "serves_per_sample"),
+              "max_attempts", "depth", "realtime", "risk_over", "serves_per_sample", "local_width", "local_degree"),
 }
 # Optional keys: system variability beyond the launch noise (sim/serve.c, 0 when absent),
 # the learnable hitting-velocity scale (learner.wam.theta_speed) and the risk estimator
 # (learner.objective; joint with one serve per sample when absent).
 _OPTIONAL = {("train", "realtime"), ("shuttle", "aero_length_sigma"), ("shuttle", "restitution_sigma"),
              ("serve", "launch_time_sigma"), ("policy", "std_speed_scale"), ("train", "risk_over"),
-             ("train", "serves_per_sample")}
+             ("train", "serves_per_sample"), ("train", "local_width"), ("train", "local_degree")}
 # [train] keys that are pool mechanics, not part of the experiment.
 _POOL_KEYS = ("rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s", "max_attempts", "depth",
               "realtime")
@@ -202,14 +202,18 @@ def _check_numbers(path: Path, text: str, raw: dict) -> None:
         _num(path, text, "policy", "std_q_hit", v, lo=0, lo_open=True)
     if "std_speed_scale" in p:
         _num(path, text, "policy", "std_speed_scale", p["std_speed_scale"], lo=0, lo_open=True, hi=0.5)
-    if "risk_over" in t and t["risk_over"] not in ("joint", "system"):
-        raise UsageError(f"{_where(path, text, 'train', 'risk_over')} = {t['risk_over']!r}: must be \"joint\" or "
-                         "\"system\"")
+    if "risk_over" in t and t["risk_over"] not in ("joint", "system", "local"):
+        raise UsageError(f"{_where(path, text, 'train', 'risk_over')} = {t['risk_over']!r}: must be \"joint\", "
+                         "\"system\" or \"local\"")
     if "serves_per_sample" in t:
         n("serves_per_sample", integer=True, lo=1, hi=1000)
-        if t.get("risk_over", "joint") == "system" and t["serves_per_sample"] < 2:
+        if t.get("risk_over", "joint") in ("system", "local") and t["serves_per_sample"] < 2:
             raise UsageError(f"{_where(path, text, 'train', 'serves_per_sample')} = {t['serves_per_sample']}: "
-                             "risk_over = \"system\" needs at least 2 serves per sample")
+                             f"risk_over = \"{t['risk_over']}\" needs at least 2 serves per sample")
+    if "local_width" in t:
+        n("local_width", lo=0, lo_open=True)
+    if "local_degree" in t:
+        n("local_degree", integer=True, lo=1, hi=2)
     _num(path, text, "dmp", "n_basis", raw["dmp"]["n_basis"], integer=True, lo=1, hi=50)
 
 
@@ -284,6 +288,9 @@ class TrainSettings:
     # defaults: joint, one serve per sample.
     risk_over: str = "joint"
     serves_per_sample: int = 1
+    # risk_over = "local" (learner.local_model): the model's width (θ units) and degree.
+    local_width: float = 0.1
+    local_degree: int = 2
 
     @classmethod
     def resolve(cls, args: TrainOptions, table: dict) -> "TrainSettings":
@@ -309,6 +316,8 @@ class TrainSettings:
             reject_penalty=float(table["reject_penalty"]),
             risk_over=risk_over,
             serves_per_sample=k,
+            local_width=float(table.get("local_width", 0.1)),
+            local_degree=int(table.get("local_degree", 2)),
         )
 
     def as_dict(self) -> dict:
@@ -321,7 +330,8 @@ class TrainSettings:
         from learner.objective import RiskObjective, make_updater
 
         mode = self.risk_over
-        objective = RiskObjective(self.gamma, mode, max(self.serves_per_sample, 2 if mode == "system" else 1))
+        objective = RiskObjective(self.gamma, mode, max(self.serves_per_sample, 1 if mode == "joint" else 2),
+                                  local_width=self.local_width, local_degree=self.local_degree)
         return make_updater(self.algo, objective, self.algo_params)
 
 
@@ -347,8 +357,8 @@ def check_flags(args: TrainOptions) -> None:
     k = getattr(args, "serves_per_sample", None)
     if k is not None and not 1 <= k <= 1000:
         raise bad("serves-per-sample", k, "must be in 1..1000")
-    if getattr(args, "risk_over", None) == "system" and k is not None and k < 2:
-        raise bad("serves-per-sample", k, "--risk-over system needs at least 2 serves per sample")
+    if getattr(args, "risk_over", None) in ("system", "local") and k is not None and k < 2:
+        raise bad("serves-per-sample", k, f"--risk-over {args.risk_over} needs at least 2 serves per sample")
     if args.seed is not None and not 0 <= args.seed <= 2**63 - 1:
         raise bad("seed", args.seed, "must be an integer in 0..2^63-1")
     if args.workers is not None:
@@ -369,8 +379,8 @@ def check_settings(s: TrainSettings, where: str) -> None:
     lo = MIN_ROLLOUTS.get(s.algo, MIN_ROLLOUTS_DEFAULT)
     if s.rollouts < lo:
         raise UsageError(f"{where} {s.rollouts}: {s.algo} needs at least {lo} rollouts per iteration")
-    if s.risk_over == "system" and s.serves_per_sample < 2:
-        raise UsageError(f"risk_over system with serves_per_sample {s.serves_per_sample}: needs at least 2 serves "
+    if s.risk_over in ("system", "local") and s.serves_per_sample < 2:
+        raise UsageError(f"risk_over {s.risk_over} with serves_per_sample {s.serves_per_sample}: needs at least 2 serves "
                          "per sample (J_γ of one return is that return)")
 
 
@@ -470,7 +480,7 @@ def _algos() -> dict:
 # ---- resume --------------------------------------------------------------------------------
 # A resumed run is the same experiment: these settings (flags or config) cannot change.
 RESUME_FIXED = ("algo", "gamma", "rollouts", "eval_rollouts", "eval_initial", "seed", "algo_params", "reject_penalty",
-                "risk_over", "serves_per_sample")
+                "risk_over", "serves_per_sample", "local_width", "local_degree")
 # These may: the number of controllers and how they are found change nothing in the results;
 # --iterations may grow (the run is extended; the earlier final evaluation stays stored).
 RESUME_FREE = ("workers", "attach", "rt_ctrl", "quiet", "verbose", "iterations")

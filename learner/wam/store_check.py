@@ -142,7 +142,7 @@ def check_store(store: RunStore, replay: bool = True, info: dict | None = None) 
         defects.append(f"{bad_status} results with a status that is not final (OK, REJECTED, FAULT)")
     seed = int(settings["seed"])
     rule = store.get_meta("noise_seeds", "sample_id")
-    crn = settings.get("risk_over", "joint") == "system"
+    crn = settings.get("risk_over", "joint") in ("system", "local")
     n_serves = int(settings.get("serves_per_sample", 1))
 
     def want_seed(sid: int, k: str, i: int, j: int) -> int:

@@ -665,9 +665,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--rt-ctrl", dest="rt_ctrl", default=rt_ctrl_binary(),
                    help="controller binary (default: $WAM_RT_CTRL, build/rt_ctrl of the checkout, or rt_ctrl on PATH)")
     p.add_argument("--seed", type=int, help="seed of policy sampling and serve noise")
-    p.add_argument("--risk-over", dest="risk_over", choices=("joint", "system"),
+    p.add_argument("--risk-over", dest="risk_over", choices=("joint", "system", "local"),
                    help="J_γ over exploration and serves pooled (joint, the seed paper's) or over the serves of each "
-                        "sample only (system: K common serves per θ); default [train] risk_over or joint")
+                        "sample only (system: K common serves per θ; local: as system, through a model of ρ near "
+                        "the mean, [train] local_width/local_degree); default [train] risk_over or joint")
     p.add_argument("--serves-per-sample", dest="serves_per_sample", type=int,
                    help="K serves each sampled θ is played on (default [train] serves_per_sample; 16 for system)")
     p.add_argument("--out", required=True, help="run directory (store, plots, summary.json)")

@@ -89,3 +89,38 @@ def test_bad_risk_keys_name_the_file_and_key(tmp_path) -> None:
     bad.write_text(text.replace("std_t_hit = 0.01", "std_t_hit = 0.01\nstd_speed_scale = 0.9", 1))
     with pytest.raises(UsageError, match=r"\[policy\] std_speed_scale"):
         check_task_file(bad)
+
+
+def test_local_batch_is_laid_out_as_system_and_updates_through_the_model() -> None:
+    s = _settings(risk_over="local", local_width=0.3, local_degree=1)
+    thetas = np.arange(10.0).reshape(5, 2)
+    assert risk_batch.expand(thetas, s, 0)[1] == risk_batch.expand(thetas, _settings(), 0)[1]  # the same CRN serves
+    rng = np.random.default_rng(5)
+    pol = GaussianPolicy(np.zeros(2), std=np.ones(2))
+    t = pol.sample(5, rng)
+    R = np.repeat((t @ np.array([1.0, -1.0]))[:, None], 4, axis=1).ravel()  # ρ_i = θ₁ − θ₂ on every serve
+    upd = TrainSettings(**s).updater()
+    assert upd.gamma == 0.0
+    new, info = risk_batch.update(s, upd, pol, np.repeat(t, 4, axis=0), R)
+    assert new.mean[0] > 0 > new.mean[1] and info["local_ess"] > 0
+    obj = risk_batch.objective_of(s)
+    assert (obj.risk_over, obj.local_width, obj.local_degree) == ("local", 0.3, 1)
+
+
+def test_bad_local_settings_name_the_flag_or_key(tmp_path) -> None:
+    from learner.resources import config_file
+    from learner.wam.settings import TrainOptions, UsageError, check_flags, check_task_file
+
+    with pytest.raises(UsageError, match="--risk-over local needs at least 2"):
+        check_flags(TrainOptions(out=tmp_path / "r", risk_over="local", serves_per_sample=1))
+    text = config_file("tasks/wam_badminton.toml").read_text()
+    bad = tmp_path / "t.toml"
+    for extra, msg in (('risk_over = "local"\nserves_per_sample = 1\n', r"risk_over = \"local\" needs at least 2"),
+                       ('risk_over = "local"\nlocal_width = 0\n', r"\[train\] local_width = 0"),
+                       ('risk_over = "local"\nlocal_degree = 3\n', r"\[train\] local_degree = 3")):
+        bad.write_text(text.replace("[train]\n", "[train]\n" + extra, 1))
+        with pytest.raises(UsageError, match=msg):
+            check_task_file(bad)
+    good = tmp_path / "g.toml"
+    good.write_text(text.replace("[train]\n", '[train]\nrisk_over = "local"\nlocal_width = 0.2\nlocal_degree = 1\n', 1))
+    check_task_file(good)
