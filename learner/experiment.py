@@ -76,6 +76,8 @@ class Settings:
     risk_over: str = "joint"
     serves_per_sample: int = 1
     bias_correct: bool = False
+    local_width: float = 0.1   # risk_over = "local" (learner.local_model)
+    local_degree: int = 2
 
     @property
     def sweep(self) -> str:
@@ -89,7 +91,8 @@ class Settings:
         else:
             gamma = value
         return RiskObjective(gamma=gamma, risk_over=self.risk_over,
-                             serves_per_sample=self.serves_per_sample, bias_correct=self.bias_correct)
+                             serves_per_sample=self.serves_per_sample, bias_correct=self.bias_correct,
+                             local_width=self.local_width, local_degree=self.local_degree)
 
     def updater_params(self, value: float) -> dict:
         """The updater's parameters at sweep value `value`: [algos.<algo>], with ε = value
@@ -147,7 +150,7 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
     params = dict(config.get("algos", {}).get(algo, {}))
     epsilons = params.pop("epsilons", None)
     objective = RiskObjective.from_config(train, 0.0, risk_over=risk_over, serves_per_sample=serves_per_sample)
-    if objective.risk_over == "system":
+    if objective.risk_over != "joint":
         vals = parse_floats(values if values is not None else train.get("gammas", [0.0]), "gammas")
     elif algo == "reps":
         vals = parse_floats(values if values is not None else epsilons, "reps epsilons")
@@ -177,6 +180,7 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
         curve_samples=_positive_int(train.get("curve_samples", 2000), "[train] curve_samples"),
         risk_over=objective.risk_over, serves_per_sample=objective.serves_per_sample,
         bias_correct=objective.bias_correct,
+        local_width=objective.local_width, local_degree=objective.local_degree,
     )
 
 
@@ -230,7 +234,7 @@ def train_one(task: PortfolioTask | ToyBadmintonTask, settings: Settings, value:
 
     def curve_value(p: GaussianPolicy) -> float:
         thetas = p.mean + z @ p.chol.T
-        if objective.risk_over == "system":  # mean ρ over the same θ and the same K serves
+        if objective.risk_over != "joint":  # mean ρ over the same θ and the same K serves
             returns, _ = objective.evaluate(task, thetas, np.random.default_rng(curve_seed + 1))
             return objective.estimate(returns)
         return entropic_risk(task.returns(thetas, np.random.default_rng(curve_seed + 1)), g_curve)
@@ -591,7 +595,7 @@ def _run_cli(args: argparse.Namespace) -> int:
     experiment = args.experiment
     try:
         config = load_config(experiment, args.config)
-        system = (args.risk_over or config.get("train", {}).get("risk_over", "joint")) == "system"
+        system = (args.risk_over or config.get("train", {}).get("risk_over", "joint")) != "joint"
         if args.gammas is not None and args.algo == "reps" and not system:
             raise ValueError("reps has no γ input at risk over joint (its γ_equiv = −1/η is chosen by "
                              "the KL bound); sweep its KL bound with --epsilons, or use --risk-over system")
@@ -659,8 +663,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         e.add_argument("--rollouts", type=int, help="policy samples θ per iteration (default: config)")
         e.add_argument("--risk-over", dest="risk_over", choices=RISK_OVER,
                        help="joint: J_γ over exploration and system noise pooled (the seed's); system: "
-                            "J_γ over each θ's own K serves, risk-neutral over θ (default: config "
-                            "[train] risk_over, joint)")
+                            "J_γ over each θ's own K serves, risk-neutral over θ; local: as system, "
+                            "through a model of ρ near the mean ([train] local_width, local_degree) "
+                            "(default: config [train] risk_over, joint)")
         e.add_argument("--serves-per-sample", dest="serves_per_sample", type=int, metavar="K",
                        help="serves (system-noise draws) per θ; the same K for every θ at risk over "
                             "system (default: config [train] serves_per_sample; 1 joint, 16 system)")
