@@ -318,7 +318,7 @@ class SeedTask(SweepTask):
         try:
             cfg = self.config(s)
             algo = cfg["train"].get("algo", "rsnpg")
-            system = cfg["train"].get("risk_over", "joint") == "system"
+            system = cfg["train"].get("risk_over", "joint") != "joint"  # system or local: every algorithm takes γ
             for k in s:
                 if "." in k and k.split(".")[0] != algo:
                     raise SettingError(k, f"the trial's algorithm is {algo}, which ignores [algos.{k.split('.')[0]}]; "
@@ -330,7 +330,7 @@ class SeedTask(SweepTask):
                                             "drop gamma or use risk_over = \"system\"")
             if "epsilon" in s and (algo != "reps" or system):
                 raise SettingError("epsilon", f"only reps at risk_over = joint sweeps its KL bound ε (this trial: {algo}, "
-                                              f"risk_over = {'system' if system else 'joint'}; set reps.epsilon instead)")
+                                              f"risk_over = {cfg['train'].get('risk_over', 'joint')}; set reps.epsilon instead)")
             if algo == "reps" and not system and "epsilon" not in s:
                 eps = cfg.get("algos", {}).get("reps", {}).get("epsilon")
                 if eps is None:
