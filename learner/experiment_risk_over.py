@@ -12,6 +12,11 @@ For each γ, each estimator (joint, system) and each fixed exploration std, this
 * compares them, and compares how far each optimum moves between the small and the large
   exploration std.
 
+The estimators are joint, system and local (`learner.local_model`: ρ smoothed at the fixed
+width [train] local_width instead of at the exploration std, whose exact objective is the
+system one at std min(σ, h)); `local_claims` states whether the local optimum moves less
+than [claims] local_max_shift.
+
 Outputs in --out: summary.json (settings, exact optima, per-seed rows, aggregate cells,
 shifts, claims), summary.md, landing_shift.png, optima.png.
 """
@@ -449,7 +454,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     e = sub.add_parser(NAME, help="risk over the system alone vs joint: optimum against exploration std",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  learner experiment toy-badminton-system --out runs/toy_system\n"
-                              "  learner experiment toy-badminton-system --gammas 1 --stds 0.05,0.3 --out runs/toy_system_g1\n")
+                              "  learner experiment toy-badminton-system --gammas 1 --stds 0.05,0.3 --out runs/toy_system_g1\n"
+                              "  learner experiment toy-badminton-system --gammas 2 --estimators local --out runs/toy_local\n")
     e.add_argument("--gammas", type=float_list_arg, metavar="LIST", help="comma-separated γ (default: config)")
     e.add_argument("--estimators", type=lambda v: [x.strip() for x in v.split(",") if x.strip()],
                    metavar="LIST", help=f"comma-separated from {', '.join(ESTIMATORS)} (default: config)")
