@@ -16,9 +16,7 @@ numbers), so differences between γ come from γ and not from the draw.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +25,7 @@ import numpy as np
 
 from learner import algos
 from learner import plot_style as ps
+from learner.files import FileError, check_out_dir, make_out_dir, read_toml, write_atomic, write_json
 from learner.objective import RISK_OVER, RiskObjective
 from learner.objective import make_updater
 from learner.policy import GaussianPolicy
@@ -50,13 +49,8 @@ def load_config(experiment: str, path: str | Path | None = None) -> dict:
     """Read the experiment's TOML (default: config/experiments/<name>.toml)."""
     if experiment not in CONFIG_FILES:
         raise ValueError(f"unknown experiment {experiment!r}; choose from {sorted(CONFIG_FILES)}")
-    p = Path(path) if path else CONFIG_DIR / CONFIG_FILES[experiment]
-    try:
-        return tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"config file not found: {p}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{p}: invalid TOML: {exc}") from exc
+    p = Path(path) if path is not None else CONFIG_DIR / CONFIG_FILES[experiment]
+    return read_toml(p, "config")[0]  # a regular file of at most 1 MiB (learner.files)
 
 
 @dataclass(frozen=True)
@@ -107,11 +101,22 @@ def _positive_int(value: object, name: str) -> int:
 
 
 def float_list_arg(text: str) -> list[float]:
-    """argparse type of a comma-separated list of numbers (--gammas -3,0,3)."""
+    """argparse type of a comma-separated list of numbers (--gammas -3,0,3): every item a
+    finite number, none empty ("1,,2") and none twice ("1,1": a run made twice)."""
+    items = [t.strip() for t in text.split(",")]
+    if len(text) > 10_000 or len(items) > 1000:
+        raise argparse.ArgumentTypeError(f"{len(items)} items; at most 1000")
+    if not text.strip() or any(not t for t in items):
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of numbers, got {text!r} (an empty item)")
     try:
-        return [float(t) for t in text.split(",") if t.strip()]
+        out = [float(t) for t in items]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a comma-separated list of numbers, got {text!r}") from None
+    if not all(np.isfinite(out)):
+        raise argparse.ArgumentTypeError(f"{text!r}: every value must be a finite number")
+    if len(set(out)) != len(out):
+        raise argparse.ArgumentTypeError(f"{text!r}: a value repeats (its runs would be made twice)")
+    return out
 
 
 def parse_floats(value: object, name: str, n: int | None = None) -> tuple[float, ...]:
@@ -552,10 +557,9 @@ def _plot_toy(summary: Mapping, landings: Mapping[float, np.ndarray], out: Path)
 
 def write_outputs(summary: Mapping, plot_data: Mapping, out: str | Path, plots: bool = True) -> list[Path]:
     """Write summary.json, summary.md and (optionally) the plots (PNG + PDF) into `out`."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    (out / "summary.md").write_text(summary_markdown(summary))
+    out = make_out_dir(out)
+    write_json(out / "summary.json", summary)
+    write_atomic(out / "summary.md", summary_markdown(summary))
     written = [out / "summary.json", out / "summary.md"]
     if plots:  # PNG (200 dpi) and PDF of each, learner.plot_style
         names = ["learning_curves.png"]
@@ -580,16 +584,10 @@ EXAMPLES = """examples:
 """
 
 
-def _float_list(text: str) -> list[float]:
-    try:
-        return [float(t) for t in text.split(",") if t.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a comma-separated list of numbers, got {text!r}") from None
-
-
 def _run_cli(args: argparse.Namespace) -> int:
     experiment = args.experiment
     try:
+        check_out_dir(args.out)  # before any work: a bad --out is not found after the runs
         config = load_config(experiment, args.config)
         system = (args.risk_over or config.get("train", {}).get("risk_over", "joint")) == "system"
         if args.gammas is not None and args.algo == "reps" and not system:
@@ -609,7 +607,11 @@ def _run_cli(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"learner experiment {experiment}: error: {exc}", file=sys.stderr)
         return 2
-    written = write_outputs(summary, plot_data, args.out, plots=not args.no_plots)
+    try:
+        written = write_outputs(summary, plot_data, args.out, plots=not args.no_plots)
+    except (FileError, OSError) as exc:
+        print(f"learner experiment {experiment}: --out {args.out}: cannot write: {exc}", file=sys.stderr)
+        return 2
     print(summary_markdown(summary))
     print("wrote " + ", ".join(str(p) for p in written), file=sys.stderr)
     return 0
@@ -647,10 +649,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                            formatter_class=argparse.RawDescriptionHelpFormatter)
         e.add_argument("--algo", choices=sorted(algos.ALGORITHMS),
                        help="policy-search algorithm (default: the config's [train] algo, rsnpg)")
-        e.add_argument("--gammas", type=_float_list, metavar="LIST",
+        e.add_argument("--gammas", type=float_list_arg, metavar="LIST",
                        help="comma-separated γ values (default: the config's sweep; write --gammas=-5,0,5 "
                             "when the list starts with a minus)")
-        e.add_argument("--epsilons", type=_float_list, metavar="LIST",
+        e.add_argument("--epsilons", type=float_list_arg, metavar="LIST",
                        help="comma-separated REPS KL bounds ε (reps only; its γ_equiv is reported)")
         e.add_argument("--seeds", type=int, help="number of seeds per sweep value (default: config, 5)")
         e.add_argument("--first-seed", dest="first_seed", type=int, default=0,

@@ -19,9 +19,7 @@ shifts, claims), summary.md, landing_shift.png, optima.png.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,6 +28,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from learner.experiment import float_list_arg, parse_floats
+from learner.files import check_out_dir, make_out_dir, read_toml, write_atomic, write_json
 from learner.objective import RiskObjective, exact_objective, make_updater
 from learner.policy import GaussianPolicy
 from learner.tasks import ToyBadmintonTask
@@ -87,18 +86,10 @@ def _pos_float(v: object, name: str) -> float:
 
 def load(path: str | Path | None = None) -> tuple[ToyBadmintonTask, DemoSettings]:
     """Read the demonstration's TOML and the toy task it points to; errors name the key."""
-    p = Path(path) if path else CONFIG_FILE
-    try:
-        cfg = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"config file not found: {p}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{p}: invalid TOML: {exc}") from exc
+    p = Path(path) if path is not None else CONFIG_FILE
+    cfg = read_toml(p, "config")[0]  # regular files of at most 1 MiB (learner.files); FileError is a ValueError
     task_file = p.parent / str(_get(cfg.get("task", {}), "task", "config"))
-    try:
-        task = ToyBadmintonTask.from_config(tomllib.loads(task_file.read_text()))
-    except FileNotFoundError:
-        raise ValueError(f"[task] config: file not found: {task_file}") from None
+    task = ToyBadmintonTask.from_config(read_toml(task_file, "[task] config")[0])
     train, policy, exact, claims = (cfg.get(k, {}) for k in ("train", "policy", "exact", "claims"))
     estimators = tuple(_get(train, "train", "estimators"))
     if not estimators or any(e not in ESTIMATORS for e in estimators):
@@ -370,10 +361,9 @@ def _caption(summary: Mapping) -> str:
 
 def write_demo(summary: Mapping, out: str | Path, plots: bool = True) -> list[Path]:
     """Write summary.json, summary.md and (optionally) the plots into `out`."""
-    o = Path(out)
-    o.mkdir(parents=True, exist_ok=True)
-    (o / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    (o / "summary.md").write_text(demo_markdown(summary))
+    o = make_out_dir(out)
+    write_json(o / "summary.json", summary)
+    write_atomic(o / "summary.md", demo_markdown(summary))
     written = [o / "summary.json", o / "summary.md"]
     if plots:
         written += _plots(summary, o)
@@ -382,6 +372,7 @@ def write_demo(summary: Mapping, out: str | Path, plots: bool = True) -> list[Pa
 
 def _run_cli(args: argparse.Namespace) -> int:
     try:
+        check_out_dir(args.out)  # before any work: a bad --out is not found after the runs
         task, s = load(args.config)
         over: dict = {}
         if args.gammas is not None:

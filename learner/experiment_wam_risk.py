@@ -23,15 +23,14 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import sys
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from learner.experiment import float_list_arg, parse_floats
+from learner.files import check_out_dir, make_out_dir, read_toml, write_atomic, write_json
 from learner.resources import config_file, rt_ctrl_binary
 from learner.risk import entropic_risk
 
@@ -86,8 +85,8 @@ def _arm(t: dict, where: str) -> Arm:
 
 
 def load(path: str | Path | None = None) -> Settings:
-    p = Path(path) if path else config_file(CONFIG_NAME)
-    raw = tomllib.loads(p.read_text())
+    p = Path(path) if path is not None else config_file(CONFIG_NAME)
+    raw = read_toml(p, "config")[0]  # a regular file of at most 1 MiB (learner.files)
     tr = dict(raw["train"])
     tr["config"] = raw["task"]["config"]
     target, ret = _arm(tr, "[train]"), _arm(raw["return_task"], "[return_task]")
@@ -218,8 +217,7 @@ def _claims(rows: list[dict]) -> dict:
 
 def run(s: Settings, out: str | Path, return_task: bool = False, progress: bool = True,
         rt_ctrl: str | None = None) -> dict:
-    o = Path(out)
-    o.mkdir(parents=True, exist_ok=True)
+    o = make_out_dir(out)
     exe = rt_ctrl or rt_ctrl_binary()
     rows = _sweep(s.target, s, o, exe, progress, "target")
     summary: dict = {"experiment": NAME, "task": str(s.target.task.name), "algo": s.target.algo,
@@ -316,10 +314,9 @@ def _plots(summary: dict, out: Path) -> list[Path]:
 
 
 def write(summary: dict, out: str | Path, plots: bool = True) -> list[Path]:
-    o = Path(out)
-    o.mkdir(parents=True, exist_ok=True)
-    (o / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    (o / "summary.md").write_text(markdown(summary))
+    o = make_out_dir(out)
+    write_json(o / "summary.json", summary)
+    write_atomic(o / "summary.md", markdown(summary))
     written = [o / "summary.json", o / "summary.md"]
     if plots:
         written += _plots(summary, o)
@@ -328,6 +325,7 @@ def write(summary: dict, out: str | Path, plots: bool = True) -> list[Path]:
 
 def _run_cli(args: argparse.Namespace) -> int:
     try:
+        check_out_dir(args.out)  # before any work: a bad --out is not found after the runs
         s = load(args.config)
         t = s.target
         if args.gammas is not None:
@@ -352,7 +350,7 @@ def _run_cli(args: argparse.Namespace) -> int:
             s = replace(s, eval_serves=_pos_int(args.eval_serves, "--eval-serves"))
         if args.workers is not None:
             s = replace(s, workers=_pos_int(args.workers, "--workers"))
-    except (ValueError, KeyError, FileNotFoundError) as exc:
+    except (ValueError, KeyError, TypeError, FileNotFoundError) as exc:
         print(f"learner experiment {NAME}: error: {exc}", file=sys.stderr)
         return 2
     try:

@@ -16,10 +16,13 @@ Use:
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+
+from learner.files import write_atomic
 
 __all__ = ["PALETTE", "DPI", "figure", "save", "gamma_colors", "gamma_axis", "legend_outside", "caption",
            "band"]
@@ -84,7 +87,9 @@ def save(fig, stem: str | Path, *, caption_text: str | None = None) -> dict[str,
     paths = {}
     for ext in ("png", "pdf"):
         p = stem.with_suffix("." + ext)
-        fig.savefig(p, dpi=DPI, bbox_inches="tight")
+        buf = io.BytesIO()  # then a temporary file beside p and os.replace (learner.files)
+        fig.savefig(buf, format=ext, dpi=DPI, bbox_inches="tight")
+        write_atomic(p, buf.getvalue())
         paths[ext] = str(p)
     plt.close(fig)
     return paths

@@ -98,22 +98,12 @@ def _where(path: Path, text: str, table: str, key: str | None = None) -> str:
 
 def read_toml(path: Path, what: str) -> tuple[dict, str]:
     """(parsed, text) of a config file, or UsageError naming the file (and line)."""
-    p = Path(path)
-    if not p.exists():
-        raise UsageError(f"{what} {p}: no such file")
-    if not p.is_file():
-        raise UsageError(f"{what} {p}: not a regular file")
-    try:
-        raw = p.read_bytes()
-        if len(raw) > 1 << 20:
-            raise UsageError(f"{what} {p}: {len(raw)} bytes, more than a config file can be (1 MiB)")
-        text = raw.decode("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{what} {p}: cannot read: {exc}") from None
-    try:
-        return tomllib.loads(text), text
-    except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"{what} {p}: not valid TOML: {exc}") from None
+    from learner.files import FileError, read_toml as read_bounded
+
+    try:  # a regular file of at most 1 MiB, never a FIFO or a device (learner.files)
+        return read_bounded(Path(path), what)
+    except FileError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _algo_params(algo: str) -> tuple[str, ...]:
@@ -356,11 +346,12 @@ def check_flags(args: TrainOptions) -> None:
         why = "controllers to attach to" if args.attach else f"4 per core on this machine's {os.cpu_count()} cores"
         if not 1 <= args.workers <= hi:
             raise bad("workers", args.workers, f"must be in 1..{hi} ({why})")
-    if not args.out or not str(args.out).strip():
-        raise UsageError("--out '': give a run directory")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise bad("out", out, "exists and is not a directory")
+    from learner.files import FileError, check_out_dir
+
+    try:  # a folder or nothing yet, in an existing folder; never / (learner.files)
+        check_out_dir(args.out if args.out is not None else "", "--out")
+    except FileError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def check_settings(s: TrainSettings, where: str) -> None:

@@ -16,6 +16,10 @@ What is checked (each failure is a defect; the command exits 1 if there is any):
   run's updater (one instance, in order, so a stateful updater such as CMA-ES sees what
   it saw) and must reproduce the stored policy to rounding.
 
+Before all of this the store's structure is verified (learner.wam.store_verify: schema
+version, tables and columns, every stored JSON value, the config texts against the stored
+config hash); a store that fails it is reported in one line with exit status 2.
+
 The batch the run was working on when it stopped (killed, interrupted) is reported as
 in progress, not as a defect: `--resume` finishes it.
 """
@@ -30,9 +34,10 @@ from pathlib import Path
 import numpy as np
 
 from learner.wam.store import SCHEMA_VERSION, RunStore, store_file
+from learner.wam.store_verify import StoreCorrupt, open_checked, verify_store
 from learner.wam.summary import FAULT, OK, REJECTED, batch_inputs, stats
 
-__all__ = ["check_store", "replay_updates", "report", "add_parser"]
+__all__ = ["check_store", "replay_updates", "report", "add_parser", "verify_store", "open_checked", "StoreCorrupt"]
 
 _REPLAY_RTOL = 1e-9
 _STAT_KEYS = ("n", "return_rate", "hit_rate", "mean_reward", "J_gamma_batch", "rejected", "faults")
@@ -213,9 +218,12 @@ def run(args: argparse.Namespace) -> int:
     import sqlite3
 
     try:
-        with RunStore(path, readonly=True) as store:
+        with open_checked(path) as store:  # schema, tables, every JSON value, config texts
             info: dict = {}
             defects = check_store(store, replay=not args.no_replay, info=info)
+    except StoreCorrupt as exc:
+        print(f"learner check-store: {exc}", file=sys.stderr)
+        return 2
     except sqlite3.Error as exc:
         print(f"learner check-store: {path}: not a readable run store ({exc})", file=sys.stderr)
         return 2
@@ -229,7 +237,8 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subparsers.add_parser("check-store", help="check a run store: counts, duplicates, missing results, replay",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
-                              epilog="exit status: 0 no defect, 1 defects found, 2 no readable store")
+                              epilog="exit status: 0 no defect, 1 defects found, 2 no readable store or a corrupted "
+                                     "one (schema version, tables, a stored JSON value, config texts; one line)")
     p.add_argument("run", metavar="RUN", help="run directory (or its run.sqlite)")
     p.add_argument("--no-replay", action="store_true", help="skip replaying the policy updates")
     p.add_argument("--json", action="store_true", help="figures and defects as JSON")

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from learner import algos
+from learner.files import FileError, make_out_dir, read_text, write_atomic
 from learner.policy import GaussianPolicy
 from learner.wam.settings import ALGO_PARAM_FLAGS, TrainOptions, TrainSettings, UsageError, check_algo_flags, \
     check_flags, check_resume, check_settings, check_task_file, parse_set, read_toml
@@ -40,7 +41,7 @@ from learner.wam.strike import Strike, ThetaMap
 from learner.wam.task_config import TASK_FILES, TaskConfig, load_task
 from learner.wam.theta_speed import policy_std, theta_map
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
-from learner.wam.config_hash import config_hash_files
+from learner.wam.config_hash import config_hash_files, config_hash_texts
 from learner.wam.lcm_log import LcmLogger
 
 
@@ -269,7 +270,7 @@ def _plots(out: Path, store: RunStore, task: TaskConfig, summary: dict) -> dict[
 
 
 def _task_path(args: TrainOptions) -> Path:
-    if args.config:
+    if args.config is not None:
         return Path(args.config)
     if args.task not in TASK_FILES:
         raise UsageError(f"--task {args.task}: unknown task; known: {', '.join(sorted(TASK_FILES))}")
@@ -355,10 +356,16 @@ def _prepare(args: TrainOptions) -> dict:
     if args.resume:
         if not db_path.is_file():
             raise UsageError(f"--resume: {out} holds no run (no {db_path.name}); start it without --resume")
+        from learner.wam.store_verify import StoreCorrupt, open_checked
+
+        try:  # a corrupted store is one line, before anything is written to it
+            open_checked(db_path).close()
+        except StoreCorrupt as exc:
+            raise UsageError(f"--resume: {exc}") from None
     elif db_path.exists() and _has_run(db_path):
         raise UsageError(f"{db_path} exists: choose a new --out, or pass --resume to continue that run")
-    given = {"task": _task_path(args), "robot": Path(args.robot) if args.robot else config_file("wam7.toml"),
-             "tool": Path(args.tool) if args.tool else config_file("racket.toml")}
+    given = {"task": _task_path(args), "robot": Path(args.robot) if args.robot is not None else config_file("wam7.toml"),
+             "tool": Path(args.tool) if args.tool is not None else config_file("racket.toml")}
     texts: dict[str, str] = {}
     for name, p in given.items():
         _, texts[name] = read_toml(p, {"task": "task config", "robot": "robot config", "tool": "tool config"}[name])
@@ -367,9 +374,9 @@ def _prepare(args: TrainOptions) -> dict:
     if not args.resume:
         check_algo_flags(args, args.algo or raw["train"]["algo"], raw["train"])
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"--out {out}: cannot create it: {exc.strerror or exc}") from None
+        make_out_dir(out)  # an existing parent folder, never / (learner.files)
+    except FileError as exc:
+        raise UsageError(str(exc)) from None
     try:
         store = RunStore(db_path)
     except (sqlite3.Error, OSError) as exc:
@@ -409,9 +416,9 @@ def _prepare_store(args: TrainOptions, store: RunStore, out: Path, given: dict, 
     try:
         cfg_dir.mkdir(exist_ok=True)
         for name, p in paths.items():
-            if not p.exists() or p.read_text() != texts[name]:
-                p.write_text(texts[name])
-    except OSError as exc:
+            if not p.is_file() or read_text(p, f"{name} copy") != texts[name]:
+                write_atomic(p, texts[name])
+    except (OSError, FileError) as exc:
         raise UsageError(_store_message(exc, db_path)) from None
     raw, _ = check_task_file(paths["task"])
     try:
@@ -452,6 +459,7 @@ def _prepare_store(args: TrainOptions, store: RunStore, out: Path, given: dict, 
                 store.set_meta("args", argv)
                 store.set_meta("config_files", {str(given[n]): texts[n] for n in ("task", "robot", "tool")})
                 store.set_meta("config_texts", texts)
+                store.set_meta("config_hash", config_hash_texts(texts))  # check-store verifies the texts
                 store.set_meta("demo", demo.summary())
                 store.set_meta("demo_strike", strike_dict(demo.strike))
                 store.set_meta("theta_layout", {k: [v.start, v.stop] for k, v in tmap.slices.items()})

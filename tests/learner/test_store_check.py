@@ -50,6 +50,11 @@ INSERT INTO results VALUES (0, 'train', 0, 0, 0, 'w0', 0, '', 1, 1, 1, 1, 3.0, 0
 """
 
 
+# A stored strike as `learner train` stores one (the DMP as sent; check-store verifies its shapes).
+STRIKE = {"q_start": [0.0] * 7, "q_hit": [0.1] * 7, "qd_hit": [0.0] * 7, "t_hit": 0.5, "t_end": 0.8,
+          "weights": [[0.0] * 3 for _ in range(7)]}
+
+
 def _row(sid: int, it: int, idx: int, reward: float, kind: str = "train", status: int = 0) -> ResultRow:
     return ResultRow(sid, kind, it, idx, 0, "w0", status, "", {"hit": 1, "returned": int(reward > 0), "reward": reward})
 
@@ -69,7 +74,7 @@ def _make_run(path: Path, iterations: int = 3, finish: bool = True) -> RunStore:
     for it in range(iterations):
         pol = policy_from_store(st, it)
         th = pol.sample(s["rollouts"], rng)
-        st.add_batch("train", it, [(sid + i, i, noise_seed(s["seed"], sid + i), th[i], {}) for i in range(len(th))])
+        st.add_batch("train", it, [(sid + i, i, noise_seed(s["seed"], sid + i), th[i], STRIKE) for i in range(len(th))])
         for i in range(len(th)):
             st.add_result(_row(sid + i, it, i, float(-np.sum((th[i] - 1.0) ** 2))))
         sid += len(th)
@@ -77,7 +82,7 @@ def _make_run(path: Path, iterations: int = 3, finish: bool = True) -> RunStore:
         new, _ = upd.update(pol, thetas, R)
         st.finish_iteration(it, dict(stats(rows, 1.0, 1.0), J_gamma=0.0), new.mean, new.cov, new.diagonal)
     if finish:
-        st.add_batch("eval_final", iterations, [(sid + i, i, noise_seed(s["seed"], sid + i), np.zeros(5), {})
+        st.add_batch("eval_final", iterations, [(sid + i, i, noise_seed(s["seed"], sid + i), np.zeros(5), STRIKE)
                                                 for i in range(4)])
         for i in range(4):
             st.add_result(_row(sid + i, iterations, i, 1.0, kind="eval_final"))
@@ -186,7 +191,7 @@ def test_check_store_cli_exit_codes(tmp_path: Path) -> None:
 
 def test_an_unfinished_batch_is_in_progress_not_a_defect(tmp_path: Path) -> None:
     with _make_run(tmp_path / "run.sqlite", finish=False) as st:
-        st.add_batch("eval_final", 3, [(100 + i, i, noise_seed(5, 100 + i), np.zeros(5), {}) for i in range(4)])
+        st.add_batch("eval_final", 3, [(100 + i, i, noise_seed(5, 100 + i), np.zeros(5), STRIKE) for i in range(4)])
         st.add_result(_row(100, 3, 0, 1.0, kind="eval_final"))
         info: dict = {}
         assert check_store(st, info=info) == []

@@ -147,4 +147,4 @@ def test_a_read_only_run_directory(tmp_path: Path) -> None:
     inner = inner.replace(f"--out {d}/run", f"--out {d}")
     r = subprocess.run(["unshare", "-m", "sh", "-c", inner], cwd=ROOT, capture_output=True, text=True, timeout=60,
                        env=dict(os.environ, LCM_DEFAULT_URL="memq://"))
-    assert_usage_error(r, f"run store {d}/run.sqlite cannot be written")
+    assert_usage_error(r, f"--out {d}: directory is not writable", "Read-only file system")  # before any work
