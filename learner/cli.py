@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import NoReturn
 
 from learner import __version__
 from learner.blas import pin_blas_threads
@@ -36,8 +37,17 @@ EPILOG = """examples:
 """
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """A parser whose usage errors are one line (the sub-commands' parsers are of this
+    class too): `learner train: error: argument --rollouts: invalid int value: 'x' (learner
+    train --help)`, exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="learner",
         description="Risk-sensitive policy search (entropic risk J_γ = −(1/γ) log E[exp(−γR)], "
         "γ > 0 risk-averse, γ < 0 risk-seeking) for the WAM badminton system and the seed "

@@ -21,6 +21,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import re
 import stat
 import tempfile
 import tomllib
@@ -90,9 +91,18 @@ def read_toml(path: str | Path, what: str = "", limit: int = CONFIG_LIMIT) -> tu
     try:
         return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
-        line = getattr(exc, "lineno", None)
+        line = toml_error_line(exc)
         loc = f"{path}:{line}" if line else str(path)
         raise FileError(f"{(what + ' ') if what else ''}{loc}: not valid TOML: {exc}") from None
+
+
+def toml_error_line(exc: Exception) -> int | None:
+    """The line of a tomllib error (its attribute from Python 3.14, else its message)."""
+    line = getattr(exc, "lineno", None)
+    if line is None:
+        m = re.search(r"at line (\d+)", str(exc))
+        line = int(m.group(1)) if m else None
+    return line
 
 
 def read_json(path: str | Path, what: str = "", limit: int = JSON_LIMIT) -> Any:

@@ -226,8 +226,11 @@ def caption_of(runs: list[dict], rows: list[dict], task: str) -> str:
 
 def write_aggregate(runs: list[dict], axes: Sequence[str], out: Path, task: str, extra: dict | None = None,
                     title: str | None = None) -> dict:
-    """sweep.json, sweep.md and the figures in `out`; returns what sweep.json holds."""
-    out.mkdir(parents=True, exist_ok=True)
+    """sweep.json, sweep.md and the figures in `out` (each written atomically, learner.files);
+    returns what sweep.json holds."""
+    from learner.files import make_out_dir, write_atomic, write_json
+
+    make_out_dir(out)
     rows = aggregate(runs, axes)
     caption = caption_of(runs, rows, task)
     figures: dict[str, dict[str, str]] = {}
@@ -239,10 +242,8 @@ def write_aggregate(runs: list[dict], axes: Sequence[str], out: Path, task: str,
         if fin:
             figures[f"final_vs_{xkey}"] = fin
     doc = {"task": task, "axes": list(axes), "caption": caption, "rows": rows, "figures": figures, **(extra or {})}
-    tmp = out / "sweep.json.tmp"
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    tmp.replace(out / "sweep.json")
-    (out / "sweep.md").write_text(markdown(rows, title or f"Sweep of {task}", caption))
+    write_json(out / "sweep.json", doc)
+    write_atomic(out / "sweep.md", markdown(rows, title or f"Sweep of {task}", caption))
     return doc
 
 
@@ -265,7 +266,11 @@ def load_runs(paths: Sequence[Path]) -> tuple[list[dict], str]:
             runs.append({"id": rec["id"], "settings": rec["settings"], "metrics": t.metrics(d, rec["settings"])})
             names.add(rec["task"])
             return
-        s = json.loads((d / "summary.json").read_text())
+        from learner.files import read_json
+
+        s = read_json(d / "summary.json", "summary")  # bounded, regular files only
+        if not isinstance(s, dict):
+            raise ValueError(f"{d / 'summary.json'}: not a JSON object")
         if "rows" in s:  # learner experiment: one record per (value, seed)
             t = tasks[s["task"]]
             for i, row in enumerate(s["rows"]):

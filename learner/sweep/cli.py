@@ -11,7 +11,6 @@ without Ray. At the end DIR holds sweep.json, sweep.md and the comparison figure
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -44,9 +43,12 @@ def run(args: argparse.Namespace) -> int:
     except SpecError as exc:
         print(f"learner sweep: {exc}", file=sys.stderr)
         return 2
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        print(f"learner sweep: --out {out}: exists and is not a directory", file=sys.stderr)
+    from learner.files import FileError, check_out_dir, write_atomic
+
+    try:  # a folder or nothing yet, in an existing folder; never / or a device (learner.files)
+        out = check_out_dir(args.out)
+    except FileError as exc:
+        print(f"learner sweep: {exc}", file=sys.stderr)
         return 2
     trials_dir = out / "trials"
     done = [t for t in spec.trials if is_finished(trials_dir / t.id)]
@@ -58,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {t.id}  cpus={t.cpus}  {'finished' if t in done else 'to run'}  {t.settings}")
         return 0
     trials_dir.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(spec.path, out / "sweep_spec.toml")
+    write_atomic(out / "sweep_spec.toml", spec.text)
     t0 = time.monotonic()
     try:
         if args.local:
@@ -97,6 +99,17 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cpus(text: str) -> int:
+    """--num-cpus: an integer in 1..4096."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: not an integer") from None
+    if not 1 <= n <= 4096:
+        raise argparse.ArgumentTypeError(f"{n}: must be in 1..4096 (CPUs of the local Ray instance)")
+    return n
+
+
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subparsers.add_parser("sweep", help="a grid of training runs (any task, any train setting), on Ray or --local",
                               description=__doc__, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -104,7 +117,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--out", required=True, help="sweep folder: trials/<id>/, sweep.json, sweep.md, figures")
     p.add_argument("--local", action="store_true", help="no Ray: the trials one after another in this machine")
     p.add_argument("--address", help="an existing Ray cluster (ray://HOST:10001 or auto) instead of a local one")
-    p.add_argument("--num-cpus", dest="num_cpus", type=int,
+    p.add_argument("--num-cpus", dest="num_cpus", type=_cpus,
                    help="CPUs of the local Ray instance (default: this machine's cores)")
     p.add_argument("--shared-fs", dest="shared_fs", action="store_true",
                    help="with --address: every node sees --out at the same path (trials write in place)")

@@ -13,11 +13,13 @@ __all__ = ["add_parser"]
 
 
 def run(args: argparse.Namespace) -> int:
+    from learner.files import check_out_dir
     from learner.sweep.aggregate import load_runs, write_aggregate
 
     try:
+        check_out_dir(args.out)  # before anything is read: a folder or nothing yet, never / or a device
         runs, task = load_runs([Path(p) for p in args.runs])
-    except (ValueError, OSError, KeyError) as exc:
+    except (ValueError, OSError, KeyError, TypeError) as exc:
         print(f"learner compare: {exc}", file=sys.stderr)
         return 2
     if not runs:
@@ -32,8 +34,12 @@ def run(args: argparse.Namespace) -> int:
             r["settings"].pop("run", None)
     keys = sorted({k for r in runs for k in r["settings"]})
     axes = [k for k in keys if len({json.dumps(r["settings"].get(k)) for r in runs}) > 1]
-    doc = write_aggregate(runs, axes, Path(args.out), task, extra={"inputs": list(args.runs)},
-                          title=f"Comparison of {len(runs)} runs")
+    try:
+        doc = write_aggregate(runs, axes, Path(args.out), task, extra={"inputs": list(args.runs)},
+                              title=f"Comparison of {len(runs)} runs")
+    except (ValueError, OSError) as exc:
+        print(f"learner compare: --out {args.out}: cannot write: {exc}", file=sys.stderr)
+        return 2
     print(f"learner compare: {len(runs)} runs in {len(doc['rows'])} groups; wrote {Path(args.out) / 'sweep.json'}"
           + "".join(f", {v['png']}" for v in doc["figures"].values()))
     return 0

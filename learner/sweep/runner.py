@@ -43,10 +43,13 @@ def _write_json(path: Path, value: object) -> None:
 
 
 def trial_state(trial_dir: Path) -> dict | None:
-    try:
-        return json.loads((trial_dir / "trial.json").read_text())
-    except (OSError, ValueError):
+    from learner.files import read_json
+
+    try:  # bounded, regular files only (learner.files)
+        rec = read_json(trial_dir / "trial.json", "trial record")
+    except ValueError:
         return None
+    return rec if isinstance(rec, dict) else None
 
 
 def is_finished(trial_dir: Path) -> bool:

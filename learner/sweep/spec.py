@@ -23,11 +23,11 @@ import hashlib
 import itertools
 import json
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from learner.files import FileError, read_toml
 from learner.sweep.tasks import SettingError, SweepTask, sweep_tasks
 
 __all__ = ["SpecError", "Trial", "Spec", "load_spec", "MAX_TRIALS"]
@@ -113,15 +113,10 @@ def _trial_id(task: str, settings: dict, axes: list[str]) -> str:
 def load_spec(path: str | Path) -> Spec:
     """Read and check the spec; every trial's settings checked the way its run will check them."""
     p = Path(path)
-    if not p.is_file():
-        raise SpecError(f"{p}: no such file" if not p.exists() else f"{p}: not a regular file")
-    try:
-        text = p.read_text()
-        raw = tomllib.loads(text)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(f"{p}: cannot read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"{p}: not valid TOML: {exc}") from None
+    try:  # a regular file of at most 1 MiB, never a FIFO or a device (learner.files)
+        raw, text = read_toml(p)
+    except FileError as exc:
+        raise SpecError(str(exc)) from None
 
     def where(key: str | None, section: str | None = None, index: int = 0, label: str | None = None) -> str:
         line = _line(text, key, section, index) if key else None
@@ -134,7 +129,7 @@ def load_spec(path: str | Path) -> Spec:
     tasks = sweep_tasks()
     if "task" not in raw:
         raise SpecError(f"{p}: task missing; choose from {', '.join(sorted(tasks))}")
-    if raw["task"] not in tasks:
+    if not isinstance(raw["task"], str) or raw["task"] not in tasks:
         raise SpecError(f"{where('task')}task = {raw['task']!r}: unknown task; choose from {', '.join(sorted(tasks))}")
     task = tasks[raw["task"]]
     base = raw.get("base", {})
@@ -164,6 +159,12 @@ def load_spec(path: str | Path) -> Spec:
             raise SpecError(f"{at}{key} = []: an axis needs at least one value")
         out = []
         for x in vs:
+            if isinstance(x, (list, dict)) or not isinstance(x, (bool, int, float, str)):
+                what = "a list inside an axis" if isinstance(x, list) else "a table" if isinstance(x, dict) else \
+                    f"a TOML {type(x).__name__}"
+                raise SpecError(f"{at}{key} = {x!r}: {what} is not a setting value (a number, a string, true or false)")
+            if isinstance(x, str) and len(x) > 4096:
+                raise SpecError(f"{at}{key}: a string of {len(x)} characters; at most 4096")
             try:
                 out.append(task.check_value(key, x, p.parent))
             except SettingError as exc:
@@ -204,6 +205,8 @@ def load_spec(path: str | Path) -> Spec:
             cpus = task.cpus(s)
         except SettingError as exc:
             k = exc.key
+            if k is None:  # a file the trial names (config, robot, tool) that cannot be used: its line
+                k = next((c for c in ("config", "robot", "tool") if c in s and str(s[c]) in str(exc)), None)
             loc = where(k, *origin[k]) if k in origin else f"{p}: {grids[gi][2]}: "
             raise SpecError(f"{loc}{k + ': ' if k else ''}{exc} (trial {s})") from None
         tid = _trial_id(task.name, s, varying)

@@ -197,11 +197,15 @@ class WamTask(SweepTask):
         """The checks `learner train` makes before it starts anything, in this process."""
         from learner.wam.settings import TrainSettings, UsageError, check_algo_flags, check_flags, check_settings
 
-        argv = self._argv(s) + ["--out", "/nonexistent-sweep-check"]
+        import tempfile
+
+        # A trial folder that is not there yet, in a folder that is (learner.files.check_out_dir).
+        argv = self._argv(s) + ["--out", str(Path(tempfile.gettempdir()) / "learner-sweep-check")]
         try:
             args = _train_parser().parse_args(argv)
             check_flags(args)
             table = self._table(s)
+            self._check_robot_tool(s)
             algo = args.algo or table["algo"]
             for k in s:
                 if "." in k and k.split(".")[0] != algo:
@@ -213,6 +217,25 @@ class WamTask(SweepTask):
             m = re.match(r"--([a-z0-9-]+)|(?:--set[= ])?train\.(\w+\.\w+)", str(exc))
             key = None if m is None else (m.group(1).replace("-", "_") if m.group(1) else m.group(2))
             raise SettingError(key if key in s else None, f"learner train would refuse it: {exc}") from None
+
+    def _check_robot_tool(self, s: dict) -> None:
+        """The robot and tool files, read as `learner train` reads them (a robot file that is
+        not one, /etc/passwd say, is refused here, not in the trial)."""
+        from learner.files import FileError, read_toml
+        from learner.resources import config_file
+        from learner.wam.kinematics import Robot
+
+        files = {"robot": s.get("robot") or config_file("wam7.toml"), "tool": s.get("tool") or config_file("racket.toml")}
+        for key, path in files.items():
+            try:
+                read_toml(path, f"{key} config")
+            except FileError as exc:
+                raise SettingError(key if key in s else None, str(exc)) from None
+        try:
+            Robot.from_files(Path(files["robot"]), Path(files["tool"]))
+        except (KeyError, ValueError, TypeError, IndexError, AttributeError) as exc:
+            key = "robot" if "robot" in s else "tool" if "tool" in s else None
+            raise SettingError(key, f"robot {files['robot']} / tool {files['tool']}: missing or bad entry {exc}") from None
 
     def cpus(self, s: dict) -> int:
         """Ray CPUs of one trial: one per controller it starts (the learner rides along: it is
@@ -230,7 +253,9 @@ class WamTask(SweepTask):
         return db.is_file() and _has_run(db)
 
     def metrics(self, trial_dir: Path, s: dict) -> dict:
-        summary = json.loads((trial_dir / "summary.json").read_text())
+        from learner.files import read_json
+
+        summary = read_json(trial_dir / "summary.json", "summary")
         curves = {"return_rate": summary.get("return_rate_per_iteration", []),
                   "J_gamma": summary.get("J_gamma_per_iteration", [])}
         n = int(summary.get("rollouts_per_iteration") or 0)
@@ -359,7 +384,9 @@ class SeedTask(SweepTask):
         return [python, "-m", "learner.sweep.toy_trial", str(trial_dir)]
 
     def metrics(self, trial_dir: Path, s: dict) -> dict:
-        return seed_metrics(json.loads((trial_dir / "summary.json").read_text()))
+        from learner.files import read_json
+
+        return seed_metrics(read_json(trial_dir / "summary.json", "summary"))
 
 
 def seed_metrics(summary: dict) -> dict:

@@ -44,6 +44,8 @@ def config_hash_texts(texts: dict[str, str]) -> str:
 
 def config_hash_files(robot: Path, tool: Path | str | None, task: Path) -> str:
     """The hash of three files; tool None or "none" is the bare flange."""
+    from learner.files import read_bytes  # bounded, regular files only
+
     bare = tool is None or str(tool) == "none"
-    return config_hash({"robot": Path(robot).read_bytes(), "tool": None if bare else Path(tool).read_bytes(),
-                        "task": Path(task).read_bytes()})
+    return config_hash({"robot": read_bytes(robot, "robot config"),
+                        "tool": None if bare else read_bytes(tool, "tool config"), "task": read_bytes(task, "task config")})

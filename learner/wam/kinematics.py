@@ -10,13 +10,13 @@ tests/learner/test_kinematics_c.py pins the two together over random configurati
 from __future__ import annotations
 
 import ctypes
-import tomllib
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from learner.files import read_toml
 from learner.resources import sim_library
 
 __all__ = ["DOF", "Robot", "Racket", "c_frames"]
@@ -50,7 +50,7 @@ class Racket:
 
     @classmethod
     def from_file(cls, path: Path) -> "Racket":
-        t = tomllib.loads(Path(path).read_text())["tool"]
+        t = read_toml(path, "tool config")[0]["tool"]  # bounded, regular files only (learner.files)
         n = np.asarray(t["head_normal"], float)
         return cls(
             np.asarray(t["head_center"], float),
@@ -78,7 +78,7 @@ class Robot:
 
     @classmethod
     def from_files(cls, robot_path: Path, tool_path: Path) -> "Robot":
-        r = tomllib.loads(Path(robot_path).read_text())
+        r = read_toml(robot_path, "robot config")[0]
         yaw = float(r["robot"]["base_yaw"])
         base = np.eye(4)
         base[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]

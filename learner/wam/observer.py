@@ -32,12 +32,14 @@ import math
 import os
 import select
 import sys
+import re
 import time
-import tomllib
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, TextIO
+
+from learner.files import read_toml
 
 __all__ = ["Verdict", "operator_reward", "StrikeWatcher", "OperatorObserver", "LineReader", "ask_line", "add_parser"]
 
@@ -185,7 +187,7 @@ class OperatorObserver:
                  inp: TextIO | int = sys.stdin, out: TextIO = sys.stdout) -> None:
         import lcm
 
-        self.task = tomllib.loads(Path(task_path).read_text())
+        self.task = read_toml(task_path, "task config")[0]  # bounded, regular files only (learner.files)
         self.cid, self.timeout, self.inp, self.out = controller_id, timeout, LineReader(inp), out
         self.lc = lcm.LCM(lcm_url) if lcm_url else lcm.LCM()
         self.queue: list[tuple[object, float]] = []
@@ -281,15 +283,26 @@ def run(args: argparse.Namespace) -> int:
         print("learner observe: choose an observer: --operator (the only one here; the simulated one is can_mock's)",
               file=sys.stderr)
         return 2
+    if not re.fullmatch(r"[A-Za-z0-9_-]{1,32}", args.id):  # as rt_ctrl --id
+        print(f"learner observe: --id {args.id!r}: must be 1-32 letters, digits, '_' or '-' (rt_ctrl --id)",
+              file=sys.stderr)
+        return 2
     if not (0 < args.timeout <= 3600):
         print(f"learner observe: --timeout {args.timeout}: must be in (0, 3600] s", file=sys.stderr)
         return 2
     from learner.resources import config_file
 
-    task = Path(args.task) if args.task else config_file("tasks/wam_badminton.toml")
+    task = Path(args.task) if args.task is not None else config_file("tasks/wam_badminton.toml")
+    from learner.wam.settings import UsageError, check_task_file
+
+    try:  # the run's task file, checked as `learner train` checks it, before anything listens
+        check_task_file(task)
+    except UsageError as exc:
+        print(f"learner observe: --task: {exc}", file=sys.stderr)
+        return 2
     try:
         obs = OperatorObserver(args.id, task, timeout=args.timeout, lcm_url=args.lcm_url)
-    except (OSError, RuntimeError, tomllib.TOMLDecodeError, KeyError) as exc:
+    except (OSError, RuntimeError, KeyError, ValueError) as exc:
         print(f"learner observe: {exc}", file=sys.stderr)
         return 2
     print(f"observing controller {args.id}: after each strike, answer the questions "

@@ -22,7 +22,9 @@ Run inside scripts/netns_run.sh (LCM multicast on loopback).
 from __future__ import annotations
 
 import argparse
-import json
+import io
+import os
+import sqlite3
 import sys
 import time
 from pathlib import Path
@@ -30,8 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from learner.wam.strike_file import ExportError, StrikeChoice, strike_document, strike_from_doc
-from learner.wam.store import RunStore, store_file
+from learner.files import FileError, check_out_dir, make_out_dir, write_atomic, write_json
+from learner.wam.strike_file import ExportError, StrikeChoice, check_choice, open_run, strike_document, strike_from_doc
+from learner.wam.store import store_file
 
 __all__ = ["ARRAYS", "play", "record_traces", "render", "add_parser"]
 
@@ -259,7 +262,7 @@ def play(run: Path, choice: StrikeChoice, out: Path, *, serves: int = 1, realtim
     if path is None:
         raise ExportError(f"{run}: no run store (run.sqlite) there")
     run_dir = path.parent
-    with RunStore(path, readonly=True) as store:
+    with open_run(str(run)) as store:  # verified: a corrupted store is one line (ExportError)
         doc = strike_document(store, choice, str(run))
         settings = store.get_meta("settings") or {}
     seeds = [int(doc["noise_seed"])]
@@ -268,14 +271,16 @@ def play(run: Path, choice: StrikeChoice, out: Path, *, serves: int = 1, realtim
 
         it = int(doc["source"].get("iteration", 0))
         seeds += [serve_seed(int(settings.get("seed", 0)), "eval_final", it, k) for k in range(1, serves)]
-    out.mkdir(parents=True, exist_ok=True)
+    make_out_dir(out)
     got = record_traces(run_dir, doc, seeds, rt_ctrl=Path(rt_ctrl or rt_ctrl_binary()), realtime=realtime,
                         lcm_url=lcm_url, log_dir=out / "workers")
     arrays: dict[str, np.ndarray] = {}
     for k, (_, tr) in enumerate(got):
         for name, v in tr.items():
             arrays[name if k == 0 else f"serve{k}_{name}"] = v
-    np.savez_compressed(out / "trace.npz", **arrays)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    write_atomic(out / "trace.npz", buf.getvalue())
     cfg = run_dir / "config"
     task = load_task(cfg / "task.toml", cfg / "robot.toml", cfg / "tool.toml")
     label = doc["source"]["description"]
@@ -287,13 +292,27 @@ def play(run: Path, choice: StrikeChoice, out: Path, *, serves: int = 1, realtim
                          "samples": int(len(tr["t"])), "dt": float(tr["dt"])})
     summary = {"run": str(run), "strike": doc["source"], "config_hash": doc["config_hash"], "stored_outcome":
                doc.get("outcome"), "serves": outcomes, "files": {"trace": str(out / "trace.npz"), **figures}}
-    (out / "play.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
+    write_json(out / "play.json", summary, default=str)
     return summary
 
 
 def run(args: argparse.Namespace) -> int:
     if args.serves < 1 or args.serves > 100:
         print(f"learner play: --serves {args.serves}: must be in 1..100", file=sys.stderr)
+        return 2
+    try:  # before any controller starts
+        check_choice(args)
+        check_out_dir(args.out)
+        if args.rt_ctrl is not None and not (os.path.isfile(args.rt_ctrl) and os.access(args.rt_ctrl, os.X_OK)):
+            raise ExportError(f"--rt-ctrl {args.rt_ctrl}: controller binary missing or not executable")
+        from learner.wam.train import UsageError, _check_lcm_url
+
+        try:
+            _check_lcm_url(args.lcm_url)
+        except UsageError as exc:
+            raise ExportError(str(exc)) from None
+    except (ExportError, FileError) as exc:
+        print(f"learner play: {exc}", file=sys.stderr)
         return 2
     choice = StrikeChoice(final=args.final or (args.iteration is None and args.sample is None),
                           iteration=args.iteration, sample=args.sample)
@@ -302,6 +321,12 @@ def run(args: argparse.Namespace) -> int:
                  rt_ctrl=Path(args.rt_ctrl) if args.rt_ctrl else None, lcm_url=args.lcm_url)
     except ExportError as exc:
         print(f"learner play: {args.run}: {exc}", file=sys.stderr)
+        return 2
+    except (FileError, sqlite3.Error) as exc:
+        print(f"learner play: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"learner play: --out {args.out}: cannot write: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:
         print(f"learner play: {exc}", file=sys.stderr)

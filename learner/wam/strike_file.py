@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from learner.files import FileError, check_out_file, read_json, write_json
 from learner.wam.config_hash import PARTS, config_hash_texts
 from learner.wam.store import RESULT_FIELDS, RunStore, store_file
 
@@ -41,6 +42,8 @@ UNITS = {"q_start": "rad", "q_hit": "rad", "qd_hit": "rad/s", "t_hit": "s", "t_e
          "max_tracking_error": "rad", "sim_time": "s", "wall_time": "s",
          "theta": "[weights (7 × n_basis, rad), Δq_hit (7, rad), Δt_hit (s)]"}
 DOF = 7
+STRIKE_LIMIT = 1 << 20  # bytes of a strike file (a 50-basis strike is about 10 kB)
+ID_MAX = 2**63 - 1  # --iteration and --sample: SQLite's integers
 
 
 class ExportError(ValueError):
@@ -170,20 +173,18 @@ def strike_document(store: RunStore, choice: StrikeChoice, run_label: str = "") 
 
 
 def write_strike(doc: dict, path: Path) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
-    tmp.replace(path)
+    """A regular file beside nothing but regular files: a temporary file in its folder,
+    then os.replace (learner.files); never over a device, a FIFO or a directory."""
+    write_json(check_out_file(path), doc, allow_nan=False)
 
 
 def read_strike(path: Path) -> dict:
     """A strike file's content, checked as rt_ctrl checks it (format, version, the DMP's
     shapes); ValueError naming the field."""
-    try:
-        doc = json.loads(Path(path).read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read a strike file: {exc}") from None
+    try:  # a regular file of at most STRIKE_LIMIT bytes (learner.files)
+        doc = read_json(path, "strike file", STRIKE_LIMIT)
+    except FileError as exc:
+        raise ValueError(f"cannot read a strike file: {exc}") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise ValueError(f"{path}: format: not {FORMAT!r}")
     if doc.get("version") != VERSION:
@@ -209,26 +210,53 @@ def strike_from_doc(doc: dict) -> Any:
                   float(d["t_hit"]), float(d["t_end"]), np.asarray(d["weights"], float))
 
 
-def run(args: argparse.Namespace) -> int:
-    path = store_file(args.run)
+def check_choice(args: argparse.Namespace) -> None:
+    """--iteration / --sample within what a store can hold; ExportError otherwise."""
+    for flag in ("iteration", "sample"):
+        v = getattr(args, flag, None)
+        if v is not None and not 0 <= v <= ID_MAX:
+            raise ExportError(f"--{flag} {v}: must be in 0..{ID_MAX}")
+
+
+def open_run(run: str) -> RunStore:
+    """The run's store, opened read-only and verified (learner.wam.store_verify); ExportError
+    (one line) if there is none or it is corrupted."""
+    from learner.wam.store_verify import StoreCorrupt, open_checked
+
+    path = store_file(run)
     if path is None:
-        print(f"learner export: {args.run}: no run store (run.sqlite) there", file=sys.stderr)
+        raise ExportError("no run store (run.sqlite) there")
+    try:
+        return open_checked(path)
+    except StoreCorrupt as exc:
+        raise ExportError(str(exc)) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        check_choice(args)
+        out = check_out_file(args.out)  # before anything is read: never a device, a FIFO, a directory
+    except (ExportError, FileError) as exc:
+        print(f"learner export: {exc}", file=sys.stderr)
         return 2
     choice = StrikeChoice(final=args.final or (args.iteration is None and args.sample is None),
                           iteration=args.iteration, sample=args.sample)
     try:
-        with RunStore(path, readonly=True) as store:
+        with open_run(args.run) as store:
             doc = strike_document(store, choice, str(args.run))
     except ExportError as exc:
         print(f"learner export: {args.run}: {exc}", file=sys.stderr)
         return 2
     except sqlite3.Error as exc:
-        print(f"learner export: {path}: not a readable run store ({exc})", file=sys.stderr)
+        print(f"learner export: {args.run}: not a readable run store ({exc})", file=sys.stderr)
         return 2
     try:
-        write_strike(doc, Path(args.out))
-    except OSError as exc:
-        print(f"learner export: --out {args.out}: cannot write: {exc.strerror or exc}", file=sys.stderr)
+        write_strike(doc, out)
+    except FileError as exc:
+        print(f"learner export: {exc}", file=sys.stderr)
+        return 2
+    except (OSError, ValueError) as exc:
+        print(f"learner export: --out {args.out}: cannot write: {getattr(exc, 'strerror', None) or exc}", file=sys.stderr)
         return 2
     o = doc.get("outcome")
     told = (f"stored outcome: {'returned' if o['returned'] else 'not returned'}, reward {o['reward']:.3f}" if o and

@@ -9,7 +9,6 @@ sessions are in the store. `headline` is what `learner train` (and so `make run`
 from __future__ import annotations
 
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -127,14 +126,11 @@ def build_summary(store: RunStore, settings: dict, extra: dict | None = None) ->
 
 
 def write_json(path: Path, value: object) -> None:
-    """Write via a temporary file and rename: a crash or a full disk never leaves half a file."""
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_text(json.dumps(value, indent=2))
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    """Write via a temporary file and rename (learner.files): a crash or a full disk never
+    leaves half a file, and nothing but a regular file is replaced."""
+    from learner.files import write_atomic
+
+    write_atomic(path, json.dumps(value, indent=2))
 
 
 def headline(s: dict, out: Path | None = None) -> str:
@@ -173,7 +169,9 @@ def main(argv: list[str] | None = None) -> int:
     """`python -m learner.wam.summary RUN_DIR`: print a run's headline."""
     argv = sys.argv[1:] if argv is None else argv
     out = Path(argv[0])
-    print(headline(json.loads((out / "summary.json").read_text()), out))
+    from learner.files import read_json
+
+    print(headline(read_json(out / "summary.json", "summary"), out))
     return 0
 
 

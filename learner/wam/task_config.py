@@ -3,11 +3,11 @@ robot and racket it runs on, read with tomllib from the packaged config/ files."
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from learner import dmp as dmpmod
+from learner.files import read_toml
 from learner.resources import config_file
 from learner.wam.kinematics import Robot
 
@@ -52,7 +52,7 @@ def load_task(path: str | Path, robot_path: str | Path | None = None, tool_path:
     """Read a task file; robot and tool files default to the packaged config/wam7.toml and
     config/racket.toml."""
     path = Path(path)
-    raw = tomllib.loads(path.read_text())
+    raw = read_toml(path, "task config")[0]  # bounded, regular files only (learner.files)
     robot_path = Path(robot_path) if robot_path else config_file("wam7.toml")
     tool_path = Path(tool_path) if tool_path else config_file("racket.toml")
     robot = Robot.from_files(robot_path, tool_path)

@@ -604,6 +604,9 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
             runner.run("eval_final", s.iterations, np.repeat(final_policy.mean[None], s.eval_rollouts, axis=0))
         bar.close()
         state, code = "finished", 0
+        # The controllers that ran the run's end (a worker that died was replaced by one of
+        # another id); every id the run used is in the store's results and events.
+        extra["worker_ids"] = pool.live_workers() or ids
     except (KeyboardInterrupt, _Stop):
         state = "interrupted"
         raise
