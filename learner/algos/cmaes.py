@@ -18,6 +18,9 @@ if TYPE_CHECKING:  # cma pulls in matplotlib.pyplot: import it only when CMA-ES 
 __all__ = ["CMAES"]
 
 
+SIGMA0_MAX = 1e6
+
+
 class CMAES(PolicyUpdater):
     """Covariance Matrix Adaptation Evolution Strategy, via the `cma` package.
 
@@ -44,6 +47,8 @@ class CMAES(PolicyUpdater):
 
     def __init__(self, sigma0: float = 1.0, options: dict | None = None) -> None:
         self.sigma0 = check_positive(sigma0, "sigma0")
+        if self.sigma0 > SIGMA0_MAX:  # sigma0² · Σ₀ must stay a finite covariance
+            raise ValueError(f"sigma0 must be at most {SIGMA0_MAX:g} (relative to the policy's spread), got {sigma0!r}")
         self.options = dict(options or {})
         self._es: cma.CMAEvolutionStrategy | None = None
         self._frame: GaussianPolicy | None = None

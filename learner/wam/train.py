@@ -613,6 +613,12 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
     except PoolError as exc:
         print(f"learner train: {exc}", file=sys.stderr)
         return 2
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        # An update that cannot go on (a step size or a bound that makes the policy non-finite):
+        # every rollout so far is stored; one line, not a traceback.
+        print(f"learner train: the policy update failed: {' '.join(str(exc).split())}; every completed "
+              f"rollout is stored in {ctx['db_path']}", file=sys.stderr)
+        return 2
     except (sqlite3.Error, OSError) as exc:
         print(f"learner train: {_store_message(exc, ctx['db_path'])}", file=sys.stderr)
         return 2
