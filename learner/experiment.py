@@ -94,10 +94,26 @@ class Settings:
         return params
 
 
+INT_MAX = 1_000_000  # seeds, iterations, rollouts, serves: more is a typo, not an experiment
+
+
 def _positive_int(value: object, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    """An integer in 1..INT_MAX (an integral float from a config too)."""
+    if (isinstance(value, bool) or not isinstance(value, int | float)
+            or (isinstance(value, float) and not np.isfinite(value)) or int(value) != value or not 1 <= value <= INT_MAX):
+        raise ValueError(f"{name} must be an integer in 1..{INT_MAX}, got {value!r}")
     return int(value)
+
+
+def seed_arg(text: str) -> int:
+    """argparse type of a first seed: an integer in 0..2^32-1 (numpy's seed range of the runs)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: not an integer") from None
+    if not 0 <= n <= 2**32 - 1:
+        raise argparse.ArgumentTypeError(f"{n}: must be in 0..2^32-1")
+    return n
 
 
 def float_list_arg(text: str) -> list[float]:
@@ -655,7 +671,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         e.add_argument("--epsilons", type=float_list_arg, metavar="LIST",
                        help="comma-separated REPS KL bounds ε (reps only; its γ_equiv is reported)")
         e.add_argument("--seeds", type=int, help="number of seeds per sweep value (default: config, 5)")
-        e.add_argument("--first-seed", dest="first_seed", type=int, default=0,
+        e.add_argument("--first-seed", dest="first_seed", type=seed_arg, default=0,
                        help="first seed (seeds are FIRST..FIRST+N-1; default 0)")
         e.add_argument("--iterations", type=int, help="policy updates per run (default: config)")
         e.add_argument("--rollouts", type=int, help="policy samples θ per iteration (default: config)")

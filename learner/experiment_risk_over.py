@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-from learner.experiment import float_list_arg, parse_floats
+from learner.experiment import _positive_int, float_list_arg, parse_floats, seed_arg
 from learner.files import check_out_dir, make_out_dir, read_toml, write_atomic, write_json
 from learner.objective import RiskObjective, exact_objective, make_updater
 from learner.policy import GaussianPolicy
@@ -73,9 +73,7 @@ def _get(table: Mapping, section: str, key: str) -> object:
 
 
 def _pos_int(v: object, name: str) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-        raise ValueError(f"{name} must be a positive integer, got {v!r}")
-    return v
+    return _positive_int(v, name)  # 1..INT_MAX (learner.experiment)
 
 
 def _pos_float(v: object, name: str) -> float:
@@ -411,7 +409,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     e.add_argument("--gammas", type=float_list_arg, metavar="LIST", help="comma-separated γ (default: config)")
     e.add_argument("--stds", type=float_list_arg, metavar="LIST", help="fixed exploration stds, m/s (default: config)")
     e.add_argument("--seeds", type=int, help="number of seeds (default: config, 5)")
-    e.add_argument("--first-seed", dest="first_seed", type=int, default=0, help="first seed (default 0)")
+    e.add_argument("--first-seed", dest="first_seed", type=seed_arg, default=0, help="first seed (default 0)")
     e.add_argument("--iterations", type=int, help="policy updates per run (default: config)")
     e.add_argument("--rollouts", type=int, help="θ samples per iteration (default: config)")
     e.add_argument("--serves-per-sample", dest="serves_per_sample", type=int, metavar="K",

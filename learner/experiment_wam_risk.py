@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learner.experiment import float_list_arg, parse_floats
+from learner.experiment import _positive_int, float_list_arg, parse_floats
 from learner.files import check_out_dir, make_out_dir, read_toml, write_atomic, write_json
 from learner.resources import config_file, rt_ctrl_binary
 from learner.risk import entropic_risk
@@ -65,9 +65,7 @@ class Settings:
 
 
 def _pos_int(v: object, name: str) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-        raise ValueError(f"{name} must be a positive integer, got {v!r}")
-    return int(v)
+    return _positive_int(v, name)  # 1..INT_MAX (learner.experiment)
 
 
 def _arm(t: dict, where: str) -> Arm:

@@ -17,6 +17,7 @@ import argparse
 import errno
 import math
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -312,7 +313,7 @@ def _has_run(db_path: Path) -> bool:
 def _check_robot_tool(rt_ctrl: Path, robot: Path, tool: Path) -> None:
     """rt_ctrl checks the robot and tool files the way the workers will (--gravity loads
     both and exits), so a bad file is reported before any controller is started."""
-    if not rt_ctrl.is_file() or not os.access(rt_ctrl, os.X_OK):
+    if not os.path.isfile(rt_ctrl) or not os.access(rt_ctrl, os.X_OK):  # (isfile: False for a name too long)
         raise UsageError(f"--rt-ctrl {rt_ctrl}: controller binary missing or not executable (run `make build`)")
     try:
         r = subprocess.run([str(rt_ctrl), "--robot", str(robot), "--tool", str(tool), "--gravity", "0,0,0,0,0,0,0"],
@@ -338,6 +339,10 @@ def _check_lcm_url(url: str | None) -> None:
     """--lcm-url: a URL LCM can open (on udpm, with its multicast route present)."""
     if not url:
         return
+    # The provider's form first (LCM itself prints a line of its own for a URL it cannot parse).
+    if len(url) > 1024 or not re.fullmatch(r"(udpm|mpudpm|memq|file|tcpq)://[^\s]*", url):
+        raise UsageError(f"--lcm-url {url[:80]}: not an LCM provider URL (udpm://GROUP:PORT?ttl=N, memq://, "
+                         "file://PATH, tcpq://HOST:PORT)")
     import lcm
 
     try:
