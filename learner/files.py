@@ -195,7 +195,7 @@ def check_out_file(path: str | Path, flag: str = "--out") -> Path:
         raise FileError(f"{flag} {p}: a folder; give a file name")
     try:
         st = os.stat(p)
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):  # a missing parent is named below
         st = None
     except OSError as exc:
         raise FileError(f"{flag} {p}: {exc.strerror or exc}") from None
@@ -215,7 +215,7 @@ def check_out_dir(path: str | Path, flag: str = "--out") -> Path:
         raise FileError(f"{flag} {p}: the root folder; give a folder of its own for the output")
     try:
         st = os.stat(p)
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):  # a missing parent is named below
         st = None
     except OSError as exc:
         raise FileError(f"{flag} {p}: {exc.strerror or exc}") from None
@@ -248,7 +248,7 @@ def write_atomic(path: str | Path, data: bytes | str, mode: int = 0o644) -> Path
         raise FileError(f"{path!r}: not a file name")
     try:
         st = os.lstat(p)
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):
         st = None
     if st is not None and not stat.S_ISREG(st.st_mode):
         # A symlink to a regular file is written through (its target replaced), anything else refused.
