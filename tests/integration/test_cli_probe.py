@@ -21,6 +21,7 @@ import argparse
 import contextlib
 import io
 import os
+import stat
 import sys
 import tempfile
 import traceback
@@ -238,3 +239,55 @@ def test_the_probe_sees_a_new_flag() -> None:
     leaves[("export",)].add_argument("--probe-me", type=float)
     again = {a.dest for a in dict(leaf_parsers(parser))[("export",)]._actions}
     assert "probe_me" in again
+
+
+# Values that were accepted silently, tracebacks or wrote where they should not: each is
+# refused in one line naming the flag, before any work. RUN is the probe's run.
+REFUSED = [
+    (["export", "RUN", "--out", "/dev/full"], "a device node"),
+    (["export", "RUN", "--out", "/nonexistent/x.json"], "does not exist"),
+    (["export", "RUN", "--out", ""], "give a path"),
+    (["export", "RUN", "--out", "TMP"], "a directory"),
+    (["export", "RUN", "--iteration", "99999999999999999999999", "--out", "TMP/s.json"], "--iteration"),
+    (["export", "RUN", "--sample", "-1", "--out", "TMP/s.json"], "--sample"),
+    (["play", "RUN", "--out", "/dev/null"], "a device node"),
+    (["compare", "RUN", "--out", "/dev/null"], "a device node"),
+    (["export-store", "RUN", "--dest", "/dev/null"], "a device node"),
+    (["train", "--out", "/"], "the root folder"),
+    (["train", "--out", "TMP/" + "a" * 300], "component of 300 bytes"),
+    (["train", "--out", "/nonexistent/run"], "does not exist"),
+    (["train", "--algo", "cmaes", "--sigma0", "1e308", "--out", "TMP/t"], "sigma0"),
+    (["train", "--config", "/dev/zero", "--out", "TMP/t"], "a device"),
+    (["train", "--config", "", "--out", "TMP/t"], "not a regular file"),
+    (["train", "--lcm-url", "nonsense", "--out", "TMP/t"], "--lcm-url"),
+    (["experiment", "portfolio", "--config", "TMP", "--out", "TMP/e"], "a directory"),
+    (["experiment", "portfolio", "--config", "/dev/zero", "--out", "TMP/e"], "a device"),
+    (["experiment", "portfolio", "--gammas=1,,2", "--out", "TMP/e"], "an empty item"),
+    (["experiment", "portfolio", "--gammas=1,1", "--out", "TMP/e"], "repeats"),
+    (["experiment", "toy-badminton", "--seeds", "99999999999999999999999", "--out", "TMP/e"], "seeds"),
+    (["experiment", "toy-badminton", "--out", "/dev/full"], "a device node"),
+    (["observe", "--operator", "--id", ""], "--id ''"),
+    (["observe", "--operator", "--id", "a b"], "--id 'a b'"),
+    (["observe", "--operator", "--task", "/dev/zero"], "a device"),
+    (["sweep", "SPEC", "--out", "TMP/s", "--num-cpus", "0"], "--num-cpus"),
+    (["sweep", "SPEC", "--out", "TMP/s", "--num-cpus", "-1"], "--num-cpus"),
+    (["sweep", "SPEC", "--out", "/", "--check"], "the root folder"),
+]
+
+
+@pytest.mark.parametrize("argv,named", REFUSED, ids=[" ".join(a)[:60] for a, _ in REFUSED])
+def test_the_values_of_the_issue_are_refused_before_any_work(argv: list[str], named: str, run_dir: Path,
+                                                             tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _no_work(monkeypatch)
+    spec = tmp_path / "spec.toml"
+    spec.write_text('task = "toy-badminton"\n[base]\niterations = 2\nrollouts = 10\n')
+    subst = {"RUN": str(run_dir), "SPEC": str(spec)}
+    args = [subst.get(w, w.replace("TMP", str(tmp_path))) for w in argv]
+    if args[0] == "train":
+        args += ["--rt-ctrl", str(RT_CTRL), "--quiet", "--no-lcm-log"]
+    code, err = run_in_process(args)
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert code == 2 and len(lines) == 1, (code, err)
+    assert named in lines[0], lines[0]
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode) and stat.S_ISCHR(os.stat("/dev/null").st_mode)  # not replaced
+    assert not Path("/nonexistent").exists()  # not created

@@ -9,6 +9,8 @@ import pytest
 
 from learner.sweep.spec import SpecError, load_spec
 
+ROOT = Path(__file__).resolve().parents[2]
+
 
 def spec(tmp_path: Path, text: str) -> Path:
     p = tmp_path / "spec.toml"
@@ -51,7 +53,31 @@ BAD = {
                         ["both hold the trial"]),
     "too many trials": ('task = "toy-badminton"\n[base]\nseed = [' + ", ".join(map(str, range(200))) + ']\n'
                         '[[grid]]\ngamma = [' + ", ".join(f"{g}.0" for g in range(60)) + ']\n', ["at most 10000"]),
+    # Values and files that were tracebacks or passed --check (issue: specs and flags).
+    "an array as task": ('task = ["wam-badminton"]\n', ["spec.toml:1", "unknown task"]),
+    "a date as a value": ('task = "wam-badminton"\n[base]\nalgo = "reps"\nreps.epsilon = 1979-05-27\n',
+                          ["spec.toml:4", "reps.epsilon", "a TOML date is not a setting value"]),
+    "a datetime as a seed": ('task = "toy-badminton"\n[base]\nseed = 1979-05-27T07:32:00Z\n',
+                             ["spec.toml:3", "seed", "TOML datetime"]),
+    "a list inside an axis": ('task = "toy-badminton"\n[base]\ngamma = [[1.0], 2.0]\n', ["spec.toml:3", "a list inside"]),
+    "a directory as config": ('task = "wam-badminton"\n[base]\nconfig = "."\n',
+                              ["spec.toml:3", "config", "a directory, not a regular file"]),
+    "/dev/zero as config": ('task = "wam-badminton"\n[base]\nconfig = "/dev/zero"\n',
+                            ["spec.toml:3", "config", "/dev/zero: a device, not a regular file"]),
+    "/dev/zero as a toy config": ('task = "toy-badminton"\n[base]\nconfig = "/dev/zero"\n',
+                                  ["spec.toml:3", "config", "a device"]),
+    "a robot that is not one": ('task = "wam-badminton"\n[base]\nrobot = "/etc/passwd"\n',
+                                ["spec.toml:3", "robot", "/etc/passwd:1: not valid TOML"]),
+    "a task file as robot": ('task = "wam-badminton"\n[base]\nrobot = "' + str(ROOT / "config/tasks/wam_badminton.toml")
+                             + '"\n', ["spec.toml:3", "robot", "missing or bad entry"]),
+    "a syntax error": ('task = "toy-badminton"\n[base\nseed = 1\n', ["spec.toml:2", "not valid TOML"]),
 }
+
+
+def test_a_spec_that_is_not_a_regular_file_is_refused_without_reading_it(tmp_path: Path) -> None:
+    for p, why in (("/dev/zero", "a device"), (str(tmp_path), "a directory")):
+        with pytest.raises(SpecError, match=why):
+            load_spec(p)
 
 
 @pytest.mark.parametrize("case", sorted(BAD))
