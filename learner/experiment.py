@@ -101,7 +101,7 @@ def _positive_int(value: object, name: str) -> int:
     """An integer in 1..INT_MAX (an integral float from a config too)."""
     if (isinstance(value, bool) or not isinstance(value, int | float)
             or (isinstance(value, float) and not np.isfinite(value)) or int(value) != value or not 1 <= value <= INT_MAX):
-        raise ValueError(f"{name} must be an integer in 1..{INT_MAX}, got {value!r}")
+        raise ValueError(f"{name} must be a positive integer (at most {INT_MAX}), got {value!r}")
     return int(value)
 
 

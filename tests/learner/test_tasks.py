@@ -235,9 +235,9 @@ def test_bad_policy_init_and_config_file_are_rejected(toy_config: dict, tmp_path
         experiment.settings_from_config(cfg, 2)
     bad = tmp_path / "bad.toml"
     bad.write_text("[world\nx = 1\n")
-    with pytest.raises(ValueError, match="invalid TOML"):
+    with pytest.raises(ValueError, match=r"bad\.toml:1: not valid TOML"):  # file:line
         experiment.load_config("toy-badminton", bad)
-    with pytest.raises(ValueError, match="config file not found"):
+    with pytest.raises(ValueError, match="missing.toml: cannot read: no such file"):
         experiment.load_config("toy-badminton", tmp_path / "missing.toml")
 
 
