@@ -7,7 +7,6 @@ summary.md and the plots. Exit 2 with one line on stderr for settings that canno
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -15,6 +14,7 @@ from pathlib import Path
 def main(argv: list[str] | None = None) -> int:
     from learner.blas import pin_blas_threads
     from learner.experiment import run_experiment, write_outputs
+    from learner.files import read_json
     from learner.sweep.tasks import SeedTask, SettingError
 
     pin_blas_threads()
@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     trial_dir = Path(args[0])
     try:
-        rec = json.loads((trial_dir / "trial.json").read_text())
+        rec = read_json(trial_dir / "trial.json", "trial record")  # bounded, regular files only
         task = SeedTask(rec["task"])
         cfg, settings = task.settings_of(rec["settings"])
     except (OSError, ValueError, KeyError, SettingError) as exc:

@@ -367,6 +367,8 @@ def _prepare(args: TrainOptions) -> dict:
             open_checked(db_path).close()
         except StoreCorrupt as exc:
             raise UsageError(f"--resume: {exc}") from None
+    elif (db_path.exists() or db_path.is_symlink()) and not db_path.is_file():
+        raise UsageError(f"{db_path} exists and is not a regular file: choose a new --out")
     elif db_path.exists() and _has_run(db_path):
         raise UsageError(f"{db_path} exists: choose a new --out, or pass --resume to continue that run")
     given = {"task": _task_path(args), "robot": Path(args.robot) if args.robot is not None else config_file("wam7.toml"),
