@@ -172,9 +172,11 @@ class Supervisor:
         return w
 
     def _log_tail(self, w: Worker, n: int = 2000) -> str:
-        if w.log_path is None or not w.log_path.exists():
+        if w.log_path is None or not w.log_path.is_file():
             return ""
-        return w.log_path.read_bytes()[-n:].decode(errors="replace")
+        with open(w.log_path, "rb") as f:  # the last n bytes only: a log can be large
+            f.seek(max(0, f.seek(0, 2) - n))
+            return f.read(n).decode(errors="replace")
 
     def _wait_ready(self, ids: list[str]) -> list[str]:
         end = time.monotonic() + self.startup_timeout
