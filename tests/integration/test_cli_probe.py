@@ -192,6 +192,7 @@ def _replace_flag(argv: list[str], flag: str, value: str | None) -> list[str]:
 def test_every_flag_of_every_command_with_hostile_values(run_dir: Path, tmp_path: Path,
                                                          monkeypatch: pytest.MonkeyPatch) -> None:
     _no_work(monkeypatch)
+    monkeypatch.chdir(tmp_path)  # values such as "nan" are relative paths: what they create stays here
     spec = tmp_path / "spec.toml"
     spec.write_text('task = "toy-badminton"\n[base]\niterations = 2\nrollouts = 10\nseed = [1, 2]\n')
     parser = cli.build_parser()
@@ -279,6 +280,7 @@ REFUSED = [
 def test_the_values_of_the_issue_are_refused_before_any_work(argv: list[str], named: str, run_dir: Path,
                                                              tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     _no_work(monkeypatch)
+    monkeypatch.chdir(tmp_path)
     spec = tmp_path / "spec.toml"
     spec.write_text('task = "toy-badminton"\n[base]\niterations = 2\nrollouts = 10\n')
     subst = {"RUN": str(run_dir), "SPEC": str(spec)}
