@@ -300,6 +300,13 @@ def run(args: argparse.Namespace) -> int:
     except UsageError as exc:
         print(f"learner observe: --task: {exc}", file=sys.stderr)
         return 2
+    from learner.wam.train import _check_lcm_url
+
+    try:  # the URL's form first: LCM prints a line of its own for one it cannot parse
+        _check_lcm_url(args.lcm_url)
+    except UsageError as exc:
+        print(f"learner observe: {exc}", file=sys.stderr)
+        return 2
     try:
         obs = OperatorObserver(args.id, task, timeout=args.timeout, lcm_url=args.lcm_url)
     except (OSError, RuntimeError, KeyError, ValueError) as exc:

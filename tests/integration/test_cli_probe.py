@@ -111,6 +111,7 @@ def _no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(runner, "run_local", _stop)
     monkeypatch.setattr(runner, "run_ray", _stop)
     monkeypatch.setattr(observer.OperatorObserver, "run", _stop)
+    monkeypatch.setattr(observer, "LineReader", lambda inp: None)  # pytest's stdin has no file descriptor
     # The demonstration of one task file is designed once (it takes seconds; the probe
     # does not change it).
     cache: dict = {}
