@@ -87,6 +87,7 @@ $(VENV)/.stamp: pyproject.toml | $(LCM_PY_STAMP)
 	$(VPY) -m pip install -q --upgrade pip
 	$(VPY) -m pip install -q -e '.[dev,sweep]'
 	@$(RM_OLD_PTH)
+	@mkdir -p runs  # the folder the documented --out examples write into (learner refuses a missing parent)
 	@touch $@
 
 # ---- build ------------------------------------------------------------------
