@@ -24,9 +24,7 @@ shifts, claims), summary.md, landing_shift.png, optima.png.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -34,7 +32,8 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-from learner.experiment import float_list_arg, parse_floats
+from learner.experiment import _positive_int, float_list_arg, parse_floats, seed_arg
+from learner.files import check_out_dir, make_out_dir, read_toml, write_atomic, write_json
 from learner.local_model import check_degree, check_width
 from learner.objective import RiskObjective, exact_objective, make_updater
 from learner.policy import GaussianPolicy
@@ -83,9 +82,7 @@ def _get(table: Mapping, section: str, key: str) -> object:
 
 
 def _pos_int(v: object, name: str) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-        raise ValueError(f"{name} must be a positive integer, got {v!r}")
-    return v
+    return _positive_int(v, name)  # 1..INT_MAX (learner.experiment)
 
 
 def _pos_float(v: object, name: str) -> float:
@@ -96,18 +93,10 @@ def _pos_float(v: object, name: str) -> float:
 
 def load(path: str | Path | None = None) -> tuple[ToyBadmintonTask, DemoSettings]:
     """Read the demonstration's TOML and the toy task it points to; errors name the key."""
-    p = Path(path) if path else CONFIG_FILE
-    try:
-        cfg = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"config file not found: {p}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{p}: invalid TOML: {exc}") from exc
+    p = Path(path) if path is not None else CONFIG_FILE
+    cfg = read_toml(p, "config")[0]  # regular files of at most 1 MiB (learner.files); FileError is a ValueError
     task_file = p.parent / str(_get(cfg.get("task", {}), "task", "config"))
-    try:
-        task = ToyBadmintonTask.from_config(tomllib.loads(task_file.read_text()))
-    except FileNotFoundError:
-        raise ValueError(f"[task] config: file not found: {task_file}") from None
+    task = ToyBadmintonTask.from_config(read_toml(task_file, "[task] config")[0])
     train, policy, exact, claims = (cfg.get(k, {}) for k in ("train", "policy", "exact", "claims"))
     estimators = tuple(_get(train, "train", "estimators"))
     if not estimators or any(e not in ESTIMATORS for e in estimators):
@@ -403,10 +392,9 @@ def _caption(summary: Mapping) -> str:
 
 def write_demo(summary: Mapping, out: str | Path, plots: bool = True) -> list[Path]:
     """Write summary.json, summary.md and (optionally) the plots into `out`."""
-    o = Path(out)
-    o.mkdir(parents=True, exist_ok=True)
-    (o / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    (o / "summary.md").write_text(demo_markdown(summary))
+    o = make_out_dir(out)
+    write_json(o / "summary.json", summary)
+    write_atomic(o / "summary.md", demo_markdown(summary))
     written = [o / "summary.json", o / "summary.md"]
     if plots:
         written += _plots(summary, o)
@@ -415,6 +403,7 @@ def write_demo(summary: Mapping, out: str | Path, plots: bool = True) -> list[Pa
 
 def _run_cli(args: argparse.Namespace) -> int:
     try:
+        check_out_dir(args.out)  # before any work: a bad --out is not found after the runs
         task, s = load(args.config)
         over: dict = {}
         if args.gammas is not None:
@@ -461,7 +450,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    metavar="LIST", help=f"comma-separated from {', '.join(ESTIMATORS)} (default: config)")
     e.add_argument("--stds", type=float_list_arg, metavar="LIST", help="fixed exploration stds, m/s (default: config)")
     e.add_argument("--seeds", type=int, help="number of seeds (default: config, 5)")
-    e.add_argument("--first-seed", dest="first_seed", type=int, default=0, help="first seed (default 0)")
+    e.add_argument("--first-seed", dest="first_seed", type=seed_arg, default=0, help="first seed (default 0)")
     e.add_argument("--iterations", type=int, help="policy updates per run (default: config)")
     e.add_argument("--rollouts", type=int, help="θ samples per iteration (default: config)")
     e.add_argument("--serves-per-sample", dest="serves_per_sample", type=int, metavar="K",

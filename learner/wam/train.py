@@ -17,6 +17,7 @@ import argparse
 import errno
 import math
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -27,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from learner import algos
+from learner.files import FileError, make_out_dir, read_text, write_atomic
 from learner.policy import GaussianPolicy
 from learner.wam.settings import ALGO_PARAM_FLAGS, TrainOptions, TrainSettings, UsageError, check_algo_flags, \
     check_flags, check_resume, check_settings, check_task_file, parse_set, read_toml
@@ -40,7 +42,7 @@ from learner.wam.strike import Strike, ThetaMap
 from learner.wam.task_config import TASK_FILES, TaskConfig, load_task
 from learner.wam.theta_speed import policy_std, theta_map
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
-from learner.wam.config_hash import config_hash_files
+from learner.wam.config_hash import config_hash_files, config_hash_texts
 from learner.wam.lcm_log import LcmLogger
 
 
@@ -269,7 +271,7 @@ def _plots(out: Path, store: RunStore, task: TaskConfig, summary: dict) -> dict[
 
 
 def _task_path(args: TrainOptions) -> Path:
-    if args.config:
+    if args.config is not None:
         return Path(args.config)
     if args.task not in TASK_FILES:
         raise UsageError(f"--task {args.task}: unknown task; known: {', '.join(sorted(TASK_FILES))}")
@@ -311,7 +313,7 @@ def _has_run(db_path: Path) -> bool:
 def _check_robot_tool(rt_ctrl: Path, robot: Path, tool: Path) -> None:
     """rt_ctrl checks the robot and tool files the way the workers will (--gravity loads
     both and exits), so a bad file is reported before any controller is started."""
-    if not rt_ctrl.is_file() or not os.access(rt_ctrl, os.X_OK):
+    if not os.path.isfile(rt_ctrl) or not os.access(rt_ctrl, os.X_OK):  # (isfile: False for a name too long)
         raise UsageError(f"--rt-ctrl {rt_ctrl}: controller binary missing or not executable (run `make build`)")
     try:
         r = subprocess.run([str(rt_ctrl), "--robot", str(robot), "--tool", str(tool), "--gravity", "0,0,0,0,0,0,0"],
@@ -337,6 +339,10 @@ def _check_lcm_url(url: str | None) -> None:
     """--lcm-url: a URL LCM can open (on udpm, with its multicast route present)."""
     if not url:
         return
+    # The provider's form first (LCM itself prints a line of its own for a URL it cannot parse).
+    if len(url) > 1024 or not re.fullmatch(r"(udpm|mpudpm|memq|file|tcpq)://[^\s]*", url):
+        raise UsageError(f"--lcm-url {url[:80]}: not an LCM provider URL (udpm://GROUP:PORT?ttl=N, memq://, "
+                         "file://PATH, tcpq://HOST:PORT)")
     import lcm
 
     try:
@@ -355,10 +361,18 @@ def _prepare(args: TrainOptions) -> dict:
     if args.resume:
         if not db_path.is_file():
             raise UsageError(f"--resume: {out} holds no run (no {db_path.name}); start it without --resume")
+        from learner.wam.store_verify import StoreCorrupt, open_checked
+
+        try:  # a corrupted store is one line, before anything is written to it
+            open_checked(db_path).close()
+        except StoreCorrupt as exc:
+            raise UsageError(f"--resume: {exc}") from None
+    elif (db_path.exists() or db_path.is_symlink()) and not db_path.is_file():
+        raise UsageError(f"{db_path} exists and is not a regular file: choose a new --out")
     elif db_path.exists() and _has_run(db_path):
         raise UsageError(f"{db_path} exists: choose a new --out, or pass --resume to continue that run")
-    given = {"task": _task_path(args), "robot": Path(args.robot) if args.robot else config_file("wam7.toml"),
-             "tool": Path(args.tool) if args.tool else config_file("racket.toml")}
+    given = {"task": _task_path(args), "robot": Path(args.robot) if args.robot is not None else config_file("wam7.toml"),
+             "tool": Path(args.tool) if args.tool is not None else config_file("racket.toml")}
     texts: dict[str, str] = {}
     for name, p in given.items():
         _, texts[name] = read_toml(p, {"task": "task config", "robot": "robot config", "tool": "tool config"}[name])
@@ -367,9 +381,9 @@ def _prepare(args: TrainOptions) -> dict:
     if not args.resume:
         check_algo_flags(args, args.algo or raw["train"]["algo"], raw["train"])
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"--out {out}: cannot create it: {exc.strerror or exc}") from None
+        make_out_dir(out)  # an existing parent folder, never / (learner.files)
+    except FileError as exc:
+        raise UsageError(str(exc)) from None
     try:
         store = RunStore(db_path)
     except (sqlite3.Error, OSError) as exc:
@@ -409,9 +423,9 @@ def _prepare_store(args: TrainOptions, store: RunStore, out: Path, given: dict, 
     try:
         cfg_dir.mkdir(exist_ok=True)
         for name, p in paths.items():
-            if not p.exists() or p.read_text() != texts[name]:
-                p.write_text(texts[name])
-    except OSError as exc:
+            if not p.is_file() or read_text(p, f"{name} copy") != texts[name]:
+                write_atomic(p, texts[name])
+    except (OSError, FileError) as exc:
         raise UsageError(_store_message(exc, db_path)) from None
     raw, _ = check_task_file(paths["task"])
     try:
@@ -452,6 +466,7 @@ def _prepare_store(args: TrainOptions, store: RunStore, out: Path, given: dict, 
                 store.set_meta("args", argv)
                 store.set_meta("config_files", {str(given[n]): texts[n] for n in ("task", "robot", "tool")})
                 store.set_meta("config_texts", texts)
+                store.set_meta("config_hash", config_hash_texts(texts))  # check-store verifies the texts
                 store.set_meta("demo", demo.summary())
                 store.set_meta("demo_strike", strike_dict(demo.strike))
                 store.set_meta("theta_layout", {k: [v.start, v.stop] for k, v in tmap.slices.items()})
@@ -596,11 +611,20 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
             runner.run("eval_final", s.iterations, np.repeat(final_policy.mean[None], s.eval_rollouts, axis=0))
         bar.close()
         state, code = "finished", 0
+        # The controllers that ran the run's end (a worker that died was replaced by one of
+        # another id); every id the run used is in the store's results and events.
+        extra["worker_ids"] = pool.live_workers() or ids
     except (KeyboardInterrupt, _Stop):
         state = "interrupted"
         raise
     except PoolError as exc:
         print(f"learner train: {exc}", file=sys.stderr)
+        return 2
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        # An update that cannot go on (a step size or a bound that makes the policy non-finite):
+        # every rollout so far is stored; one line, not a traceback.
+        print(f"learner train: the policy update failed: {' '.join(str(exc).split())}; every completed "
+              f"rollout is stored in {ctx['db_path']}", file=sys.stderr)
         return 2
     except (sqlite3.Error, OSError) as exc:
         print(f"learner train: {_store_message(exc, ctx['db_path'])}", file=sys.stderr)
