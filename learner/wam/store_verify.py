@@ -34,8 +34,10 @@ DOF = 7
 _SETTINGS_TYPES: dict[str, tuple[type, ...]] = {
     "algo": (str,), "gamma": (int, float), "iterations": (int,), "rollouts": (int,), "workers": (int,),
     "eval_rollouts": (int,), "eval_initial": (int,), "seed": (int,), "algo_params": (dict,),
-    "reject_penalty": (int, float), "risk_over": (str,), "serves_per_sample": (int,)}
-_SETTINGS_OPTIONAL = ("risk_over", "serves_per_sample")
+    "reject_penalty": (int, float), "risk_over": (str,), "serves_per_sample": (int,),
+    "local_width": (int, float), "local_degree": (int,)}
+# Keys stored only by runs made after they were added.
+_SETTINGS_OPTIONAL = ("risk_over", "serves_per_sample", "local_width", "local_degree")
 
 
 class StoreCorrupt(ValueError):
