@@ -13,6 +13,7 @@ from learner.blas import pin_blas_threads
 SUBCOMMANDS = {
     "train": "learner.wam.train",
     "experiment": "learner.experiment",
+    "show": "learner.wam.show",
     "check-store": "learner.wam.store_check",
     "export-store": "learner.wam.export",
     "sweep": "learner.sweep.cli",
@@ -26,6 +27,7 @@ EPILOG = """examples:
   learner train --task wam-badminton --algo reps --iterations 40 --rollouts 50 --workers 2 --out runs/demo
   learner experiment portfolio --algo rspg --seeds 5 --out runs/portfolio
   learner experiment toy-badminton --algo rsnpg --out runs/toy
+  learner show runs/demo                   # settings, iterations, final evaluation, best and missed samples
   learner check-store runs/demo            # counts, duplicates, missing results, replayed updates
   learner export-store runs/demo --format csv
   learner sweep config/sweeps/toy_gamma.toml --out runs/sweep_toy --local

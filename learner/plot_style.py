@@ -69,8 +69,9 @@ def caption(fig, text: str) -> None:  # type: ignore[no-untyped-def]
     fig.text(0.5, 0.005, text, ha="center", va="bottom", fontsize=8, color="0.25")
 
 
-def save(fig, stem: str | Path, *, caption_text: str | None = None) -> dict[str, str]:  # type: ignore[no-untyped-def]
-    """Save `stem`.png (DPI) and `stem`.pdf; returns {"png": path, "pdf": path}."""
+def save(fig, stem: str | Path, *, caption_text: str | None = None, tight: bool = True) -> dict[str, str]:  # type: ignore[no-untyped-def]
+    """Save `stem`.png (DPI) and `stem`.pdf; returns {"png": path, "pdf": path}. `tight =
+    False` keeps a layout placed by hand (fig.add_axes) instead of tight_layout's."""
     plt = _matplotlib()
     stem = Path(stem)
     if stem.suffix in (".png", ".pdf"):
@@ -78,8 +79,9 @@ def save(fig, stem: str | Path, *, caption_text: str | None = None) -> dict[str,
     stem.parent.mkdir(parents=True, exist_ok=True)
     if caption_text:
         caption(fig, caption_text)
-        fig.tight_layout(rect=(0, 0.04, 1, 1))
-    else:
+        if tight:
+            fig.tight_layout(rect=(0, 0.02 + 0.02 * (caption_text.count("\n") + 1), 1, 1))
+    elif tight:
         fig.tight_layout()
     paths = {}
     for ext in ("png", "pdf"):

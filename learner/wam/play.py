@@ -11,10 +11,17 @@ It writes into DIR:
   `qd_des`, `tau_cmd`, `tau_meas`, `racket_pos`, `racket_vel`, `racket_normal`,
   `shuttle_pos`, `mode`, `dt`, `contact_index`), serves k ≥ 1 as `serve<k>_<name>`;
 - `play.json`: the strike, the serves and their outcomes;
-- `strike_3d.png/.pdf`: arm links at the hit (from the kinematics), racket path,
-  shuttle path, net, court and landing point;
-- `strike.gif`: the strike and the flight as an animation;
-- `tracking.png/.pdf`: desired vs measured joint angles and the commanded torque.
+- `strike_3d.png/.pdf`: serve 0's arm at the hit (from the kinematics), racket path and
+  shuttle flight (incoming dashed, after the hit solid, with arrows), the other serves'
+  flights, every landing point numbered by serve, the closest approach of a miss, and one
+  line per serve with its outcome;
+- `strike.gif`: serve 0 as an animation, with its outcome and playback speed;
+- `tracking.png/.pdf`: desired vs measured joint angles, commanded and measured torque
+  with the ±τ_max lines (learner.wam.play_figures draws all three).
+
+It prints one line per serve: returned or not, where it landed, the closest approach of
+a miss, and the spans where a joint torque sat at its limit (the controller's
+`safety_events`).
 
 Run inside scripts/netns_run.sh (LCM multicast on loopback).
 """
@@ -30,10 +37,11 @@ from typing import Any
 
 import numpy as np
 
+from learner.wam.play_figures import render, saturations, serve_text, tau_max_of
 from learner.wam.strike_file import ExportError, StrikeChoice, strike_document, strike_from_doc
 from learner.wam.store import RunStore, store_file
 
-__all__ = ["ARRAYS", "play", "record_traces", "render", "add_parser"]
+__all__ = ["ARRAYS", "play", "record_traces", "add_parser"]
 
 ARRAYS = ("t", "mode", "q", "qd", "q_des", "qd_des", "tau_cmd", "tau_meas", "racket_pos", "racket_vel",
           "racket_normal", "shuttle_pos")
@@ -128,124 +136,6 @@ def record_traces(run_dir: Path, doc: dict, seeds: list[int], *, rt_ctrl: Path, 
     return [(results[i], traces[i]) for i in range(len(seeds))]
 
 
-# ---- figures ---------------------------------------------------------------------------------
-
-
-def _court_lines(court: dict) -> list[np.ndarray]:
-    L, W, nx, h = court["half_length"], court["half_width"], court["net_x"], court["net_height"]
-    outline = np.array([[nx - L, -W, 0], [nx + L, -W, 0], [nx + L, W, 0], [nx - L, W, 0], [nx - L, -W, 0]])
-    net = np.array([[nx, -W, 0], [nx, -W, h], [nx, W, h], [nx, W, 0]])
-    return [outline, net]
-
-
-def _hit_index(tr: dict[str, np.ndarray]) -> int:
-    if int(tr["contact_index"]) >= 0:
-        return int(tr["contact_index"])
-    if bool(tr["has_scene"]):  # no contact: the closest approach
-        return int(np.argmin(np.linalg.norm(tr["racket_pos"] - tr["shuttle_pos"], axis=1)))
-    return int(np.argmax(np.linalg.norm(tr["qd"], axis=1)))
-
-
-def _links(robot: Any, q: np.ndarray) -> np.ndarray:
-    F = robot.frames(q)
-    pts = F[:, :3, 3]
-    c, _ = robot.racket_pose(q)
-    return np.vstack([pts, c[None]])
-
-
-def render(out: Path, tr: dict[str, np.ndarray], result: Any, robot: Any, court: dict, label: str) -> dict[str, str]:
-    """The three figures and the animation of one traced rollout; returns name -> path."""
-    from learner import plot_style as ps
-
-    paths: dict[str, str] = {}
-    k_hit = _hit_index(tr)
-    racket = tr["racket_pos"] if bool(tr["has_scene"]) else np.array([robot.racket_pose(q)[0] for q in tr["q"]])
-    shuttle = tr["shuttle_pos"] if bool(tr["has_scene"]) else None
-    land = (float(result.landing_x), float(result.landing_y)) if int(result.status) == 0 and result.hit else None
-    verdict = "returned" if result.returned else ("hit, not returned" if result.hit else "missed")
-
-    def scene(ax: Any) -> None:
-        for i, ln in enumerate(_court_lines(court)):
-            ax.plot(ln[:, 0], ln[:, 1], ln[:, 2], color="0.4" if i == 0 else "0.1", lw=1.0 if i == 0 else 1.8,
-                    label="court" if i == 0 else "net")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_zlabel("z [m]")
-
-    # 3-D figure
-    fig, ax = ps.figure(width=8.0, height=6.0, subplot_kw={"projection": "3d"})
-    scene(ax)
-    arm = _links(robot, tr["q"][k_hit])
-    ax.plot(arm[:, 0], arm[:, 1], arm[:, 2], "o-", color=ps.PALETTE[6], lw=2.5, ms=3, label=f"arm at t = {tr['t'][k_hit]:.3f} s")
-    ax.plot(racket[:, 0], racket[:, 1], racket[:, 2], color=ps.PALETTE[0], lw=1.5, label="racket path")
-    if shuttle is not None:
-        ax.plot(shuttle[:, 0], shuttle[:, 1], shuttle[:, 2], color=ps.PALETTE[1], lw=1.2, label="shuttle path")
-    if land is not None:
-        ax.scatter([land[0]], [land[1]], [0.0], color=ps.PALETTE[2], marker="x", s=60, label="landing point")
-    ax.view_init(elev=22, azim=-60)
-    ps.legend_outside(ax, fontsize=8)
-    paths["strike_3d"] = ps.save(fig, out / "strike_3d", caption_text=f"{label}: {verdict}; trace of "
-                                 f"{len(tr['t'])} samples at dt = {float(tr['dt']) * 1e3:g} ms")["png"]
-
-    # animation
-    import matplotlib.animation as animation
-
-    fig, ax = ps.figure(width=6.4, height=4.8, subplot_kw={"projection": "3d"})
-    scene(ax)
-    allpts = np.vstack([racket, _links(robot, tr["q"][0])] + ([shuttle] if shuttle is not None else []))
-    lo, hi = allpts.min(axis=0), allpts.max(axis=0)
-    ax.set_xlim(min(lo[0], -3.0), max(hi[0], 3.0))
-    ax.set_ylim(min(lo[1], -3.0), max(hi[1], 3.0))
-    ax.set_zlim(0.0, max(hi[2], court["net_height"]) + 0.2)
-    ax.view_init(elev=18, azim=-65)
-    arm_line, = ax.plot([], [], [], "o-", color=ps.PALETTE[6], lw=2.5, ms=3)
-    rk_line, = ax.plot([], [], [], color=ps.PALETTE[0], lw=1.2)
-    sh_line, = ax.plot([], [], [], color=ps.PALETTE[1], lw=1.0)
-    sh_dot, = ax.plot([], [], [], "o", color=ps.PALETTE[1], ms=4)
-    title = ax.set_title("")
-    n = len(tr["t"])
-    frames = np.unique(np.linspace(0, n - 1, min(n, 80)).astype(int))
-
-    def draw(k: int) -> tuple:
-        a = _links(robot, tr["q"][k])
-        arm_line.set_data_3d(a[:, 0], a[:, 1], a[:, 2])
-        rk_line.set_data_3d(racket[: k + 1, 0], racket[: k + 1, 1], racket[: k + 1, 2])
-        if shuttle is not None:
-            sh_line.set_data_3d(shuttle[: k + 1, 0], shuttle[: k + 1, 1], shuttle[: k + 1, 2])
-            sh_dot.set_data_3d(shuttle[k : k + 1, 0], shuttle[k : k + 1, 1], shuttle[k : k + 1, 2])
-        title.set_text(f"t = {tr['t'][k]:.3f} s")
-        return arm_line, rk_line, sh_line, sh_dot, title
-
-    anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
-    gif = out / "strike.gif"
-    anim.save(gif, writer=animation.PillowWriter(fps=20), dpi=80)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    paths["animation"] = str(gif)
-
-    # joint tracking
-    fig, axes = ps.figure(7, 2, width=9.0, height=12.0, sharex=True)
-    t = tr["t"]
-    for j in range(7):
-        a, b = axes[j, 0], axes[j, 1]
-        a.plot(t, tr["q_des"][:, j], color=ps.PALETTE[0], lw=1.2, label="desired q_des")
-        a.plot(t, tr["q"][:, j], color=ps.PALETTE[1], lw=1.0, ls="--", label="measured q")
-        a.set_ylabel(f"joint {j + 1} [rad]")
-        b.plot(t, tr["tau_cmd"][:, j], color=ps.PALETTE[2], lw=1.0, label="commanded τ")
-        b.set_ylabel(f"τ{j + 1} [N·m]")
-        for x in (a, b):
-            x.axvline(t[k_hit], color="0.5", lw=0.7, ls=":")
-    axes[-1, 0].set_xlabel("time since the rollout start [s]")
-    axes[-1, 1].set_xlabel("time since the rollout start [s]")
-    axes[0, 0].legend(fontsize=7, loc="best")
-    axes[0, 1].legend(fontsize=7, loc="best")
-    err = np.max(np.abs(tr["q_des"] - tr["q"]))
-    paths["tracking"] = ps.save(fig, out / "tracking", caption_text=f"{label}: joint tracking at the full control rate "
-                                f"(max |q_des − q| = {err:.4f} rad); dotted: the hit (without one: the closest approach)")["png"]
-    return paths
-
-
 # ---- command ---------------------------------------------------------------------------------
 
 
@@ -279,16 +169,35 @@ def play(run: Path, choice: StrikeChoice, out: Path, *, serves: int = 1, realtim
     cfg = run_dir / "config"
     task = load_task(cfg / "task.toml", cfg / "robot.toml", cfg / "tool.toml")
     label = doc["source"]["description"]
-    figures = render(out, got[0][1], got[0][0], task.robot, task.court, label)
     outcomes = []
     for (msg, tr), seed in zip(got, seeds):
-        outcomes.append({"noise_seed": seed, "status": int(msg.status), "hit": bool(msg.hit), "returned": bool(msg.returned),
-                         "landing_x": float(msg.landing_x), "landing_y": float(msg.landing_y), "reward": float(msg.reward),
+        outcomes.append({"noise_seed": seed, "status": int(msg.status), "reason": str(msg.reason), "hit": bool(msg.hit),
+                         "cleared_net": bool(msg.cleared_net), "returned": bool(msg.returned),
+                         "landing_x": float(msg.landing_x), "landing_y": float(msg.landing_y),
+                         "net_clearance": float(msg.net_clearance), "min_racket_distance": float(msg.min_racket_distance),
+                         "reward": float(msg.reward), "safety_events": int(msg.safety_events),
                          "samples": int(len(tr["t"])), "dt": float(tr["dt"])})
+    tau_max = tau_max_of(cfg / "robot.toml")
+    figures, _ = render(out, [(o, tr) for o, (_, tr) in zip(outcomes, got)], task.robot, task.court, label, tau_max)
+    for o, (_, tr) in zip(outcomes, got):
+        o["torque_saturation"] = saturations(tr, tau_max)
     summary = {"run": str(run), "strike": doc["source"], "config_hash": doc["config_hash"], "stored_outcome":
-               doc.get("outcome"), "serves": outcomes, "files": {"trace": str(out / "trace.npz"), **figures}}
+               doc.get("outcome"), "court": task.court, "serves": outcomes,
+               "files": {"trace": str(out / "trace.npz"), **figures}}
     (out / "play.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
     return summary
+
+
+def serve_line(k: int, o: dict, court: dict | None) -> str:
+    """One serve's line: its outcome (learner.wam.show.outcome_text), noise seed, and what
+    the controller counted as safety events (torque at ±τ_max, from the trace)."""
+    line = f"{serve_text(k, dict(o, court=court))} (noise seed {o['noise_seed']})"
+    sats = o.get("torque_saturation") or []
+    if o.get("safety_events") or sats:
+        spans = "; ".join(f"τ{x['joint']} at {x['limit']:+g} N·m for {1e3 * x['duration']:.0f} ms" for x in sats[:3])
+        line += f"; safety events {o.get('safety_events', 0)}" + (f" (torque saturation: {spans}"
+                                                                  + (" …" if len(sats) > 3 else "") + ")" if spans else "")
+    return line
 
 
 def run(args: argparse.Namespace) -> int:
@@ -309,6 +218,8 @@ def run(args: argparse.Namespace) -> int:
     rate = sum(o["returned"] for o in s["serves"])
     print(f"{s['strike']['description']}: {rate} of {len(s['serves'])} serves returned; "
           f"{s['serves'][0]['samples']} trace samples at dt = {s['serves'][0]['dt'] * 1e3:g} ms")
+    for k, o in enumerate(s["serves"]):
+        print(serve_line(k, o, s["court"]))
     for name, p in s["files"].items():
         print(f"{name:12s} {p}")
     return 0
