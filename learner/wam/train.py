@@ -183,89 +183,18 @@ class Runner:
         return rows
 
 
-def _caption(summary: dict) -> str:
-    """Seed, algorithm parameter (ε, kl_bound, σ0, …), γ and N of a run, for figure captions."""
-    params = ", ".join(f"{'ε' if k == 'epsilon' else 'σ0' if k == 'sigma0' else k} = {v:g}"
-                       for k, v in (summary.get("algo_params") or {}).items()
-                       if isinstance(v, (int, float)) and not isinstance(v, bool))
-    from learner.wam.settings import takes_gamma
-
-    g = f"γ = {summary['gamma']:g}" if takes_gamma(summary["algo"]) else f"J_γ reported at γ = {summary['gamma']:g}"
-    bits = [f"{summary['algo']}", f"1 seed (seed {summary.get('seed')})", g]
-    if params:
-        bits.append(params)
-    bits.append(f"N = {summary.get('rollouts_per_iteration')} rollouts per iteration")
-    final = summary.get("final_evaluation")
-    if final:
-        bits.append(f"final evaluation on {final['n']} serves")
-    return ", ".join(bits)
-
-
 def _plots(out: Path, store: RunStore, task: TaskConfig, summary: dict) -> dict[str, str]:
-    """learning_curve and landing_points (PNG at 200 dpi + PDF, learner.plot_style);
-    returns the PNG paths (the PDFs sit beside them); none, with a warning, where
-    matplotlib is not installed (e.g. a lean image on the robot's PC): the run is kept."""
+    """learning_curve and landing_points (learner.wam.run_figures); none, with a warning,
+    where matplotlib is not installed (e.g. a lean image on the robot's PC): the run is kept."""
     try:
         import matplotlib  # noqa: F401
     except ImportError:
         print("learner train: warning: matplotlib is not installed; no plots written "
               "(the store and summary.json are)", file=sys.stderr)
         return {}
-    from learner import plot_style as ps
+    from learner.wam.run_figures import plot_run
 
-    its = store.iterations()
-    x = [s["iteration"] + 1 for s in its]
-    paths: dict[str, str] = {}
-    caption = _caption(summary)
-    fig, ax = ps.figure(2, 1, height=6.0, sharex=True)
-    c_ret, c_hit, c_final, c_ref = ps.PALETTE[0], ps.PALETTE[1], ps.PALETTE[2], ps.PALETTE[6]
-    # The return rate is drawn wide and light, the hit rate thin and dashed on top, so
-    # the hit rate stays visible where the two coincide (every hit returned).
-    ax[0].plot(x, [100 * s["return_rate"] for s in its], "-", color=c_ret, lw=3.0, alpha=0.55,
-               label="return rate (sampled policy)")
-    ax[0].plot(x, [100 * s["hit_rate"] for s in its], "--", color=c_hit, lw=1.2, marker="x", ms=3.5, zorder=3,
-               label="hit rate (sampled policy)")
-    if summary.get("return_rate_final") is not None:
-        ax[0].axhline(100 * summary["return_rate_final"], color=c_final, ls=":", lw=1.5,
-                      label="final mean policy (evaluation)")
-    ax[0].axhline(95, color=c_ref, lw=0.8, ls="-.", label="95 % (seed paper)")
-    ax[0].set_ylabel("rate [%]")
-    ax[0].set_ylim(-2, 102)
-    ps.legend_outside(ax[0], fontsize=8)
-    ax[1].plot(x, [s["J_gamma"] for s in its], "-", color=c_ret, marker="o", ms=3, label="J_γ (batch)")
-    ax[1].plot(x, [s["mean_reward"] for s in its], "--", color=c_hit, label="mean reward (batch)")
-    ax[1].set_xlabel("iteration")
-    ax[1].set_ylabel(f"J_γ, γ = {summary['gamma']:g}")
-    ps.legend_outside(ax[1], fontsize=8)
-    ax[0].set_title(f"WAM badminton, {summary['algo']}", loc="left", fontsize=10)
-    paths["learning_curve"] = ps.save(fig, out / "learning_curve", caption_text=caption)["png"]
-
-    court = task.court
-    fig, ax = ps.figure(width=7.0, height=5.0)
-    L, W, nx = court["half_length"], court["half_width"], court["net_x"]
-    ax.plot([nx, nx + L, nx + L, nx, nx], [-W, -W, W, W, -W], "-", color=c_ref, lw=1)
-    ax.plot([nx, nx], [-W - 0.3, W + 0.3], "-", color=c_ref, lw=3, label="net")
-    rows = store.results("train")
-    pts = [(r["iteration"], r["landing_x"], r["landing_y"]) for r in rows
-           if r["status"] == OK and r["hit"] and r["landing_x"] is not None]
-    if pts:
-        a = np.array(pts, float)
-        sc = ax.scatter(a[:, 1], a[:, 2], c=a[:, 0] + 1, s=8, cmap="viridis", label="training (colour: iteration)")
-        fig.colorbar(sc, ax=ax, label="iteration", pad=0.02)
-    ev = [(r["landing_x"], r["landing_y"]) for r in store.results("eval_final")
-          if r["status"] == OK and r["hit"] and r["landing_x"] is not None]
-    if ev:
-        e = np.array(ev, float)
-        ax.scatter(e[:, 0], e[:, 1], marker="x", color=c_hit, s=16, label="final evaluation")
-    ax.set_xlabel("x [m] (net at 0, opponent side > 0)")
-    ax.set_ylabel("y [m]")
-    ax.set_title("landing points of hit shuttles", loc="left", fontsize=10)
-    ax.set_aspect("equal", adjustable="datalim")
-    handles, labels = ax.get_legend_handles_labels()
-    if handles:  # below the axes: the colour bar takes the right side
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, fontsize=8)
-    paths["landing_points"] = ps.save(fig, out / "landing_points", caption_text=caption)["png"]
-    return paths
+    return plot_run(out, store, task.court, summary, task.table("reward").get("x_des"))
 
 
 def _task_path(args: TrainOptions) -> Path:
