@@ -22,18 +22,21 @@ from typing import Sequence
 import numpy as np
 
 __all__ = ["PALETTE", "DPI", "figure", "save", "gamma_colors", "gamma_axis", "legend_outside", "caption",
-           "band"]
+           "band", "series_style", "luminance", "legend_below"]
 
 DPI = 200
 
 # Okabe-Ito, without yellow (too light on white) and black first for the reference line.
 PALETTE: tuple[str, ...] = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000")
 
-# Ends and middle of the γ scale: risk-seeking (γ < 0) orange-red, risk-neutral black,
-# risk-averse (γ > 0) blue. γ = 0 is the reference and must never fade into the page.
-_SEEKING = np.array([0xD5, 0x5E, 0x00]) / 255.0
+# The γ scale: risk-seeking (γ < 0) from orange to a dark red-brown, risk-averse (γ > 0)
+# from sky blue to navy, by the rank of |γ| on its side; γ = 0 black. The shades differ in
+# hue and in lightness, so neighbours stay apart in greyscale too. None fades into the page.
+_SEEKING = np.array([[0xE6, 0x9F, 0x00], [0xD5, 0x5E, 0x00], [0x7A, 0x28, 0x00]]) / 255.0
 _NEUTRAL = np.array([0.0, 0.0, 0.0])
-_AVERSE = np.array([0x00, 0x72, 0xB2]) / 255.0
+_AVERSE = np.array([[0x4B, 0xA3, 0xDB], [0x00, 0x72, 0xB2], [0x1A, 0x2A, 0x6C]]) / 255.0
+LINESTYLES: tuple = ("-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 2)))
+MARKERS: tuple[str, ...] = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 
 def _matplotlib():  # type: ignore[no-untyped-def]
@@ -92,25 +95,45 @@ def save(fig, stem: str | Path, *, caption_text: str | None = None, tight: bool 
     return paths
 
 
+def _ramp(anchors: np.ndarray, rank: int, count: int) -> np.ndarray:
+    """The colour of rank (0-based) of count along three anchors (light, middle, dark)."""
+    if count == 1:
+        return anchors[1]
+    t = 2.0 * rank / (count - 1)
+    i = min(int(t), 1)
+    f = t - i
+    return (1 - f) * anchors[i] + f * anchors[i + 1]
+
+
 def gamma_colors(gammas: Sequence[float]) -> list[tuple[float, float, float]]:
-    """One colour per γ: orange-red for risk-seeking, black at 0, blue for risk-averse; the
-    shade deepens with the rank of |γ| among the swept values on its side (not with |γ|
-    itself, so a small γ next to a large one is not lost in the black of γ = 0). Never white."""
+    """One colour per γ: orange to dark red for risk-seeking, black at 0, sky blue to navy
+    for risk-averse; the shade darkens with the rank of |γ| among the swept values on its
+    side (not with |γ| itself, so a small γ next to a large one is not lost). Never white;
+    neighbours differ in lightness as well as hue (they stay apart in greyscale)."""
     g = np.asarray(list(gammas), dtype=float)
     neg = sorted({-v for v in g if v < 0})
     pos = sorted({v for v in g if v > 0})
     out = []
     for v in g:
         if v < 0:
-            t = 0.55 + 0.45 * (neg.index(-v) + 1) / len(neg)
-            c = (1 - t) * _NEUTRAL + t * _SEEKING
+            c = _ramp(_SEEKING, neg.index(-v), len(neg))
         elif v > 0:
-            t = 0.55 + 0.45 * (pos.index(v) + 1) / len(pos)
-            c = (1 - t) * _NEUTRAL + t * _AVERSE
+            c = _ramp(_AVERSE, pos.index(v), len(pos))
         else:
             c = _NEUTRAL
         out.append(tuple(float(x) for x in c))
     return out
+
+
+def series_style(i: int) -> dict:
+    """Line style and marker of series i, so series stay apart without colour (greyscale)."""
+    return {"ls": LINESTYLES[i % len(LINESTYLES)], "marker": MARKERS[i % len(MARKERS)]}
+
+
+def luminance(color: Sequence[float]) -> float:
+    """Greyscale value (ITU-R BT.601) of an RGB colour in [0, 1]."""
+    r, g, b = color[:3]
+    return 0.299 * r + 0.587 * g + 0.114 * b
 
 
 def gamma_axis(ax, gammas: Sequence[float], *, axis: str = "x", label: str = "risk parameter γ") -> None:  # type: ignore[no-untyped-def]
@@ -137,12 +160,20 @@ def legend_outside(ax, **kwargs: object) -> None:  # type: ignore[no-untyped-def
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, **kwargs)
 
 
+def legend_below(ax, ncol: int = 2, **kwargs: object) -> None:  # type: ignore[no-untyped-def]
+    """A legend under the axes (for many or long labels: the axes keep their width)."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), borderaxespad=0.0, ncol=ncol, **kwargs)
+
+
 def band(ax, x: np.ndarray, values: np.ndarray, *, color: object, label: str | None = None,
-         alpha: float = 0.2) -> None:  # type: ignore[no-untyped-def]
+         alpha: float = 0.2, lo: float | None = None, hi: float | None = None, ls: object = "-") -> None:  # type: ignore[no-untyped-def]
     """Mean line with a ±1 sd band over the rows of `values` (one row per seed; the sample
-    sd, ddof = 1, as sweep.json reports it; no band for one row)."""
+    sd, ddof = 1, as sweep.json reports it; no band for one row), the band clipped to
+    [lo, hi] where the quantity cannot go further (a rate: [0, 100] %)."""
     v = np.atleast_2d(np.asarray(values, dtype=float))
     mean = np.nanmean(v, axis=0)
     sd = np.nanstd(v, axis=0, ddof=1) if v.shape[0] > 1 else np.zeros_like(mean)
-    ax.plot(x, mean, color=color, label=label)
-    ax.fill_between(x, mean - sd, mean + sd, color=color, alpha=alpha, linewidth=0)
+    ax.plot(x, mean, color=color, label=label, ls=ls)
+    ax.fill_between(x, np.clip(mean - sd, lo, hi), np.clip(mean + sd, lo, hi), color=color, alpha=alpha, linewidth=0)

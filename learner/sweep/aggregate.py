@@ -36,6 +36,8 @@ METRIC_LABELS = {
     "mean_abs_error": "mean abs. landing error [m]",
 }
 _SYMBOLS = {"gamma": "γ", "epsilon": "ε", "sigma0": "σ0"}
+CENSORED_LABEL = "not converged (≥ budget)"
+CENSORED = "_censored"  # final metric NAME + this: True where NAME is only a lower bound (the budget)
 CURVE_LABELS = {"return_rate": "return rate (sampled policy)", "J_gamma": "J_γ at the trial's γ"}
 
 
@@ -51,12 +53,20 @@ def _label(point: dict, axes: Sequence[str]) -> str:
     return ", ".join(parts) or "all"
 
 
-def _stats(values: list[float | None]) -> dict:
+def _stats(values: list[float | None], censored: list[bool] | None = None) -> dict:
+    """Mean, sample sd and per-seed values. With `censored` (a seed whose value is only a
+    lower bound, e.g. a run that did not converge within its budget), mean and sd are over
+    the other seeds and the censored ones are listed, never averaged in as if measured."""
     v = np.array([np.nan if x is None else float(x) for x in values], dtype=float)
-    ok = v[np.isfinite(v)]
-    return {"mean": float(ok.mean()) if ok.size else None,
-            "sd": float(ok.std(ddof=1)) if ok.size > 1 else (0.0 if ok.size else None),
-            "per_seed": [None if not math.isfinite(x) else float(x) for x in v]}
+    cens = np.array(censored if censored is not None else [False] * len(v), dtype=bool)
+    ok = v[np.isfinite(v) & ~cens]
+    out = {"mean": float(ok.mean()) if ok.size else None,
+           "sd": float(ok.std(ddof=1)) if ok.size > 1 else (0.0 if ok.size else None),
+           "per_seed": [None if not math.isfinite(x) else float(x) for x in v]}
+    if censored is not None:
+        out["censored"] = [bool(c) for c in cens]
+        out["n_censored"] = int(cens.sum())
+    return out
 
 
 def aggregate(runs: list[dict], axes: Sequence[str]) -> list[dict]:
@@ -69,14 +79,18 @@ def aggregate(runs: list[dict], axes: Sequence[str]) -> list[dict]:
     for key, members in groups.items():
         members.sort(key=lambda r: r["settings"].get("seed", 0))
         point = json.loads(key)
-        names = sorted({n for m in members for n in m["metrics"]["final"]})
+        names = sorted({n for m in members for n in m["metrics"]["final"] if not n.endswith(CENSORED)})
         row: dict[str, Any] = {"point": point, "label": _label(point, axes),
                                "seeds": [m["settings"].get("seed") for m in members], "n": len(members),
                                "trials": [m["id"] for m in members],
                                "rollouts_per_iteration": members[0]["metrics"]["rollouts_per_iteration"],
                                "gamma": members[0]["metrics"].get("gamma")}
+        if members[0]["metrics"].get("x_des") is not None:
+            row["x_des"] = members[0]["metrics"]["x_des"]
         for n in names:
-            row[n] = _stats([m["metrics"]["final"].get(n) for m in members])
+            cens = [m["metrics"]["final"].get(n + CENSORED) for m in members]
+            row[n] = _stats([m["metrics"]["final"].get(n) for m in members],
+                            [bool(c) for c in cens] if any(c is not None for c in cens) else None)
         curves = {}
         for c in sorted({c for m in members for c in m["metrics"]["curves"]}):
             arrs = [m["metrics"]["curves"].get(c) or [] for m in members]
@@ -102,9 +116,16 @@ def _num(v: float, digits: int) -> str:
 
 
 def _fmt(s: dict | None, digits: int = 3) -> str:
-    if not s or s.get("mean") is None:
+    if not s:
         return "–"
-    return f"{_num(s['mean'], digits)} ± {_num(s['sd'], digits)}"
+    k = s.get("n_censored", 0)
+    cens = ""
+    if k:
+        bound = min(v for v, c in zip(s["per_seed"], s["censored"]) if c and v is not None)
+        cens = f"{k} of {len(s['per_seed'])} seeds ≥ {_num(bound, digits)} (did not converge)"
+    if s.get("mean") is None:
+        return cens or "–"
+    return f"{_num(s['mean'], digits)} ± {_num(s['sd'], digits)}" + (f"; {cens}" if cens else "")
 
 
 def markdown(rows: list[dict], title: str, caption: str) -> str:
@@ -120,29 +141,43 @@ def markdown(rows: list[dict], title: str, caption: str) -> str:
 
 def _colors(rows: list[dict], axes: Sequence[str]) -> list:
     gkey = next((k for k in ("gamma", "epsilon") if k in axes), None)
-    if gkey == "gamma" and all(isinstance(r["point"].get("gamma"), float) for r in rows) and \
+    if gkey == "gamma" and all(isinstance(r["point"].get("gamma"), (int, float)) for r in rows) and \
             len([k for k in axes if k not in ("seed", "gamma")]) == 0:
         return ps.gamma_colors([r["point"]["gamma"] for r in rows])
     return [ps.PALETTE[i % len(ps.PALETTE)] for i in range(len(rows))]
 
 
+def _long_legend(labels: Sequence[str]) -> bool:
+    """True where a legend beside the axes would squeeze them: many or long labels."""
+    return len(labels) > 8 or max((len(s) for s in labels), default=0) > 28
+
+
 def plot_curves(rows: list[dict], axes: Sequence[str], stem: Path, caption: str) -> dict[str, str]:
     names = [c for c in ("return_rate", "J_gamma") if any(c in r["curves"] for r in rows)]
-    fig, axs = ps.figure(len(names), 1, height=2.6 * len(names) + 0.8, sharex=True, squeeze=False)
+    below = _long_legend([r["label"] for r in rows])
+    extra = 0.35 * (-(-len(rows) // 2)) + 0.4 if below else 0.0
+    fig, axs = ps.figure(len(names), 1, height=2.6 * len(names) + 0.8 + extra, sharex=True, squeeze=False)
     colors = _colors(rows, axes)
     for ax, name in zip(axs[:, 0], names):
-        for r, col in zip(rows, colors):
+        for i, (r, col) in enumerate(zip(rows, colors)):
             c = r["curves"].get(name)
             if not c or not c["mean"]:
                 continue
             per = np.array(c["per_seed"], dtype=float)
             x = np.arange(1, per.shape[1] + 1) * max(1, int(r["rollouts_per_iteration"] or 1))
-            scale = 100.0 if name == "return_rate" else 1.0
-            ps.band(ax, x, scale * per, color=col, label=r["label"])
+            rate = name == "return_rate"
+            ps.band(ax, x, (100.0 if rate else 1.0) * per, color=col, label=r["label"], ls=ps.series_style(i)["ls"],
+                    lo=0.0 if rate else None, hi=100.0 if rate else None)
+        if name == "return_rate":
+            ax.set_ylim(-2, 102)
         ax.set_ylabel(("return rate [%]" if name == "return_rate" else CURVE_LABELS[name]))
     axs[-1, 0].set_xlabel("training rollouts")
-    ps.legend_outside(axs[0, 0], fontsize=8)
-    return ps.save(fig, stem, caption_text=caption + "; line = mean, band = ± 1 sd over seeds")
+    if below:
+        ps.legend_below(axs[-1, 0], ncol=2, fontsize=8)
+    else:
+        ps.legend_outside(axs[0, 0], fontsize=8)
+    return ps.save(fig, stem, caption_text=caption + "; line = mean, band = ± 1 sd over seeds"
+                   + (" (a rate's band clipped to 0–100 %)" if "return_rate" in names else ""))
 
 
 def _has_number(r: dict, k: str) -> bool:
@@ -181,22 +216,43 @@ def plot_final(rows: list[dict], axes: Sequence[str], stem: Path, caption: str) 
     axs = np.array(list(grid.flat[:len(metrics)]))[:, None]
     rng = np.random.default_rng(0)
     span = (max(xs) - min(xs)) or 1.0
+    dodge = 0.012 * span * (1 if len(xs) > 1 else 0)  # seed dots beside the mean marker, not under it
+    x_des = next((r["x_des"] for r in rows if r.get("x_des") is not None), None)
     for si, (name, members) in enumerate(series.items()):
         col = ps.PALETTE[si % len(ps.PALETTE)]
+        sty = ps.series_style(si)
         members.sort(key=lambda r: r["point"][xkey])
         for ax, m in zip(axs[:, 0], metrics):
+            scale = 100.0 if m == "return_rate" else 1.0
             x = np.array([float(r["point"][xkey]) for r in members])
             mean = np.array([np.nan if r.get(m, {}).get("mean") is None else r[m]["mean"] for r in members])
             sd = np.array([np.nan if r.get(m, {}).get("sd") is None else r[m]["sd"] for r in members])
-            scale = 100.0 if m == "return_rate" else 1.0
-            ax.errorbar(x, scale * mean, yerr=scale * sd, color=col, marker="o", ms=4, capsize=3, lw=1.2,
-                        label=name or "mean ± sd")
+            lo_err = scale * sd
+            hi_err = scale * sd
+            if m == "return_rate":  # a rate's bar ends at 0 and 100 %
+                lo_err = np.clip(np.minimum(lo_err, scale * mean), 0.0, None)
+                hi_err = np.clip(np.minimum(hi_err, 100.0 - scale * mean), 0.0, None)
+            ax.errorbar(x, scale * mean, yerr=[lo_err, hi_err], color=col, marker=sty["marker"], ms=6, mfc="white",
+                        mew=1.4, capsize=3, lw=1.2, ls=sty["ls"], zorder=2, label=name or "mean ± sd")
             for r in members:
-                per = [v for v in r.get(m, {}).get("per_seed", []) if v is not None]
-                jit = (rng.random(len(per)) - 0.5) * 0.015 * span
-                ax.scatter(float(r["point"][xkey]) + jit, scale * np.array(per), s=10, color=col, alpha=0.45,
-                           linewidths=0, zorder=3)
+                st = r.get(m, {})
+                per = st.get("per_seed", [])
+                cens = st.get("censored") or [False] * len(per)
+                meas = np.array([v for v, c in zip(per, cens) if v is not None and not c], dtype=float)
+                jit = dodge + (rng.random(len(meas)) * 0.6) * dodge
+                ax.scatter(float(r["point"][xkey]) + jit, scale * meas, s=12, color=col, alpha=0.8, linewidths=0, zorder=4)
+                cv = np.array([v for v, c in zip(per, cens) if v is not None and c], dtype=float)
+                if cv.size:  # censored: at least this much; an open triangle pointing up, labelled once
+                    first = not any(t.get_label() == CENSORED_LABEL for t in ax.collections)
+                    ax.scatter(float(r["point"][xkey]) + dodge + (rng.random(cv.size) * 0.6) * dodge, scale * cv,
+                               marker="^", s=36, facecolors="none", edgecolors=col, linewidths=1.1, zorder=4,
+                               label=CENSORED_LABEL if first else None)
             ax.set_ylabel("return rate [%], final mean policy" if m == "return_rate" else METRIC_LABELS[m])
+            if m == "return_rate":
+                ax.set_ylim(-2, 102)
+    for ax, m in zip(axs[:, 0], metrics):
+        if m == "landing_x" and x_des is not None:
+            ax.axhline(float(x_des), color="0.3", ls="--", lw=0.9, label=f"x_des = {float(x_des):g} m", zorder=1)
     for ax in axs[:, 0]:
         if xkey == "gamma":
             ps.gamma_axis(ax, xs)
@@ -204,18 +260,30 @@ def plot_final(rows: list[dict], axes: Sequence[str], stem: Path, caption: str) 
             ax.set_xticks(xs)
             ax.set_xticklabels([f"{v:g}" for v in xs])
             ax.set_xlabel({"epsilon": "REPS KL bound ε"}.get(xkey, xkey))
-    if len(series) > 1 or next(iter(series)):
-        handles, labels = axs[0, 0].get_legend_handles_labels()
-        grid[0, -1].legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
-                           fontsize=8)  # right of the last column: covers no data
-    return ps.save(fig, stem, caption_text=caption + "; dots = seeds, bars = mean ± 1 sd")
+    handles, labels = [], []
+    for ax in axs[:, 0]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if len(series) > 1 or next(iter(series)) or len(labels) > 1:
+        if _long_legend(labels):  # under the figure: the axes keep their width
+            fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=2, fontsize=8)
+        else:
+            grid[0, -1].legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                               fontsize=8)  # right of the last column: covers no data
+    return ps.save(fig, stem, caption_text=caption + "; open markers and bars = mean ± 1 sd, dots = seeds"
+                   + ("; △ = did not converge within the budget (a lower bound, not in the mean)"
+                      if any(r.get(m, {}).get("n_censored") for r in rows for m in metrics) else ""))
 
 
 def caption_of(runs: list[dict], rows: list[dict], task: str) -> str:
     per = sorted({r["n"] for r in rows}) or [0]
     seeds = f"{per[0]}" if per[0] == per[-1] else f"{per[0]}–{per[-1]}"
     ns = sorted({r["metrics"]["rollouts_per_iteration"] for r in runs})
-    bits = [task, f"{seeds} seed{'s' if per[-1] != 1 else ''} per point", "N = " + "/".join(map(str, ns))]
+    algos = sorted({str(r["point"]["algo"]) for r in rows if r["point"].get("algo")})
+    bits = [task] + (["algo " + "/".join(algos)] if algos else []) + \
+        [f"{seeds} seed{'s' if per[-1] != 1 else ''} per point", "N = " + "/".join(map(str, ns))]
     for key, sym in (("epsilon", "ε"), ("reps.epsilon", "ε"), ("kl_bound", "kl_bound"), ("rsnpg.kl_bound", "kl_bound"),
                      ("sigma0", "σ0"), ("cmaes.sigma0", "σ0")):
         vals = sorted({r["point"][key] for r in rows if key in r["point"]})
@@ -262,7 +330,8 @@ def load_runs(paths: Sequence[Path]) -> tuple[list[dict], str]:
             if rec.get("state") != "finished":
                 return
             t = tasks[rec["task"]]
-            runs.append({"id": rec["id"], "settings": rec["settings"], "metrics": t.metrics(d, rec["settings"])})
+            runs.append({"id": rec["id"], "settings": rec["settings"], "metrics": t.metrics(d, rec["settings"]),
+                         "task": rec["task"], "source": str(d)})
             names.add(rec["task"])
             return
         s = json.loads((d / "summary.json").read_text())
@@ -272,14 +341,16 @@ def load_runs(paths: Sequence[Path]) -> tuple[list[dict], str]:
                 settings = {"algo": s["algo"], s["sweep"]: row.get(s["sweep"]) if s["sweep"] == "epsilon" else
                             row.get("gamma"), "seed": row["seed"], "run": str(d)}
                 metrics = seed_metrics(dict(s, rows=[row]))
-                runs.append({"id": f"{d.name}#{i}", "settings": settings, "metrics": metrics})
+                runs.append({"id": f"{d.name}#{i}", "settings": settings, "metrics": metrics, "task": s["task"],
+                             "source": str(d)})
             names.add(s["task"])
             return
         settings = {k: s.get(k) for k in ("algo", "gamma", "seed")}
         settings.update({f"{s['algo']}.{k}": v for k, v in (s.get("algo_params") or {}).items()})
         settings["run"] = str(d)
         t = tasks.get(s.get("task", "wam-badminton"), tasks["wam-badminton"])
-        runs.append({"id": d.name, "settings": settings, "metrics": t.metrics(d, settings)})
+        runs.append({"id": d.name, "settings": settings, "metrics": t.metrics(d, settings), "task": t.name,
+                     "source": str(d)})
         names.add(t.name)
 
     for p in paths:

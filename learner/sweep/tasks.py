@@ -371,8 +371,12 @@ def seed_metrics(summary: dict) -> dict:
         if name in row:
             final[name.replace("mean_landing_x", "landing_x")] = row[name]
     final["rollouts_to_converge"] = float(row["iterations_to_converge"] * n)
+    # Censored: converged only within the closing stretch that defines the final value (the
+    # last 10 % of the iterations, learner.experiment.iterations_to_converge): not measured.
+    its = len(row["learning_curve"])
+    final["rollouts_to_converge_censored"] = bool(its and row["iterations_to_converge"] >= its - max(1, its // 10))
     return {"curves": {"J_gamma": row["learning_curve"]}, "rollouts_per_iteration": n, "final": final,
-            "gamma": row.get("gamma")}
+            "gamma": row.get("gamma"), "x_des": row.get("x_des")}
 
 
 def wam_task_files() -> dict[str, str]:

@@ -110,9 +110,12 @@ def _arrows(ax: Any, path: np.ndarray, color: Any, n: int = 3) -> None:
         ax.quiver(*path[i], *d, color=color, arrow_length_ratio=0.6, lw=1.2)
 
 
-def _limits(points: np.ndarray, court: dict, margin: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+def _limits(points: np.ndarray, court: dict, margin: float = 0.3, min_span: float = 2.5) -> tuple[np.ndarray, np.ndarray]:
+    """The box around the points, no side shorter than min_span (m), on the floor."""
     lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
     lo[2], hi[2] = 0.0, max(hi[2], court["net_height"] + 0.2)
+    short = np.maximum(min_span - (hi - lo), 0.0) / 2
+    lo[:2], hi[:2] = lo[:2] - short[:2], hi[:2] + short[:2]
     return lo, hi
 
 
@@ -129,6 +132,10 @@ def _scene(ax: Any, court: dict, ps: Any, lo: np.ndarray, hi: np.ndarray) -> Non
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
@@ -164,6 +171,7 @@ def _strike_3d(out: Path, serves: Sequence[tuple[dict, dict]], robot: Any, court
             d = float(np.linalg.norm(a - b)) if d is None else float(d)
             ax.plot(*np.c_[a, b], color=ps.PALETTE[3], lw=2.0, label=f"closest approach {100 * d:.1f} cm")
             ax.scatter(*a, color=ps.PALETTE[3], s=18)
+            ax.text(a[0], a[1], a[2] + 0.25, f"{100 * d:.1f} cm", color=ps.PALETTE[3], fontsize=8, ha="center")
     for i, (o, t) in enumerate(serves[1:], 1):
         s = _flight(t)
         if s is not None:
