@@ -3,6 +3,7 @@
 #   make run     set up, build, train the simulated WAM (runs/latest)
 #   make test    set up, build, run every test (C units, ASan/UBSan, pytest incl. LCM + vcan HIL)
 #   make bench   benchmark figures (bench/README.md)
+#   make figures draw the README and docs/ figures again from real runs (scripts/figures.sh)
 #   make soak    long fuzzing runs of the C decoders (tests/fuzz/README.md)
 #   make fresh-check   make run + make test on a bare Debian 12 root (docs/fresh-check.md)
 #   make         build only (build/rt_ctrl, build/libwamsim.so, LCM bindings)
@@ -232,6 +233,13 @@ soak: fuzz
 # ---- main job -------------------------------------------------------------------
 run: setup build
 	scripts/run_default.sh
+
+# The figures of README.md and docs/ from real runs (runs/latest, its replays, the sweeps;
+# scripts/figures.sh says which sources it made, redrew or skipped). MAKE_MISSING=1 also
+# runs the sweeps and the wam-risk experiment where they are missing (half an hour).
+.PHONY: figures
+figures: setup build
+	scripts/figures.sh
 
 # The Python part of `make soak` (long runs, figures printed): fuzzing 10^6 inputs per
 # Python target, the kill -9 soak of learner train. `soak` only depends on it, so the

@@ -300,11 +300,12 @@ def _plots(summary: dict, out: Path) -> list[Path]:
             w = np.array([np.nan if r[sd_key] is None else r[sd_key] for r in rows], float)
             ax.fill_between(g, y - w, y + w, color=ps.PALETTE[0], alpha=0.12, linewidth=0,
                             label="± landing sd over the serves")
+        dodge = 0.03 * ((max(g) - min(g)) or 1.0)  # seed dots beside the hollow mean marker, not under it
         for r, color, yi, ei in zip(rows, colors, y, e):
             ys = [s[key] for s in r["per_seed"] if s[key] is not None]
-            ax.scatter([r["gamma"]] * len(ys), ys, color=color, s=12, alpha=0.45, linewidths=0, zorder=2)
-            ax.errorbar([r["gamma"]], [yi], yerr=[ei], fmt="o", capsize=4, color=color, zorder=3,
+            ax.errorbar([r["gamma"]], [yi], yerr=[ei], fmt="o", capsize=4, color=color, mfc="white", mew=1.4, zorder=3,
                         label=f"γ = {r['gamma']:g}: mean over seeds ± seed sd")
+            ax.scatter([r["gamma"] + dodge] * len(ys), ys, color=color, s=14, alpha=0.85, linewidths=0, zorder=4)
         ps.gamma_axis(ax, g, label="risk parameter γ (> 0 risk-averse, < 0 risk-seeking)")
         ax.set_ylabel(ylabel)
         ax.set_title(f"{summary['task']} (dots: seeds)", loc="left", fontsize=10)

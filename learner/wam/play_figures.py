@@ -215,7 +215,7 @@ def _animation(out: Path, o0: dict, tr: dict, robot: Any, court: dict, label: st
 
     fig = ps.figure(width=7.2, height=4.4)[0]
     fig.clf()
-    ax = fig.add_axes((-0.06, -0.08, 0.86, 0.98), projection="3d")
+    ax = fig.add_axes((-0.05, 0.0, 0.80, 0.90), projection="3d")
     racket = tr["racket_pos"] if bool(tr["has_scene"]) else np.array([robot.racket_pose(q)[0] for q in tr["q"]])
     sh = tr["shuttle_pos"] if bool(tr["has_scene"]) else None
     arms = np.vstack([_links(robot, tr["q"][i]) for i in range(0, len(tr["q"]), max(1, len(tr["q"]) // 20))])
@@ -227,7 +227,7 @@ def _animation(out: Path, o0: dict, tr: dict, robot: Any, court: dict, label: st
     rk_line, = ax.plot([], [], [], color=ps.PALETTE[0], lw=1.2, label="racket path")
     sh_line, = ax.plot([], [], [], color=ps.PALETTE[1], lw=1.0, label="shuttle path")
     sh_dot, = ax.plot([], [], [], "o", color=ps.PALETTE[1], ms=4)
-    fig.legend(loc="center left", bbox_to_anchor=(0.80, 0.5), fontsize=7, frameon=False)
+    fig.legend(loc="center left", bbox_to_anchor=(0.83, 0.5), fontsize=7, frameon=False)
     n = len(tr["t"])
     frames = np.unique(np.linspace(0, n - 1, min(n, GIF_FRAMES)).astype(int))
     duration = float(tr["t"][-1] - tr["t"][0]) or float(tr["dt"])
