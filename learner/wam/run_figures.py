@@ -60,7 +60,7 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 def _why(rows: list[dict]) -> Counter:
     from learner.wam.show import cause
 
-    return Counter(cause(r, None) for r in rows)
+    return Counter(cause(r) for r in rows)
 
 
 def plot_run(out: Path, store: RunStore, court: dict, summary: dict, x_des: float | None = None) -> dict[str, str]:

@@ -40,7 +40,7 @@ class ShowError(ValueError):
     """The path holds no run store."""
 
 
-def cause(r: dict, court: dict | None) -> str:
+def cause(r: dict) -> str:
     """Why a result is not a return, in one word: no_hit, net, out, rejected, fault, aborted."""
     if r["status"] != OK:
         return STATUS_NAMES.get(int(r["status"]), "aborted")
@@ -55,7 +55,7 @@ def cause(r: dict, court: dict | None) -> str:
 
 def outcome_text(r: dict, court: dict | None) -> str:
     """One result's outcome in words, with the numbers that say by how much."""
-    c = cause(r, court)
+    c = cause(r)
     if c in ("rejected", "fault", "aborted"):
         return f"{c}: {r['reason'] or 'no reason given'}"
     if c == "no_hit":
@@ -107,14 +107,14 @@ def _sample_row(r: dict, court: dict | None) -> dict:
     out = {k: r.get(k) for k in keep}
     for k in ("hit", "cleared_net", "returned"):
         out[k] = None if out[k] is None else bool(out[k])
-    out["cause"] = cause(r, court)
+    out["cause"] = cause(r)
     out["outcome"] = outcome_text(r, court)
     return out
 
 
 def _evaluation(rows: list[dict], gamma: float, penalty: float, court: dict | None) -> dict:
     s = stats(rows, gamma, penalty)
-    s["causes"] = dict(Counter(cause(r, court) for r in rows))
+    s["causes"] = dict(Counter(cause(r) for r in rows))
     return s
 
 
@@ -153,7 +153,7 @@ def run_view(run: Path, *, best: int = 5, misses: int = 20) -> dict:
         if final:
             view["final_evaluation"] = _evaluation(final, g, pen, court)
             view["final_evaluation"]["complete"] = len(final) == int(settings.get("eval_rollouts", len(final)))
-            missed = [r for r in final if cause(r, court) != "returned"]
+            missed = [r for r in final if cause(r) != "returned"]
             view["final_missed"] = [dict(_sample_row(r, court), noise_seed=samples.get(r["sample_id"], {}).get("noise_seed"))
                                     for r in missed[:misses]]
             view["final_missed_total"] = len(missed)
