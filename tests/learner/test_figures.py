@@ -273,3 +273,19 @@ def test_the_checks_catch_a_legend_over_the_data_and_a_missing_label(tmp_path: P
     ps.save(fig, tmp_path / "unlabelled")
     with pytest.raises(AssertionError, match="y label"):
         check_figure(fig, tmp_path / "unlabelled.png", min_kb=1)
+
+
+def test_a_long_legend_goes_under_the_axes_not_beside_them(run_dir: Path, figures: dict, tmp_path: Path) -> None:
+    from learner.sweep.aggregate import write_aggregate
+
+    recs = _records(run_dir)
+    for i, r in enumerate(recs):  # labels of four settings each: too long to sit beside the axes
+        r["settings"].update({"rsnpg.kl_bound": 0.05 * (1 + i % 3), "rsnpg.lr_schedule": f"schedule-{i % 3}"})
+    doc = write_aggregate(recs, ["gamma", "rsnpg.kl_bound", "rsnpg.lr_schedule"], tmp_path / "long", "wam-badminton")
+    fig = figures["learning_curves"]
+    check_figure(fig, Path(doc["figures"]["learning_curves"]["png"]))
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig).draw()
+    for a in _axes(fig):
+        assert a.get_position().width > 0.6, "the axes were squeezed by the legend"
