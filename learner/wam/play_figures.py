@@ -246,7 +246,7 @@ def _animation(out: Path, o0: dict, tr: dict, robot: Any, court: dict, label: st
         head.set_text(f"{_wrap(label, 60)}\n{_wrap(verdict, 70)}\nt = {tr['t'][k]:.3f} s")
         return arm_line, rk_line, sh_line, sh_dot, head
 
-    anim = animation.FuncAnimation(fig, draw, frames=list(frames) + [frames[-1]] * GIF_FPS, blit=False)
+    anim = animation.FuncAnimation(fig, draw, frames=list(frames) + [frames[-1]] * (GIF_FPS // 2), blit=False)
     gif = out / "strike.gif"
     anim.save(gif, writer=animation.PillowWriter(fps=GIF_FPS), dpi=80)
     plt.close(fig)

@@ -124,8 +124,11 @@ def test_learning_curve_and_landing_points(run_dir: Path, figures: dict) -> None
     _int_ticks(cbar.get_yticks(), *cbar.get_ylim())
 
 
-def test_play_figures(run_dir: Path, figures: dict) -> None:
+def test_play_figures(run_dir: Path, figures: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    from learner.wam import play_figures
     from learner.wam.play_figures import render_dir
+
+    monkeypatch.setattr(play_figures, "GIF_FRAMES", 24)  # the animation is the slow part; its checks hold
 
     paths = render_dir(run_dir / "play", run_dir)
     doc = json.loads((run_dir / "play" / "play.json").read_text())
