@@ -36,7 +36,7 @@ METRIC_LABELS = {
     "mean_abs_error": "mean abs. landing error [m]",
 }
 _SYMBOLS = {"gamma": "γ", "epsilon": "ε", "sigma0": "σ0"}
-CENSORED_LABEL = "not converged (≥ budget)"
+CENSORED_LABEL = "not reached (≥ budget)"
 CENSORED = "_censored"  # final metric NAME + this: True where NAME is only a lower bound (the budget)
 CURVE_LABELS = {"return_rate": "return rate (sampled policy)", "J_gamma": "J_γ at the trial's γ"}
 
@@ -122,7 +122,7 @@ def _fmt(s: dict | None, digits: int = 3) -> str:
     cens = ""
     if k:
         bound = min(v for v, c in zip(s["per_seed"], s["censored"]) if c and v is not None)
-        cens = f"{k} of {len(s['per_seed'])} seeds ≥ {_num(bound, digits)} (did not converge)"
+        cens = f"{k} of {len(s['per_seed'])} seeds ≥ {_num(bound, digits)} (not reached within the budget)"
     if s.get("mean") is None:
         return cens or "–"
     return f"{_num(s['mean'], digits)} ± {_num(s['sd'], digits)}" + (f"; {cens}" if cens else "")
@@ -200,7 +200,8 @@ def plot_final(rows: list[dict], axes: Sequence[str], stem: Path, caption: str) 
     if xkey is None:
         return None
     rows = [r for r in rows if _has_number(r, xkey)]
-    metrics = [m for m in METRIC_LABELS if any(r.get(m) and r[m].get("mean") is not None for r in rows)]
+    metrics = [m for m in METRIC_LABELS if any(r.get(m) and (r[m].get("mean") is not None or r[m].get("n_censored"))
+                                               for r in rows)]
     if not metrics:
         return None
     others = [k for k in axes if k not in (xkey, "seed")]
@@ -273,7 +274,7 @@ def plot_final(rows: list[dict], axes: Sequence[str], stem: Path, caption: str) 
             grid[0, -1].legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
                                fontsize=8)  # right of the last column: covers no data
     return ps.save(fig, stem, caption_text=caption + "; open markers and bars = mean ± 1 sd, dots = seeds"
-                   + ("; △ = did not converge within the budget (a lower bound, not in the mean)"
+                   + ("; △ = not reached within the budget (a lower bound, not in the mean)"
                       if any(r.get(m, {}).get("n_censored") for r in rows for m in metrics) else ""))
 
 

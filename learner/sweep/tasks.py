@@ -22,6 +22,7 @@ import json
 import math
 import re
 import sys
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -246,8 +247,20 @@ class WamTask(SweepTask):
                 final[name] = float(sum(vals) / len(vals)) if vals else None
         rr = curves["return_rate"]
         first = next((i for i, r in enumerate(rr) if r is not None and r >= 0.95), None)
-        final["rollouts_to_95"] = None if first is None else float((first + 1) * n)
-        return {"curves": curves, "rollouts_per_iteration": n, "final": final, "gamma": summary.get("gamma")}
+        # Never reached: censored at the budget (at least this many), not missing and not measured.
+        final["rollouts_to_95"] = float(((first + 1) if first is not None else len(rr)) * n) if rr else None
+        final["rollouts_to_95_censored"] = first is None and bool(rr)
+        return {"curves": curves, "rollouts_per_iteration": n, "final": final, "gamma": summary.get("gamma"),
+                "x_des": _x_des(trial_dir)}
+
+
+def _x_des(trial_dir: Path) -> float | None:
+    """The reward's target landing x of a run (its config copy), for the figures."""
+    try:
+        v = tomllib.loads((trial_dir / "config" / "task.toml").read_text()).get("reward", {}).get("x_des")
+    except (OSError, tomllib.TOMLDecodeError):
+        return None
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
 
 
 def _final_hits(db: Path, iteration: int) -> list[dict]:

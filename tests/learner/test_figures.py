@@ -244,7 +244,7 @@ def test_censored_values_are_drawn_and_counted_apart(tmp_path: Path, figures: di
     rows = {r["point"]["gamma"]: r for r in doc["rows"]}
     assert rows[2.0]["rollouts_to_converge"]["mean"] is None and rows[2.0]["rollouts_to_converge"]["n_censored"] == 3
     assert rows[0.0]["rollouts_to_converge"]["mean"] == pytest.approx(10.0)
-    assert "did not converge" in (tmp_path / "sw" / "sweep.md").read_text()
+    assert "not reached within the budget" in (tmp_path / "sw" / "sweep.md").read_text()
     fig = figures["final_vs_gamma"]
     check_figure(fig, Path(doc["figures"]["final_vs_gamma"]["png"]))
     conv = [a for a in fig.axes if a.get_ylabel() == "rollouts to converge"][0]
