@@ -4,6 +4,7 @@ compare`'s refusal of mixed tasks and its labels."""
 from __future__ import annotations
 
 import json
+import shutil
 import sqlite3
 from pathlib import Path
 
@@ -11,48 +12,56 @@ import pytest
 
 from learner.cli import main
 
-DATA = Path(__file__).parent / "data" / "small_run"
+SOURCE = Path(__file__).parent / "data" / "small_run"
 
 
-def _final_rows() -> list[dict]:
-    db = sqlite3.connect(DATA / "run.sqlite")
+@pytest.fixture(scope="module")
+def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A copy of the stored run: reading a store may write its -shm/-wal files beside it."""
+    d = tmp_path_factory.mktemp("show") / "small_run"
+    shutil.copytree(SOURCE, d)
+    return d
+
+
+def _final_rows(data: Path) -> list[dict]:
+    db = sqlite3.connect(f"file:{data / 'run.sqlite'}?mode=ro", uri=True)
     db.row_factory = sqlite3.Row
     rows = [dict(r) for r in db.execute("SELECT * FROM results WHERE kind = 'eval_final' ORDER BY sample_index")]
     db.close()
     return rows
 
 
-def test_show_lists_every_missed_serve_with_its_id_and_how_close_it_came(capsys: pytest.CaptureFixture) -> None:
-    assert main(["show", str(DATA)]) == 0
+def test_show_lists_every_missed_serve_with_its_id_and_how_close_it_came(data: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main(["show", str(data)]) == 0
     out = capsys.readouterr().out
-    missed = [r for r in _final_rows() if not r["returned"]]
+    missed = [r for r in _final_rows(data) if not r["returned"]]
     assert missed  # the stored run's final policy misses some serves
     for r in missed:
         line = next(ln for ln in out.splitlines() if f"sample {r['sample_id']:>6}" in ln)
         assert f"serve {r['sample_index']}" in line
         assert f"closest approach {100 * r['min_racket_distance']:.1f} cm" in line
-    n = len(_final_rows())
+    n = len(_final_rows(data))
     assert f"{100 * (n - len(missed)) / n:.1f} % of {n} serves returned" in out
     assert out.count("\n      ") >= 4  # one line per iteration (4 iterations)
 
 
-def test_show_json_holds_the_same(capsys: pytest.CaptureFixture) -> None:
-    assert main(["show", str(DATA), "--json", "--best", "3"]) == 0
+def test_show_json_holds_the_same(data: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main(["show", str(data), "--json", "--best", "3"]) == 0
     v = json.loads(capsys.readouterr().out)
     assert [it["iteration"] for it in v["iterations"]] == [0, 1, 2, 3]
-    assert {r["sample_id"] for r in v["final_missed"]} == {r["sample_id"] for r in _final_rows() if not r["returned"]}
+    assert {r["sample_id"] for r in v["final_missed"]} == {r["sample_id"] for r in _final_rows(data) if not r["returned"]}
     assert all(r["cause"] == "no_hit" for r in v["final_missed"])
     assert len(v["best_samples"]) == 3
     rewards = [r["reward"] for r in v["best_samples"]]
     assert rewards == sorted(rewards, reverse=True)
-    assert v["final_evaluation"]["causes"]["returned"] == sum(bool(r["returned"]) for r in _final_rows())
+    assert v["final_evaluation"]["causes"]["returned"] == sum(bool(r["returned"]) for r in _final_rows(data))
 
 
-def test_show_refuses_what_is_not_a_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_show_refuses_what_is_not_a_run(data: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     assert main(["show", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "no run store" in err
-    assert main(["show", str(DATA), "--best", "-1"]) == 2
+    assert main(["show", str(data), "--best", "-1"]) == 2
     assert "--best -1" in capsys.readouterr().err
 
 
@@ -70,10 +79,10 @@ def test_outcome_words_name_the_cause_and_the_amount() -> None:
     assert limit_of("q_des[6] = -1.45 rad") != limit_of("q_des[5] = -1.45 rad")
 
 
-def test_play_prints_one_line_per_serve_from_its_outcome() -> None:
+def test_play_prints_one_line_per_serve_from_its_outcome(data: Path) -> None:
     from learner.wam.play import serve_line
 
-    doc = json.loads((DATA / "play" / "play.json").read_text())
+    doc = json.loads((data / "play" / "play.json").read_text())
     lines = [serve_line(k, o, doc["court"]) for k, o in enumerate(doc["serves"])]
     assert len(lines) == 3
     for k, (ln, o) in enumerate(zip(lines, doc["serves"])):
@@ -95,9 +104,10 @@ def _toy_experiment(d: Path) -> Path:
     return d
 
 
-def test_compare_refuses_runs_of_different_tasks_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_compare_refuses_runs_of_different_tasks_in_one_line(data: Path, tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture) -> None:
     toy = _toy_experiment(tmp_path / "toy")
-    assert main(["compare", str(DATA), str(toy), "--out", str(tmp_path / "cmp")]) == 2
+    assert main(["compare", str(data), str(toy), "--out", str(tmp_path / "cmp")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "different tasks" in err and "toy-badminton" in err and "wam-badminton" in err
     assert not (tmp_path / "cmp").exists()
