@@ -114,7 +114,7 @@ def test_every_command_refuses_a_corrupted_store_in_one_line(name: str, run_dir:
 
     monkeypatch.setattr(play, "record_traces", no_work)
     monkeypatch.setattr(train, "_run", no_work)
-    for argv in (["check-store", str(d)], ["export", str(d), "--out", str(tmp_path / "s.json")],
+    for argv in (["check-store", str(d)], ["show", str(d)], ["export", str(d), "--out", str(tmp_path / "s.json")],
                  ["export-store", str(d), "--dest", str(tmp_path)], ["play", str(d), "--out", str(tmp_path / "p")],
                  ["train", "--rt-ctrl", str(RT_CTRL), "--out", str(d), "--resume", "--quiet", "--no-lcm-log"]):
         code, err = _learner(*argv)
