@@ -77,6 +77,8 @@ def aggregate(runs: list[dict], axes: Sequence[str]) -> list[dict]:
                                "gamma": members[0]["metrics"].get("gamma")}
         for n in names:
             row[n] = _stats([m["metrics"]["final"].get(n) for m in members])
+        if "J_gamma" in row:  # per seed: "final_evaluation", or "last_batch" where a run has no final evaluation
+            row["J_gamma_from"] = [m["metrics"].get("J_gamma_from", "final_evaluation") for m in members]
         curves = {}
         for c in sorted({c for m in members for c in m["metrics"]["curves"]}):
             arrs = [m["metrics"]["curves"].get(c) or [] for m in members]
@@ -113,8 +115,21 @@ def markdown(rows: list[dict], title: str, caption: str) -> str:
     head = ["grid point", "seeds"] + [METRIC_LABELS[m] for m in metrics]
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))
+    fallback = False
     for r in rows:
-        lines.append("| " + " | ".join([r["label"], str(r["n"])] + [_fmt(r.get(m)) for m in metrics]) + " |")
+        cells = []
+        for m in metrics:
+            cell = _fmt(r.get(m))
+            k = (r.get("J_gamma_from") or []).count("last_batch") if m == "J_gamma" else 0
+            if k:
+                cell += f" (last batch: {k} of {r['n']})"
+                fallback = True
+            cells.append(cell)
+        lines.append("| " + " | ".join([r["label"], str(r["n"])] + cells) + " |")
+    if "J_gamma" in metrics:
+        lines += ["", "J_γ is the final evaluation's (the final mean policy's rollouts)"
+                  + ("; \"last batch: k of n\" marks k seeds without a final evaluation, whose J_γ is the last "
+                     "training batch's." if fallback else ".")]
     return "\n".join(lines) + "\n"
 
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["SweepTask", "WamTask", "SeedTask", "sweep_tasks", "SettingError", "lcm_url", "seed_metrics"]
+__all__ = ["SweepTask", "WamTask", "SeedTask", "sweep_tasks", "SettingError", "lcm_url", "seed_metrics", "final_j_gamma"]
 
 
 class SettingError(ValueError):
@@ -235,8 +235,7 @@ class WamTask(SweepTask):
                   "J_gamma": summary.get("J_gamma_per_iteration", [])}
         n = int(summary.get("rollouts_per_iteration") or 0)
         final: dict[str, float | None] = {"return_rate": summary.get("return_rate_final")}
-        fe = summary.get("final_evaluation") or {}
-        final["J_gamma"] = fe.get("J_gamma", curves["J_gamma"][-1] if curves["J_gamma"] else None)
+        final["J_gamma"], j_from = final_j_gamma(summary)
         from learner.wam.store import RESULT_FIELDS
 
         hits = _final_hits(trial_dir / "run.sqlite", int(summary.get("iterations") or 0))
@@ -247,7 +246,19 @@ class WamTask(SweepTask):
         rr = curves["return_rate"]
         first = next((i for i, r in enumerate(rr) if r is not None and r >= 0.95), None)
         final["rollouts_to_95"] = None if first is None else float((first + 1) * n)
-        return {"curves": curves, "rollouts_per_iteration": n, "final": final, "gamma": summary.get("gamma")}
+        return {"curves": curves, "rollouts_per_iteration": n, "final": final, "gamma": summary.get("gamma"),
+                "J_gamma_from": j_from}
+
+
+def final_j_gamma(summary: dict) -> tuple[float | None, str]:
+    """J_γ of a `learner train` summary and where it is from: the final evaluation's
+    (`final_evaluation.J_gamma_batch`, the J_γ of the final mean policy's rollouts) or, for a
+    run without a complete final evaluation, the last training batch's ("last_batch")."""
+    fe = summary.get("final_evaluation") or {}
+    if fe.get("J_gamma_batch") is not None:
+        return float(fe["J_gamma_batch"]), "final_evaluation"
+    per = summary.get("J_gamma_per_iteration") or []
+    return (None if not per or per[-1] is None else float(per[-1])), "last_batch"
 
 
 def _final_hits(db: Path, iteration: int) -> list[dict]:
@@ -372,7 +383,7 @@ def seed_metrics(summary: dict) -> dict:
             final[name.replace("mean_landing_x", "landing_x")] = row[name]
     final["rollouts_to_converge"] = float(row["iterations_to_converge"] * n)
     return {"curves": {"J_gamma": row["learning_curve"]}, "rollouts_per_iteration": n, "final": final,
-            "gamma": row.get("gamma")}
+            "gamma": row.get("gamma"), "J_gamma_from": "final_evaluation"}
 
 
 def wam_task_files() -> dict[str, str]:
