@@ -11,10 +11,15 @@ without Ray. At the end DIR holds sweep.json, sweep.md and the comparison figure
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import os
 import shutil
+import signal
 import sys
 import time
 from pathlib import Path
+from typing import Iterator
 
 __all__ = ["add_parser", "main"]
 
@@ -32,6 +37,51 @@ def _progress(i: int, n: int, t, rec: dict, dt: float) -> None:  # type: ignore[
     how = f"{rec.get('state')} after {dt:.1f} s ({last.get('mode', '?')}, attempt {len(rec.get('attempts', []))})"
     extra = f": {last.get('error')}" if rec.get("state") != "finished" and last.get("error") else ""
     print(f"[{i}/{n}] {t.id}: {how}{extra}", flush=True)
+
+
+@contextlib.contextmanager
+def _ray_output_to_log(log_path: Path) -> Iterator[None]:
+    """Ray's own output (its C++ core's warnings and state dumps, its Python logging, token and
+    usage notices, crash banners) goes to the sweep's log; the sweep's lines stay on the terminal.
+
+    File descriptors 1 and 2 of this process point at the log while Ray runs (what Ray's
+    core writes there lands in it); sys.stdout and sys.stderr keep the terminal."""
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    term_out, term_err = os.dup(1), os.dup(2)
+    log_fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    old_out, old_err = sys.stdout, sys.stderr
+    log_stream = io.TextIOWrapper(io.FileIO(os.dup(log_fd), "w"), line_buffering=True)
+    log_stream.write(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} learner sweep {' '.join(sys.argv[1:])}\n")
+    os.dup2(log_fd, 1)
+    os.dup2(log_fd, 2)
+    os.close(log_fd)
+    sys.stdout = io.TextIOWrapper(io.FileIO(term_out, "w"), line_buffering=True)
+    sys.stderr = io.TextIOWrapper(io.FileIO(term_err, "w"), line_buffering=True)
+    import logging
+
+    ray_logger = logging.getLogger("ray")  # Ray's Python logging (its handlers are set at import)
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        pass
+    for h in ray_logger.handlers:
+        if isinstance(h, logging.StreamHandler) and not isinstance(h, logging.FileHandler):
+            h.setStream(log_stream)
+    ray_logger.propagate = False
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.dup2(sys.stdout.fileno(), 1)
+        os.dup2(sys.stderr.fileno(), 2)
+        sys.stdout, sys.stderr = old_out, old_err
+
+
+def _sigterm_as_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def run(args: argparse.Namespace) -> int:
@@ -60,12 +110,25 @@ def run(args: argparse.Namespace) -> int:
     trials_dir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(spec.path, out / "sweep_spec.toml")
     t0 = time.monotonic()
+    old_term = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         if args.local:
             recs = run_local(todo, trials_dir, _progress)
         elif todo:
-            recs = run_ray(todo, trials_dir, _progress, address=args.address, num_cpus=args.num_cpus,
-                           shared_fs=True if args.shared_fs else None)
+            from learner.sweep.ray_run import ConnectError
+
+            with _ray_output_to_log(out / "sweep.log"):
+                try:
+                    recs = run_ray(todo, trials_dir, _progress, address=args.address, num_cpus=args.num_cpus,
+                                   shared_fs=True if args.shared_fs else None, retries=args.retries,
+                                   trial_timeout_s=args.trial_timeout, node_timeout_s=args.node_timeout,
+                                   connect_timeout_s=args.connect_timeout,
+                                   say=lambda line: print(line, flush=True))
+                except ConnectError as exc:
+                    if not exc.hard:
+                        raise
+                    print(f"learner sweep: {exc}", file=sys.stderr, flush=True)
+                    os._exit(2)  # ray.init hangs in a thread of its own: nothing of the sweep has run
         else:
             recs = []
     except RuntimeError as exc:
@@ -75,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"learner sweep: interrupted; finished trials are kept, the others resume with the same command",
               file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
     failed = [r for r in recs if r.get("state") != "finished"]
     from learner.sweep.tasks import sweep_tasks
 
@@ -97,6 +162,26 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer 0..100") from None
+    if not 0 <= v <= 100:
+        raise argparse.ArgumentTypeError(f"{text}: must be in 0..100")
+    return v
+
+
+def _seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a number of seconds") from None
+    if not 1.0 <= v <= 7 * 86400.0:
+        raise argparse.ArgumentTypeError(f"{text}: must be in 1..604800 s")
+    return v
+
+
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subparsers.add_parser("sweep", help="a grid of training runs (any task, any train setting), on Ray or --local",
                               description=__doc__, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -108,6 +193,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="CPUs of the local Ray instance (default: this machine's cores)")
     p.add_argument("--shared-fs", dest="shared_fs", action="store_true",
                    help="with --address: every node sees --out at the same path (trials write in place)")
+    p.add_argument("--retries", type=_count, default=1,
+                   help="on Ray: run a trial whose attempt failed (its node died or went silent, it timed out, "
+                        "its task failed) again up to N times in this run (default 1)")
+    p.add_argument("--trial-timeout", dest="trial_timeout", type=_seconds, default=None, metavar="S",
+                   help="on Ray: an attempt still running after S seconds is ended and counts as failed")
+    p.add_argument("--node-timeout", dest="node_timeout", type=_seconds, default=30.0, metavar="S",
+                   help="on Ray: a node that does not answer for S seconds (a partition) fails its attempts "
+                        "(default 30)")
+    p.add_argument("--connect-timeout", dest="connect_timeout", type=_seconds, default=30.0, metavar="S",
+                   help="with --address: give up joining the cluster after S seconds (default 30)")
     p.add_argument("--check", action="store_true", help="check the spec and list the trials; run nothing")
     p.set_defaults(func=run)
     return p

@@ -25,7 +25,6 @@ import signal
 import subprocess
 import sys
 import tarfile
-import tempfile
 import time
 from pathlib import Path
 from typing import Callable
@@ -33,7 +32,7 @@ from typing import Callable
 from learner.sweep.spec import Trial
 from learner.sweep.tasks import lcm_url, sweep_tasks
 
-__all__ = ["run_trial", "trial_state", "run_local", "run_ray", "pack", "unpack"]
+__all__ = ["run_trial", "trial_state", "is_finished", "run_local", "run_ray", "pack", "unpack", "rewrite_paths"]
 
 
 def _write_json(path: Path, value: object) -> None:
@@ -65,12 +64,22 @@ def _die_with_parent() -> None:
         pass
 
 
-def run_trial(trial: dict, trial_dir: Path, python: str | None = None) -> dict:
-    """Run, resume or restart one trial in `trial_dir`; returns its trial.json record."""
+def run_trial(trial: dict, trial_dir: Path, python: str | None = None, attempt_extra: dict | None = None) -> dict:
+    """Run, resume or restart one trial in `trial_dir`; returns its trial.json record.
+
+    `attempt_extra` goes into the attempt's record (on Ray: the attempt's id, the node's id
+    and address). The run is held by `learner.sweep.guard`, so no process of it outlives it."""
     task = sweep_tasks()[trial["task"]]
     trial_dir.mkdir(parents=True, exist_ok=True)
     rec = trial_state(trial_dir) or {**trial, "state": "new", "attempts": []}
     if rec.get("state") == "finished" and task.finished(trial_dir):
+        return rec
+    if task.finished(trial_dir) and rec.get("attempts") and "exit_code" not in rec["attempts"][-1]:
+        # The run completed (its summary is written last) but its end was never recorded: its
+        # node, its Ray worker or the sweep went first. Taken as it is, not run again.
+        rec["state"] = "finished"
+        rec["attempts"][-1].update(exit_code=0, taken=True, ended=(trial_dir / "summary.json").stat().st_mtime)
+        _write_json(trial_dir / "trial.json", rec)
         return rec
     resume = task.can_resume(trial_dir)
     if resume:
@@ -84,19 +93,20 @@ def run_trial(trial: dict, trial_dir: Path, python: str | None = None) -> dict:
         env["LCM_DEFAULT_URL"] = lcm_url(trial["id"])
     argv = task.command(trial["settings"], trial_dir, resume, python or sys.executable)
     attempt = {"mode": mode, "started": time.time(), "argv": argv, "lcm_url": env.get("LCM_DEFAULT_URL"),
-               "host": os.uname().nodename}
+               "host": os.uname().nodename, **(attempt_extra or {})}
     rec.update(state="running", settings=trial["settings"], id=trial["id"], task=trial["task"])
     rec["attempts"].append(attempt)
     _write_json(trial_dir / "trial.json", rec)
     with open(trial_dir / "trial.log", "ab") as log:
         log.write(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} {mode}: {' '.join(argv)}\n".encode())
         log.flush()
-        proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env,
+        guard = [python or sys.executable, "-m", "learner.sweep.guard", "--", *argv]
+        proc = subprocess.Popen(guard, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env,
                                 preexec_fn=_die_with_parent)
         try:
             rc = proc.wait()
         except BaseException:
-            proc.terminate()  # the run stores what it has and exits (SIGTERM is its Ctrl-C)
+            proc.terminate()  # the guard passes it on: the run stores what it has and exits
             try:
                 proc.wait(timeout=60)
             except subprocess.TimeoutExpired:
@@ -141,13 +151,42 @@ def _safe_extract(tar: tarfile.TarFile, dest: Path) -> None:
         tar.extractall(dest, members=members)
 
 
+_TEXT_SUFFIXES = (".json", ".md", ".log", ".txt", ".toml", ".csv", ".00")
+
+
+def rewrite_paths(folder: Path, old: str, new: str) -> int:
+    """Replace the path `old` (where a trial ran on its node) with `new` (its folder on the
+    head) in every text file of `folder`; returns how many files changed. The run store and
+    other binary files are left alone."""
+    if not old or old == new:
+        return 0
+    changed = 0
+    for f in folder.rglob("*"):
+        if not f.is_file() or f.suffix not in _TEXT_SUFFIXES or f.name.startswith("lcm.log"):
+            continue
+        try:
+            text = f.read_text()
+        except (OSError, UnicodeDecodeError):
+            continue
+        if old in text:
+            tmp = f.with_name(f.name + ".rw")
+            tmp.write_text(text.replace(old, new))
+            os.replace(tmp, f)
+            changed += 1
+    return changed
+
+
 def unpack(data: bytes, folder: Path) -> None:
     """Replace `folder`'s contents with the tar.gz `data` (written to a sibling, then swapped)."""
     tmp = folder.with_name(folder.name + ".incoming")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    with tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
-        _safe_extract(tar, tmp)
+    try:
+        with tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
+            _safe_extract(tar, tmp)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     old = folder.with_name(folder.name + ".old")
     shutil.rmtree(old, ignore_errors=True)
     if folder.exists():
@@ -170,87 +209,8 @@ def run_local(trials: list[Trial], trials_dir: Path, progress: Progress) -> list
     return out
 
 
-def _remote_trial(trial: dict, trial_dir: str, seed_bytes: bytes | None) -> tuple[dict, bytes | None]:
-    """The body of a Ray task: in place (shared filesystem) or in a scratch folder, returned as bytes."""
-    if seed_bytes is None:
-        return run_trial(trial, Path(trial_dir)), None
-    with tempfile.TemporaryDirectory(prefix="wam-sweep-") as tmp:
-        d = Path(tmp) / trial["id"]
-        if seed_bytes:
-            unpack(seed_bytes, d)
-        rec = run_trial(trial, d)
-        return rec, pack(d)
+def run_ray(*args, **kwargs):  # type: ignore[no-untyped-def]
+    """The trials as Ray tasks: `learner.sweep.ray_run.run_ray`."""
+    from learner.sweep.ray_run import run_ray as run
 
-
-# Ray on this machine must not reach out: no usage statistics, and the "usage disabled" notice
-# and cloud-metadata probes its head process still makes go to a closed local port instead
-# (HTTP(S)_PROXY; NO_PROXY keeps Ray's own gRPC on 127.0.0.1 direct).
-_RAY_ENV = {
-    "RAY_USAGE_STATS_ENABLED": "0", "RAY_BACKEND_LOG_LEVEL": "error",
-    "RAY_USAGE_STATS_REPORT_URL": "http://127.0.0.1:9/",
-}
-_RAY_LOCAL_ENV = {  # for the instance this process starts only (a cluster's address must stay reachable)
-    "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9",
-    "http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
-    "NO_PROXY": "127.0.0.1,localhost,::1", "no_proxy": "127.0.0.1,localhost,::1",
-}
-
-
-def ray_init(address: str | None, num_cpus: int | None) -> object:
-    """ray.init on this machine (127.0.0.1 only, no dashboard, no usage statistics) or
-    connected to an existing cluster at `address` (ray://HOST:PORT or auto)."""
-    os.environ.update(_RAY_ENV)
-    try:
-        import ray
-    except ImportError:
-        raise RuntimeError("Ray is not installed: pip install '.[sweep]' (or run the grid with --local)") from None
-    if address:
-        ray.init(address=address, log_to_driver=False)
-    else:
-        # A single-node instance: Ray's own "cluster off" switch makes it take 127.0.0.1 as this
-        # node's address instead of asking the route to a public resolver which address it is.
-        os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
-        os.environ.update(_RAY_LOCAL_ENV)
-        ray.init(num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False, _node_ip_address="127.0.0.1",
-                 log_to_driver=False, configure_logging=False)
-    return ray
-
-
-def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, address: str | None = None,
-            num_cpus: int | None = None, shared_fs: bool | None = None) -> list[dict]:
-    """Every trial as a Ray task; results (and, without a shared filesystem, the trial folders)
-    come back to `trials_dir` as each finishes."""
-    ray = ray_init(address, num_cpus)
-    try:
-        total = float(ray.cluster_resources().get("CPU", 0))
-        for t in trials:
-            if t.cpus > total:
-                raise RuntimeError(f"trial {t.id} asks for {t.cpus} CPUs (one per controller); the Ray cluster has "
-                                   f"{total:g}: lower workers in the spec")
-        shared = (address is None) if shared_fs is None else shared_fs
-        fn = ray.remote(max_retries=0)(_remote_trial)
-        pending = {}
-        t0 = time.monotonic()
-        for t in trials:
-            d = trials_dir / t.id
-            seed = None if shared else (pack(d) if d.is_dir() else b"")
-            ref = fn.options(num_cpus=t.cpus).remote(t.record(), str(d), seed)
-            pending[ref] = t
-        out, done = [], 0
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            t = pending.pop(ready[0])
-            try:
-                rec, data = ray.get(ready[0])
-            except Exception as exc:  # the task itself failed (its worker or node died): the trial reruns next time
-                rec, data = {**t.record(), "state": "failed", "attempts": [{"mode": "?", "error": f"Ray task: {exc}"}]}, None
-            if data is not None:
-                unpack(data, trials_dir / t.id)
-            done += 1
-            out.append(rec)
-            last = rec["attempts"][-1] if rec.get("attempts") else {}
-            took = last.get("ended", 0.0) - last.get("started", 0.0) if "ended" in last else time.monotonic() - t0
-            progress(done, len(trials), t, rec, took)
-        return out
-    finally:
-        ray.shutdown()
+    return run(*args, **kwargs)

@@ -133,6 +133,10 @@ class SweepTask:
     def finished(self, trial_dir: Path) -> bool:
         return (trial_dir / "summary.json").is_file()
 
+    def progress(self, trial_dir: Path) -> int:
+        """How far the trial's folder got (which of two copies to keep): 0 nothing, more is further."""
+        return 1 if self.finished(trial_dir) else 0
+
     def metrics(self, trial_dir: Path, s: dict) -> dict:
         """{"curves": {name: [per iteration]}, "rollouts_per_iteration": N, "final": {name: value}}."""
         raise NotImplementedError
@@ -228,6 +232,23 @@ class WamTask(SweepTask):
 
         db = trial_dir / "run.sqlite"
         return db.is_file() and _has_run(db)
+
+    def progress(self, trial_dir: Path) -> int:
+        """Iterations in the store, and one more once the run finished."""
+        import sqlite3
+
+        n = 0
+        db = trial_dir / "run.sqlite"
+        if db.is_file():
+            try:
+                con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=2.0)
+                try:
+                    n = int(con.execute("SELECT COUNT(*) FROM iterations").fetchone()[0])
+                finally:
+                    con.close()
+            except sqlite3.Error:
+                n = 0
+        return n + (1 if self.finished(trial_dir) else 0)
 
     def metrics(self, trial_dir: Path, s: dict) -> dict:
         summary = json.loads((trial_dir / "summary.json").read_text())

@@ -1,0 +1,518 @@
+"""The trials of a sweep as Ray tasks, on an instance of this machine or on a cluster.
+
+The head (this process) places every trial itself: on a live node with the trial's CPUs free
+(NodeAffinitySchedulingStrategy, hard), so it always knows where a trial runs, and it watches
+each one: a trial whose node Ray reports dead, whose node does not answer for `node_timeout_s`
+(a partition), or that runs longer than `trial_timeout_s` becomes a failed attempt, recorded
+on the head in `trial.json` (node id, address, error) and `trial.log`, and runs again, up to
+`retries` times, on a live node.
+
+Without a shared filesystem a trial works on its node in `<tmp>/wam-sweep-<key>/<node>/<id>/`
+(key: the head's host and sweep folder), which outlives the Ray task: what a trial did there
+is not lost with the task. The folder goes back to the head as tar.gz bytes when the task
+ends, and at the start of every run (and whenever a node joins) the head collects what its
+nodes still hold of its trials: a trial whose run completed there is taken, not run again,
+and a partial store further along than the head's copy is resumed from. A folder is removed
+from its node once the head holds it. Paths in the returned files are rewritten to the head's.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import os
+import shutil
+import socket
+import tempfile
+import threading
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from learner.sweep.runner import (_write_json, is_finished, pack, rewrite_paths, run_trial, trial_state, unpack)
+from learner.sweep.spec import Trial
+from learner.sweep.tasks import sweep_tasks
+
+__all__ = ["run_ray", "ray_init", "ConnectError", "sweep_key", "NODE_TIMEOUT_S", "CONNECT_TIMEOUT_S"]
+
+Progress = Callable[[int, int, Trial, dict, float], None]
+NODE_TIMEOUT_S = 30.0  # a node that does not answer this long: its trials are failed attempts
+CONNECT_TIMEOUT_S = 30.0
+_POLL_S = 1.0
+
+# Ray on this machine must not reach out: no usage statistics, and the "usage disabled" notice
+# and cloud-metadata probes its head process still makes go to a closed local port instead
+# (HTTP(S)_PROXY; NO_PROXY keeps Ray's own gRPC on 127.0.0.1 direct).
+_RAY_ENV = {
+    "RAY_USAGE_STATS_ENABLED": "0", "RAY_BACKEND_LOG_LEVEL": "error",
+    "RAY_USAGE_STATS_REPORT_URL": "http://127.0.0.1:9/",
+}
+_RAY_LOCAL_ENV = {  # for the instance this process starts only (a cluster's address must stay reachable)
+    "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9",
+    "http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
+    "NO_PROXY": "127.0.0.1,localhost,::1", "no_proxy": "127.0.0.1,localhost,::1",
+}
+
+
+class ConnectError(RuntimeError):
+    """No Ray cluster could be joined; `hard` when ray.init itself hung (the process must go)."""
+
+    def __init__(self, message: str, hard: bool = False) -> None:
+        super().__init__(message)
+        self.hard = hard
+
+
+def _cluster_target(address: str) -> tuple[str, int] | None:
+    """HOST, PORT that `address` leads to (ray://HOST:PORT, HOST:PORT, or auto: RAY_ADDRESS,
+    else what the last `ray start` on this machine recorded); None for auto with neither."""
+    if address == "auto":
+        address = os.environ.get("RAY_ADDRESS", "")
+        if not address:
+            from ray._private.services import find_bootstrap_address
+
+            address = find_bootstrap_address(None) or ""
+        if not address:
+            return None
+    a = address.removeprefix("ray://")
+    host, _, port = a.rpartition(":")
+    if not host or not port.isdigit():
+        raise ConnectError(f"--address {address}: not HOST:PORT, ray://HOST:PORT or auto")
+    return host.strip("[]"), int(port)
+
+
+def _probe(host: str, port: int, timeout: float) -> str | None:
+    """None if something accepts a TCP connection at host:port within `timeout`, else why not."""
+    end = time.monotonic() + timeout
+    why = "no answer"
+    while time.monotonic() < end:
+        try:
+            with socket.create_connection((host, port), timeout=max(0.5, min(5.0, end - time.monotonic()))):
+                return None
+        except OSError as exc:
+            why = exc.strerror or type(exc).__name__
+            time.sleep(0.5)
+    return why
+
+
+def ray_init(address: str | None, num_cpus: int | None, connect_timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
+    """ray.init on this machine (a new instance: 127.0.0.1 only, no dashboard, no usage
+    statistics; never a cluster registered here) or joined to the cluster at `address`
+    (ray://HOST:PORT, HOST:PORT or auto), within `connect_timeout_s`."""
+    os.environ.update(_RAY_ENV)
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("Ray is not installed: pip install '.[sweep]' (or run the grid with --local)") from None
+    if not address:
+        # "local": a new instance even where `ray start` registered a cluster or RAY_ADDRESS is
+        # set. Ray's own "cluster off" switch makes it take 127.0.0.1 as this node's address
+        # instead of asking the route to a public resolver which address it is.
+        os.environ.pop("RAY_ADDRESS", None)
+        os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+        os.environ.update(_RAY_LOCAL_ENV)
+        ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False,
+                 _node_ip_address="127.0.0.1", log_to_driver=False, configure_logging=False)
+        return ray
+    target = _cluster_target(address)
+    if target is None:
+        raise ConnectError("--address auto: no Ray cluster is registered on this machine (no `ray start` here "
+                           "and RAY_ADDRESS unset); give the head's HOST:PORT")
+    why = _probe(*target, timeout=connect_timeout_s)
+    if why is not None:
+        raise ConnectError(f"--address {address}: no Ray head answers at {target[0]}:{target[1]} within "
+                           f"{connect_timeout_s:g} s ({why}); is it up and reachable from here?")
+    done: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+            done["ok"] = True
+        except BaseException as exc:  # Ray Client raises anything from grpc up
+            done["error"] = exc
+
+    th = threading.Thread(target=connect, name="ray-connect", daemon=True)
+    th.start()
+    th.join(connect_timeout_s + 15.0)
+    if th.is_alive():
+        raise ConnectError(f"--address {address}: {target[0]}:{target[1]} answers but Ray did not connect within "
+                           f"{connect_timeout_s + 15.0:g} s (see the sweep's log)", hard=True)
+    if "error" in done:
+        first = (str(done["error"]).strip().splitlines() or [type(done["error"]).__name__])[0]
+        raise ConnectError(f"--address {address}: could not join the Ray cluster: {type(done['error']).__name__}: "
+                           f"{first[:300]}")
+    return ray
+
+
+def sweep_key(trials_dir: Path) -> str:
+    """Names this sweep's folders on the nodes: the head's host and the sweep folder."""
+    return hashlib.sha256(f"{socket.gethostname()}:{trials_dir.resolve()}".encode()).hexdigest()[:12]
+
+
+def _stash_root(key: str) -> Path:
+    return Path(tempfile.gettempdir()) / f"wam-sweep-{key}"
+
+
+def _locked(d: Path) -> bool:
+    """True while a trial runs in `d` (its task holds the lock)."""
+    try:
+        with open(d.with_name(d.name + ".lock"), "a") as f:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return True
+            fcntl.flock(f, fcntl.LOCK_UN)
+            return False
+    except OSError:
+        return False
+
+
+def _node_here() -> dict:
+    import ray
+
+    return {"node_id": ray.get_runtime_context().get_node_id(), "node_address": ray.util.get_node_ip_address()}
+
+
+def _remote_trial(trial: dict, head_dir: str, seed: bytes | None, key: str, extra: dict) -> tuple[dict, bytes | None, dict]:
+    """The body of a trial's Ray task: in place (shared filesystem, `seed` None) or in its
+    folder on this node, returned as tar.gz bytes."""
+    node = _node_here()
+    extra = {**extra, **node}
+    if seed is None:
+        return run_trial(trial, Path(head_dir), attempt_extra=extra), None, node
+    task = sweep_tasks()[trial["task"]]
+    d = _stash_root(key) / node["node_id"][:12] / trial["id"]
+    d.parent.mkdir(parents=True, exist_ok=True)
+    with open(d.with_name(d.name + ".lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        incoming = d.with_name(d.name + ".seed")
+        if seed:
+            unpack(seed, incoming)
+        else:  # a new trial: the head has no folder for it yet
+            shutil.rmtree(incoming, ignore_errors=True)
+            incoming.mkdir()
+        head_rec = trial_state(incoming)
+        # Keep this node's copy where it got further than the head's (the head's record of the
+        # attempts goes into it either way); else start from what the head sent.
+        if d.is_dir() and task.progress(d) > task.progress(incoming):
+            if head_rec is not None:
+                _write_json(d / "trial.json", head_rec)
+            head_log = incoming / "trial.log"
+            if head_log.is_file():  # the head's account first, then what the run wrote here
+                here = (d / "trial.log").read_bytes() if (d / "trial.log").is_file() else b""
+                (d / "trial.log").write_bytes(head_log.read_bytes() + (
+                    f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} this node's folder {d} got further than the head's "
+                    f"copy: kept; the run's output here:\n").encode() + here)
+            shutil.rmtree(incoming, ignore_errors=True)
+        else:
+            shutil.rmtree(d, ignore_errors=True)
+            incoming.rename(d)
+        extra["node_dir"] = str(d)
+        rec = run_trial(trial, d, attempt_extra=extra)
+        return rec, pack(d), node
+
+
+def _harvest(key: str) -> list[tuple[str, str, bytes]]:
+    """(trial id, folder, tar.gz bytes) of every folder of sweep `key` on this machine that no
+    running trial holds."""
+    out = []
+    root = _stash_root(key)
+    for d in sorted(root.glob("*/*")):
+        if d.is_dir() and not d.name.endswith((".seed", ".incoming", ".old")) and (d / "trial.json").is_file() \
+                and not _locked(d):
+            out.append((d.name, str(d), pack(d)))
+    return out
+
+
+def _forget(key: str, folders: list[str]) -> int:
+    """Remove folders the head now holds (and the sweep's folder on this node once empty)."""
+    root = _stash_root(key)
+    n = 0
+    for f in folders:
+        d = Path(f)
+        if root not in d.parents or _locked(d):
+            continue
+        shutil.rmtree(d, ignore_errors=True)
+        for suffix in (".seed", ".seed.incoming", ".incoming", ".old"):
+            shutil.rmtree(d.with_name(d.name + suffix), ignore_errors=True)
+        d.with_name(d.name + ".lock").unlink(missing_ok=True)
+        n += 1
+    for sub in list(root.glob("*")):
+        if sub.is_dir() and not any(sub.iterdir()):
+            sub.rmdir()
+    if root.is_dir() and not any(root.iterdir()):
+        root.rmdir()
+    return n
+
+
+@dataclass
+class _Run:
+    trial: Trial
+    node_id: str
+    node_address: str
+    attempt_id: str
+    started: float = field(default_factory=time.monotonic)
+    wall_started: float = field(default_factory=time.time)
+
+
+def _nodes(ray: Any) -> dict[str, dict]:
+    """The live nodes: id -> address, raylet port, CPUs."""
+    out = {}
+    for n in ray.nodes():
+        if n.get("Alive"):
+            out[n["NodeID"]] = {"address": n.get("NodeManagerAddress", "?"), "port": int(n.get("NodeManagerPort") or 0),
+                                "cpus": float((n.get("Resources") or {}).get("CPU", 0.0))}
+    return out
+
+
+def _append_log(trial_dir: Path, line: str) -> None:
+    trial_dir.mkdir(parents=True, exist_ok=True)
+    with open(trial_dir / "trial.log", "a") as f:
+        f.write(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} {line}\n")
+
+
+def _record_failure(trial_dir: Path, t: Trial, run: _Run, error: str) -> dict:
+    """A failed attempt as the head saw it, in the head's trial.json and trial.log."""
+    task = sweep_tasks()[t.task]
+    rec = trial_state(trial_dir) or {**t.record(), "state": "new", "attempts": []}
+    same = [a for a in rec["attempts"] if a.get("attempt_id") == run.attempt_id]  # written in place (shared fs)
+    if same:
+        same[0].update(ended=time.time(), node_id=run.node_id, node_address=run.node_address, error=error)
+        mode = same[0].get("mode", "?")
+    else:
+        mode = "resumed" if task.can_resume(trial_dir) else ("restarted" if rec["attempts"] else "new")
+        rec["attempts"].append({"mode": mode, "attempt_id": run.attempt_id, "started": run.wall_started,
+                                "ended": time.time(), "node_id": run.node_id, "node_address": run.node_address,
+                                "error": error, "recorded_by": "head"})
+    rec["state"] = "failed"
+    trial_dir.mkdir(parents=True, exist_ok=True)
+    _write_json(trial_dir / "trial.json", rec)
+    _append_log(trial_dir, f"attempt {len(rec['attempts'])} ({mode}) on node {run.node_id[:12]} ({run.node_address}) "
+                           f"failed: {error}; what the run wrote there is collected when the node answers again")
+    return rec
+
+
+def _take(trials_dir: Path, wanted: dict[str, Trial], tid: str, folder: str, data: bytes) -> bool:
+    """A trial folder a node still held: kept where it got further than the head's copy.
+    True when the head now holds all the node had (the node may remove it)."""
+    t = wanted.get(tid)
+    head = trials_dir / tid
+    if t is None:
+        return False
+    if is_finished(head):
+        return True
+    task = sweep_tasks()[t.task]
+    tmp = trials_dir / f".{tid}.harvest"
+    unpack(data, tmp)
+    try:
+        if task.progress(tmp) <= task.progress(head):
+            return True
+        head_rec = trial_state(head) or trial_state(tmp) or {**t.record(), "state": "new", "attempts": []}
+        node_rec = trial_state(tmp) or {}
+        node_attempts = {a.get("attempt_id"): a for a in node_rec.get("attempts", []) if a.get("attempt_id")}
+        for a in head_rec["attempts"]:  # what the node knows of an attempt the head saw fail
+            if a.get("attempt_id") in node_attempts:
+                a.update({k: v for k, v in node_attempts.pop(a["attempt_id"]).items() if k != "error"})
+        head_rec["attempts"].extend(node_attempts.values())
+        log = (head / "trial.log").read_bytes() if (head / "trial.log").is_file() else b""
+        rewrite_paths(tmp, folder, str(head))
+        (tmp / "trial.log").write_bytes(log + b"".join([
+            f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} collected from {folder} on its node: the run's output there:\n".encode(),
+            (tmp / "trial.log").read_bytes() if (tmp / "trial.log").is_file() else b""]))
+        if task.finished(tmp) and head_rec["attempts"] and "exit_code" not in head_rec["attempts"][-1]:
+            head_rec["attempts"][-1].update(exit_code=0, taken=True)
+        head_rec["state"] = "finished" if task.finished(tmp) and (not head_rec["attempts"] or
+                                                                 head_rec["attempts"][-1].get("exit_code") == 0) \
+            else "failed"
+        _write_json(tmp / "trial.json", head_rec)
+        data = pack(tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    unpack(data, head)
+    return True
+
+
+def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, address: str | None = None,
+            num_cpus: int | None = None, shared_fs: bool | None = None, retries: int = 1,
+            trial_timeout_s: float | None = None, node_timeout_s: float = NODE_TIMEOUT_S,
+            connect_timeout_s: float = CONNECT_TIMEOUT_S, say: Callable[[str], None] = print) -> list[dict]:
+    """Every trial as a Ray task; results (and, without a shared filesystem, the trial folders)
+    come back to `trials_dir` as each ends. Returns each trial's last record."""
+    ray = ray_init(address, num_cpus, connect_timeout_s)
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    running: dict[Any, _Run] = {}
+    try:
+        nodes = _nodes(ray)
+        biggest = max((n["cpus"] for n in nodes.values()), default=0.0)
+        for t in trials:
+            if t.cpus > biggest:
+                sizes = ", ".join(f"{n['address']}: {n['cpus']:g}" for n in nodes.values())
+                raise RuntimeError(f"trial {t.id} asks for {t.cpus} CPUs (one per controller), more than any node "
+                                   f"of the Ray cluster has ({sizes}): lower workers in the spec")
+        shared = (address is None) if shared_fs is None else shared_fs
+        key = sweep_key(trials_dir)
+        wanted = {t.id: t for t in trials}
+        me = ray.get_runtime_context().get_node_id()
+        fn = ray.remote(max_retries=0)(_remote_trial)
+        collect = ray.remote(max_retries=0, num_cpus=0)(_harvest)
+        forget = ray.remote(max_retries=0, num_cpus=0)(_forget)
+        pin = lambda nid: NodeAffinitySchedulingStrategy(nid, soft=False)  # noqa: E731
+        forgets: list[Any] = []
+
+        def harvest(node_ids: list[str]) -> None:
+            refs = {collect.options(scheduling_strategy=pin(n)).remote(key): n for n in node_ids}
+            try:
+                ready, _ = ray.wait(list(refs), num_returns=len(refs), timeout=60)
+            except Exception:  # noqa: BLE001 - a node that went meanwhile: collected later
+                return
+            for ref in ready:
+                try:
+                    got = ray.get(ref, timeout=30)
+                except Exception:  # noqa: BLE001
+                    continue
+                done = [folder for tid, folder, data in got if _take(trials_dir, wanted, tid, folder, data)]
+                if done:
+                    forgets.append(forget.options(scheduling_strategy=pin(refs[ref])).remote(key, done))
+
+        if not shared:
+            harvest(list(nodes))
+        queue = [t for t in trials if not is_finished(trials_dir / t.id)]
+        taken = [t for t in trials if t not in queue]
+        out: list[dict] = []
+        n_total, n_done = len(trials), 0
+        for t in taken:  # completed on a node before: taken, not run again
+            n_done += 1
+            rec = trial_state(trials_dir / t.id) or {}
+            out.append(rec)
+            progress(n_done, n_total, t, rec, 0.0)
+        tries = {t.id: 0 for t in trials}
+        used: dict[str, float] = {}
+        silent_since: dict[str, float] = {}
+        last_nodes = time.monotonic()
+
+        def free(nid: str) -> float:
+            return nodes[nid]["cpus"] - used.get(nid, 0.0)
+
+        def finish(ref: Any, rec: dict | None, error: str | None) -> None:
+            nonlocal n_done
+            run = running.pop(ref)
+            t = run.trial
+            used[run.node_id] = used.get(run.node_id, 0.0) - t.cpus
+            if error is not None:
+                try:
+                    ray.cancel(ref, force=True)
+                except Exception:  # noqa: BLE001 - its node is gone
+                    pass
+                rec = _record_failure(trials_dir / t.id, t, run, error)
+                tries[t.id] += 1
+                if tries[t.id] <= retries:
+                    say(f"[{n_done}/{n_total}] {t.id}: attempt {len(rec['attempts'])} failed on {run.node_address}: "
+                        f"{error}; again ({tries[t.id]} of {retries} retries)")
+                    queue.append(t)
+                    return
+            assert rec is not None
+            n_done += 1
+            out.append(rec)
+            last = rec["attempts"][-1] if rec.get("attempts") else {}
+            took = last["ended"] - last["started"] if "ended" in last and "started" in last else \
+                time.monotonic() - run.started
+            progress(n_done, n_total, t, rec, took)
+
+        while queue or running:
+            now = time.monotonic()
+            if now - last_nodes >= 2.0 or not nodes:
+                fresh = _nodes(ray)
+                joined = [n for n in fresh if n not in nodes]
+                nodes, last_nodes = fresh, now
+                if joined and not shared:
+                    harvest(joined)
+                    for t in [t for t in queue if is_finished(trials_dir / t.id)]:
+                        queue.remove(t)
+                        n_done += 1
+                        rec = trial_state(trials_dir / t.id) or {}
+                        out.append(rec)
+                        progress(n_done, n_total, t, rec, 0.0)
+            # place what fits: the node with the most CPUs free, never one that does not answer
+            for t in list(queue):
+                fit = [n for n in nodes if n not in silent_since and free(n) >= t.cpus]
+                if not fit:
+                    continue
+                nid = max(fit, key=free)
+                d = trials_dir / t.id
+                seed = None if shared else (pack(d) if d.is_dir() else b"")
+                run = _Run(t, nid, nodes[nid]["address"], uuid.uuid4().hex[:12])
+                ref = fn.options(num_cpus=t.cpus, scheduling_strategy=pin(nid)).remote(
+                    t.record(), str(d), seed, key, {"attempt_id": run.attempt_id})
+                running[ref] = run
+                used[nid] = used.get(nid, 0.0) + t.cpus
+                queue.remove(t)
+            if queue and not running and not any(free(n) >= t.cpus for n in nodes for t in queue):
+                for t in list(queue):  # the nodes that could hold it are gone
+                    queue.remove(t)
+                    run = _Run(t, "-", "-", uuid.uuid4().hex[:12])
+                    rec = _record_failure(trials_dir / t.id, t, run, f"no live node has {t.cpus} CPUs free")
+                    n_done += 1
+                    out.append(rec)
+                    progress(n_done, n_total, t, rec, 0.0)
+                break
+            if not running:
+                time.sleep(_POLL_S)
+                continue
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=_POLL_S)
+            for ref in ready:
+                run = running[ref]
+                try:
+                    rec, data, node = ray.get(ref, timeout=60)
+                except Exception as exc:  # noqa: BLE001 - its worker or node died, or it was cancelled
+                    first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+                    finish(ref, None, f"Ray task: {type(exc).__name__}: {first[:300]}")
+                    continue
+                d = trials_dir / run.trial.id
+                if data is not None:
+                    unpack(data, d)
+                    node_dir = rec["attempts"][-1].get("node_dir", "") if rec.get("attempts") else ""
+                    rewrite_paths(d, node_dir, str(d))
+                    rec = trial_state(d) or rec
+                    if node_dir:
+                        rec["attempts"][-1]["node_dir"] = node_dir  # where it ran, kept as provenance
+                        _write_json(d / "trial.json", rec)
+                        forgets.append(forget.options(scheduling_strategy=pin(run.node_id)).remote(key, [node_dir]))
+                finish(ref, rec, None)
+            # the trials still running: their node dead, silent (partitioned) or the trial too long
+            now = time.monotonic()
+            for ref, run in list(running.items()):
+                if run.node_id not in nodes:
+                    finish(ref, None, f"node {run.node_id[:12]} ({run.node_address}) died (Ray reports it dead)")
+                elif run.node_id != me:
+                    n = nodes[run.node_id]
+                    if _probe(n["address"], n["port"], timeout=1.0) is None:
+                        silent_since.pop(run.node_id, None)
+                    elif now - silent_since.setdefault(run.node_id, now) >= node_timeout_s:
+                        finish(ref, None, f"node {run.node_id[:12]} ({run.node_address}) did not answer for "
+                                          f"{node_timeout_s:g} s (partitioned or down)")
+                if ref in running and trial_timeout_s is not None and now - run.started > trial_timeout_s:
+                    finish(ref, None, f"still running after --trial-timeout {trial_timeout_s:g} s")
+            for nid in list(silent_since):  # a node that answers again takes trials again
+                if nid in nodes and not any(r.node_id == nid for r in running.values()):
+                    if _probe(nodes[nid]["address"], nodes[nid]["port"], timeout=1.0) is None:
+                        silent_since.pop(nid)
+        if not shared:  # what the nodes still hold (e.g. a partitioned trial's own end): the head has it
+            harvest(list(nodes))
+        if forgets:
+            try:
+                ray.wait(forgets, num_returns=len(forgets), timeout=10)
+            except Exception:  # noqa: BLE001
+                pass
+        return out
+    except BaseException:
+        for ref, run in list(running.items()):  # interrupted: each running trial stores what it has
+            try:
+                ray.cancel(ref, force=True)
+            except Exception:  # noqa: BLE001
+                pass
+            _record_failure(trials_dir / run.trial.id, run.trial, run, "the sweep was interrupted")
+        raise
+    finally:
+        ray.shutdown()
