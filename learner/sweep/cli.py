@@ -40,12 +40,13 @@ def _progress(i: int, n: int, t, rec: dict, dt: float) -> None:  # type: ignore[
 
 
 @contextlib.contextmanager
-def _ray_output_to_log(log_path: Path) -> Iterator[None]:
+def _ray_output_to_log(log_path: Path) -> Iterator[io.TextIOWrapper]:
     """Ray's own output (its C++ core's warnings and state dumps, its Python logging, token and
     usage notices, crash banners) goes to the sweep's log; the sweep's lines stay on the terminal.
 
-    File descriptors 1 and 2 of this process point at the log while Ray runs (what Ray's
-    core writes there lands in it); sys.stdout and sys.stderr keep the terminal."""
+    File descriptors 1 and 2 of this process and sys.stderr point at the log while Ray runs
+    (what Ray's core and its Python code write there lands in it); sys.stdout (the progress
+    lines) keeps the terminal, and so does the stream yielded (for a line that must be seen)."""
     log_path.parent.mkdir(parents=True, exist_ok=True)
     sys.stdout.flush()
     sys.stderr.flush()
@@ -58,7 +59,8 @@ def _ray_output_to_log(log_path: Path) -> Iterator[None]:
     os.dup2(log_fd, 2)
     os.close(log_fd)
     sys.stdout = io.TextIOWrapper(io.FileIO(term_out, "w"), line_buffering=True)
-    sys.stderr = io.TextIOWrapper(io.FileIO(term_err, "w"), line_buffering=True)
+    terminal_err = io.TextIOWrapper(io.FileIO(term_err, "w"), line_buffering=True)
+    sys.stderr = log_stream
     import logging
 
     ray_logger = logging.getLogger("ray")  # Ray's Python logging (its handlers are set at import)
@@ -69,14 +71,18 @@ def _ray_output_to_log(log_path: Path) -> Iterator[None]:
     for h in ray_logger.handlers:
         if isinstance(h, logging.StreamHandler) and not isinstance(h, logging.FileHandler):
             h.setStream(log_stream)
+    own = logging.StreamHandler(log_stream)
+    ray_logger.addHandler(own)
     ray_logger.propagate = False
     try:
-        yield
+        yield terminal_err
     finally:
         sys.stdout.flush()
-        sys.stderr.flush()
+        terminal_err.flush()
+        log_stream.flush()
         os.dup2(sys.stdout.fileno(), 1)
-        os.dup2(sys.stderr.fileno(), 2)
+        os.dup2(terminal_err.fileno(), 2)
+        ray_logger.removeHandler(own)
         sys.stdout, sys.stderr = old_out, old_err
 
 
@@ -117,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         elif todo:
             from learner.sweep.ray_run import ConnectError
 
-            with _ray_output_to_log(out / "sweep.log"):
+            with _ray_output_to_log(out / "sweep.log") as terminal_err:
                 try:
                     recs = run_ray(todo, trials_dir, _progress, address=args.address, num_cpus=args.num_cpus,
                                    shared_fs=True if args.shared_fs else None, retries=args.retries,
@@ -127,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
                 except ConnectError as exc:
                     if not exc.hard:
                         raise
-                    print(f"learner sweep: {exc}", file=sys.stderr, flush=True)
+                    print(f"learner sweep: {exc}", file=terminal_err, flush=True)
                     os._exit(2)  # ray.init hangs in a thread of its own: nothing of the sweep has run
         else:
             recs = []

@@ -22,6 +22,7 @@ import fcntl
 import hashlib
 import os
 import shutil
+import signal
 import socket
 import tempfile
 import threading
@@ -246,6 +247,10 @@ def _forget(key: str, folders: list[str]) -> int:
     return n
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 @dataclass
 class _Run:
     trial: Trial
@@ -341,6 +346,11 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
     come back to `trials_dir` as each ends. Returns each trial's last record."""
     ray = ray_init(address, num_cpus, connect_timeout_s)
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    if threading.current_thread() is threading.main_thread():
+        # Ray's core installed its own SIGTERM handler (a crash dump, then abort): SIGTERM is
+        # Ctrl-C here, so the running trials store what they have and the sweep resumes.
+        signal.signal(signal.SIGTERM, _interrupt)
 
     running: dict[Any, _Run] = {}
     try:

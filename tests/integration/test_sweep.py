@@ -29,9 +29,10 @@ def _needs_netns() -> None:
         pytest.fail("run inside scripts/netns_run.sh (LCM multicast and Ray need the test namespace)")
 
 
-def sweep(spec: Path, out: Path, *extra: str, timeout: float = 600) -> subprocess.CompletedProcess:
+def sweep(spec: Path, out: Path, *extra: str, timeout: float = 600, **env: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "learner", "sweep", str(spec), "--out", str(out), *extra],
-                          cwd=ROOT, capture_output=True, text=True, timeout=timeout, env=dict(os.environ, WAM_RT_CTRL=str(RT_CTRL)))
+                          cwd=ROOT, capture_output=True, text=True, timeout=timeout,
+                          env=dict(os.environ, WAM_RT_CTRL=str(RT_CTRL), **env))
 
 
 def trials(out: Path) -> dict[str, dict]:
@@ -62,8 +63,11 @@ def test_a_small_grid_on_a_local_ray_instance(tmp_path: Path) -> None:
     spec = tmp_path / "spec.toml"
     spec.write_text(WAM_SPEC)
     out = tmp_path / "sweep"
-    r = sweep(spec, out, "--num-cpus", "2")
+    # a cluster registered on the machine (RAY_ADDRESS, or a `ray start`) is not joined: no --address, a local instance
+    r = sweep(spec, out, "--num-cpus", "2", RAY_ADDRESS="127.0.0.1:1")
     assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stderr == "" and "network_util" not in r.stdout  # Ray's own output is in the sweep's log
+    assert (out / "sweep.log").stat().st_size > 0
     got = trials(out)
     assert len(got) == 2 and all(t["state"] == "finished" for t in got.values())
     urls = {t["attempts"][0]["lcm_url"] for t in got.values()}
@@ -125,6 +129,42 @@ def test_a_resumed_sweep_does_not_rerun_finished_trials(tmp_path: Path) -> None:
     assert len(doc["rows"]) == 2 and all(row["n"] == 2 for row in doc["rows"])
     r = sweep(spec, out, "--local")
     assert "4 finished before, 0 to run" in r.stdout
+
+
+def test_sigterm_ends_a_ray_sweep_with_one_line_and_it_resumes(tmp_path: Path) -> None:
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        pytest.fail("Ray missing: it is the sweep extra, pip install '.[sweep]' (`make setup` installs it)")
+    _needs_netns()
+    spec = tmp_path / "spec.toml"
+    spec.write_text(TOY_SPEC.replace("iterations = 4", "iterations = 100").replace("rollouts = 50", "rollouts = 200")
+                    .replace("gamma = [-2.0, 2.0]", "gamma = 2.0"))
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen([sys.executable, "-m", "learner", "sweep", str(spec), "--out", str(out), "--num-cpus", "1"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and not list((out / "trials").glob("*/trial.log")):
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.2)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)  # a trial is running (seconds before its end)
+    _, err = proc.communicate(timeout=90)
+    assert proc.returncode == 130 and time.monotonic() - t0 < 90, err
+    assert err.strip().splitlines() == ["learner sweep: interrupted; finished trials are kept, the others resume with "
+                                        "the same command"], err
+    recs = trials(out)
+    cut = [t for t in recs.values() if t["state"] != "finished"]
+    assert cut and all(t["attempts"][-1]["error"] == "the sweep was interrupted" for t in cut)
+    r = sweep(spec, out, "--num-cpus", "2")
+    assert r.returncode == 0, r.stdout + r.stderr
+    again = trials(out)
+    for t in cut:
+        assert again[t["id"]]["state"] == "finished" and again[t["id"]]["attempts"][-1]["mode"] == "restarted"
+        assert len(again[t["id"]]["attempts"]) == len(t["attempts"]) + 1
+    for n, t in recs.items():
+        if t["state"] == "finished":
+            assert again[n]["attempts"] == t["attempts"]  # not run again
 
 
 KILL_SPEC = """task = "wam-badminton"
