@@ -140,6 +140,11 @@ def run(args: argparse.Namespace) -> int:
     except RuntimeError as exc:
         print(f"learner sweep: {exc}", file=sys.stderr)
         return 2
+    except Exception as exc:  # noqa: BLE001 - Ray's own (the cluster went away): one line; the sweep resumes
+        first = (str(exc).strip().splitlines() or [""])[0][:300]
+        print(f"learner sweep: Ray: {type(exc).__name__}: {first}; the trials' records are kept, run the same "
+              f"command again to resume", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"learner sweep: interrupted; finished trials are kept, the others resume with the same command",
               file=sys.stderr)

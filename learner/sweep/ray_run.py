@@ -344,7 +344,13 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
             connect_timeout_s: float = CONNECT_TIMEOUT_S, say: Callable[[str], None] = print) -> list[dict]:
     """Every trial as a Ray task; results (and, without a shared filesystem, the trial folders)
     come back to `trials_dir` as each ends. Returns each trial's last record."""
-    ray = ray_init(address, num_cpus, connect_timeout_s)
+    env_before = dict(os.environ)  # ray_init's settings are for this sweep's Ray only
+    try:
+        ray = ray_init(address, num_cpus, connect_timeout_s)
+    except BaseException:
+        os.environ.clear()
+        os.environ.update(env_before)
+        raise
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
     if threading.current_thread() is threading.main_thread():
@@ -374,7 +380,7 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
         def harvest(node_ids: list[str]) -> None:
             refs = {collect.options(scheduling_strategy=pin(n)).remote(key): n for n in node_ids}
             try:
-                ready, _ = ray.wait(list(refs), num_returns=len(refs), timeout=60)
+                ready, _ = ray.wait(list(refs), num_returns=len(refs), timeout=30)
             except Exception:  # noqa: BLE001 - a node that went meanwhile: collected later
                 return
             for ref in ready:
@@ -526,3 +532,5 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
         raise
     finally:
         ray.shutdown()
+        os.environ.clear()
+        os.environ.update(env_before)

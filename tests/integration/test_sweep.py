@@ -260,8 +260,10 @@ def test_without_a_shared_filesystem_trial_folders_come_back_as_bytes(tmp_path: 
         d = trials_dir / t.id
         rec = json.loads((d / "trial.json").read_text())
         assert rec["state"] == "finished" and (d / "summary.json").is_file() and (d / "landing.png").is_file()
-        ran_in = Path(rec["attempts"][0]["argv"][-1])
+        ran_in = Path(rec["attempts"][0]["node_dir"])
         assert ran_in != d and ran_in.name == t.id  # it ran elsewhere; what is here came back as bytes
+        assert rec["attempts"][0]["argv"][-1] == str(d)  # paths in what came back name the head's folder
+        assert not ran_in.exists()  # the node's folder is removed once the head holds it
 
 
 def test_pack_and_unpack_replace_a_folder(tmp_path: Path) -> None:

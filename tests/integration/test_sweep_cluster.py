@@ -34,6 +34,13 @@ RAY_ENV = {"RAY_USAGE_STATS_ENABLED": "0", "HTTP_PROXY": "http://127.0.0.1:9", "
            "NO_PROXY": "127.0.0.1,localhost,10.77.1.1,10.77.1.2", "no_proxy": "127.0.0.1,localhost,10.77.1.1,10.77.1.2"}
 
 
+def _env() -> dict[str, str]:
+    """This process's environment without Ray's settings of the tests before, plus RAY_ENV."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_") and k.lower() not in
+           ("http_proxy", "https_proxy", "no_proxy")}
+    return dict(env, **RAY_ENV)
+
+
 def _sh(*cmd: str) -> None:
     subprocess.run(cmd, check=True, capture_output=True, timeout=30)
 
@@ -127,7 +134,7 @@ class Cluster:
         self.procs.append(subprocess.Popen(
             h.cmd(str(RAY), "start", "--block", f"--node-ip-address={h.addr}", "--num-cpus=1", "--disable-usage-stats",
                   f"--temp-dir={self.tmp}/t{n}", *flags), stdout=log, stderr=subprocess.STDOUT,
-            env=dict(os.environ, **RAY_ENV)))
+            env=_env()))
 
     def wait_nodes(self, n: int, timeout: float = 90.0) -> None:
         code = ("import ray,sys; ray.init(address=sys.argv[1], log_to_driver=False); "
@@ -135,7 +142,7 @@ class Cluster:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             r = subprocess.run(self.head.cmd(sys.executable, "-c", code, f"{HEAD}:{PORT}"), capture_output=True,
-                               text=True, timeout=60, env=dict(os.environ, **RAY_ENV))
+                               text=True, timeout=60, env=_env())
             if r.returncode == 0 and r.stdout.strip().splitlines()[-1:] == [str(n)]:
                 return
             time.sleep(1.0)
@@ -177,7 +184,7 @@ class Sweep:
         self.proc = subprocess.Popen(c.head.cmd(sys.executable, "-m", "learner", "sweep", str(spec), "--out", str(out),
                                                 "--address", f"{HEAD}:{PORT}", *extra),
                                      cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                     env={k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"})
+                                     env=_env())
         self.lines: list[tuple[float, str]] = []
         self.err = ""
         self._t = threading.Thread(target=self._read, daemon=True)
@@ -321,7 +328,7 @@ def test_an_unreachable_head_and_an_impossible_trial_end_with_one_line(cluster: 
     t0 = time.monotonic()
     r = subprocess.run(cluster.head.cmd(sys.executable, "-m", "learner", "sweep", str(spec), "--out",
                                         str(tmp_path / "a"), "--address", "10.77.1.9:6390", "--connect-timeout", "5"),
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+                       cwd=ROOT, capture_output=True, text=True, timeout=120, env=_env())
     assert r.returncode == 2 and time.monotonic() - t0 < 90, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "no Ray head answers at 10.77.1.9:6390 within 5 s" in lines[0], r.stderr
@@ -331,7 +338,7 @@ def test_an_unreachable_head_and_an_impossible_trial_end_with_one_line(cluster: 
     t0 = time.monotonic()
     r = subprocess.run(cluster.head.cmd(sys.executable, "-m", "learner", "sweep", str(wam), "--out", str(tmp_path / "b"),
                                         "--address", f"{HEAD}:{PORT}"),
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+                       cwd=ROOT, capture_output=True, text=True, timeout=120, env=_env())
     assert r.returncode == 2 and time.monotonic() - t0 < 90, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "asks for 2 CPUs" in lines[0] and "more than any node" in lines[0], r.stderr
