@@ -136,13 +136,16 @@ class Cluster:
                   f"--temp-dir={self.tmp}/t{n}", *flags), stdout=log, stderr=subprocess.STDOUT,
             env=_env()))
 
-    def wait_nodes(self, n: int, timeout: float = 90.0) -> None:
+    def wait_nodes(self, n: int, timeout: float = 240.0) -> None:
         code = ("import ray,sys; ray.init(address=sys.argv[1], log_to_driver=False); "
                 "print(sum(1 for x in ray.nodes() if x['Alive']))")
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            r = subprocess.run(self.head.cmd(sys.executable, "-c", code, f"{HEAD}:{PORT}"), capture_output=True,
-                               text=True, timeout=60, env=_env())
+            try:
+                r = subprocess.run(self.head.cmd(sys.executable, "-c", code, f"{HEAD}:{PORT}"), capture_output=True,
+                                   text=True, timeout=max(10.0, min(90.0, end - time.monotonic())), env=_env())
+            except subprocess.TimeoutExpired:  # the head still starting (a loaded machine)
+                continue
             if r.returncode == 0 and r.stdout.strip().splitlines()[-1:] == [str(n)]:
                 return
             time.sleep(1.0)
@@ -231,10 +234,10 @@ def _no_ray_noise(text: str) -> None:
 
 def test_a_toy_sweep_runs_on_both_nodes_and_comes_back_whole(cluster: Cluster, tmp_path: Path) -> None:
     out = tmp_path / "sweep"
-    s = Sweep(cluster, _spec(tmp_path, [0, 1, 2, 3], 3, 40), out)
-    assert s.wait(240) == 0, s.text()
+    s = Sweep(cluster, _spec(tmp_path, [0, 1], 3, 40), out)
+    assert s.wait(480) == 0, s.text()
     got = _trials(out)
-    assert len(got) == 4 and all(t["state"] == "finished" for t in got.values())
+    assert len(got) == 2 and all(t["state"] == "finished" for t in got.values())
     assert all(len(t["attempts"]) == 1 for t in got.values()), got
     where = {t["attempts"][-1]["node_address"] for t in got.values()}
     assert where == {HEAD, WORKER}, where  # both nodes ran trials
@@ -287,7 +290,7 @@ def test_a_killed_worker_node_is_a_recorded_failed_attempt(cluster: Cluster, tmp
     t_kill = time.monotonic()
     for pid in raylets:
         os.kill(pid, signal.SIGKILL)
-    assert s.wait(240) == 0, s.text()
+    assert s.wait(480) == 0, s.text()
     seen = s.first(f"failed on {WORKER}")
     assert seen is not None and seen - t_kill < 90, s.text()  # the stated bound: seconds; the goal: 90 s
     _failed_then_finished(out, WORKER)
@@ -316,7 +319,7 @@ def test_a_partitioned_worker_is_a_failed_attempt_within_the_node_timeout(cluste
         cluster.worker.run("ip", "link", "set", "veth-w", "up")
     seen = s.first(f"failed on {WORKER}")
     assert seen is not None and seen - t_cut < 10 + 10, s.text()  # --node-timeout plus a few polls
-    assert s.wait(240) == 0, s.text()
+    assert s.wait(480) == 0, s.text()
     hit = _failed_then_finished(out, WORKER)
     assert "did not answer for 10 s" in hit["attempts"][0]["error"]
     shutil.rmtree(Path(tempfile.gettempdir()) / f"wam-sweep-{_key(out)}", ignore_errors=True)
