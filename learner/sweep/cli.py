@@ -204,7 +204,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="CPUs of the local Ray instance (default: this machine's cores)")
     p.add_argument("--shared-fs", dest="shared_fs", action="store_true",
                    help="with --address: every node sees --out at the same path (trials write in place)")
-    p.add_argument("--retries", type=_count, default=1,
+    p.add_argument("--retries", type=_count, default=1, metavar="N",
                    help="on Ray: run a trial whose attempt failed (its node died or went silent, it timed out, "
                         "its task failed) again up to N times in this run (default 1)")
     p.add_argument("--trial-timeout", dest="trial_timeout", type=_seconds, default=None, metavar="S",

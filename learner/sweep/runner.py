@@ -151,7 +151,7 @@ def _safe_extract(tar: tarfile.TarFile, dest: Path) -> None:
         tar.extractall(dest, members=members)
 
 
-_TEXT_SUFFIXES = (".json", ".md", ".log", ".txt", ".toml", ".csv", ".00")
+_TEXT_SUFFIXES = (".json", ".md", ".log", ".txt", ".toml", ".csv")
 
 
 def rewrite_paths(folder: Path, old: str, new: str) -> int:
@@ -162,7 +162,7 @@ def rewrite_paths(folder: Path, old: str, new: str) -> int:
         return 0
     changed = 0
     for f in folder.rglob("*"):
-        if not f.is_file() or f.suffix not in _TEXT_SUFFIXES or f.name.startswith("lcm.log"):
+        if not f.is_file() or f.suffix not in _TEXT_SUFFIXES:
             continue
         try:
             text = f.read_text()

@@ -125,8 +125,19 @@ class Cluster:
             h.run("ip", "link", "set", dev, "up")
         self.procs: list[subprocess.Popen] = []
         self.start(self.head, "--head", f"--port={PORT}", "--include-dashboard=false")
-        self.start(self.worker, f"--address={HEAD}:{PORT}")
-        self.wait_nodes(2)
+        self.wait_nodes(1)  # a worker started before the head is registered gives up
+        self.start_worker()
+
+    def start_worker(self) -> None:
+        """A worker node joined to the head (started again where its `ray start` gave up)."""
+        for _ in range(3):
+            self.start(self.worker, f"--address={HEAD}:{PORT}")
+            try:
+                self.wait_nodes(2, give_up=self.procs[-1])
+                return
+            except RuntimeError:
+                self.worker.kill_all()
+        raise AssertionError(f"the worker never joined: {(self.tmp / f'ray-start-{len(self.procs) - 1}.log').read_text()[-2000:]}")
 
     def start(self, h: Host, *flags: str) -> None:
         n = len(self.procs)
@@ -136,11 +147,13 @@ class Cluster:
                   f"--temp-dir={self.tmp}/t{n}", *flags), stdout=log, stderr=subprocess.STDOUT,
             env=_env()))
 
-    def wait_nodes(self, n: int, timeout: float = 240.0) -> None:
+    def wait_nodes(self, n: int, timeout: float = 240.0, give_up: subprocess.Popen | None = None) -> None:
         code = ("import ray,sys; ray.init(address=sys.argv[1], log_to_driver=False); "
                 "print(sum(1 for x in ray.nodes() if x['Alive']))")
         end = time.monotonic() + timeout
         while time.monotonic() < end:
+            if give_up is not None and give_up.poll() is not None:
+                raise RuntimeError("its `ray start` ended")
             try:
                 r = subprocess.run(self.head.cmd(sys.executable, "-c", code, f"{HEAD}:{PORT}"), capture_output=True,
                                    text=True, timeout=max(10.0, min(90.0, end - time.monotonic())), env=_env())
@@ -293,6 +306,7 @@ def test_a_killed_worker_node_is_a_recorded_failed_attempt(cluster: Cluster, tmp
     assert s.wait(480) == 0, s.text()
     seen = s.first(f"failed on {WORKER}")
     assert seen is not None and seen - t_kill < 90, s.text()  # the stated bound: seconds; the goal: 90 s
+    print(f"killed worker: failed attempt recorded {seen - t_kill:.1f} s after the kill")
     _failed_then_finished(out, WORKER)
     shutil.rmtree(Path(tempfile.gettempdir()) / f"wam-sweep-{_key(out)}", ignore_errors=True)
     end = time.monotonic() + 30
@@ -304,8 +318,7 @@ def test_a_killed_worker_node_is_a_recorded_failed_attempt(cluster: Cluster, tmp
 
 def test_a_partitioned_worker_is_a_failed_attempt_within_the_node_timeout(cluster: Cluster, tmp_path: Path) -> None:
     cluster.worker.kill_all()  # what is left of the killed node
-    cluster.start(cluster.worker, f"--address={HEAD}:{PORT}")
-    cluster.wait_nodes(2)
+    cluster.start_worker()
     out = tmp_path / "sweep"
     s = Sweep(cluster, _spec(tmp_path, [20, 21], 40, 200), out, "--node-timeout", "10")
     _running_on_worker(cluster, 120)
@@ -319,6 +332,7 @@ def test_a_partitioned_worker_is_a_failed_attempt_within_the_node_timeout(cluste
         cluster.worker.run("ip", "link", "set", "veth-w", "up")
     seen = s.first(f"failed on {WORKER}")
     assert seen is not None and seen - t_cut < 10 + 10, s.text()  # --node-timeout plus a few polls
+    print(f"partitioned worker: failed attempt recorded {seen - t_cut:.1f} s after the link went down")
     assert s.wait(480) == 0, s.text()
     hit = _failed_then_finished(out, WORKER)
     assert "did not answer for 10 s" in hit["attempts"][0]["error"]
