@@ -303,8 +303,8 @@ def _take(trials_dir: Path, wanted: dict[str, Trial], tid: str, folder: str, dat
     True when the head now holds all the node had (the node may remove it)."""
     t = wanted.get(tid)
     head = trials_dir / tid
-    if t is None:
-        return False
+    if t is None:  # not to run now: the node's copy can go once the head's is finished
+        return is_finished(head)
     if is_finished(head):
         return True
     task = sweep_tasks()[t.task]
