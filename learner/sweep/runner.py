@@ -7,11 +7,10 @@ and whatever the run writes (the WAM run store `run.sqlite`, `summary.json`, plo
 whose `trial.json` says finished is never run again; any other is resumed from its store
 (WAM tasks) or restarted (seed-paper tasks, which keep none) on the next `learner sweep`.
 
-On Ray each trial is one task asking for as many CPUs as it starts controllers, so Ray runs
-as many at once as the cores allow. With a shared filesystem (the local default) the task
-writes `DIR/trials/<id>/` in place; without one (`--address` of a remote cluster) it works in a
-temporary folder on its node, seeded with the trial's folder as sent by the head, and returns
-the folder as a tar.gz in bytes, which the head unpacks into `DIR/trials/<id>/`.
+On Ray (`learner.sweep.ray_run`) each trial is one task asking for as many CPUs as it starts
+controllers, placed and watched by the head; with a shared filesystem (the local default) it
+writes `DIR/trials/<id>/` in place, without one in a folder on its node that comes back as
+tar.gz bytes. Every run is held by `learner.sweep.guard`, so none of its processes outlives it.
 """
 
 from __future__ import annotations
