@@ -117,13 +117,20 @@ class Cluster:
     def __init__(self) -> None:
         self.tmp = Path(tempfile.mkdtemp(prefix="rs", dir="/tmp"))  # short: Ray's socket paths must fit
         self.head, self.worker = Host(HEAD), Host(WORKER)
+        self.procs: list[subprocess.Popen] = []
+        try:
+            self._up()
+        except BaseException:
+            self.close()  # a cluster that did not come up leaves nothing behind either
+            raise
+
+    def _up(self) -> None:
         self.head.run("ip", "link", "add", "veth-h", "type", "veth", "peer", "name", "veth-w", "netns",
                       str(self.worker.holder.pid))
         for h, dev in ((self.head, "veth-h"), (self.worker, "veth-w")):
             h.run("ip", "link", "set", "lo", "up")
             h.run("ip", "addr", "add", f"{h.addr}/24", "dev", dev)
             h.run("ip", "link", "set", dev, "up")
-        self.procs: list[subprocess.Popen] = []
         self.start(self.head, "--head", f"--port={PORT}", "--include-dashboard=false")
         self.wait_nodes(1)  # a worker started before the head is registered gives up
         self.start_worker()
@@ -168,7 +175,10 @@ class Cluster:
         self.worker.close()
         self.head.close()
         for p in self.procs:
-            p.wait(timeout=10)
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
         shutil.rmtree(self.tmp, ignore_errors=True)
 
 
