@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["SweepTask", "WamTask", "SeedTask", "sweep_tasks", "SettingError", "lcm_url", "seed_metrics"]
+__all__ = ["SweepTask", "WamTask", "SeedTask", "sweep_tasks", "SettingError", "lcm_url", "seed_metrics", "final_j_gamma"]
 
 
 class SettingError(ValueError):
@@ -133,6 +133,10 @@ class SweepTask:
 
     def finished(self, trial_dir: Path) -> bool:
         return (trial_dir / "summary.json").is_file()
+
+    def progress(self, trial_dir: Path) -> int:
+        """How far the trial's folder got (which of two copies to keep): 0 nothing, more is further."""
+        return 1 if self.finished(trial_dir) else 0
 
     def metrics(self, trial_dir: Path, s: dict) -> dict:
         """{"curves": {name: [per iteration]}, "rollouts_per_iteration": N, "final": {name: value}}."""
@@ -253,6 +257,23 @@ class WamTask(SweepTask):
         db = trial_dir / "run.sqlite"
         return db.is_file() and _has_run(db)
 
+    def progress(self, trial_dir: Path) -> int:
+        """Iterations in the store, and one more once the run finished."""
+        import sqlite3
+
+        n = 0
+        db = trial_dir / "run.sqlite"
+        if db.is_file():
+            try:
+                con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=2.0)
+                try:
+                    n = int(con.execute("SELECT COUNT(*) FROM iterations").fetchone()[0])
+                finally:
+                    con.close()
+            except sqlite3.Error:
+                n = 0
+        return n + (1 if self.finished(trial_dir) else 0)
+
     def metrics(self, trial_dir: Path, s: dict) -> dict:
         from learner.files import read_json
 
@@ -261,8 +282,7 @@ class WamTask(SweepTask):
                   "J_gamma": summary.get("J_gamma_per_iteration", [])}
         n = int(summary.get("rollouts_per_iteration") or 0)
         final: dict[str, float | None] = {"return_rate": summary.get("return_rate_final")}
-        fe = summary.get("final_evaluation") or {}
-        final["J_gamma"] = fe.get("J_gamma", curves["J_gamma"][-1] if curves["J_gamma"] else None)
+        final["J_gamma"], j_from = final_j_gamma(summary)
         from learner.wam.store import RESULT_FIELDS
 
         hits = _final_hits(trial_dir / "run.sqlite", int(summary.get("iterations") or 0))
@@ -276,16 +296,29 @@ class WamTask(SweepTask):
         final["rollouts_to_95"] = float(((first + 1) if first is not None else len(rr)) * n) if rr else None
         final["rollouts_to_95_censored"] = first is None and bool(rr)
         return {"curves": curves, "rollouts_per_iteration": n, "final": final, "gamma": summary.get("gamma"),
-                "x_des": _x_des(trial_dir)}
+                "x_des": _x_des(trial_dir), "J_gamma_from": j_from}
 
 
 def _x_des(trial_dir: Path) -> float | None:
     """The reward's target landing x of a run (its config copy), for the figures."""
+    from learner.files import FileError, read_toml
+
     try:
-        v = tomllib.loads((trial_dir / "config" / "task.toml").read_text()).get("reward", {}).get("x_des")
-    except (OSError, tomllib.TOMLDecodeError):
+        v = read_toml(trial_dir / "config" / "task.toml")[0].get("reward", {}).get("x_des")
+    except (OSError, FileError):
         return None
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+
+def final_j_gamma(summary: dict) -> tuple[float | None, str]:
+    """J_γ of a `learner train` summary and where it is from: the final evaluation's
+    (`final_evaluation.J_gamma_batch`, the J_γ of the final mean policy's rollouts) or, for a
+    run without a complete final evaluation, the last training batch's ("last_batch")."""
+    fe = summary.get("final_evaluation") or {}
+    if fe.get("J_gamma_batch") is not None:
+        return float(fe["J_gamma_batch"]), "final_evaluation"
+    per = summary.get("J_gamma_per_iteration") or []
+    return (None if not per or per[-1] is None else float(per[-1])), "last_batch"
 
 
 def _final_hits(db: Path, iteration: int) -> list[dict]:
@@ -416,7 +449,7 @@ def seed_metrics(summary: dict) -> dict:
     its = len(row["learning_curve"])
     final["rollouts_to_converge_censored"] = bool(its and row["iterations_to_converge"] >= its - max(1, its // 10))
     return {"curves": {"J_gamma": row["learning_curve"]}, "rollouts_per_iteration": n, "final": final,
-            "gamma": row.get("gamma"), "x_des": row.get("x_des")}
+            "gamma": row.get("gamma"), "x_des": row.get("x_des"), "J_gamma_from": "final_evaluation"}
 
 
 def wam_task_files() -> dict[str, str]:
