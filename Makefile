@@ -97,10 +97,12 @@ $(BUILD)/lcmgen/wamlcm_%.c $(BUILD)/lcmgen/wamlcm_%.h: lcmtypes/%.lcm
 	@mkdir -p $(BUILD)/lcmgen
 	lcm-gen -c --c-cpath $(BUILD)/lcmgen --c-hpath $(BUILD)/lcmgen $<
 
-$(LCM_PY_STAMP): $(LCM_SRCS) lcmtypes/channels.toml lcmtypes/gen_channels.py
+$(LCM_PY_STAMP): $(LCM_SRCS) lcmtypes/channels.toml lcmtypes/gen_channels.py $(WIRE_GEN) lcmtypes/wire.py lcmtypes/checks.py
 	@mkdir -p build/py
 	lcm-gen -p --ppath build/py $(LCM_SRCS)
 	python3 lcmtypes/gen_channels.py lcmtypes/channels.toml - build/py/wamlcm/channels.py
+	python3 lcmtypes/gen_wire.py - build/py/wamlcm/wire_layout.py - lcmtypes/receivers.toml $(LCM_SRCS)
+	cp lcmtypes/wire.py lcmtypes/checks.py build/py/wamlcm/
 	@touch $@
 
 # The LCM types for lcm-spy (docs/lcm.md), compiled against the lcm wheel's lcm.jar;
@@ -116,6 +118,15 @@ CHANNELS_H := $(BUILD)/gen/wam_channels.h
 $(CHANNELS_H): lcmtypes/channels.toml lcmtypes/gen_channels.py
 	python3 lcmtypes/gen_channels.py lcmtypes/channels.toml $@ -
 
+# Wire layouts: one source (lcmtypes/*.lcm, their caps as consts) for the bounds check
+# of every receiver, C (rt_ctrl/lcm_wire.h) and Python (wamlcm.wire); receivers.toml
+# lists who receives what, and so the fuzz targets (tests/fuzz/README.md).
+WIRE_H  := $(BUILD)/gen/wam_wire.h
+WIRE_MK := $(BUILD)/gen/wam_wire.mk
+WIRE_GEN := lcmtypes/gen_wire.py lcmtypes/receivers.toml $(LCM_SRCS)
+$(WIRE_H) $(WIRE_MK) &: $(WIRE_GEN)
+	python3 lcmtypes/gen_wire.py $(WIRE_H) - $(WIRE_MK) lcmtypes/receivers.toml $(LCM_SRCS)
+
 # Rewritten only when the version or PREFIX changes, so nothing rebuilds otherwise.
 $(VERSION_H): FORCE
 	@mkdir -p $(dir $@)
@@ -127,7 +138,7 @@ $(VERSION_H): FORCE
 $(BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	$(CC) -std=c11 -fPIC $(OPT) $(SAN) -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
 
-$(BUILD)/obj/%.o: %.c | $(LCM_C) $(VERSION_H) $(CHANNELS_H)
+$(BUILD)/obj/%.o: %.c | $(LCM_C) $(VERSION_H) $(CHANNELS_H) $(WIRE_H)
 	@mkdir -p $(dir $@)
 	$(CC) $(REAL_CFLAGS) -c $< -o $@
 

@@ -17,11 +17,12 @@
 #include "wamlcm_rollout_trace_t.h"
 #include "rx_drops.h"
 #include "wam_channels.h"
+#include "command_intake.h"
 #include "sample_wire.h"
 
 #define DEFAULT_URL "udpm://239.255.76.67:7667?ttl=0"
 #define STATUS_PERIOD 0.1   /* s */
-#define COMMAND_MAX_BYTES 256   /* a controller_command_t is ~60 bytes: anything larger is not one */
+#define MALFORMED_LOG_PERIOD 1.0   /* s: at most one line per channel (rate_log.h) */
 
 static int64_t utime_now(void)
 {
@@ -51,7 +52,10 @@ static void publish_result(lcm_bridge *b, const job_id *id, int status, const ch
     m.attempt = id->attempt;
     m.controller_id = (char *)b->controller_id;
     m.status = (int8_t)status;
-    m.reason = (char *)(reason ? reason : "");
+    /* Within the cap of lcmtypes/rollout_result_t.lcm, or every receiver drops it. */
+    char cut[WAMLCM_ROLLOUT_RESULT_T_REASON_MAX + 1];
+    snprintf(cut, sizeof cut, "%s", reason ? reason : "");
+    m.reason = cut;
     m.net_clearance = 0.0;
     if (r) {
         if (r->has_outcome) {
@@ -112,9 +116,12 @@ static void on_sample_raw(const lcm_recv_buf_t *rbuf, const char *channel, void 
     char reason[BRIDGE_REASON_LEN];
     job_id id;
     int rc = sample_wire_check(rbuf->data, rbuf->data_size, &id, reason, sizeof reason);
+    if (rc != SAMPLE_WIRE_OK) {
+        b->malformed_samples++;
+        rate_log_note(&b->log_sample, stderr, rt_now(), reason);
+    }
     if (rc == SAMPLE_WIRE_DROP) {
         b->dropped++;
-        if (b->verbose) fprintf(stderr, "rt_ctrl: packet dropped: %s\n", reason);
         return;
     }
     /* A backlog this old (a flood) is shed, counted, so the queue drains fast. */
@@ -236,35 +243,30 @@ static void handle_result(lcm_bridge *b, const ctrl_result *r)
     publish_status(b);
 }
 
-/* WAM_COMMAND_<id>: an operator's command. Bounded before decoding; a command for
- * another controller, an unknown one or one the backend cannot do is refused with a
- * line on stderr, never queued. */
+/* WAM_COMMAND_<id>: an operator's command, checked before any decoder
+ * (command_intake.h). A malformed one is counted and logged at most once a second; a
+ * command for another controller is ignored; an unknown one or one the backend cannot
+ * do is refused with a line on stderr, never queued. */
 static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)channel;
+    char reason[BRIDGE_REASON_LEN];
     lcm_bridge *b = user;
-    wamlcm_controller_command_t m;
-    if (rbuf->data_size > COMMAND_MAX_BYTES
-        || wamlcm_controller_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0) {
-        b->commands_refused++;
-        fprintf(stderr, "rt_ctrl: command dropped: not a controller_command_t (%u bytes)\n",
-                (unsigned)rbuf->data_size);
+    int rc = command_intake(rbuf->data, rbuf->data_size, b->controller_id, b->capabilities, reason, sizeof reason);
+    (void)channel;
+    if (rc == COMMAND_DO_REACTIVATE) {
+        atomic_store(&b->rt->reactivate_req, 1);   /* done by the RT thread between cycles */
         return;
     }
-    if (!m.controller_id || strcmp(m.controller_id, b->controller_id) != 0) {
-        b->commands_refused++;
-    } else if (m.command != WAMLCM_CONTROLLER_COMMAND_T_COMMAND_REACTIVATE) {
-        b->commands_refused++;
-        fprintf(stderr, "rt_ctrl: command %d refused: unknown (COMMAND_REACTIVATE = %d)\n", m.command,
-                WAMLCM_CONTROLLER_COMMAND_T_COMMAND_REACTIVATE);
-    } else if (!(b->capabilities & WAMLCM_CONTROLLER_STATUS_T_CAP_REACTIVATE)) {
-        b->commands_refused++;
+    b->commands_refused++;
+    if (rc == COMMAND_MALFORMED) {
+        b->malformed_commands++;
+        rate_log_note(&b->log_command, stderr, rt_now(), reason);
+    } else if (rc == COMMAND_CANNOT) {
         fprintf(stderr, "rt_ctrl: reactivate refused: backend %s cannot be re-activated (no CAP_REACTIVATE)\n",
                 b->backend_name);
-    } else {
-        atomic_store(&b->rt->reactivate_req, 1);   /* done by the RT thread between cycles */
+    } else if (rc == COMMAND_UNKNOWN) {
+        fprintf(stderr, "rt_ctrl: %s\n", reason);
     }
-    wamlcm_controller_command_t_decode_cleanup(&m);
 }
 
 static void drain(lcm_bridge *b)
@@ -331,6 +333,8 @@ static void publish_status(lcm_bridge *b)
     m.samples_rejected = b->rejected;
     m.samples_dropped = b->dropped;
     m.rx_dropped = b->rx_dropped;
+    m.malformed_samples = b->malformed_samples;
+    m.malformed_commands = b->malformed_commands;
     m.config_hash = b->config_hash;
     wamlcm_controller_status_t_publish(b->lcm, WAM_CH_STATUS, &m);
 }
@@ -358,6 +362,10 @@ int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx 
     snprintf(b->ch_state, sizeof b->ch_state, WAM_CH_STATE_PREFIX "%s", controller_id);
     snprintf(b->ch_command, sizeof b->ch_command, WAM_CH_COMMAND_PREFIX "%s", controller_id);
     snprintf(b->ch_trace, sizeof b->ch_trace, WAM_CH_TRACE_PREFIX "%s", controller_id);
+    snprintf(b->what_sample, sizeof b->what_sample, "%s: malformed packet", b->ch_sample);
+    snprintf(b->what_command, sizeof b->what_command, "%s: malformed packet", b->ch_command);
+    rate_log_init(&b->log_sample, b->what_sample, MALFORMED_LOG_PERIOD);
+    rate_log_init(&b->log_command, b->what_command, MALFORMED_LOG_PERIOD);
     b->sub = lcm_subscribe(b->lcm, b->ch_sample, on_sample_raw, b);
     /* Unbounded: LCM's default (30) drops a burst silently. A flood is shed by age
      * in on_sample_raw instead, which is counted. */

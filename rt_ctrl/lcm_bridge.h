@@ -2,8 +2,10 @@
 /* lcm_bridge.h - the non-RT thread: LCM in and out (docs/references.md, "LCM in a real-time program").
  *
  * Subscribes "WAM_SAMPLE_<id>" (policy_sample_t) with a raw handler. Each packet is, in order:
- *   0. bound-checked before decoding (sample_wire.h): unreadable ids -> dropped and
- *      counted (status samples_dropped); malformed with ids -> REJECTED;
+ *   0. bound-checked before decoding (sample_wire.h, the layout generated from
+ *      lcmtypes/): unreadable ids -> dropped and counted (status samples_dropped);
+ *      malformed with ids -> REJECTED; either counted in malformed_samples and
+ *      logged at most once a second;
  *   1. ignored if the same (session, sample_id, attempt) is queued, running, or among
  *      the last BRIDGE_RECENT finished ones (a resend must not run or answer twice);
  *   2. rejected (rollout_result_t STATUS_REJECTED, reason naming field and limit) if
@@ -14,7 +16,9 @@
  * Publishes "WAM_RESULT" (rollout_result_t), "WAM_STATUS" (controller_status_t, 10 Hz
  * and at once whenever busy/free changes: after accepting a sample and after a result)
  * and "WAM_STATE_<id>" (arm_state_t, the RT thread's decimated telemetry, ~50 Hz).
- * Subscribes "WAM_COMMAND_<id>" (controller_command_t): COMMAND_REACTIVATE asks the
+ * Subscribes "WAM_COMMAND_<id>" (controller_command_t), checked before decoding
+ * (command_intake.h; malformed: counted in malformed_commands, logged at most once a
+ * second): COMMAND_REACTIVATE asks the
  * RT thread to clear a latched fault (ctrl_reactivate) on a backend with
  * CAP_REACTIVATE; the outcome is a line on stderr and a status at once.
  * All LCM calls happen on this one thread.
@@ -26,6 +30,7 @@
 #include <lcm/lcm.h>
 
 #include "loop.h"
+#include "rate_log.h"
 #include "rx_drops.h"
 #include "validate.h"
 
@@ -73,7 +78,12 @@ typedef struct {
     void        *sub;
     void        *sub_command;      /* WAM_COMMAND_<id> */
     long         reactivations;    /* latched faults cleared by COMMAND_REACTIVATE */
-    long         commands_refused; /* commands not done (not ours, unknown, cannot, failed) */
+    long         commands_refused; /* commands not done (not ours, unknown, cannot, failed, malformed) */
+    /* Packets that failed their check before any decoder, per channel (status
+     * malformed_samples / malformed_commands), each logged at most once a second. */
+    long         malformed_samples, malformed_commands;
+    rate_log     log_sample, log_command;
+    char         what_sample[128], what_command[128];
     ctrl_job     scratch_job;      /* preallocated: a job is large (weights) */
     rt_event     scratch_ev;
 } lcm_bridge;

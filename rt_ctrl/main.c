@@ -20,6 +20,7 @@
 #include "validate.h"
 #include "wam_version.h"
 #include "wam_channels.h"
+#include "wamlcm_rollout_trace_t.h"
 
 /* Default configs, looked up by name in the config directories (config_path.h). */
 #define DEFAULT_ROBOT "wam7.toml"
@@ -439,6 +440,11 @@ int main(int argc, char **argv)
         /* The whole rollout: max_time of playback plus the PREPARE move and settle on
          * the real arm (at most a few seconds). */
         long cap = (long)((task.rollout_max_time + 10.0) * o.rate) + 16;
+        if (cap > WAMLCM_ROLLOUT_TRACE_T_N_MAX) {   /* the cap every receiver checks */
+            fprintf(stderr, "%s: --trace: %ld samples per rollout exceed rollout_trace_t's N_MAX %d "
+                    "(rollout.max_time or --rate lower)\n", prog, cap, WAMLCM_ROLLOUT_TRACE_T_N_MAX);
+            goto out;
+        }
         if (trace_init(&traces, cap, dt) != 0) {
             fprintf(stderr, "%s: --trace: cannot allocate %ld samples\n", prog, cap);
             goto out;

@@ -1,21 +1,14 @@
 /* SPDX-License-Identifier: MIT */
-/* sample_wire.h - bound-checks a raw policy_sample_t packet before the generated
- * LCM decoder sees it (non-RT).
+/* sample_wire.h - the checks of a raw policy_sample_t packet before the generated LCM
+ * decoder sees it (non-RT).
  *
- * The decoder lcm-gen 1.3.1 writes trusts the length fields of the wire format: a
- * negative string length becomes a memcpy of (size_t)-1 bytes, and n_weights >= 2^28
- * overflows its `int` byte count. So every packet on WAM_SAMPLE_<id> is walked here
- * first, field by field, against the buffer it arrived in:
- *
- *   fingerprint (8) | utime (8) | session: int32 len, len bytes, last one NUL |
- *   iteration, sample_index (int32) | sample_id (int64) | attempt (int32) |
- *   noise_seed (int64) | q_start, q_hit, qd_hit (7 doubles each) | t_hit, t_end |
- *   n_basis, n_weights (int32) | weights (n_weights doubles)        all big-endian
- *
- * Checks, in order: the fingerprint; the session length in 1..the bytes left, a NUL
- * as its last byte and nowhere else, at most SAMPLE_SESSION_MAX characters;
- * n_basis in 1..DMP_MAX_BASIS and n_weights = 7 * n_basis (so at most
- * SAMPLE_WEIGHTS_MAX); and the total size, which must match the fields exactly.
+ * First the layout, by the check generated from lcmtypes/policy_sample_t.lcm
+ * (lcm_wire.h: the fingerprint; the session length in 1..the bytes left, NUL as its
+ * last byte and nowhere else, at most SESSION_MAX = 63 characters; n_weights in
+ * 0..N_WEIGHTS_MAX = 448; every field within the packet and the exact total size).
+ * Then the rules that are not about layout: n_basis in 1..DMP_MAX_BASIS and
+ * n_weights = 7 * n_basis. The .lcm caps are asserted to be this controller's buffers
+ * (job.h) at compile time.
  *
  * Outcome:
  *   SAMPLE_WIRE_OK      safe to hand to wamlcm_policy_sample_t_decode
@@ -25,7 +18,7 @@
  *   SAMPLE_WIRE_DROP    malformed before the ids (wrong fingerprint, bad session
  *                       length, truncated): nobody to answer, count and drop
  * Reasons name the field and the limit, e.g. "n_weights: 268435456 outside 0..448",
- * "session: length 80 exceeds 63", "size: 900 bytes, expected 860 for n_weights 35".
+ * "session: length 80 exceeds 63", "size: 900 bytes, expected 860".
  */
 #ifndef RT_SAMPLE_WIRE_H
 #define RT_SAMPLE_WIRE_H

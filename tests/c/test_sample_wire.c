@@ -14,9 +14,16 @@
 static wam_robot_params robot;
 static wam_task_params task;
 static validate_ctx V;
-static double W[WAM_DOF * 5];
+static double W[WAM_DOF * DMP_MAX_BASIS];
+
+static int encode_n(uint8_t *buf, int cap, const char *session, int nb, int nw);
 
 static int encode_good(uint8_t *buf, int cap, const char *session)
+{
+    return encode_n(buf, cap, session, 5, 35);
+}
+
+static int encode_n(uint8_t *buf, int cap, const char *session, int nb, int nw)
 {
     static const double qs[WAM_DOF] = { 0.0, 0.6, 0.0, 1.6, 0.0, 0.2, 0.0 };
     static const double qh[WAM_DOF] = { 0.5, 0.9, 0.2, 1.0, 0.3, -0.2, 0.5 };
@@ -33,9 +40,9 @@ static int encode_good(uint8_t *buf, int cap, const char *session)
     memcpy(m.qd_hit, qdh, sizeof m.qd_hit);
     m.t_hit = 0.5;
     m.t_end = 0.8;
-    m.n_basis = 5;
-    m.n_weights = 35;
-    for (int i = 0; i < 35; i++) W[i] = 0.05 * (i % 3);
+    m.n_basis = nb;
+    m.n_weights = nw;
+    for (int i = 0; i < nw; i++) W[i] = 0.05 * (i % 3);
     m.weights = W;
     return wamlcm_policy_sample_t_encode(buf, 0, cap, &m);
 }
@@ -106,21 +113,30 @@ int main(void)
     expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_weights: 268435456 outside 0..448", "n_weights 2^28");
     memcpy(pkt, buf, (size_t)len); put32(pkt + s + 216, -7);
     expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_weights: -7 outside", "negative n_weights");
-    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 216, 42);
-    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_weights: 42 != 7 * n_basis (35)", "n_weights vs n_basis");
+    /* n_weights within its cap but not 7 * n_basis: a rule the layout does not know. */
+    int l42 = encode_n(pkt, sizeof pkt, sess, 5, 42);
+    expect(pkt, (size_t)l42, SAMPLE_WIRE_REJECT, "n_weights: 42 != 7 * n_basis (35)", "n_weights vs n_basis");
     memcpy(pkt, buf, (size_t)len); put32(pkt + s + 212, 6); put32(pkt + s + 216, 42);
-    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "size:", "consistent counts, too few bytes");
+    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "truncated: 526 bytes, weights needs 582",
+           "consistent counts, too few bytes");
     memcpy(pkt, buf, (size_t)len); put32(pkt + s + 212, 1000);
     expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_basis: 1000 outside 1..64", "n_basis cap");
 
     /* Truncated: before the ids (dropped), inside the fixed fields and inside the
      * weights (rejected, ids known), and one byte too many. */
     expect(buf, 12, SAMPLE_WIRE_DROP, "truncated", "12 bytes");
-    expect(buf, s + 10, SAMPLE_WIRE_DROP, "the ids need", "cut in the ids");
-    expect(buf, s + 100, SAMPLE_WIRE_REJECT, "the fixed fields need", "cut in the fixed part");
-    expect(buf, (size_t)len - 3, SAMPLE_WIRE_REJECT, "size:", "cut in the weights");
+    expect(buf, s + 10, SAMPLE_WIRE_DROP, "sample_id needs", "cut in the ids");
+    expect(buf, s + 100, SAMPLE_WIRE_REJECT, "q_hit needs", "cut in the fixed part");
+    expect(buf, (size_t)len - 3, SAMPLE_WIRE_REJECT, "weights needs", "cut in the weights");
     memcpy(pkt, buf, (size_t)len); pkt[len] = 0;
-    expect(pkt, (size_t)len + 1, SAMPLE_WIRE_REJECT, "size:", "trailing byte");
+    expect(pkt, (size_t)len + 1, SAMPLE_WIRE_REJECT, "size: 527 bytes, expected 526", "trailing byte");
+    /* Every length short of the whole packet is refused, dropped or rejected. */
+    for (size_t k = 0; k < (size_t)len; k++) {
+        job_id jd;
+        char r2[512] = "";
+        int rc2 = intake(buf, k, &jd, r2, sizeof r2);
+        CHECK(rc2 != SAMPLE_WIRE_OK && r2[0], "cut at %zu bytes: rc %d (%s)", k, rc2, r2);
+    }
 
     /* Unterminated session: the NUL replaced by a character; the ids that follow
      * are still at their offsets, and the echoed session is terminated. */
