@@ -152,10 +152,19 @@ class Rig:
         import wamlcm
         from wamlcm import channels
         self.wamlcm = wamlcm
-        self.lc.subscribe(channels.STATUS, lambda c, d: self.lcm_log.status.append(wamlcm.controller_status_t.decode(d)))
-        self.lc.subscribe(channels.RESULT, lambda c, d: self.lcm_log.results.append(wamlcm.rollout_result_t.decode(d)))
-        self.lc.subscribe(f"{channels.STATE_PREFIX}{CONTROLLER_ID}",
-                          lambda c, d: self.lcm_log.states.append(wamlcm.arm_state_t.decode(d)))
+        from wamlcm.wire import WireError, decode
+
+        def keep(into: list, cls: type):  # the layout check first; a bad packet is counted, not raised
+            def on(_c: str, d: bytes) -> None:
+                try:
+                    into.append(decode(cls, d))
+                except WireError:
+                    self.lcm_malformed += 1
+            return on
+        self.lcm_malformed = 0
+        self.lc.subscribe(channels.STATUS, keep(self.lcm_log.status, wamlcm.controller_status_t))
+        self.lc.subscribe(channels.RESULT, keep(self.lcm_log.results, wamlcm.rollout_result_t))
+        self.lc.subscribe(f"{channels.STATE_PREFIX}{CONTROLLER_ID}", keep(self.lcm_log.states, wamlcm.arm_state_t))
         self.lcm_thread = threading.Thread(target=self._lcm_loop, name="lcm", daemon=True)
         self.lcm_thread.start()
         if self.outcome:

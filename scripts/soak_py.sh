@@ -10,7 +10,8 @@ runs=${FUZZ_RUNS:-1000000}
 kills=${SOAK_KILLS:-25}
 out=${SOAK_OUT:-runs/soak_py}
 mkdir -p "$out"
-for t in result status outcome_lcm can_frame; do
+targets=$("$py" -c "from tests.fuzz_py.targets import TARGETS; print(*TARGETS)")
+for t in $targets; do
     art="$out/fuzz-$t"
     mkdir -p "$art/corpus"
     echo "fuzz $t: $runs inputs"

@@ -26,7 +26,7 @@ from wamlcm import channels
 
 from learner.wam.strike import Strike
 from learner.wam.supervisor import EVENTS_PER_REASON, EventFn, PoolError, Worker
-from learner.wam.wire import BadMessage, decode_result
+from wamlcm.checks import BadMessage, decode_result
 
 __all__ = ["Job", "Dispatcher", "RESULT_CHANNEL", "SAMPLE_PREFIX", "BUSY_PREFIX", "DROP_REASONS"]
 

@@ -86,10 +86,10 @@ class StrikeWatcher:
         import wamlcm
         from wamlcm import channels
 
-        from learner.wam.wire import BadMessage, decode_status
+        from wamlcm.checks import BadMessage, decode_sample, decode_status
 
         self.w, self.cid, self.on_done = wamlcm, controller_id, on_done
-        self._decode_status, self._bad = decode_status, BadMessage
+        self._decode_sample, self._decode_status, self._bad = decode_sample, decode_status, BadMessage
         self.samples: "OrderedDict[tuple[int, int], object]" = OrderedDict()  # (sample_id, attempt) -> sample
         self.latest: dict[int, int] = {}  # sample_id -> latest attempt heard
         self.running: int | None = None
@@ -101,10 +101,8 @@ class StrikeWatcher:
 
     def _on_sample(self, _ch: str, data: bytes) -> None:
         try:
-            m = self.w.policy_sample_t.decode(data)
-            if not (0 <= m.sample_id and 0 <= m.attempt and len(m.session) <= 63):
-                raise ValueError("ids out of range")
-        except Exception:  # a handler must not raise out of lc.handle()
+            m = self._decode_sample(data)  # layout (wamlcm.wire), then the fields
+        except self._bad:
             self.dropped += 1
             return
         key = (int(m.sample_id), int(m.attempt))

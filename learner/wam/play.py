@@ -55,6 +55,31 @@ def _trace_arrays(msg: Any) -> dict[str, np.ndarray]:
     return out
 
 
+class TraceInbox:
+    """The WAM_TRACE_<id> handler: keeps the first trace of each serve this session
+    asked for (`serve_of`: sample id -> serve). Every packet is decoded checked
+    (wamlcm.checks: the layout, then the fields); a bad one is noted in `problems`
+    (the first 100), never raised out of lc.handle()."""
+
+    def __init__(self, session: str, serve_of: dict[int, int], traces: dict[int, dict[str, np.ndarray]],
+                 problems: list[str]) -> None:
+        self.session, self.serve_of, self.traces, self.problems = session, serve_of, traces, problems
+        self.dropped = 0
+
+    def on_trace(self, channel: str, data: bytes) -> None:
+        from wamlcm.checks import BadMessage, decode_trace
+
+        try:
+            msg = decode_trace(data)
+            k = self.serve_of.get(int(msg.sample_id))
+            if msg.session == self.session and k is not None and k not in self.traces:
+                self.traces[k] = _trace_arrays(msg)
+        except (BadMessage, ValueError) as exc:
+            self.dropped += 1
+            if len(self.problems) < 100:  # a flood is not kept line by line
+                self.problems.append(f"{len(data)} bytes on {channel}: {exc}"[:200])
+
+
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
 RECV_BUF = 4 << 20  # bytes: a trace is a few hundred kB in one burst; capped by net.core.rmem_max
 
@@ -73,7 +98,6 @@ def record_traces(run_dir: Path, doc: dict, seeds: list[int], *, rt_ctrl: Path, 
                   lcm_url: str | None = None, log_dir: Path | None = None) -> list[tuple[Any, dict[str, np.ndarray]]]:
     """Play the strike of `doc` once per serve seed on a traced sim controller with the
     run's configs; returns (result message, trace arrays) per serve, in order."""
-    import wamlcm
     from wamlcm import channels
 
     from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
@@ -92,16 +116,8 @@ def record_traces(run_dir: Path, doc: dict, seeds: list[int], *, rt_ctrl: Path, 
         wid = pool.start(spec, 1, prefix="play-")[0]
         serve_of: dict[int, int] = {}  # sample id -> serve
 
-        def on_trace(_channel: str, data: bytes) -> None:
-            try:
-                msg = wamlcm.rollout_trace_t.decode(data)
-                k = serve_of.get(int(msg.sample_id))
-                if msg.session == pool.session and k is not None and k not in traces:
-                    traces[k] = _trace_arrays(msg)
-            except Exception as exc:  # a handler must not raise out of lc.handle()
-                problems.append(f"{type(exc).__name__}: {exc}"[:200])
-
-        pool.lc.subscribe(channels.TRACE_PREFIX + wid, on_trace)
+        inbox = TraceInbox(pool.session, serve_of, traces, problems)
+        pool.lc.subscribe(channels.TRACE_PREFIX + wid, inbox.on_trace)
         # A trace is one large datagram burst: one lost fragment loses it. The simulator
         # is deterministic for a noise seed, so a serve without its trace is played again.
         next_id = 0

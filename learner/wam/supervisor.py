@@ -18,7 +18,7 @@ from typing import Callable
 import wamlcm
 from wamlcm import channels
 
-from learner.wam.wire import BadMessage, decode_status
+from wamlcm.checks import BadMessage, decode_status
 
 __all__ = ["WorkerSpec", "Worker", "Supervisor", "PoolError", "STATUS_CHANNEL", "SEEN_MAX", "EVENTS_PER_REASON"]
 

@@ -2,7 +2,7 @@
 
     python -m tests.fuzz_py.run TARGET [libFuzzer flags] [CORPUS_DIR ...]
 
-e.g. `python -m tests.fuzz_py.run result -runs=20000 runs/corpus`. The learner's and
+e.g. `python -m tests.fuzz_py.run pool.rollout_result_t -runs=20000 runs/corpus`. The learner's and
 can_mock's modules (and the generated LCM decoders) are instrumented for coverage. The
 corpus directories are seeded with valid messages of the target first. A crash (any
 exception other than the decoders' own rejections) ends the run with a non-zero status
@@ -28,8 +28,11 @@ import lcm  # noqa: E402,F401
 
 with atheris.instrument_imports(include=["wamlcm", "learner", "can_mock"]):
     import wamlcm  # noqa: F401  (the generated decoders)
-    import learner.wam.wire  # noqa: F401
+    import wamlcm.wire  # noqa: F401  (the layout check generated from lcmtypes/)
+    import wamlcm.checks  # noqa: F401
     import learner.wam.workers  # noqa: F401
+    import learner.wam.observer  # noqa: F401
+    import learner.wam.play  # noqa: F401
     import can_mock.protocol  # noqa: F401
     import can_mock.arm  # noqa: F401
     import can_mock.outcome  # noqa: F401

@@ -1,15 +1,23 @@
-"""Fuzz targets for every Python decoder that takes bytes from outside (atheris, libFuzzer).
+"""Fuzz targets for every Python receiver of every LCM type, and can_mock's CAN frames
+(atheris, libFuzzer).
 
-- ``result``: the learner's WAM_RESULT handler (Dispatcher.handle_result) with jobs in
-  flight, so decoded results reach the controller/attempt checks and acceptance;
-- ``status``: the learner's WAM_STATUS handler;
+The LCM targets are one per (receiver, type) of lcmtypes/receivers.toml, named
+``<receiver>.<type>`` (wamlcm.wire_layout.RECEIVERS, generated from that list):
+
+- ``pool.rollout_result_t``: the learner's WAM_RESULT handler (Dispatcher.handle_result)
+  with jobs in flight, so decoded results reach the controller/attempt checks;
+- ``pool.controller_status_t``: the learner's WAM_STATUS handler;
+- ``observer.policy_sample_t``, ``observer.controller_status_t``: `learner observe`'s
+  StrikeWatcher;
+- ``play.rollout_trace_t``: `learner play`'s WAM_TRACE_<id> handler (TraceInbox);
+- ``can_mock.policy_sample_t``, ``can_mock.controller_status_t``,
+  ``can_mock.arm_state_t``: can_mock's outcome stand-in;
 - ``can_frame``: can_mock's frame parser (protocol decoders, parse_compact) and the
-  whole mock arm answering a sequence of frames (MockArm.handle + settle);
-- ``outcome_lcm``: can_mock's outcome stand-in decoding WAM_SAMPLE / WAM_STATUS /
-  WAM_STATE messages.
+  whole mock arm answering a sequence of frames (MockArm.handle + settle).
 
-A target may only raise AssertionError for a broken invariant; any other exception is a
-crash. `seeds(name)` gives valid inputs (the corpus seeds); `build(name)` returns the
+A receiver listed there without a builder here fails test_fuzz_py.py. A target may only
+raise AssertionError for a broken invariant; any other exception is a crash.
+`seeds(name)` gives valid inputs (the corpus seeds); `build(name)` returns the
 one-input function.
 """
 
@@ -21,8 +29,11 @@ from pathlib import Path
 from typing import Callable
 from wamlcm import channels
 
+from wamlcm.wire_layout import RECEIVERS
+
 ROOT = Path(__file__).resolve().parents[2]
-TARGETS = ("result", "status", "can_frame", "outcome_lcm")
+LCM_TARGETS = tuple(f"{r}.{t}" for r, lang, _ch, t in RECEIVERS if lang == "python")
+TARGETS = LCM_TARGETS + ("can_frame",)
 
 
 def _result(**kw: object) -> object:
@@ -75,14 +86,46 @@ def _state(**kw: object) -> object:
     return m
 
 
-def seeds(name: str) -> list[bytes]:
-    if name == "result":
+def _trace(**kw: object) -> object:
+    import wamlcm
+
+    m = wamlcm.rollout_trace_t()
+    m.utime, m.session, m.iteration, m.sample_index, m.sample_id, m.attempt = 1, "sess", 0, 0, 3, 0
+    m.controller_id, m.status, m.dt, m.truncated, m.has_scene, m.n = "ctl-0", 0, 0.002, False, True, 2
+    m.t, m.mode = [0.0, 0.002], [3, 3]
+    for k in ("q", "qd", "q_des", "qd_des", "tau_cmd", "tau_meas"):
+        setattr(m, k, [[0.0] * 7, [0.1] * 7])
+    for k in ("racket_pos", "racket_vel", "racket_normal", "shuttle_pos"):
+        setattr(m, k, [[0.0] * 3, [0.0, 0.0, 1.0]])
+    m.hit, m.contact_index, m.returned, m.landing_x, m.landing_y = True, 1, True, 4.0, 0.2
+    for k, v in kw.items():
+        setattr(m, k, v)
+    return m
+
+
+def _type_seeds(typ: str) -> list[bytes]:
+    if typ == "rollout_result_t":
         return [_result().encode(), _result(sample_id=1, attempt=1, controller_id="ctl-1").encode(),
                 _result(status=3, reason="shutdown").encode(), _result(status=1, reason="queue: controller busy").encode(),
                 _result(net_clearance=-math.inf, min_racket_distance=math.inf).encode(), _result(session="x").encode()]
-    if name == "status":
+    if typ == "controller_status_t":
         return [_status().encode(), _status(mode=4, fault_reason="velocity limit").encode(),
-                _status(busy=True, current_sample_id=2).encode()]
+                _status(busy=True, current_sample_id=2).encode(), _status(mode=3, current_sample_id=3).encode()]
+    if typ == "policy_sample_t":
+        return [_sample().encode(), _sample(sample_id=4, attempt=1, session="x" * 63).encode(),
+                _sample(n_basis=1, n_weights=7, weights=[0.1] * 7).encode()]
+    if typ == "arm_state_t":
+        return [_state().encode(), _state(mode=1).encode()]
+    if typ == "rollout_trace_t":
+        return [_trace().encode(), _trace(n=0, t=[], mode=[], contact_index=-1, **{
+            k: [] for k in ("q", "qd", "q_des", "qd_des", "tau_cmd", "tau_meas", "racket_pos", "racket_vel",
+                            "racket_normal", "shuttle_pos")}).encode()]
+    raise KeyError(typ)
+
+
+def seeds(name: str) -> list[bytes]:
+    if name in LCM_TARGETS:
+        return _type_seeds(name.split(".", 1)[1])
     if name == "can_frame":
         # 2 bytes id (little-endian, bit 15: error frame), 1 byte length, data; frames back to back.
         def f(can_id: int, data: bytes) -> bytes:
@@ -96,9 +139,6 @@ def seeds(name: str) -> list[bytes]:
         torq2 = f(pr.group_id(0, pr.GRP_UPPER_WAM), pr.encode_torques([1, 2, 3]))
         safety = f(pr.node_id(0, pr.SAFETY_ID), pr.encode_get(pr.S_PEN))
         return [get_p, wake + mode, get_p + torq + torq2, safety, f(0x400, bytes([pr.VERS]))]
-    if name == "outcome_lcm":
-        return [b"\x00" + _sample().encode(), b"\x01" + _status(mode=3, current_sample_id=3).encode(),
-                b"\x02" + _state().encode(), b"\x01" + _status(mode=4).encode()]
     raise KeyError(name)
 
 
@@ -199,7 +239,7 @@ def _can_target() -> Callable[[bytes], None]:
     return one
 
 
-def _outcome_target() -> Callable[[bytes], None]:
+def _outcome_target(typ: str) -> Callable[[bytes], None]:
     from can_mock.arm import MockArm
     from can_mock.outcome import OutcomeStandIn
     from can_mock.physics import StaticPlant
@@ -208,18 +248,71 @@ def _outcome_target() -> Callable[[bytes], None]:
     robot = RobotConfig.load(str(ROOT / "config/wam7.toml"))
     arm = MockArm(robot=robot, plant=StaticPlant((0.0,) * 7, 0.002), period=0.002, awake=False)
     o = OutcomeStandIn(arm, "ctl-0", str(ROOT / "config/tasks/wam_badminton.toml"), lcm_url="memq://")
+    handler = {"policy_sample_t": o._on_sample, "controller_status_t": o._on_status, "arm_state_t": o._on_state}[typ]
 
     def one(data: bytes) -> None:
-        if not data:
-            return
-        handler = (o._on_sample, o._on_status, o._on_state)[data[0] % 3]
-        handler("WAM_X", data[1:])
+        handler("WAM_X", data)
         assert len(o.samples) <= 1024
         o.pending = o.active = None
 
     return one
 
 
+def _observer_target(typ: str) -> Callable[[bytes], None]:
+    import lcm
+
+    from learner.wam.observer import SAMPLES_KEPT, StrikeWatcher
+
+    done: list[object] = []
+    w = StrikeWatcher(lcm.LCM("memq://"), "ctl-0", lambda sample, secs: done.append(sample))
+    handler = {"policy_sample_t": w._on_sample, "controller_status_t": w._on_status}[typ]
+
+    def one(data: bytes) -> None:
+        if len(w.samples) < 2:  # something to end: a known sample running
+            w._on_sample("WAM_X", _sample().encode())
+            w.running = 3
+        handler("WAM_X", data)
+        assert len(w.samples) <= SAMPLES_KEPT
+        for s in done:
+            assert s.sample_id >= 0 and s.attempt >= 0
+        done.clear()
+        if len(w.done) > 4096:
+            w.done.clear()
+
+    return one
+
+
+def _play_target(typ: str) -> Callable[[bytes], None]:
+    from learner.wam.play import TraceInbox
+
+    assert typ == "rollout_trace_t"
+    traces: dict[int, dict] = {}
+    problems: list[str] = []
+    inbox = TraceInbox("sess", {3: 0}, traces, problems)
+
+    def one(data: bytes) -> None:
+        inbox.on_trace("WAM_X", data)
+        for arrays in traces.values():
+            n = arrays["t"].shape[0]
+            assert arrays["q"].shape[0] == n and (n == 0 or (arrays["q"].shape == (n, 7)
+                                                              and arrays["racket_pos"].shape == (n, 3)))
+        traces.clear()
+        assert len(problems) <= 100
+
+    return one
+
+
+def _pool_target(typ: str) -> Callable[[bytes], None]:
+    return {"rollout_result_t": _result_target, "controller_status_t": _status_target}[typ]()
+
+
+# Receivers (lcmtypes/receivers.toml) -> the builder of their targets by type.
+BUILDERS: dict[str, Callable[[str], Callable[[bytes], None]]] = {
+    "pool": _pool_target, "observer": _observer_target, "play": _play_target, "can_mock": _outcome_target}
+
+
 def build(name: str) -> Callable[[bytes], None]:
-    return {"result": _result_target, "status": _status_target, "can_frame": _can_target,
-            "outcome_lcm": _outcome_target}[name]()
+    if name == "can_frame":
+        return _can_target()
+    receiver, typ = name.split(".", 1)
+    return BUILDERS[receiver](typ)

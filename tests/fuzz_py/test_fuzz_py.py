@@ -15,11 +15,30 @@ from tests.fuzz_py.targets import TARGETS, build, seeds
 
 ROOT = Path(__file__).resolve().parents[2]
 REGRESSIONS = Path(__file__).with_name("regressions")
-# Inputs per target in `make test`.
-RUNS = {"result": 20_000, "status": 20_000, "outcome_lcm": 20_000, "can_frame": 20_000}
+# Inputs per target in `make test` (make soak: 10^6 each, scripts/soak_py.sh).
+RUNS = 10_000
 # Longest input: 128 bytes is up to 11 CAN frames per input for the arm (a longer one only
-# repeats frames and slows the run), 4096 for the LCM messages (longer than any valid one).
-MAX_LEN = {"result": 4096, "status": 4096, "outcome_lcm": 4096, "can_frame": 128}
+# repeats frames and slows the run), 4096 for the LCM messages (longer than any valid one
+# but a trace, whose seeds are short).
+MAX_LEN = {"can_frame": 128}
+
+
+def test_every_receiver_of_every_type_has_a_target() -> None:
+    """lcmtypes/receivers.toml lists who receives what (the generator fails on a type
+    nobody receives); each Python pair must have a target with kept inputs, and each C
+    pair a libFuzzer target in tests/fuzz/fuzz_recv.c."""
+    from wamlcm.wire_layout import LAYOUTS, RECEIVERS
+
+    assert {t for *_, t in RECEIVERS} == set(LAYOUTS)
+    c_src = (ROOT / "tests/fuzz/fuzz_recv.c").read_text()
+    for receiver, lang, _channel, typ in RECEIVERS:
+        if lang == "python":
+            name = f"{receiver}.{typ}"
+            assert name in TARGETS
+            assert callable(build(name)), name
+            assert any((REGRESSIONS / name).glob("*")), f"no kept inputs for {name}"
+        else:
+            assert f"int fuzz_{receiver}__{typ}(" in c_src, f"no C target for {receiver} {typ}"
 
 
 @pytest.mark.parametrize("target", TARGETS)
@@ -41,7 +60,7 @@ def test_kept_inputs_crashed_the_unchecked_decoders() -> None:
 
     import wamlcm
 
-    from learner.wam import wire
+    from wamlcm import checks as wire
     from tests.fuzz_py.targets import _result, _status
 
     for cls, msg in ((wamlcm.rollout_result_t, _result()), (wamlcm.controller_status_t, _status())):
@@ -55,8 +74,9 @@ def test_kept_inputs_crashed_the_unchecked_decoders() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("target", TARGETS)
 def test_short_fuzz_run(target: str, tmp_path: Path) -> None:
-    n = RUNS[target]
-    r = subprocess.run([sys.executable, "-m", "tests.fuzz_py.run", target, f"-runs={n}", "-seed=1", f"-max_len={MAX_LEN[target]}",
+    n = RUNS
+    r = subprocess.run([sys.executable, "-m", "tests.fuzz_py.run", target, f"-runs={n}", "-seed=1",
+                        f"-max_len={MAX_LEN.get(target, 4096)}",
                         f"-artifact_prefix={tmp_path}/", str(tmp_path / "corpus")],
                        cwd=ROOT, capture_output=True, text=True, timeout=900,
                        env=dict(os.environ, LCM_DEFAULT_URL="memq://"))

@@ -13,7 +13,7 @@ import pytest
 import wamlcm
 from wamlcm import channels
 
-from learner.wam import wire
+from wamlcm import checks as wire
 from learner.wam.strike import Strike
 from learner.wam.workers import Job, WorkerPool
 
@@ -57,18 +57,19 @@ MALFORMED = {
     "wrong fingerprint": b"\x00" * 8 + GOOD[8:],
     "huge string length": _huge_string_length(GOOD),
     "random": bytes(np.random.default_rng(0).integers(0, 256, 300, dtype=np.uint8)),
+    # Over a cap of lcmtypes/rollout_result_t.lcm or not a C string: the layout check.
+    "overlong session": result(session="s" * (R.SESSION_MAX + 1)).encode(),
+    "overlong reason": result(reason="r" * 5000).encode(),
+    "NUL in controller id": result(controller_id="ctl\x00-0").encode(),
 }
 INVALID = {
     "NaN reward": result(reward=math.nan),
     "NaN landing": result(landing_x=math.nan),
     "infinite reward": result(reward=math.inf),
-    "overlong session": result(session="s" * 200),
-    "overlong reason": result(reason="r" * 5000),
     "empty controller id": result(controller_id=""),
     "status out of range": result(status=9),
     "negative sample id": result(sample_id=-4),
     "negative attempt": result(attempt=-1),
-    "NUL in controller id": result(controller_id="ctl\x00-0"),
 }
 
 
