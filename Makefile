@@ -207,23 +207,40 @@ FUZZ_BUILD  := $(BUILD)/fuzz
 FUZZ_CC     ?= clang
 FUZZ_SAN    := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
 FUZZ_CFLAGS  = -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) -MMD -MP \
-               -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS)
-FUZZ_TARGETS := sample can toml strike
+               -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen -I$(BUILD)/gen $(PKG_CFLAGS)
+# One target per C receiver and type (FUZZ_RECV, from lcmtypes/receivers.toml) and one
+# per LCM type for its layout check (FUZZ_WIRE_TYPES), both from the generated list.
+include $(WIRE_MK)
+FUZZ_TARGETS := $(FUZZ_RECV) $(addprefix wire_,$(FUZZ_WIRE_TYPES)) can toml strike
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
-FUZZ_sample := tests/fuzz/fuzz_sample.c rt_ctrl/sample_wire.c rt_ctrl/validate.c rt_ctrl/dmp.c \
-               common/wam_config.c common/toml_lite.c
+FUZZ_recv   := tests/fuzz/fuzz_recv.c rt_ctrl/sample_wire.c rt_ctrl/lcm_wire.c rt_ctrl/command_intake.c \
+               rt_ctrl/validate.c rt_ctrl/dmp.c common/wam_config.c common/toml_lite.c
 FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_startup.c rt_ctrl/can_mailbox.c rt_ctrl/can_safety.c rt_ctrl/can_socket.c rt_ctrl/backend_url.c \
                rt_ctrl/can_config.c common/toml_lite.c
 FUZZ_toml   := tests/fuzz/fuzz_toml.c common/toml_lite.c common/wam_config.c rt_ctrl/can_config.c
 FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/json_lite.c rt_ctrl/strike_file.c
+FUZZ_LCM_OBJS := $(patsubst %,$(FUZZ_BUILD)/lcmgen/wamlcm_%.o,$(LCM_NAMES))
+FUZZ_RECV_BINS := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_RECV))
+FUZZ_WIRE_BINS := $(patsubst %,$(FUZZ_BUILD)/fuzz_wire_%,$(FUZZ_WIRE_TYPES))
 
-$(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C)
+$(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C) $(WIRE_H) $(CHANNELS_H)
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) $(FUZZ_CFLAGS) -c $< -o $@
+# LCM's coretypes copy an empty int8_t array with memcpy(NULL, src, 0) (lcm_malloc(0)
+# is NULL): a zero-length copy that UBSan's nonnull check flags in lcm's own header.
 $(FUZZ_BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	@mkdir -p $(dir $@)
-	$(FUZZ_CC) -std=c11 -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
-$(FUZZ_BUILD)/fuzz_sample: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_sample)) $(FUZZ_BUILD)/lcmgen/wamlcm_policy_sample_t.o
+	$(FUZZ_CC) -std=c11 -g -O1 $(FUZZ_SAN) -fno-sanitize=nonnull-attribute -fsanitize=fuzzer-no-link -w \
+	    -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
+$(FUZZ_BUILD)/main/recv_%.o: tests/fuzz/fuzz_main.c
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -DFUZZ_RECV=$* -c $< -o $@
+$(FUZZ_BUILD)/main/wire_%.o: tests/fuzz/fuzz_wire.c $(WIRE_H) | $(LCM_C)
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -DWIRE_TYPE=$* -c $< -o $@
+$(FUZZ_RECV_BINS): $(FUZZ_BUILD)/fuzz_%: $(FUZZ_BUILD)/main/recv_%.o $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_recv)) $(FUZZ_LCM_OBJS)
+	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
+$(FUZZ_WIRE_BINS): $(FUZZ_BUILD)/fuzz_wire_%: $(FUZZ_BUILD)/main/wire_%.o $(FUZZ_BUILD)/obj/rt_ctrl/lcm_wire.o $(FUZZ_LCM_OBJS)
 	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
 $(FUZZ_BUILD)/fuzz_can: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_can))
 	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm

@@ -14,7 +14,14 @@ case "$mode" in
   soak)  run_opts=(-runs=1000000) ;;
   *) echo "usage: $0 quick|soak DIR TARGET..." >&2; exit 2 ;;
 esac
-declare -A maxlen=([sample]=4096 [can]=1536 [toml]=8192 [strike]=8192)
+declare -A maxlen=([can]=1536 [toml]=8192 [strike]=8192)   # LCM targets: 4096
+# The channel of each receiver target (lcmtypes/receivers.toml), for the report.
+declare -A channel=()
+while read -r name chan; do channel[$name]=$chan; done < <(python3 -c '
+import tomllib
+for r in tomllib.load(open("lcmtypes/receivers.toml", "rb"))["receiver"]:
+    for t in r["types"]:
+        print(r["name"] + "__" + t, r["channel"])' 2>/dev/null)
 fail=0
 for t in "$@"; do
   bin="$dir/fuzz_$t"
@@ -35,7 +42,8 @@ for t in "$@"; do
   secs=$(( $(date +%s) - start ))
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   crashes=$(find "$crash" -type f | wc -l)
-  echo "fuzz $t: ${execs:-?} executions in ${secs} s, $crashes crash(es), $nreg regression input(s) replayed"
+  what=$t; [ -n "${channel[$t]:-}" ] && what="$t (channel ${channel[$t]})"
+  echo "fuzz $what: ${execs:-?} executions in ${secs} s, $crashes crash(es), $nreg regression input(s) replayed"
   if [ $rc -ne 0 ] || [ "$crashes" -ne 0 ]; then
     echo "fuzz $t: FAILED (exit $rc); artifacts in $crash, log $log"; grep -m5 -E "ERROR|SUMMARY|runtime error" "$log"; fail=1
   fi

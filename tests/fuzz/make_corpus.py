@@ -95,8 +95,36 @@ def strike_seeds() -> dict[str, bytes]:
     return seeds
 
 
+def command_seeds() -> dict[str, bytes]:
+    import wamlcm
+
+    def cmd(cid: str, command: int) -> bytes:
+        m = wamlcm.controller_command_t()
+        m.utime, m.controller_id, m.command = 1_700_000_000_000_000, cid, command
+        return m.encode()
+    return {"reactivate": cmd("cp9", 1), "other_controller": cmd("sim0", 1), "unknown": cmd("cp9", 9),
+            "id_32": cmd("x" * 32, 1)}
+
+
+def wire_seeds(typ: str):
+    """Valid messages of one type (the Python targets' seeds), for fuzz_wire_<type>."""
+    def seeds() -> dict[str, bytes]:
+        if typ == "controller_command_t":
+            return command_seeds()
+        sys.path.insert(0, str(ROOT))
+        from tests.fuzz_py.targets import _type_seeds
+
+        return {f"valid_{i}": b for i, b in enumerate(_type_seeds(typ))}
+    return seeds
+
+
 def main() -> None:
-    for name, fn in (("sample", sample_seeds), ("can", can_seeds), ("toml", toml_seeds), ("strike", strike_seeds)):
+    import wamlcm.wire_layout
+
+    targets = [("rt_ctrl__policy_sample_t", sample_seeds), ("rt_ctrl__controller_command_t", command_seeds),
+               ("can", can_seeds), ("toml", toml_seeds), ("strike", strike_seeds)]
+    targets += [(f"wire_{t}", wire_seeds(t)) for t in wamlcm.wire_layout.LAYOUTS]
+    for name, fn in targets:
         d = OUT / name
         if d.exists():
             shutil.rmtree(d)
