@@ -19,9 +19,11 @@ declare -A maxlen=([can]=1536 [toml]=8192 [strike]=8192)   # LCM targets: 4096
 declare -A channel=()
 while read -r name chan; do channel[$name]=$chan; done < <(python3 -c '
 import tomllib
+ch = tomllib.load(open("lcmtypes/channels.toml", "rb"))["channels"]
 for r in tomllib.load(open("lcmtypes/receivers.toml", "rb"))["receiver"]:
     for t in r["types"]:
-        print(r["name"] + "__" + t, r["channel"])' 2>/dev/null)
+        c = ch[r["channel"]]
+        print(r["name"] + "__" + t, c + "<id>" if c.endswith("_") else c)' 2>/dev/null)
 fail=0
 for t in "$@"; do
   bin="$dir/fuzz_$t"

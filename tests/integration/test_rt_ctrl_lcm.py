@@ -145,5 +145,5 @@ def test_reactivate_command_is_refused_without_the_capability(listener):
     assert results_for(lis, 21)[0].status == 0
     assert "reactivate refused: backend sim cannot be re-activated" in err
     assert "command 9 refused: unknown" in err
-    assert "command dropped: not a controller_command_t (300 bytes)" in err
+    assert f"{channels.COMMAND_PREFIX}{lis.cid}: malformed packet: fingerprint 0x0000000000000000 is not controller_command_t" in err
     assert err.count("refused") == 2  # the other controller's command is ignored silently
