@@ -40,6 +40,11 @@ def _die_with_parent() -> None:
     ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)
 
 
+def _malformed(status: object) -> int:
+    """Packets a controller refused before decoding (controller_status_t)."""
+    return int(status.malformed_samples) + int(status.malformed_commands)
+
+
 class PoolError(RuntimeError):
     """The pool cannot go on (no workers, a job failed too often)."""
 
@@ -137,9 +142,18 @@ class Supervisor:
                 self.seen = {k: v for k, v in self.seen.items() if now - v[0] < self.heartbeat_timeout}
             if len(self.seen) >= SEEN_MAX:
                 return
+        prev = self.seen.get(msg.controller_id)
         self.seen[msg.controller_id] = (now, msg)
         w = self.workers.get(msg.controller_id)
         if w is not None and w.alive:
+            if prev is not None and _malformed(msg) > _malformed(prev[1]):
+                # Someone on the group sends this controller what it cannot use: an event
+                # in the run (a flood: the counters in the status count all).
+                self.counters["controller_malformed"] += 1
+                if self.counters["controller_malformed"] <= EVENTS_PER_REASON:
+                    self._event("controller_malformed", f"controller {msg.controller_id} refused malformed packets: "
+                                f"{msg.malformed_samples} on its sample channel, {msg.malformed_commands} on its "
+                                "command channel so far", None, msg.controller_id)
             w.last_status, w.status = now, msg
 
     # ---- config hash (learner.wam.config_hash) ----

@@ -40,8 +40,10 @@ __all__ = ["WorkerSpec", "Job", "WorkerPool", "PoolError", "RESULT_CHANNEL", "ST
 
 # Pool counters (summary.json "pool"): the dispatcher's sends and results (dropped by
 # reason, learner/wam/dispatch.py), the supervisor's heartbeats (status_malformed,
-# status_invalid) and dead workers.
-COUNTERS = ("sent", "resent", "accepted", *DROP_REASONS, "status_malformed", "status_invalid", "dead")
+# status_invalid), the heartbeats in which a worker reported more malformed packets
+# (controller_malformed: someone sends it what it cannot use) and dead workers.
+COUNTERS = ("sent", "resent", "accepted", *DROP_REASONS, "status_malformed", "status_invalid", "controller_malformed",
+            "dead")
 
 
 class WorkerPool:

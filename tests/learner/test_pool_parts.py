@@ -57,3 +57,25 @@ def test_dispatcher_resends_a_lost_workers_job_elsewhere_with_the_next_attempt()
     lc.handle_timeout(100)
     assert sent == [("a", 0), ("b", 1)] and counters["sent"] == 2 and counters["resent"] == 1
     d.end()
+
+
+def test_supervisor_notes_malformed_packets_a_worker_reports() -> None:
+    """controller_status_t counts what a controller refused before decoding, per
+    channel; a rise is an event of the run (the status keeps the totals)."""
+    counters = {k: 0 for k in COUNTERS}
+    events: list[tuple[str, str, str | None]] = []
+    sup = Supervisor(counters, lambda kind, detail, sid, wid: events.append((kind, detail, wid)), lambda t: None)
+    sup.workers["a"] = Worker("a", last_status=time.monotonic())
+
+    def status(samples: int, commands: int) -> bytes:
+        m = wamlcm.controller_status_t()
+        m.utime, m.controller_id, m.backend, m.mode, m.current_sample_id = 1, "a", "sim", 1, -1
+        m.malformed_samples, m.malformed_commands = samples, commands
+        return m.encode()
+
+    for s, c in ((0, 0), (0, 0), (3, 1), (3, 1), (3, 2)):
+        sup.handle_status(channels.STATUS, status(s, c))
+    assert counters["controller_malformed"] == 2 and counters["status_malformed"] == 0
+    got = [e for e in events if e[0] == "controller_malformed"]
+    assert [e[2] for e in got] == ["a", "a"]
+    assert "3 on its sample channel, 2 on its command channel" in got[-1][1]
