@@ -8,7 +8,7 @@
 #include <stdio.h>
 
 typedef struct {
-    const char *what;     /* "WAM_COMMAND_cp9: malformed packet" */
+    const char *what;     /* e.g. "<channel>: malformed packet" */
     double period;        /* s between lines */
     double last;          /* time of the last line, < 0: none yet */
     long   pending;       /* events since the last line, not yet told */

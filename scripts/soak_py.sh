@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The long Python part of `make soak`: each Python fuzz target for 10^6 inputs (atheris),
+# The long Python part of `make soak`: each Python fuzz target (one per receiver and type of
+# lcmtypes/receivers.toml, reported with its channel) for 10^6 inputs (atheris),
 # then the kill -9 soak of `learner train` (25 learner kills, 8 controller kills, resume
 # each time, store checker, comparison with an uninterrupted run). Prints the figures.
 # Runs inside scripts/netns_run.sh (the soak's controllers talk LCM).
@@ -14,7 +15,8 @@ targets=$("$py" -c "from tests.fuzz_py.targets import TARGETS; print(*TARGETS)")
 for t in $targets; do
     art="$out/fuzz-$t"
     mkdir -p "$art/corpus"
-    echo "fuzz $t: $runs inputs"
+    ch=$("$py" -c "import sys; from tests.fuzz_py.targets import channel_of; print(channel_of(sys.argv[1]))" "$t")
+    echo "fuzz $t (channel $ch): $runs inputs"
     max_len=4096; [ "$t" = can_frame ] && max_len=128   # as tests/fuzz_py/test_fuzz_py.py
     LCM_DEFAULT_URL=memq:// "$py" -m tests.fuzz_py.run "$t" -runs="$runs" -max_len="$max_len" -artifact_prefix="$art/" \
         "$art/corpus" 2>&1 | grep -E "^Done|ERROR|crash-" || true

@@ -311,6 +311,16 @@ BUILDERS: dict[str, Callable[[str], Callable[[bytes], None]]] = {
     "pool": _pool_target, "observer": _observer_target, "play": _play_target, "can_mock": _outcome_target}
 
 
+def channel_of(name: str) -> str:
+    """The channel a target's receiver listens on (for the reports), e.g. WAM_SAMPLE_<id>."""
+    if name == "can_frame":
+        return "CAN (can_mock's bus)"
+    receiver, typ = name.split(".", 1)
+    key = next(ch for r, _lang, ch, t in RECEIVERS if (r, t) == (receiver, typ))
+    value = getattr(channels, key)
+    return value + "<id>" if value.endswith("_") else value
+
+
 def build(name: str) -> Callable[[bytes], None]:
     if name == "can_frame":
         return _can_target()
