@@ -222,6 +222,8 @@ FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/json_lite.c rt_ctrl/strike_file.
 FUZZ_LCM_OBJS := $(patsubst %,$(FUZZ_BUILD)/lcmgen/wamlcm_%.o,$(LCM_NAMES))
 FUZZ_RECV_BINS := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_RECV))
 FUZZ_WIRE_BINS := $(patsubst %,$(FUZZ_BUILD)/fuzz_wire_%,$(FUZZ_WIRE_TYPES))
+# The entry objects are named <pair>.recv.o / <type>.wire.o: their depfiles (.recv.d)
+# then match no pattern here through make's built-in `%: %.o`.
 
 $(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C) $(WIRE_H) $(CHANNELS_H)
 	@mkdir -p $(dir $@)
@@ -232,15 +234,15 @@ $(FUZZ_BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) -std=c11 -g -O1 $(FUZZ_SAN) -fno-sanitize=nonnull-attribute -fsanitize=fuzzer-no-link -w \
 	    -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
-$(FUZZ_BUILD)/main/recv_%.o: tests/fuzz/fuzz_main.c
+$(FUZZ_BUILD)/main/%.recv.o: tests/fuzz/fuzz_main.c
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) $(FUZZ_CFLAGS) -DFUZZ_RECV=$* -c $< -o $@
-$(FUZZ_BUILD)/main/wire_%.o: tests/fuzz/fuzz_wire.c $(WIRE_H) | $(LCM_C)
+$(FUZZ_BUILD)/main/%.wire.o: tests/fuzz/fuzz_wire.c $(WIRE_H) | $(LCM_C)
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) $(FUZZ_CFLAGS) -DWIRE_TYPE=$* -c $< -o $@
-$(FUZZ_RECV_BINS): $(FUZZ_BUILD)/fuzz_%: $(FUZZ_BUILD)/main/recv_%.o $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_recv)) $(FUZZ_LCM_OBJS)
+$(FUZZ_RECV_BINS): $(FUZZ_BUILD)/fuzz_%: $(FUZZ_BUILD)/main/%.recv.o $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_recv)) $(FUZZ_LCM_OBJS)
 	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
-$(FUZZ_WIRE_BINS): $(FUZZ_BUILD)/fuzz_wire_%: $(FUZZ_BUILD)/main/wire_%.o $(FUZZ_BUILD)/obj/rt_ctrl/lcm_wire.o $(FUZZ_LCM_OBJS)
+$(FUZZ_WIRE_BINS): $(FUZZ_BUILD)/fuzz_wire_%: $(FUZZ_BUILD)/main/%.wire.o $(FUZZ_BUILD)/obj/rt_ctrl/lcm_wire.o $(FUZZ_LCM_OBJS)
 	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
 $(FUZZ_BUILD)/fuzz_can: $(patsubst %.c,$(FUZZ_BUILD)/obj/%.o,$(FUZZ_can))
 	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ -lm

@@ -167,7 +167,10 @@ def c_header(structs: list[Struct]) -> str:
         h.append(f"static const lcm_wire_type wam_wire_{s.name} __attribute__((unused)) = {{")
         h.append(f'    "{s.name}", __wamlcm_{s.name}_get_hash, {len(s.fields)}, wam_wire_{s.name}_fields')
         h.append("};")
-    h += ["", "#endif", ""]
+    h += ["", "/* Every type, for tools that take a type by name. */",
+          "static const lcm_wire_type *const wam_wire_types[] __attribute__((unused)) = {"]
+    h += [f"    &wam_wire_{s.name}," for s in structs]
+    h += ["};", f"#define WAM_WIRE_N_TYPES {len(structs)}", "", "#endif", ""]
     return "\n".join(h)
 
 

@@ -24,6 +24,9 @@
 #define STATUS_PERIOD 0.1   /* s */
 #define MALFORMED_LOG_PERIOD 1.0   /* s: at most one line per channel (rate_log.h) */
 
+/* The fault reason buffer holds what the status's cap allows (lcmtypes/controller_status_t.lcm). */
+_Static_assert(BRIDGE_REASON_LEN == WAMLCM_CONTROLLER_STATUS_T_FAULT_REASON_MAX + 1, "fault_reason cap");
+
 static int64_t utime_now(void)
 {
     struct timeval tv;

@@ -20,6 +20,7 @@
 #include "validate.h"
 #include "wam_version.h"
 #include "wam_channels.h"
+#include "wamlcm_controller_status_t.h"
 #include "wamlcm_rollout_trace_t.h"
 
 /* Default configs, looked up by name in the config directories (config_path.h). */
@@ -144,7 +145,7 @@ static int parse_q(const char *s, double q[WAM_DOF])
 static int valid_id(const char *s)
 {
     size_t n = strlen(s);
-    if (n == 0 || n > 32) return 0;
+    if (n == 0 || n > WAMLCM_CONTROLLER_STATUS_T_CONTROLLER_ID_MAX) return 0;   /* the cap every receiver checks */
     for (size_t i = 0; i < n; i++) {
         char c = s[i];
         if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9')
@@ -161,6 +162,9 @@ typedef struct {
     long priority;          /* -1: default */
     long max_rollouts;
 } options;
+
+#define STR_(x) #x
+#define STR(x) STR_(x)
 
 static int bad_arg(const char *prog, const char *fmt, const char *what)
 {
@@ -220,7 +224,8 @@ static int parse_args(int argc, char **argv, options *o)
             break;
         case O_ID:
             if (!valid_id(optarg))
-                return bad_arg(prog, "--id: '%s' must be 1-32 letters, digits, '_' or '-'", optarg);
+                return bad_arg(prog, "--id: '%s' must be 1-" STR(WAMLCM_CONTROLLER_STATUS_T_CONTROLLER_ID_MAX)
+                               " letters, digits, '_' or '-'", optarg);
             o->id = optarg;
             break;
         case O_REALTIME: o->realtime = 1; break;
