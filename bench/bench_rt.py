@@ -66,13 +66,19 @@ class Bus:
         self.results: list = []
         self.status: list = []
         self.lock = threading.Lock()
-        self.lc.subscribe(channels.RESULT, lambda c, d: self._add(self.results, wamlcm.rollout_result_t.decode(d)))
-        self.lc.subscribe(channels.STATUS, lambda c, d: self._add(self.status, wamlcm.controller_status_t.decode(d)))
+        self.lc.subscribe(channels.RESULT, lambda c, d: self._add(self.results, wamlcm.rollout_result_t, d))
+        self.lc.subscribe(channels.STATUS, lambda c, d: self._add(self.status, wamlcm.controller_status_t, d))
         self.stop = False
         self.th = threading.Thread(target=self._run, daemon=True)
         self.th.start()
 
-    def _add(self, lst, msg):
+    def _add(self, lst, cls, data):
+        from wamlcm.wire import WireError, decode
+
+        try:
+            msg = decode(cls, data)  # the layout check first: other traffic on the group is not ours
+        except WireError:
+            return
         if msg.controller_id == self.cid:
             with self.lock:
                 lst.append(msg)
