@@ -62,7 +62,8 @@ def test_wheel_holds_package_configs_and_lcm_types(wheel: Path) -> None:
     for f in ("learner/cli.py", "learner/__main__.py", "learner/config_data/wam7.toml",
               "learner/config_data/racket.toml", "learner/config_data/tasks/wam_badminton.toml",
               "learner/config_data/experiments/toy_badminton.toml", "wamlcm/__init__.py",
-              "wamlcm/policy_sample_t.py", "wamlcm/rollout_result_t.py", "can_mock/__main__.py"):
+              "wamlcm/policy_sample_t.py", "wamlcm/rollout_result_t.py", "wamlcm/wire.py", "wamlcm/wire_layout.py",
+              "wamlcm/checks.py", "can_mock/__main__.py"):
         assert f in names, f
     assert not [n for n in names if n.startswith(("build/", "config/", "tests/"))]
 
