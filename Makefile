@@ -210,7 +210,7 @@ FUZZ_CFLAGS  = -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-li
                -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen -I$(BUILD)/gen $(PKG_CFLAGS)
 # One target per C receiver and type (FUZZ_RECV, from lcmtypes/receivers.toml) and one
 # per LCM type for its layout check (FUZZ_WIRE_TYPES), both from the generated list.
-include $(WIRE_MK)
+-include $(WIRE_MK)
 FUZZ_TARGETS := $(FUZZ_RECV) $(addprefix wire_,$(FUZZ_WIRE_TYPES)) can toml strike
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
 FUZZ_recv   := tests/fuzz/fuzz_recv.c rt_ctrl/sample_wire.c rt_ctrl/lcm_wire.c rt_ctrl/command_intake.c \
