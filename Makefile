@@ -101,10 +101,12 @@ $(BUILD)/lcmgen/wamlcm_%.c $(BUILD)/lcmgen/wamlcm_%.h: lcmtypes/%.lcm
 	@mkdir -p $(BUILD)/lcmgen
 	lcm-gen -c --c-cpath $(BUILD)/lcmgen --c-hpath $(BUILD)/lcmgen $<
 
-$(LCM_PY_STAMP): $(LCM_SRCS) lcmtypes/channels.toml lcmtypes/gen_channels.py
+$(LCM_PY_STAMP): $(LCM_SRCS) lcmtypes/channels.toml lcmtypes/gen_channels.py $(WIRE_GEN) lcmtypes/wire.py lcmtypes/checks.py
 	@mkdir -p build/py
 	lcm-gen -p --ppath build/py $(LCM_SRCS)
 	python3 lcmtypes/gen_channels.py lcmtypes/channels.toml - build/py/wamlcm/channels.py
+	python3 lcmtypes/gen_wire.py - build/py/wamlcm/wire_layout.py - lcmtypes/receivers.toml $(LCM_SRCS)
+	cp lcmtypes/wire.py lcmtypes/checks.py build/py/wamlcm/
 	@touch $@
 
 # The LCM types for lcm-spy (docs/lcm.md), compiled against the lcm wheel's lcm.jar;
@@ -120,6 +122,15 @@ CHANNELS_H := $(BUILD)/gen/wam_channels.h
 $(CHANNELS_H): lcmtypes/channels.toml lcmtypes/gen_channels.py
 	python3 lcmtypes/gen_channels.py lcmtypes/channels.toml $@ -
 
+# Wire layouts: one source (lcmtypes/*.lcm, their caps as consts) for the bounds check
+# of every receiver, C (rt_ctrl/lcm_wire.h) and Python (wamlcm.wire); receivers.toml
+# lists who receives what, and so the fuzz targets (tests/fuzz/README.md).
+WIRE_H  := $(BUILD)/gen/wam_wire.h
+WIRE_MK := $(BUILD)/gen/wam_wire.mk
+WIRE_GEN := lcmtypes/gen_wire.py lcmtypes/receivers.toml $(LCM_SRCS)
+$(WIRE_H) $(WIRE_MK) &: $(WIRE_GEN)
+	python3 lcmtypes/gen_wire.py $(WIRE_H) - $(WIRE_MK) lcmtypes/receivers.toml $(LCM_SRCS)
+
 # Rewritten only when the version or PREFIX changes, so nothing rebuilds otherwise.
 $(VERSION_H): FORCE
 	@mkdir -p $(dir $@)
@@ -131,7 +142,7 @@ $(VERSION_H): FORCE
 $(BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	$(CC) -std=c11 -fPIC $(OPT) $(SAN) -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
 
-$(BUILD)/obj/%.o: %.c | $(LCM_C) $(VERSION_H) $(CHANNELS_H)
+$(BUILD)/obj/%.o: %.c | $(LCM_C) $(VERSION_H) $(CHANNELS_H) $(WIRE_H)
 	@mkdir -p $(dir $@)
 	$(CC) $(REAL_CFLAGS) -c $< -o $@
 
@@ -201,32 +212,51 @@ FUZZ_CC     ?= clang
 FUZZ_CXX    ?= clang++
 FUZZ_SAN    := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
 FUZZ_CFLAGS  = -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) -MMD -MP \
-               -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen $(PKG_CFLAGS)
+               -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen -I$(BUILD)/gen $(PKG_CFLAGS)
 FUZZ_CXXFLAGS = -std=c++17 -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) -MMD -MP -Icommon $(PKG_CFLAGS)
 # The config reader: storage and getters (C) and the toml++ parse (C++).
 FUZZ_TOML_READER := common/toml_config.c common/toml_parse.cpp
 fuzz_objs = $(patsubst %,$(FUZZ_BUILD)/obj/%.o,$(basename $(1)))
-FUZZ_TARGETS := sample can toml strike
+# One target per C receiver and type (FUZZ_RECV, from lcmtypes/receivers.toml) and one
+# per LCM type for its layout check (FUZZ_WIRE_TYPES), both from the generated list.
+-include $(WIRE_MK)
+FUZZ_TARGETS := $(FUZZ_RECV) $(addprefix wire_,$(FUZZ_WIRE_TYPES)) can toml strike
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
-FUZZ_sample := tests/fuzz/fuzz_sample.c rt_ctrl/sample_wire.c rt_ctrl/validate.c rt_ctrl/dmp.c \
-               common/wam_config.c $(FUZZ_TOML_READER)
+FUZZ_recv   := tests/fuzz/fuzz_recv.c rt_ctrl/sample_wire.c rt_ctrl/lcm_wire.c rt_ctrl/command_intake.c \
+               rt_ctrl/validate.c rt_ctrl/dmp.c common/wam_config.c $(FUZZ_TOML_READER)
 FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_startup.c rt_ctrl/can_mailbox.c rt_ctrl/can_safety.c rt_ctrl/can_socket.c rt_ctrl/backend_url.c \
                rt_ctrl/can_config.c $(FUZZ_TOML_READER)
 FUZZ_toml   := tests/fuzz/fuzz_toml.c $(FUZZ_TOML_READER) common/wam_config.c rt_ctrl/can_config.c
 FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/strike_file.c
+FUZZ_LCM_OBJS := $(patsubst %,$(FUZZ_BUILD)/lcmgen/wamlcm_%.o,$(LCM_NAMES))
+FUZZ_RECV_BINS := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_RECV))
+FUZZ_WIRE_BINS := $(patsubst %,$(FUZZ_BUILD)/fuzz_wire_%,$(FUZZ_WIRE_TYPES))
+# The entry objects are named <pair>.recv.o / <type>.wire.o: their depfiles (.recv.d)
+# then match no pattern here through make's built-in `%: %.o`.
 
-$(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C)
+$(FUZZ_BUILD)/obj/%.o: %.c | $(LCM_C) $(WIRE_H) $(CHANNELS_H)
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) $(FUZZ_CFLAGS) -c $< -o $@
 $(FUZZ_BUILD)/obj/%.o: %.cpp
 	@mkdir -p $(dir $@)
 	$(FUZZ_CXX) $(FUZZ_CXXFLAGS) -c $< -o $@
+# LCM's coretypes copy an empty int8_t array with memcpy(NULL, src, 0) (lcm_malloc(0)
+# is NULL): a zero-length copy that UBSan's nonnull check flags in lcm's own header.
 $(FUZZ_BUILD)/lcmgen/%.o: $(BUILD)/lcmgen/%.c
 	@mkdir -p $(dir $@)
-	$(FUZZ_CC) -std=c11 -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link -w -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
+	$(FUZZ_CC) -std=c11 -g -O1 $(FUZZ_SAN) -fno-sanitize=nonnull-attribute -fsanitize=fuzzer-no-link -w \
+	    -I$(BUILD)/lcmgen $(PKG_CFLAGS) -c $< -o $@
+$(FUZZ_BUILD)/main/%.recv.o: tests/fuzz/fuzz_main.c
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -DFUZZ_RECV=$* -c $< -o $@
+$(FUZZ_BUILD)/main/%.wire.o: tests/fuzz/fuzz_wire.c $(WIRE_H) | $(LCM_C)
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -DWIRE_TYPE=$* -c $< -o $@
 # Linked by clang++: the targets that read TOML carry toml_parse.cpp.
-$(FUZZ_BUILD)/fuzz_sample: $(call fuzz_objs,$(FUZZ_sample)) $(FUZZ_BUILD)/lcmgen/wamlcm_policy_sample_t.o
+$(FUZZ_RECV_BINS): $(FUZZ_BUILD)/fuzz_%: $(FUZZ_BUILD)/main/%.recv.o $(call fuzz_objs,$(FUZZ_recv)) $(FUZZ_LCM_OBJS)
 	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
+$(FUZZ_WIRE_BINS): $(FUZZ_BUILD)/fuzz_wire_%: $(FUZZ_BUILD)/main/%.wire.o $(FUZZ_BUILD)/obj/rt_ctrl/lcm_wire.o $(FUZZ_LCM_OBJS)
+	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
 $(FUZZ_BUILD)/fuzz_can: $(call fuzz_objs,$(FUZZ_can))
 	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
 $(FUZZ_BUILD)/fuzz_toml: $(call fuzz_objs,$(FUZZ_toml))

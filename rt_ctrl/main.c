@@ -21,6 +21,8 @@
 #include "validate.h"
 #include "wam_version.h"
 #include "wam_channels.h"
+#include "wamlcm_controller_status_t.h"
+#include "wamlcm_rollout_trace_t.h"
 
 /* Default configs, looked up by name in the config directories (config_path.h). */
 #define DEFAULT_ROBOT "wam7.toml"
@@ -144,7 +146,7 @@ static int parse_q(const char *s, double q[WAM_DOF])
 static int valid_id(const char *s)
 {
     size_t n = strlen(s);
-    if (n == 0 || n > 32) return 0;
+    if (n == 0 || n > WAMLCM_CONTROLLER_STATUS_T_CONTROLLER_ID_MAX) return 0;   /* the cap every receiver checks */
     for (size_t i = 0; i < n; i++) {
         char c = s[i];
         if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9')
@@ -161,6 +163,9 @@ typedef struct {
     long priority;          /* -1: default */
     long max_rollouts;
 } options;
+
+#define STR_(x) #x
+#define STR(x) STR_(x)
 
 static int bad_arg(const char *prog, const char *fmt, const char *what)
 {
@@ -220,7 +225,8 @@ static int parse_args(int argc, char **argv, options *o)
             break;
         case O_ID:
             if (!valid_id(optarg))
-                return bad_arg(prog, "--id: '%s' must be 1-32 letters, digits, '_' or '-'", optarg);
+                return bad_arg(prog, "--id: '%s' must be 1-" STR(WAMLCM_CONTROLLER_STATUS_T_CONTROLLER_ID_MAX)
+                               " letters, digits, '_' or '-'", optarg);
             o->id = optarg;
             break;
         case O_REALTIME: o->realtime = 1; break;
@@ -469,6 +475,8 @@ int main(int argc, char **argv)
         /* The whole rollout: max_time of playback plus the PREPARE move and settle on
          * the real arm (at most a few seconds). */
         double want = (task.rollout_max_time + 10.0) * o.rate + 16.0;
+        _Static_assert(TRACE_MAX_SAMPLES <= WAMLCM_ROLLOUT_TRACE_T_N_MAX,
+                       "the trace buffer fits the cap every receiver of rollout_trace_t checks");
         long cap = want < (double)TRACE_MAX_SAMPLES ? (long)want : TRACE_MAX_SAMPLES;
         if (cap < (long)want)
             fprintf(stderr, "%s: warning: --trace: a rollout of %.0f samples is cut at %ld (the trace buffer's "
