@@ -25,7 +25,7 @@ VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
 VERSION_H := $(BUILD)/gen/wam_version.h
 
 VPY     := $(VENV)/bin/python
-PKGS    := lcm ode orocos-kdl eigen3
+PKGS    := lcm ode orocos-kdl eigen3 libcrypto
 WARN    := -Wall -Wextra $(if $(filter 1,$(USE_WERROR)),-Werror)
 # The pkg-config flags are read on first use by a recipe, i.e. after `setup` has
 # installed the packages (a parse-time $(shell) sees a bare machine without them on

@@ -66,6 +66,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--outcome", action="store_true", help="run the shuttle-outcome stand-in (LCM)")
     ap.add_argument("--controller-id", default="hil", help="controller id for the stand-in's channels")
     ap.add_argument("--lcm-url", default=None, help="LCM URL (default $LCM_DEFAULT_URL)")
+    ap.add_argument("--lab-key", default=None, metavar="FILE",
+                    help="the stand-in's lab key (learner/wam/msg_auth.py; default $WAM_LAB_KEY, else none)")
     ap.add_argument("--status-file", default=None, help="write the final status JSON here on exit")
     ap.add_argument("--ready-file", default=None, help="touch this file once the bus is open")
     ap.add_argument("-v", "--verbose", action="store_true", help="log commands and events to stderr")
@@ -115,7 +117,13 @@ def main(argv: list[str] | None = None) -> int:
         if not args.task:
             print("can_mock: --outcome needs --task", file=sys.stderr)
             return 2
-        standin = OutcomeStandIn(arm, args.controller_id, args.task, args.lcm_url, log=log)
+        from learner.wam.msg_auth import LabKeyError, MsgAuth
+        try:
+            auth = MsgAuth.from_file(args.lab_key)
+        except LabKeyError as exc:
+            print(f"can_mock: {exc}", file=sys.stderr)
+            return 2
+        standin = OutcomeStandIn(arm, args.controller_id, args.task, args.lcm_url, log=log, auth=auth)
         standin.start()
     if args.control:
         runner.serve_unix(args.control)

@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     "export": "learner.wam.strike_file",
     "play": "learner.wam.play",
     "observe": "learner.wam.observer",
+    "reactivate": "learner.wam.command",
 }
 
 EPILOG = """examples:
@@ -32,6 +33,7 @@ EPILOG = """examples:
   learner compare runs/a runs/b --out runs/cmp
   learner export runs/demo --out strike.json   # the final mean strike, for rt_ctrl --strike
   learner observe --operator --id wam0      # judge strikes on the real arm at the terminal
+  learner reactivate --id wam0              # clear a latched fault of the arm (after Shift-Idle)
   learner play runs/demo --out runs/demo/play   # replay it on the simulator: trace.npz, 3-D figure, GIF, tracking
 """
 

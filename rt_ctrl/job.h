@@ -10,11 +10,13 @@
 #include "safety.h"
 
 #define JOB_SESSION_LEN 64
+#define JOB_TOKEN_LEN 16   /* policy_sample_t.token: echoed in the result, never in the status */
 
 typedef struct {
     char    session[JOB_SESSION_LEN];
     int32_t iteration, sample_index, attempt;
     int64_t sample_id;
+    uint8_t token[JOB_TOKEN_LEN];
 } job_id;
 
 typedef struct {

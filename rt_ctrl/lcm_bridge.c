@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/random.h>
 #include <sys/time.h>
 
 #include "wamlcm_arm_state_t.h"
@@ -15,6 +16,7 @@
 #include "wamlcm_policy_sample_t.h"
 #include "wamlcm_rollout_result_t.h"
 #include "wamlcm_rollout_trace_t.h"
+#include "command_check.h"
 #include "rx_drops.h"
 #include "wam_channels.h"
 #include "sample_wire.h"
@@ -22,12 +24,63 @@
 #define DEFAULT_URL "udpm://239.255.76.67:7667?ttl=0"
 #define STATUS_PERIOD 0.1   /* s */
 #define COMMAND_MAX_BYTES 256   /* a controller_command_t is ~60 bytes: anything larger is not one */
+#define LOG_LINES_MAX 20        /* stderr lines about dropped packets and refused commands */
 
 static int64_t utime_now(void)
 {
     struct timeval tv;
     gettimeofday(&tv, NULL);
     return (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
+}
+
+/* A log line about a dropped packet or a refused command: the first LOG_LINES_MAX, then
+ * one saying the rest are only counted (a flood must not flood stderr). */
+static int may_log(lcm_bridge *b)
+{
+    if (b->logged > LOG_LINES_MAX) return 0;
+    if (++b->logged > LOG_LINES_MAX) {
+        fprintf(stderr, "rt_ctrl: further dropped packets and refused commands are counted in the status, "
+                        "not logged\n");
+        return 0;
+    }
+    return 1;
+}
+
+/* Room for an encoded message of size bytes and its trailer, or NULL. */
+static uint8_t *tx_buf(lcm_bridge *b, int size)
+{
+    if (size < 0) return NULL;
+    size_t need = (size_t)size + MSG_AUTH_TRAILER;
+    if (need > b->tx_cap) {
+        uint8_t *p = realloc(b->tx, need);
+        if (!p) return NULL;
+        b->tx = p;
+        b->tx_cap = need;
+    }
+    return b->tx;
+}
+
+/* Publish the len encoded bytes in b->tx on channel, sealed with the lab key if any.
+ * len < 0 (the encoder failed) or a sealing failure: -1. */
+static int tx_send(lcm_bridge *b, const char *channel, int len)
+{
+    if (len < 0 || !b->tx) return -1;
+    size_t n = msg_auth_seal(b->auth, channel, b->tx, (size_t)len, utime_now());
+    if (n == 0 && len > 0) return -1;
+    return lcm_publish(b->lcm, channel, b->tx, (unsigned int)n);
+}
+
+/* The LCM bytes of a packet in: without a key all of it; with one, verified and without
+ * its trailer. 0 and *len, or -1: dropped and counted (auth_dropped). */
+static int rx_open(lcm_bridge *b, const lcm_recv_buf_t *rbuf, const char *channel, size_t *len)
+{
+    int rc = msg_auth_open(b->auth, channel, rbuf->data, rbuf->data_size, utime_now(), len);
+    if (rc == MSG_AUTH_OK) return 0;
+    b->auth_dropped++;
+    if (may_log(b))
+        fprintf(stderr, "rt_ctrl: packet on %s dropped: not authenticated (%s, %u bytes)\n", channel,
+                msg_auth_rc_name(rc), (unsigned)rbuf->data_size);
+    return -1;
 }
 
 static int same_id(const job_id *a, const job_id *b)
@@ -49,6 +102,7 @@ static void publish_result(lcm_bridge *b, const job_id *id, int status, const ch
     m.sample_index = id->sample_index;
     m.sample_id = id->sample_id;
     m.attempt = id->attempt;
+    memcpy(m.token, id->token, sizeof m.token);
     m.controller_id = (char *)b->controller_id;
     m.status = (int8_t)status;
     m.reason = (char *)(reason ? reason : "");
@@ -72,7 +126,9 @@ static void publish_result(lcm_bridge *b, const job_id *id, int status, const ch
         m.sim_time = r->sim_time;
         m.wall_time = r->wall_time;
     }
-    if (wamlcm_rollout_result_t_publish(b->lcm, WAM_CH_RESULT, &m) != 0)
+    int sz = wamlcm_rollout_result_t_encoded_size(&m);
+    uint8_t *buf = tx_buf(b, sz);
+    if (!buf || tx_send(b, WAM_CH_RESULT, wamlcm_rollout_result_t_encode(buf, 0, sz, &m)) != 0)
         fprintf(stderr, "rt_ctrl: lcm publish " WAM_CH_RESULT " failed (sample %" PRId64 ")\n",
                 id->sample_id);
 }
@@ -107,11 +163,12 @@ static int is_duplicate(const lcm_bridge *b, const job_id *id)
  * (malformed, busy, invalid), or queued (its result comes from the RT thread). */
 static void on_sample_raw(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)channel;
     lcm_bridge *b = user;
+    size_t len;
+    if (rx_open(b, rbuf, channel, &len) != 0) return;
     char reason[BRIDGE_REASON_LEN];
     job_id id;
-    int rc = sample_wire_check(rbuf->data, rbuf->data_size, &id, reason, sizeof reason);
+    int rc = sample_wire_check(rbuf->data, len, &id, reason, sizeof reason);
     if (rc == SAMPLE_WIRE_DROP) {
         b->dropped++;
         if (b->verbose) fprintf(stderr, "rt_ctrl: packet dropped: %s\n", reason);
@@ -145,7 +202,7 @@ static void on_sample_raw(const lcm_recv_buf_t *rbuf, const char *channel, void 
         return;
     }
     ctrl_job *job = &b->scratch_job;   /* large (weights): preallocated */
-    if (validate_packet(&b->vctx, rbuf->data, rbuf->data_size, job, &id, reason,
+    if (validate_packet(&b->vctx, rbuf->data, len, job, &id, reason,
                         sizeof reason) != SAMPLE_WIRE_OK) {
         reject_id(b, &id, reason);
         return;
@@ -212,7 +269,9 @@ static void publish_trace(lcm_bridge *b, const job_id *id)
     m.returned = t->outcome.returned;
     m.landing_x = t->outcome.landing_x;
     m.landing_y = t->outcome.landing_y;
-    if (wamlcm_rollout_trace_t_publish(b->lcm, b->ch_trace, &m) != 0)
+    int sz = wamlcm_rollout_trace_t_encoded_size(&m);
+    uint8_t *buf = tx_buf(b, sz);
+    if (!buf || tx_send(b, b->ch_trace, wamlcm_rollout_trace_t_encode(buf, 0, sz, &m)) != 0)
         fprintf(stderr, "rt_ctrl: lcm publish %s failed (sample %" PRId64 ", %ld samples)\n", b->ch_trace,
                 id->sample_id, t->n);
     trace_release(t);
@@ -236,33 +295,35 @@ static void handle_result(lcm_bridge *b, const ctrl_result *r)
     publish_status(b);
 }
 
-/* WAM_COMMAND_<id>: an operator's command. Bounded before decoding; a command for
- * another controller, an unknown one or one the backend cannot do is refused with a
- * line on stderr, never queued. */
+/* WAM_COMMAND_<id>: an operator's command. Authenticated (with a key) and bounded
+ * before decoding; done only if command_check says so (command_check.h), else refused
+ * with a line on stderr (capped; a command for another controller silently), counted
+ * in the status commands_refused, never queued. */
 static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)channel;
     lcm_bridge *b = user;
+    size_t len;
+    if (rx_open(b, rbuf, channel, &len) != 0) return;
     wamlcm_controller_command_t m;
-    if (rbuf->data_size > COMMAND_MAX_BYTES
-        || wamlcm_controller_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0) {
+    if (len > COMMAND_MAX_BYTES || wamlcm_controller_command_t_decode(rbuf->data, 0, (int)len, &m) < 0) {
         b->commands_refused++;
-        fprintf(stderr, "rt_ctrl: command dropped: not a controller_command_t (%u bytes)\n",
-                (unsigned)rbuf->data_size);
+        if (may_log(b))
+            fprintf(stderr, "rt_ctrl: command dropped: not a controller_command_t (%zu bytes)\n", len);
         return;
     }
-    if (!m.controller_id || strcmp(m.controller_id, b->controller_id) != 0) {
-        b->commands_refused++;
-    } else if (m.command != WAMLCM_CONTROLLER_COMMAND_T_COMMAND_REACTIVATE) {
-        b->commands_refused++;
-        fprintf(stderr, "rt_ctrl: command %d refused: unknown (COMMAND_REACTIVATE = %d)\n", m.command,
-                WAMLCM_CONTROLLER_COMMAND_T_COMMAND_REACTIVATE);
-    } else if (!(b->capabilities & WAMLCM_CONTROLLER_STATUS_T_CAP_REACTIVATE)) {
-        b->commands_refused++;
-        fprintf(stderr, "rt_ctrl: reactivate refused: backend %s cannot be re-activated (no CAP_REACTIVATE)\n",
-                b->backend_name);
-    } else {
+    command_ctx ctx = { .controller_id = b->controller_id, .instance = b->instance,
+                        .command_seq = b->command_seq, .capabilities = b->capabilities,
+                        .now_us = utime_now() };
+    char reason[BRIDGE_REASON_LEN];
+    int v = command_check(&ctx, &m, reason, sizeof reason);
+    if (v == COMMAND_DO) {
+        b->command_seq++;
+        fprintf(stderr, "rt_ctrl: command %" PRId64 " (reactivate) accepted\n", m.seq);
         atomic_store(&b->rt->reactivate_req, 1);   /* done by the RT thread between cycles */
+        publish_status(b);                          /* the new command_seq at once */
+    } else {
+        b->commands_refused++;
+        if (v != COMMAND_NOT_OURS && may_log(b)) fprintf(stderr, "rt_ctrl: command refused: %s\n", reason);
     }
     wamlcm_controller_command_t_decode_cleanup(&m);
 }
@@ -300,7 +361,9 @@ static void drain(lcm_bridge *b)
         memcpy(m.q_des, s.q_des, sizeof m.q_des);
         memcpy(m.tau_cmd, s.tau_cmd, sizeof m.tau_cmd);
         memcpy(m.tau_meas, s.tau_meas, sizeof m.tau_meas);
-        wamlcm_arm_state_t_publish(b->lcm, b->ch_state, &m);
+        int sz = wamlcm_arm_state_t_encoded_size(&m);
+        uint8_t *buf = tx_buf(b, sz);
+        if (buf) tx_send(b, b->ch_state, wamlcm_arm_state_t_encode(buf, 0, sz, &m));
     }
 }
 
@@ -332,7 +395,13 @@ static void publish_status(lcm_bridge *b)
     m.samples_dropped = b->dropped;
     m.rx_dropped = b->rx_dropped;
     m.config_hash = b->config_hash;
-    wamlcm_controller_status_t_publish(b->lcm, WAM_CH_STATUS, &m);
+    m.instance = b->instance;
+    m.command_seq = b->command_seq;
+    m.commands_refused = b->commands_refused;
+    m.auth_dropped = b->auth_dropped;
+    int sz = wamlcm_controller_status_t_encoded_size(&m);
+    uint8_t *buf = tx_buf(b, sz);
+    if (buf) tx_send(b, WAM_CH_STATUS, wamlcm_controller_status_t_encode(buf, 0, sz, &m));
 }
 
 int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx *v,
@@ -340,6 +409,14 @@ int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx 
                 long max_rollouts, char *err, size_t n)
 {
     memset(b, 0, sizeof *b);
+    static const msg_auth no_key;   /* all zero: disabled */
+    b->auth = &no_key;
+    uint64_t inst = 0;
+    if (getrandom(&inst, sizeof inst, 0) != (ssize_t)sizeof inst) {
+        snprintf(err, n, "getrandom: %s (the controller instance)", strerror(errno));
+        return -1;
+    }
+    b->instance = (int64_t)(inst & INT64_MAX);
     if (!url || !*url) url = getenv("LCM_DEFAULT_URL");
     if (!url || !*url) url = DEFAULT_URL;
     b->lcm = lcm_create(url);
@@ -424,4 +501,7 @@ void bridge_destroy(lcm_bridge *b)
     if (b->sub_command) lcm_unsubscribe(b->lcm, b->sub_command);
     lcm_destroy(b->lcm);
     b->lcm = NULL;
+    free(b->tx);
+    b->tx = NULL;
+    b->tx_cap = 0;
 }

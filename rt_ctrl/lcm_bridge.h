@@ -16,7 +16,13 @@
  * and "WAM_STATE_<id>" (arm_state_t, the RT thread's decimated telemetry, ~50 Hz).
  * Subscribes "WAM_COMMAND_<id>" (controller_command_t): COMMAND_REACTIVATE asks the
  * RT thread to clear a latched fault (ctrl_reactivate) on a backend with
- * CAP_REACTIVATE; the outcome is a line on stderr and a status at once.
+ * CAP_REACTIVATE; the outcome is a line on stderr and a status at once. A command is
+ * done only if it names this controller, its instance and its command_seq (both in
+ * the status) and is fresh (command_check); each done command advances command_seq,
+ * so the same command cannot be done twice.
+ * With a lab key (auth->enabled, msg_auth.h) every packet in is verified and stripped
+ * of its trailer before anything else reads it (unauthenticated: dropped, counted in
+ * the status auth_dropped), and every message out is sealed.
  * All LCM calls happen on this one thread.
  */
 #ifndef RT_LCM_BRIDGE_H
@@ -26,6 +32,7 @@
 #include <lcm/lcm.h>
 
 #include "loop.h"
+#include "msg_auth.h"
 #include "rx_drops.h"
 #include "validate.h"
 
@@ -58,6 +65,15 @@ typedef struct {
     int32_t      capabilities;
     /* controller_status_t.config_hash (common/config_hash.h); "" until main sets it. */
     char         config_hash[24];
+    /* The lab key (msg_auth.h); msg_auth_none until main sets one. Not owned. */
+    const msg_auth *auth;
+    /* controller_status_t.instance: random, drawn by bridge_init. */
+    int64_t      instance;
+    int64_t      command_seq;      /* commands done so far (controller_status_t.command_seq) */
+    long         auth_dropped;     /* packets in without a valid trailer (with a key) */
+    long         logged;           /* stderr lines about dropped packets and commands (capped) */
+    uint8_t     *tx;               /* encode buffer of the messages out (+ the trailer) */
+    size_t       tx_cap;
 
     char ch_sample[96], ch_state[96], ch_command[96], ch_trace[96];
     bridge_slot  inflight[RT_MAX_INFLIGHT];

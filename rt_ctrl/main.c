@@ -61,6 +61,9 @@ static void print_usage(FILE *f, const char *prog)
 "  --lcm-url URL        LCM provider (default $LCM_DEFAULT_URL or\n"
 "                       udpm://239.255.76.67:7667?ttl=0)\n"
 "  --max-rollouts N     exit 0 after N results of accepted samples (tests, bench)\n"
+"  --lab-key FILE       authenticate every LCM message with the key in FILE (mode\n"
+"                       0600, >= 32 bytes; default $WAM_LAB_KEY, else none): messages\n"
+"                       in without a valid HMAC trailer are dropped and counted\n"
 "  --no-feedforward     PD + gravity only, no inverse-dynamics feedforward\n"
 "  --gravity q1,...,q7  print the 7 gravity-compensation torques (N·m) at q (rad) for\n"
 "                       the robot and tool, space-separated on one line, and exit\n"
@@ -154,7 +157,7 @@ static int valid_id(const char *s)
 }
 
 typedef struct {
-    const char *backend, *can_if, *robot, *tool, *task, *id, *lcm_url, *gravity, *strike;
+    const char *backend, *can_if, *robot, *tool, *task, *id, *lcm_url, *gravity, *strike, *lab_key;
     double rate, speed;
     int realtime, feedforward, verbose, can_if_given, trace, rate_given, speed_given, allow_mismatch, print_hash;
     long priority;          /* -1: default */
@@ -174,7 +177,7 @@ static int parse_args(int argc, char **argv, options *o)
 {
     enum { O_BACKEND = 256, O_CANIF, O_ROBOT, O_TOOL, O_TASK, O_RATE, O_ID, O_REALTIME,
            O_PRIO, O_URL, O_MAXR, O_NOFF, O_GRAV, O_VERBOSE, O_STRIKE, O_SPEED, O_ALLOW_MM,
-           O_CFG_HASH, O_TRACE };
+           O_CFG_HASH, O_TRACE, O_LAB_KEY };
     static const struct option longopts[] = {
         { "backend", required_argument, NULL, O_BACKEND },
         { "can-if", required_argument, NULL, O_CANIF },
@@ -195,6 +198,7 @@ static int parse_args(int argc, char **argv, options *o)
         { "allow-config-mismatch", no_argument, NULL, O_ALLOW_MM },
         { "config-hash", no_argument, NULL, O_CFG_HASH },
         { "trace", no_argument, NULL, O_TRACE },
+        { "lab-key", required_argument, NULL, O_LAB_KEY },
         { "help", no_argument, NULL, 'h' },
         { "version", no_argument, NULL, 'V' },
         { NULL, 0, NULL, 0 },
@@ -244,6 +248,7 @@ static int parse_args(int argc, char **argv, options *o)
         case O_ALLOW_MM: o->allow_mismatch = 1; break;
         case O_CFG_HASH: o->print_hash = 1; break;
         case O_TRACE: o->trace = 1; break;
+        case O_LAB_KEY: o->lab_key = optarg; break;
         case 'h': print_usage(stdout, prog); return 0;
         case 'V': printf("rt_ctrl %s\n", WAM_RISK_VERSION); return 0;
         case ':':
@@ -455,6 +460,17 @@ int main(int argc, char **argv)
         goto out;
     }
     br->verbose = o.verbose;
+    static msg_auth key;   /* large (the key buffer); freed at out */
+    msg_auth_none(&key);
+    const char *key_file = o.lab_key ? o.lab_key : getenv("WAM_LAB_KEY");
+    if (key_file && *key_file) {
+        if (msg_auth_load(&key, key_file, err, sizeof err) != 0) {
+            fprintf(stderr, "%s: %s\n", prog, err);
+            rc = 2;
+            goto out;
+        }
+        br->auth = &key;
+    }
     /* No observer of its own (can): OK results come from the external observer
      * (docs/rt_ctrl.md). */
     br->publish_ok = obs != NULL;
@@ -470,6 +486,7 @@ int main(int argc, char **argv)
             hw->name, o.id, o.rate, realtime ? ", real time" : ", fast lockstep",
             rt->is_fifo ? ", SCHED_FIFO" : "", o.id);
     fprintf(stderr, "%s: config hash %s (robot %s, tool %s, task %s)\n", prog, cfg_hash, o.robot, o.tool, o.task);
+    if (key.enabled) fprintf(stderr, "%s: messages authenticated with the lab key %s\n", prog, key_file);
 
     int br_rc = bridge_run(br, &stop_signal);
     rt_loop_stop(rt);
@@ -478,6 +495,7 @@ int main(int argc, char **argv)
 out:
     if (rt) rt_loop_stop(rt);
     if (br) bridge_destroy(br);
+    msg_auth_free(&key);
     if (rt) rt_loop_free(rt);
     free(br);
     free(rt);

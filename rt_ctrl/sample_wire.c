@@ -8,9 +8,10 @@
 #include "wamlcm_policy_sample_t.h"
 
 /* Offsets after the session string (s = 20 + session length field). */
-#define OFF_IDS_END   20                 /* iteration 4, sample_index 4, sample_id 8, attempt 4 */
-#define OFF_N_BASIS   212
-#define OFF_FIXED_END 220                /* through n_weights */
+#define OFF_TOKEN     20                 /* after iteration 4, sample_index 4, sample_id 8, attempt 4 */
+#define OFF_IDS_END   36                 /* through token 16 */
+#define OFF_N_BASIS   228
+#define OFF_FIXED_END 236                /* through n_weights */
 #define HEAD          20                 /* fingerprint 8, utime 8, session length 4 */
 
 static uint64_t be64(const uint8_t *p)
@@ -66,6 +67,7 @@ int sample_wire_check(const void *buf, size_t len, job_id *id, char *reason, siz
     id->sample_index = be32(b + s + 4);
     id->sample_id = (int64_t)be64(b + s + 8);
     id->attempt = be32(b + s + 16);
+    memcpy(id->token, b + s + OFF_TOKEN, JOB_TOKEN_LEN);
     if (str[chars] != 0) {
         snprintf(reason, n, "session: not NUL-terminated (byte %zu of %d is 0x%02x)", chars + 1,
                  (int)sl, str[chars]);

@@ -8,7 +8,7 @@
  * first, field by field, against the buffer it arrived in:
  *
  *   fingerprint (8) | utime (8) | session: int32 len, len bytes, last one NUL |
- *   iteration, sample_index (int32) | sample_id (int64) | attempt (int32) |
+ *   iteration, sample_index (int32) | sample_id (int64) | attempt (int32) | token (16) |
  *   noise_seed (int64) | q_start, q_hit, qd_hit (7 doubles each) | t_hit, t_end |
  *   n_basis, n_weights (int32) | weights (n_weights doubles)        all big-endian
  *
@@ -20,7 +20,7 @@
  * Outcome:
  *   SAMPLE_WIRE_OK      safe to hand to wamlcm_policy_sample_t_decode
  *   SAMPLE_WIRE_REJECT  malformed, but the ids (session, iteration, sample_index,
- *                       sample_id, attempt) were recovered into *id: answer with a
+ *                       sample_id, attempt, token) were recovered into *id: answer with a
  *                       REJECTED result carrying `reason`
  *   SAMPLE_WIRE_DROP    malformed before the ids (wrong fingerprint, bad session
  *                       length, truncated): nobody to answer, count and drop

@@ -119,6 +119,7 @@ int validate_sample(const validate_ctx *v, const wamlcm_policy_sample_t *m,
     job->id.sample_index = m->sample_index;
     job->id.sample_id = m->sample_id;
     job->id.attempt = m->attempt;
+    memcpy(job->id.token, m->token, sizeof job->id.token);
     job->noise_seed = (uint64_t)m->noise_seed;
     memcpy(job->q_start, m->q_start, sizeof job->q_start);
     memcpy(job->q_hit, m->q_hit, sizeof job->q_hit);

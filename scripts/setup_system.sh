@@ -3,7 +3,7 @@
 # Idempotent: does nothing when everything is present.
 set -euo pipefail
 pkgs=(build-essential pkg-config cmake
-      liblcm-dev liblcm-bin libglib2.0-dev libode-dev liborocos-kdl-dev libeigen3-dev libnlopt-dev
+      liblcm-dev liblcm-bin libglib2.0-dev libode-dev liborocos-kdl-dev libeigen3-dev libnlopt-dev libssl-dev
       can-utils rt-tests iproute2 util-linux sqlite3 clang libclang-rt-14-dev
       qemu-system-x86 kmod busybox-static e2fsprogs
       file mount)

@@ -2,11 +2,13 @@
 holds which job with which attempt, the results and the retries. Which workers exist
 and whether they are alive is the supervisor's (learner/wam/supervisor.py).
 
-- a job goes to a free live worker on "WAM_SAMPLE_<id>"; results come on "WAM_RESULT"
-  and are matched by sample_id; a result counts only if it names a controller and an
-  attempt the job was really sent with in this session (anyone on the LAN can publish
-  on WAM_RESULT, docs/training.md "Trust model"); the first such result is accepted,
-  everything else is dropped and counted by reason;
+- a job goes to a free live worker on "WAM_SAMPLE_<id>" with a fresh 128-bit token
+  (`secrets`, one per send); results come on "WAM_RESULT" and are matched by sample_id;
+  a result counts only if it names a controller and an attempt the job was really sent
+  with in this session and echoes that send's token (anyone on the LAN can publish on
+  WAM_RESULT, docs/training.md "Trust model"; the token is in no message but the sample
+  and its result); the first such result is accepted, everything else is dropped and
+  counted by reason;
 - a job without a result after `result_timeout` is resent to another worker (attempt+1);
 - the jobs of a worker declared dead are resent elsewhere (`worker_lost`);
 - STATUS_ABORTED results and "busy: queue full" rejections are resent; OK,
@@ -15,6 +17,8 @@ and whether they are alive is the supervisor's (learner/wam/supervisor.py).
 
 from __future__ import annotations
 
+import hmac
+import secrets
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -24,9 +28,10 @@ import lcm
 import wamlcm
 from wamlcm import channels
 
+from learner.wam.msg_auth import MsgAuth
 from learner.wam.strike import Strike
 from learner.wam.supervisor import EVENTS_PER_REASON, EventFn, PoolError, Worker
-from learner.wam.wire import BadMessage, decode_result
+from learner.wam.wire import TOKEN_LEN, BadMessage, decode_result, token_of
 
 __all__ = ["Job", "Dispatcher", "RESULT_CHANNEL", "SAMPLE_PREFIX", "BUSY_PREFIX", "DROP_REASONS"]
 
@@ -36,10 +41,12 @@ BUSY_PREFIX = "busy:"  # rt_ctrl's reason when its queue is full (not the sample
 # Dropped results by reason: malformed (not decodable), invalid (a field out of range:
 # NaN, overlong string, unknown status), foreign (another session), unknown (a sample id
 # this session never sent), wrong_controller (the sample was never sent to that
-# controller), wrong_attempt (sent there, but not with that attempt: a replay), duplicate
-# (same attempt as the accepted result), late (another attempt of an already accepted
-# sample).
-DROP_REASONS = ("malformed", "invalid", "foreign", "unknown", "wrong_controller", "wrong_attempt", "duplicate", "late")
+# controller), wrong_attempt (sent there, but not with that attempt: a replay), wrong_token
+# (the right controller and attempt, but not the token of that send: a forger who did not
+# hear the sample), duplicate (same attempt as the accepted result), late (another attempt
+# of an already accepted sample).
+DROP_REASONS = ("malformed", "invalid", "foreign", "unknown", "wrong_controller", "wrong_attempt", "wrong_token",
+                "duplicate", "late")
 R = wamlcm.rollout_result_t
 
 
@@ -72,8 +79,10 @@ class Dispatcher:
         result_timeout: float = 30.0,
         max_attempts: int = 5,
         depth: int = 1,
+        auth: MsgAuth | None = None,
     ) -> None:
         self.lc = lc
+        self.auth = auth or MsgAuth()
         self.session = session
         self.workers = workers
         self.counters = counters
@@ -88,9 +97,10 @@ class Dispatcher:
         self.finished_ids: set[int] = set()  # every sample ever accepted by this pool
         # worker id -> sample_id -> (attempt, send time)
         self.inflight: dict[str, dict[int, tuple[int, float]]] = {}
-        # Every (controller, attempt) each sample was sent with in this session: only a
-        # result naming one of these is the sample's (forged or stray results are not).
-        self.sends: dict[int, dict[int, str]] = {}
+        # Every (controller, token) each sample was sent with in this session, by attempt:
+        # only a result naming one of these and echoing its token is the sample's (forged
+        # or stray results are not).
+        self.sends: dict[int, dict[int, tuple[str, bytes]]] = {}
         self.accepted_attempt: dict[int, int] = {}
 
     def in_flight(self, worker_id: str) -> int:
@@ -117,13 +127,19 @@ class Dispatcher:
         if sends is None:
             self._drop("unknown", f"result for sample {sid} this session never sent", sid, cid)
             return
-        if cid not in sends.values():
-            self._drop("wrong_controller", f"sample {sid} was never sent to {cid!r} (sent to {sorted(set(sends.values()))})",
+        sent_to = {c for c, _ in sends.values()}
+        if cid not in sent_to:
+            self._drop("wrong_controller", f"sample {sid} was never sent to {cid!r} (sent to {sorted(sent_to)})",
                        sid, cid)
             return
-        if sends.get(attempt) != cid:
+        send = sends.get(attempt)
+        if send is None or send[0] != cid:
             self._drop("wrong_attempt", f"sample {sid} was not sent to {cid!r} with attempt {attempt} "
-                       f"(its attempts there: {sorted(a for a, c in sends.items() if c == cid)})", sid, cid)
+                       f"(its attempts there: {sorted(a for a, (c, _) in sends.items() if c == cid)})", sid, cid)
+            return
+        if not hmac.compare_digest(token_of(msg), send[1]):
+            self._drop("wrong_token", f"result of sample {sid} attempt {attempt} from {cid!r} does not echo "
+                       "the token of that send", sid, cid)
             return
         w = self.workers.get(cid)
         held = self.inflight.get(cid)
@@ -185,12 +201,13 @@ class Dispatcher:
             raise PoolError(f"sample {job.sample_id} sent {job.sends} times without a result")
         job.attempt += 1
         job.sends += 1
+        token = secrets.token_bytes(TOKEN_LEN)
         msg = job.strike.to_message(
             utime=int(time.time() * 1e6), session=self.session, iteration=job.iteration, sample_index=job.sample_index,
-            sample_id=job.sample_id, attempt=job.attempt, noise_seed=job.noise_seed,
+            sample_id=job.sample_id, attempt=job.attempt, noise_seed=job.noise_seed, token=token,
         )
-        self.sends.setdefault(job.sample_id, {})[job.attempt] = w.id
-        self.lc.publish(SAMPLE_PREFIX + w.id, msg.encode())
+        self.sends.setdefault(job.sample_id, {})[job.attempt] = (w.id, token)
+        self.auth.publish(self.lc, SAMPLE_PREFIX + w.id, msg.encode())
         self.inflight.setdefault(w.id, {})[job.sample_id] = (job.attempt, time.monotonic())
         job.tried.add(w.id)
         self.counters["sent"] += 1

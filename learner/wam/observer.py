@@ -10,8 +10,12 @@ OK result of each strike the controller played to its end:
   not judge (the pool then sends the sample again);
 - **matched by** the ids of the sample it judged, copied from the `policy_sample_t` the
   observer heard on `WAM_SAMPLE_<id>`: session, iteration, sample_index, sample_id,
-  attempt, and `controller_id` = the controller's id. The learner accepts only a result
-  naming the controller and the attempt it sent the sample with;
+  attempt, token, and `controller_id` = the controller's id. The learner accepts only a
+  result naming the controller and the attempt it sent the sample with and echoing that
+  send's token (which only the sample carries: an observer must hear the sample);
+- **authenticated** with the lab key when the run uses one (`--lab-key FILE`, else
+  $WAM_LAB_KEY; learner/wam/msg_auth.py): the observer then hears only sealed samples
+  and heartbeats and seals its results;
 - **when**: once per strike that started (the controller's heartbeat on `WAM_STATUS`
   showed the sample in PLAYBACK), as soon as the outcome is known: this operator
   observer asks when the sample is no longer running (the strike ended), the simulated
@@ -38,6 +42,8 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, TextIO
+
+from learner.wam.msg_auth import LabKeyError, MsgAuth
 
 __all__ = ["Verdict", "operator_reward", "StrikeWatcher", "OperatorObserver", "LineReader", "ask_line", "add_parser"]
 
@@ -82,7 +88,8 @@ class StrikeWatcher:
     """Follows one controller's samples and heartbeats; `on_done(sample)` once per strike
     that ended without a fault (the contract's "when")."""
 
-    def __init__(self, lc: object, controller_id: str, on_done: Callable[[object, float], None]) -> None:
+    def __init__(self, lc: object, controller_id: str, on_done: Callable[[object, float], None],
+                 auth: MsgAuth | None = None) -> None:
         import wamlcm
         from wamlcm import channels
 
@@ -96,8 +103,9 @@ class StrikeWatcher:
         self.started = 0.0
         self.done: set[tuple[int, int]] = set()
         self.dropped = 0
-        lc.subscribe(channels.SAMPLE_PREFIX + controller_id, self._on_sample)
-        lc.subscribe(channels.STATUS, self._on_status)
+        self.auth = auth or MsgAuth()
+        self.auth.subscribe(lc, channels.SAMPLE_PREFIX + controller_id, self._on_sample)
+        self.auth.subscribe(lc, channels.STATUS, self._on_status)
 
     def _on_sample(self, _ch: str, data: bytes) -> None:
         try:
@@ -182,14 +190,15 @@ class OperatorObserver:
     sends the sample again."""
 
     def __init__(self, controller_id: str, task_path: Path, *, timeout: float = 60.0, lcm_url: str | None = None,
-                 inp: TextIO | int = sys.stdin, out: TextIO = sys.stdout) -> None:
+                 inp: TextIO | int = sys.stdin, out: TextIO = sys.stdout, auth: MsgAuth | None = None) -> None:
         import lcm
 
         self.task = tomllib.loads(Path(task_path).read_text())
         self.cid, self.timeout, self.inp, self.out = controller_id, timeout, LineReader(inp), out
         self.lc = lcm.LCM(lcm_url) if lcm_url else lcm.LCM()
         self.queue: list[tuple[object, float]] = []
-        self.watcher = StrikeWatcher(self.lc, controller_id, lambda s, dur: self.queue.append((s, dur)))
+        self.auth = auth or MsgAuth()
+        self.watcher = StrikeWatcher(self.lc, controller_id, lambda s, dur: self.queue.append((s, dur)), self.auth)
         self.published: list[tuple[int, int, int]] = []  # (sample_id, attempt, status)
 
     def _yes_no(self, prompt: str) -> bool | None:
@@ -239,6 +248,7 @@ class OperatorObserver:
         m.utime = int(time.time() * 1e6)
         m.session, m.iteration, m.sample_index = sample.session, sample.iteration, sample.sample_index
         m.sample_id, m.attempt, m.controller_id = sample.sample_id, sample.attempt, self.cid
+        m.token = list(sample.token)  # the proof that this answers the sample as sent
         court = self.task["court"]
         if v is None:
             m.status, m.reason = R.STATUS_ABORTED, f"operator observer: no answer within {self.timeout:g} s"
@@ -257,7 +267,7 @@ class OperatorObserver:
         m.wall_time = duration
         from wamlcm import channels
 
-        self.lc.publish(channels.RESULT, m.encode())
+        self.auth.publish(self.lc, channels.RESULT, m.encode())
         self.published.append((int(m.sample_id), int(m.attempt), int(m.status)))
         word = "no answer: sent back to the learner to repeat" if v is None else f"reward {m.reward:+.3f}"
         self.out.write(f"  result of sample {m.sample_id} published ({word})\n")
@@ -288,8 +298,9 @@ def run(args: argparse.Namespace) -> int:
 
     task = Path(args.task) if args.task else config_file("tasks/wam_badminton.toml")
     try:
-        obs = OperatorObserver(args.id, task, timeout=args.timeout, lcm_url=args.lcm_url)
-    except (OSError, RuntimeError, tomllib.TOMLDecodeError, KeyError) as exc:
+        auth = MsgAuth.from_file(getattr(args, "lab_key", None))
+        obs = OperatorObserver(args.id, task, timeout=args.timeout, lcm_url=args.lcm_url, auth=auth)
+    except (OSError, RuntimeError, tomllib.TOMLDecodeError, KeyError, LabKeyError) as exc:
         print(f"learner observe: {exc}", file=sys.stderr)
         return 2
     print(f"observing controller {args.id}: after each strike, answer the questions "
@@ -310,5 +321,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--task", help="task config of the run, for the reward (default: the packaged one)")
     p.add_argument("--timeout", type=float, default=60.0, help="seconds to answer (default 60)")
     p.add_argument("--lcm-url", dest="lcm_url", help="LCM provider (default: $LCM_DEFAULT_URL or LCM's default)")
+    p.add_argument("--lab-key", dest="lab_key", metavar="FILE",
+                   help="the run's lab key: hear only authenticated messages, seal the results (default $WAM_LAB_KEY)")
     p.set_defaults(func=run)
     return p

@@ -101,7 +101,7 @@ def record_traces(run_dir: Path, doc: dict, seeds: list[int], *, rt_ctrl: Path, 
             except Exception as exc:  # a handler must not raise out of lc.handle()
                 problems.append(f"{type(exc).__name__}: {exc}"[:200])
 
-        pool.lc.subscribe(channels.TRACE_PREFIX + wid, on_trace)
+        pool.auth.subscribe(pool.lc, channels.TRACE_PREFIX + wid, on_trace)
         # A trace is one large datagram burst: one lost fragment loses it. The simulator
         # is deterministic for a noise seed, so a serve without its trace is played again.
         next_id = 0

@@ -249,6 +249,7 @@ class TrainOptions:
     verbose: bool = False
     lcm_url: str | None = None  # the learner's, its workers' and its log's LCM provider
     no_lcm_log: bool = False  # True: no RUN/lcm.log.NN (docs/lcm.md)
+    lab_key: str | None = None  # key file authenticating every message (learner/wam/msg_auth.py); else $WAM_LAB_KEY
 
     @classmethod
     def from_namespace(cls, ns: argparse.Namespace) -> "TrainOptions":

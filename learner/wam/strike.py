@@ -26,8 +26,10 @@ class Strike:
 
     def to_message(self, **ids) -> "object":
         """A wamlcm.policy_sample_t; ids: session, iteration, sample_index, sample_id,
-        attempt, noise_seed, utime."""
+        attempt, noise_seed, utime, token (16 bytes; zeros if not given)."""
         import wamlcm
+
+        from learner.wam.wire import TOKEN_LEN, token_field
 
         m = wamlcm.policy_sample_t()
         m.utime = int(ids.get("utime", 0))
@@ -37,6 +39,7 @@ class Strike:
         m.sample_id = int(ids.get("sample_id", 0))
         m.attempt = int(ids.get("attempt", 0))
         m.noise_seed = int(ids.get("noise_seed", 0))
+        m.token = token_field(bytes(ids.get("token", bytes(TOKEN_LEN))))
         m.q_start = [float(v) for v in self.q_start]
         m.q_hit = [float(v) for v in self.q_hit]
         m.qd_hit = [float(v) for v in self.qd_hit]

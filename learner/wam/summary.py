@@ -22,8 +22,8 @@ __all__ = ["OK", "REJECTED", "FAULT", "ABORTED", "batch_returns", "stats", "batc
            "headline", "write_json"]
 
 OK, REJECTED, FAULT, ABORTED = 0, 1, 2, 3
-_DROPPED = ("malformed", "invalid", "foreign", "unknown", "wrong_controller", "wrong_attempt", "duplicate", "late",
-            "store_dropped")
+_DROPPED = ("malformed", "invalid", "foreign", "unknown", "wrong_controller", "wrong_attempt", "wrong_token", "duplicate",
+            "late", "store_dropped")
 
 
 def batch_returns(rewards: np.ndarray, status: np.ndarray, penalty: float) -> np.ndarray:

@@ -42,6 +42,7 @@ from learner.wam.theta_speed import policy_std, theta_map
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
 from learner.wam.config_hash import config_hash_files
 from learner.wam.lcm_log import LcmLogger
+from learner.wam.msg_auth import ENV as LAB_KEY_ENV, LabKeyError, MsgAuth
 
 
 def run_config_hash(paths: dict) -> str:
@@ -346,10 +347,20 @@ def _check_lcm_url(url: str | None) -> None:
                          "udpm://239.255.76.67:7667?ttl=1, and a multicast route on the interface)") from None
 
 
+def _lab_key(args: TrainOptions) -> tuple[MsgAuth, str | None]:
+    """--lab-key FILE (else $WAM_LAB_KEY): the key and its file, checked now."""
+    path = getattr(args, "lab_key", None) or os.environ.get(LAB_KEY_ENV) or None
+    try:
+        return MsgAuth.from_file(path), path
+    except LabKeyError as exc:
+        raise UsageError(str(exc)) from None
+
+
 def _prepare(args: TrainOptions) -> dict:
     """Every check that needs no controller; returns what the run needs. UsageError on bad input."""
     check_flags(args)
     _check_lcm_url(getattr(args, "lcm_url", None))
+    _lab_key(args)
     out = Path(args.out)
     db_path = out / "run.sqlite"
     if args.resume:
@@ -517,10 +528,13 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
     start_it = store.last_policy_iteration()
     if args.resume:
         print(f"resuming session {ctx['session']} at iteration {start_it}", file=sys.stderr)
+    auth, key_file = _lab_key(args)
     ws = WorkerSpec(Path(args.rt_ctrl), ctx["paths"]["robot"], ctx["paths"]["tool"], ctx["paths"]["task"],
                     rate_hz=float(table["rate_hz"]), realtime=bool(table.get("realtime", False)), log_dir=out / "workers",
-                    extra_args=["--lcm-url", args.lcm_url] if getattr(args, "lcm_url", None) else [])
+                    extra_args=(["--lcm-url", args.lcm_url] if getattr(args, "lcm_url", None) else [])
+                    + (["--lab-key", str(Path(key_file).resolve())] if key_file else []))
     pool = WorkerPool(
+        auth=auth,
         ctx["session"],
         lcm_url=getattr(args, "lcm_url", None),
         heartbeat_timeout=float(table["heartbeat_timeout_s"]),
@@ -679,6 +693,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    "else LCM's default); e.g. udpm://239.255.76.67:7667?ttl=1 for controllers on other hosts of the LAN")
     p.add_argument("--no-lcm-log", dest="no_lcm_log", action="store_true",
                    help="do not record the run's LCM channels into RUN/lcm.log.NN (docs/lcm.md)")
+    p.add_argument("--lab-key", dest="lab_key", metavar="FILE",
+                   help="authenticate every LCM message with the key in FILE (mode 0600, >= 32 bytes; default "
+                        "$WAM_LAB_KEY, else none); the controllers it starts get it too, attached ones need the same "
+                        "key (docs/training.md \"Trust model\")")
     p.set_defaults(func=main)
     return p
 

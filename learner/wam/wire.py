@@ -10,11 +10,12 @@ short reason ("malformed: ..." or "invalid: field ...") and is dropped and count
 from __future__ import annotations
 
 import math
+import struct
 
 import wamlcm
 
 __all__ = ["BadMessage", "decode_result", "decode_status", "check_result", "check_status",
-           "SESSION_MAX", "CONTROLLER_ID_MAX", "REASON_MAX", "ID_MAX"]
+           "SESSION_MAX", "CONTROLLER_ID_MAX", "REASON_MAX", "ID_MAX", "TOKEN_LEN", "token_field", "token_of"]
 
 R = wamlcm.rollout_result_t
 S = wamlcm.controller_status_t
@@ -27,6 +28,19 @@ REASON_MAX = 511
 BACKEND_MAX = 16
 CONFIG_HASH_LEN = 16  # common/config_hash.h: 16 hex digits ("" from a controller that has none)
 ID_MAX = 2**53  # sample ids, seeds and counters the learner creates stay far below this
+TOKEN_LEN = 16  # policy_sample_t.token / rollout_result_t.token: int8_t[16] on the wire
+
+
+def token_field(token: bytes) -> list[int]:
+    """The 16 token bytes as the message's int8_t[16] field."""
+    if len(token) != TOKEN_LEN:
+        raise ValueError(f"token: {len(token)} bytes, not {TOKEN_LEN}")
+    return list(struct.unpack(f"{TOKEN_LEN}b", token))
+
+
+def token_of(msg: object) -> bytes:
+    """The 16 token bytes of a policy_sample_t or rollout_result_t."""
+    return struct.pack(f"{TOKEN_LEN}b", *msg.token)
 STATUS_CODES = (R.STATUS_OK, R.STATUS_REJECTED, R.STATUS_FAULT, R.STATUS_ABORTED)
 MODES = (S.MODE_IDLE, S.MODE_HOLD, S.MODE_PREPARE, S.MODE_PLAYBACK, S.MODE_FAULT)
 # Outcome fields that are legitimately infinite (sim/outcome.c: no net crossing, the
@@ -96,7 +110,8 @@ def check_status(m: object) -> object:
     if m.mode not in MODES:
         raise BadMessage("invalid", f"mode = {m.mode} not one of {MODES}")
     _int(m, "current_sample_id", -1, ID_MAX)
-    for name in ("cycles", "overruns", "rollouts_done", "samples_rejected"):
+    for name in ("cycles", "overruns", "rollouts_done", "samples_rejected", "command_seq", "commands_refused",
+                 "auth_dropped"):
         _int(m, name, 0, 2**63 - 1)
     for name in _STATUS_FLOATS:
         if not math.isfinite(getattr(m, name)):

@@ -20,7 +20,10 @@ is single-threaded by design, see docs/training.md):
   REJECTED (invalid sample) and FAULT results are final;
 - given the run's `config_hash` (learner.wam.config_hash), only controllers whose
   heartbeat carries that hash are used: attach skips the others and says which, a
-  started or used controller that reports another hash is an error or dead.
+  started or used controller that reports another hash is an error or dead;
+- with a lab key (`auth`, learner/wam/msg_auth.py; default: the file $WAM_LAB_KEY
+  names, else none) every sample is sealed and every result and heartbeat must carry a
+  valid trailer: the others are dropped and counted (`unauthenticated`).
 """
 
 from __future__ import annotations
@@ -33,15 +36,17 @@ from typing import Callable
 import lcm
 
 from learner.wam.dispatch import BUSY_PREFIX, DROP_REASONS, RESULT_CHANNEL, SAMPLE_PREFIX, Dispatcher, Job
-from learner.wam.supervisor import STATUS_CHANNEL, PoolError, Supervisor, Worker, WorkerSpec
+from learner.wam.msg_auth import MsgAuth
+from learner.wam.supervisor import EVENTS_PER_REASON, STATUS_CHANNEL, PoolError, Supervisor, Worker, WorkerSpec
 
 __all__ = ["WorkerSpec", "Job", "WorkerPool", "PoolError", "RESULT_CHANNEL", "STATUS_CHANNEL", "COUNTERS", "DROP_REASONS",
            "SAMPLE_PREFIX", "BUSY_PREFIX"]
 
 # Pool counters (summary.json "pool"): the dispatcher's sends and results (dropped by
 # reason, learner/wam/dispatch.py), the supervisor's heartbeats (status_malformed,
-# status_invalid) and dead workers.
-COUNTERS = ("sent", "resent", "accepted", *DROP_REASONS, "status_malformed", "status_invalid", "dead")
+# status_invalid), dead workers, and packets without a valid authentication trailer
+# (unauthenticated; only with a lab key).
+COUNTERS = ("sent", "resent", "accepted", *DROP_REASONS, "status_malformed", "status_invalid", "dead", "unauthenticated")
 
 
 class WorkerPool:
@@ -64,8 +69,10 @@ class WorkerPool:
         on_event: Callable[[str, str, int | None, str | None], None] | None = None,
         config_hash: str | None = None,
         config_desc: str = "",
+        auth: MsgAuth | None = None,
     ) -> None:
         self.session = session or uuid.uuid4().hex[:12]
+        self.auth = auth if auth is not None else MsgAuth.from_file(None)
         self.lc = lcm.LCM(lcm_url) if lcm_url else lcm.LCM()
         self.on_event = on_event
         self.counters = {name: 0 for name in COUNTERS}
@@ -73,11 +80,17 @@ class WorkerPool:
                                      startup_timeout=startup_timeout, respawn=respawn, max_respawns=max_respawns,
                                      config_hash=config_hash, config_desc=config_desc)
         self.dispatcher = Dispatcher(self.lc, self.session, self.supervisor.workers, self.counters, self._event,
-                                     result_timeout=result_timeout, max_attempts=max_attempts, depth=depth)
+                                     result_timeout=result_timeout, max_attempts=max_attempts, depth=depth,
+                                     auth=self.auth)
         self.supervisor.on_dead = self.dispatcher.worker_lost
         self.supervisor.in_flight = self.dispatcher.in_flight
-        self.lc.subscribe(RESULT_CHANNEL, self.dispatcher.handle_result)
-        self.lc.subscribe(STATUS_CHANNEL, self.supervisor.handle_status)
+        self.auth.subscribe(self.lc, RESULT_CHANNEL, self.dispatcher.handle_result, self._unauthenticated)
+        self.auth.subscribe(self.lc, STATUS_CHANNEL, self.supervisor.handle_status, self._unauthenticated)
+
+    def _unauthenticated(self, channel: str, why: str, size: int) -> None:
+        self.counters["unauthenticated"] += 1
+        if self.counters["unauthenticated"] <= EVENTS_PER_REASON:
+            self._event("dropped_unauthenticated", f"{size} bytes on {channel}: {why}")
 
     def _event(self, kind: str, detail: str, sample_id: int | None = None, worker: str | None = None) -> None:
         if self.on_event is not None:

@@ -28,6 +28,7 @@ static int encode_good(uint8_t *buf, int cap, const char *session)
     m.sample_index = 4;
     m.sample_id = 1234;
     m.attempt = 1;
+    for (int i = 0; i < 16; i++) m.token[i] = (int8_t)(0xA0 + i);
     memcpy(m.q_start, qs, sizeof m.q_start);
     memcpy(m.q_hit, qh, sizeof m.q_hit);
     memcpy(m.qd_hit, qdh, sizeof m.qd_hit);
@@ -65,9 +66,11 @@ static void expect(const uint8_t *buf, size_t len, int want, const char *needle,
     int rc = intake(buf, len, &id, reason, sizeof reason);
     CHECK(rc == want, "%s: rc %d, want %d (%s)", what, rc, want, reason);
     CHECK(strstr(reason, needle) != NULL, "%s: reason '%s' names '%s'", what, reason, needle);
-    if (want == SAMPLE_WIRE_REJECT)
+    if (want == SAMPLE_WIRE_REJECT) {
         CHECK(id.sample_id == 1234 && id.attempt == 1 && id.iteration == 3 && id.sample_index == 4,
               "%s: ids recovered (%lld/%d)", what, (long long)id.sample_id, id.attempt);
+        CHECK(id.token[0] == 0xA0 && id.token[15] == 0xAF, "%s: token recovered (a REJECTED result echoes it)", what);
+    }
 }
 
 int main(void)
@@ -87,6 +90,7 @@ int main(void)
     CHECK(intake(buf, (size_t)len, &id, reason, sizeof reason) == SAMPLE_WIRE_OK,
           "good packet: %s", reason);
     CHECK(strcmp(id.session, "run-1") == 0 && id.sample_id == 1234, "good ids");
+    CHECK(id.token[0] == 0xA0 && id.token[15] == 0xAF, "good token");
 
     /* Wrong fingerprint: not a policy_sample_t at all. */
     memcpy(pkt, buf, (size_t)len); pkt[3] ^= 0x55;
@@ -102,15 +106,15 @@ int main(void)
     expect(pkt, (size_t)len, SAMPLE_WIRE_DROP, "outside 1..", "string length past the end");
 
     /* n_weights >= 2^28: 8 * n overflows the decoder's int byte count. */
-    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 216, 1 << 28);
+    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 232, 1 << 28);
     expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_weights: 268435456 outside 0..448", "n_weights 2^28");
-    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 216, -7);
+    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 232, -7);
     expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_weights: -7 outside", "negative n_weights");
-    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 216, 42);
+    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 232, 42);
     expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_weights: 42 != 7 * n_basis (35)", "n_weights vs n_basis");
-    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 212, 6); put32(pkt + s + 216, 42);
+    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 228, 6); put32(pkt + s + 232, 42);
     expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "size:", "consistent counts, too few bytes");
-    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 212, 1000);
+    memcpy(pkt, buf, (size_t)len); put32(pkt + s + 228, 1000);
     expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_basis: 1000 outside 1..64", "n_basis cap");
 
     /* Truncated: before the ids (dropped), inside the fixed fields and inside the
@@ -143,7 +147,7 @@ int main(void)
 
     /* Validation still runs after the wire checks (a NaN weight). */
     memcpy(pkt, buf, (size_t)len);
-    memset(pkt + s + 220, 0xFF, 8);     /* weights[1] = NaN */
+    memset(pkt + s + 236, 0xFF, 8);     /* weights[1] = NaN */
     expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "weights[1]: non-finite", "NaN weight");
     return check_summary("test_sample_wire");
 }

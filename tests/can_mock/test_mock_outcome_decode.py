@@ -28,7 +28,7 @@ def stand_in() -> OutcomeStandIn:
 
 
 def _n_weights(data: bytes, n: int) -> bytes:
-    off = 8 + 8 + 4 + 5 + 4 + 4 + 8 + 4 + 8 + 3 * 56 + 8 + 8 + 4  # policy_sample_t up to n_weights
+    off = 8 + 8 + 4 + 5 + 4 + 4 + 8 + 4 + 16 + 8 + 3 * 56 + 8 + 8 + 4  # policy_sample_t up to n_weights
     return data[:off] + struct.pack(">i", n) + data[off + 4:]
 
 

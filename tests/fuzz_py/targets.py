@@ -119,7 +119,8 @@ def _result_target() -> Callable[[bytes], None]:
         d.jobs = {i: Job(i, 0, i, i, strike, attempt=1) for i in range(3)}
         d.done = set()
         d.pending.clear()
-        d.sends = {0: {0: "ctl-0"}, 1: {0: "ctl-0", 1: "ctl-1"}, 2: {0: "ctl-1"}}
+        z = bytes(16)  # the seeds' token (all zeros), so mutated results reach acceptance
+        d.sends = {0: {0: ("ctl-0", z)}, 1: {0: ("ctl-0", z), 1: ("ctl-1", z)}, 2: {0: ("ctl-1", z)}}
         d.inflight = {"ctl-0": {0: (0, time.monotonic()), 1: (0, time.monotonic())},
                       "ctl-1": {1: (1, time.monotonic()), 2: (0, time.monotonic())}}
         d.on_result = lambda job, msg: accepted.append(job.sample_id)

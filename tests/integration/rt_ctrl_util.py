@@ -29,7 +29,11 @@ GRAVITY_MODEL = [
 
 
 def strike_sample(sample_id: int, session: str = "test", attempt: int = 0, n_basis: int = 5,
-                  t_hit: float = 0.5, t_end: float = 0.8, seed: int = 1):
+                  t_hit: float = 0.5, t_end: float = 0.8, seed: int = 1, token: bytes | None = None):
+    """A valid policy_sample_t; token: its 16 bytes (default: random, as the learner sends)."""
+    import secrets
+    import struct
+
     import wamlcm
 
     m = wamlcm.policy_sample_t()
@@ -40,6 +44,7 @@ def strike_sample(sample_id: int, session: str = "test", attempt: int = 0, n_bas
     m.sample_id = int(sample_id)
     m.attempt = attempt
     m.noise_seed = seed
+    m.token = list(struct.unpack("16b", secrets.token_bytes(16) if token is None else token))
     m.q_start = list(Q_START)
     m.q_hit = list(Q_HIT)
     m.qd_hit = list(QD_HIT)
@@ -54,15 +59,18 @@ def strike_sample(sample_id: int, session: str = "test", attempt: int = 0, n_bas
 class Listener:
     """Subscribes to channels and keeps (channel, decoded message) pairs."""
 
-    def __init__(self, url: str | None, channels: dict):
+    def __init__(self, url: str | None, channels: dict, auth=None):
         import lcm
+
+        from learner.wam.msg_auth import MsgAuth
 
         self.lc = lcm.LCM(url) if url else lcm.LCM()
         self.types = channels
+        self.auth = auth or MsgAuth()  # a lab key: hear only sealed messages, seal what is sent
         self.msgs: list[tuple[str, object]] = []
         self.lock = threading.Lock()
         for ch in channels:
-            self.lc.subscribe(ch, self._on)
+            self.auth.subscribe(self.lc, ch, self._on)
         self.stop = False
         self.th = threading.Thread(target=self._run, daemon=True)
         self.th.start()
@@ -80,7 +88,7 @@ class Listener:
                 self.lc.handle()
 
     def publish(self, channel: str, msg) -> None:
-        self.lc.publish(channel, msg.encode())
+        self.auth.publish(self.lc, channel, msg.encode())
 
     def get(self, channel: str):
         with self.lock:

@@ -56,8 +56,12 @@ def test_operator_answers_become_results() -> None:
         while time.monotonic() < end:
             obs.step(0.02)
 
+    tokens: dict[int, list[int]] = {}
+
     def strike(sid: int, attempt: int, fault: bool = False) -> None:
-        lis.publish(CH.SAMPLE_PREFIX + "arm7", strike_sample(sid, session="obs-test", attempt=attempt))
+        m = strike_sample(sid, session="obs-test", attempt=attempt)
+        tokens[sid] = list(m.token)
+        lis.publish(CH.SAMPLE_PREFIX + "arm7", m)
         pump(0.2)
         for mode in (2, 3, 3):
             lis.publish(CH.STATUS, _status("arm7", mode, sid))
@@ -89,6 +93,7 @@ def test_operator_answers_become_results() -> None:
     assert sorted(res) == [1, 2, 4], out.getvalue()
     r1, r2, r4 = res[1], res[2], res[4]
     assert (r1.session, r1.attempt, r1.controller_id, r1.status) == ("obs-test", 0, "arm7", 0)
+    assert all(list(res[i].token) == tokens[i] for i in (1, 2, 4)), "each result echoes its sample's token"
     assert r1.returned and r1.hit and r1.reward == 1.0
     assert r2.attempt == 1 and r2.status == 0 and r2.hit and not r2.returned
     assert (r2.landing_x, r2.landing_y) == (8.0, 0.5) and not r2.landed_in

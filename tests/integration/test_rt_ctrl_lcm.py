@@ -14,6 +14,8 @@ import pytest
 from rt_ctrl_util import ROOT, RT_CTRL, Listener, strike_sample
 from wamlcm import channels
 
+from learner.wam.command import command_for
+
 pytestmark = [
     pytest.mark.e2e,
     pytest.mark.skipif(os.environ.get("WAM_IN_NETNS") != "1",
@@ -129,8 +131,8 @@ def test_reactivate_command_is_refused_without_the_capability(listener):
         st = [s for s in lis.get(channels.STATUS) if s.controller_id == lis.cid][-1]
         assert not st.capabilities & S.CAP_REACTIVATE and st.capabilities & S.CAP_RESET
         for cid, command in ((lis.cid, C.COMMAND_REACTIVATE), ("someone-else", C.COMMAND_REACTIVATE), (lis.cid, 9)):
-            m = C()
-            m.utime, m.controller_id, m.command = int(time.time() * 1e6), cid, command
+            m = command_for(st, command)
+            m.controller_id = cid
             lis.publish(f"{channels.COMMAND_PREFIX}{lis.cid}", m)
         lis.lc.publish(f"{channels.COMMAND_PREFIX}{lis.cid}", b"\x00" * 300)  # not a command
         time.sleep(0.3)
@@ -143,7 +145,7 @@ def test_reactivate_command_is_refused_without_the_capability(listener):
     err = proc.stderr.read()
     assert proc.returncode == 0, err
     assert results_for(lis, 21)[0].status == 0
-    assert "reactivate refused: backend sim cannot be re-activated" in err
-    assert "command 9 refused: unknown" in err
+    assert "command refused: reactivate: this backend cannot be re-activated (no CAP_REACTIVATE)" in err
+    assert "command refused: command 9: unknown" in err
     assert "command dropped: not a controller_command_t (300 bytes)" in err
     assert err.count("refused") == 2  # the other controller's command is ignored silently

@@ -1,6 +1,7 @@
 """The worker pool's LCM handlers against hostile bytes and forged results (in-process
 LCM, memq://): nothing raises out of a handler, every dropped message is counted by
-reason, and only a result from the controller and attempt a sample was sent with counts."""
+reason, and only a result from the controller and attempt a sample was sent with, echoing
+the token of that send, counts; with a lab key, only authenticated ones."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import wamlcm
 from wamlcm import channels
 
 from learner.wam import wire
+from learner.wam.msg_auth import MsgAuth
 from learner.wam.strike import Strike
 from learner.wam.workers import Job, WorkerPool
 
@@ -132,10 +134,12 @@ def _strike() -> Strike:
     return Strike(np.zeros(7), np.full(7, 0.1), np.zeros(7), 0.5, 0.8, np.zeros((7, 5)))
 
 
-def test_only_results_from_the_controller_and_attempt_sent_count(pool: WorkerPool) -> None:
+def test_only_results_from_the_controller_attempt_and_token_sent_count(pool: WorkerPool) -> None:
     """A fake controller answers on memq; before it, a forger answers every sample with an
-    OK result from "evil", another with the right controller but a wrong attempt, and a
-    replay of an accepted result comes after: only the real results are accepted."""
+    OK result from "evil", another with the right controller but a wrong attempt, one with
+    the right controller and attempt but not the sample's token (what a forger who reads
+    only WAM_STATUS and WAM_RESULT can send), and a replay of an accepted result comes
+    after: only the real results are accepted."""
     sent: list[object] = []
     pool.lc.subscribe(channels.SAMPLE_PREFIX + "ctl-0", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
     pool.lc.publish(channels.STATUS, status().encode())
@@ -150,9 +154,12 @@ def test_only_results_from_the_controller_and_attempt_sent_count(pool: WorkerPoo
             if s.sample_id in answered:
                 continue
             answered.add(s.sample_id)
-            ids = dict(session=s.session, iteration=s.iteration, sample_index=s.sample_index, sample_id=s.sample_id)
+            ids = dict(session=s.session, iteration=s.iteration, sample_index=s.sample_index, sample_id=s.sample_id,
+                       token=s.token)
             pool.lc.publish(channels.RESULT, result(controller_id="evil", attempt=s.attempt, reward=1.0, **ids).encode())
             pool.lc.publish(channels.RESULT, result(attempt=s.attempt + 7, reward=1.0, **ids).encode())
+            guessed = dict(ids, token=[0] * 16)
+            pool.lc.publish(channels.RESULT, result(attempt=s.attempt, reward=1.0, **guessed).encode())
             pool.lc.publish(channels.RESULT, result(attempt=s.attempt, reward=real_reward[s.sample_id], returned=False,
                                                  **ids).encode())
             pool.lc.publish(channels.RESULT, result(attempt=s.attempt, reward=1.0, **ids).encode())  # replayed copy
@@ -167,6 +174,7 @@ def test_only_results_from_the_controller_and_attempt_sent_count(pool: WorkerPoo
     assert pool.counters["accepted"] == 6
     assert pool.counters["wrong_controller"] == 6
     assert pool.counters["wrong_attempt"] == 6
+    assert pool.counters["wrong_token"] == 6
     assert pool.counters["duplicate"] == 6
     # a result for a sample this session never sent, and another session's
     pool.dispatcher.handle_result(channels.RESULT, result(sample_id=999).encode())
@@ -186,7 +194,8 @@ def test_attempt_numbers_continue_from_the_store(pool: WorkerPool) -> None:
         pool.lc.publish(channels.STATUS, status().encode())
         for s in sent:
             if s.attempt == 3 and not got:
-                pool.lc.publish(channels.RESULT, result(session=s.session, sample_id=s.sample_id, attempt=s.attempt).encode())
+                pool.lc.publish(channels.RESULT, result(session=s.session, sample_id=s.sample_id, attempt=s.attempt,
+                                                        token=s.token).encode())
 
     pool.run([Job(5, 0, 0, 1, _strike(), attempt=2)], lambda j, m: got.append(m), tick)
     assert [s.attempt for s in sent] == [3] and got[0].attempt == 3
@@ -209,7 +218,7 @@ def test_a_busy_rejection_is_resent_not_counted(pool: WorkerPool) -> None:
                 continue
             answered.add((s.sample_id, s.attempt))
             ids = dict(session=s.session, iteration=s.iteration, sample_index=s.sample_index,
-                       sample_id=s.sample_id, attempt=s.attempt)
+                       sample_id=s.sample_id, attempt=s.attempt, token=s.token)
             if s.attempt == 0:
                 busy = "busy: queue full, 3 samples in flight (limit 3)"
                 pool.lc.publish(channels.RESULT, result(status=R.STATUS_REJECTED, reason=busy, **ids).encode())
@@ -220,3 +229,69 @@ def test_a_busy_rejection_is_resent_not_counted(pool: WorkerPool) -> None:
     pool.run(jobs, lambda j, m: accepted.__setitem__(j.sample_id, m), controller_tick)
     assert sorted(accepted) == [0, 1, 2]
     assert all(m.status == R.STATUS_OK and m.attempt == 1 for m in accepted.values())
+
+
+def test_every_send_gets_its_own_unguessable_token(pool: WorkerPool) -> None:
+    """128 random bits per (sample, attempt): a resend does not reuse the first send's token,
+    and a result echoing an earlier attempt's token for the new attempt is refused."""
+    sent: list[object] = []
+    pool.lc.subscribe(channels.SAMPLE_PREFIX + "ctl-0", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
+    pool.lc.publish(channels.STATUS, status().encode())
+    pool.attach(1, wait_s=2.0)
+    pool.dispatcher.result_timeout = 0.2
+    got: list[object] = []
+
+    def tick() -> None:
+        pool.lc.publish(channels.STATUS, status().encode())
+        if len(sent) >= 2 and not got:
+            first, second = sent[0], sent[1]
+            ids = dict(session=second.session, sample_id=second.sample_id, attempt=second.attempt)
+            pool.lc.publish(channels.RESULT, result(token=first.token, **ids).encode())   # the old token
+            pool.lc.publish(channels.RESULT, result(token=second.token, reward=-0.5, **ids).encode())
+
+    pool.run([Job(7, 0, 0, 1, _strike())], lambda j, m: got.append(m), tick)
+    assert [s.attempt for s in sent[:2]] == [0, 1]
+    tokens = {wire.token_of(s) for s in sent}
+    assert len(tokens) == len(sent) and bytes(16) not in tokens
+    assert got[0].attempt == 1 and got[0].reward == -0.5
+    assert pool.counters["wrong_token"] == 1
+
+
+def test_with_a_lab_key_only_authenticated_messages_count() -> None:
+    """A pool with a lab key seals its samples and hears only sealed results and heartbeats:
+    a result that echoes everything (ids, attempt, token) but is unsealed, or sealed with
+    another key, is dropped as unauthenticated; the sealed one is accepted."""
+    key, other = b"k" * 32, MsgAuth(b"x" * 32)
+    pool = WorkerPool("sess", lcm_url="memq://", heartbeat_timeout=5.0, auth=MsgAuth(key))
+    ctl = MsgAuth(key)
+    try:
+        sent: list[object] = []
+
+        def on_sample(ch: str, data: bytes) -> None:
+            body = ctl.open(ch, data)
+            assert body is not None, "samples go out sealed"
+            sent.append(wamlcm.policy_sample_t.decode(body))
+
+        pool.lc.subscribe(channels.SAMPLE_PREFIX + "ctl-0", on_sample)
+        pool.lc.publish(channels.STATUS, status().encode())  # unsealed heartbeat: not seen
+        pool.poll(0.2)
+        assert not pool.seen and pool.counters["unauthenticated"] == 1
+        ctl.publish(pool.lc, channels.STATUS, status().encode())
+        assert pool.attach(1, wait_s=2.0) == ["ctl-0"]
+        got: list[object] = []
+
+        def tick() -> None:
+            ctl.publish(pool.lc, channels.STATUS, status().encode())
+            for s in sent[:1]:
+                ids = dict(session=s.session, sample_id=s.sample_id, attempt=s.attempt, token=s.token)
+                pool.lc.publish(channels.RESULT, result(reward=1.0, **ids).encode())
+                other.publish(pool.lc, channels.RESULT, result(reward=1.0, **ids).encode())
+                if not got:
+                    ctl.publish(pool.lc, channels.RESULT, result(reward=-0.75, **ids).encode())
+
+        pool.run([Job(3, 0, 0, 1, _strike())], lambda j, m: got.append(m), tick)
+        assert len(got) == 1 and got[0].reward == -0.75
+        assert pool.counters["unauthenticated"] >= 3 and pool.auth.dropped["bad_mac"] >= 1
+        assert pool.auth.dropped["missing"] >= 2
+    finally:
+        pool.close()

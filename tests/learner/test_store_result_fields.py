@@ -15,14 +15,17 @@ from learner.wam.store import RESULT_FIELDS, RunStore
 ROOT = Path(__file__).resolve().parents[2]
 SQL_TYPE = {"boolean": "INTEGER", "int8_t": "INTEGER", "int16_t": "INTEGER", "int32_t": "INTEGER",
             "int64_t": "INTEGER", "float": "REAL", "double": "REAL", "string": "TEXT"}
-NOT_STORED = {"utime", "session", "sample_id"}  # the publish time; the run's session; the key, stored as sample_id
+# The publish time; the run's session; the key, stored as sample_id; the send's token,
+# checked on arrival against the sample as sent (learner/wam/dispatch.py), no part of the
+# outcome and of no use once the result is accepted.
+NOT_STORED = {"utime", "session", "sample_id", "token"}
 
 
 def _lcm_fields() -> list[tuple[str, str]]:
     text = (ROOT / "lcmtypes" / "rollout_result_t.lcm").read_text()
     body = text[text.index("{") + 1:text.rindex("}")]
     body = re.sub(r"//[^\n]*", "", body)
-    return [(t, n) for t, n in re.findall(r"^\s*(\w+)\s+(\w+)\s*;", body, re.M) if t != "const"]
+    return [(t, n) for t, n in re.findall(r"^\s*(\w+)\s+(\w+)\s*(?:\[\w+\])*\s*;", body, re.M) if t != "const"]
 
 
 def test_the_binding_is_the_lcm_file() -> None:
