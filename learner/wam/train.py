@@ -534,8 +534,8 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
                     extra_args=(["--lcm-url", args.lcm_url] if getattr(args, "lcm_url", None) else [])
                     + (["--lab-key", str(Path(key_file).resolve())] if key_file else []))
     pool = WorkerPool(
-        auth=auth,
         ctx["session"],
+        auth=auth,
         lcm_url=getattr(args, "lcm_url", None),
         heartbeat_timeout=float(table["heartbeat_timeout_s"]),
         startup_timeout=float(table["startup_timeout_s"]),

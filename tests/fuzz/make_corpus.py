@@ -21,7 +21,7 @@ def sample_seeds() -> dict[str, bytes]:
     for i, (nb, sess, t_hit, t_end) in enumerate([(5, "run-1", 0.5, 0.8), (5, "", 0.4, 0.4),
                                                   (5, "x" * 63, 0.6, 1.0), (1, "s", 0.5, 0.6),
                                                   (10, "long-basis", 0.5, 0.9)]):
-        m = strike_sample(100 + i, session=sess, n_basis=nb, t_hit=t_hit, t_end=t_end)
+        m = strike_sample(100 + i, session=sess, n_basis=nb, t_hit=t_hit, t_end=t_end, token=bytes(range(16)))
         m.utime = 1_700_000_000_000_000
         m.weights = [0.05 * ((k % 5) - 2) for k in range(m.n_weights)]
         seeds[f"valid_{i}"] = m.encode()
@@ -31,7 +31,7 @@ def sample_seeds() -> dict[str, bytes]:
     seeds["session_len_negative"] = bytes(neg)
     s = 20 + len("run-1") + 1
     big = bytearray(good)
-    big[s + 216:s + 220] = struct.pack(">i", 1 << 28)
+    big[s + 232:s + 236] = struct.pack(">i", 1 << 28)
     seeds["n_weights_2_28"] = bytes(big)
     unterminated = bytearray(good)
     unterminated[20 + len("run-1")] = ord("X")

@@ -102,6 +102,67 @@ def test_forged_results_are_never_stored(reference: Path, tmp_path: Path) -> Non
     assert cmp["results_differ"] == cmp["policies_differ"] == cmp["missing_vs_reference"] == 0
 
 
+def _forged_run(tmp_path: Path, forger_args: list[str], *train_extra: str) -> tuple[Path, int]:
+    forger = subprocess.Popen([sys.executable, str(ROOT / "tests/integration/forger.py"), *forger_args],
+                              cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        assert forger.stdout.readline().strip() == "ready"
+        out = tmp_path / "run"
+        r = learner(*train_argv(out, SETTINGS, *train_extra))
+        assert r.returncode == 0, r.stderr
+    finally:
+        forger.terminate()
+        forged = int(forger.communicate(timeout=10)[0].strip() or 0)
+    return out, forged
+
+
+def _stores_only_the_real_results(out: Path, reference: Path) -> dict:
+    s = json.loads((out / "summary.json").read_text())
+    db = sqlite3.connect(out / "run.sqlite")
+    who = {c for (c,) in db.execute("SELECT DISTINCT controller_id FROM results")}
+    db.close()
+    assert "evil" not in who and who <= set(s["worker_ids"])
+    assert s["pool"]["accepted"] == TOTAL
+    cmp = compare(out, reference)
+    assert cmp["results_differ"] == cmp["policies_differ"] == cmp["missing_vs_reference"] == 0
+    assert check_store(out)["returncode"] == 0
+    return s
+
+
+def test_a_forger_who_reads_the_status_and_results_stores_nothing(reference: Path, tmp_path: Path) -> None:
+    """The issue's forger: it reads only WAM_STATUS and WAM_RESULT (never a sample) and
+    answers every sample a heartbeat shows in flight from that controller with attempts
+    0..3, and every result it sees with the next attempt. It knows the session, the ids,
+    the controller and the attempt, but not the token of the send (which only the sample
+    carries): none is stored, the run is the uninterrupted reference."""
+    out, forged = _forged_run(tmp_path, ["--status-only"])
+    s = _stores_only_the_real_results(out, reference)
+    assert forged >= TOTAL, forged
+    # Some forged results named the right controller and attempt: only the token stopped them.
+    assert s["pool"]["wrong_token"] >= TOTAL // 4, s["pool"]
+    assert s["pool"]["unauthenticated"] == 0 and s["pool"]["resent"] == 0, s["pool"]
+
+
+def test_with_a_lab_key_a_forger_who_reads_everything_stores_nothing(reference: Path, tmp_path: Path) -> None:
+    """With a lab key (train --lab-key: the learner and the controllers it starts), a forger
+    who reads every sample and echoes its controller, attempt and token, unsealed or with a
+    made-up trailer, stores nothing: every forged packet is dropped as unauthenticated (before
+    any id is looked at), and the run with the key is exactly the reference."""
+    key = tmp_path / "lab.key"
+    key.write_text("a3f1" * 16 + "\n")
+    key.chmod(0o600)
+    out, forged = _forged_run(tmp_path, ["--echo-token", "--wrong-attempt"], "--lab-key", str(key))
+    s = _stores_only_the_real_results(out, reference)
+    assert forged >= 4 * TOTAL, forged
+    assert s["pool"]["unauthenticated"] >= 4 * TOTAL, s["pool"]
+    assert s["pool"]["wrong_controller"] == s["pool"]["wrong_attempt"] == s["pool"]["wrong_token"] == 0
+    # A world-readable key is refused before anything starts: one line, exit 2.
+    key.chmod(0o644)
+    r = learner(*train_argv(tmp_path / "run2", SETTINGS, "--lab-key", str(key)))
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert f"--lab-key {key}: mode 0644 lets group or others read it; chmod 600" in r.stderr
+
+
 def test_ctrl_c_stops_cleanly_and_resume_finishes_the_same_run(reference: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "learner.cli", *train_argv(out)], cwd=ROOT,
