@@ -193,8 +193,13 @@ def test_reactivate_clears_a_latched_estop_without_a_restart(vcan, tmp_path):
         pid = rig.rt.pid
         rig.cmd("idle")                                   # Shift-Idle on the pendant
         rig.wait_cycles(5, fault_ok=True)
-        m = C()
-        m.utime, m.controller_id, m.command = int(time.time() * 1e6), CONTROLLER_ID, C.COMMAND_REACTIVATE
+        from learner.wam.command import command_for
+
+        st = rig.last_status()
+        stale = command_for(st, C.COMMAND_REACTIVATE)
+        stale.seq += 1                                    # not the next command: refused
+        rig.lc.publish(f"{channels.COMMAND_PREFIX}{CONTROLLER_ID}", stale.encode())
+        m = command_for(st, C.COMMAND_REACTIVATE)         # names this run and its next command
         rig.lc.publish(f"{channels.COMMAND_PREFIX}{CONTROLLER_ID}", m.encode())
         rig.wait(lambda: "rt_ctrl: reactivated" in rig.rt_log(), "reactivated", 120, fault_ok=True)
         # fault_ok: until the first status after re-activation arrives, the newest one is the
@@ -206,4 +211,8 @@ def test_reactivate_clears_a_latched_estop_without_a_restart(vcan, tmp_path):
         rig.cmd("activate")                               # Shift-Activate
         rig.wait(lambda: rig.arm.stats.torque_frames > before + 10, "torque after Shift-Activate", 120)
         assert rig.rt.pid == pid and rig.rt.poll() is None, "the same rt_ctrl process"
+        assert "command refused: seq: 1 is not the next command's 0" in rig.rt_log()
+        assert rig.last_status().command_seq == st.command_seq + 1 and rig.last_status().instance == st.instance
+        rig.lc.publish(f"{channels.COMMAND_PREFIX}{CONTROLLER_ID}", m.encode())   # the same command again
+        rig.wait(lambda: rig.last_status().commands_refused >= 2, "the replay refused", 120)
         assert rig.last_status().mode == MODE_HOLD and rig.last_status().fault_reason == ""
