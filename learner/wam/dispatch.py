@@ -2,8 +2,8 @@
 holds which job with which attempt, the results and the retries. Which workers exist
 and whether they are alive is the supervisor's (learner/wam/supervisor.py).
 
-- a job goes to a free live worker on "WAM_SAMPLE_<id>" with a fresh 128-bit token
-  (`secrets`, one per send); results come on "WAM_RESULT" and are matched by sample_id;
+- a job goes to a free live worker on "WAM_SAMPLE_<id>"; results come on "WAM_RESULT"
+  and are matched by sample_id; every send carries a fresh 128-bit token (`secrets`);
   a result counts only if it names a controller and an attempt the job was really sent
   with in this session and echoes that send's token (anyone on the LAN can publish on
   WAM_RESULT, docs/training.md "Trust model"; the token is in no message but the sample

@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 import pytest
+from wamlcm import channels
 
 from learner.wam.msg_auth import MAX_AGE_US, TRAILER, LabKeyError, MsgAuth, load_key
 
@@ -21,26 +22,26 @@ def at(t_us: int) -> MsgAuth:
 
 
 def test_the_trailer_is_the_c_one() -> None:
-    sealed = at(T0).seal("WAM_RESULT", bytes(range(10)), utime_us=T0)
+    sealed = at(T0).seal(channels.RESULT, bytes(range(10)), utime_us=T0)
     assert len(sealed) == 10 + TRAILER and sealed[10:].hex() == VECTOR
 
 
 def test_open_accepts_only_an_authentic_fresh_packet_on_its_channel() -> None:
     a = at(T0)
-    sealed = a.seal("WAM_RESULT", b"payload")
-    assert a.open("WAM_RESULT", sealed) == b"payload"
-    assert a.open("WAM_STATUS", sealed) is None                       # another channel
-    assert MsgAuth(KEY + b"x", clock=a.clock).open("WAM_RESULT", sealed) is None  # another key
-    assert a.open("WAM_RESULT", b"payload") is None                    # no trailer
+    sealed = a.seal(channels.RESULT, b"payload")
+    assert a.open(channels.RESULT, sealed) == b"payload"
+    assert a.open(channels.STATUS, sealed) is None                       # another channel
+    assert MsgAuth(KEY + b"x", clock=a.clock).open(channels.RESULT, sealed) is None  # another key
+    assert a.open(channels.RESULT, b"payload") is None                    # no trailer
     for i in range(len(sealed)):
         bad = bytearray(sealed)
         bad[i] ^= 1
-        assert a.open("WAM_RESULT", bytes(bad)) is None, i
-    assert at(T0 + MAX_AGE_US + 1_000_000).open("WAM_RESULT", sealed) is None  # a replay, later
-    assert at(T0 - MAX_AGE_US - 1_000_000).open("WAM_RESULT", sealed) is None  # from the future
+        assert a.open(channels.RESULT, bytes(bad)) is None, i
+    assert at(T0 + MAX_AGE_US + 1_000_000).open(channels.RESULT, sealed) is None  # a replay, later
+    assert at(T0 - MAX_AGE_US - 1_000_000).open(channels.RESULT, sealed) is None  # from the future
     assert a.dropped["bad_mac"] >= 3 and a.dropped["missing"] >= 1
     none = MsgAuth()
-    assert none.seal("WAM_RESULT", b"x") == b"x" and none.open("WAM_RESULT", b"x") == b"x"
+    assert none.seal(channels.RESULT, b"x") == b"x" and none.open(channels.RESULT, b"x") == b"x"
 
 
 def test_key_files(tmp_path: Path) -> None:
