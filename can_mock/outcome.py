@@ -20,7 +20,7 @@ Protocol:
   sample carries it, and the learner accepts no result without it); a serve for a
   sample the stand-in never heard publishes nothing.
 - With a lab key (`auth`, learner/wam/msg_auth.py) it hears only authenticated
-  messages and seals its results.
+  messages (the others are counted in ``auth.dropped``) and seals its results.
 - If the controller reports MODE_FAULT during the rollout, nothing is
   published (the controller reports the fault itself).
 - Every LCM message is decoded with `decode_checked`: a message that does not
