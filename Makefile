@@ -26,7 +26,7 @@ VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
 VERSION_H := $(BUILD)/gen/wam_version.h
 
 VPY     := $(VENV)/bin/python
-PKGS    := lcm ode orocos-kdl eigen3 tomlplusplus jansson
+PKGS    := lcm ode orocos-kdl eigen3 tomlplusplus jansson libcrypto
 WARN    := -Wall -Wextra $(if $(filter 1,$(USE_WERROR)),-Werror)
 # The pkg-config flags are read on first use by a recipe, i.e. after `setup` has
 # installed the packages (a parse-time $(shell) sees a bare machine without them on
@@ -222,7 +222,7 @@ fuzz_objs = $(patsubst %,$(FUZZ_BUILD)/obj/%.o,$(basename $(1)))
 -include $(WIRE_MK)
 FUZZ_TARGETS := $(FUZZ_RECV) $(addprefix wire_,$(FUZZ_WIRE_TYPES)) can toml strike
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
-FUZZ_recv   := tests/fuzz/fuzz_recv.c rt_ctrl/sample_wire.c rt_ctrl/lcm_wire.c rt_ctrl/command_intake.c \
+FUZZ_recv   := tests/fuzz/fuzz_recv.c rt_ctrl/sample_wire.c rt_ctrl/lcm_wire.c rt_ctrl/command_intake.c rt_ctrl/command_check.c \
                rt_ctrl/validate.c rt_ctrl/dmp.c common/wam_config.c $(FUZZ_TOML_READER)
 FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_startup.c rt_ctrl/can_mailbox.c rt_ctrl/can_safety.c rt_ctrl/can_socket.c rt_ctrl/backend_url.c \
                rt_ctrl/can_config.c $(FUZZ_TOML_READER)

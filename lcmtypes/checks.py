@@ -14,18 +14,35 @@ The limits are the consts of the .lcm files (e.g. rollout_result_t.SESSION_MAX).
 from __future__ import annotations
 
 import math
+import struct
 from typing import Any
 
 from . import arm_state_t, controller_status_t, policy_sample_t, rollout_result_t, rollout_trace_t
 from .wire import WireError, decode
 
 __all__ = ["BadMessage", "decode_result", "decode_status", "decode_sample", "decode_state",
-           "decode_trace", "check_result", "check_status", "ID_MAX", "STATUS_CODES", "MODES"]
+           "decode_trace", "check_result", "check_status", "ID_MAX", "STATUS_CODES", "MODES",
+           "TOKEN_LEN", "token_field", "token_of"]
 
 R = rollout_result_t
 S = controller_status_t
 ID_MAX = 2**53  # sample ids, seeds and counters the learner creates stay far below this
 INT32_MAX = 2**31 - 1
+TOKEN_LEN = 16  # policy_sample_t.token / rollout_result_t.token: int8_t[16] on the wire
+
+
+def token_field(token: bytes) -> list[int]:
+    """The 16 token bytes as the message's int8_t[16] field."""
+    if len(token) != TOKEN_LEN:
+        raise ValueError(f"token: {len(token)} bytes, not {TOKEN_LEN}")
+    return list(struct.unpack(f"{TOKEN_LEN}b", token))
+
+
+def token_of(msg: Any) -> bytes:
+    """The 16 token bytes of a policy_sample_t or rollout_result_t."""
+    return struct.pack(f"{TOKEN_LEN}b", *msg.token)
+
+
 STATUS_CODES = (R.STATUS_OK, R.STATUS_REJECTED, R.STATUS_FAULT, R.STATUS_ABORTED)
 MODES = (S.MODE_IDLE, S.MODE_HOLD, S.MODE_PREPARE, S.MODE_PLAYBACK, S.MODE_FAULT)
 # Outcome fields that are legitimately infinite (sim/outcome.c: no net crossing, the
@@ -36,7 +53,8 @@ _RESULT_FLOATS = ("landing_x", "landing_y", "net_clearance", "min_racket_distanc
 _STATUS_FLOATS = ("rate_hz", "compute_median_us", "compute_p99_us", "wake_latency_median_us",
                   "wake_latency_p99_us", "wake_latency_max_us")
 _STATUS_COUNTERS = ("cycles", "overruns", "rollouts_done", "samples_rejected", "samples_dropped",
-                    "rx_dropped", "malformed_samples", "malformed_commands")
+                    "rx_dropped", "malformed_samples", "malformed_commands", "command_seq", "commands_refused",
+                    "auth_dropped")
 
 
 class BadMessage(ValueError):

@@ -35,6 +35,8 @@ static void read_ids(const void *buf, const lcm_wire_walk *w, job_id *id)
     id->sample_index = (int32_t)w->ival[F(SAMPLE_INDEX)];
     id->sample_id = w->ival[F(SAMPLE_ID)];
     id->attempt = (int32_t)w->ival[F(ATTEMPT)];
+    /* The token, echoed in every answer (also a REJECTED one), where it is in the packet. */
+    if (w->walked > F(TOKEN)) memcpy(id->token, (const uint8_t *)buf + w->off[F(TOKEN)], JOB_TOKEN_LEN);
 }
 
 int sample_wire_check(const void *buf, size_t len, job_id *id, char *reason, size_t n)

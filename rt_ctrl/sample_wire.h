@@ -13,7 +13,7 @@
  * Outcome:
  *   SAMPLE_WIRE_OK      safe to hand to wamlcm_policy_sample_t_decode
  *   SAMPLE_WIRE_REJECT  malformed, but the ids (session, iteration, sample_index,
- *                       sample_id, attempt) were recovered into *id: answer with a
+ *                       sample_id, attempt, token) were recovered into *id: answer with a
  *                       REJECTED result carrying `reason`
  *   SAMPLE_WIRE_DROP    malformed before the ids (wrong fingerprint, bad session
  *                       length, truncated): nobody to answer, count and drop

@@ -128,7 +128,7 @@ def record_traces(run_dir: Path, doc: dict, seeds: list[int], *, rt_ctrl: Path, 
         serve_of: dict[int, int] = {}  # sample id -> serve
 
         inbox = TraceInbox(pool.session, serve_of, traces, problems)
-        pool.lc.subscribe(channels.TRACE_PREFIX + wid, inbox.on_trace)
+        pool.auth.subscribe(pool.lc, channels.TRACE_PREFIX + wid, inbox.on_trace)
         # A trace is one large datagram burst: one lost fragment loses it. The simulator
         # is deterministic for a noise seed, so a serve without its trace is played again.
         next_id = 0

@@ -27,7 +27,9 @@ static int intake_copy(const uint8_t *src, size_t len, int32_t caps, char *reaso
 {
     uint8_t *copy = malloc(len ? len : 1);
     memcpy(copy, src, len);
-    int rc = command_intake(copy, len, "cp9", caps, reason, n);
+    command_ctx ctx = { .controller_id = "cp9", .instance = 77, .command_seq = 5, .capabilities = caps,
+                        .now_us = 1000000 };
+    int rc = command_intake(copy, len, &ctx, NULL, reason, n);
     free(copy);
     return rc;
 }
@@ -58,28 +60,36 @@ static void commands(void)
 {
     static uint8_t buf[1024];
     char reason[512];
-    wamlcm_controller_command_t m = { .utime = 123, .controller_id = "cp9",
+    wamlcm_controller_command_t m = { .utime = 1000000, .controller_id = "cp9", .instance = 77, .seq = 5,
                                       .command = WAMLCM_CONTROLLER_COMMAND_T_COMMAND_REACTIVATE };
     int len = wamlcm_controller_command_t_encode(buf, 0, sizeof buf, &m);
     CHECK(len > 0, "encoded %d", len);
     cuts(&wam_wire_controller_command_t, buf, (size_t)len);
     const int32_t can = WAMLCM_CONTROLLER_STATUS_T_CAP_REACTIVATE;
-    CHECK(intake_copy(buf, (size_t)len, can, reason, sizeof reason) == COMMAND_DO_REACTIVATE, "reactivate: %s", reason);
+    CHECK(intake_copy(buf, (size_t)len, can, reason, sizeof reason) == COMMAND_DO, "reactivate: %s", reason);
     CHECK(intake_copy(buf, (size_t)len, 0, reason, sizeof reason) == COMMAND_CANNOT
           && strstr(reason, "CAP_REACTIVATE"), "no CAP_REACTIVATE: %s", reason);
     m.command = 9;
     len = wamlcm_controller_command_t_encode(buf, 0, sizeof buf, &m);
     CHECK(intake_copy(buf, (size_t)len, can, reason, sizeof reason) == COMMAND_UNKNOWN
-          && strstr(reason, "command 9 refused: unknown"), "unknown: %s", reason);
+          && strstr(reason, "command 9: unknown"), "unknown: %s", reason);
     m.controller_id = "other";
     len = wamlcm_controller_command_t_encode(buf, 0, sizeof buf, &m);
     CHECK(intake_copy(buf, (size_t)len, can, reason, sizeof reason) == COMMAND_NOT_OURS, "not ours: %s", reason);
 
-    /* Issue 23: this packet stopped rt_ctrl with SIGSEGV (negative string length). */
+    /* Issue 23: this packet (of the command layout before instance and seq) stopped
+     * rt_ctrl with SIGSEGV (negative string length); now it is not even the type. */
     static const uint8_t crash[25] = { 0xc9, 0x7d, 0x3b, 0xdc, 0x3e, 0xc1, 0xb7, 0xcf, 0, 0, 0, 0, 0, 0, 0,
                                        0x7b, 0x9c, 0x0a, 0x1e, 0xe9, 0x63, 0x66, 0x30, 0x00, 0x01 };
-    CHECK(intake_copy(crash, sizeof crash, can, reason, sizeof reason) == COMMAND_MALFORMED
-          && strstr(reason, "controller_id: length field -1677058327 outside 1..5"), "issue 23 packet: %s", reason);
+    CHECK(intake_copy(crash, sizeof crash, can, reason, sizeof reason) == COMMAND_MALFORMED && reason[0],
+          "issue 23 packet: %s", reason);
+    /* The same attack in today's layout: a negative controller_id length. */
+    m.controller_id = "cp9";
+    m.command = WAMLCM_CONTROLLER_COMMAND_T_COMMAND_REACTIVATE;
+    len = wamlcm_controller_command_t_encode(buf, 0, sizeof buf, &m);
+    put32(buf + 16, (int32_t)0x9c0a1ee9);
+    CHECK(intake_copy(buf, (size_t)len, can, reason, sizeof reason) == COMMAND_MALFORMED
+          && strstr(reason, "controller_id: length field -1677058327 outside 1.."), "negative length: %s", reason);
     /* A positive length the decoder would malloc (and mlockall lock): refused. */
     m.controller_id = "cp9";
     len = wamlcm_controller_command_t_encode(buf, 0, sizeof buf, &m);

@@ -59,15 +59,17 @@ int fuzz_rt_ctrl__policy_sample_t(const uint8_t *data, size_t size)
 int fuzz_rt_ctrl__controller_command_t(const uint8_t *data, size_t size)
 {
     char reason[512];
-    const int32_t caps = WAMLCM_CONTROLLER_STATUS_T_CAP_REACTIVATE;
-    int rc = command_intake(data, size, "cp9", caps, reason, sizeof reason);
-    if (rc < COMMAND_DO_REACTIVATE || rc > COMMAND_CANNOT) abort();
-    if (rc != COMMAND_DO_REACTIVATE && reason[0] == '\0') abort();
-    if (rc == COMMAND_DO_REACTIVATE) {
+    const command_ctx ctx = { .controller_id = "cp9", .instance = 77, .command_seq = 5,
+                              .capabilities = WAMLCM_CONTROLLER_STATUS_T_CAP_REACTIVATE, .now_us = 1000000 };
+    int64_t seq = -1;
+    int rc = command_intake(data, size, &ctx, &seq, reason, sizeof reason);
+    if (rc < COMMAND_MALFORMED || rc > COMMAND_CANNOT) abort();
+    if (rc != COMMAND_DO && reason[0] == '\0') abort();
+    if (rc == COMMAND_DO) {
         /* Only the real thing re-activates: decode it again (it passed the checks). */
         wamlcm_controller_command_t m;
         if (wamlcm_controller_command_t_decode(data, 0, (int)size, &m) != (int)size) abort();
-        if (strcmp(m.controller_id, "cp9") != 0
+        if (strcmp(m.controller_id, "cp9") != 0 || m.instance != 77 || m.seq != 5 || seq != 5
             || m.command != WAMLCM_CONTROLLER_COMMAND_T_COMMAND_REACTIVATE) abort();
         wamlcm_controller_command_t_decode_cleanup(&m);
     }
