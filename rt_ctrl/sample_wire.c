@@ -18,9 +18,9 @@ _Static_assert(WAMLCM_POLICY_SAMPLE_T_N_WEIGHTS_MAX == SAMPLE_WEIGHTS_MAX, "n_we
 size_t sample_wire_size(size_t slen, int32_t nw)
 {
     /* fingerprint, utime, session (length, characters, NUL), then the fixed fields:
-     * iteration .. attempt 20, noise_seed 8, 3 * 7 doubles, t_hit, t_end, n_basis,
-     * n_weights 24. */
-    return 8 + 8 + 4 + (slen + 1) + 20 + 8 + 168 + 24 + 8 * (size_t)(nw > 0 ? nw : 0);
+     * iteration .. attempt 20, token 16, noise_seed 8, 3 * 7 doubles, t_hit, t_end,
+     * n_basis, n_weights 24. */
+    return 8 + 8 + 4 + (slen + 1) + 20 + 16 + 8 + 168 + 24 + 8 * (size_t)(nw > 0 ? nw : 0);
 }
 
 /* The ids, from a walk that reached attempt. */
