@@ -24,8 +24,8 @@ def main() -> int:
         return 1
     with tempfile.TemporaryDirectory() as d:
         with Rig(Path(d), asleep=False, activate_after=5) as rig:
-            rig.wait(rig.torque_active, "torque", 180)
-            rig.wait_cycles(cycles, 600)
+            rig.wait(rig.torque_active, "torque", 3000)
+            rig.wait_cycles(cycles)
         timing = json.loads((Path(d) / "timing.json").read_text())
     timing["note"] = "emulated VM (QEMU TCG) unless run on a host with vcan: not representative"
     print(json.dumps(timing, indent=1))

@@ -58,6 +58,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--activate-after", type=int, default=None, metavar="N",
                     help="press Shift-Activate when cycle N starts (N GET P requests seen)")
     ap.add_argument("--heartbeat-timeout", type=float, default=0.5, help="s without position replies -> fault")
+    ap.add_argument("--lockstep", action="store_true",
+                    help="the host runs [can] lockstep (a test rig): no wall-clock heartbeat, "
+                         "only --heartbeat-cycles (a slow host stretches cycles, it is not silent)")
     ap.add_argument("--heartbeat-cycles", type=int, default=10,
                     help="GET P cycles in a row with missing replies -> heartbeat fault")
     ap.add_argument("--control", default=None, metavar="SOCKET", help="UNIX socket for commands")
@@ -93,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     plant.reset(q0, 0)
     mode = {"estop": pr.SAFETY_ESTOP, "idle": pr.SAFETY_IDLE, "active": pr.SAFETY_ACTIVE}[args.safety_mode]
     arm = MockArm(robot=robot, plant=plant, period=dt, awake=not args.asleep, zeroed=not args.unzeroed,
-                  safety_mode=mode, heartbeat_timeout=args.heartbeat_timeout,
+                  safety_mode=mode, heartbeat_timeout=None if args.lockstep else args.heartbeat_timeout,
                   heartbeat_cycles=args.heartbeat_cycles)
     if mode == pr.SAFETY_ACTIVE:
         for p in arm.pucks:

@@ -47,7 +47,7 @@ class MockArm:
     awake: bool = True
     zeroed: bool = True
     safety_mode: int = pr.SAFETY_IDLE
-    heartbeat_timeout: float = 0.5
+    heartbeat_timeout: float | None = 0.5   # s; None: the heartbeat counts cycles only (lockstep)
     heartbeat_cycles: int = 10
     pucks: list[puck_mod.PuckState] = field(init=False)
     board: safety_mod.SafetyState = field(init=False)

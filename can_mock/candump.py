@@ -147,3 +147,17 @@ def check_cycle(c: Cycle) -> list[str]:
         if r.can_id not in (0x00A, 0x546, 0x540, 0x404):
             errs.append(f"cycle {c.index}: unexpected frame {r.can_id:03X}#{r.data.hex()}")
     return errs
+
+
+def sync_problem(c: Cycle) -> str:
+    """'' if the cycle has rt_ctrl's lockstep sync in place ([can] lockstep, docs/can.md):
+    exactly one GET STAT to the safety board (0x00A, 05) after the GET P and one STAT
+    reply from it (0x546, 85 ...) after every position reply of the cycle; else what is wrong."""
+    gets = [i for i, r in enumerate(c.frames) if r.can_id == 0x00A and r.data == b"\x05"]
+    reps = [i for i, r in enumerate(c.frames) if r.can_id == 0x546 and r.data[:1] == b"\x85"]
+    if len(gets) != 1 or len(reps) != 1:
+        return f"cycle {c.index}: {len(gets)} sync GET(s), {len(reps)} sync reply(ies)"
+    last_reply = max((i for i, r in enumerate(c.frames) if is_position_reply(r)), default=-1)
+    if reps[0] < last_reply or reps[0] < gets[0]:
+        return f"cycle {c.index}: sync reply before a position reply or before its GET"
+    return ""

@@ -3,8 +3,11 @@
 One Rig = candump -L capture + the mock (in this process, a thread on a python-can
 socketcan bus; starting Python processes is slow in the emulated VM) + an LCM
 listener + one rt_ctrl process, whose [can] keys (lockstep) come from the rig's
-robot file (--robot). Everything is functional: waits are generous
-wall-time timeouts, assertions count cycles (GET P frames), never time.
+robot file (--robot). Everything is functional and counted in bus progress:
+each wait has a budget in control cycles of the mocked arm, assertions count
+cycles (GET P frames), and the wall clock only catches a rig that stopped (no
+frame on the bus for STALL_S seconds), so a loaded host slows a test, it does
+not fail it.
 """
 
 from __future__ import annotations
@@ -34,12 +37,22 @@ RATE = float(os.environ.get("WAM_HIL_RATE", "500"))
 #: Start pose of the mocked arm: inside the soft limits, elbow bent.
 Q0 = (0.0, -1.2, 0.0, 2.0, 0.0, 0.4, 0.0)
 #: [can] settings for the HIL robot file. lockstep (test rigs only, never the real
-#: arm) with a generous absolute reply timeout: a slow emulated mock stretches a
-#: cycle instead of losing replies. missed_reply_cycles stays at rt_ctrl's default
+#: arm): each cycle ends when the mock has answered a sync GET sent after its
+#: requests (docs/can.md), so a slow emulated or loaded mock stretches a cycle
+#: instead of losing replies; lockstep_reply_timeout is only the silence after
+#: which the bus counts as stopped. missed_reply_cycles stays at rt_ctrl's default
 #: 5; the missing-reply fault tests set it to 2 (fault within two cycles).
 #: probe_timeout / wake_wait: the mock is slow to answer at start-up in the VM.
-CAN_OVERRIDES = {"lockstep": "true", "lockstep_reply_timeout": "0.5", "missed_reply_cycles": "5",
+CAN_OVERRIDES = {"lockstep": "true", "lockstep_reply_timeout": "30", "missed_reply_cycles": "5",
                  "probe_timeout": "0.5", "wake_wait": "0.2"}
+#: Wall-clock seconds without progress (no frame on the bus and no CPU time used by
+#: rt_ctrl, whose start-up, mlockall above all, sends nothing for a while) after which a
+#: wait gives up: only a rig that stopped gets there. A slow rig is waited for: budgets
+#: are in cycles.
+STALL_S = float(os.environ.get("WAM_HIL_STALL_S", "300"))
+#: Frame ids the rig itself sends to mark the capture: at start (candump records)
+#: and at the end (candump has written every frame before it).
+START_MARK, END_MARK = 0x7FF, 0x7FE
 SIM_OVERRIDES: dict[str, str] = {}
 GAIN_OVERRIDES: dict[str, str] = {}
 
@@ -133,17 +146,21 @@ class Rig:
         plant = SimPlant(str(self.robot_file), str(config_file("racket.toml")),
                          str(config_file("tasks/wam_badminton.toml")), dt, str(sim_lib_path()))
         plant.reset(self.q0, 0)
+        # Lockstep: the safety board's heartbeat counts cycles short of replies, never
+        # seconds (a loaded host is not a silent controller).
         self.arm = MockArm(robot=robot, plant=plant, period=dt, awake=not self.asleep,
-                           heartbeat_timeout=5.0, heartbeat_cycles=self.heartbeat_cycles)
+                           heartbeat_timeout=None, heartbeat_cycles=self.heartbeat_cycles)
         if self.activate_after is not None:
             self.arm.faults.scheduled.append((self.activate_after, "activate"))
+        self._can = can
         self.bus = can.Bus(interface="socketcan", channel=CHANNEL)
         # Wait until candump records: send a marker frame until it shows up.
-        for _ in range(200):
-            self.bus.send(can.Message(arbitration_id=0x7FF, data=b"", is_extended_id=False))
+        t0 = time.monotonic()
+        while self.capture.stat().st_size == 0:
+            if time.monotonic() - t0 > STALL_S or self.procs[0].poll() is not None:
+                raise AssertionError(f"candump -L {CHANNEL} recorded nothing within {STALL_S:.0f} s")
+            self.bus.send(can.Message(arbitration_id=START_MARK, data=b"", is_extended_id=False))
             time.sleep(0.05)
-            if self.capture.stat().st_size > 0:
-                break
         self.runner = Runner(self.bus, self.arm)
         self.mock_thread = threading.Thread(target=self.runner.run, name="mock", daemon=True)
         self.mock_thread.start()
@@ -177,7 +194,7 @@ class Rig:
         while not self._stop.is_set():
             self.lc.handle_timeout(50)
 
-    def stop_controller(self, timeout: float = 20.0) -> int | None:
+    def stop_controller(self, timeout: float = 120.0) -> int | None:
         if self.rt and self.rt.poll() is None:
             self.rt.send_signal(signal.SIGINT)
             try:
@@ -189,12 +206,12 @@ class Rig:
 
     def __exit__(self, *exc) -> None:
         self.stop_controller()
-        time.sleep(0.3)
         self.runner.stop()
-        self.mock_thread.join(10)
+        self.mock_thread.join(STALL_S)
         if self.standin:
             self.standin.stop()
         self._stop.set()
+        self._flush_capture()
         for p in self.procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
@@ -233,9 +250,22 @@ class Rig:
         (self.tmp / "timing.json").write_text(json.dumps(out, indent=1) + "\n")
         return out
 
+    def _flush_capture(self) -> None:
+        """Make the capture complete before candump stops: send END_MARK and wait until
+        candump has written it (it reads the bus in order, so every frame before the
+        marker is in the file, however far behind a loaded host kept it)."""
+        dump = self.procs[0]
+        mark = f" {END_MARK:03X}#"
+        self.bus.send(self._can.Message(arbitration_id=END_MARK, data=b"", is_extended_id=False))
+        t0 = time.monotonic()
+        while dump.poll() is None and time.monotonic() - t0 < STALL_S:
+            if mark in self.capture.read_text():
+                return
+            time.sleep(0.05)
+
     # -- helpers -------------------------------------------------------------------
     def cmd(self, line: str) -> str:
-        reply = self.runner.command(line)
+        reply = self.runner.command(line, timeout=STALL_S)
         assert reply.startswith("ok"), reply
         return reply
 
@@ -243,10 +273,18 @@ class Rig:
         self.rt_err.flush()
         return (self.tmp / "rt_ctrl.stderr").read_text()
 
-    def wait(self, pred: Callable[[], bool], what: str, timeout: float = 120.0,
-             fault_ok: bool = False) -> None:
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < timeout:
+    def wait(self, pred: Callable[[], bool], what: str, cycles: int | None = None,
+             fault_ok: bool = False, stall: float = STALL_S) -> None:
+        """Wait until pred() holds, within `cycles` more control cycles of the mocked arm.
+
+        The rig runs in time-dilated lockstep, so the budget of a functional check is arm
+        time (cycles), not wall time: a loaded machine slows the cycles, not the verdict.
+        cycles=None: no budget in cycles (the predicate is itself a cycle count). The wall
+        clock only catches a rig that stopped: `stall` seconds in which the mock received
+        no frame at all (before rt_ctrl's first frame, counted from the call)."""
+        limit = None if cycles is None else self.arm.cycle + cycles
+        mark, seen = self._progress(), time.monotonic()
+        while True:
             if pred():
                 return
             st = self.last_status()
@@ -254,31 +292,32 @@ class Rig:
                 raise AssertionError(f"controller fault while waiting for {what}: {st.fault_reason}")
             if self.rt and self.rt.poll() is not None:
                 raise AssertionError(f"rt_ctrl exited ({self.rt.returncode}) while waiting for {what}:\n{self.rt_log()}")
-            time.sleep(0.05)
-        raise AssertionError(f"timed out waiting for {what}; mock {self.arm.status()}\nrt_ctrl:\n{self.rt_log()}")
-
-    def wait_arm(self, pred: Callable[[], bool], what: str, cycles: int, wall: float = 400.0,
-                 fault_ok: bool = False) -> None:
-        """Wait until pred() holds, within `cycles` more control cycles of the mocked arm.
-
-        The rig runs in time-dilated lockstep, so the budget of a functional check is arm
-        time (cycles), not wall time: a loaded machine slows the cycles, not the verdict.
-        `wall` only catches a rig that stopped cycling altogether."""
-        limit = self.arm.cycle + cycles
-
-        def done() -> bool:
-            if pred():
-                return True
-            if self.arm.cycle >= limit:
+            if limit is not None and self.arm.cycle >= limit:
                 raise AssertionError(f"{what} did not happen within {cycles} control cycles; "
                                      f"mock {self.arm.status()}\nrt_ctrl:\n{self.rt_log()}")
-            return False
+            now, progress = time.monotonic(), self._progress()
+            if progress != mark:
+                mark, seen = progress, now
+            elif now - seen > stall:
+                raise AssertionError(f"no frame on {CHANNEL} and no rt_ctrl CPU time for {stall:.0f} s while "
+                                     f"waiting for {what} (the rig stopped); mock {self.arm.status()}\n"
+                                     f"rt_ctrl:\n{self.rt_log()}")
+            time.sleep(0.05)
 
-        self.wait(done, what, wall, fault_ok)
+    def _progress(self) -> tuple[int, int]:
+        """(frames the mock received, rt_ctrl's CPU clock ticks): changes while the rig works."""
+        ticks = 0
+        if self.rt is not None:
+            try:
+                fields = Path(f"/proc/{self.rt.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                ticks = int(fields[11]) + int(fields[12])      # utime + stime
+            except (OSError, IndexError, ValueError):
+                pass
+        return self.arm.stats.frames_in, ticks
 
-    def wait_cycles(self, n: int, timeout: float = 120.0, fault_ok: bool = False) -> None:
+    def wait_cycles(self, n: int, fault_ok: bool = False) -> None:
         target = self.arm.cycle + n
-        self.wait(lambda: self.arm.cycle >= target, f"cycle {target}", timeout, fault_ok)
+        self.wait(lambda: self.arm.cycle >= target, f"cycle {target}", None, fault_ok)
 
     def last_status(self):
         st = [s for s in self.lcm_log.status if s.controller_id == CONTROLLER_ID]
@@ -288,6 +327,6 @@ class Rig:
         return self.arm.board.mode == self.pr.SAFETY_ACTIVE and self.arm.stats.torque_frames > 4
 
     def records(self):
+        """The capture's records; complete once the rig has exited (__exit__ flushes it)."""
         from can_mock import candump as cd
-        time.sleep(0.3)
         return cd.parse(self.capture.read_text())

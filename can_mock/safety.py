@@ -22,7 +22,9 @@ Emulated (safety firmware VERS 61, property numbers of protocol.py):
   IFAULT = n skips the next n velocity checks (set before a position jump).
 - Heartbeat: while Active, no position reply for ``heartbeat_timeout`` seconds
   of the caller's clock, or ``heartbeat_cycles`` GET P requests in a row that
-  got fewer than seven replies, is a heartbeat fault (-> Idle).
+  got fewer than seven replies, is a heartbeat fault (-> Idle). With
+  ``heartbeat_timeout = None`` (a host in [can] lockstep, whose cycles take as
+  long as the host needs) only the count of cycles applies.
 - GETs of MODE, ZERO, PEN, SAFE, VL1/VL2, TL1/TL2, IFAULT, VBUS... answered to
   group 6 (id 0x546); PEN (32-bit, DLC 6) carries the pendant word.
 
@@ -90,7 +92,7 @@ class SafetyState:
     vl1: int = VL1_DEFAULT
     vl2: int = VL2_DEFAULT
     ifault: int = 0
-    heartbeat_timeout: float = 0.5         # s of the caller's clock
+    heartbeat_timeout: float | None = 0.5  # s of the caller's clock; None: cycles only (lockstep)
     heartbeat_cycles: int = 10             # GET P cycles in a row short of replies
     vers: int = 61
     # pendant word fields: 1 safe, 2 warning, 4 fault
@@ -294,7 +296,7 @@ def handle(board: SafetyState, frame: pr.Frame, now: float | None = None) -> lis
 
 def tick(board: SafetyState, now: float) -> list[pr.Frame]:
     """Heartbeat check against the caller's clock (s); call it every few ms."""
-    if board.mode != pr.SAFETY_ACTIVE:
+    if board.mode != pr.SAFETY_ACTIVE or board.heartbeat_timeout is None:
         return []
     if board.last_position_time is None:
         board.last_position_time = now

@@ -156,6 +156,8 @@ static void handle_frame(can_be *b, const struct can_frame *f, int in_window)
             b->pen_valid = 1;
         } else if (prop == b->sp->mode) {
             can_safety_mode_seen(b, (int)v);
+        } else if (prop == WAM_PROP_STAT && b->sync_owed > 0) {
+            b->sync_owed--;       /* lockstep: the bus has answered everything before it */
         }
         return;
     }
@@ -186,6 +188,49 @@ static int pump(can_be *b, int64_t timeout_ns, int in_window)
     else if (rc == CAN_SOCK_ERROR)
         can_latch(b, HW_ERROR, "CAN receive on %s failed: %s", b->label, strerror(tr_errno(b)));
     return rc;
+}
+
+/* Receive until the pucks in *pending have answered (pump clears their bits) or
+ * the deadline passes. */
+static void pump_until(can_be *b, int64_t deadline, const unsigned *pending, int in_window)
+{
+    for (;;) {
+        int64_t left = deadline - now_ns(b);
+        if (!*pending || left <= 0)
+            break;
+        if (pump(b, left, in_window) == CAN_SOCK_ERROR)
+            break;
+    }
+}
+
+/* Lockstep: the end of a cycle phase is a bus event, not a deadline. After the
+ * phase's requests a GET STAT goes to the safety board; the simulated bus answers
+ * frames in the order they were sent, so once that reply is in, every answer to
+ * the requests before it has come, and what has not come is missing, however slow
+ * the host. Only a bus that stopped answering altogether meets the bound
+ * (window_ns = lockstep_reply_timeout, seconds of silence). A sync still owed from
+ * an earlier phase is waited for too: its answers come first. */
+static void lockstep_sync(can_be *b, int send, int in_window)
+{
+    if (send) {
+        struct can_frame f;
+        wam_can_encode_get(&f, wam_can_id_node(WAM_CAN_SAFETY_ID), WAM_PROP_STAT);
+        if (b->tr.send(b->tr.ctx, &f, b->send_timeout_ns) == CAN_SOCK_OK) {
+            b->sync_owed++;
+            b->st.syncs++;
+        }
+    }
+    int64_t deadline = now_ns(b) + b->window_ns;
+    for (;;) {
+        int64_t left = deadline - now_ns(b);
+        if (b->sync_owed <= 0 || left <= 0)
+            break;
+        int rc = pump(b, left, in_window);
+        if (rc == CAN_SOCK_ERROR)
+            break;
+        if (rc == CAN_SOCK_OK || rc == CAN_SOCK_ERRFRAME)
+            deadline = now_ns(b) + b->window_ns;   /* the bus is alive: silence is what counts */
+    }
 }
 
 /* Return the latched fault once (then normal codes; safety_ok keeps reporting it). */
@@ -239,14 +284,12 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
     }
     if (b->owed) {
         b->st.fences++;
-        int64_t deadline = start + b->window_ns;
-        for (;;) {
-            int64_t left = deadline - now_ns(b);
-            if (!b->owed || left <= 0)
-                break;
-            if (pump(b, left, 0) == CAN_SOCK_ERROR)
-                break;
-        }
+        /* Lockstep: the last cycle's sync was answered, so what is owed is not
+         * coming (unless that sync is still owed: then wait for it first). */
+        if (b->cfg.lockstep)
+            lockstep_sync(b, 0, 0);
+        else
+            pump_until(b, start + b->window_ns, &b->owed, 0);
         b->desync |= b->owed;
         b->owed = 0;
     }
@@ -258,14 +301,10 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
                 if (b->tr.send(b->tr.ctx, &m, b->send_timeout_ns) == CAN_SOCK_OK)
                     b->st.markers++;
             }
-        int64_t deadline = start + b->window_ns;
-        for (;;) {
-            int64_t left = deadline - now_ns(b);
-            if (!b->desync || left <= 0)
-                break;
-            if (pump(b, left, 0) == CAN_SOCK_ERROR)
-                break;
-        }
+        if (b->cfg.lockstep)
+            lockstep_sync(b, 1, 0);
+        else
+            pump_until(b, start + b->window_ns, &b->desync, 0);
         fenced = b->desync != 0;
     }
     int src = CAN_SOCK_NODATA;
@@ -278,13 +317,17 @@ static int can_read(hw_backend *hw, double t, hw_state *out)
     }
     if (src == CAN_SOCK_OK) {
         b->owed = ALL_PUCKS;
-        int64_t deadline = start + b->window_ns;
-        for (;;) {
-            int64_t left = deadline - now_ns(b);
-            if (b->got == ALL_PUCKS || left <= 0)
-                break;
-            if (pump(b, left, 1) == CAN_SOCK_ERROR)
-                break;
+        if (b->cfg.lockstep) {
+            lockstep_sync(b, 1, 1);
+        } else {
+            int64_t deadline = start + b->window_ns;
+            for (;;) {
+                int64_t left = deadline - now_ns(b);
+                if (b->got == ALL_PUCKS || left <= 0)
+                    break;
+                if (pump(b, left, 1) == CAN_SOCK_ERROR)
+                    break;
+            }
         }
     }
 
@@ -470,11 +513,14 @@ hw_backend *backend_can_create_transport(const can_transport *t, const char *lab
     snprintf(b->label, sizeof b->label, "%s", label ? label : "can");
     if (cfg) b->cfg = *cfg; else can_config_defaults(&b->cfg);
     b->dt = dt;
-    b->send_timeout_ns = (int64_t)(SEND_TIMEOUT_FRAC * dt * NS_PER_S);
     /* Real arm: the replies must be in within part of the period. Lockstep (test
-     * rigs): an absolute bound; the cycle goes on as soon as all 7 are in. */
+     * rigs): a cycle ends at the bus's answer to its sync GET (lockstep_sync); the
+     * only wall-clock bound is on a bus that stopped answering altogether, for
+     * receives and sends alike. */
     b->window_ns = b->cfg.lockstep ? (int64_t)(b->cfg.lockstep_reply_timeout * NS_PER_S)
                                    : (int64_t)(b->cfg.reply_window * dt * NS_PER_S);
+    b->send_timeout_ns = b->cfg.lockstep ? b->window_ns
+                                         : (int64_t)(SEND_TIMEOUT_FRAC * dt * NS_PER_S);
     b->safety_mode = -1;
     b->poll_prop = -1;
     b->poll_every = (int)lrint(1.0 / (b->cfg.safety_poll_hz * dt));

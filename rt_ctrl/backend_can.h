@@ -60,6 +60,7 @@ typedef struct {
     long ignored_frames;     /* frames that were neither replies nor errors */
     long torque_frames;      /* packed torque frames sent */
     long safety_polls;       /* GETs sent to the safety board */
+    long syncs;              /* lockstep only: sync GETs sent to the safety board */
     int  safety_mode;        /* last safety MODE seen (enum wam_can_safety_mode), -1 unknown */
     int  torque_enabled;     /* torque frames would be sent on a fresh cycle */
 } backend_can_stats;

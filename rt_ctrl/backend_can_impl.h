@@ -32,7 +32,7 @@ typedef struct {
     const wam_can_safety_props *sp;
     double dt;
     int64_t send_timeout_ns;
-    int64_t window_ns;
+    int64_t window_ns;            /* lockstep: the stall bound, lockstep_reply_timeout */
 
     /* per-cycle state */
     int32_t counts[WAM_DOF];
@@ -40,6 +40,7 @@ typedef struct {
     unsigned missing_mask;        /* pucks missing in the last incomplete cycle */
     unsigned owed;                /* pucks whose reply to the last GET P has not come */
     unsigned desync;              /* pucks out of step: a marker (GET STAT) is awaited */
+    int sync_owed;                /* lockstep: sync GETs to the safety board not yet answered */
     int fresh;                    /* this cycle has all 7 replies */
     int have_q;                   /* q below is valid */
     int missed;                   /* consecutive incomplete cycles */

@@ -32,7 +32,7 @@ void can_config_defaults(can_config *c)
     c->set_groups = 1;
     c->error_fault_mask = CAN_DEFAULT_ERROR_FAULT_MASK;
     c->lockstep = 0;
-    c->lockstep_reply_timeout = 0.5;
+    c->lockstep_reply_timeout = 30.0;
 }
 
 #define TRY(x) do { if ((x) != 0) return -1; } while (0)
@@ -137,7 +137,7 @@ static int load_doc(const toml_doc *d, can_config *c, char *err, size_t n)
     /* Q4.12 in a 16-bit property: at most 7.99 m/s. */
     TRY(opt_num(d, "safety_vl1", &c->safety_vl1, 0.0, 7.99, err, n));
     TRY(opt_num(d, "safety_vl2", &c->safety_vl2, 0.0, 7.99, err, n));
-    TRY(opt_num(d, "lockstep_reply_timeout", &c->lockstep_reply_timeout, 1e-3, 10.0, err, n));
+    TRY(opt_num(d, "lockstep_reply_timeout", &c->lockstep_reply_timeout, 1e-3, 600.0, err, n));
     if (toml_get(d, "can", "lockstep"))
         TRY(toml_get_bool(d, "can", "lockstep", &c->lockstep, err, n));
     if (toml_get(d, "can", "set_groups"))

@@ -37,11 +37,13 @@
  *   safety_vl2 = 0.0             # m/s; > 0: write VL2 = v * 4096 (velocity fault)
  *   lockstep = false             # TEST RIGS ONLY, never on the real arm: time-dilated
  *                                # lockstep for a simulated bus (can_mock under
- *                                # emulation). Each cycle waits for all 7 replies
- *                                # (up to lockstep_reply_timeout), velocities use the
- *                                # nominal period, and the RT loop does not hold a
- *                                # wall-clock rate while a rollout runs.
- *   lockstep_reply_timeout = 0.5 # s, per-cycle reply wait in lockstep mode
+ *                                # emulation). A cycle ends when the bus has answered
+ *                                # a sync GET sent after its requests (bus events, not
+ *                                # wall time), velocities use the nominal period, and
+ *                                # the RT loop does not hold a wall-clock rate while a
+ *                                # rollout runs.
+ *   lockstep_reply_timeout = 30  # s, lockstep only: silence after which the simulated
+ *                                # bus counts as stopped (a slow bus never reaches it)
  */
 #ifndef CAN_CONFIG_H
 #define CAN_CONFIG_H

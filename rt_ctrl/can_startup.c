@@ -20,6 +20,19 @@ static const char *node_name(int node, char *buf, size_t n)
     return buf;
 }
 
+/* The wait for one start-up answer, and the room in a full TX queue. Lockstep
+ * (test rigs): a simulated bus answers as fast as its host lets it, so only its
+ * silence for lockstep_reply_timeout (a bus that stopped) fails a GET. */
+static double probe_s(const can_be *b, double timeout_s)
+{
+    return b->cfg.lockstep ? fmax(timeout_s, b->cfg.lockstep_reply_timeout) : timeout_s;
+}
+
+static int64_t startup_send_ns(const can_be *b)
+{
+    return b->cfg.lockstep ? b->send_timeout_ns : (int64_t)(0.1 * NS_PER_S);
+}
+
 /* GET prop from node; waits up to timeout_s for node's reply. Every property reply
  * that comes meanwhile is routed to its node's box (can_mailbox.h), so another
  * node's answer is kept for it, not skipped; one already in node's box is from an
@@ -31,13 +44,13 @@ static int get_prop(can_be *b, int node, int prop, double timeout_s, int32_t *va
     struct can_frame f;
     can_mbox_discard(&b->mbox, node, prop);
     wam_can_encode_get(&f, wam_can_id_node(node), prop);
-    int rc = b->tr.send(b->tr.ctx, &f, (int64_t)(0.1 * NS_PER_S));
+    int rc = b->tr.send(b->tr.ctx, &f, startup_send_ns(b));
     if (rc != CAN_SOCK_OK) {
         snprintf(err, n, "GET property %d to node %d not sent on %s: %s", prop, node, b->label,
                  rc == CAN_SOCK_NODATA ? "TX queue full" : strerror(tr_errno(b)));
         return -1;
     }
-    int64_t deadline = now_ns(b) + (int64_t)(timeout_s * NS_PER_S);
+    int64_t deadline = now_ns(b) + (int64_t)(probe_s(b, timeout_s) * NS_PER_S);
     for (;;) {
         int64_t left = deadline - now_ns(b);
         if (left <= 0)
@@ -73,7 +86,8 @@ static int need_prop(can_be *b, int node, int prop, const char *what, int32_t *v
     if (rc > 0) {
         char nb[32];
         snprintf(err, n, "%s did not answer GET %s (property %d) within %.0f ms on %s",
-                 node_name(node, nb, sizeof nb), what, prop, b->cfg.probe_timeout * 1e3, b->label);
+                 node_name(node, nb, sizeof nb), what, prop,
+                 probe_s(b, b->cfg.probe_timeout) * 1e3, b->label);
     }
     return rc == 0 ? 0 : -1;
 }
@@ -83,7 +97,7 @@ static int set_prop(can_be *b, int node_or_group_id, int prop, int32_t value, in
 {
     struct can_frame f;
     wam_can_encode_set(&f, (uint32_t)node_or_group_id, prop, value, nbytes);
-    int rc = b->tr.send(b->tr.ctx, &f, (int64_t)(0.1 * NS_PER_S));
+    int rc = b->tr.send(b->tr.ctx, &f, startup_send_ns(b));
     if (rc != CAN_SOCK_OK) {
         snprintf(err, n, "SET property %d on id 0x%03X not sent on %s: %s", prop,
                  (unsigned)f.can_id, b->label,
@@ -114,7 +128,8 @@ static int startup_find_and_wake(can_be *b, char *err, size_t n)
         if (rc > 0) {
             snprintf(err, n, "%s did not answer GET STAT within %.0f ms on %s "
                      "(arm powered? bus at 1 Mbit/s? interface up?)",
-                     node_name(nodes[i], nb, sizeof nb), b->cfg.probe_timeout * 1e3, b->label);
+                     node_name(nodes[i], nb, sizeof nb), probe_s(b, b->cfg.probe_timeout) * 1e3,
+                     b->label);
             return -1;
         }
         if (stat[i] == WAM_STAT_ERR) {
@@ -336,6 +351,7 @@ static void reset_cycle_state(can_be *b)
 {
     memset(b->counts, 0, sizeof b->counts);
     b->got = b->missing_mask = b->owed = b->desync = 0;
+    b->sync_owed = 0;             /* activate drains the bus: nothing is owed any more */
     b->fresh = b->have_q = b->missed = b->since_fresh = 0;
     b->t_fresh_ns = 0;
     memset(b->tau_echo, 0, sizeof b->tau_echo);

@@ -3,6 +3,9 @@
  * host's frames the way docs/references.md describes; every frame the backend
  * sends is logged with its time. Header-only (static), like fake_backend.h.
  *
+ * With in_order set the bus answers like can_mock in [can] lockstep: in the order
+ * of the requests, lag_ns late.
+ *
  * Fixture: fixture_init (healthy bus, the WAM's units, quick test settings; edit
  * fx.cfg or fx.b after it), fixture_active (start-up plus Shift-Idle/-Activate:
  * torque enabled), fixture_end. */
@@ -50,11 +53,21 @@ typedef struct {
     unsigned hold_mask;         /* pucks whose every reply waits for the next GET P */
     struct can_frame held[64];
     int nheld;
+    /* A simulated bus (can_mock): every frame is answered in the order it was sent,
+     * lag_ns late (a slow host), never one node's reply before an earlier request's. */
+    int in_order;
+    int64_t lag_ns;
+    int64_t last_t;
 } fakebus;
 
 static void push(fakebus *b, int64_t t, const struct can_frame *f, int err)
 {
     if (b->qn >= MAXQ) return;
+    if (b->in_order) {
+        t += b->lag_ns;
+        if (t < b->last_t) t = b->last_t;
+        b->last_t = t;
+    }
     int i = b->qn++;
     while (i > 0 && b->q[i - 1].t > t) { b->q[i] = b->q[i - 1]; i--; }
     b->q[i] = (qent){ t, *f, err };

@@ -575,8 +575,42 @@ static void test_safety_silent(void)
     fixture_end(&fx, hw);
 }
 
-/* [can] lockstep (test rigs): replies far later than a period still count for the
- * cycle, velocities use the nominal period, a dropped puck still faults. */
+/* Frames 0x00A#05 (lockstep's sync GET STAT to the safety board) the backend sent since `from`. */
+static int count_syncs(const fakebus *b, int from)
+{
+    int n = 0;
+    for (int i = from; i < b->nlog; i++)
+        if (b->log[i].f.can_id == 0x00A && b->log[i].f.len == 1 && b->log[i].f.data[0] == 5) n++;
+    return n;
+}
+
+/* A lockstep backend on a bus that answers in order (can_mock), activated. */
+static hw_backend *lockstep_active(fakebus *b, can_transport *t, wam_robot_params *r, can_config *cfg)
+{
+    fake_init(b); robot_init(r);
+    b->in_order = 1;
+    cfg->lockstep = 1;
+    cfg->missed_reply_cycles = 2;
+    char err[256] = "";
+    hw_backend *hw = make(b, t, r, cfg, err, sizeof err);
+    CHECK(hw != NULL, "lockstep start-up: %s", err);
+    if (!hw) return NULL;
+    double z[WAM_DOF] = {0};
+    run_cycle(b, hw, z, 1);
+    b->safety_mode = WAM_SAFETY_ACTIVE;
+    for (int k = 0; k < 25; k++) run_cycle(b, hw, z, 1);
+    backend_can_stats st;
+    backend_can_get_stats(hw, &st);
+    CHECK(st.torque_enabled, "lockstep: active");
+    return hw;
+}
+
+/* [can] lockstep (test rigs): a cycle ends when the bus has answered its sync GET
+ * (GET STAT to the safety board after the requests), never at a deadline. A bus far
+ * slower than a period, and than the former 0.5 s per-cycle bound, gives complete
+ * cycles with torque; velocities use the nominal period; a dropped or a
+ * one-request-behind puck still faults after missed_reply_cycles naming that puck
+ * alone; only a bus that stops answering waits lockstep_reply_timeout of silence. */
 static void test_lockstep(void)
 {
     fakebus *b = calloc(1, sizeof *b);
@@ -584,44 +618,88 @@ static void test_lockstep(void)
     can_transport t;
     hw_backend *hw = active(b, &t, &r, &cfg);
     CHECK(hw && !(hw->flags & HW_LOCKSTEP), "no lockstep by default");
+    if (hw) {
+        double z[WAM_DOF] = {0};
+        int first = b->nlog;
+        for (int k = 0; k < 20; k++) run_cycle(b, hw, z, 1);
+        CHECK(count_syncs(b, first) == 0, "no sync GET on the real arm");
+    }
     hw_backend_destroy(hw);
-    free(b);
 
-    b = calloc(1, sizeof *b);
     test_config(&cfg);
-    cfg.lockstep = 1;
-    cfg.lockstep_reply_timeout = 0.5;
-    cfg.missed_reply_cycles = 2;
-    hw = active(b, &t, &r, &cfg);
+    hw = lockstep_active(b, &t, &r, &cfg);
     if (!hw) { free(b); return; }
     CHECK(hw->flags & HW_LOCKSTEP, "lockstep flag");
     double tau[WAM_DOF] = {1, 1, 1, 1, 0.1, 0.1, 0.01};
-    /* Puck 2 answers 100 ms late (50 periods): the cycle waits for it. */
-    b->late_mask = 1u << 1; b->late_ns = 100000 * US;
+    /* The whole bus answers 2 s late (1000 periods, 4x the former per-cycle bound). */
+    b->lag_ns = 2000 * MS;
     double q[WAM_DOF] = {0};
     hw_state s;
-    int ok = 1;
-    for (int k = 0; k < 200; k++) {
+    int ok = 1, layout = 1;
+    int64_t t0 = b->now;
+    for (int k = 0; k < 50; k++) {
         for (int i = 0; i < WAM_DOF; i++) q[i] = 0.5 * DT * k;
         set_pose(b, &r, q);
         int first = b->nlog;
         int rr = hw->read(hw, 0, &s);
         hw->write(hw, tau, 1);
         if (rr != HW_OK || count_torque(b, first) != 2) ok = 0;
+        /* GET P, then the sync GET, then (after the replies) the two torque frames. */
+        if (b->log[first].f.can_id != 0x404 || count_syncs(b, first) != 1
+            || b->log[first + 1].f.can_id != 0x00A) layout = 0;
     }
-    CHECK(ok, "every slow cycle complete, with torque");
-    /* 0.5 rad/s of plant time, although each cycle took 50 periods of wall time. */
+    CHECK(ok, "every 2-s cycle complete, with torque");
+    CHECK(layout, "each lockstep cycle: GET P, then one sync GET STAT to node 10");
+    CHECK(b->now - t0 >= 50 * 2000 * MS, "the cycles really took 2 s each");
+    /* 0.5 rad/s of plant time, although each cycle took 1000 periods of wall time. */
     for (int i = 0; i < WAM_DOF; i++) CHECK_NEAR(s.qd[i], 0.5, 0.02, "nominal-period velocity");
     backend_can_stats st; backend_can_get_stats(hw, &st);
-    CHECK(st.late_replies == 0, "no late replies: %ld", st.late_replies);
-    /* A silent puck: each cycle times out, fault after missed_reply_cycles. */
-    b->late_mask = 0;
+    CHECK(st.late_replies == 0 && st.fences == 0, "no late replies (%ld), no fences (%ld)",
+          st.late_replies, st.fences);
+    CHECK(st.syncs >= 50, "syncs counted: %ld", st.syncs);
+    /* A silent puck on the slow bus: missing at once (the sync reply came), fault
+     * after missed_reply_cycles, naming puck 3 only. */
     b->drop_mask = 1u << 2;
     cyc c = run_cycle(b, hw, tau, 1);
     CHECK(c.rr == HW_NODATA && count_torque(b, c.first_log) == 0, "first miss: nodata");
+    CHECK(b->now - b->log[c.first_log].t < 2100 * MS, "a missing reply costs no extra wait");
     c = run_cycle(b, hw, tau, 1);
-    CHECK(c.rr == HW_ERROR && strstr(hw->reason, "puck(s) 3"), "second miss: fault '%s'", hw->reason);
+    CHECK(c.rr == HW_ERROR && strstr(hw->reason, "puck(s) 3 "), "second miss: fault '%s'", hw->reason);
     hw_backend_destroy(hw);
+
+    /* Always one request behind (can_mock's "delay 3 1"), on a slow bus: never used,
+     * the marker cannot resynchronise it, fault naming puck 3. */
+    test_config(&cfg);
+    hw = lockstep_active(b, &t, &r, &cfg);
+    if (hw) {
+        b->lag_ns = 700 * MS;
+        b->hold_mask = 1u << 2;
+        int fault = 0;
+        for (int k = 0; k < 4 && !fault; k++) {
+            c = run_cycle(b, hw, tau, 1);
+            fault = c.rr == HW_ERROR;
+        }
+        CHECK(fault && strstr(hw->reason, "puck(s) 3 "), "one behind: fault '%s'", hw->reason);
+        hw_backend_destroy(hw);
+    }
+
+    /* A bus that stops answering altogether: the cycle ends after
+     * lockstep_reply_timeout of silence, all pucks missing. */
+    test_config(&cfg);
+    cfg.lockstep_reply_timeout = 3.0;
+    hw = lockstep_active(b, &t, &r, &cfg);
+    if (hw) {
+        b->drop_mask = ALL_PUCKS_MASK;
+        b->safety_silent = 1;
+        c = run_cycle(b, hw, tau, 1);
+        int64_t took = b->now - b->log[c.first_log].t;
+        CHECK(c.rr == HW_NODATA && took >= 3000 * MS && took < 3100 * MS,
+              "stopped bus: nodata after the silence bound (%.3f s)", (double)took / 1e9);
+        c = run_cycle(b, hw, tau, 1);
+        CHECK(c.rr == HW_ERROR && strstr(hw->reason, "1,2,3,4,5,6,7"), "stopped bus: fault '%s'",
+              hw->reason);
+        hw_backend_destroy(hw);
+    }
     free(b);
 }
 
@@ -777,7 +855,7 @@ static void test_config_keys(void)
     CHECK(can_config_load_string("[can]\nreply_window = 2.0\n", &c, err, sizeof err) == -1
           && strstr(err, "<string>:2: [can] reply_window = 2 out of range [0.05, 1]"), "range: %s", err);
     can_config_defaults(&c);
-    CHECK(!c.lockstep && c.lockstep_reply_timeout == 0.5, "lockstep off by default");
+    CHECK(!c.lockstep && c.lockstep_reply_timeout == 30.0, "lockstep off by default");
     CHECK(can_config_load_string("[can]\nlockstep = true\nlockstep_reply_timeout = 2.0\n", &c, err,
                                  sizeof err) == 0 && c.lockstep && c.lockstep_reply_timeout == 2.0,
           "lockstep keys: %s", err);

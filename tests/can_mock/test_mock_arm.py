@@ -147,3 +147,56 @@ def test_scheduled_error_frame(rig):
     assert frames[0] == pr.Frame(pr.CAN_ERR_FLAG | pr.CAN_ERR_BUSOFF, bytes(8))
     assert runner.command("bogus").startswith("error")
     assert runner.command("drop 9").startswith("error")
+
+
+def _burst(host, frames, until_id, timeout=5.0):
+    """Send frames back to back, then read what comes until a frame with until_id."""
+    for can_id, data in frames:
+        host.send(can.Message(arbitration_id=can_id, data=data, is_extended_id=False))
+    out = []
+    while True:
+        m = host.recv(timeout)
+        assert m is not None, f"no frame 0x{until_id:03X} after {[hex(f.can_id) for f in out]}"
+        out.append(pr.Frame(m.arbitration_id, bytes(m.data)))
+        if m.arbitration_id == until_id:
+            return out
+
+
+def test_lockstep_sync_reply_follows_every_earlier_answer(rig):
+    """rt_ctrl's [can] lockstep ends a cycle at the safety board's answer to a GET STAT
+    sent right after the GET P (docs/can.md): the mock answers in order, so that reply
+    comes after all position replies, a dropped reply never comes before it, and a
+    delayed one only with the next GET P."""
+    arm, runner, host, _ = rig
+    _wake(host)
+    cycle(host)
+    sync = [(0x404, b"\x30"), (0x00A, bytes([pr.STAT]))]
+    out = _burst(host, sync, 0x546)
+    assert [f.can_id for f in out] == [0x423, 0x443, 0x463, 0x483, 0x4A3, 0x4C3, 0x4E3, 0x546]
+    assert pr.decode_set(out[-1].data) == (pr.STAT, pr.STAT_READY)
+    runner.command("drop 3 1")
+    out = _burst(host, sync, 0x546)
+    assert 0x463 not in [f.can_id for f in out] and len(out) == 7
+    runner.command("delay 5 1")
+    out = _burst(host, sync, 0x546)
+    assert 0x4A3 not in [f.can_id for f in out]
+    ids = [f.can_id for f in _burst(host, sync, 0x546)]
+    assert ids.count(0x4A3) == 1 and ids[-2:] == [0x4A3, 0x546]   # last cycle's, after the others
+
+
+def test_lockstep_heartbeat_counts_cycles_not_seconds():
+    """A host in [can] lockstep may take any time per cycle: with heartbeat_timeout None
+    the safety board never faults on the clock, only on cycles short of replies."""
+    robot = RobotConfig.load(config_file("wam7.toml"))
+    arm = MockArm(robot=robot, plant=StaticPlant(Q0, 0.002), period=0.002, heartbeat_timeout=None,
+                  heartbeat_cycles=3)
+    arm.pendant("activate")
+    get_p = pr.Frame(0x404, b"\x30")
+    arm.handle(get_p, 0.0)
+    arm.settle(0.0)
+    assert arm.tick(1000.0) == [] and arm.board.mode == pr.SAFETY_ACTIVE
+    arm.faults.drop[7] = None
+    for k in range(4):
+        arm.handle(get_p, 1000.0 + k)
+        arm.settle(1000.0 + k)
+    assert arm.board.mode == pr.SAFETY_IDLE and "heartbeat" in arm.board.fault_reason

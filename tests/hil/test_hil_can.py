@@ -2,7 +2,8 @@
 
 Runs wherever vcan0 exists (a host whose kernel has vcan, or the VM that
 test_vm.py boots). Every check is functional and counted in control cycles
-(GET P frames in the candump capture), never in wall time.
+(GET P frames in the candump capture), never in wall time: every wait has a
+budget in control cycles, so a loaded host makes the suite slower, not red.
 """
 
 from __future__ import annotations
@@ -22,6 +23,14 @@ HOLD_CYCLES = 250        # cycles of gravity hold checked (0.5 s of plant time a
 TRACK_ERR = 0.05         # rad: max |q_des - q| during the DMP (500 Hz lockstep, stock gains)
 FAULT_AT = 100           # cycle at which a fault is injected (hold well established)
 MODE_HOLD, MODE_PLAYBACK, MODE_FAULT = 1, 3, 4
+#: Budgets of the waits, in control cycles of the mocked arm (500 Hz plant time): what
+#: the controller needs to react, plus a margin for the LCM messages between cycles.
+REACT = 3000             # a status, a mode change, a result: seconds of arm time
+ARM_TIME = 5000          # approach, playback and the shuttle's flight
+
+
+def by_index_first(cycles, indices):
+    return next(c for c in cycles if c.index == indices[0])
 
 
 def _first(recs, pred):
@@ -29,9 +38,10 @@ def _first(recs, pred):
 
 
 def _wait_hold(rig: Rig, cycles: int = 30) -> None:
-    rig.wait(rig.torque_active, "torque after Shift-Activate")
+    rig.wait(rig.torque_active, "torque after Shift-Activate", REACT)
     rig.wait_cycles(cycles)
-    rig.wait(lambda: rig.last_status() is not None and rig.last_status().mode == MODE_HOLD, "status HOLD")
+    rig.wait(lambda: rig.last_status() is not None and rig.last_status().mode == MODE_HOLD, "status HOLD",
+             REACT)
 
 
 def test_startup_handshake_gravity_hold_and_frame_layout(vcan, tmp_path):
@@ -72,6 +82,10 @@ def test_startup_handshake_gravity_hold_and_frame_layout(vcan, tmp_path):
     assert len(steady) >= HOLD_CYCLES - 10
     errs = [e for c in steady for e in cd.check_cycle(c)]
     assert not errs, "\n".join(errs[:20])
+    # lockstep: each cycle's wait ends at the safety board's answer to one sync GET STAT
+    # sent after the GET P, which comes after all seven position replies (docs/can.md)
+    bad = [c.index for c in steady if cd.sync_problem(c)]
+    assert not bad, f"lockstep sync out of place in cycles {bad[:10]}: {cd.sync_problem(by_index_first(steady, bad))}"
     # our decoder and the mock's state agree on the encoder counts of the last full cycle
     last = steady[-1]
     by_puck = {r.src: cd.position(r.data) for r in last.replies()}
@@ -113,11 +127,11 @@ def test_dmp_tracking_and_one_rollout_over_lcm(vcan, tmp_path):
 
         rig.lc.publish(f"{channels.SAMPLE_PREFIX}{CONTROLLER_ID}", msg.encode())
         # Budgets in arm time (cycles at 500 Hz): a few seconds of approach and playback.
-        rig.wait_arm(lambda: any(s.mode == MODE_PLAYBACK for s in rig.lcm_log.states), "PLAYBACK", 5000)
-        rig.wait_arm(lambda: 101 in rig.standin.published, "stand-in result", 5000)
+        rig.wait(lambda: any(s.mode == MODE_PLAYBACK for s in rig.lcm_log.states), "PLAYBACK", ARM_TIME)
+        rig.wait(lambda: 101 in rig.standin.published, "stand-in result", ARM_TIME)
         rig.wait(lambda: any(r.sample_id == 101 and r.status == 0 and r.min_racket_distance > 0
-                             for r in rig.lcm_log.results), f"{channels.RESULT} over LCM", 60)
-        rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "back to HOLD", 400)
+                             for r in rig.lcm_log.results), f"{channels.RESULT} over LCM", REACT)
+        rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "back to HOLD", ARM_TIME)
         states = list(rig.lcm_log.states)
         results = [r for r in rig.lcm_log.results if r.sample_id == 101]
         status = rig.last_status()
@@ -156,7 +170,7 @@ def test_fault_reaches_safe_state_within_two_cycles(vcan, tmp_path, name, comman
     with Rig(tmp_path, asleep=False, activate_after=ACTIVATE_AT, can=can) as rig:
         rig.cmd(f"at {FAULT_AT} {command}")
         rig.wait(lambda: rig.last_status() is not None and rig.last_status().mode == MODE_FAULT,
-                 "status FAULT", 120, fault_ok=True)
+                 "status FAULT", FAULT_AT + REACT, fault_ok=True)
         rig.wait_cycles(5, fault_ok=True)
         status = rig.last_status()
         puck_modes = [p.mode for p in rig.arm.pucks]
@@ -188,7 +202,7 @@ def test_reactivate_clears_a_latched_estop_without_a_restart(vcan, tmp_path):
         C, S = wamlcm.controller_command_t, wamlcm.controller_status_t
         rig.cmd(f"at {FAULT_AT} estop")
         rig.wait(lambda: rig.last_status() is not None and rig.last_status().mode == MODE_FAULT,
-                 "status FAULT", 120, fault_ok=True)
+                 "status FAULT", FAULT_AT + REACT, fault_ok=True)
         assert rig.last_status().capabilities & S.CAP_REACTIVATE
         pid = rig.rt.pid
         rig.cmd("idle")                                   # Shift-Idle on the pendant
@@ -196,14 +210,14 @@ def test_reactivate_clears_a_latched_estop_without_a_restart(vcan, tmp_path):
         m = C()
         m.utime, m.controller_id, m.command = int(time.time() * 1e6), CONTROLLER_ID, C.COMMAND_REACTIVATE
         rig.lc.publish(f"{channels.COMMAND_PREFIX}{CONTROLLER_ID}", m.encode())
-        rig.wait(lambda: "rt_ctrl: reactivated" in rig.rt_log(), "reactivated", 120, fault_ok=True)
+        rig.wait(lambda: "rt_ctrl: reactivated" in rig.rt_log(), "reactivated", REACT, fault_ok=True)
         # fault_ok: until the first status after re-activation arrives, the newest one is the
         # FAULT of before; a real new fault shows in the HOLD/fault_reason checks below.
-        rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "HOLD after re-activation", 120, fault_ok=True)
+        rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "HOLD after re-activation", REACT, fault_ok=True)
         before = rig.arm.stats.torque_frames
         rig.wait_cycles(20)
         assert rig.arm.stats.torque_frames == before, "torque before Shift-Activate"
         rig.cmd("activate")                               # Shift-Activate
-        rig.wait(lambda: rig.arm.stats.torque_frames > before + 10, "torque after Shift-Activate", 120)
+        rig.wait(lambda: rig.arm.stats.torque_frames > before + 10, "torque after Shift-Activate", REACT)
         assert rig.rt.pid == pid and rig.rt.poll() is None, "the same rt_ctrl process"
         assert rig.last_status().mode == MODE_HOLD and rig.last_status().fault_reason == ""

@@ -51,8 +51,9 @@ def test_one_attached_training_iteration_with_the_operator_observer(vcan, tmp_pa
     # (VL1 0.5, VL2 1.0 m/s): the lab raises them for the task, as here ([can] safety_vl*).
     with Rig(tmp_path, asleep=False, activate_after=5, rt_args=("--task", str(task)),
              can={"safety_vl1": "7.0", "safety_vl2": "7.99"}) as rig:
-        rig.wait(rig.torque_active, "torque after Shift-Activate")
-        rig.wait(lambda: rig.last_status() is not None and rig.last_status().mode == MODE_HOLD, "status HOLD")
+        rig.wait(rig.torque_active, "torque after Shift-Activate", 3000)
+        rig.wait(lambda: rig.last_status() is not None and rig.last_status().mode == MODE_HOLD, "status HOLD",
+                 3000)
         obs_log = open(tmp_path / "observe.out", "w")
         obs = subprocess.Popen([sys.executable, "-m", "learner", "observe", "--operator", "--id", CONTROLLER_ID,
                                 "--task", str(task), "--timeout", "900"],

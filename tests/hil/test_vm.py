@@ -26,10 +26,13 @@ def test_hil_suite_in_vm():
         subprocess.run(["rm", "-rf", str(out)], check=True)
     out.mkdir(parents=True)
     junit = out / "junit.xml"
-    cmd = [str(ROOT / "scripts" / "vm_run.sh"), "-o", str(out), "-t", "1200", "--",
+    # A bound on a VM that hangs, not on a slow one: on a loaded host the emulated guest
+    # runs several times slower than idle (the tests count cycles, not seconds).
+    tmo = int(os.environ.get("WAM_HIL_VM_TIMEOUT", "5400"))
+    cmd = [str(ROOT / "scripts" / "vm_run.sh"), "-o", str(out), "-t", str(tmo), "--",
            "python", "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "hil_guest",
            "-rA", f"--junitxml={junit}", "tests/hil"]
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=1260)
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=tmo + 60)
     log = proc.stdout[-12000:] + proc.stderr[-3000:]
     assert junit.exists(), f"guest produced no junit (exit {proc.returncode}):\n{log}"
     suite = ET.parse(junit).getroot()
