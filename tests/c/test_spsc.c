@@ -1,6 +1,7 @@
 /* test_spsc.c - the lock-free SPSC ring (rt_ctrl/spsc.h) and the µs histogram
  * (rt_ctrl/stats.h): order, full/empty, wrap-around, and a two-thread run. */
 #include <pthread.h>
+#include <sched.h>
 #include <stdint.h>
 #include <stdio.h>
 
@@ -20,7 +21,9 @@ static void *producer(void *arg)
         x.seq = i;
         x.payload[0] = (double)i;
         x.payload[4] = -(double)i;
-        while (spsc_push(r, &x) != 0) {}   /* busy retry: the consumer drains */
+        /* Retry until the consumer drains; yield meanwhile: on a loaded host the two
+         * threads may share one core, and a pure spin would burn whole time slices. */
+        while (spsc_push(r, &x) != 0) sched_yield();
     }
     return NULL;
 }
@@ -59,7 +62,7 @@ int main(void)
     int in_order = 1, intact = 1;
     rec x;
     while (expect < N_STRESS) {
-        if (spsc_pop(&s, &x) != 0) continue;
+        if (spsc_pop(&s, &x) != 0) { sched_yield(); continue; }
         if (x.seq != expect) in_order = 0;
         if (x.payload[0] != (double)x.seq || x.payload[4] != -(double)x.seq) intact = 0;
         expect++;
