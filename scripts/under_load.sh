@@ -2,7 +2,10 @@
 # Run one command beside a CPU load, and record the load average while it runs.
 #
 # Starts `stress-ng --cpu N` (default: 4 busy processes per core), runs CMD, then
-# stops stress-ng by its PID. Every INTERVAL seconds the output of `uptime` goes to
+# stops stress-ng by its PID. stress-ng runs in a session of its own (setsid): with
+# the kernel's autogroup scheduling a load in CMD's own session would compete only
+# with CMD (as if CMD got 1/(N+1) of one user's share), while a load from elsewhere,
+# another user's job on a shared machine, is what this is meant to be. Every INTERVAL seconds the output of `uptime` goes to
 # LOG; at the end LOG gets CMD's exit status, its duration and the highest 1-minute
 # load average seen. The exit status is CMD's.
 #
@@ -39,7 +42,7 @@ command -v stress-ng >/dev/null || { echo "under_load: stress-ng missing (make s
 
 mkdir -p "$(dirname "$LOG")"
 : > "$LOG"
-stress-ng --cpu "$WORKERS" --timeout 0 --quiet &
+setsid stress-ng --cpu "$WORKERS" --timeout 0 --quiet </dev/null &
 STRESS=$!
 (
   while kill -0 "$STRESS" 2>/dev/null; do
