@@ -85,7 +85,7 @@ venv: $(VENV)/.stamp
 $(VENV)/.stamp: pyproject.toml | $(LCM_PY_STAMP)
 	@test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install -q --upgrade pip
-	$(VPY) -m pip install -q -e '.[dev,sweep]'
+	$(VPY) -m pip install -q -e '.[dev,sweep,lab]'
 	@$(RM_OLD_PTH)
 	@touch $@
 

@@ -88,8 +88,12 @@ def run(args: argparse.Namespace) -> int:
                           extra={"spec": str(spec.path), "trials_total": len(spec.trials), "trials_finished": len(runs),
                                  "trials_failed": [r["id"] for r in failed], "wall_s": time.monotonic() - t0,
                                  "backend": "local" if args.local else (args.address or "ray (this machine)")})
+    from learner.wam.tensorboard_log import write_sweep
+
+    tb = write_sweep(runs, out)  # SWEEP/tensorboard/<trial>/
     print(f"learner sweep: {len(runs)}/{len(spec.trials)} trials finished; wrote {out / 'sweep.json'}, "
-          f"{out / 'sweep.md'}" + "".join(f", {v['png']}" for v in doc["figures"].values()), flush=True)
+          f"{out / 'sweep.md'}" + "".join(f", {v['png']}" for v in doc["figures"].values())
+          + (f", {tb}/" if tb is not None else ""), flush=True)
     if failed:
         print(f"learner sweep: {len(failed)} trials failed (see their trial.log): "
               f"{', '.join(r['id'] for r in failed[:5])}; run the same command again to resume them", file=sys.stderr)

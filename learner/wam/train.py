@@ -42,6 +42,7 @@ from learner.wam.theta_speed import policy_std, theta_map
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
 from learner.wam.config_hash import config_hash_files
 from learner.wam.lcm_log import LcmLogger
+from learner.wam.tensorboard_log import RunLog
 
 
 def run_config_hash(paths: dict) -> str:
@@ -547,6 +548,7 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
 
     extra: dict = {"task_config": str(ctx["given"]["task"]), "out": str(out), "workers": s.workers}
     state, code = "failed", 2
+    tb: RunLog | None = None
     lcm_log = None if getattr(args, "no_lcm_log", False) else LcmLogger(out, getattr(args, "lcm_url", None))
     try:
         if lcm_log is not None and lcm_log.start() is None:
@@ -565,6 +567,7 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
         bar = tqdm(total=total, initial=min(total, store.count_results()), desc="rollouts", unit="ro", file=sys.stderr,
                    dynamic_ncols=True, disable=bool(args.quiet))
         runner = Runner(pool, store, tmap, s.seed, bar)
+        tb = RunLog.start(out, store, settings)  # OUT/tensorboard/, rebuilt from the store
 
         if s.eval_initial > 0:
             bar.set_description("demo eval")
@@ -584,6 +587,8 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
             st["mean_std"] = float(np.mean(policy.std))
             store.finish_iteration(it, st, new_policy.mean, new_policy.cov, new_policy.diagonal)
             save_counters()
+            if tb is not None:
+                tb.iteration(store, it, st)
             bar.set_postfix(ret=f"{100 * st['return_rate']:.0f}%", J=f"{st['J_gamma']:.3f}", hit=f"{100 * st['hit_rate']:.0f}%")
             if args.verbose:
                 tqdm.write(f"iteration {it:3d}: return rate {100 * st['return_rate']:5.1f} %  hit "
@@ -607,6 +612,8 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
         return 2
     finally:
         pool.close()
+        if tb is not None and code != 0:
+            tb.close()
         if lcm_log is not None:
             lcm_log.stop()
         save_counters(state)
@@ -624,6 +631,8 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
         summary = build_summary(store, settings, extra)
         summary["plots"] = _plots(out, store, task, summary)
         write_json(out / "summary.json", summary)
+        if tb is not None:
+            tb.finish(summary)
     except (sqlite3.Error, OSError) as exc:
         print(f"learner train: {_store_message(exc, ctx['db_path'])}", file=sys.stderr)
         return 2
