@@ -1,21 +1,32 @@
 """Decode a `candump -L` capture of a WAM bus into control cycles (the rig's own decoder).
 
-Written from the protocol reference independently of can_mock.protocol, so a
-capture is checked by a second reading of the bit layouts:
+The capture is read by python-can's `can.CanutilsLogReader` (the `candump -L` format);
+the protocol decoding on top of it is written from the protocol reference independently
+of can_mock.protocol, so a capture is checked by a second reading of the bit layouts:
 
     (1700000000.000000) vcan0 404#30          GET P to group 4 (starts a cycle)
     (...) vcan0 423#800002                    puck 1 position, 22-bit, byte0 & 0x3F
     (...) vcan0 401#AA0193F9C7FFE001          packed torques, 4 x 14-bit MSB first
     (...) vcan0 20000040#0000000000000000     error frame (CAN_ERR_FLAG | class)
+
+Error frames: python-can's reader marks a frame as an error frame only when its class has
+the bus-error bit (0x80), and then drops the class; every other error class comes back as
+a 29-bit frame with the flag stripped and the class as its id. The WAM bus carries 11-bit
+ids only, so here a 29-bit frame is an error frame and its id the class (Rec.can_id =
+CAN_ERR_FLAG | class, as candump printed it; a bus error reads as CAN_ERR_FLAG | 0x80).
 """
 
 from __future__ import annotations
 
-import re
+import io
+from collections.abc import Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
+
+import can
 
 ERR_FLAG = 0x20000000
-_LINE = re.compile(r"^\((\d+\.\d+)\)\s+(\S+)\s+([0-9A-Fa-f]{3}|[0-9A-Fa-f]{8})#([0-9A-Fa-f]*)\s*$")
+ERR_BUSERROR = 0x00000080
 
 
 @dataclass(frozen=True)
@@ -41,16 +52,78 @@ class Rec:
         return self.can_id & 0x1F
 
 
+def rec(msg: can.Message) -> Rec:
+    """The record of one frame python-can read (see the module doc for error frames)."""
+    if msg.is_error_frame:
+        cid = ERR_FLAG | (msg.arbitration_id or ERR_BUSERROR)
+    elif msg.is_extended_id:
+        cid = ERR_FLAG | msg.arbitration_id
+    else:
+        cid = msg.arbitration_id
+    return Rec(float(msg.timestamp), cid, bytes(msg.data or b""))
+
+
+class _Lines:
+    """The capture's lines, shared by the readers of messages() (one per stretch between
+    lines python-can cannot read)."""
+
+    def __init__(self, text: str) -> None:
+        self._it = iter(io.StringIO(text))
+        self.bad = 0
+
+    def __iter__(self) -> Iterator[str]:
+        return self._it
+
+    def close(self) -> None:  # the reader closes its file at the end
+        pass
+
+
+def messages(text: str) -> tuple[list[can.Message], int]:
+    """(every frame of a `candump -L` text as python-can reads it, in file order; the
+    number of lines it cannot read, skipped: a capture's marker lines, a cut last line)."""
+    lines = _Lines(text)
+    out: list[can.Message] = []
+    while True:
+        try:
+            out.extend(can.CanutilsLogReader(lines))  # type: ignore[arg-type]
+            return out, lines.bad
+        except (ValueError, IndexError):
+            lines.bad += 1  # that line is consumed; the next reader goes on after it
+
+
 def parse(text: str) -> list[Rec]:
     """Records in timestamp order. candump can print lines out of order (seen under
     load); the sort is stable, so frames with equal timestamps keep their order."""
-    out = []
-    for line in text.splitlines():
-        m = _LINE.match(line.strip())
-        if m:
-            out.append(Rec(float(m.group(1)), int(m.group(3), 16), bytes.fromhex(m.group(4))))
+    out = [rec(m) for m in messages(text)[0]]
     out.sort(key=lambda r: r.t)
     return out
+
+
+def read(path: str | Path) -> list[Rec]:
+    """parse() of a capture file."""
+    return parse(Path(path).read_text(errors="replace"))
+
+
+def write(path: str | Path, recs: list[Rec], channel: str = "vcan0") -> None:
+    """Write records as a `candump -L` capture with python-can's CanutilsLogWriter
+    (error frames with the class as candump prints them)."""
+    w = can.CanutilsLogWriter(str(path), channel=channel)
+    try:
+        for r in recs:
+            if r.is_error:
+                cls = r.can_id & ~ERR_FLAG
+                # the writer prints every error frame as a bus error; other classes as the
+                # 29-bit id python-can's reader gives them back as (module doc)
+                msg = (can.Message(timestamp=r.t, is_error_frame=True, data=r.data, channel=channel)
+                       if cls & ERR_BUSERROR else
+                       can.Message(timestamp=r.t, arbitration_id=cls, is_extended_id=True, data=r.data,
+                                   channel=channel))
+            else:
+                msg = can.Message(timestamp=r.t, arbitration_id=r.can_id, is_extended_id=False, data=r.data,
+                                  channel=channel)
+            w.on_message_received(msg)
+    finally:
+        w.stop()
 
 
 def position(data: bytes) -> int:
