@@ -90,7 +90,14 @@ $(VENV)/.stamp: pyproject.toml | $(LCM_PY_STAMP)
 	@touch $@
 
 # ---- build ------------------------------------------------------------------
-build: $(BUILD)/rt_ctrl $(BUILD)/libwamsim.so $(LCM_PY_STAMP) $(TOOLS) spy-jar
+build: $(BUILD)/rt_ctrl $(BUILD)/libwamsim.so $(LCM_PY_STAMP) $(TOOLS) spy-jar urdf
+
+# The arm and racket as URDF, generated from their configs (docs/robot.md "URDF").
+URDF := $(BUILD)/urdf/wam7_racket.urdf
+.PHONY: urdf
+urdf: $(URDF)
+$(URDF): config/wam7.toml config/racket.toml learner/robot_urdf.py
+	python3 learner/robot_urdf.py --robot config/wam7.toml --tool config/racket.toml --out $@ >/dev/null
 lcmgen: $(LCM_C) $(LCM_PY_STAMP)
 
 $(BUILD)/lcmgen/wamlcm_%.c $(BUILD)/lcmgen/wamlcm_%.h: lcmtypes/%.lcm
