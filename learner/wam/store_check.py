@@ -158,7 +158,8 @@ def check_store(store: RunStore, replay: bool = True, info: dict | None = None) 
     want_its = list(range(len(its)))
     if sorted(done_its) != want_its:
         defects.append(f"iterations stored {sorted(done_its)[:10]}... are not 0..{len(its) - 1}")
-    for it in range(len(its) + 1):
+    ask_tell = store.get_meta("driver") == "ask_tell"  # an external optimiser's run (learner.wam.ask_tell): no policies
+    for it in range(0 if ask_tell else len(its) + 1):
         if store.policy(it) is None:
             defects.append(f"policy {it} missing")
     if finished and len(its) != n_iter:
@@ -172,7 +173,9 @@ def check_store(store: RunStore, replay: bool = True, info: dict | None = None) 
         diff = [k for k in _STAT_KEYS if not np.isclose(re[k], st.get(k, np.nan), rtol=1e-12, atol=1e-12)]
         if diff:
             defects.append(f"train/{st['iteration']}: stored statistics {diff} differ from the stored results'")
-    if replay:
+    if replay and ask_tell:
+        info["replay_note"] = "an ask/tell run: the optimiser's updates are its own, nothing to replay"
+    elif replay:
         rep = replay_updates(store, settings)
         info["replayed"] = len(rep)
         info["replay_match"] = sum(r["match"] for r in rep)
