@@ -6,7 +6,7 @@ pkgs=(build-essential pkg-config cmake
       liblcm-dev liblcm-bin libglib2.0-dev libode-dev liborocos-kdl-dev libeigen3-dev libnlopt-dev
       can-utils rt-tests iproute2 util-linux sqlite3 clang libclang-rt-14-dev
       qemu-system-x86 kmod busybox-static e2fsprogs
-      liburdfdom-tools
+      liburdfdom-tools chromium chromium-driver
       file mount)
 missing=()
 for p in "${pkgs[@]}"; do

@@ -16,6 +16,8 @@ It writes into DIR:
 - `strike.gif`: the strike and the flight as an animation;
 - `tracking.png/.pdf`: desired vs measured joint angles and the commanded torque.
 
+With --view it then serves the strike in the browser until Ctrl-C (learner/wam/view.py).
+
 Run inside scripts/netns_run.sh (LCM multicast on loopback).
 """
 
@@ -295,6 +297,13 @@ def run(args: argparse.Namespace) -> int:
     if args.serves < 1 or args.serves > 100:
         print(f"learner play: --serves {args.serves}: must be in 1..100", file=sys.stderr)
         return 2
+    if getattr(args, "view", False):
+        from learner.wam.view import check_available
+
+        why = check_available() or (None if 0 <= args.view_port <= 65535 else f"--view-port {args.view_port}: must be in 0..65535")
+        if why:
+            print(f"learner play: {why}", file=sys.stderr)
+            return 2
     choice = StrikeChoice(final=args.final or (args.iteration is None and args.sample is None),
                           iteration=args.iteration, sample=args.sample)
     try:
@@ -311,6 +320,12 @@ def run(args: argparse.Namespace) -> int:
           f"{s['serves'][0]['samples']} trace samples at dt = {s['serves'][0]['dt'] * 1e3:g} ms")
     for name, p in s["files"].items():
         print(f"{name:12s} {p}")
+    if getattr(args, "view", False):  # the browser view of the trace just recorded (learner/wam/view.py)
+        from learner.wam.view import serve
+
+        sys.stdout.flush()
+        return serve(Path(args.out), store_file(Path(args.run)).parent, host=args.view_host, port=args.view_port,
+                     label=s["strike"]["description"])
     return 0
 
 
@@ -327,5 +342,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--realtime", action="store_true", help="run the simulator at the wall-clock rate")
     p.add_argument("--rt-ctrl", dest="rt_ctrl", help="controller binary (default: as learner train)")
     p.add_argument("--lcm-url", dest="lcm_url", help="LCM provider (default: $LCM_DEFAULT_URL or LCM's default)")
+    p.add_argument("--view", action="store_true",
+                   help="then serve the strike as an interactive 3-D view in the browser (viser), until Ctrl-C")
+    p.add_argument("--view-host", dest="view_host", default="127.0.0.1", help="address of --view (default 127.0.0.1)")
+    p.add_argument("--view-port", dest="view_port", type=int, default=8080, help="port of --view (default 8080)")
     p.set_defaults(func=run)
     return p
