@@ -17,7 +17,9 @@ What is checked (each failure is a defect; the command exits 1 if there is any):
   it saw) and must reproduce the stored policy to rounding.
 
 The batch the run was working on when it stopped (killed, interrupted) is reported as
-in progress, not as a defect: `--resume` finishes it.
+in progress, not as a defect: `--resume` finishes it. A run of an external optimiser
+(learner.wam.ask_tell, meta driver = "ask_tell") stores no policies: those are neither
+required nor replayed; everything else is checked the same way.
 """
 
 from __future__ import annotations
