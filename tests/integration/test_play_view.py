@@ -148,3 +148,33 @@ def test_view_flags_are_checked_before_anything_runs(run_dir: Path, tmp_path: Pa
                         "--view-port", "70000"], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert r.returncode == 2 and r.stderr.strip() == "learner play: --view-port 70000: must be in 0..65535"
     assert not (tmp_path / "p").exists()
+
+
+def test_the_slider_scrubs_the_arm_and_the_shuttle_through_the_trace(tmp_path: Path) -> None:
+    import numpy as np
+
+    from learner.robot_urdf import write_urdf
+    from learner.wam.view import View
+
+    n = 50
+    t = np.arange(n) * 0.002
+    trace = {"t": t, "dt": np.float64(0.002), "contact_index": np.int64(10), "has_scene": np.bool_(True),
+             "q": np.outer(t, np.arange(1, 8)), "shuttle_pos": np.column_stack([t, -t, 1 + t]),
+             "racket_pos": np.column_stack([-t, t, 1 - t])}
+    urdf = write_urdf(ROOT / "config" / "wam7.toml", ROOT / "config" / "racket.toml", tmp_path / "wam.urdf")
+    court = {"half_length": 6.7, "half_width": 3.05, "net_x": 0.0, "net_height": 1.55}
+    view = View(trace, urdf, court, port=_free_port())
+    try:
+        assert view.index == 10 and int(view.slider.value) == 10  # starts at the contact
+        view.slider.value = 37  # as the browser's slider does: the scene follows
+        end = time.monotonic() + 10
+        while view.index != 37 and time.monotonic() < end:
+            time.sleep(0.05)
+        assert view.index == 37
+        assert np.allclose(view.shuttle.position, trace["shuttle_pos"][37])
+        assert view.time_text.value == f"{t[37]:.3f}"
+        view.playing.value = True  # play advances the cycle by itself
+        time.sleep(1.0)
+        assert view.index != 37
+    finally:
+        view.close()

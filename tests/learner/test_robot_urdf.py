@@ -124,3 +124,15 @@ def test_a_bad_config_is_one_line_naming_the_key(tmp_path: Path, capsys: pytest.
     r = subprocess.run([sys.executable, "-m", "learner.robot_urdf", "--robot", str(tmp_path / "nope.toml"),
                         "--out", str(tmp_path / "y.urdf")], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "nope.toml" in r.stderr
+
+
+def test_the_tool_is_rt_ctrls_own_gravity() -> None:
+    # kdl_dyn_eval links rt_ctrl's kdl_dyn; rt_ctrl --gravity prints the same torques (to its 6 decimals)
+    rt_ctrl = ROOT / "build" / "rt_ctrl"
+    X = _states(3, 5)
+    G_kdl, _ = _kdl(str(TOOL), X)
+    for x, g in zip(X, G_kdl):
+        r = subprocess.run([str(rt_ctrl), "--robot", str(ROBOT), "--tool", str(TOOL), "--gravity",
+                            ",".join(repr(float(v)) for v in x[:7])], capture_output=True, text=True, timeout=30)
+        assert r.returncode == 0, r.stderr
+        np.testing.assert_allclose([float(v) for v in r.stdout.split()], g, rtol=0, atol=5.1e-7)
