@@ -7,6 +7,7 @@ pkgs=(build-essential pkg-config cmake
       libtomlplusplus-dev libjansson-dev libssl-dev
       can-utils rt-tests iproute2 util-linux sqlite3 clang libclang-rt-14-dev
       qemu-system-x86 kmod busybox-static e2fsprogs
+      liburdfdom-tools chromium chromium-driver
       file mount stress-ng)
 missing=()
 for p in "${pkgs[@]}"; do

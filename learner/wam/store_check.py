@@ -21,7 +21,9 @@ version, tables and columns, every stored JSON value, the config texts against t
 config hash); a store that fails it is reported in one line with exit status 2.
 
 The batch the run was working on when it stopped (killed, interrupted) is reported as
-in progress, not as a defect: `--resume` finishes it.
+in progress, not as a defect: `--resume` finishes it. A run of an external optimiser
+(learner.wam.ask_tell, meta driver = "ask_tell") stores no policies: those are neither
+required nor replayed; everything else is checked the same way.
 """
 
 from __future__ import annotations
@@ -163,7 +165,8 @@ def check_store(store: RunStore, replay: bool = True, info: dict | None = None) 
     want_its = list(range(len(its)))
     if sorted(done_its) != want_its:
         defects.append(f"iterations stored {sorted(done_its)[:10]}... are not 0..{len(its) - 1}")
-    for it in range(len(its) + 1):
+    ask_tell = store.get_meta("driver") == "ask_tell"  # an external optimiser's run (learner.wam.ask_tell): no policies
+    for it in range(0 if ask_tell else len(its) + 1):
         if store.policy(it) is None:
             defects.append(f"policy {it} missing")
     if finished and len(its) != n_iter:
@@ -177,7 +180,9 @@ def check_store(store: RunStore, replay: bool = True, info: dict | None = None) 
         diff = [k for k in _STAT_KEYS if not np.isclose(re[k], st.get(k, np.nan), rtol=1e-12, atol=1e-12)]
         if diff:
             defects.append(f"train/{st['iteration']}: stored statistics {diff} differ from the stored results'")
-    if replay:
+    if replay and ask_tell:
+        info["replay_note"] = "an ask/tell run: the optimiser's updates are its own, nothing to replay"
+    elif replay:
         rep = replay_updates(store, settings)
         info["replayed"] = len(rep)
         info["replay_match"] = sum(r["match"] for r in rep)
