@@ -109,7 +109,7 @@ if [ $PYIMG = 1 ] && command -v mke2fs >/dev/null; then
     *) PYPARTS=(bin lib); PYBIND="" ;;
   esac
   IMG=$CACHE/python.img
-  KEY=$(printf '%s %s layout-2\n' "$PYPREFIX" "$PYSITE"; "$VENV/bin/python" -m pip freeze 2>/dev/null | md5sum)
+  KEY=$(printf '%s %s layout-3\n' "$PYPREFIX" "$PYSITE"; "$VENV/bin/python" -m pip freeze 2>/dev/null | md5sum)
   if [ ! -s "$IMG" ] || [ "$(cat "$IMG.key" 2>/dev/null)" != "$KEY" ]; then
     echo "vm_run: building the guest Python image (once per venv change)" >&2
     STAGE=$(mktemp -d "$CACHE/stage.XXXXXX")
@@ -122,10 +122,16 @@ if [ $PYIMG = 1 ] && command -v mke2fs >/dev/null; then
       [ -L "$so" ] || strip --strip-debug "$so" 2>/dev/null || true
     done
     # scipy and nlopt stay in: `learner train --attach` (the attached-training HIL test)
-    # needs them; matplotlib and its kin do not (train skips its plots without it).
+    # needs them; matplotlib and its kin do not (train skips its plots without it), nor
+    # do the sweep's Ray, the fuzzers, the URDF check's Pinocchio, the browser view and
+    # its test driver (none runs in the guest): leaving them out keeps the image small
+    # and its build short on a fresh machine.
     (cd "$PYSITE" && tar cf - --exclude='scipy/*/tests' --exclude='matplotlib' \
         --exclude='mpl_toolkits' --exclude='fontTools' --exclude='PIL' --exclude='pillow.libs' \
-        --exclude='pip' --exclude='contourpy' --exclude='kiwisolver' .) | tar xf - -C "$STAGE/site"
+        --exclude='pip' --exclude='contourpy' --exclude='kiwisolver' \
+        --exclude='ray' --exclude='atheris' --exclude='*_with_fuzzer.so' --exclude='cmeel.prefix' \
+        --exclude='embreex*' --exclude='selenium' --exclude='viser' --exclude='trimesh' \
+        --exclude='networkx' --exclude='tensorboard_data_server' --exclude='grpc' .) | tar xf - -C "$STAGE/site"
     size=$(( $(du -sm "$STAGE" | cut -f1) * 13 / 10 + 32 ))
     rm -f "$IMG"
     mke2fs -q -t ext4 -O ^has_journal -L wampy -d "$STAGE" "$IMG" "${size}M"
