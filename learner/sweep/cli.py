@@ -31,21 +31,21 @@ Run inside scripts/netns_run.sh for WAM tasks (LCM multicast on loopback only).
 """
 
 
-def _progress(i: int, n: int, t, rec: dict, dt: float) -> None:  # type: ignore[no-untyped-def]
+def _progress(i: int, n: int, t, rec: dict, dt: float, out=None) -> None:  # type: ignore[no-untyped-def]
     last = rec["attempts"][-1] if rec.get("attempts") else {}
     how = f"{rec.get('state')} after {dt:.1f} s ({last.get('mode', '?')}, attempt {len(rec.get('attempts', []))})"
     extra = f": {last.get('error')}" if rec.get("state") != "finished" and last.get("error") else ""
-    print(f"[{i}/{n}] {t.id}: {how}{extra}", flush=True)
+    print(f"[{i}/{n}] {t.id}: {how}{extra}", file=out or sys.stdout, flush=True)
 
 
 @contextlib.contextmanager
-def _ray_output_to_log(log_path: Path) -> Iterator[io.TextIOWrapper]:
+def _ray_output_to_log(log_path: Path) -> Iterator[tuple[io.TextIOWrapper, io.TextIOWrapper]]:
     """Ray's own output (its C++ core's warnings and state dumps, its Python logging, token and
     usage notices, crash banners) goes to the sweep's log; the sweep's lines stay on the terminal.
 
-    File descriptors 1 and 2 of this process and sys.stderr point at the log while Ray runs
-    (what Ray's core and its Python code write there lands in it); sys.stdout (the progress
-    lines) keeps the terminal, and so does the stream yielded (for a line that must be seen)."""
+    File descriptors 1 and 2 of this process, sys.stdout and sys.stderr point at the log while
+    Ray runs (what Ray's core and its Python code write, from any thread, lands in it); the
+    streams yielded, (out, err), are the terminal's, for the sweep's own lines."""
     log_path.parent.mkdir(parents=True, exist_ok=True)
     sys.stdout.flush()
     sys.stderr.flush()
@@ -57,9 +57,9 @@ def _ray_output_to_log(log_path: Path) -> Iterator[io.TextIOWrapper]:
     os.dup2(log_fd, 1)
     os.dup2(log_fd, 2)
     os.close(log_fd)
-    sys.stdout = io.TextIOWrapper(io.FileIO(term_out, "w"), line_buffering=True)
+    terminal_out = io.TextIOWrapper(io.FileIO(term_out, "w"), line_buffering=True)
     terminal_err = io.TextIOWrapper(io.FileIO(term_err, "w"), line_buffering=True)
-    sys.stderr = log_stream
+    sys.stdout = sys.stderr = log_stream
     import logging
 
     ray_logger = logging.getLogger("ray")  # Ray's Python logging (its handlers are set at import)
@@ -74,12 +74,12 @@ def _ray_output_to_log(log_path: Path) -> Iterator[io.TextIOWrapper]:
     ray_logger.addHandler(own)
     ray_logger.propagate = False
     try:
-        yield terminal_err
+        yield terminal_out, terminal_err
     finally:
-        sys.stdout.flush()
+        terminal_out.flush()
         terminal_err.flush()
         log_stream.flush()
-        os.dup2(sys.stdout.fileno(), 1)
+        os.dup2(terminal_out.fileno(), 1)
         os.dup2(terminal_err.fileno(), 2)
         ray_logger.removeHandler(own)
         sys.stdout, sys.stderr = old_out, old_err
@@ -125,13 +125,15 @@ def run(args: argparse.Namespace) -> int:
         elif todo:
             from learner.sweep.ray_run import ConnectError
 
-            with _ray_output_to_log(out / "sweep.log") as terminal_err:
+            with _ray_output_to_log(out / "sweep.log") as (terminal_out, terminal_err):
                 try:
-                    recs = run_ray(todo, trials_dir, _progress, address=args.address, num_cpus=args.num_cpus,
+                    recs = run_ray(todo, trials_dir,
+                                   lambda *a: _progress(*a, out=terminal_out), address=args.address,
+                                   num_cpus=args.num_cpus,
                                    shared_fs=True if args.shared_fs else None, retries=args.retries,
                                    trial_timeout_s=args.trial_timeout, node_timeout_s=args.node_timeout,
                                    connect_timeout_s=args.connect_timeout,
-                                   say=lambda line: print(line, flush=True))
+                                   say=lambda line: print(line, file=terminal_out, flush=True))
                 except ConnectError as exc:
                     if not exc.hard:
                         raise

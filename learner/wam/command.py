@@ -81,13 +81,16 @@ def run(args: argparse.Namespace) -> int:
     import lcm
     import wamlcm
 
+    from learner.wam.train import UsageError, _check_lcm_url
+
     if not (0 < args.timeout <= 600):
         print(f"learner reactivate: --timeout {args.timeout}: must be in (0, 600] s", file=sys.stderr)
         return 2
     try:
+        _check_lcm_url(args.lcm_url)   # before LCM parses it (LCM prints a line of its own)
         auth = MsgAuth.from_file(args.lab_key)
         lc = lcm.LCM(args.lcm_url) if args.lcm_url else lcm.LCM()
-    except (LabKeyError, RuntimeError, OSError) as exc:
+    except (UsageError, LabKeyError, RuntimeError, OSError) as exc:
         print(f"learner reactivate: {exc}", file=sys.stderr)
         return 2
     ok, what = send_command(lc, auth, args.id, wamlcm.controller_command_t.COMMAND_REACTIVATE, args.timeout)

@@ -119,7 +119,8 @@ def _check_settings(s: Any) -> str | None:
         return f"meta settings: unknown key {extra[0]}"
     from learner import algos
 
-    if s["algo"] not in algos.ALGORITHMS:
+    # "ask_tell": a run driven by an outside optimiser (learner.wam.ask_tell, meta driver).
+    if s["algo"] not in algos.ALGORITHMS and s["algo"] != "ask_tell":
         return f"meta settings: algo {s['algo']!r} is not one of {', '.join(sorted(algos.ALGORITHMS))}"
     for k in ("iterations", "rollouts", "workers", "serves_per_sample"):
         if k in s and s[k] < 1:

@@ -101,7 +101,7 @@ def _no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     """Replace every function that starts a command's real work by `_stop`."""
     from learner import experiment, experiment_risk_over, experiment_wam_risk
     from learner.sweep import runner
-    from learner.wam import observer, play, train
+    from learner.wam import command, observer, play, train
 
     monkeypatch.setattr(train, "_run", _stop)
     monkeypatch.setattr(play, "record_traces", _stop)
@@ -111,6 +111,7 @@ def _no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(runner, "run_local", _stop)
     monkeypatch.setattr(runner, "run_ray", _stop)
     monkeypatch.setattr(observer.OperatorObserver, "run", _stop)
+    monkeypatch.setattr(command, "send_command", _stop)
     monkeypatch.setattr(observer, "LineReader", lambda inp: None)  # pytest's stdin has no file descriptor
     # The demonstration of one task file is designed once (it takes seconds; the probe
     # does not change it).
@@ -172,6 +173,8 @@ def base_argv(words: tuple[str, ...], parser: argparse.ArgumentParser, run: Path
         argv += ["--rt-ctrl", str(RT_CTRL), "--quiet", "--no-lcm-log"]
     if words[0] == "observe":
         argv.append("--operator")
+    if words[0] == "reactivate":   # its required --id is a controller id, not a path
+        argv[argv.index("--id") + 1] = "wam0"
     return argv
 
 

@@ -27,6 +27,8 @@ pytestmark = [
 ]
 
 URL = os.environ.get("LCM_DEFAULT_URL", "udpm://239.255.76.67:7667?ttl=0")
+# The packet of issue 23 (the command layout of then: utime, controller_id, command) and
+# the same attack, a negative controller_id length, in today's layout (built below).
 ISSUE_23_PACKET = bytes.fromhex("c97d3bdc3ec1b7cf000000000000007b9c0a1ee96366300001")
 N_HUGE = 400  # commands with a huge positive string length
 N_SAMPLES = 200  # malformed samples (fingerprint right, session length negative)
@@ -58,6 +60,9 @@ def test_issue_23_command_packet_and_a_flood_leave_rt_ctrl_alive_and_counted() -
         good = wamlcm.controller_command_t()
         good.utime, good.controller_id, good.command = 1, cid, good.COMMAND_REACTIVATE
         enc = good.encode()
+        lis.lc.publish(cmd_ch, enc[:16] + struct.pack(">i", -1677058327) + enc[20:])
+        time.sleep(0.2)
+        assert proc.poll() is None, f"rt_ctrl died on a negative controller_id length: exit {proc.returncode}"
         huge = enc[:16] + struct.pack(">i", 0x7FFFFFF0) + enc[20:]
         sample = strike_sample(7).encode()
         bad_sample = sample[:16] + struct.pack(">i", -5) + sample[20:]
@@ -72,7 +77,7 @@ def test_issue_23_command_packet_and_a_flood_leave_rt_ctrl_alive_and_counted() -
                 # default; a flood beyond it is dropped by LCM before any handler):
                 # every packet reaches the check and is counted.
                 time.sleep(0.02)
-        want_cmd, want_samples = 1 + N_HUGE, N_SAMPLES
+        want_cmd, want_samples = 2 + N_HUGE, N_SAMPLES
         assert lis.wait_for(lambda: mine() and mine()[-1].malformed_commands >= want_cmd
                             and mine()[-1].malformed_samples >= want_samples, 10), \
             f"status counts: {[(s.malformed_commands, s.malformed_samples) for s in mine()[-1:]]}"
@@ -99,7 +104,7 @@ def test_issue_23_command_packet_and_a_flood_leave_rt_ctrl_alive_and_counted() -
     err = proc.stderr.read()
     assert proc.returncode == 0, err
     lines = [ln for ln in err.splitlines() if f"{cmd_ch}: malformed packet" in ln]
-    assert lines and "controller_id: length field -1677058327" in lines[0]
+    assert lines and "is not controller_command_t's" in lines[0]   # the old layout: not even the type
     assert len(lines) <= 2 + flood_s, lines  # at most one a second, with the count
     assert "in all)" in lines[-1]
     assert sum(f"{sample_ch}: malformed packet" in ln for ln in err.splitlines()) <= 2 + flood_s

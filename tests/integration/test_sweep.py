@@ -160,8 +160,12 @@ def test_sigterm_ends_a_ray_sweep_with_one_line_and_it_resumes(tmp_path: Path) -
     assert r.returncode == 0, r.stdout + r.stderr
     again = trials(out)
     for t in cut:
-        assert again[t["id"]]["state"] == "finished" and again[t["id"]]["attempts"][-1]["mode"] == "restarted"
-        assert len(again[t["id"]]["attempts"]) == len(t["attempts"]) + 1
+        a = again[t["id"]]
+        assert a["state"] == "finished"
+        if a["attempts"][-1].get("taken"):  # its run had completed as the signal came: taken, not rerun
+            assert len(a["attempts"]) == len(t["attempts"]) and a["attempts"][-1]["exit_code"] == 0
+        else:
+            assert a["attempts"][-1]["mode"] == "restarted" and len(a["attempts"]) == len(t["attempts"]) + 1
     for n, t in recs.items():
         if t["state"] == "finished":
             assert again[n]["attempts"] == t["attempts"]  # not run again
