@@ -173,8 +173,10 @@ def test_the_slider_scrubs_the_arm_and_the_shuttle_through_the_trace(tmp_path: P
         assert view.index == 37
         assert np.allclose(view.shuttle.position, trace["shuttle_pos"][37])
         assert view.time_text.value == f"{t[37]:.3f}"
-        view.playing.value = True  # play advances the cycle by itself
-        time.sleep(1.0)
+        view.playing.value = True  # play advances the cycle by itself (its thread: waited for, not timed)
+        end = time.monotonic() + 30
+        while view.index == 37 and time.monotonic() < end:
+            time.sleep(0.05)
         assert view.index != 37
     finally:
         view.close()
