@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ContextFeatures", "LinearGaussianPolicy", "check_contexts"]
+__all__ = ["ContextFeatures", "LinearGaussianPolicy", "check_contexts", "check_batch"]
 
 
 def check_contexts(contexts: np.ndarray, dim: int, name: str = "contexts") -> np.ndarray:
@@ -157,3 +157,19 @@ class LinearGaussianPolicy:
 
     def __repr__(self) -> str:
         return f"LinearGaussianPolicy(dim={self.dim}, context_dim={self.context_dim})"
+
+
+def check_batch(policy: LinearGaussianPolicy, contexts: np.ndarray, thetas: np.ndarray,
+                returns: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validated copies of one batch for `policy`: contexts (n, dim c), thetas (n, dim θ),
+    returns (n,); ValueError naming what does not fit."""
+    from learner.risk import check_returns
+
+    c = check_contexts(contexts, policy.context_dim)
+    t = np.array(thetas, dtype=float)
+    r = check_returns(returns)
+    if t.shape != (c.shape[0], policy.dim) or r.size != c.shape[0]:
+        raise ValueError(f"contexts {c.shape}, thetas {t.shape} and returns {r.shape} do not match")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("thetas contains NaN or infinite values")
+    return c, t, r

@@ -23,8 +23,7 @@ import nlopt
 import numpy as np
 
 from learner.algos.reps import ETA_BOUNDS, KL_ACTIVE_RTOL, DualSolveError, effective_sample_size, sample_kl
-from learner.contextual.policy import ContextFeatures, LinearGaussianPolicy, check_contexts
-from learner.risk import check_returns
+from learner.contextual.policy import ContextFeatures, LinearGaussianPolicy, check_batch
 
 __all__ = ["ContextualREPS", "contextual_dual"]
 
@@ -117,13 +116,7 @@ class ContextualREPS:
 
     def update(self, policy: LinearGaussianPolicy, contexts: np.ndarray, thetas: np.ndarray,
                returns: np.ndarray) -> tuple[LinearGaussianPolicy, dict[str, float | None]]:
-        c = check_contexts(contexts, policy.context_dim)
-        t = np.array(thetas, dtype=float)
-        r = check_returns(returns)
-        if t.shape != (c.shape[0], policy.dim) or r.size != c.shape[0]:
-            raise ValueError(f"contexts {c.shape}, thetas {t.shape} and returns {r.shape} do not match")
-        if not np.all(np.isfinite(t)):
-            raise ValueError("thetas contains NaN or infinite values")
+        c, t, r = check_batch(policy, contexts, thetas, returns)
         phi_v = ContextFeatures(policy.context_dim, self.value_features)(c)
         eta, v, dual_info = self.solve_dual(phi_v, r)
         if dual_info["constant_returns"]:

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from learner.contextual.policy import ContextFeatures, LinearGaussianPolicy, check_contexts
+from learner.contextual.policy import ContextFeatures, LinearGaussianPolicy, check_batch
 from learner.contextual.risk_baseline import risk_weights
-from learner.risk import check_gamma, check_returns, entropic_risk
+from learner.risk import check_gamma, entropic_risk
 
 __all__ = ["ContextualRiskPG", "RISK_OVER"]
 
@@ -61,13 +61,7 @@ class ContextualRiskPG:
 
     def update(self, policy: LinearGaussianPolicy, contexts: np.ndarray, thetas: np.ndarray,
                returns: np.ndarray) -> tuple[LinearGaussianPolicy, dict[str, float]]:
-        c = check_contexts(contexts, policy.context_dim)
-        t = np.array(thetas, dtype=float)
-        r = check_returns(returns)
-        if t.shape != (c.shape[0], policy.dim) or r.size != c.shape[0]:
-            raise ValueError(f"contexts {c.shape}, thetas {t.shape} and returns {r.shape} do not match")
-        if not np.all(np.isfinite(t)):
-            raise ValueError("thetas contains NaN or infinite values")
+        c, t, r = check_batch(policy, contexts, thetas, returns)
         kind = "quadratic" if self.risk_over == "serve" else "constant"
         u, psi = risk_weights(ContextFeatures(policy.context_dim, kind)(c), r, self.gamma)
         phi = policy.features(c)
