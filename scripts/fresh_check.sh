@@ -145,6 +145,9 @@ trap 'exit 130' INT TERM
 phase "scratch root $R: unpacking"
 tar -xf "$TARBALL" -C "$R" --numeric-owner
 cp -L /etc/resolv.conf "$R/etc/resolv.conf"
+# mmdebstrap writes no /etc/hosts; every installed Debian machine has one naming localhost
+# (the browser test's driver is reached at http://localhost:PORT).
+[ -s "$R/etc/hosts" ] || printf '127.0.0.1\tlocalhost\n::1\t\tlocalhost ip6-localhost ip6-loopback\n' > "$R/etc/hosts"
 git clone -q --no-hardlinks --no-checkout "$REPO" "$R$CLONE" >>"$LOG" 2>&1
 git -C "$R$CLONE" checkout -q --detach "$(git -C "$REPO" rev-parse HEAD)" >>"$LOG" 2>&1
 
