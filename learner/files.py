@@ -187,18 +187,24 @@ def _kind(mode: int) -> str:
     return "a special file"
 
 
+def _stat_or_none(p: Path, flag: str) -> os.stat_result | None:
+    """os.stat of an output path, None where nothing is there yet (a missing parent is
+    named by the caller); FileError for any other failure."""
+    try:
+        return os.stat(p)
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    except OSError as exc:
+        raise FileError(f"{flag} {p}: {exc.strerror or exc}") from None
+
+
 def check_out_file(path: str | Path, flag: str = "--out") -> Path:
     """An output file's path, checked before any work: a regular file or nothing yet, in
     an existing writable folder. Returns it as a Path."""
     p = check_path_text(path, flag)
     if p.absolute() == Path("/") or str(path).endswith("/"):
         raise FileError(f"{flag} {p}: a folder; give a file name")
-    try:
-        st = os.stat(p)
-    except (FileNotFoundError, NotADirectoryError):  # a missing parent is named below
-        st = None
-    except OSError as exc:
-        raise FileError(f"{flag} {p}: {exc.strerror or exc}") from None
+    st = _stat_or_none(p, flag)
     if st is not None and not stat.S_ISREG(st.st_mode):
         raise FileError(f"{flag} {p}: exists and is {_kind(st.st_mode)}, not a regular file (it is never replaced)")
     if st is not None and not os.access(p, os.W_OK):
@@ -213,12 +219,7 @@ def check_out_dir(path: str | Path, flag: str = "--out") -> Path:
     p = check_path_text(path, flag)
     if p.absolute() == Path("/") or p.resolve() == Path("/"):
         raise FileError(f"{flag} {p}: the root folder; give a folder of its own for the output")
-    try:
-        st = os.stat(p)
-    except (FileNotFoundError, NotADirectoryError):  # a missing parent is named below
-        st = None
-    except OSError as exc:
-        raise FileError(f"{flag} {p}: {exc.strerror or exc}") from None
+    st = _stat_or_none(p, flag)
     if st is not None:
         if not stat.S_ISDIR(st.st_mode):
             raise FileError(f"{flag} {p}: exists and is {_kind(st.st_mode)}, not a directory")
