@@ -108,12 +108,12 @@ $(BUILD)/lcmgen/wamlcm_%.c $(BUILD)/lcmgen/wamlcm_%.h: lcmtypes/%.lcm
 	@mkdir -p $(BUILD)/lcmgen
 	lcm-gen -c --c-cpath $(BUILD)/lcmgen --c-hpath $(BUILD)/lcmgen $<
 
-$(LCM_PY_STAMP): $(LCM_SRCS) lcmtypes/channels.toml lcmtypes/gen_channels.py $(WIRE_GEN) lcmtypes/wire.py lcmtypes/checks.py
+$(LCM_PY_STAMP): $(LCM_SRCS) lcmtypes/channels.toml lcmtypes/gen_channels.py $(WIRE_GEN) lcmtypes/wire.py lcmtypes/checks.py lcmtypes/auth.py
 	@mkdir -p build/py
 	lcm-gen -p --ppath build/py $(LCM_SRCS)
 	python3 lcmtypes/gen_channels.py lcmtypes/channels.toml - build/py/wamlcm/channels.py
 	python3 lcmtypes/gen_wire.py - build/py/wamlcm/wire_layout.py - lcmtypes/receivers.toml $(LCM_SRCS)
-	cp lcmtypes/wire.py lcmtypes/checks.py build/py/wamlcm/
+	cp lcmtypes/wire.py lcmtypes/checks.py lcmtypes/auth.py build/py/wamlcm/
 	@touch $@
 
 # The LCM types for lcm-spy (docs/lcm.md), compiled against the lcm wheel's lcm.jar;

@@ -28,7 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from learner.resources import config_file  # noqa: E402
+from wampaths import config_file  # noqa: E402
 from learner.wam import train as train_mod  # noqa: E402
 from learner.wam.evaluate import fresh_seeds, outcome_table, play  # noqa: E402
 from learner.wam.settings import TrainOptions  # noqa: E402

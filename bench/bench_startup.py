@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from learner.blas import pin_blas_threads  # noqa: E402
-from learner.resources import config_file  # noqa: E402
+from wampaths import config_file  # noqa: E402
 from learner.wam import flight  # noqa: E402
 from learner.wam.flight import fly_numpy as numpy_fly  # noqa: E402  (the former flight)
 from learner.wam.demo import design_demo  # noqa: E402

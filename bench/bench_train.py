@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from learner.blas import pin_blas_threads  # noqa: E402
-from learner.resources import config_file  # noqa: E402
+from wampaths import config_file  # noqa: E402
 from learner.wam.demo import design_demo  # noqa: E402
 from learner.wam.strike import ThetaMap  # noqa: E402
 from learner.wam.task_config import TaskConfig, load_task  # noqa: E402

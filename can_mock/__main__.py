@@ -9,9 +9,9 @@ import sys
 import time
 from pathlib import Path
 
-from . import protocol as pr
-from learner.resources import config_file
+from wampaths import config_file
 
+from . import protocol as pr
 from .faults import __doc__ as FAULTS_DOC
 
 
@@ -70,7 +70,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--controller-id", default="hil", help="controller id for the stand-in's channels")
     ap.add_argument("--lcm-url", default=None, help="LCM URL (default $LCM_DEFAULT_URL)")
     ap.add_argument("--lab-key", default=None, metavar="FILE",
-                    help="the stand-in's lab key (learner/wam/msg_auth.py; default $WAM_LAB_KEY, else none)")
+                    help="the stand-in's lab key (lcmtypes/auth.py; default $WAM_LAB_KEY, else none)")
     ap.add_argument("--status-file", default=None, help="write the final status JSON here on exit")
     ap.add_argument("--ready-file", default=None, help="touch this file once the bus is open")
     ap.add_argument("-v", "--verbose", action="store_true", help="log commands and events to stderr")
@@ -81,10 +81,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     import can
 
-    from .arm import MockArm
+    from .arm import MockArm, RobotConfig
     from .faults import execute
     from .physics import SimPlant, StaticPlant
-    from .robot import RobotConfig
     from .runner import Runner
 
     log = (lambda s: print(f"can_mock: {s}", file=sys.stderr, flush=True)) if args.verbose else (lambda s: None)
@@ -120,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.task:
             print("can_mock: --outcome needs --task", file=sys.stderr)
             return 2
-        from learner.wam.msg_auth import LabKeyError, MsgAuth
+        from wamlcm.auth import LabKeyError, MsgAuth
         try:
             auth = MsgAuth.from_file(args.lab_key)
         except LabKeyError as exc:

@@ -27,15 +27,13 @@ PUCK is 1..7. Replies to commands: "ok ..." or "error ...".
 
 from __future__ import annotations
 
+import json
 import shlex
 from collections import deque
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from . import protocol as pr
-
-if TYPE_CHECKING:
-    from .arm import MockArm
 
 
 @dataclass
@@ -114,7 +112,20 @@ def _puck(tok: str) -> int:
     return n
 
 
-def execute(arm: "MockArm", line: str) -> tuple[str, list[pr.Frame]]:
+class FaultTarget(Protocol):
+    """What a command needs of the arm (can_mock.arm.MockArm), named here so this module
+    stays below the arm that uses it."""
+
+    faults: ReplyFaults
+    cycle: int
+    quit: bool
+
+    def status(self) -> dict: ...
+    def pendant(self, button: str) -> list[pr.Frame]: ...
+    def safety_fault(self, kind: str, reason: str) -> list[pr.Frame]: ...
+
+
+def execute(arm: FaultTarget, line: str) -> tuple[str, list[pr.Frame]]:
     """Run one command on the arm. Returns (reply text, frames to put on the bus)."""
     words = shlex.split(line.strip())
     if not words:
@@ -131,7 +142,6 @@ def execute(arm: "MockArm", line: str) -> tuple[str, list[pr.Frame]]:
             f.scheduled.append((cycle, rest))
             return f"ok scheduled at cycle {cycle}", []
         if cmd == "status":
-            import json
             return "ok " + json.dumps(arm.status()), []
         if cmd == "quit":
             arm.quit = True

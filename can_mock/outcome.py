@@ -19,7 +19,7 @@ Protocol:
 - The result echoes the sample's ids and its token (policy_sample_t.token: only the
   sample carries it, and the learner accepts no result without it); a serve for a
   sample the stand-in never heard publishes nothing.
-- With a lab key (`auth`, learner/wam/msg_auth.py) it hears only authenticated
+- With a lab key (`auth`, lcmtypes/auth.py) it hears only authenticated
   messages (the others are counted in ``auth.dropped``) and seals its results.
 - If the controller reports MODE_FAULT during the rollout, nothing is
   published (the controller reports the fault itself).
@@ -45,8 +45,8 @@ from dataclasses import dataclass
 
 import lcm
 
+from wamlcm.auth import MsgAuth
 from wamlcm.checks import BadMessage, decode_sample, decode_state, decode_status
-from learner.wam.msg_auth import MsgAuth
 
 from .arm import MockArm
 

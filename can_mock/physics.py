@@ -17,6 +17,8 @@ from typing import Protocol, Sequence
 
 import numpy as np
 
+from wampaths import load_libwamsim
+
 DOF = 7
 
 
@@ -78,11 +80,6 @@ def check_layout(lib: ctypes.CDLL, cls: type[ctypes.Structure], c_name: str) -> 
                                f"{cls.__name__}: the copy in can_mock/physics.py no longer matches sim/sim.h")
 
 
-def default_library() -> str:
-    """$WAM_SIM_LIB, else build/libwamsim.so of the checkout (learner.resources.sim_library)."""
-    from learner.resources import sim_library
-
-    return str(sim_library())
 
 
 class SimPlant:
@@ -90,7 +87,7 @@ class SimPlant:
 
     def __init__(self, robot: str, tool: str | None, task: str | None, dt: float,
                  library: str | None = None) -> None:
-        lib = ctypes.CDLL(library or default_library())
+        lib = load_libwamsim(library)  # None: $WAM_SIM_LIB, else the checkout's (wampaths)
         lib.sim_create_from_files.restype = ctypes.c_void_p
         lib.sim_create_from_files.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_char_p,
                                               ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t]

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from learner.resources import config_file
+from wampaths import config_file
 
 ROOT = Path(__file__).resolve().parents[1]
 CHANNEL = os.environ.get("WAM_HIL_CHANNEL", "vcan0")
@@ -131,9 +131,8 @@ class Rig:
         import lcm
 
         from can_mock import protocol as pr
-        from can_mock.arm import MockArm
+        from can_mock.arm import MockArm, RobotConfig
         from can_mock.physics import SimPlant
-        from can_mock.robot import RobotConfig
         from can_mock.runner import Runner
 
         import sys

@@ -29,7 +29,7 @@ from learner.files import FileError, check_out_dir, make_out_dir, read_toml, wri
 from learner.objective import RISK_OVER, RiskObjective
 from learner.objective import make_updater
 from learner.policy import GaussianPolicy
-from learner.resources import config_dir
+from wampaths import config_dir
 from learner.risk import entropic_risk
 from learner.tasks import TASKS, PortfolioTask, ToyBadmintonTask
 

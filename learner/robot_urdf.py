@@ -281,7 +281,7 @@ def write_urdf(robot_path: Path, tool_path: Path | None, out: Path) -> Path:
 
 def _default_config(name: str) -> Path:
     try:
-        from learner.resources import config_file
+        from wampaths import config_file
     except ImportError:  # run as a script from the checkout (the build): its config/
         return Path(__file__).resolve().parents[1] / "config" / name
     return config_file(name)

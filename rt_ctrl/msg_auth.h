@@ -12,7 +12,7 @@
  * utime is more than MSG_AUTH_MAX_AGE_US away from the receiver's clock (a replay from
  * another session) is dropped and counted. Learner and controllers must agree: all of
  * them with the same key, or none (docs/training.md "Trust model"). The Python side is
- * learner/wam/msg_auth.py; tests/c/test_msg_auth.c pins the two to each other.
+ * lcmtypes/auth.py; tests/c/test_msg_auth.c pins the two to each other.
  *
  * The key file: a regular file, not readable by group or others (mode 0600), at most
  * MSG_AUTH_FILE_MAX bytes; its content without trailing white space is the key and

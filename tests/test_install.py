@@ -59,18 +59,18 @@ def run(venv: Path, *cmd: str, cwd: Path, timeout: float = 300) -> subprocess.Co
 
 def test_wheel_holds_package_configs_and_lcm_types(wheel: Path) -> None:
     names = set(zipfile.ZipFile(wheel).namelist())
-    for f in ("learner/cli.py", "learner/__main__.py", "learner/config_data/wam7.toml",
-              "learner/config_data/racket.toml", "learner/config_data/tasks/wam_badminton.toml",
-              "learner/config_data/experiments/toy_badminton.toml", "wamlcm/__init__.py",
+    for f in ("learner/cli.py", "learner/__main__.py", "wampaths/config_data/wam7.toml",
+              "wampaths/config_data/racket.toml", "wampaths/config_data/tasks/wam_badminton.toml",
+              "wampaths/config_data/experiments/toy_badminton.toml", "wamlcm/__init__.py",
               "wamlcm/policy_sample_t.py", "wamlcm/rollout_result_t.py", "wamlcm/wire.py", "wamlcm/wire_layout.py",
-              "wamlcm/checks.py", "can_mock/__main__.py"):
+              "wamlcm/checks.py", "wamlcm/auth.py", "wampaths/__init__.py", "can_mock/__main__.py"):
         assert f in names, f
     assert not [n for n in names if n.startswith(("build/", "config/", "tests/"))]
 
 
 def test_installed_learner_runs_outside_the_checkout(venv: Path, tmp_path: Path) -> None:
     where = run(venv, str(venv / "bin" / "python"), "-c",
-                "import learner, wamlcm, learner.resources as r; "
+                "import learner, wamlcm, wampaths as r; "
                 "print(learner.__file__); print(wamlcm.__file__); print(r.config_file('wam7.toml')); "
                 "print(r.source_root())", cwd=tmp_path)
     assert where.returncode == 0, where.stderr

@@ -190,7 +190,7 @@ class WamTask(SweepTask):
         return argv
 
     def _table(self, s: dict) -> dict:
-        from learner.resources import config_file
+        from wampaths import config_file
         from learner.wam.settings import check_task_file
 
         path = Path(s["config"]) if "config" in s else config_file(wam_task_files()[self.name])
@@ -226,7 +226,7 @@ class WamTask(SweepTask):
         """The robot and tool files, read as `learner train` reads them (a robot file that is
         not one, /etc/passwd say, is refused here, not in the trial)."""
         from learner.files import FileError, read_toml
-        from learner.resources import config_file
+        from wampaths import config_file
         from learner.wam.kinematics import Robot
 
         files = {"robot": s.get("robot") or config_file("wam7.toml"), "tool": s.get("tool") or config_file("racket.toml")}

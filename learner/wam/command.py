@@ -15,7 +15,7 @@ import select
 import sys
 import time
 
-from learner.wam.msg_auth import LabKeyError, MsgAuth
+from wamlcm.auth import LabKeyError, MsgAuth
 
 __all__ = ["command_for", "send_command", "add_parser"]
 

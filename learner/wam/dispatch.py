@@ -28,7 +28,7 @@ import lcm
 import wamlcm
 from wamlcm import channels
 
-from learner.wam.msg_auth import MsgAuth
+from wamlcm.auth import MsgAuth
 from learner.wam.strike import Strike
 from learner.wam.supervisor import EVENTS_PER_REASON, EventFn, PoolError, Worker
 from wamlcm.checks import TOKEN_LEN, BadMessage, decode_result, token_of

@@ -10,7 +10,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from learner.resources import sim_library
+from wampaths import load_libwamsim
 
 __all__ = ["fly", "serve_velocity", "flight_until", "impact", "landing"]
 
@@ -19,7 +19,7 @@ _dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
 
 @lru_cache(maxsize=1)
 def _lib() -> ctypes.CDLL:
-    lib = ctypes.CDLL(str(sim_library()))
+    lib = load_libwamsim()
     f = lib.shuttle_fly
     f.restype = ctypes.c_int
     f.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.c_size_t, _dp, _dp, ctypes.c_double,

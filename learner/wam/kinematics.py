@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from learner.files import read_toml
-from learner.resources import sim_library
+from wampaths import load_libwamsim
 
 __all__ = ["DOF", "Robot", "Racket", "c_frames"]
 
@@ -132,7 +132,7 @@ _dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
 
 @lru_cache(maxsize=1)
 def _lib() -> ctypes.CDLL:
-    lib = ctypes.CDLL(str(sim_library()))
+    lib = load_libwamsim()
     f = lib.wamsim_robot_fk
     f.restype = ctypes.c_int
     f.argtypes = [ctypes.c_char_p, ctypes.c_size_t, _dp, _dp, ctypes.c_char_p, ctypes.c_size_t]

@@ -14,7 +14,7 @@ OK result of each strike the controller played to its end:
   result naming the controller and the attempt it sent the sample with and echoing that
   send's token (which only the sample carries: an observer must hear the sample);
 - **authenticated** with the lab key when the run uses one (`--lab-key FILE`, else
-  $WAM_LAB_KEY; learner/wam/msg_auth.py): the observer then hears only sealed samples
+  $WAM_LAB_KEY; lcmtypes/auth.py): the observer then hears only sealed samples
   and heartbeats and seals its results;
 - **when**: once per strike that started (the controller's heartbeat on `WAM_STATUS`
   showed the sample in PLAYBACK), as soon as the outcome is known: this operator
@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Callable, TextIO
 
 from learner.files import read_toml
-from learner.wam.msg_auth import LabKeyError, MsgAuth
+from wamlcm.auth import LabKeyError, MsgAuth
 
 __all__ = ["Verdict", "operator_reward", "StrikeWatcher", "OperatorObserver", "LineReader", "ask_line", "add_parser"]
 
@@ -297,7 +297,7 @@ def run(args: argparse.Namespace) -> int:
     if not (0 < args.timeout <= 3600):
         print(f"learner observe: --timeout {args.timeout}: must be in (0, 3600] s", file=sys.stderr)
         return 2
-    from learner.resources import config_file
+    from wampaths import config_file
 
     task = Path(args.task) if args.task is not None else config_file("tasks/wam_badminton.toml")
     from learner.wam.settings import UsageError, check_task_file

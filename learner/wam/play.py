@@ -163,7 +163,7 @@ def record_traces(run_dir: Path, doc: dict, seeds: list[int], *, rt_ctrl: Path, 
 def play(run: Path, choice: StrikeChoice, out: Path, *, serves: int = 1, realtime: bool = False,
          rt_ctrl: Path | None = None, lcm_url: str | None = None) -> dict:
     """Record and render; returns what play.json holds."""
-    from learner.resources import rt_ctrl_binary
+    from wampaths import rt_ctrl_binary
     from learner.wam.task_config import load_task
 
     path = store_file(run)

@@ -246,7 +246,7 @@ class TrainOptions:
     verbose: bool = False
     lcm_url: str | None = None  # the learner's, its workers' and its log's LCM provider
     no_lcm_log: bool = False  # True: no RUN/lcm.log.NN (docs/lcm.md)
-    lab_key: str | None = None  # key file authenticating every message (learner/wam/msg_auth.py); else $WAM_LAB_KEY
+    lab_key: str | None = None  # key file authenticating every message (lcmtypes/auth.py); else $WAM_LAB_KEY
 
     @classmethod
     def from_namespace(cls, ns: argparse.Namespace) -> "TrainOptions":
@@ -259,7 +259,7 @@ class TrainOptions:
 
 
 def _rt_ctrl_binary() -> str:
-    from learner.resources import rt_ctrl_binary
+    from wampaths import rt_ctrl_binary
 
     return rt_ctrl_binary()
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from learner import dmp as dmpmod
 from learner.files import read_toml
-from learner.resources import config_file
+from wampaths import config_file
 from learner.wam.kinematics import Robot
 
 __all__ = ["TASK_FILES", "TaskConfig", "load_task"]

@@ -35,7 +35,7 @@ from learner.wam.settings import ALGO_PARAM_FLAGS, TrainOptions, TrainSettings, 
 from learner.wam.store import RESULT_FIELDS, ResultRow, RunStore
 from learner.wam.summary import FAULT, OK, REJECTED, batch_inputs, batch_returns, build_summary, headline, stats, \
     write_json
-from learner.resources import config_file, rt_ctrl_binary
+from wampaths import config_file, rt_ctrl_binary
 from learner.wam import risk_batch
 from learner.wam.demo import design_demo
 from learner.wam.strike import Strike, ThetaMap
@@ -44,7 +44,7 @@ from learner.wam.theta_speed import policy_std, theta_map
 from learner.wam.workers import Job, PoolError, WorkerPool, WorkerSpec
 from learner.wam.config_hash import config_hash_files, config_hash_texts
 from learner.wam.lcm_log import LcmLogger
-from learner.wam.msg_auth import ENV as LAB_KEY_ENV, LabKeyError, MsgAuth
+from wamlcm.auth import ENV as LAB_KEY_ENV, LabKeyError, MsgAuth
 from learner.wam.tensorboard_log import RunLog
 
 

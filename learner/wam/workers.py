@@ -21,7 +21,7 @@ is single-threaded by design, see docs/training.md):
 - given the run's `config_hash` (learner.wam.config_hash), only controllers whose
   heartbeat carries that hash are used: attach skips the others and says which, a
   started or used controller that reports another hash is an error or dead;
-- with a lab key (`auth`, learner/wam/msg_auth.py; default: the file $WAM_LAB_KEY
+- with a lab key (`auth`, lcmtypes/auth.py; default: the file $WAM_LAB_KEY
   names, else none) every sample is sealed and every result and heartbeat must carry a
   valid trailer: the others are dropped and counted (`unauthenticated`).
 """
@@ -36,7 +36,7 @@ from typing import Callable
 import lcm
 
 from learner.wam.dispatch import BUSY_PREFIX, DROP_REASONS, RESULT_CHANNEL, SAMPLE_PREFIX, Dispatcher, Job
-from learner.wam.msg_auth import MsgAuth
+from wamlcm.auth import MsgAuth
 from learner.wam.supervisor import EVENTS_PER_REASON, STATUS_CHANNEL, PoolError, Supervisor, Worker, WorkerSpec
 
 __all__ = ["WorkerSpec", "Job", "WorkerPool", "PoolError", "RESULT_CHANNEL", "STATUS_CHANNEL", "COUNTERS", "DROP_REASONS",

@@ -1,5 +1,5 @@
 /* test_msg_auth.c - the HMAC trailer (rt_ctrl/msg_auth.c): the shared test vector of
- * learner/wam/msg_auth.py, what is refused (no trailer, another key, another channel,
+ * lcmtypes/auth.py, what is refused (no trailer, another key, another channel,
  * a changed byte, stale or future utime), and the key file rules. */
 #include <stdio.h>
 #include <stdlib.h>

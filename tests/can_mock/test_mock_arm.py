@@ -13,8 +13,8 @@ import pytest
 from can_mock import protocol as pr
 from can_mock.arm import MockArm
 from can_mock.physics import StaticPlant
-from can_mock.robot import RobotConfig
-from learner.resources import config_file
+from can_mock.arm import RobotConfig
+from wampaths import config_file
 from can_mock.runner import Runner
 
 Q0 = (0.0, -1.2, 0.0, 2.0, 0.0, 0.4, 0.0)

@@ -13,7 +13,7 @@ import pytest
 from can_mock.arm import MockArm
 from can_mock.outcome import OutcomeStandIn
 from can_mock.physics import StaticPlant
-from can_mock.robot import RobotConfig
+from can_mock.arm import RobotConfig
 from tests.fuzz_py.targets import _sample, _state, _status
 from wamlcm import channels
 

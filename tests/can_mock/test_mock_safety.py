@@ -5,8 +5,8 @@ import math
 from can_mock import protocol as pr
 from can_mock import safety as sm
 from can_mock.puck import PuckState, handle as puck_handle
-from can_mock.robot import RobotConfig
-from learner.resources import config_file
+from can_mock.arm import RobotConfig
+from wampaths import config_file
 
 F = pr.Frame
 GET_P = F(0x404, b"\x30")

@@ -7,12 +7,13 @@ import ctypes
 
 import pytest
 
-from can_mock.physics import _COutcome, check_layout, default_library
+from can_mock.physics import _COutcome, check_layout
+from wampaths import load_libwamsim
 
 
 @pytest.fixture(scope="module")
 def lib() -> ctypes.CDLL:
-    return ctypes.CDLL(default_library())
+    return load_libwamsim()
 
 
 def test_the_shipped_copy_matches(lib: ctypes.CDLL) -> None:

@@ -212,7 +212,7 @@ def _can_target() -> Callable[[bytes], None]:
     from can_mock import protocol as pr
     from can_mock.arm import MockArm
     from can_mock.physics import StaticPlant
-    from can_mock.robot import RobotConfig
+    from can_mock.arm import RobotConfig
 
     robot = RobotConfig.load(str(ROOT / "config/wam7.toml"))
     state = {"arm": None, "n": 0, "t": 0.0}
@@ -244,7 +244,7 @@ def _outcome_target(typ: str) -> Callable[[bytes], None]:
     from can_mock.arm import MockArm
     from can_mock.outcome import OutcomeStandIn
     from can_mock.physics import StaticPlant
-    from can_mock.robot import RobotConfig
+    from can_mock.arm import RobotConfig
 
     robot = RobotConfig.load(str(ROOT / "config/wam7.toml"))
     arm = MockArm(robot=robot, plant=StaticPlant((0.0,) * 7, 0.002), period=0.002, awake=False)

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from can_mock.rig import CONTROLLER_ID, ROOT, Rig
-from learner.resources import config_file
+from wampaths import config_file
 
 pytestmark = [pytest.mark.hil, pytest.mark.hil_train, pytest.mark.slow]
 

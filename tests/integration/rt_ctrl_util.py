@@ -62,7 +62,7 @@ class Listener:
     def __init__(self, url: str | None, channels: dict, auth=None):
         import lcm
 
-        from learner.wam.msg_auth import MsgAuth
+        from wamlcm.auth import MsgAuth
 
         self.lc = lcm.LCM(url) if url else lcm.LCM()
         self.types = channels

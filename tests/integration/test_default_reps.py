@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learner.resources import config_file
+from wampaths import config_file
 from learner.wam import train as train_mod
 from learner.wam.settings import TrainOptions
 

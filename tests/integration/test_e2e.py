@@ -18,7 +18,7 @@ import pytest
 from learner.wam.demo import design_demo
 from learner.wam.strike import ThetaMap
 from learner.wam.task_config import TaskConfig, load_task
-from learner.resources import config_file
+from wampaths import config_file
 from learner.wam import train as train_mod
 from learner.wam.settings import TrainOptions
 from learner.wam.store import RunStore

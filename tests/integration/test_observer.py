@@ -19,7 +19,7 @@ from wamlcm import channels as CH
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rt_ctrl_util import Listener, strike_sample  # noqa: E402
 
-from learner.resources import config_file
+from wampaths import config_file
 from learner.wam.observer import OperatorObserver, Verdict, operator_reward
 
 pytestmark = pytest.mark.e2e

@@ -20,7 +20,7 @@ from rt_ctrl_util import ROOT, RT_CTRL, Listener, strike_sample
 from wamlcm import channels
 
 from learner.wam.command import command_for
-from learner.wam.msg_auth import MsgAuth
+from wamlcm.auth import MsgAuth
 
 pytestmark = [
     pytest.mark.e2e,

@@ -72,7 +72,7 @@ def _configs(tmp: Path) -> Path:
     """One set of configs for both hosts (the same hash); the learner's waits kept short."""
     cfg = tmp / "cfg"
     cfg.mkdir()
-    from learner.resources import config_file
+    from wampaths import config_file
 
     shutil.copy(config_file("wam7.toml"), cfg / "robot.toml")
     shutil.copy(config_file("racket.toml"), cfg / "tool.toml")

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learner.resources import config_file
+from wampaths import config_file
 from learner.wam import demo as D
 from learner.wam import strike as S
 from learner.wam import task_config as TC

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from learner.resources import config_file
+from wampaths import config_file
 from learner.wam.config_hash import _OFFSET, _fnv1a, config_hash, config_hash_files, config_hash_texts
 
 ROOT = Path(__file__).resolve().parents[2]

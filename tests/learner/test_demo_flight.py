@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from learner.resources import config_file
+from wampaths import config_file
 from learner.wam import flight
 from learner.wam.flight import fly_numpy as numpy_fly
 from learner.wam.demo import design_demo

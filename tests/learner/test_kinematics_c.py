@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from can_mock.robot import RobotConfig
+from can_mock.arm import RobotConfig
 from can_mock.safety import FOREARM_POINT
-from learner.resources import config_file
+from wampaths import config_file
 from learner.wam.kinematics import Robot, c_frames
 
 ROBOT = config_file("wam7.toml")

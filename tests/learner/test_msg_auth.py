@@ -1,4 +1,4 @@
-"""The lab-key trailer of learner/wam/msg_auth.py: the test vector shared with the C side
+"""The lab-key trailer of lcmtypes/auth.py: the test vector shared with the C side
 (tests/c/test_msg_auth.c), what is refused, and the key file rules."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from wamlcm import channels
 
-from learner.wam.msg_auth import MAX_AGE_US, TRAILER, LabKeyError, MsgAuth, load_key
+from wamlcm.auth import MAX_AGE_US, TRAILER, LabKeyError, MsgAuth, load_key
 
 KEY = b"0123456789abcdef0123456789abcdef"
 T0 = 1700000000000000

@@ -15,7 +15,7 @@ import wamlcm
 from wamlcm import channels
 
 from wamlcm import checks as wire
-from learner.wam.msg_auth import MsgAuth
+from wamlcm.auth import MsgAuth
 from learner.wam.strike import Strike
 from learner.wam.workers import Job, WorkerPool
 

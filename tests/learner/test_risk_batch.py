@@ -75,7 +75,7 @@ def test_bad_risk_flags_name_the_flag(tmp_path) -> None:
 
 
 def test_bad_risk_keys_name_the_file_and_key(tmp_path) -> None:
-    from learner.resources import config_file
+    from wampaths import config_file
     from learner.wam.settings import UsageError, check_task_file
 
     text = config_file("tasks/wam_badminton.toml").read_text()
@@ -108,7 +108,7 @@ def test_local_batch_is_laid_out_as_system_and_updates_through_the_model() -> No
 
 
 def test_bad_local_settings_name_the_flag_or_key(tmp_path) -> None:
-    from learner.resources import config_file
+    from wampaths import config_file
     from learner.wam.settings import TrainOptions, UsageError, check_flags, check_task_file
 
     with pytest.raises(UsageError, match="--risk-over local needs at least 2"):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from learner.resources import config_file
+from wampaths import config_file
 from learner.wam import flight
 from learner.wam.demo import Demo, design_demo
 from learner.wam.strike import Strike, ThetaMap

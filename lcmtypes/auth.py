@@ -10,7 +10,8 @@ packet: no trailer, a wrong MAC (another key, a changed byte, another channel) o
 more than MAX_AGE_US from its clock (a replay from another session) and the packet is
 dropped and counted in `dropped` by reason. Without a key packets pass unchanged. The
 learner, its controllers and the observers must agree: the same key everywhere, or none
-(docs/training.md "Trust model"). `tests/learner/test_msg_auth.py` pins this file to the
+(docs/training.md "Trust model"). Installed as wamlcm.auth, beside wamlcm.checks, so the learner
+and can_mock share it. `tests/learner/test_msg_auth.py` pins this file to the
 C one with a shared test vector.
 
 The key file (`--lab-key FILE`, or the file named by $WAM_LAB_KEY): a regular file, not

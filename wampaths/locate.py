@@ -1,6 +1,7 @@
-"""Where the learner finds its defaults: configs, the simulator library, the controller.
+"""Where the project's Python programs find their defaults: configs, the simulator
+library, the controller.
 
-The default configs are package data, the package `learner.config_data` (the directory
+The default configs are package data, the package `wampaths.config_data` (the directory
 config/ of the repository, mapped by pyproject.toml), read with importlib.resources, so
 an editable install, a wheel and `make install` find the same files wherever they are.
 """
@@ -18,14 +19,14 @@ __all__ = ["config_dir", "config_file", "source_root", "sim_library", "rt_ctrl_b
 def config_dir() -> Path:
     """The directory of the packaged default configs (a real directory: the package is
     installed unzipped)."""
-    return Path(str(files("learner.config_data")))
+    return Path(str(files("wampaths.config_data")))
 
 
 def config_file(name: str) -> Path:
     """A default config by its name relative to config/, e.g. 'tasks/wam_badminton.toml'."""
     p = config_dir() / name
     if not p.is_file():
-        raise FileNotFoundError(f"default config {name!r} is not in the package learner.config_data ({p})")
+        raise FileNotFoundError(f"default config {name!r} is not in the package wampaths.config_data ({p})")
     return p
 
 
