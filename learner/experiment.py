@@ -30,7 +30,7 @@ from learner.objective import RISK_OVER, RiskObjective
 from learner.objective import make_updater
 from learner.policy import GaussianPolicy
 from wampaths import config_dir
-from learner.risk import entropic_risk
+from learner.risk.entropic import entropic_risk
 from learner.tasks import TASKS, PortfolioTask, ToyBadmintonTask
 
 __all__ = ["CONFIG_DIR", "CONFIG_FILES", "load_config", "Settings", "settings_from_config",
@@ -70,7 +70,7 @@ class Settings:
     risk_over: str = "joint"
     serves_per_sample: int = 1
     bias_correct: bool = False
-    local_width: float = 0.1   # risk_over = "local" (learner.local_model)
+    local_width: float = 0.1   # risk_over = "local" (learner.risk.local_model)
     local_degree: int = 2
 
     @property

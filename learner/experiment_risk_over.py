@@ -12,7 +12,7 @@ For each γ, each estimator (joint, system) and each fixed exploration std, this
 * compares them, and compares how far each optimum moves between the small and the large
   exploration std.
 
-The estimators are joint, system and local (`learner.local_model`: ρ smoothed at the fixed
+The estimators are joint, system and local (`learner.risk.local_model`: ρ smoothed at the fixed
 width [train] local_width instead of at the exploration std, whose exact objective is the
 system one at std min(σ, h)); `local_claims` states whether the local optimum moves less
 than [claims] local_max_shift.
@@ -34,7 +34,7 @@ from scipy.optimize import minimize
 
 from learner.experiment import _positive_int, float_list_arg, parse_floats, seed_arg
 from learner.files import check_out_dir, make_out_dir, read_toml, write_atomic, write_json
-from learner.local_model import check_degree, check_width
+from learner.risk.local_model import check_degree, check_width
 from learner.objective import RiskObjective, exact_objective, make_updater
 from learner.policy import GaussianPolicy
 from learner.tasks import ToyBadmintonTask

@@ -32,7 +32,7 @@ import numpy as np
 from learner.experiment import _positive_int, float_list_arg, parse_floats
 from learner.files import check_out_dir, make_out_dir, read_toml, write_atomic, write_json
 from wampaths import config_file, rt_ctrl_binary
-from learner.risk import entropic_risk
+from learner.risk.entropic import entropic_risk
 
 __all__ = ["NAME", "CONFIG_NAME", "Settings", "load", "run", "markdown", "write", "add_parser"]
 

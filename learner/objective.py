@@ -11,14 +11,14 @@ an (N, K) matrix of returns R_ik. The two estimators turn it into what the updat
 * ``system``: J = E_{θ~π}[ρ(θ)] with ρ(θ) = J_γ(R | θ), the entropic risk over the
   system's noise alone. Every θ_i of an iteration is played on the *same* K serve seeds
   (common random numbers); the sample's value is the plug-in ρ_i = −(1/γ) log mean_k
-  exp(−γR_ik) (optionally bias-corrected, see `learner.risk.plugin_bias_correction`), and
+  exp(−γR_ik) (optionally bias-corrected, see `learner.risk.entropic.plugin_bias_correction`), and
   the updater gets one (θ_i, ρ_i) per sample and is risk-neutral over them: exploration is
   search, not risk, so its own γ-weighting must not be applied a second time.
 * ``local``: ρ near the mean rather than averaged over π. The batch is played as under
   ``system``; a polynomial model of ρ is fitted to the (θ_i, ρ_i), importance-weighted to
   N(μ, diag(h²)) with h = min(`local_width`, σ), and the updater gets the model linearised
   at the mean, so its optimum does not move with the exploration width
-  (`learner.local_model`).
+  (`learner.risk.local_model`).
 
 How each algorithm consumes the values (`update_inputs` + `make_updater`):
 
@@ -45,8 +45,8 @@ from typing import Protocol
 import numpy as np
 
 from learner import algos
-from learner.risk import check_gamma, entropic_risk, entropic_risk_rows, plugin_bias_correction
-from learner.risk_measures import MEASURES, Entropic, RiskMeasure, make_measure
+from learner.risk.entropic import check_gamma, entropic_risk, entropic_risk_rows, plugin_bias_correction
+from learner.risk.measures import MEASURES, Entropic, RiskMeasure, make_measure
 
 __all__ = ["RISK_OVER", "CRN_MODES", "GAMMA_ALGOS", "RiskObjective", "NoiseTask", "sample_values",
            "make_updater", "exact_objective"]
@@ -141,7 +141,7 @@ class RiskObjective:
         if self.bias_correct and self.risk_over not in CRN_MODES:
             raise ValueError("bias_correct applies to risk_over = \"system\" or \"local\" only")
         if self.risk_over == "local":
-            from learner.local_model import check_degree, check_width
+            from learner.risk.local_model import check_degree, check_width
             object.__setattr__(self, "local_width", check_width(self.local_width))
             object.__setattr__(self, "local_degree", check_degree(self.local_degree))
 
@@ -170,7 +170,7 @@ class RiskObjective:
                 raise ValueError(f"[train] {key} must be a number for risk_measure = \"{measure}\", got {param!r}")
         local = {}
         if mode == "local":
-            from learner.local_model import check_degree, check_width
+            from learner.risk.local_model import check_degree, check_width
             local = {"local_width": check_width(table.get("local_width", 0.1), "[train] local_width"),
                      "local_degree": check_degree(table.get("local_degree", 2), "[train] local_degree")}
         return cls(gamma=gamma, risk_over=mode, serves_per_sample=int(k),
@@ -235,8 +235,8 @@ class RiskObjective:
     def update(self, updater: algos.PolicyUpdater, policy: object, thetas: np.ndarray,
                returns: np.ndarray) -> tuple[object, dict]:
         """One update from an (N, K) return matrix; info gains "J_objective"."""
-        if self.risk_over == "local":  # the model's ρ at the mean (learner.local_model)
-            from learner.local_model import policy_local_values
+        if self.risk_over == "local":  # the model's ρ at the mean (learner.risk.local_model)
+            from learner.risk.local_model import policy_local_values
             t, rho = self.update_inputs(thetas, returns)
             v, model = policy_local_values(policy, t, rho, self.local_width, self.local_degree)
             new, info = updater.update(policy, t, v)

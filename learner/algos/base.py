@@ -7,8 +7,8 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from learner.policy import GaussianPolicy
-from learner.risk import check_returns, entropic_risk
-from learner.risk_measures import CVaR, Entropic, MeanVariance, RiskMeasure
+from learner.risk.entropic import check_returns, entropic_risk
+from learner.risk.measures import CVaR, Entropic, MeanVariance, RiskMeasure
 
 __all__ = ["PolicyUpdater", "check_batch", "apply_step", "batch_diagnostics", "resolve_measure"]
 
@@ -98,7 +98,7 @@ def resolve_measure(gamma: float, measure: RiskMeasure | None) -> RiskMeasure | 
     if measure is None:
         return None
     if not isinstance(measure, (Entropic, CVaR, MeanVariance)):
-        raise ValueError(f"measure must be a learner.risk_measures measure, got {type(measure).__name__}")
+        raise ValueError(f"measure must be a learner.risk.measures measure, got {type(measure).__name__}")
     if isinstance(measure, Entropic):
         if gamma not in (0.0, measure.gamma):
             raise ValueError(f"gamma = {gamma:g} and an entropic measure at γ = {measure.gamma:g}: give one")

@@ -7,7 +7,7 @@ import numpy as np
 
 from learner.algos.base import PolicyUpdater, batch_diagnostics, check_batch, check_positive
 from learner.policy import GaussianPolicy
-from learner.risk import check_returns, entropic_weights
+from learner.risk.entropic import check_returns, entropic_weights
 
 __all__ = ["REPS", "DualSolveError", "dual", "solve_dual", "sample_weights", "sample_kl",
            "effective_sample_size", "is_constant", "ETA_BOUNDS", "TIE_RTOL", "KL_ACTIVE_RTOL"]

@@ -8,8 +8,8 @@ from learner.algos.base import (PolicyUpdater, apply_step, batch_diagnostics, ch
                                 resolve_measure)
 from learner.algos.rspg import gradient, restrict_to_mean
 from learner.policy import GaussianPolicy
-from learner.risk import check_gamma
-from learner.risk_measures import RiskMeasure
+from learner.risk.entropic import check_gamma
+from learner.risk.measures import RiskMeasure
 
 __all__ = ["RSNPG"]
 

@@ -7,8 +7,8 @@ import numpy as np
 from learner.algos.base import (PolicyUpdater, apply_step, batch_diagnostics, check_batch, check_positive,
                                 resolve_measure)
 from learner.policy import GaussianPolicy
-from learner.risk import check_gamma, transformed_returns
-from learner.risk_measures import RiskMeasure
+from learner.risk.entropic import check_gamma, transformed_returns
+from learner.risk.measures import RiskMeasure
 
 __all__ = ["RSPG", "gradient", "restrict_to_mean"]
 
@@ -22,7 +22,7 @@ def gradient(policy: GaussianPolicy, thetas: np.ndarray, returns: np.ndarray, ga
     whose variance grows like 1/γ². At γ = 0 the estimator is eq. 4,
     mean_i ∇log π(θ_i)(R_i − R̄), for either setting (the limit of the centred form).
     With a `measure` (CVaR, mean–variance; γ must then be 0) the weights are its own
-    centred likelihood-ratio weights (`learner.risk_measures`).
+    centred likelihood-ratio weights (`learner.risk.measures`).
     Returns a vector over `policy.params()`.
     """
     t, r = check_batch(policy, thetas, returns)

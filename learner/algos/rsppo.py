@@ -6,8 +6,8 @@ import numpy as np
 
 from learner.algos.base import PolicyUpdater, batch_diagnostics, check_batch, check_positive, resolve_measure
 from learner.policy import GaussianPolicy
-from learner.risk import check_gamma, transformed_returns
-from learner.risk_measures import RiskMeasure
+from learner.risk.entropic import check_gamma, transformed_returns
+from learner.risk.measures import RiskMeasure
 
 __all__ = ["RSPPO"]
 

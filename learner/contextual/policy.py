@@ -163,7 +163,7 @@ def check_batch(policy: LinearGaussianPolicy, contexts: np.ndarray, thetas: np.n
                 returns: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Validated copies of one batch for `policy`: contexts (n, dim c), thetas (n, dim θ),
     returns (n,); ValueError naming what does not fit."""
-    from learner.risk import check_returns
+    from learner.risk.entropic import check_returns
 
     c = check_contexts(contexts, policy.context_dim)
     t = np.array(thetas, dtype=float)

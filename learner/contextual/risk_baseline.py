@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from learner.risk import check_gamma, check_returns
+from learner.risk.entropic import check_gamma, check_returns
 
 __all__ = ["fit_risk_baseline", "risk_weights", "BaselineFitError"]
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from learner.contextual.policy import ContextFeatures, LinearGaussianPolicy, check_batch
 from learner.contextual.risk_baseline import risk_weights
-from learner.risk import check_gamma, entropic_risk
+from learner.risk.entropic import check_gamma, entropic_risk
 
 __all__ = ["ContextualRiskPG", "RISK_OVER"]
 

@@ -10,7 +10,7 @@ risk-neutral over the ρ_i (learner.objective.RiskObjective): exploration is sea
 risk. joint with K > 1 pools the N·K pairs (θ_i repeated), each with a fresh serve.
 
 local: laid out as system; the update fits a model of ρ near the mean to the (θ_i, ρ_i)
-(learner.local_model, [train] local_width and local_degree).
+(learner.risk.local_model, [train] local_width and local_degree).
 """
 
 from __future__ import annotations

@@ -282,7 +282,7 @@ class TrainSettings:
     # defaults: joint, one serve per sample.
     risk_over: str = "joint"
     serves_per_sample: int = 1
-    # risk_over = "local" (learner.local_model): the model's width (θ units) and degree.
+    # risk_over = "local" (learner.risk.local_model): the model's width (θ units) and degree.
     local_width: float = 0.1
     local_degree: int = 2
 

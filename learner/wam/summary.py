@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from learner.risk import entropic_risk
-from learner.risk_measures import CVaR
+from learner.risk.entropic import entropic_risk
+from learner.risk.measures import CVaR
 from learner.wam.store import RunStore
 
 __all__ = ["OK", "REJECTED", "FAULT", "ABORTED", "batch_returns", "stats", "batch_inputs", "build_summary",

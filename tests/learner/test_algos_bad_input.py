@@ -9,7 +9,7 @@ import learner.algos.reps as reps_module
 from learner.algos import ALGORITHMS, DualSolveError, PolicyUpdater, make
 from learner.algos.reps import solve_dual
 from learner.policy import GaussianPolicy
-from learner.risk import entropic_risk, entropic_weights, log_partition
+from learner.risk.entropic import entropic_risk, entropic_weights, log_partition
 
 NAMES = sorted(ALGORITHMS)
 

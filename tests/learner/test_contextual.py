@@ -8,7 +8,7 @@ import pytest
 from learner.contextual import (ContextFeatures, ContextualLQTask, ContextualREPS, ContextualRiskPG,
                                 LinearGaussianPolicy)
 from learner.contextual.risk_baseline import fit_risk_baseline, risk_weights
-from learner.risk import entropic_risk
+from learner.risk.entropic import entropic_risk
 
 TASK = ContextualLQTask(gain=np.array([[1.0], [-0.5]]), offset=np.array([0.3, 0.2]),
                         noise_scale=np.array([0.6, 0.3]), context_std=np.array([1.0]))

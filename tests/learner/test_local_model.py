@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from learner import algos
-from learner.local_model import fit_local_model, local_values, n_coefficients, policy_local_values
+from learner.risk.local_model import fit_local_model, local_values, n_coefficients, policy_local_values
 from learner.objective import RiskObjective, exact_objective, make_updater
 from learner.policy import GaussianPolicy
 

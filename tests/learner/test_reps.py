@@ -10,7 +10,7 @@ from learner.algos import make, rspg
 from learner.algos.reps import (ETA_BOUNDS, KL_ACTIVE_RTOL, dual, effective_sample_size, is_constant,
                                 sample_kl, sample_weights, solve_dual)
 from learner.policy import GaussianPolicy
-from learner.risk import entropic_risk
+from learner.risk.entropic import entropic_risk
 
 
 def _returns(n: int, seed: int) -> np.ndarray:

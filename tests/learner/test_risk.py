@@ -7,7 +7,7 @@ from decimal import Decimal, getcontext
 import numpy as np
 import pytest
 
-from learner.risk import entropic_risk, entropic_weights, log_partition, transformed_returns
+from learner.risk.entropic import entropic_risk, entropic_weights, log_partition, transformed_returns
 
 
 def _reference(returns: np.ndarray, gamma: float) -> float:

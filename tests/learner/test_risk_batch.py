@@ -7,7 +7,7 @@ import pytest
 
 from learner.objective import RiskObjective
 from learner.policy import GaussianPolicy
-from learner.risk import entropic_risk_rows
+from learner.risk.entropic import entropic_risk_rows
 from learner.wam import risk_batch
 from learner.wam.settings import TrainSettings
 

@@ -1,6 +1,6 @@
 """CVaR and mean–variance beside the entropic risk: closed forms (Gaussian, uniform),
 the bias of their plug-in estimators, their gradient weights, and how the objective and the
-updaters take them (learner/risk_measures.py, learner/objective.py)."""
+updaters take them (learner/risk/measures.py, learner/objective.py)."""
 from __future__ import annotations
 
 import math
@@ -12,7 +12,7 @@ from scipy.stats import norm
 from learner.algos.rspg import gradient
 from learner.objective import RiskObjective, make_updater
 from learner.policy import GaussianPolicy
-from learner.risk_measures import CVaR, Entropic, MeanVariance, make_measure, risk_summary
+from learner.risk.measures import CVaR, Entropic, MeanVariance, make_measure, risk_summary
 
 RNG = np.random.default_rng(0)
 GAUSS = RNG.normal(1.0, 2.0, 2_000_000)

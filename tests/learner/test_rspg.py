@@ -8,7 +8,7 @@ import pytest
 from learner.algos import make
 from learner.algos import rspg, vpg
 from learner.policy import GaussianPolicy
-from learner.risk import entropic_risk, entropic_weights
+from learner.risk.entropic import entropic_risk, entropic_weights
 
 A = np.array([[0.8, 0.2], [0.2, 0.5]])
 B = np.array([1.0, -0.5])

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learner.risk import entropic_risk
+from learner.risk.entropic import entropic_risk
 from learner.sweep.aggregate import write_aggregate
 from learner.sweep.tasks import final_j_gamma, sweep_tasks
 from learner.wam.summary import OK, stats

@@ -12,7 +12,7 @@ from learner import algos
 from learner.experiment import CONFIG_DIR
 from learner.objective import RiskObjective, exact_objective, make_updater, sample_values
 from learner.policy import GaussianPolicy
-from learner.risk import entropic_risk, entropic_risk_rows, plugin_bias_correction
+from learner.risk.entropic import entropic_risk, entropic_risk_rows, plugin_bias_correction
 from learner.tasks import PortfolioTask, ToyBadmintonTask
 
 

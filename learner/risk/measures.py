@@ -4,7 +4,7 @@ Each measure ρ maps the returns of a batch to one number (higher is better, lik
 gives the per-sample weights u_i of its likelihood-ratio gradient, ∇ρ ≈ mean_i u_i ∇log π(θ_i),
 centred so that they carry no constant part:
 
-* ``entropic`` (γ): ρ = −(1/γ) log E[exp(−γR)] (the seed's; `learner.risk`), u from eq. 3.
+* ``entropic`` (γ): ρ = −(1/γ) log E[exp(−γR)] (the seed's; `learner.risk.entropic`), u from eq. 3.
 * ``cvar`` (α ∈ (0, 1]): the mean of the worst α-fraction of returns (lower tail),
   ρ = E[R | R ≤ q_α], q_α the α-quantile. Gradient (Tamar, Glassner, Mannor 2015):
   ∇ρ = (1/α) E[1{R ≤ q_α}(R − q_α) ∇log π], so u_i = 1{R_i ≤ q̂}(R_i − q̂)/α.
@@ -27,7 +27,7 @@ from typing import Protocol
 
 import numpy as np
 
-from learner.risk import check_gamma, check_returns, entropic_risk, entropic_risk_rows, transformed_returns
+from learner.risk.entropic import check_gamma, check_returns, entropic_risk, entropic_risk_rows, transformed_returns
 
 __all__ = ["RiskMeasure", "Entropic", "CVaR", "MeanVariance", "MEASURES", "make_measure",
            "risk_summary"]
