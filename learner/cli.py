@@ -13,7 +13,7 @@ from learner.blas import pin_blas_threads
 # subcommand -> module that defines add_parser(subparsers) and sets args.func
 SUBCOMMANDS = {
     "train": "learner.wam.train",
-    "experiment": "learner.experiment",
+    "experiment": "learner.experiments.cli",
     "show": "learner.wam.show",
     "check-store": "learner.wam.store_check",
     "export-store": "learner.wam.export",

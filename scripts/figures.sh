@@ -82,7 +82,7 @@ if [ ! -f runs/wam_risk/summary.json ] && [ "$make_missing" = 1 ]; then
     scripts/netns_run.sh "$py" -m learner experiment wam-risk --return-task --out runs/wam_risk
 fi
 if [ -f runs/wam_risk/summary.json ]; then
-    "$py" -c 'import json, sys; from pathlib import Path; from learner.experiment_wam_risk import _plots; d = Path(sys.argv[1]); _plots(json.loads((d / "summary.json").read_text()), d)' runs/wam_risk
+    "$py" -c 'import json, sys; from pathlib import Path; from learner.experiments.wam_risk import _plots; d = Path(sys.argv[1]); _plots(json.loads((d / "summary.json").read_text()), d)' runs/wam_risk
     cp runs/wam_risk/landing.png "$out/wam_risk_landing.png"
     cp runs/wam_risk/speed.png "$out/wam_risk_speed.png"
 else

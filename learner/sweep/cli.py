@@ -20,6 +20,8 @@ import time
 from pathlib import Path
 from typing import Iterator
 
+from learner.cli_args import count_arg, cpus_arg, seconds_arg
+
 __all__ = ["add_parser", "main"]
 
 EXAMPLES = """examples:
@@ -181,37 +183,6 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cpus(text: str) -> int:
-    """--num-cpus: an integer in 1..4096."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: not an integer") from None
-    if not 1 <= n <= 4096:
-        raise argparse.ArgumentTypeError(f"{n}: must be in 1..4096 (CPUs of the local Ray instance)")
-    return n
-
-
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer 0..100") from None
-    if not 0 <= v <= 100:
-        raise argparse.ArgumentTypeError(f"{text}: must be in 0..100")
-    return v
-
-
-def _seconds(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a number of seconds") from None
-    if not 1.0 <= v <= 7 * 86400.0:
-        raise argparse.ArgumentTypeError(f"{text}: must be in 1..604800 s")
-    return v
-
-
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subparsers.add_parser("sweep", help="a grid of training runs (any task, any train setting), on Ray or --local",
                               description=__doc__, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -219,19 +190,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--out", required=True, help="sweep folder: trials/<id>/, sweep.json, sweep.md, figures")
     p.add_argument("--local", action="store_true", help="no Ray: the trials one after another in this machine")
     p.add_argument("--address", help="an existing Ray cluster (ray://HOST:10001 or auto) instead of a local one")
-    p.add_argument("--num-cpus", dest="num_cpus", type=_cpus,
+    p.add_argument("--num-cpus", dest="num_cpus", type=cpus_arg,
                    help="CPUs of the local Ray instance (default: this machine's cores)")
     p.add_argument("--shared-fs", dest="shared_fs", action="store_true",
                    help="with --address: every node sees --out at the same path (trials write in place)")
-    p.add_argument("--retries", type=_count, default=1, metavar="N",
+    p.add_argument("--retries", type=count_arg, default=1, metavar="N",
                    help="on Ray: run a trial whose attempt failed (its node died or went silent, it timed out, "
                         "its task failed) again up to N times in this run (default 1)")
-    p.add_argument("--trial-timeout", dest="trial_timeout", type=_seconds, default=None, metavar="S",
+    p.add_argument("--trial-timeout", dest="trial_timeout", type=seconds_arg, default=None, metavar="S",
                    help="on Ray: an attempt still running after S seconds is ended and counts as failed")
-    p.add_argument("--node-timeout", dest="node_timeout", type=_seconds, default=30.0, metavar="S",
+    p.add_argument("--node-timeout", dest="node_timeout", type=seconds_arg, default=30.0, metavar="S",
                    help="on Ray: a node that does not answer for S seconds (a partition) fails its attempts "
                         "(default 30)")
-    p.add_argument("--connect-timeout", dest="connect_timeout", type=_seconds, default=30.0, metavar="S",
+    p.add_argument("--connect-timeout", dest="connect_timeout", type=seconds_arg, default=30.0, metavar="S",
                    help="with --address: give up joining the cluster after S seconds (default 30)")
     p.add_argument("--check", action="store_true", help="check the spec and list the trials; run nothing")
     p.set_defaults(func=run)

@@ -15,12 +15,10 @@ tar.gz bytes. Every run is held by `learner.sweep.guard`, so none of its process
 
 from __future__ import annotations
 
-import ctypes
 import io
 import json
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import tarfile
@@ -28,6 +26,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from learner.child_process import die_with_parent
 from learner.sweep.spec import Trial
 from learner.sweep.tasks import lcm_url, sweep_tasks
 
@@ -55,15 +54,6 @@ def is_finished(trial_dir: Path) -> bool:
     if rec is None or rec.get("state") != "finished":
         return False
     return sweep_tasks()[rec["task"]].finished(trial_dir)
-
-
-def _die_with_parent() -> None:
-    """In the child: SIGTERM when the process that started it dies (prctl PR_SET_PDEATHSIG),
-    so killing a sweep or a Ray worker stops its trial's run (which stores what it has)."""
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)
-    except (OSError, AttributeError):
-        pass
 
 
 def run_trial(trial: dict, trial_dir: Path, python: str | None = None, attempt_extra: dict | None = None) -> dict:
@@ -104,7 +94,7 @@ def run_trial(trial: dict, trial_dir: Path, python: str | None = None, attempt_e
         log.flush()
         guard = [python or sys.executable, "-m", "learner.sweep.guard", "--", *argv]
         proc = subprocess.Popen(guard, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                preexec_fn=_die_with_parent)
+                                preexec_fn=die_with_parent)
         try:
             rc = proc.wait()
         except BaseException:

@@ -6,7 +6,7 @@ Two kinds of task, each a table entry elsewhere, so a new task needs no code her
   `python -m learner train --task NAME … --out TRIAL` process; its settings are the flags of
   `learner train` (read from its parser, so a new flag is a new sweep setting) and the
   algorithm parameters `ALGO.KEY` (`--set train.ALGO.KEY=VALUE`). It resumes from its store.
-* Seed-paper tasks: every entry of `learner.experiment.CONFIG_FILES` (portfolio,
+* Seed-paper tasks: every entry of `learner.experiments.seed_tasks.SEED_EXPERIMENTS` (portfolio,
   toy-badminton). A trial is one `python -m learner.sweep.toy_trial TRIAL` process that trains
   one policy (one γ or ε, one seed). These keep no store: a killed trial restarts from
   scratch, which gives the same numbers (every random draw comes from the seed), and the
@@ -352,7 +352,7 @@ _SEED_SETTINGS = {
 
 
 class SeedTask(SweepTask):
-    """A task of `learner experiment` (config entry: learner.experiment.CONFIG_FILES)."""
+    """A task of `learner experiment` (entry: learner.experiments.seed_tasks.SEED_EXPERIMENTS)."""
 
     def __init__(self, name: str) -> None:
         from learner import algos
@@ -365,9 +365,10 @@ class SeedTask(SweepTask):
 
     def config(self, s: dict) -> dict:
         """The experiment config with the trial's settings in [train] and [algos.<algo>]."""
-        from learner.experiment import load_config
+        from learner.experiments.seed_sweep import load_config
+        from learner.experiments.seed_tasks import seed_experiment
 
-        cfg = copy.deepcopy(load_config(self.name, s.get("config")))
+        cfg = copy.deepcopy(load_config(seed_experiment(self.name), s.get("config")))
         train = cfg.setdefault("train", {})
         for k in ("iterations", "rollouts", "eval_rollouts", "curve_samples", "risk_over", "serves_per_sample"):
             if k in s:
@@ -381,8 +382,8 @@ class SeedTask(SweepTask):
         return cfg
 
     def settings_of(self, s: dict):  # type: ignore[no-untyped-def]
-        """(config, learner.experiment.Settings) of the trial; SettingError when it cannot work."""
-        from learner.experiment import RISK_ALGOS, settings_from_config
+        """(config, learner.experiments.seed_sweep.Settings) of the trial; SettingError when it cannot work."""
+        from learner.experiments.seed_sweep import RISK_ALGOS, settings_from_config
         from learner.tasks import TASKS
 
         try:
@@ -444,7 +445,7 @@ def seed_metrics(summary: dict) -> dict:
             final[name.replace("mean_landing_x", "landing_x")] = row[name]
     final["rollouts_to_converge"] = float(row["iterations_to_converge"] * n)
     # Censored: converged only within the closing stretch that defines the final value (the
-    # last 10 % of the iterations, learner.experiment.iterations_to_converge): not measured.
+    # last 10 % of the iterations, learner.experiments.seed_sweep.iterations_to_converge): not measured.
     its = len(row["learning_curve"])
     final["rollouts_to_converge_censored"] = bool(its and row["iterations_to_converge"] >= its - max(1, its // 10))
     return {"curves": {"J_gamma": row["learning_curve"]}, "rollouts_per_iteration": n, "final": final,
@@ -459,11 +460,11 @@ def wam_task_files() -> dict[str, str]:
 
 
 def sweep_tasks() -> dict[str, SweepTask]:
-    """Every task by name: the WAM tasks of TASK_FILES and the seed tasks of CONFIG_FILES."""
-    from learner.experiment import CONFIG_FILES
+    """Every task by name: the WAM tasks of TASK_FILES and the seed tasks of SEED_EXPERIMENTS."""
+    from learner.experiments.seed_tasks import SEED_EXPERIMENTS
 
     out: dict[str, SweepTask] = {n: WamTask(n) for n in wam_task_files()}
-    out.update({n: SeedTask(n) for n in CONFIG_FILES})
+    out.update({n: SeedTask(n) for n in SEED_EXPERIMENTS})
     return out
 
 

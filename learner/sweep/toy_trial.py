@@ -13,7 +13,9 @@ from pathlib import Path
 
 def main(argv: list[str] | None = None) -> int:
     from learner.blas import pin_blas_threads
-    from learner.experiment import run_experiment, write_outputs
+    from learner.experiments.seed_report import write_outputs
+    from learner.experiments.seed_sweep import run_experiment
+    from learner.experiments.seed_tasks import seed_experiment
     from learner.files import read_json
     from learner.sweep.tasks import SeedTask, SettingError
 
@@ -26,13 +28,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rec = read_json(trial_dir / "trial.json", "trial record")  # bounded, regular files only
         task = SeedTask(rec["task"])
+        experiment = seed_experiment(rec["task"])
         cfg, settings = task.settings_of(rec["settings"])
     except (OSError, ValueError, KeyError, SettingError) as exc:
         print(f"toy_trial {trial_dir}: {exc}", file=sys.stderr)
         return 2
-    summary, plot_data = run_experiment(rec["task"], settings, cfg)
+    summary, plot_data = run_experiment(experiment, settings, cfg)
     summary["trial"] = {"id": rec["id"], "settings": rec["settings"]}
-    write_outputs(summary, plot_data, trial_dir)
+    write_outputs(summary, plot_data, trial_dir, experiment)
     return 0
 
 

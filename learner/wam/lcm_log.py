@@ -18,7 +18,10 @@ import os
 import shutil
 import signal
 import subprocess
+from functools import partial
 from pathlib import Path
+
+from learner.child_process import die_with_parent
 
 __all__ = ["LcmLogger", "logger_binary", "lcm_tool", "CHANNELS"]
 
@@ -57,12 +60,6 @@ def logger_binary() -> Path | None:
     return lcm_tool("lcm-logger")
 
 
-def _die_with_parent() -> None:
-    import ctypes
-
-    ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGINT), 0, 0, 0)  # PR_SET_PDEATHSIG
-
-
 class LcmLogger:
     """`with LcmLogger(run_dir, url):` records the run's channels while the block runs."""
 
@@ -84,7 +81,7 @@ class LcmLogger:
         (self.run_dir / "workers").mkdir(parents=True, exist_ok=True)
         with open(self.run_dir / "workers" / "lcm-logger.log", "ab") as err:
             self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err,
-                                         start_new_session=True, preexec_fn=_die_with_parent)
+                                         start_new_session=True, preexec_fn=partial(die_with_parent, signal.SIGINT))
         return self.binary
 
     def stop(self, timeout: float = 5.0) -> None:

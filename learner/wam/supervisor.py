@@ -18,6 +18,7 @@ from typing import Callable
 import wamlcm
 from wamlcm import channels
 
+from learner.child_process import die_with_parent
 from wamlcm.checks import BadMessage, decode_status
 
 __all__ = ["WorkerSpec", "Worker", "Supervisor", "PoolError", "STATUS_CHANNEL", "SEEN_MAX", "EVENTS_PER_REASON"]
@@ -29,15 +30,6 @@ S = wamlcm.controller_status_t
 
 # event(kind, detail, sample_id, worker_id)
 EventFn = Callable[[str, str, "int | None", "str | None"], None]
-
-
-def _die_with_parent() -> None:
-    """In the child before exec: SIGTERM it when the learner dies (no orphan controllers
-    after a crash). Linux prctl(PR_SET_PDEATHSIG)."""
-    import ctypes
-    import signal
-
-    ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)
 
 
 def _malformed(status: object) -> int:
@@ -177,7 +169,7 @@ class Supervisor:
             log_path = self.spec.log_dir / f"{worker_id}.log"
             log = open(log_path, "ab")
         proc = subprocess.Popen(self.spec.command(worker_id), stdin=subprocess.DEVNULL, stdout=log or subprocess.DEVNULL,
-                                stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=_die_with_parent)
+                                stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=die_with_parent)
         if log is not None:
             log.close()
         w = Worker(worker_id, proc, log_path)

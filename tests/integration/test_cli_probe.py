@@ -99,15 +99,15 @@ def _stop(*_a: object, **_k: object) -> None:
 
 def _no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     """Replace every function that starts a command's real work by `_stop`."""
-    from learner import experiment, experiment_risk_over, experiment_wam_risk
+    from learner.experiments import risk_over, seed_cli, wam_risk
     from learner.sweep import runner
     from learner.wam import command, observer, play, train
 
     monkeypatch.setattr(train, "_run", _stop)
     monkeypatch.setattr(play, "record_traces", _stop)
-    monkeypatch.setattr(experiment, "run_experiment", _stop)
-    monkeypatch.setattr(experiment_risk_over, "run_demo", _stop)
-    monkeypatch.setattr(experiment_wam_risk, "run", _stop)
+    monkeypatch.setattr(seed_cli, "run_experiment", _stop)
+    monkeypatch.setattr(risk_over, "run_demo", _stop)
+    monkeypatch.setattr(wam_risk, "run", _stop)
     monkeypatch.setattr(runner, "run_local", _stop)
     monkeypatch.setattr(runner, "run_ray", _stop)
     monkeypatch.setattr(observer.OperatorObserver, "run", _stop)

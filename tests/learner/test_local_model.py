@@ -121,7 +121,7 @@ def test_toy_local_optimum_does_not_move_with_exploration() -> None:
     """
     from dataclasses import replace
 
-    from learner.experiment_risk_over import load, run_demo
+    from learner.experiments.risk_over_demo import load, run_demo
 
     task, s = load()
     s = replace(s, gammas=(2.0,), estimators=("local",), stds=(0.05, 0.5), seeds=tuple(range(3)),

@@ -7,7 +7,8 @@ import inspect
 
 import pytest
 
-from learner import algos, experiment
+from learner import algos
+from learner.experiments import seed_sweep as experiment
 from learner.objective import GAMMA_ALGOS, RiskObjective, make_updater
 from learner.wam.settings import TrainSettings
 

@@ -76,7 +76,7 @@ def test_band_is_mean_plus_minus_the_sample_sd() -> None:
 def test_wam_risk_plots_use_the_shared_style(tmp_path: Path) -> None:
     """`learner experiment wam-risk` writes landing.png / speed.png at the style's DPI, each
     with its PDF, like every other experiment."""
-    from learner.experiment_wam_risk import _plots
+    from learner.experiments.wam_risk import _plots
 
     def seed(s: int, x: float, v: float) -> dict:
         return {"seed": s, "landing_x_mean": x, "impact_speed_mean": v}

@@ -1,7 +1,7 @@
 """The seed paper's section III claims, reproduced with the default experiment settings.
 
 Nass, Belousov, Peters, "Entropic Risk Measure in Policy Search", IROS 2019. Each sweep
-runs through `learner.experiment.run_experiment` (the code path of `learner experiment`)
+runs through `learner.experiments.seed_sweep.run_experiment` (the code path of `learner experiment`)
 with the configs in config/experiments/, 5 seeds per γ, and the claims are checked on
 the seed-averaged results (the `aggregate` of summary.json). Seeds are fixed, so the
 test is deterministic; the claims were also checked on other seed sets (docs/experiments.md).
@@ -18,18 +18,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learner import cli, experiment
+from learner import cli
+from learner.experiments import seed_sweep as experiment
+from learner.experiments.seed_tasks import seed_experiment
 from learner.tasks import TASKS
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 def _sweep(name: str) -> dict[float, dict]:
-    config = experiment.load_config(name)
+    config = experiment.load_config(seed_experiment(name))
     task = TASKS[name].from_config(config)
     settings = experiment.settings_from_config(config, task.dim)
     assert len(settings.seeds) >= 5
-    summary, _ = experiment.run_experiment(name, settings, config)
+    summary, _ = experiment.run_experiment(seed_experiment(name), settings, config)
     assert len(summary["rows"]) == len(settings.values) * len(settings.seeds)
     return {a["gamma"]: a for a in summary["aggregate"]}
 
@@ -117,7 +119,7 @@ def test_toy_large_negative_gamma_optimises_worse(toy: dict[float, dict]) -> Non
 
     Measure: iterations to converge, i.e. the first iteration after which the smoothed
     learning curve J_γ(π_k) stays within 5 % of its total improvement of its final value
-    (learner.experiment.iterations_to_converge), averaged over seeds. At the most negative γ
+    (learner.experiments.seed_sweep.iterations_to_converge), averaged over seeds. At the most negative γ
     it is larger than at every moderate γ (|γ| ≤ 2) and at every less negative γ, and it
     uses most of the budget: the policy keeps jittering instead of settling.
     """
@@ -128,7 +130,7 @@ def test_toy_large_negative_gamma_optimises_worse(toy: dict[float, dict]) -> Non
     assert moderate and lo < -2.0
     for g in moderate + [g for g in gammas if lo < g < 0.0]:
         assert conv[lo] > conv[g], (lo, g, conv)
-    iterations = experiment.settings_from_config(experiment.load_config("toy-badminton"), 2).iterations
+    iterations = experiment.settings_from_config(experiment.load_config(seed_experiment("toy-badminton")), 2).iterations
     assert conv[lo] > 0.6 * iterations
     assert max(conv[g] for g in moderate if g <= 0.0) < 0.4 * iterations
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from learner import algos
-from learner.experiment import CONFIG_DIR
+from learner.experiments.seed_sweep import CONFIG_DIR
 from learner.objective import RiskObjective, exact_objective, make_updater, sample_values
 from learner.policy import GaussianPolicy
 from learner.risk.entropic import entropic_risk, entropic_risk_rows, plugin_bias_correction
@@ -268,7 +268,7 @@ def test_toy_system_optimum_moves_less_with_exploration_than_joint() -> None:
     """
     from dataclasses import replace
 
-    from learner.experiment_risk_over import load, run_demo
+    from learner.experiments.risk_over_demo import load, run_demo
 
     task, s = load()
     s = replace(s, gammas=(2.0,), estimators=("joint", "system"), stds=(0.05, 0.5), seeds=tuple(range(5)),

@@ -7,18 +7,20 @@ import copy
 import numpy as np
 import pytest
 
-from learner import experiment
+from learner.experiments import seed_sweep as experiment
+from learner.experiments.portfolio import PORTFOLIO
+from learner.experiments.toy_badminton import TOY_BADMINTON
 from learner.tasks import PortfolioTask, ToyBadmintonTask
 
 
 @pytest.fixture(scope="module")
 def portfolio_config() -> dict:
-    return experiment.load_config("portfolio")
+    return experiment.load_config(PORTFOLIO)
 
 
 @pytest.fixture(scope="module")
 def toy_config() -> dict:
-    return experiment.load_config("toy-badminton")
+    return experiment.load_config(TOY_BADMINTON)
 
 
 @pytest.fixture(scope="module")
@@ -236,9 +238,9 @@ def test_bad_policy_init_and_config_file_are_rejected(toy_config: dict, tmp_path
     bad = tmp_path / "bad.toml"
     bad.write_text("[world\nx = 1\n")
     with pytest.raises(ValueError, match=r"bad\.toml:1: not valid TOML"):  # file:line
-        experiment.load_config("toy-badminton", bad)
+        experiment.load_config(TOY_BADMINTON, bad)
     with pytest.raises(ValueError, match="missing.toml: cannot read: no such file"):
-        experiment.load_config("toy-badminton", tmp_path / "missing.toml")
+        experiment.load_config(TOY_BADMINTON, tmp_path / "missing.toml")
 
 
 def test_iterations_to_converge() -> None:

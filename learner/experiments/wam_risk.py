@@ -29,12 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from learner.experiment import _positive_int, float_list_arg, parse_floats
+from learner.cli_args import float_list_arg, parse_floats, positive_int
 from learner.files import check_out_dir, make_out_dir, read_toml, write_atomic, write_json
-from wampaths import config_file, rt_ctrl_binary
 from learner.risk.entropic import entropic_risk
+from wampaths import config_file, rt_ctrl_binary
 
-__all__ = ["NAME", "CONFIG_NAME", "Settings", "load", "run", "markdown", "write", "add_parser"]
+__all__ = ["NAME", "CONFIG_NAME", "Settings", "load", "run", "markdown", "write", "register"]
 
 NAME = "wam-risk"
 CONFIG_NAME = "experiments/wam_risk.toml"
@@ -64,10 +64,6 @@ class Settings:
     eval_seed: int
 
 
-def _pos_int(v: object, name: str) -> int:
-    return _positive_int(v, name)  # 1..INT_MAX (learner.experiment)
-
-
 def _arm(t: dict, where: str) -> Arm:
     for k in ("config", "algo", "gammas", "risk_over", "seeds", "iterations", "rollouts", "serves_per_sample"):
         if k not in t and not (where == "[train]" and k == "config"):
@@ -76,10 +72,10 @@ def _arm(t: dict, where: str) -> Arm:
         raise ValueError(f"{where} risk_over must be \"joint\", \"system\" or \"local\", got {t['risk_over']!r}")
     first = int(t.get("first_seed", 1))
     return Arm(task=Path(t["config"]), algo=str(t["algo"]), gammas=parse_floats(t["gammas"], f"{where} gammas"),
-               risk_over=t["risk_over"], seeds=tuple(range(first, first + _pos_int(t["seeds"], f"{where} seeds"))),
-               iterations=_pos_int(t["iterations"], f"{where} iterations"),
-               rollouts=_pos_int(t["rollouts"], f"{where} rollouts"),
-               serves_per_sample=_pos_int(t["serves_per_sample"], f"{where} serves_per_sample"))
+               risk_over=t["risk_over"], seeds=tuple(range(first, first + positive_int(t["seeds"], f"{where} seeds"))),
+               iterations=positive_int(t["iterations"], f"{where} iterations"),
+               rollouts=positive_int(t["rollouts"], f"{where} rollouts"),
+               serves_per_sample=positive_int(t["serves_per_sample"], f"{where} serves_per_sample"))
 
 
 def load(path: str | Path | None = None) -> Settings:
@@ -94,8 +90,8 @@ def load(path: str | Path | None = None) -> Settings:
                                                 else config_file(str(task)))
 
     return Settings(target=replace(target, task=resolve(target.task)), returns=replace(ret, task=resolve(ret.task)),
-                    workers=_pos_int(tr.get("workers", 2), "[train] workers"),
-                    eval_serves=_pos_int(raw["eval"]["serves"], "[eval] serves"), eval_seed=int(raw["eval"]["seed"]))
+                    workers=positive_int(tr.get("workers", 2), "[train] workers"),
+                    eval_serves=positive_int(raw["eval"]["serves"], "[eval] serves"), eval_seed=int(raw["eval"]["seed"]))
 
 
 def _train_one(arm: Arm, gamma: float, seed: int, out: Path, workers: int, rt_ctrl: str) -> Path:
@@ -330,25 +326,25 @@ def _run_cli(args: argparse.Namespace) -> int:
         if args.gammas is not None:
             t = replace(t, gammas=tuple(args.gammas))
         if args.seeds is not None:
-            t = replace(t, seeds=tuple(range(t.seeds[0], t.seeds[0] + _pos_int(args.seeds, "--seeds"))))
+            t = replace(t, seeds=tuple(range(t.seeds[0], t.seeds[0] + positive_int(args.seeds, "--seeds"))))
         for name in ("iterations", "rollouts", "serves_per_sample"):
             v = getattr(args, name)
             if v is not None:
-                t = replace(t, **{name: _pos_int(v, "--" + name.replace("_", "-"))})
+                t = replace(t, **{name: positive_int(v, "--" + name.replace("_", "-"))})
         if t.risk_over in ("system", "local") and t.serves_per_sample < 2:
             raise ValueError(f"--serves-per-sample must be ≥ 2 with risk over {t.risk_over}")
         r = s.returns
         if args.return_seeds is not None:
-            r = replace(r, seeds=tuple(range(r.seeds[0], r.seeds[0] + _pos_int(args.return_seeds, "--return-seeds"))))
+            r = replace(r, seeds=tuple(range(r.seeds[0], r.seeds[0] + positive_int(args.return_seeds, "--return-seeds"))))
         for name in ("iterations", "rollouts"):
             v = getattr(args, f"return_{name}")
             if v is not None:
-                r = replace(r, **{name: _pos_int(v, f"--return-{name}")})
+                r = replace(r, **{name: positive_int(v, f"--return-{name}")})
         s = replace(s, target=t, returns=r)
         if args.eval_serves is not None:
-            s = replace(s, eval_serves=_pos_int(args.eval_serves, "--eval-serves"))
+            s = replace(s, eval_serves=positive_int(args.eval_serves, "--eval-serves"))
         if args.workers is not None:
-            s = replace(s, workers=_pos_int(args.workers, "--workers"))
+            s = replace(s, workers=positive_int(args.workers, "--workers"))
     except (ValueError, KeyError, TypeError, FileNotFoundError) as exc:
         print(f"learner experiment {NAME}: error: {exc}", file=sys.stderr)
         return 2
@@ -363,7 +359,7 @@ def _run_cli(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register `wam-risk` under `learner experiment`."""
     e = sub.add_parser(NAME, help="the targeted WAM task at risk-seeking, neutral and risk-averse γ (risk over the system)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
