@@ -93,7 +93,7 @@ def _sigterm_as_interrupt(signum: int, frame: object) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from learner.sweep.aggregate import write_aggregate
-    from learner.sweep.runner import is_finished, run_local, run_ray
+    from learner.sweep.runner import is_finished, run_local
     from learner.sweep.spec import SpecError, load_spec
 
     try:
@@ -125,7 +125,8 @@ def run(args: argparse.Namespace) -> int:
         if args.local:
             recs = run_local(todo, trials_dir, _progress)
         elif todo:
-            from learner.sweep.ray_run import ConnectError
+            from learner.sweep.ray_cluster import ConnectError
+            from learner.sweep.ray_run import run_ray  # Ray itself only when its tasks run
 
             with _ray_output_to_log(out / "sweep.log") as (terminal_out, terminal_err):
                 try:

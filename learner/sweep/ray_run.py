@@ -32,119 +32,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from learner.sweep.ray_cluster import CONNECT_TIMEOUT_S, probe, ray_init
 from learner.sweep.runner import (_write_json, is_finished, pack, rewrite_paths, run_trial, trial_state, unpack)
 from learner.sweep.spec import Trial
 from learner.sweep.tasks import sweep_tasks
 
-__all__ = ["run_ray", "ray_init", "ConnectError", "sweep_key", "NODE_TIMEOUT_S", "CONNECT_TIMEOUT_S"]
+__all__ = ["run_ray", "sweep_key", "NODE_TIMEOUT_S"]
 
 Progress = Callable[[int, int, Trial, dict, float], None]
 NODE_TIMEOUT_S = 30.0  # a node that does not answer this long: its trials are failed attempts
-CONNECT_TIMEOUT_S = 30.0
 _POLL_S = 1.0
-
-# Ray on this machine must not reach out: no usage statistics, and the "usage disabled" notice
-# and cloud-metadata probes its head process still makes go to a closed local port instead
-# (HTTP(S)_PROXY; NO_PROXY keeps Ray's own gRPC on 127.0.0.1 direct).
-_RAY_ENV = {
-    "RAY_USAGE_STATS_ENABLED": "0", "RAY_BACKEND_LOG_LEVEL": "error",
-    "RAY_USAGE_STATS_REPORT_URL": "http://127.0.0.1:9/",
-}
-_RAY_LOCAL_ENV = {  # for the instance this process starts only (a cluster's address must stay reachable)
-    "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9",
-    "http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
-    "NO_PROXY": "127.0.0.1,localhost,::1", "no_proxy": "127.0.0.1,localhost,::1",
-}
-
-
-class ConnectError(RuntimeError):
-    """No Ray cluster could be joined; `hard` when ray.init itself hung (the process must go)."""
-
-    def __init__(self, message: str, hard: bool = False) -> None:
-        super().__init__(message)
-        self.hard = hard
-
-
-def _cluster_target(address: str) -> tuple[str, int] | None:
-    """HOST, PORT that `address` leads to (ray://HOST:PORT, HOST:PORT, or auto: RAY_ADDRESS,
-    else what the last `ray start` on this machine recorded); None for auto with neither."""
-    if address == "auto":
-        address = os.environ.get("RAY_ADDRESS", "")
-        if not address:
-            from ray._private.services import find_bootstrap_address
-
-            address = find_bootstrap_address(None) or ""
-        if not address:
-            return None
-    a = address.removeprefix("ray://")
-    host, _, port = a.rpartition(":")
-    if not host or not port.isdigit():
-        raise ConnectError(f"--address {address}: not HOST:PORT, ray://HOST:PORT or auto")
-    return host.strip("[]"), int(port)
-
-
-def _probe(host: str, port: int, timeout: float) -> str | None:
-    """None if something accepts a TCP connection at host:port within `timeout`, else why not."""
-    end = time.monotonic() + timeout
-    why = "no answer"
-    while time.monotonic() < end:
-        try:
-            with socket.create_connection((host, port), timeout=max(0.5, min(5.0, end - time.monotonic()))):
-                return None
-        except OSError as exc:
-            why = exc.strerror or type(exc).__name__
-            time.sleep(0.5)
-    return why
-
-
-def ray_init(address: str | None, num_cpus: int | None, connect_timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
-    """ray.init on this machine (a new instance: 127.0.0.1 only, no dashboard, no usage
-    statistics; never a cluster registered here) or joined to the cluster at `address`
-    (ray://HOST:PORT, HOST:PORT or auto), within `connect_timeout_s`."""
-    os.environ.update(_RAY_ENV)
-    try:
-        import ray
-    except ImportError:
-        raise RuntimeError("Ray is not installed: pip install '.[sweep]' (or run the grid with --local)") from None
-    if not address:
-        # "local": a new instance even where `ray start` registered a cluster or RAY_ADDRESS is
-        # set. Ray's own "cluster off" switch makes it take 127.0.0.1 as this node's address
-        # instead of asking the route to a public resolver which address it is.
-        os.environ.pop("RAY_ADDRESS", None)
-        os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
-        os.environ.update(_RAY_LOCAL_ENV)
-        ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False,
-                 _node_ip_address="127.0.0.1", log_to_driver=False, configure_logging=False)
-        return ray
-    target = _cluster_target(address)
-    if target is None:
-        raise ConnectError("--address auto: no Ray cluster is registered on this machine (no `ray start` here "
-                           "and RAY_ADDRESS unset); give the head's HOST:PORT")
-    why = _probe(*target, timeout=connect_timeout_s)
-    if why is not None:
-        raise ConnectError(f"--address {address}: no Ray head answers at {target[0]}:{target[1]} within "
-                           f"{connect_timeout_s:g} s ({why}); is it up and reachable from here?")
-    done: dict[str, Any] = {}
-
-    def connect() -> None:
-        try:
-            ray.init(address=address, log_to_driver=False, configure_logging=False)
-            done["ok"] = True
-        except BaseException as exc:  # Ray Client raises anything from grpc up
-            done["error"] = exc
-
-    th = threading.Thread(target=connect, name="ray-connect", daemon=True)
-    th.start()
-    th.join(connect_timeout_s + 15.0)
-    if th.is_alive():
-        raise ConnectError(f"--address {address}: {target[0]}:{target[1]} answers but Ray did not connect within "
-                           f"{connect_timeout_s + 15.0:g} s (see the sweep's log)", hard=True)
-    if "error" in done:
-        first = (str(done["error"]).strip().splitlines() or [type(done["error"]).__name__])[0]
-        raise ConnectError(f"--address {address}: could not join the Ray cluster: {type(done['error']).__name__}: "
-                           f"{first[:300]}")
-    return ray
-
 
 def sweep_key(trials_dir: Path) -> str:
     """Names this sweep's folders on the nodes: the head's host and the sweep folder."""
@@ -503,7 +400,7 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
                     finish(ref, None, f"node {run.node_id[:12]} ({run.node_address}) died (Ray reports it dead)")
                 elif run.node_id != me:
                     n = nodes[run.node_id]
-                    if _probe(n["address"], n["port"], timeout=1.0) is None:
+                    if probe(n["address"], n["port"], timeout=1.0) is None:
                         silent_since.pop(run.node_id, None)
                     elif now - silent_since.setdefault(run.node_id, now) >= node_timeout_s:
                         finish(ref, None, f"node {run.node_id[:12]} ({run.node_address}) did not answer for "
@@ -512,7 +409,7 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
                     finish(ref, None, f"still running after --trial-timeout {trial_timeout_s:g} s")
             for nid in list(silent_since):  # a node that answers again takes trials again
                 if nid in nodes and not any(r.node_id == nid for r in running.values()):
-                    if _probe(nodes[nid]["address"], nodes[nid]["port"], timeout=1.0) is None:
+                    if probe(nodes[nid]["address"], nodes[nid]["port"], timeout=1.0) is None:
                         silent_since.pop(nid)
         if not shared:  # what the nodes still hold (e.g. a partitioned trial's own end): the head has it
             harvest(list(nodes))

@@ -28,7 +28,8 @@ from typing import Callable
 
 from learner.child_process import die_with_parent
 from learner.sweep.spec import Trial
-from learner.sweep.tasks import lcm_url, sweep_tasks
+from learner.sweep.task_base import lcm_url
+from learner.sweep.tasks import sweep_tasks
 
 __all__ = ["run_trial", "trial_state", "is_finished", "run_local", "run_ray", "pack", "unpack", "rewrite_paths"]
 
@@ -199,10 +200,3 @@ def run_local(trials: list[Trial], trials_dir: Path, progress: Progress) -> list
         out.append(rec)
         progress(i, len(trials), t, rec, time.monotonic() - t0)
     return out
-
-
-def run_ray(*args, **kwargs):  # type: ignore[no-untyped-def]
-    """The trials as Ray tasks: `learner.sweep.ray_run.run_ray`."""
-    from learner.sweep.ray_run import run_ray as run
-
-    return run(*args, **kwargs)

@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from learner.files import FileError, read_toml
-from learner.sweep.tasks import SettingError, SweepTask, sweep_tasks
+from learner.sweep.task_base import SettingError, SweepTask
+from learner.sweep.tasks import sweep_tasks
 
 __all__ = ["SpecError", "Trial", "Spec", "load_spec", "MAX_TRIALS"]
 

@@ -17,7 +17,8 @@ def main(argv: list[str] | None = None) -> int:
     from learner.experiments.seed_sweep import run_experiment
     from learner.experiments.seed_tasks import seed_experiment
     from learner.files import read_json
-    from learner.sweep.tasks import SeedTask, SettingError
+    from learner.sweep.task_base import SettingError
+    from learner.sweep.tasks import SeedTask
 
     pin_blas_threads()
     args = sys.argv[1:] if argv is None else argv

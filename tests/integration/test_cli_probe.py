@@ -100,7 +100,7 @@ def _stop(*_a: object, **_k: object) -> None:
 def _no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     """Replace every function that starts a command's real work by `_stop`."""
     from learner.experiments import risk_over, seed_cli, wam_risk
-    from learner.sweep import runner
+    from learner.sweep import ray_run, runner
     from learner.wam import command, observer, play, train
 
     monkeypatch.setattr(train, "_run", _stop)
@@ -109,7 +109,7 @@ def _no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(risk_over, "run_demo", _stop)
     monkeypatch.setattr(wam_risk, "run", _stop)
     monkeypatch.setattr(runner, "run_local", _stop)
-    monkeypatch.setattr(runner, "run_ray", _stop)
+    monkeypatch.setattr(ray_run, "run_ray", _stop)
     monkeypatch.setattr(observer.OperatorObserver, "run", _stop)
     monkeypatch.setattr(command, "send_command", _stop)
     monkeypatch.setattr(observer, "LineReader", lambda inp: None)  # pytest's stdin has no file descriptor

@@ -1,0 +1,116 @@
+"""Ray for a sweep: a new instance on this machine (local only, no usage statistics) or a
+cluster joined at an address, within a time limit (learner.sweep.ray_run runs the trials on it)."""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+from typing import Any
+
+__all__ = ["ray_init", "ConnectError", "probe", "CONNECT_TIMEOUT_S"]
+
+CONNECT_TIMEOUT_S = 30.0
+
+# Ray on this machine must not reach out: no usage statistics, and the "usage disabled" notice
+# and cloud-metadata probes its head process still makes go to a closed local port instead
+# (HTTP(S)_PROXY; NO_PROXY keeps Ray's own gRPC on 127.0.0.1 direct).
+_RAY_ENV = {
+    "RAY_USAGE_STATS_ENABLED": "0", "RAY_BACKEND_LOG_LEVEL": "error",
+    "RAY_USAGE_STATS_REPORT_URL": "http://127.0.0.1:9/",
+}
+_RAY_LOCAL_ENV = {  # for the instance this process starts only (a cluster's address must stay reachable)
+    "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9",
+    "http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
+    "NO_PROXY": "127.0.0.1,localhost,::1", "no_proxy": "127.0.0.1,localhost,::1",
+}
+
+
+class ConnectError(RuntimeError):
+    """No Ray cluster could be joined; `hard` when ray.init itself hung (the process must go)."""
+
+    def __init__(self, message: str, hard: bool = False) -> None:
+        super().__init__(message)
+        self.hard = hard
+
+
+def _cluster_target(address: str) -> tuple[str, int] | None:
+    """HOST, PORT that `address` leads to (ray://HOST:PORT, HOST:PORT, or auto: RAY_ADDRESS,
+    else what the last `ray start` on this machine recorded); None for auto with neither."""
+    if address == "auto":
+        address = os.environ.get("RAY_ADDRESS", "")
+        if not address:
+            from ray._private.services import find_bootstrap_address
+
+            address = find_bootstrap_address(None) or ""
+        if not address:
+            return None
+    a = address.removeprefix("ray://")
+    host, _, port = a.rpartition(":")
+    if not host or not port.isdigit():
+        raise ConnectError(f"--address {address}: not HOST:PORT, ray://HOST:PORT or auto")
+    return host.strip("[]"), int(port)
+
+
+def probe(host: str, port: int, timeout: float) -> str | None:
+    """None if something accepts a TCP connection at host:port within `timeout`, else why not."""
+    end = time.monotonic() + timeout
+    why = "no answer"
+    while time.monotonic() < end:
+        try:
+            with socket.create_connection((host, port), timeout=max(0.5, min(5.0, end - time.monotonic()))):
+                return None
+        except OSError as exc:
+            why = exc.strerror or type(exc).__name__
+            time.sleep(0.5)
+    return why
+
+
+def ray_init(address: str | None, num_cpus: int | None, connect_timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
+    """ray.init on this machine (a new instance: 127.0.0.1 only, no dashboard, no usage
+    statistics; never a cluster registered here) or joined to the cluster at `address`
+    (ray://HOST:PORT, HOST:PORT or auto), within `connect_timeout_s`."""
+    os.environ.update(_RAY_ENV)
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("Ray is not installed: pip install '.[sweep]' (or run the grid with --local)") from None
+    if not address:
+        # "local": a new instance even where `ray start` registered a cluster or RAY_ADDRESS is
+        # set. Ray's own "cluster off" switch makes it take 127.0.0.1 as this node's address
+        # instead of asking the route to a public resolver which address it is.
+        os.environ.pop("RAY_ADDRESS", None)
+        os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+        os.environ.update(_RAY_LOCAL_ENV)
+        ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False,
+                 _node_ip_address="127.0.0.1", log_to_driver=False, configure_logging=False)
+        return ray
+    target = _cluster_target(address)
+    if target is None:
+        raise ConnectError("--address auto: no Ray cluster is registered on this machine (no `ray start` here "
+                           "and RAY_ADDRESS unset); give the head's HOST:PORT")
+    why = probe(*target, timeout=connect_timeout_s)
+    if why is not None:
+        raise ConnectError(f"--address {address}: no Ray head answers at {target[0]}:{target[1]} within "
+                           f"{connect_timeout_s:g} s ({why}); is it up and reachable from here?")
+    done: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+            done["ok"] = True
+        except BaseException as exc:  # Ray Client raises anything from grpc up
+            done["error"] = exc
+
+    th = threading.Thread(target=connect, name="ray-connect", daemon=True)
+    th.start()
+    th.join(connect_timeout_s + 15.0)
+    if th.is_alive():
+        raise ConnectError(f"--address {address}: {target[0]}:{target[1]} answers but Ray did not connect within "
+                           f"{connect_timeout_s + 15.0:g} s (see the sweep's log)", hard=True)
+    if "error" in done:
+        first = (str(done["error"]).strip().splitlines() or [type(done["error"]).__name__])[0]
+        raise ConnectError(f"--address {address}: could not join the Ray cluster: {type(done['error']).__name__}: "
+                           f"{first[:300]}")
+    return ray
