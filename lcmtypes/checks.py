@@ -22,13 +22,21 @@ from .wire import WireError, decode
 
 __all__ = ["BadMessage", "decode_result", "decode_status", "decode_sample", "decode_state",
            "decode_trace", "check_result", "check_status", "ID_MAX", "STATUS_CODES", "MODES",
-           "TOKEN_LEN", "token_field", "token_of"]
+           "TOKEN_LEN", "token_field", "token_of", "CONTROLLER_ID_RULE", "is_controller_id"]
 
 R = rollout_result_t
 S = controller_status_t
 ID_MAX = 2**53  # sample ids, seeds and counters the learner creates stay far below this
 INT32_MAX = 2**31 - 1
 TOKEN_LEN = 16  # policy_sample_t.token / rollout_result_t.token: int8_t[16] on the wire
+# A controller id as rt_ctrl --id takes it (the channel suffix and every message's controller_id).
+CONTROLLER_ID_RULE = f"1-{arm_state_t.CONTROLLER_ID_MAX} letters, digits, '_' or '-' (rt_ctrl --id)"
+
+
+def is_controller_id(text: str) -> bool:
+    """True for 1..CONTROLLER_ID_MAX ASCII letters, digits, '_' and '-' (rt_ctrl --id)."""
+    return (1 <= len(text) <= arm_state_t.CONTROLLER_ID_MAX
+            and all(c.isascii() and (c.isalnum() or c in "_-") for c in text))
 
 
 def token_field(token: bytes) -> list[int]:

@@ -16,6 +16,7 @@ import sys
 import time
 
 from wamlcm.auth import LabKeyError, MsgAuth
+from wamlcm.checks import CONTROLLER_ID_RULE, is_controller_id
 
 __all__ = ["command_for", "send_command", "add_parser"]
 
@@ -99,8 +100,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _controller_id(v: str) -> str:
-    if not (1 <= len(v) <= 32) or not all(c.isascii() and (c.isalnum() or c in "_-") for c in v):
-        raise argparse.ArgumentTypeError(f"'{v}' must be 1-32 letters, digits, '_' or '-' (rt_ctrl --id)")
+    if not is_controller_id(v):
+        raise argparse.ArgumentTypeError(f"'{v}' must be {CONTROLLER_ID_RULE}")
     return v
 
 

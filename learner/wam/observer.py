@@ -36,7 +36,6 @@ import math
 import os
 import select
 import sys
-import re
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -45,6 +44,7 @@ from typing import Callable, TextIO
 
 from learner.files import read_toml
 from wamlcm.auth import LabKeyError, MsgAuth
+from wamlcm.checks import CONTROLLER_ID_RULE, is_controller_id
 
 __all__ = ["Verdict", "operator_reward", "StrikeWatcher", "OperatorObserver", "LineReader", "ask_line", "add_parser"]
 
@@ -290,8 +290,8 @@ def run(args: argparse.Namespace) -> int:
         print("learner observe: choose an observer: --operator (the only one here; the simulated one is can_mock's)",
               file=sys.stderr)
         return 2
-    if not re.fullmatch(r"[A-Za-z0-9_-]{1,32}", args.id):  # as rt_ctrl --id
-        print(f"learner observe: --id {args.id!r}: must be 1-32 letters, digits, '_' or '-' (rt_ctrl --id)",
+    if not is_controller_id(args.id):
+        print(f"learner observe: --id {args.id!r}: must be {CONTROLLER_ID_RULE}",
               file=sys.stderr)
         return 2
     if not (0 < args.timeout <= 3600):
