@@ -109,7 +109,10 @@ if [ $PYIMG = 1 ] && command -v mke2fs >/dev/null; then
     *) PYPARTS=(bin lib); PYBIND="" ;;
   esac
   IMG=$CACHE/python.img
-  KEY=$(printf '%s %s layout-3\n' "$PYPREFIX" "$PYSITE"; "$VENV/bin/python" -m pip freeze 2>/dev/null | md5sum)
+  # The editable install's finder is in the key too: a package added to pyproject.toml
+  # (e.g. wampaths) changes its mapping, not pip freeze.
+  KEY=$(printf '%s %s layout-3\n' "$PYPREFIX" "$PYSITE"
+        { "$VENV/bin/python" -m pip freeze 2>/dev/null; cat "$PYSITE"/__editable__* 2>/dev/null || true; } | md5sum)
   if [ ! -s "$IMG" ] || [ "$(cat "$IMG.key" 2>/dev/null)" != "$KEY" ]; then
     echo "vm_run: building the guest Python image (once per venv change)" >&2
     STAGE=$(mktemp -d "$CACHE/stage.XXXXXX")
