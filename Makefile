@@ -55,12 +55,12 @@ LCM_PY_STAMP := build/py/.stamp
 COMMON_SRCS := $(wildcard common/*.c)
 COMMON_CXX  := $(wildcard common/*.cpp)
 COMMON_OBJS := $(patsubst %.c,$(BUILD)/obj/%.o,$(COMMON_SRCS)) $(patsubst %.cpp,$(BUILD)/obj/%.o,$(COMMON_CXX))
-SIM_SRCS  := $(wildcard sim/*.c)
+SIM_SRCS  := $(shell find sim -name '*.c' | sort)
 SIM_OBJS  := $(patsubst %.c,$(BUILD)/obj/%.o,$(SIM_SRCS))
-RT_SRCS   := $(wildcard rt_ctrl/*.c)
-RT_CXX    := $(wildcard rt_ctrl/*.cpp)
+RT_SRCS   := $(shell find rt_ctrl -name '*.c' | sort)
+RT_CXX    := $(shell find rt_ctrl -name '*.cpp' | sort)
 RT_OBJS   := $(patsubst %.c,$(BUILD)/obj/%.o,$(RT_SRCS)) $(patsubst %.cpp,$(BUILD)/obj/%.o,$(RT_CXX))
-RT_LIB_OBJS := $(filter-out $(BUILD)/obj/rt_ctrl/main.o,$(RT_OBJS))
+RT_LIB_OBJS := $(filter-out $(BUILD)/obj/rt_ctrl/runtime/main.o,$(RT_OBJS))
 CTEST_SRCS := $(wildcard tests/c/test_*.c)
 CTESTS     := $(patsubst tests/c/%.c,$(BUILD)/tests/%,$(CTEST_SRCS))
 TOOL_SRCS  := $(wildcard tests/tools/*.c)
@@ -130,7 +130,7 @@ $(CHANNELS_H): lcmtypes/channels.toml lcmtypes/gen_channels.py
 	python3 lcmtypes/gen_channels.py lcmtypes/channels.toml $@ -
 
 # Wire layouts: one source (lcmtypes/*.lcm, their caps as consts) for the bounds check
-# of every receiver, C (rt_ctrl/lcm_wire.h) and Python (wamlcm.wire); receivers.toml
+# of every receiver, C (rt_ctrl/runtime/wire/lcm_wire.h) and Python (wamlcm.wire); receivers.toml
 # lists who receives what, and so the fuzz targets (tests/fuzz/README.md).
 WIRE_H  := $(BUILD)/gen/wam_wire.h
 WIRE_MK := $(BUILD)/gen/wam_wire.mk
@@ -229,12 +229,13 @@ fuzz_objs = $(patsubst %,$(FUZZ_BUILD)/obj/%.o,$(basename $(1)))
 -include $(WIRE_MK)
 FUZZ_TARGETS := $(FUZZ_RECV) $(addprefix wire_,$(FUZZ_WIRE_TYPES)) can toml strike
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
-FUZZ_recv   := tests/fuzz/fuzz_recv.c rt_ctrl/sample_wire.c rt_ctrl/lcm_wire.c rt_ctrl/command_intake.c rt_ctrl/command_check.c \
-               rt_ctrl/validate.c rt_ctrl/dmp.c common/wam_config.c $(FUZZ_TOML_READER)
-FUZZ_can    := tests/fuzz/fuzz_can.c rt_ctrl/wam_can.c rt_ctrl/backend_can.c rt_ctrl/can_startup.c rt_ctrl/can_mailbox.c rt_ctrl/can_safety.c rt_ctrl/can_socket.c rt_ctrl/backend_url.c \
-               rt_ctrl/can_config.c $(FUZZ_TOML_READER)
-FUZZ_toml   := tests/fuzz/fuzz_toml.c $(FUZZ_TOML_READER) common/wam_config.c rt_ctrl/can_config.c
-FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/strike_file.c
+FUZZ_recv   := tests/fuzz/fuzz_recv.c rt_ctrl/runtime/wire/sample_wire.c rt_ctrl/runtime/wire/lcm_wire.c rt_ctrl/runtime/wire/command_intake.c rt_ctrl/runtime/wire/command_check.c \
+               rt_ctrl/runtime/wire/validate.c rt_ctrl/core/dmp.c common/wam_config.c $(FUZZ_TOML_READER)
+# The CAN backend whole (its folder and the bus layer under it), as the fuzzer drives it.
+FUZZ_can    := tests/fuzz/fuzz_can.c $(sort $(wildcard rt_ctrl/hw/can/*.c rt_ctrl/hw/can/bus/*.c)) rt_ctrl/hw/api/backend_url.c \
+               $(FUZZ_TOML_READER)
+FUZZ_toml   := tests/fuzz/fuzz_toml.c $(FUZZ_TOML_READER) common/wam_config.c rt_ctrl/hw/can/can_config.c
+FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/strike/strike_file.c
 FUZZ_LCM_OBJS := $(patsubst %,$(FUZZ_BUILD)/lcmgen/wamlcm_%.o,$(LCM_NAMES))
 FUZZ_RECV_BINS := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_RECV))
 FUZZ_WIRE_BINS := $(patsubst %,$(FUZZ_BUILD)/fuzz_wire_%,$(FUZZ_WIRE_TYPES))
@@ -262,7 +263,7 @@ $(FUZZ_BUILD)/main/%.wire.o: tests/fuzz/fuzz_wire.c $(WIRE_H) | $(LCM_C)
 # Linked by clang++: the targets that read TOML carry toml_parse.cpp.
 $(FUZZ_RECV_BINS): $(FUZZ_BUILD)/fuzz_%: $(FUZZ_BUILD)/main/%.recv.o $(call fuzz_objs,$(FUZZ_recv)) $(FUZZ_LCM_OBJS)
 	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
-$(FUZZ_WIRE_BINS): $(FUZZ_BUILD)/fuzz_wire_%: $(FUZZ_BUILD)/main/%.wire.o $(FUZZ_BUILD)/obj/rt_ctrl/lcm_wire.o $(FUZZ_LCM_OBJS)
+$(FUZZ_WIRE_BINS): $(FUZZ_BUILD)/fuzz_wire_%: $(FUZZ_BUILD)/main/%.wire.o $(FUZZ_BUILD)/obj/rt_ctrl/runtime/wire/lcm_wire.o $(FUZZ_LCM_OBJS)
 	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm
 $(FUZZ_BUILD)/fuzz_can: $(call fuzz_objs,$(FUZZ_can))
 	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(PKG_LIBS) -lm

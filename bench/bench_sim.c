@@ -6,7 +6,7 @@
  * repository root:
  *   build/bench/bench_sim [rollouts] [rate_hz] [rollout_s] [config_dir]
  */
-#include "sim.h"
+#include "world/sim.h"
 
 #include <math.h>
 #include <stdio.h>

@@ -18,7 +18,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "wam_can.h"
+#include "hw/can/bus/wam_can.h"
 
 #define BITRATE 1e6   /* bit/s */
 

@@ -5,7 +5,7 @@ decode of every receiver, in C and Python, and the list of fuzz targets
 Usage: python3 lcmtypes/gen_wire.py OUT.h OUT.py OUT.mk RECEIVERS.toml TYPE.lcm...
 (any output may be "-": not written)
 
-OUT.h   C: one `lcm_wire_type` table per type (rt_ctrl/lcm_wire.h walks it) and the
+OUT.h   C: one `lcm_wire_type` table per type (rt_ctrl/runtime/wire/lcm_wire.h walks it) and the
         index of every field (WAM_WIRE_<TYPE>_F_<FIELD>).
 OUT.py  Python: the same tables (wamlcm.wire_layout, walked by wamlcm.wire).
 OUT.mk  make: FUZZ_WIRE_TYPES (every type) and FUZZ_RECV (every C receiver/type pair),
@@ -31,7 +31,7 @@ SIZES = {"int8_t": 1, "byte": 1, "boolean": 1, "int16_t": 2, "int32_t": 4, "int6
          "float": 4, "double": 8}
 KIND = {"int8_t": "I8", "byte": "U8", "boolean": "I8", "int16_t": "I16", "int32_t": "I32",
         "int64_t": "I64", "float": "F32", "double": "F64", "string": "STR"}
-FIELDS_MAX = 64  # rt_ctrl/lcm_wire.h LCM_WIRE_FIELDS_MAX
+FIELDS_MAX = 64  # rt_ctrl/runtime/wire/lcm_wire.h LCM_WIRE_FIELDS_MAX
 INT_TYPES = ("int8_t", "int16_t", "int32_t", "int64_t")
 IDENT = r"[A-Za-z_][A-Za-z0-9_]*"
 
@@ -153,7 +153,7 @@ def load_receivers(path: Path, types: set[str]) -> list[dict[str, str]]:
 
 
 def c_header(structs: list[Struct]) -> str:
-    h = [f"/* {BANNER} */", "#ifndef WAM_WIRE_H", "#define WAM_WIRE_H", "", '#include "lcm_wire.h"', ""]
+    h = [f"/* {BANNER} */", "#ifndef WAM_WIRE_H", "#define WAM_WIRE_H", "", '#include "runtime/wire/lcm_wire.h"', ""]
     h += [f'#include "wamlcm_{s.name}.h"' for s in structs]
     for s in structs:
         up = s.name.upper()

@@ -27,9 +27,9 @@
 
 #include <mujoco/mujoco.h>
 
-#include "kdl_dyn.h"
-#include "serve.h"
-#include "sim.h"
+#include "core/kdl_dyn.h"
+#include "shuttle/serve.h"
+#include "world/sim.h"
 
 #define RATE 1000.0                   /* control = physics rate, Hz */
 

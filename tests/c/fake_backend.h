@@ -7,7 +7,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "backend.h"
+#include "hw/api/backend.h"
 
 typedef struct {
     hw_backend base;

@@ -16,10 +16,10 @@
 #include <string.h>
 #include <linux/can/error.h>
 
-#include "backend_can.h"
-#include "can_config.h"
+#include "hw/can/backend_can.h"
+#include "hw/can/can_config.h"
 #include "check.h"
-#include "wam_can.h"
+#include "hw/can/bus/wam_can.h"
 
 #define MS 1000000LL
 #define US 1000LL

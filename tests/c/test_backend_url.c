@@ -3,8 +3,8 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "backend.h"
-#include "backend_can.h"
+#include "hw/api/backend.h"
+#include "hw/can/backend_can.h"
 #include "check.h"
 #include "fake_backend.h"
 

@@ -3,9 +3,9 @@
  * only property replies are routed. */
 #include <string.h>
 
-#include "can_mailbox.h"
+#include "hw/can/bus/can_mailbox.h"
 #include "check.h"
-#include "wam_can.h"
+#include "hw/can/bus/wam_can.h"
 
 static struct can_frame reply(int node, int prop, int32_t v)
 {

@@ -4,7 +4,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "command_check.h"
+#include "runtime/wire/command_check.h"
 #include "wamlcm_controller_status_t.h"
 
 #define NOW 1700000000000000LL

@@ -5,7 +5,7 @@
 #include "check.h"
 #include "wam_config.h"
 #include "toml_config.h"
-#include "can_config.h"
+#include "hw/can/can_config.h"
 
 #include <stdio.h>
 #include <stdlib.h>

@@ -4,7 +4,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "dmp.h"
+#include "core/dmp.h"
 
 static const dmp_consts K = { .n_basis = 5, .alpha_y = 25.0, .beta_y = 6.25,
                               .alpha_x = 4.605, .follow_through = 0.08 };

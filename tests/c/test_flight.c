@@ -5,8 +5,8 @@
 #include <string.h>
 
 #include "check.h"
-#include "flight.h"
-#include "shuttle.h"
+#include "shuttle/flight.h"
+#include "shuttle/shuttle.h"
 
 #define N_STEPS 600
 #define N_SH 2

@@ -7,7 +7,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "kdl_dyn.h"
+#include "core/kdl_dyn.h"
 
 static const double MODEL[4][2][WAM_DOF] = {
     { { 0, 0, 0, 0, 0, 0, 0 }, { 0, -0.1470, 0, 1.2118, 0, 0.0001, 0 } },

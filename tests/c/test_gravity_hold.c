@@ -7,7 +7,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "controller.h"
+#include "core/controller.h"
 
 #define DRIFT_TOL 1e-3   /* rad */
 

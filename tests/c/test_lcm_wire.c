@@ -9,9 +9,9 @@
 #include <string.h>
 
 #include "check.h"
-#include "command_intake.h"
-#include "lcm_wire.h"
-#include "rate_log.h"
+#include "runtime/wire/command_intake.h"
+#include "runtime/wire/lcm_wire.h"
+#include "runtime/lcm/rate_log.h"
 #include "wam_wire.h"
 
 static int check_copy(const lcm_wire_type *t, const uint8_t *src, size_t len, char *reason, size_t n)

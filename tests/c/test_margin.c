@@ -13,8 +13,8 @@
 #include <string.h>
 
 #include "check.h"
-#include "controller.h"
-#include "validate.h"
+#include "core/controller.h"
+#include "runtime/wire/validate.h"
 
 #ifndef N_SAMPLES
 #define N_SAMPLES 40

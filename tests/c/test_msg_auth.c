@@ -8,7 +8,7 @@
 #include <unistd.h>
 
 #include "check.h"
-#include "msg_auth.h"
+#include "runtime/wire/msg_auth.h"
 
 #define KEY "0123456789abcdef0123456789abcdef"
 #define T0 1700000000000000LL

@@ -5,9 +5,9 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "backend.h"
+#include "hw/api/backend.h"
 #include "check.h"
-#include "observer_sim.h"
+#include "observer/observer_sim.h"
 
 static void test_convert(void)
 {

@@ -4,10 +4,10 @@
  * configured) and the outcome/reward classification of scripted flights.
  * Run from the repository root, or pass the config directory as argv[1]. */
 #include "check.h"
-#include "contact.h"
-#include "outcome.h"
-#include "serve.h"
-#include "shuttle.h"
+#include "shuttle/contact.h"
+#include "world/outcome.h"
+#include "shuttle/serve.h"
+#include "shuttle/shuttle.h"
 
 #include <string.h>
 

@@ -4,7 +4,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "controller.h"
+#include "core/controller.h"
 #include "fake_backend.h"
 
 static wam_robot_params robot;

@@ -8,8 +8,8 @@
 #include <string.h>
 
 #include "check.h"
-#include "sample_wire.h"
-#include "validate.h"
+#include "runtime/wire/sample_wire.h"
+#include "runtime/wire/validate.h"
 
 static wam_robot_params robot;
 static wam_task_params task;

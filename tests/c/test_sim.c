@@ -4,7 +4,7 @@
  * Run from the repository root (config paths are relative), or pass the
  * config directory as argv[1]. */
 #include "check.h"
-#include "sim.h"
+#include "world/sim.h"
 #include "wam_config.h"
 
 #include <stdint.h>

@@ -31,11 +31,11 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "arm.h"
-#include "arm_dyn.h"
+#include "arm/arm.h"
+#include "arm/arm_dyn.h"
 #include "check.h"
-#include "controller.h"
-#include "sim.h"
+#include "core/controller.h"
+#include "world/sim.h"
 
 #define Q_TOL      1e-3   /* rad, max over joints and cycles, strike */
 #define RACKET_TOL 1e-3   /* m, face centre and rim, max over the strike */

@@ -6,8 +6,8 @@
 #include <stdio.h>
 
 #include "check.h"
-#include "spsc.h"
-#include "stats.h"
+#include "runtime/loop/spsc.h"
+#include "runtime/loop/stats.h"
 
 typedef struct { uint64_t seq; double payload[5]; } rec;
 

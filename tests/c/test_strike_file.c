@@ -11,7 +11,7 @@
 
 #include "check.h"
 #include "config_hash.h"
-#include "strike_file.h"
+#include "strike/strike_file.h"
 
 static char doc[16384];
 

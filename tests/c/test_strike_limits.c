@@ -7,7 +7,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "strike_limits.h"
+#include "strike/strike_limits.h"
 
 static void mass_matrix(kdl_dyn *d, const double q[WAM_DOF], double m[WAM_DOF][WAM_DOF])
 {

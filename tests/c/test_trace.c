@@ -4,7 +4,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "trace.h"
+#include "runtime/loop/trace.h"
 
 static ctrl c;
 static double t_scene;

@@ -8,7 +8,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "controller.h"
+#include "core/controller.h"
 
 /* Stated tolerances (docs/rt_ctrl.md "Tracking"). */
 #define TRACK_RMS_TOL 0.010   /* rad, RMS over joints and playback cycles */

@@ -5,7 +5,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "validate.h"
+#include "runtime/wire/validate.h"
 
 static wam_robot_params robot;
 static wam_task_params task;

@@ -5,7 +5,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "wam_can.h"
+#include "hw/can/bus/wam_can.h"
 
 static int bytes_eq(const uint8_t *a, const uint8_t *b, size_t n) { return memcmp(a, b, n) == 0; }
 

@@ -16,8 +16,8 @@
 #include <string.h>
 #include <linux/can/error.h>
 
-#include "backend_can.h"
-#include "wam_can.h"
+#include "hw/can/backend_can.h"
+#include "hw/can/bus/wam_can.h"
 
 #define REC 12
 #define QMAX 256

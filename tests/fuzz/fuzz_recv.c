@@ -15,9 +15,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "command_intake.h"
-#include "sample_wire.h"
-#include "validate.h"
+#include "runtime/wire/command_intake.h"
+#include "runtime/wire/sample_wire.h"
+#include "runtime/wire/validate.h"
 #include "wamlcm_controller_command_t.h"
 #include "wamlcm_controller_status_t.h"
 

@@ -5,7 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "strike_file.h"
+#include "strike/strike_file.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {

@@ -6,7 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "can_config.h"
+#include "hw/can/can_config.h"
 #include "toml_config.h"
 #include "wam_config.h"
 

@@ -8,7 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "lcm_wire.h"
+#include "runtime/wire/lcm_wire.h"
 #include "wam_wire.h"
 
 #define CAT_(a, b) a##b

@@ -19,7 +19,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "can_config.h"
+#include "hw/can/can_config.h"
 #include "toml_config.h"
 #include "wam_config.h"
 

@@ -9,7 +9,7 @@
  * per control step: t y[7] yd[7] ydd[7], with %.17g. Exit 0, or 2 on bad input. */
 #include <stdio.h>
 
-#include "dmp.h"
+#include "core/dmp.h"
 
 static int read_n(double *v, int n)
 {

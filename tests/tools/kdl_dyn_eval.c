@@ -12,7 +12,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "kdl_dyn.h"
+#include "core/kdl_dyn.h"
 #include "wam_config.h"
 
 int main(int argc, char **argv)

@@ -6,7 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "lcm_wire.h"
+#include "runtime/wire/lcm_wire.h"
 #include "wam_wire.h"
 
 int main(int argc, char **argv)

@@ -1,0 +1,49 @@
+/* SPDX-License-Identifier: MIT */
+/* job.h - fixed-size records that cross the RT boundary: a validated sample (job)
+ * going in and its result going out. No pointers, so they copy through spsc rings. */
+#ifndef RT_JOB_H
+#define RT_JOB_H
+
+#include <stdint.h>
+#include "core/dmp.h"
+#include "observer/observer.h"
+#include "core/safety.h"
+
+#define JOB_SESSION_LEN 64
+#define JOB_TOKEN_LEN 16   /* policy_sample_t.token: echoed in the result, never in the status */
+
+typedef struct {
+    char    session[JOB_SESSION_LEN];
+    int32_t iteration, sample_index, attempt;
+    int64_t sample_id;
+    uint8_t token[JOB_TOKEN_LEN];
+} job_id;
+
+typedef struct {
+    job_id   id;
+    uint64_t noise_seed;
+    double   q_start[WAM_DOF], q_hit[WAM_DOF], qd_hit[WAM_DOF];   /* rad, rad/s */
+    double   t_hit, t_end;                                       /* s */
+    int32_t  n_basis;
+    double   weights[WAM_DOF * DMP_MAX_BASIS];                   /* rad, joint-major */
+} ctrl_job;
+
+/* Mirrors rollout_result_t STATUS_*. */
+enum job_status { JOB_OK = 0, JOB_REJECTED = 1, JOB_FAULT = 2, JOB_ABORTED = 3 };
+
+enum job_abort { ABORT_NONE = 0, ABORT_SHUTDOWN = 1, ABORT_IN_FAULT = 2 };
+
+typedef struct {
+    job_id        id;
+    int           status;          /* enum job_status */
+    int           abort_why;       /* enum job_abort, for ABORTED and refused-in-fault */
+    fault_info    fault;           /* FAULT (and refused-in-fault): why */
+    int           has_outcome;     /* outcome is valid (an observer gave it: sim) */
+    rollout_outcome outcome;
+    int32_t       safety_events;
+    double        max_tracking_error;  /* rad, over the playback */
+    double        sim_time;            /* s, rollout time */
+    double        wall_time;           /* s */
+} ctrl_result;
+
+#endif

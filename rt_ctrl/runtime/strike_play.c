@@ -1,0 +1,96 @@
+/* SPDX-License-Identifier: MIT */
+/* strike_play.c - play one strike from a file (strike_play.h). */
+#include "runtime/strike_play.h"
+
+#include <string.h>
+#include <time.h>
+
+#include "wamlcm_policy_sample_t.h"
+
+int strike_job(const validate_ctx *v, const strike_file *s, double speed, ctrl_job *job,
+               char *reason, size_t n)
+{
+    static double w[WAM_DOF * DMP_MAX_BASIS];
+    wamlcm_policy_sample_t m;
+    memset(&m, 0, sizeof m);
+    m.session = (char *)"strike";
+    m.noise_seed = s->noise_seed;
+    for (int j = 0; j < WAM_DOF; j++) {
+        m.q_start[j] = s->q_start[j];
+        m.q_hit[j] = s->q_hit[j];
+        m.qd_hit[j] = s->qd_hit[j] * speed;
+    }
+    m.t_hit = s->t_hit / speed;
+    m.t_end = s->t_end / speed;
+    m.n_basis = s->n_basis;
+    m.n_weights = WAM_DOF * s->n_basis;
+    memcpy(w, s->weights, sizeof(double) * (size_t)m.n_weights);
+    m.weights = w;
+    return validate_sample(v, &m, job, reason, n);
+}
+
+void strike_scale_task(wam_task_params *task, double speed)
+{
+    task->dmp_follow_through /= speed;
+    task->rollout_max_time /= speed;
+}
+
+int strike_play(rt_loop *rt, const ctrl_job *job, volatile sig_atomic_t *stop, double timeout_s,
+                ctrl_result *out, char *fault, size_t n)
+{
+    static rt_event ev;   /* large: off the stack */
+    fault[0] = '\0';
+    double end = rt_now() + timeout_s;
+    /* The strike starts from HOLD: on the real arm only after Shift-Activate. */
+    int pushed = 0;
+    while (!*stop && rt_now() < end) {
+        if (!pushed) {
+            int mode = atomic_load(&rt->mode);
+            if (mode == CTRL_FAULT) {
+                while (spsc_pop(&rt->events, &ev) == 0)
+                    if (ev.type == RT_EV_FAULT) fault_format(&ev.fault, fault, n);
+                memset(out, 0, sizeof *out);
+                out->id = job->id;
+                out->status = JOB_FAULT;
+                return 0;
+            }
+            if (mode == CTRL_HOLD) {
+                if (spsc_push(&rt->jobs, job) != 0) return -1;
+                pushed = 1;
+            }
+        }
+        while (spsc_pop(&rt->events, &ev) == 0) {
+            if (ev.type == RT_EV_FAULT) {
+                fault_format(&ev.fault, fault, n);
+            } else if (ev.type == RT_EV_RESULT) {
+                *out = ev.result;
+                if (out->status == JOB_FAULT && !fault[0]) fault_format(&out->fault, fault, n);
+                return 0;
+            }
+        }
+        rt_telem s;
+        while (spsc_pop(&rt->telem, &s) == 0) {}
+        struct timespec ts = { 0, 1000000 };
+        nanosleep(&ts, NULL);
+    }
+    return -1;
+}
+
+void strike_print_result(FILE *f, const ctrl_result *r, const char *fault)
+{
+    static const char *const names[] = { "ok", "rejected", "fault", "aborted" };
+    fprintf(f, "status %s\n", r->status >= 0 && r->status <= 3 ? names[r->status] : "?");
+    if (r->status == JOB_FAULT) fprintf(f, "reason %s\n", fault);
+    if (r->has_outcome) {
+        const rollout_outcome *o = &r->outcome;
+        fprintf(f, "hit %d\ncleared_net %d\nlanded_in %d\nreturned %d\n", o->hit, o->cleared_net,
+                o->landed_in, o->returned);
+        fprintf(f, "landing_x %.6f m\nlanding_y %.6f m\nnet_clearance %.6f m\n", o->landing_x,
+                o->landing_y, o->net_clearance);
+        fprintf(f, "min_racket_distance %.6f m\nreward %.6f\n", o->min_racket_distance, o->reward);
+    } else {
+        fprintf(f, "outcome external (this backend has no observer: the vision system or an operator judges the strike)\n");
+    }
+    fprintf(f, "safety_events %d\nmax_tracking_error %.6f rad\nsim_time %.6f s\nwall_time %.6f s\n",
+            r->safety_events, r->max_tracking_error, r->sim_time, r->wall_time);
+}
