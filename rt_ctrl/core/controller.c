@@ -1,5 +1,6 @@
 /* SPDX-License-Identifier: MIT */
-/* controller.c - per-cycle controller core (modes, DMP playback, PD + gravity, safety). */
+/* controller.c - per-cycle controller core (modes, DMP playback, PD + gravity, safety):
+ * pure, the hardware's and the observer's words come in as ctrl_inputs. */
 #include "core/controller.h"
 
 #include <math.h>
@@ -20,16 +21,16 @@
 
 int ctrl_init(ctrl *c, const ctrl_config *cfg, char *err, size_t n)
 {
-    if (!cfg->robot || !cfg->task || !cfg->dyn || !cfg->hw || !(cfg->dt > 0.0)
-        || !cfg->hw->read || !cfg->hw->write) {
+    if (!cfg->robot || !cfg->task || !cfg->dyn || !(cfg->dt > 0.0)) {
         snprintf(err, n, "controller: incomplete configuration");
         return -1;
     }
     memset(c, 0, sizeof *c);
     c->robot = cfg->robot;
     c->dyn = cfg->dyn;
-    c->hw = cfg->hw;
-    c->obs = cfg->observer;
+    c->caps = cfg->caps;
+    c->hw_name = cfg->hw_name;
+    c->has_observer = cfg->has_observer;
     c->dt = cfg->dt;
     c->max_time = cfg->task->rollout_max_time;
     c->feedforward = cfg->feedforward;
@@ -55,7 +56,7 @@ static void enter_hold(ctrl *c, const double q[WAM_DOF])
     }
 }
 
-static void finish_job(ctrl *c, int status, double now)
+static void finish_job(ctrl *c, int status, double now, const rollout_outcome *o)
 {
     ctrl_result *r = &c->result;
     memset(r, 0, sizeof *r);
@@ -63,9 +64,13 @@ static void finish_job(ctrl *c, int status, double now)
     r->status = status;
     if (status == JOB_FAULT) r->fault = c->fault;
     if (status == JOB_ABORTED) r->abort_why = ABORT_SHUTDOWN;
-    if (c->obs && rollout_observer_get(c->obs, &r->outcome) == 0)
+    if (c->has_observer && o) {
+        r->outcome = *o;
         r->has_outcome = 1;
+    }
     r->safety_events = c->job_safety_events;
+    memcpy(r->sat_entries, c->job_sat_entries, sizeof r->sat_entries);
+    memcpy(r->sat_cycles, c->job_sat_cycles, sizeof r->sat_cycles);
     r->max_tracking_error = c->job_max_err;
     r->sim_time = c->t_roll;
     r->wall_time = now - c->wall_start;
@@ -73,7 +78,7 @@ static void finish_job(ctrl *c, int status, double now)
     c->rollouts_done++;
 }
 
-static unsigned latch_fault(ctrl *c, const fault_info *f, double now)
+static unsigned latch_fault(ctrl *c, const fault_info *f, double now, const rollout_outcome *o)
 {
     unsigned ev = CTRL_EV_FAULT;
     c->fault = *f;
@@ -81,23 +86,29 @@ static unsigned latch_fault(ctrl *c, const fault_info *f, double now)
     c->post_hold = 0;
     c->prepare_settling = 0;
     if (c->has_job) {
-        finish_job(c, JOB_FAULT, now);
+        finish_job(c, JOB_FAULT, now, o);
         ev |= CTRL_EV_RESULT;
     }
     return ev;
 }
 
-static unsigned backend_fault(ctrl *c, const char *reason, double now)
+static unsigned backend_fault(ctrl *c, const char *reason, double now, const rollout_outcome *o)
 {
     fault_info f;
-    fault_set_backend(&f, c->hw, reason);
-    return latch_fault(c, &f, now);
+    fault_set_backend(&f, c->hw_name, reason);
+    return latch_fault(c, &f, now, o);
+}
+
+/* The observer's outcome of this cycle, or NULL. */
+static const rollout_outcome *outcome_of(const ctrl_inputs *in)
+{
+    return in->has_outcome ? &in->outcome : NULL;
 }
 
 int ctrl_start(ctrl *c, const ctrl_job *job, double now)
 {
     if (c->has_job) return -1;
-    if (c->mode == CTRL_FAULT && !c->hw->rollout_begin) {
+    if (c->mode == CTRL_FAULT && !(c->caps & CTRL_CAP_RESET)) {
         /* Nothing can reset the real arm: the fault latches, the job is refused. */
         memset(&c->result, 0, sizeof c->result);
         c->result.id = job->id;
@@ -111,6 +122,8 @@ int ctrl_start(ctrl *c, const ctrl_job *job, double now)
     c->wall_start = now;
     c->job_safety_events = 0;
     c->job_max_err = 0.0;
+    memset(c->job_sat_entries, 0, sizeof c->job_sat_entries);
+    memset(c->job_sat_cycles, 0, sizeof c->job_sat_cycles);
     c->t_roll = 0.0;
     c->t_phase = 0.0;
     c->prepare_settling = 0;
@@ -120,24 +133,24 @@ int ctrl_start(ctrl *c, const ctrl_job *job, double now)
     return 0;
 }
 
-unsigned ctrl_abort(ctrl *c, double now)
+unsigned ctrl_abort(ctrl *c, double now, const rollout_outcome *o)
 {
     if (!c->has_job) return 0;
     int was_fault = c->mode == CTRL_FAULT;
-    finish_job(c, JOB_ABORTED, now);
+    finish_job(c, JOB_ABORTED, now, o);
     if (!was_fault) enter_hold(c, c->st.q);
     return CTRL_EV_RESULT;
 }
 
 /* Strike from the job's q_start, strict soft limits from here on. */
-static unsigned start_playback(ctrl *c, double now)
+static unsigned start_playback(ctrl *c, double now, const rollout_outcome *o)
 {
     const ctrl_job *j = &c->job;
     c->lim = c->soft;
     if (dmp_init_strike(&c->traj, &c->dk, c->dt, j->q_start, j->q_hit, j->qd_hit,
                         j->t_hit, j->t_end, j->weights) != 0) {
         fault_info f = { .kind = FAULT_PREPARE, .joint = -1 };
-        return latch_fault(c, &f, now);
+        return latch_fault(c, &f, now, o);
     }
     c->mode = CTRL_PLAYBACK;
     c->fault.kind = FAULT_NONE;
@@ -161,23 +174,21 @@ static void plan_prepare_move(ctrl *c)
     dmp_init_discrete(&c->traj, &c->dk, c->dt, c->st.q, c->job.q_start, tau, 1.5 * tau, NULL);
 }
 
-/* sim: reset the plant at q_start with the sample's serve noise, then strike. This
- * runs right after the cycle's read, before the safety checks, so the state of a
- * faulted plant is never checked again: the reset is what clears the fault. */
-static unsigned reset_and_start(ctrl *c, double now)
+/* sim: the caller reset the plant at q_start with the sample's serve noise and read
+ * it again (ctrl_wants_begin); strike from there. This runs right after the cycle's
+ * read, before the safety checks, so the state of a faulted plant is never checked
+ * again: the reset is what clears the fault. */
+static unsigned reset_and_start(ctrl *c, const ctrl_inputs *in)
 {
-    if (c->hw->rollout_begin(c->hw, c->job.q_start, c->job.noise_seed) != HW_OK)
-        return backend_fault(c, c->hw->reason, now);
-    hw_state s;
-    if (c->hw->read(c->hw, c->t, &s) != HW_OK) return backend_fault(c, c->hw->reason, now);
-    c->st = s;
+    if (in->begin != HW_OK) return backend_fault(c, in->begin_why, in->now, outcome_of(in));
+    c->st = in->st_begun;
     c->nodata = 0;
     memset(c->sat, 0, sizeof c->sat);
-    return start_playback(c, now);
+    return start_playback(c, in->now, outcome_of(in));
 }
 
 /* can: the discrete move to q_start, then a settle check. */
-static unsigned step_prepare(ctrl *c, double now)
+static unsigned step_prepare(ctrl *c, double now, const rollout_outcome *o)
 {
     if (c->traj.n_steps == 0) plan_prepare_move(c);
     if (dmp_step(&c->traj, c->q_des, c->qd_des, c->qdd_des)) return 0;
@@ -190,21 +201,21 @@ static unsigned step_prepare(ctrl *c, double now)
         if (e > PREPARE_POS_TOL || fabs(c->st.qd[j]) > PREPARE_VEL_TOL) settled = 0;
         if (e > worst_err) { worst_err = e; worst = j; }
     }
-    if (settled) return start_playback(c, now);
+    if (settled) return start_playback(c, now, o);
     c->prepare_settling = 1;
     if (c->t_phase > c->traj.t_end + PREPARE_SETTLE_MAX) {
         fault_info f = { .kind = FAULT_PREPARE, .joint = worst, .value = worst_err,
                          .hi = PREPARE_POS_TOL };
-        return latch_fault(c, &f, now);
+        return latch_fault(c, &f, now, o);
     }
     return 0;
 }
 
-static unsigned step_playback(ctrl *c, double now)
+static unsigned step_playback(ctrl *c, double now, const rollout_outcome *o)
 {
     int playing = dmp_step(&c->traj, c->q_des, c->qd_des, c->qdd_des);
     fault_info f;
-    if (safety_check_desired(c->q_des, c->qd_des, &f) != 0) return latch_fault(c, &f, now);
+    if (safety_check_desired(c->q_des, c->qd_des, &f) != 0) return latch_fault(c, &f, now, o);
     if (playing) {
         for (int j = 0; j < WAM_DOF; j++) {
             double e = fabs(c->q_des[j] - c->st.q[j]);
@@ -215,13 +226,10 @@ static unsigned step_playback(ctrl *c, double now)
     /* After t_end: hold the final pose until the shuttle is done or max_time. */
     c->post_hold = 1;
     int done = 1;
-    if (c->obs) {
-        rollout_outcome o;
-        done = c->t_roll >= c->max_time - 0.5 * c->dt
-               || (rollout_observer_get(c->obs, &o) == 0 && o.done);
-    }
+    if (c->has_observer)
+        done = c->t_roll >= c->max_time - 0.5 * c->dt || (o && o->done);
     if (!done) return 0;
-    finish_job(c, JOB_OK, now);
+    finish_job(c, JOB_OK, now, o);
     enter_hold(c, c->q_des);
     return CTRL_EV_RESULT;
 }
@@ -230,7 +238,7 @@ static unsigned step_playback(ctrl *c, double now)
 static int fault_torque(ctrl *c, double tau[WAM_DOF])
 {
     memset(tau, 0, sizeof(double) * WAM_DOF);
-    if (c->hw->flags & HW_SAFE_TORQUE_OFF) return 0;
+    if (c->caps & CTRL_CAP_TORQUE_OFF) return 0;
     for (int j = 0; j < WAM_DOF; j++)
         if (!isfinite(c->st.q[j]) || !isfinite(c->st.qd[j])) return 0;
     if (kdl_dyn_gravity(c->dyn, c->st.q, c->grav) != 0) return 0;
@@ -242,49 +250,75 @@ static int fault_torque(ctrl *c, double tau[WAM_DOF])
     return 1;
 }
 
-unsigned ctrl_cycle(ctrl *c, double now)
+/* Processing the read ends in a fault: no data too long, or a failed read. */
+static int read_faults(const ctrl *c, int r)
+{
+    if (r == HW_OK) return 0;
+    if (r == HW_NODATA)
+        return c->nodata + 1 >= HW_NODATA_LIMIT && c->mode != CTRL_FAULT && c->mode != CTRL_IDLE;
+    return c->mode != CTRL_FAULT;
+}
+
+int ctrl_wants_begin(const ctrl *c, int read_rc)
+{
+    return c->mode == CTRL_PREPARE && (c->caps & CTRL_CAP_RESET) && !read_faults(c, read_rc);
+}
+
+/* Saturation this cycle: the events (joints newly saturated) by joint, and the
+ * cycles each joint spends saturated, for the job's result. */
+static void count_saturation(ctrl *c, const int was[WAM_DOF], int events)
+{
+    c->safety_events_total += events;
+    if (!c->has_job) return;
+    c->job_safety_events += events;
+    for (int j = 0; j < WAM_DOF; j++) {
+        if (c->sat[j] && !was[j]) c->job_sat_entries[j]++;
+        if (c->sat[j]) c->job_sat_cycles[j]++;
+    }
+}
+
+unsigned ctrl_update(ctrl *c, const ctrl_inputs *in, ctrl_outputs *out)
 {
     unsigned ev = 0;
     fault_info f;
-    hw_backend *hw = c->hw;
+    const double now = in->now;
+    const rollout_outcome *o = outcome_of(in);
 
-    /* 1. read */
-    hw_state s;
-    int r = hw->read(hw, c->t, &s);
+    /* 1. the read */
+    int r = in->read;
     if (r == HW_OK) {
-        c->st = s;
+        c->st = in->st;
         c->nodata = 0;
         if (c->mode == CTRL_IDLE) {
             /* First state: hold where the arm is, even if it rests outside the soft range. */
             c->lim = c->soft;
-            safety_limits_widen(&c->lim, c->robot, s.q, WIDEN_MARGIN);
-            enter_hold(c, s.q);
+            safety_limits_widen(&c->lim, c->robot, in->st.q, WIDEN_MARGIN);
+            enter_hold(c, in->st.q);
         }
     } else if (r == HW_NODATA) {
-        if (++c->nodata >= HW_NODATA_LIMIT && c->mode != CTRL_FAULT && c->mode != CTRL_IDLE) {
-            f = (fault_info){ .kind = FAULT_NODATA, .joint = -1, .value = c->nodata,
+        if (read_faults(c, r)) {
+            f = (fault_info){ .kind = FAULT_NODATA, .joint = -1, .value = c->nodata + 1,
                               .hi = HW_NODATA_LIMIT };
-            ev |= latch_fault(c, &f, now);
+            ev |= latch_fault(c, &f, now, o);
         }
+        c->nodata++;
     } else if (c->mode != CTRL_FAULT) {
-        ev |= backend_fault(c, hw->reason, now);
+        ev |= backend_fault(c, in->read_why, now, o);
     }
 
-    if (c->mode == CTRL_PREPARE && hw->rollout_begin) ev |= reset_and_start(c, now);
+    if (in->begun && c->mode == CTRL_PREPARE && (c->caps & CTRL_CAP_RESET))
+        ev |= reset_and_start(c, in);
 
     /* 2. hardware safety and 3. limits */
-    if (c->mode != CTRL_FAULT && c->mode != CTRL_IDLE && hw->safety_ok) {
-        char why[HW_REASON_LEN];
-        why[0] = '\0';
-        if (hw->safety_ok(hw, why, sizeof why) != HW_OK) ev |= backend_fault(c, why, now);
-    }
+    if (c->mode != CTRL_FAULT && c->mode != CTRL_IDLE && in->safety != HW_OK)
+        ev |= backend_fault(c, in->safety_why, now, o);
     if (c->mode != CTRL_FAULT && c->mode != CTRL_IDLE
         && safety_check_state(&c->lim, &c->st, &f) != 0)
-        ev |= latch_fault(c, &f, now);
+        ev |= latch_fault(c, &f, now, o);
 
     /* 4. mode logic: desired trajectory */
-    if (c->mode == CTRL_PREPARE) ev |= step_prepare(c, now);
-    if (c->mode == CTRL_PLAYBACK) ev |= step_playback(c, now);
+    if (c->mode == CTRL_PREPARE) ev |= step_prepare(c, now, o);
+    if (c->mode == CTRL_PLAYBACK) ev |= step_playback(c, now, o);
     if (c->mode == CTRL_HOLD)
         for (int j = 0; j < WAM_DOF; j++) {
             c->q_des[j] = c->q_hold[j];
@@ -293,7 +327,8 @@ unsigned ctrl_cycle(ctrl *c, double now)
         }
 
     /* 5. torque */
-    double tau[WAM_DOF] = { 0 };
+    double *tau = out->tau;
+    memset(tau, 0, sizeof out->tau);
     int enabled = 0;
     if (c->mode != CTRL_FAULT && c->mode != CTRL_IDLE) {
         /* One RNE pass: during the strike G(q) + M(q) q̈_des + C(q, q̇_des) q̇_des
@@ -304,25 +339,31 @@ unsigned ctrl_cycle(ctrl *c, double now)
         const double *ff = NULL;
         if (kr != 0) {
             f = (fault_info){ .kind = FAULT_DYNAMICS, .joint = -1, .value = kr };
-            ev |= latch_fault(c, &f, now);
+            ev |= latch_fault(c, &f, now, o);
         } else {
             pdgrav_torque(c->grav, c->kp, c->kd, c->st.q, c->st.qd, c->q_des, c->qd_des, ff, tau);
+            int was[WAM_DOF];
+            memcpy(was, c->sat, sizeof was);
             int events = safety_saturate(&c->lim, tau, c->sat, &f);
             if (events < 0) {
-                ev |= latch_fault(c, &f, now);
+                ev |= latch_fault(c, &f, now, o);
             } else {
                 enabled = 1;
-                c->safety_events_total += events;
-                if (c->has_job) c->job_safety_events += events;
+                count_saturation(c, was, events);
             }
         }
     }
     if (c->mode == CTRL_FAULT) enabled = fault_torque(c, tau);
-    memcpy(c->tau_cmd, tau, sizeof tau);
+    memcpy(c->tau_cmd, tau, sizeof c->tau_cmd);
+    out->torque_enabled = enabled;
+    return ev;
+}
 
-    /* 6. write */
-    if (hw->write(hw, tau, enabled) != HW_OK && c->mode != CTRL_FAULT)
-        ev |= backend_fault(c, hw->reason, now);
+unsigned ctrl_written(ctrl *c, int write_rc, const char *why, double now, const rollout_outcome *o)
+{
+    unsigned ev = 0;
+    /* 6. the write */
+    if (write_rc != HW_OK && c->mode != CTRL_FAULT) ev |= backend_fault(c, why, now, o);
 
     /* 7. time */
     c->t += c->dt;
@@ -332,7 +373,7 @@ unsigned ctrl_cycle(ctrl *c, double now)
     return ev;
 }
 
-int ctrl_reactivate(ctrl *c, char *err, size_t n)
+int ctrl_rearm_check(const ctrl *c, char *err, size_t n)
 {
     if (c->mode != CTRL_FAULT) {
         snprintf(err, n, "not in fault (mode %d): nothing to clear", c->mode);
@@ -342,15 +383,18 @@ int ctrl_reactivate(ctrl *c, char *err, size_t n)
         snprintf(err, n, "a job is running");
         return -1;
     }
-    if (!c->hw->reactivate) {
-        snprintf(err, n, "backend %s cannot be re-activated (restart rt_ctrl)", c->hw->name);
+    if (!(c->caps & CTRL_CAP_REARM)) {
+        snprintf(err, n, "backend %s cannot be re-activated (restart rt_ctrl)", c->hw_name ? c->hw_name : "?");
         return -1;
     }
-    if (c->hw->reactivate(c->hw, err, n) != 0) return -1;
+    return 0;
+}
+
+void ctrl_rearmed(ctrl *c)
+{
     c->fault = (fault_info){ .kind = FAULT_NONE, .joint = -1 };
     c->mode = CTRL_IDLE;          /* the next good read holds where the arm is */
     c->nodata = 0;
     c->post_hold = 0;
     c->prepare_settling = 0;
-    return 0;
 }

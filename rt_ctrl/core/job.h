@@ -40,7 +40,9 @@ typedef struct {
     fault_info    fault;           /* FAULT (and refused-in-fault): why */
     int           has_outcome;     /* outcome is valid (an observer gave it: sim) */
     rollout_outcome outcome;
-    int32_t       safety_events;
+    int32_t       safety_events;   /* joints newly saturated at torque_max, summed over cycles */
+    int32_t       sat_entries[WAM_DOF];  /* those events by joint */
+    int32_t       sat_cycles[WAM_DOF];   /* cycles each joint spent saturated */
     double        max_tracking_error;  /* rad, over the playback */
     double        sim_time;            /* s, rollout time */
     double        wall_time;           /* s */

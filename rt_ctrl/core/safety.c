@@ -102,12 +102,12 @@ int safety_saturate(const safety_limits *l, double tau[WAM_DOF], int sat[WAM_DOF
     return events;
 }
 
-void fault_set_backend(fault_info *f, const hw_backend *hw, const char *reason)
+void fault_set_backend(fault_info *f, const char *hw_name, const char *reason)
 {
     fault_set(f, FAULT_BACKEND, -1, 0, 0, 0);
     /* Bounded copy without stdio: the RT thread calls this. */
     size_t k = 0;
-    const char *parts[3] = { hw && hw->name ? hw->name : "?", ": ", reason && *reason ? reason : "(no reason given)" };
+    const char *parts[3] = { hw_name ? hw_name : "?", ": ", reason && *reason ? reason : "(no reason given)" };
     for (int p = 0; p < 3; p++)
         for (const char *c = parts[p]; *c && k + 1 < sizeof f->backend; c++) f->backend[k++] = *c;
     f->backend[k] = '\0';
@@ -148,4 +148,27 @@ int fault_format(const fault_info *f, char *buf, size_t n)
                         "(tolerance %f)", j, f->value, f->hi);
     }
     return snprintf(buf, n, "unknown fault kind %d", f->kind);
+}
+
+int safety_events_format(int32_t events, const int32_t entries[WAM_DOF],
+                         const int32_t cycles[WAM_DOF], char *buf, size_t n)
+{
+    int k = snprintf(buf, n, "%d", (int)events);
+    int first = 1;
+    for (int j = 0; j < WAM_DOF; j++) {
+        if (entries[j] <= 0) continue;
+        size_t at = (size_t)k < n ? (size_t)k : n;
+        k += snprintf(buf + at, n - at, "%s joint %d for %d cycle%s", first ? " (torque limit:" : ";",
+                      j + 1, (int)cycles[j], cycles[j] == 1 ? "" : "s");
+        if (entries[j] > 1) {
+            at = (size_t)k < n ? (size_t)k : n;
+            k += snprintf(buf + at, n - at, " in %d spells", (int)entries[j]);
+        }
+        first = 0;
+    }
+    if (!first) {
+        size_t at = (size_t)k < n ? (size_t)k : n;
+        k += snprintf(buf + at, n - at, ")");
+    }
+    return k;
 }

@@ -17,7 +17,8 @@
 #define RT_SAFETY_H
 
 #include <stddef.h>
-#include "hw/api/backend.h"
+#include <stdint.h>
+#include "hw/api/hw_state.h"
 
 enum fault_kind {
     FAULT_NONE = 0,
@@ -74,9 +75,17 @@ int safety_saturate(const safety_limits *l, double tau[WAM_DOF], int sat[WAM_DOF
                     fault_info *f);
 
 /* Record a backend fault: "backend <name>: <reason>". */
-void fault_set_backend(fault_info *f, const hw_backend *hw, const char *reason);
+void fault_set_backend(fault_info *f, const char *hw_name, const char *reason);
 
 /* The reason text of a fault (non-RT). Returns the snprintf length. */
 int fault_format(const fault_info *f, char *buf, size_t n);
+
+/* The safety events of a rollout in words (non-RT): the count, then which limit,
+ * which joints, for how many cycles, e.g. "2 (torque limit: joint 2 for 2 cycles)",
+ * "3 (torque limit: joint 2 for 5 cycles in 2 spells; joint 6 for 1 cycle)", "0".
+ * entries/cycles: by joint (ctrl_result.sat_entries, sat_cycles). Returns the
+ * snprintf length. */
+int safety_events_format(int32_t events, const int32_t entries[WAM_DOF],
+                         const int32_t cycles[WAM_DOF], char *buf, size_t n);
 
 #endif

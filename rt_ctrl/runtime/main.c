@@ -468,10 +468,11 @@ int main(int argc, char **argv)
     rt_loop *rt = calloc(1, sizeof *rt);
     lcm_bridge *br = calloc(1, sizeof *br);
     if (!c || !rt || !br) { fprintf(stderr, "%s: out of memory\n", prog); goto out; }
-    ctrl_config cc = { .robot = &robot, .task = &task, .dyn = dyn, .hw = hw, .observer = obs,
-                       .dt = dt, .feedforward = o.feedforward };
+    ctrl_config cc = { .robot = &robot, .task = &task, .dyn = dyn, .dt = dt, .feedforward = o.feedforward };
+    ctrl_io_configure(&cc, hw, obs);
     if (ctrl_init(c, &cc, err, sizeof err) != 0) { fprintf(stderr, "%s: %s\n", prog, err); goto out; }
-    if (rt_loop_init(rt, c, o.rate, realtime, prio) != 0) {
+    const ctrl_io io = { .c = c, .hw = hw, .obs = obs };
+    if (rt_loop_init(rt, &io, o.rate, realtime, prio) != 0) {
         fprintf(stderr, "%s: cannot allocate the RT rings\n", prog);
         goto out;
     }

@@ -91,6 +91,8 @@ void strike_print_result(FILE *f, const ctrl_result *r, const char *fault)
     } else {
         fprintf(f, "outcome external (this backend has no observer: the vision system or an operator judges the strike)\n");
     }
-    fprintf(f, "safety_events %d\nmax_tracking_error %.6f rad\nsim_time %.6f s\nwall_time %.6f s\n",
-            r->safety_events, r->max_tracking_error, r->sim_time, r->wall_time);
+    char events[256];
+    safety_events_format(r->safety_events, r->sat_entries, r->sat_cycles, events, sizeof events);
+    fprintf(f, "safety_events %s\nmax_tracking_error %.6f rad\nsim_time %.6f s\nwall_time %.6f s\n",
+            events, r->max_tracking_error, r->sim_time, r->wall_time);
 }

@@ -438,7 +438,7 @@ static void test_fault_clear_activate(void)
     CHECK(hw->safety_ok(hw, why, sizeof why) == HW_DEACTIVATE, "latched: still faulted");
 
     /* The operator resets the board (Shift-Idle) and the backend is activated, through
-     * the vtable as rt_ctrl's controller does it (ctrl_reactivate, CAP_REACTIVATE). */
+     * the vtable as rt_ctrl's controller does it (ctrl_io_reactivate, CAP_REACTIVATE). */
     b->safety_mode = WAM_SAFETY_IDLE;
     CHECK(hw->reactivate == backend_can_activate, "the CAN backend re-activates through its vtable");
     CHECK(hw_backend_capabilities(hw, NULL) & WAMLCM_CONTROLLER_STATUS_T_CAP_REACTIVATE, "CAP_REACTIVATE advertised");

@@ -8,6 +8,7 @@
 
 #include "check.h"
 #include "core/controller.h"
+#include "runtime/loop/ctrl_io.h"
 
 #define DRIFT_TOL 1e-3   /* rad */
 
@@ -26,7 +27,9 @@ static double hold(const double q0[WAM_DOF], int compensate)
     if (!dyn || !hw) return INFINITY;
     CHECK(hw->rollout_begin(hw, q0, 0) == HW_OK, "reset at the pose");
     static ctrl c;
-    ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .hw = hw, .dt = dt };
+    ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .dt = dt };
+    ctrl_io_configure(&cfg, hw, NULL);
+    const ctrl_io io = { .c = &c, .hw = hw, .obs = NULL };
     ctrl_init(&c, &cfg, err, sizeof err);
     memset(c.kp, 0, sizeof c.kp);
     memset(c.kd, 0, sizeof c.kd);
@@ -44,7 +47,7 @@ static double hold(const double q0[WAM_DOF], int compensate)
             }
             break;
         }
-        unsigned ev = ctrl_cycle(&c, 0);
+        unsigned ev = ctrl_io_cycle(&io, 0);
         CHECK(!(ev & CTRL_EV_FAULT), "no fault while holding");
         if (ev & CTRL_EV_FAULT) break;
         for (int j = 0; j < WAM_DOF; j++) drift = fmax(drift, fabs(c.st.q[j] - q0[j]));

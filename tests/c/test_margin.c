@@ -2,7 +2,7 @@
  *
  * 40 aggressive strikes (fixed seed: fast hits near the velocity limits, wide
  * poses, large forcing weights) are validated and every accepted one is played on
- * the simulated arm through ctrl_cycle. With the configured validation margins
+ * the simulated arm through ctrl_io_cycle. With the configured validation margins
  * ([limits] validation_margin, validation_position_margin) none may fault on a
  * position or velocity limit. The same samples checked against the bare limits
  * (margin 1, 0 rad: the old validation) let some through that then fault, which
@@ -14,6 +14,7 @@
 
 #include "check.h"
 #include "core/controller.h"
+#include "runtime/loop/ctrl_io.h"
 #include "runtime/wire/validate.h"
 
 #ifndef N_SAMPLES
@@ -70,20 +71,21 @@ static int play(const ctrl_job *job, char *why, size_t n)
     rollout_observer *obs = NULL;
     hw_backend *hw = backend_sim_create(&robot, &tool, &task, dt, &obs, err, sizeof err);
     static ctrl c;
-    ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .hw = hw, .observer = obs, .dt = dt,
-                        .feedforward = 1 };
+    ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .dt = dt, .feedforward = 1 };
+    if (hw) ctrl_io_configure(&cfg, hw, obs);
+    const ctrl_io io = { .c = &c, .hw = hw, .obs = obs };
     int kind = -1;
     if (!dyn || !hw || ctrl_init(&c, &cfg, err, sizeof err) != 0) {
         snprintf(why, n, "setup: %s", err);
         goto out;
     }
-    for (int i = 0; i < 5; i++) ctrl_cycle(&c, 0);
+    for (int i = 0; i < 5; i++) ctrl_io_cycle(&io, 0);
     ctrl_job j = *job;
     ctrl_start(&c, &j, 0);
     kind = FAULT_NONE;
     why[0] = '\0';
     for (long k = 0; k < 6 * 500; k++) {
-        unsigned ev = ctrl_cycle(&c, 0);
+        unsigned ev = ctrl_io_cycle(&io, 0);
         if (c.mode == CTRL_PLAYBACK)
             for (int q = 0; q < WAM_DOF; q++) {
                 worst_meas = fmax(worst_meas, fabs(c.st.qd[q]) / robot.vel_max[q]);

@@ -35,6 +35,7 @@
 #include "arm/arm_dyn.h"
 #include "check.h"
 #include "core/controller.h"
+#include "runtime/loop/ctrl_io.h"
 #include "world/sim.h"
 
 #define Q_TOL      1e-3   /* rad, max over joints and cycles, strike */
@@ -77,9 +78,11 @@ static void strike(int step, int substeps, const double *weights, const double *
     CHECK(dyn && hw, "create: %s", err);
     if (!dyn || !hw) return;
     static ctrl c;
-    ctrl_config cfg = { .robot = &r, .task = &task, .dyn = dyn, .hw = hw, .observer = obs, .dt = dt, .feedforward = 1 };
+    ctrl_config cfg = { .robot = &r, .task = &task, .dyn = dyn, .dt = dt, .feedforward = 1 };
+    ctrl_io_configure(&cfg, hw, obs);
+    const ctrl_io io = { .c = &c, .hw = hw, .obs = obs };
     CHECK(ctrl_init(&c, &cfg, err, sizeof err) == 0, "%s", err);
-    for (int i = 0; i < 5; i++) ctrl_cycle(&c, 0);
+    for (int i = 0; i < 5; i++) ctrl_io_cycle(&io, 0);
     ctrl_job j;
     memset(&j, 0, sizeof j);
     strcpy(j.id.session, "step");
@@ -95,7 +98,7 @@ static void strike(int step, int substeps, const double *weights, const double *
     CHECK(ctrl_start(&c, &j, 0) == 0, "start");
     long results = 0;
     for (long k = 0; k < MAX_CYCLES; k++) {
-        unsigned ev = ctrl_cycle(&c, 0);
+        unsigned ev = ctrl_io_cycle(&io, 0);
         memcpy(tr->q[tr->n++], c.st.q, sizeof c.st.q);
         if (ev & CTRL_EV_RESULT) {
             results++;

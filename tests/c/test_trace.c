@@ -33,7 +33,6 @@ int main(void)
     job_id a = { .session = "s", .sample_id = 1 }, b = { .session = "s", .sample_id = 2 },
            d = { .session = "s", .sample_id = 3 };
     rollout_observer obs = { .name = "test", .outcome = outcome, .scene = scene };
-    c.obs = &obs;
     c.mode = CTRL_PLAYBACK;
     c.has_job = 1;
     trace_begin(&tr, &a);
@@ -42,7 +41,7 @@ int main(void)
         t_scene = c.t_roll;
         c.q_des[2] = 0.1 * k;
         c.tau_cmd[6] = -1.0 * k;
-        trace_sample(&tr, &c);
+        trace_sample(&tr, &c, &obs);
     }
     ctrl_result r = { .id = a, .status = JOB_OK };
     CHECK(trace_ready(&tr, &a) == NULL, "not ready before its result");
@@ -59,11 +58,11 @@ int main(void)
     }
     /* the second buffer is free while the first waits for the publisher */
     trace_begin(&tr, &b);
-    trace_sample(&tr, &c);
+    trace_sample(&tr, &c, &obs);
     r.id = b;
     trace_end(&tr, &r);
     trace_begin(&tr, &d);   /* both buffers unpublished: not traced */
-    trace_sample(&tr, &c);
+    trace_sample(&tr, &c, &obs);
     r.id = d;
     trace_end(&tr, &r);
     CHECK(atomic_load(&tr.skipped) == 1, "a rollout without a free buffer is counted");

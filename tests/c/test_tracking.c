@@ -9,6 +9,7 @@
 
 #include "check.h"
 #include "core/controller.h"
+#include "runtime/loop/ctrl_io.h"
 
 /* Stated tolerances (docs/rt_ctrl.md "Tracking"). */
 #define TRACK_RMS_TOL 0.010   /* rad, RMS over joints and playback cycles */
@@ -35,10 +36,11 @@ static run_stats run(int feedforward, const double *weights)
     CHECK(dyn && hw, "create: %s", err);
     if (!dyn || !hw) return rs;
     static ctrl c;
-    ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .hw = hw, .observer = obs, .dt = dt,
-                        .feedforward = feedforward };
+    ctrl_config cfg = { .robot = &robot, .task = &task, .dyn = dyn, .dt = dt, .feedforward = feedforward };
+    ctrl_io_configure(&cfg, hw, obs);
+    const ctrl_io io = { .c = &c, .hw = hw, .obs = obs };
     CHECK(ctrl_init(&c, &cfg, err, sizeof err) == 0, "%s", err);
-    for (int i = 0; i < 5; i++) ctrl_cycle(&c, 0);   /* hold at home */
+    for (int i = 0; i < 5; i++) ctrl_io_cycle(&io, 0);   /* hold at home */
     char why0[256];
     fault_format(&c.fault, why0, sizeof why0);
     CHECK(c.mode == CTRL_HOLD, "hold at start-up (mode %d: %s)", c.mode, why0);
@@ -60,7 +62,7 @@ static run_stats run(int feedforward, const double *weights)
     double sum2 = 0;
     long n = 0, results = 0;
     for (long k = 0; k < 5 * 500 + 100; k++) {
-        unsigned ev = ctrl_cycle(&c, 0);
+        unsigned ev = ctrl_io_cycle(&io, 0);
         /* Playback cycles with the trajectory still moving (not the final hold). */
         if (c.mode == CTRL_PLAYBACK && !c.post_hold) {
             for (int q = 0; q < WAM_DOF; q++) {

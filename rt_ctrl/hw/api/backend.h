@@ -1,7 +1,7 @@
 /* SPDX-License-Identifier: MIT */
 /* backend.h - the hardware interface of rt_ctrl: one vtable, two implementations
- * (sim: ODE plant in lockstep, rt_ctrl/backend_sim.c; can: the WAM pucks over
- * SocketCAN, rt_ctrl/backend_can.c). Shape follows ros2_control's read()/write().
+ * (sim: ODE plant in lockstep, hw/sim/backend_sim.c; can: the WAM pucks over
+ * SocketCAN, hw/can/). Shape follows ros2_control's read()/write().
  *
  * Lifecycle: create (non-RT; may allocate, open sockets, wake pucks) -> per cycle
  * read -> (controller) -> write, all on the RT thread -> destroy (non-RT).
@@ -32,36 +32,9 @@
 #include <stddef.h>
 #include <stdint.h>
 #include "hw/api/backend_url.h"
+#include "hw/api/hw_state.h"
 #include "observer/observer.h"
 #include "wam_config.h"   /* WAM_DOF, wam_*_params */
-
-enum hw_return {
-    HW_OK = 0,
-    HW_NODATA = 1,        /* no fresh data this cycle; not a fault by itself */
-    HW_ERROR = 2,         /* fault: reason in hw_backend.reason */
-    HW_DEACTIVATE = 3,    /* fault, hardware already in its own safe state */
-};
-
-#define HW_NODATA_LIMIT 10      /* consecutive HW_NODATA reads that make a fault */
-#define HW_REASON_LEN 128
-
-/* Backend capability flags. */
-enum hw_flags {
-    /* Safe state after a fault is torque off (write with torque_enabled = 0) rather
-     * than gravity hold with fault_kd damping. Set by the CAN backend. */
-    HW_SAFE_TORQUE_OFF = 1u << 0,
-    /* The backend can run faster (or slower) than real time (lockstep plant): the
-     * RT loop may skip sleeping while a rollout runs and keeps no wall-clock rate.
-     * Set by the sim backend, and by the CAN backend with [can] lockstep = true
-     * (test rigs against a simulated bus only, never the real arm). */
-    HW_LOCKSTEP = 1u << 1,
-};
-
-typedef struct {
-    double q[WAM_DOF];        /* rad, measured joint position */
-    double qd[WAM_DOF];       /* rad/s, measured (filtered) joint velocity */
-    double tau_meas[WAM_DOF]; /* N·m, torque applied by the plant (sim) or echoed command (can) */
-} hw_state;
 
 typedef struct hw_backend hw_backend;
 typedef struct hw_backend_kind hw_backend_kind;
@@ -111,7 +84,7 @@ typedef struct {
     double dt;                          /* s */
 } hw_backend_config;
 
-/* A registry entry (static const, one per backend file; the registry is backends.c).
+/* A registry entry (static const, one per backend file; the registry is hw/backends.c).
  * open() gets the parsed name, already checked against needs_target and options. */
 struct hw_backend_kind {
     const char *scheme;                 /* "sim", "can" */

@@ -19,7 +19,7 @@
  * Subscribes "WAM_COMMAND_<id>" (controller_command_t), checked before decoding
  * (command_intake.h; malformed: counted in malformed_commands, logged at most once a
  * second): COMMAND_REACTIVATE asks the
- * RT thread to clear a latched fault (ctrl_reactivate) on a backend with
+ * RT thread to clear a latched fault (ctrl_io_reactivate) on a backend with
  * CAP_REACTIVATE; the outcome is a line on stderr and a status at once. A command is
  * done only if it names this controller, its instance and its command_seq (both in
  * the status) and is fresh (command_check); each done command advances command_seq,

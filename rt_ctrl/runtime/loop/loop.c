@@ -20,9 +20,10 @@ static int64_t now_ns(void)
 
 double rt_now(void) { return (double)now_ns() * 1e-9; }
 
-int rt_loop_init(rt_loop *rt, ctrl *c, double rate_hz, int realtime, int fifo_prio)
+int rt_loop_init(rt_loop *rt, const ctrl_io *io, double rate_hz, int realtime, int fifo_prio)
 {
-    rt->c = c;
+    rt->io = *io;
+    rt->c = io->c;
     rt->rate_hz = rate_hz;
     rt->realtime = realtime;
     rt->fifo_prio = fifo_prio;
@@ -93,7 +94,7 @@ static void reactivate(rt_loop *rt)
     rt_event *e = &rt->pending[rt->n_pending++];
     e->type = RT_EV_REACTIVATE;
     e->reason[0] = '\0';
-    e->ok = ctrl_reactivate(rt->c, e->reason, sizeof e->reason) == 0;
+    e->ok = ctrl_io_reactivate(&rt->io, e->reason, sizeof e->reason) == 0;
 }
 
 static void publish_counters(rt_loop *rt)
@@ -127,7 +128,7 @@ static void *rt_main(void *arg)
     ctrl *c = rt->c;
     rt_prefault_stack(PREFAULT_STACK);
     const int64_t period = (int64_t)((double)NSEC / rt->rate_hz + 0.5);
-    const int lockstep = !rt->realtime && (c->hw->flags & HW_LOCKSTEP);
+    const int lockstep = !rt->realtime && (rt->io.hw->flags & HW_LOCKSTEP);
     const int64_t telem_ns = (int64_t)(rt->telem_period * (double)NSEC);
     int64_t next = now_ns(), last_telem = 0;
     int last_mode = -1;
@@ -143,8 +144,8 @@ static void *rt_main(void *arg)
             handle_events(rt, started == CTRL_EV_RESULT ? CTRL_EV_RESULT : 0);
         }
         int had_job = ctrl_busy(c);
-        unsigned ev = ctrl_cycle(c, now);
-        if (rt->trace && had_job) trace_sample(rt->trace, c);
+        unsigned ev = ctrl_io_cycle(&rt->io, now);
+        if (rt->trace && had_job) trace_sample(rt->trace, c, rt->io.obs);
         handle_events(rt, ev);
         flush(rt);
         publish_counters(rt);
@@ -174,7 +175,7 @@ static void *rt_main(void *arg)
         if (rt->realtime) stats_add_ns(&rt->wake, now_ns() - next);
     }
     /* Shutdown: the running job gets its result (ABORTED); then no torque. */
-    handle_events(rt, ctrl_abort(c, rt_now()));
+    handle_events(rt, ctrl_io_abort(&rt->io, rt_now()));
     for (int tries = 0; rt->n_pending && tries < 1000; tries++) {
         flush(rt);
         if (rt->n_pending) {
@@ -184,7 +185,7 @@ static void *rt_main(void *arg)
     }
     publish_counters(rt);
     double zero[WAM_DOF] = { 0 };
-    (void)c->hw->write(c->hw, zero, 0);
+    (void)rt->io.hw->write(rt->io.hw, zero, 0);
     return NULL;
 }
 

@@ -2,7 +2,7 @@
 /* loop.h - the RT thread: it owns the controller and steps it once per period.
  *
  * Each cycle: take a job from the jobs ring when the controller is free ->
- * ctrl_cycle (read, control, write) -> results/faults into the events ring (never
+ * ctrl_io_cycle (read, control, write) -> results/faults into the events ring (never
  * dropped: kept and retried if the ring is full) -> decimated arm state into the
  * telemetry ring (dropped when full) -> counters and histograms -> sleep until the
  * next absolute deadline (clock_nanosleep TIMER_ABSTIME, CLOCK_MONOTONIC). A wake
@@ -21,6 +21,7 @@
 #include <stdatomic.h>
 
 #include "core/controller.h"
+#include "runtime/loop/ctrl_io.h"
 #include "runtime/loop/spsc.h"
 #include "runtime/loop/stats.h"
 #include "runtime/loop/trace.h"
@@ -48,7 +49,8 @@ typedef struct {
 
 typedef struct {
     /* configuration, set before rt_loop_start */
-    ctrl   *c;
+    ctrl_io io;                     /* the controller, its backend and observer */
+    ctrl   *c;                      /* io.c */
     double  rate_hz;
     int     realtime;               /* sleep to the rate always (wake latency measured) */
     int     fifo_prio;              /* > 0: request SCHED_FIFO at this priority */
@@ -60,7 +62,7 @@ typedef struct {
     spsc telem;                     /* rt_telem,  RT -> non-RT, lossy */
 
     atomic_int  stop;
-    /* Non-RT sets 1: ctrl_reactivate between cycles. The one exception to the rules
+    /* Non-RT sets 1: ctrl_io_reactivate between cycles. The one exception to the rules
      * above: only in FAULT (the hardware in its safe state, torque off on CAN), the
      * backend's start-up steps run here (bounded GET/SET waits, its start-up lines on
      * stderr) and the cycles pause for them, counted as overruns. */
@@ -69,7 +71,7 @@ typedef struct {
     atomic_int  running_job;        /* the controller has a job */
     atomic_llong current_sample_id; /* -1 when none */
     atomic_llong cycles, overruns, rollouts_done, nodata;
-    stats_hist  compute;            /* per-cycle compute (job take + ctrl_cycle + handoff) */
+    stats_hist  compute;            /* per-cycle compute (job take + ctrl_io_cycle + handoff) */
     stats_hist  wake;               /* wake-up latency, realtime only */
 
     /* RT-private */
@@ -82,7 +84,7 @@ typedef struct {
 } rt_loop;
 
 /* Allocate the rings and reset counters (non-RT). Returns 0 or -1. */
-int rt_loop_init(rt_loop *rt, ctrl *c, double rate_hz, int realtime, int fifo_prio);
+int rt_loop_init(rt_loop *rt, const ctrl_io *io, double rate_hz, int realtime, int fifo_prio);
 /* Start the thread; msg gets a warning (e.g. no SCHED_FIFO) even on success. */
 int rt_loop_start(rt_loop *rt, char *msg, size_t n);
 /* Ask the thread to stop (it aborts a running job: result ABORTED) and join it. */

@@ -82,7 +82,7 @@ void trace_begin(trace_rec *tr, const job_id *id)
     atomic_fetch_add_explicit(&tr->skipped, 1, memory_order_relaxed);
 }
 
-void trace_sample(trace_rec *tr, const ctrl *c)
+void trace_sample(trace_rec *tr, const ctrl *c, rollout_observer *obs)
 {
     if (tr->active < 0) return;
     rollout_trace *t = &tr->buf[tr->active];
@@ -97,7 +97,6 @@ void trace_sample(trace_rec *tr, const ctrl *c)
     memcpy(t->qd_des[k], c->qd_des, sizeof t->qd_des[k]);
     memcpy(t->tau_cmd[k], c->tau_cmd, sizeof t->tau_cmd[k]);
     memcpy(t->tau_meas[k], c->st.tau_meas, sizeof t->tau_meas[k]);
-    rollout_observer *obs = c->obs;
     if (obs && obs->scene && obs->scene(obs, t->racket[k], t->normal[k], t->shuttle[k]) == 0) {
         t->has_scene = 1;
         for (int i = 0; i < 3; i++)

@@ -15,6 +15,7 @@
 #include <stdatomic.h>
 
 #include "core/controller.h"
+#include "observer/observer.h"
 
 #define TRACE_BUFFERS 2
 #define TRACE_ROWS 10
@@ -56,7 +57,7 @@ void trace_free(trace_rec *tr);
 
 /* RT thread. */
 void trace_begin(trace_rec *tr, const job_id *id);
-void trace_sample(trace_rec *tr, const ctrl *c);
+void trace_sample(trace_rec *tr, const ctrl *c, rollout_observer *obs);
 void trace_end(trace_rec *tr, const ctrl_result *r);
 
 /* Non-RT thread: the ready trace of id (or NULL), then give it back. */
