@@ -3,7 +3,7 @@
  * MODE it reported (arming on IDLE, a fault on leaving ACTIVE while armed) and
  * the poll scheduler (MODE / PEN at safety_poll_hz, missed polls make a fault).
  * RT path: no allocation, no stdio (docs/can.md). */
-#include "hw/can/backend_can_impl.h"
+#include "hw/can/can_be.h"
 
 #include <stdio.h>
 

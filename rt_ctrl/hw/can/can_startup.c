@@ -3,7 +3,7 @@
  * configure (find and wake the pucks, firmware, units, groups) and activate
  * (MODE=IDLE, safety limits, zeroing, the safety board's MODE), as
  * ros2_control's on_configure / on_activate (backend_can.h, docs/can.md). */
-#include "hw/can/backend_can_impl.h"
+#include "hw/can/can_be.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -370,7 +370,9 @@ static void reset_cycle_state(can_be *b)
 
 int backend_can_activate(hw_backend *hw, char *err, size_t n)
 {
-    if (!hw || hw->kind != &hw_backend_can_kind) {
+    /* A CAN backend is one whose read is ours (the registry entry, hw->kind, is a
+     * layer above this file). */
+    if (!hw || hw->read != can_read) {
         snprintf(err, n, "backend_can_activate: not a CAN backend");
         return -1;
     }

@@ -1,10 +1,10 @@
 /* SPDX-License-Identifier: MIT */
-/* backend_can_impl.h - private to the CAN backend's files: its state and the
- * helpers they share. backend_can.c: the vtable, the per-cycle path, the fault
- * latch and stats; can_safety.c: the safety board's state and polls;
- * can_startup.c: the lifecycle (configure, activate). */
-#ifndef BACKEND_CAN_IMPL_H
-#define BACKEND_CAN_IMPL_H
+/* can_be.h - private to the CAN backend's files: its state (can_be) and what they
+ * share. Bottom up: can_fault.c the fault latch and words; can_safety.c the safety
+ * board's state and polls; can_read.c the per-cycle read; can_startup.c the
+ * lifecycle (configure, activate); backend_can.c the vtable, write and stats. */
+#ifndef CAN_BE_H
+#define CAN_BE_H
 
 #include <net/if.h>
 #include <stdint.h>
@@ -79,15 +79,22 @@ static inline can_be *impl(hw_backend *hw) { return (can_be *)hw->impl; }
 static inline int64_t now_ns(can_be *b) { return b->tr.now_ns(b->tr.ctx); }
 static inline int tr_errno(can_be *b) { return b->tr.last_errno ? b->tr.last_errno(b->tr.ctx) : 0; }
 
-/* backend_can.c */
+/* can_fault.c */
 void can_say(const can_be *b, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 void can_describe_err_classes(unsigned cls, char *out, size_t n);
 unsigned can_err_fault_bits(const can_be *b, const struct can_frame *f);
+/* The pucks in mask as a list ("1,3,7"). */
+void can_mask_list(unsigned mask, char *out, size_t n);
 
 /* Latch a fault (the first reason stays); torque is allowed now (no fault,
  * armed, board ACTIVE). */
 void can_latch(can_be *b, int code, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
 int can_torque_allowed(const can_be *b);
+/* Return the latched fault once (its reason into hw.reason), then normal. */
+int can_report(can_be *b, int normal);
+
+/* can_read.c: the vtable's read. */
+int can_read(hw_backend *hw, double t, hw_state *out);
 
 /* can_safety.c: the board reported MODE mode; one poll slot of the write path. */
 void can_safety_mode_seen(can_be *b, int mode);
