@@ -9,7 +9,7 @@
 #ifndef SIM_ARM_DYN_H
 #define SIM_ARM_DYN_H
 
-#include "arm/arm.h"
+#include "arm/arm_frame.h"
 
 typedef struct {
     double mass[WAM_DOF];              /* kg, link i+1 (link 7 with the tool merged) */

@@ -5,7 +5,7 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "arm/arm.h"
+#include "arm/arm_frame.h"
 #include "wam_config.h"
 
 int wamsim_robot_fk(const char *robot_path, size_t n, const double *q, double *frames,
