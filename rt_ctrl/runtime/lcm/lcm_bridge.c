@@ -1,6 +1,8 @@
 /* SPDX-License-Identifier: MIT */
-/* lcm_bridge.c - LCM receive/validate/queue, result/status/state publishing. */
+/* lcm_bridge.c - LCM receive/validate/queue and the hand-off to and from the RT
+ * thread; what goes out is lcm_publish.c. */
 #include "runtime/lcm/lcm_bridge.h"
+#include "runtime/lcm/lcm_publish.h"
 
 #include <errno.h>
 #include <inttypes.h>
@@ -8,14 +10,10 @@
 #include <stdio.h>
 #include <string.h>
 #include <sys/random.h>
-#include <sys/time.h>
 
-#include "wamlcm_arm_state_t.h"
 #include "wamlcm_controller_command_t.h"
 #include "wamlcm_controller_status_t.h"
 #include "wamlcm_policy_sample_t.h"
-#include "wamlcm_rollout_result_t.h"
-#include "wamlcm_rollout_trace_t.h"
 #include "runtime/wire/command_check.h"
 #include "runtime/lcm/rx_drops.h"
 #include "wam_channels.h"
@@ -30,13 +28,6 @@
 _Static_assert(BRIDGE_REASON_LEN == WAMLCM_CONTROLLER_STATUS_T_FAULT_REASON_MAX + 1, "fault_reason cap");
 #define LOG_LINES_MAX 20        /* stderr lines about dropped (unauthenticated) packets and refused commands */
 
-static int64_t utime_now(void)
-{
-    struct timeval tv;
-    gettimeofday(&tv, NULL);
-    return (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
-}
-
 /* A log line about a dropped packet or a refused command: the first LOG_LINES_MAX, then
  * one saying the rest are only counted (a flood must not flood stderr). */
 static int may_log(lcm_bridge *b)
@@ -50,35 +41,11 @@ static int may_log(lcm_bridge *b)
     return 1;
 }
 
-/* Room for an encoded message of size bytes and its trailer, or NULL. */
-static uint8_t *tx_buf(lcm_bridge *b, int size)
-{
-    if (size < 0) return NULL;
-    size_t need = (size_t)size + MSG_AUTH_TRAILER;
-    if (need > b->tx_cap) {
-        uint8_t *p = realloc(b->tx, need);
-        if (!p) return NULL;
-        b->tx = p;
-        b->tx_cap = need;
-    }
-    return b->tx;
-}
-
-/* Publish the len encoded bytes in b->tx on channel, sealed with the lab key if any.
- * len < 0 (the encoder failed) or a sealing failure: -1. */
-static int tx_send(lcm_bridge *b, const char *channel, int len)
-{
-    if (len < 0 || !b->tx) return -1;
-    size_t n = msg_auth_seal(b->auth, channel, b->tx, (size_t)len, utime_now());
-    if (n == 0 && len > 0) return -1;
-    return lcm_publish(b->lcm, channel, b->tx, (unsigned int)n);
-}
-
 /* The LCM bytes of a packet in: without a key all of it; with one, verified and without
  * its trailer. 0 and *len, or -1: dropped and counted (auth_dropped). */
 static int rx_open(lcm_bridge *b, const lcm_recv_buf_t *rbuf, const char *channel, size_t *len)
 {
-    int rc = msg_auth_open(b->auth, channel, rbuf->data, rbuf->data_size, utime_now(), len);
+    int rc = msg_auth_open(b->auth, channel, rbuf->data, rbuf->data_size, bridge_utime(), len);
     if (rc == MSG_AUTH_OK) return 0;
     b->auth_dropped++;
     if (may_log(b))
@@ -93,66 +60,12 @@ static int same_id(const job_id *a, const job_id *b)
            && strcmp(a->session, b->session) == 0;
 }
 
-static void publish_status(lcm_bridge *b);
-
-static void publish_result(lcm_bridge *b, const job_id *id, int status, const char *reason,
-                           const ctrl_result *r)
-{
-    wamlcm_rollout_result_t m;
-    memset(&m, 0, sizeof m);
-    m.utime = utime_now();
-    m.session = (char *)id->session;
-    m.iteration = id->iteration;
-    m.sample_index = id->sample_index;
-    m.sample_id = id->sample_id;
-    m.attempt = id->attempt;
-    memcpy(m.token, id->token, sizeof m.token);
-    m.controller_id = (char *)b->controller_id;
-    m.status = (int8_t)status;
-    /* Within the cap of lcmtypes/rollout_result_t.lcm, or every receiver drops it. */
-    char cut[WAMLCM_ROLLOUT_RESULT_T_REASON_MAX + 1];
-    snprintf(cut, sizeof cut, "%s", reason ? reason : "");
-    m.reason = cut;
-    m.net_clearance = 0.0;
-    if (r) {
-        if (r->has_outcome) {
-            const rollout_outcome *o = &r->outcome;
-            m.hit = o->hit;
-            m.cleared_net = o->cleared_net;
-            m.landed_in = o->landed_in;
-            m.returned = o->returned;
-            m.landing_x = o->landing_x;
-            m.landing_y = o->landing_y;
-            m.net_clearance = o->net_clearance;
-            m.min_racket_distance = o->min_racket_distance;
-            m.reward = o->reward;
-            m.impact_speed = o->impact_speed;
-        }
-        m.safety_events = r->safety_events;
-        m.max_tracking_error = r->max_tracking_error;
-        m.sim_time = r->sim_time;
-        m.wall_time = r->wall_time;
-    }
-    int sz = wamlcm_rollout_result_t_encoded_size(&m);
-    uint8_t *buf = tx_buf(b, sz);
-    if (!buf || tx_send(b, WAM_CH_RESULT, wamlcm_rollout_result_t_encode(buf, 0, sz, &m)) != 0)
-        fprintf(stderr, "rt_ctrl: lcm publish " WAM_CH_RESULT " failed (sample %" PRId64 ")\n",
-                id->sample_id);
-}
-
 static void reject_id(lcm_bridge *b, const job_id *id, const char *reason)
 {
     b->rejected++;
     if (b->verbose)
         fprintf(stderr, "rt_ctrl: sample %" PRId64 " rejected: %s\n", id->sample_id, reason);
-    publish_result(b, id, JOB_REJECTED, reason, NULL);
-}
-
-static int n_inflight(const lcm_bridge *b)
-{
-    int k = 0;
-    for (int i = 0; i < RT_MAX_INFLIGHT; i++) k += b->inflight[i].active;
-    return k;
+    bridge_publish_result(b, id, JOB_REJECTED, reason, NULL);
 }
 
 static int is_duplicate(const lcm_bridge *b, const job_id *id)
@@ -185,7 +98,7 @@ static void on_sample_raw(const lcm_recv_buf_t *rbuf, const char *channel, void 
         return;
     }
     /* A backlog this old (a flood) is shed, counted, so the queue drains fast. */
-    if (rbuf->recv_utime > 0 && utime_now() - rbuf->recv_utime > BRIDGE_SHED_AGE_US) {
+    if (rbuf->recv_utime > 0 && bridge_utime() - rbuf->recv_utime > BRIDGE_SHED_AGE_US) {
         b->dropped++;
         b->shed++;
         return;
@@ -207,7 +120,7 @@ static void on_sample_raw(const lcm_recv_buf_t *rbuf, const char *channel, void 
         if (!b->inflight[i].active) { slot = i; break; }
     if (slot < 0) {
         snprintf(reason, sizeof reason, "busy: queue full, %d samples in flight (limit %d)",
-                 n_inflight(b), RT_MAX_INFLIGHT);
+                 bridge_n_inflight(b), RT_MAX_INFLIGHT);
         reject_id(b, &id, reason);
         return;
     }
@@ -219,14 +132,14 @@ static void on_sample_raw(const lcm_recv_buf_t *rbuf, const char *channel, void 
     }
     if (spsc_push(&b->rt->jobs, job) != 0) {
         snprintf(reason, sizeof reason, "busy: queue full, %d samples in flight (limit %d)",
-                 n_inflight(b), RT_MAX_INFLIGHT);
+                 bridge_n_inflight(b), RT_MAX_INFLIGHT);
         reject_id(b, &id, reason);
         return;
     }
     b->inflight[slot].id = job->id;
     b->inflight[slot].active = 1;
     b->accepted++;
-    publish_status(b);   /* busy changes now, not at the next heartbeat */
+    bridge_publish_status(b);   /* busy changes now, not at the next heartbeat */
 }
 
 static void retire(lcm_bridge *b, const job_id *id)
@@ -242,51 +155,6 @@ static void retire(lcm_bridge *b, const job_id *id)
     b->finished++;
 }
 
-/* The rollout's full-rate trace (rt_ctrl --trace), once, before its result. */
-static void publish_trace(lcm_bridge *b, const job_id *id)
-{
-    if (!b->rt->trace) return;
-    rollout_trace *t = trace_ready(b->rt->trace, id);
-    if (!t) return;
-    wamlcm_rollout_trace_t m;
-    memset(&m, 0, sizeof m);
-    m.utime = utime_now();
-    m.session = (char *)id->session;
-    m.iteration = id->iteration;
-    m.sample_index = id->sample_index;
-    m.sample_id = id->sample_id;
-    m.attempt = id->attempt;
-    m.controller_id = (char *)b->controller_id;
-    m.status = (int8_t)t->status;
-    m.dt = b->rt->trace->dt;
-    m.truncated = t->truncated;
-    m.has_scene = t->has_scene;
-    m.n = (int32_t)t->n;
-    m.t = t->t;
-    m.mode = (int8_t *)t->mode;
-    m.q = t->rows[0];
-    m.qd = t->rows[1];
-    m.q_des = t->rows[2];
-    m.qd_des = t->rows[3];
-    m.tau_cmd = t->rows[4];
-    m.tau_meas = t->rows[5];
-    m.racket_pos = t->rows[6];
-    m.racket_vel = t->rows[7];
-    m.racket_normal = t->rows[8];
-    m.shuttle_pos = t->rows[9];
-    m.hit = t->outcome.hit;
-    m.contact_index = t->contact_index;
-    m.returned = t->outcome.returned;
-    m.landing_x = t->outcome.landing_x;
-    m.landing_y = t->outcome.landing_y;
-    int sz = wamlcm_rollout_trace_t_encoded_size(&m);
-    uint8_t *buf = tx_buf(b, sz);
-    if (!buf || tx_send(b, b->ch_trace, wamlcm_rollout_trace_t_encode(buf, 0, sz, &m)) != 0)
-        fprintf(stderr, "rt_ctrl: lcm publish %s failed (sample %" PRId64 ", %ld samples)\n", b->ch_trace,
-                id->sample_id, t->n);
-    trace_release(t);
-}
-
 static void handle_result(lcm_bridge *b, const ctrl_result *r)
 {
     char reason[BRIDGE_REASON_LEN + 64] = "";
@@ -298,11 +166,11 @@ static void handle_result(lcm_bridge *b, const ctrl_result *r)
         snprintf(reason, sizeof reason, "%s", fault);
     else if (r->status == JOB_ABORTED)
         snprintf(reason, sizeof reason, "controller shutting down");
-    publish_trace(b, &r->id);
+    bridge_publish_trace(b, &r->id);
     if (r->status != JOB_OK || b->publish_ok)
-        publish_result(b, &r->id, r->status, reason, r);
+        bridge_publish_result(b, &r->id, r->status, reason, r);
     retire(b, &r->id);
-    publish_status(b);
+    bridge_publish_status(b);
 }
 
 /* WAM_COMMAND_<id>: an operator's command. Authenticated (with a key), then checked
@@ -317,7 +185,7 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *us
     if (rx_open(b, rbuf, channel, &len) != 0) return;
     command_ctx ctx = { .controller_id = b->controller_id, .instance = b->instance,
                         .command_seq = b->command_seq, .capabilities = b->capabilities,
-                        .now_us = utime_now() };
+                        .now_us = bridge_utime() };
     char reason[BRIDGE_REASON_LEN];
     int64_t seq = 0;
     int v = command_intake(rbuf->data, len, &ctx, &seq, reason, sizeof reason);
@@ -325,7 +193,7 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *us
         b->command_seq++;
         fprintf(stderr, "rt_ctrl: command %" PRId64 " (reactivate) accepted\n", seq);
         atomic_store(&b->rt->reactivate_req, 1);   /* done by the RT thread between cycles */
-        publish_status(b);                          /* the new command_seq at once */
+        bridge_publish_status(b);                          /* the new command_seq at once */
         return;
     }
     b->commands_refused++;
@@ -355,64 +223,11 @@ static void drain(lcm_bridge *b)
                 b->commands_refused++;
                 fprintf(stderr, "rt_ctrl: reactivate failed: %s\n", ev->reason);
             }
-            publish_status(b);
+            bridge_publish_status(b);
         }
     }
     rt_telem s;
-    while (spsc_pop(&b->rt->telem, &s) == 0) {
-        wamlcm_arm_state_t m;
-        m.utime = utime_now();
-        m.controller_id = (char *)b->controller_id;
-        m.t = s.t;
-        m.mode = (int8_t)s.mode;
-        memcpy(m.q, s.q, sizeof m.q);
-        memcpy(m.qd, s.qd, sizeof m.qd);
-        memcpy(m.q_des, s.q_des, sizeof m.q_des);
-        memcpy(m.tau_cmd, s.tau_cmd, sizeof m.tau_cmd);
-        memcpy(m.tau_meas, s.tau_meas, sizeof m.tau_meas);
-        int sz = wamlcm_arm_state_t_encoded_size(&m);
-        uint8_t *buf = tx_buf(b, sz);
-        if (buf) tx_send(b, b->ch_state, wamlcm_arm_state_t_encode(buf, 0, sz, &m));
-    }
-}
-
-static void publish_status(lcm_bridge *b)
-{
-    rt_loop *rt = b->rt;
-    wamlcm_controller_status_t m;
-    memset(&m, 0, sizeof m);
-    m.utime = utime_now();
-    m.controller_id = (char *)b->controller_id;
-    m.backend = (char *)b->backend_name;
-    m.capabilities = b->capabilities;
-    m.mode = (int8_t)atomic_load(&rt->mode);
-    m.busy = n_inflight(b) > 0;
-    m.current_sample_id = atomic_load(&rt->current_sample_id);
-    m.fault_reason = m.mode == CTRL_FAULT ? b->fault_reason : (char *)"";
-    m.cycles = atomic_load(&rt->cycles);
-    m.overruns = atomic_load(&rt->overruns);
-    m.rate_hz = rt->rate_hz;
-    m.compute_median_us = stats_quantile_us(&rt->compute, 0.5);
-    m.compute_p99_us = stats_quantile_us(&rt->compute, 0.99);
-    if (rt->realtime) {
-        m.wake_latency_median_us = stats_quantile_us(&rt->wake, 0.5);
-        m.wake_latency_p99_us = stats_quantile_us(&rt->wake, 0.99);
-        m.wake_latency_max_us = stats_max_us(&rt->wake);
-    }
-    m.rollouts_done = atomic_load(&rt->rollouts_done);
-    m.samples_rejected = b->rejected;
-    m.samples_dropped = b->dropped;
-    m.rx_dropped = b->rx_dropped;
-    m.malformed_samples = b->malformed_samples;
-    m.malformed_commands = b->malformed_commands;
-    m.config_hash = b->config_hash;
-    m.instance = b->instance;
-    m.command_seq = b->command_seq;
-    m.commands_refused = b->commands_refused;
-    m.auth_dropped = b->auth_dropped;
-    int sz = wamlcm_controller_status_t_encoded_size(&m);
-    uint8_t *buf = tx_buf(b, sz);
-    if (buf) tx_send(b, WAM_CH_STATUS, wamlcm_controller_status_t_encode(buf, 0, sz, &m));
+    while (spsc_pop(&b->rt->telem, &s) == 0) bridge_publish_state(b, &s);
 }
 
 int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx *v,
@@ -486,7 +301,7 @@ int bridge_run(lcm_bridge *b, volatile sig_atomic_t *stop)
         if (now - b->last_status >= STATUS_PERIOD) {
             long d = rx_drops_read(&b->rx);
             if (d >= 0) b->rx_dropped = d;
-            publish_status(b);
+            bridge_publish_status(b);
             b->last_status = now;
         }
         if (b->max_rollouts > 0 && b->finished >= b->max_rollouts) break;
@@ -506,7 +321,7 @@ void bridge_finish(lcm_bridge *b)
         r.abort_why = ABORT_SHUTDOWN;
         handle_result(b, &r);
     }
-    publish_status(b);
+    bridge_publish_status(b);
 }
 
 void bridge_destroy(lcm_bridge *b)
