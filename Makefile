@@ -185,7 +185,10 @@ $(BUILD)/bench/%: bench/%.c $(RT_LIB_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a
 	$(CXX) $(REAL_LDFLAGS) -o $@ $@.o $(RT_LIB_OBJS) $(LCM_OBJS) $(BUILD)/libwamsim.a $(LIBS)
 
 # ---- tests --------------------------------------------------------------------
-ctest: $(CTESTS)
+# The C layers first (scripts/c_layers.py: includes only downward, folder and file
+# sizes, no two objects taking symbols from each other), then the unit tests.
+ctest: $(CTESTS) $(RT_OBJS) $(SIM_OBJS) $(COMMON_OBJS)
+	@python3 scripts/c_layers.py --objs $(BUILD)/obj
 	@scripts/run_ctests.sh $(CTESTS)
 
 asan-test:
@@ -221,8 +224,8 @@ FUZZ_SAN    := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno
 FUZZ_CFLAGS  = -std=c11 -D_GNU_SOURCE -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) -MMD -MP \
                -Icommon -Isim -Irt_ctrl -I$(BUILD)/lcmgen -I$(BUILD)/gen $(PKG_CFLAGS)
 FUZZ_CXXFLAGS = -std=c++17 -g -O1 $(FUZZ_SAN) -fsanitize=fuzzer-no-link $(WARN) -MMD -MP -Icommon $(PKG_CFLAGS)
-# The config reader: storage and getters (C) and the toml++ parse (C++).
-FUZZ_TOML_READER := common/toml_config.c common/toml_parse.cpp
+# The config reader: getters and storage (C) and the toml++ parse (C++).
+FUZZ_TOML_READER := common/toml_config.c common/toml_doc.c common/toml_parse.cpp
 fuzz_objs = $(patsubst %,$(FUZZ_BUILD)/obj/%.o,$(basename $(1)))
 # One target per C receiver and type (FUZZ_RECV, from lcmtypes/receivers.toml) and one
 # per LCM type for its layout check (FUZZ_WIRE_TYPES), both from the generated list.
@@ -230,11 +233,11 @@ fuzz_objs = $(patsubst %,$(FUZZ_BUILD)/obj/%.o,$(basename $(1)))
 FUZZ_TARGETS := $(FUZZ_RECV) $(addprefix wire_,$(FUZZ_WIRE_TYPES)) can toml strike
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
 FUZZ_recv   := tests/fuzz/fuzz_recv.c rt_ctrl/runtime/wire/sample_wire.c rt_ctrl/runtime/wire/lcm_wire.c rt_ctrl/runtime/wire/command_intake.c rt_ctrl/runtime/wire/command_check.c \
-               rt_ctrl/runtime/wire/validate.c rt_ctrl/core/dmp.c common/wam_config.c $(FUZZ_TOML_READER)
+               rt_ctrl/runtime/wire/validate.c rt_ctrl/core/dmp.c common/wam_config.c common/config_check.c $(FUZZ_TOML_READER)
 # The CAN backend whole (its folder and the bus layer under it), as the fuzzer drives it.
 FUZZ_can    := tests/fuzz/fuzz_can.c $(sort $(wildcard rt_ctrl/hw/can/*.c rt_ctrl/hw/can/bus/*.c)) rt_ctrl/hw/api/backend_url.c \
                $(FUZZ_TOML_READER)
-FUZZ_toml   := tests/fuzz/fuzz_toml.c $(FUZZ_TOML_READER) common/wam_config.c rt_ctrl/hw/can/can_config.c
+FUZZ_toml   := tests/fuzz/fuzz_toml.c $(FUZZ_TOML_READER) common/wam_config.c common/config_check.c rt_ctrl/hw/can/can_config.c
 FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/strike/strike_file.c
 FUZZ_LCM_OBJS := $(patsubst %,$(FUZZ_BUILD)/lcmgen/wamlcm_%.o,$(LCM_NAMES))
 FUZZ_RECV_BINS := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_RECV))

@@ -1,6 +1,6 @@
 /* SPDX-License-Identifier: MIT */
-/* toml_config.c - the storage of a parsed config document, bounded file reading, and
- * the typed getters of toml_config.h. Parsing is toml++'s (toml_parse.cpp). */
+/* toml_config.c - bounded file reading and the typed getters of toml_config.h. The
+ * document's storage is toml_doc.c, parsing toml++'s (toml_parse.cpp). */
 #include "toml_config.h"
 #include "toml_doc.h"
 
@@ -13,110 +13,6 @@
 #include <string.h>
 #include <sys/stat.h>
 #include <unistd.h>
-
-typedef struct {
-    char *table;
-    char *key;
-    toml_value value;
-    int  read;                 /* looked up by toml_get (a loader used it) */
-} toml_entry;
-
-typedef struct {
-    char *name;
-    int  line;
-} toml_table;
-
-struct toml_doc {
-    char name[256];
-    toml_entry *entries;
-    size_t n_entries, cap_entries;
-    toml_table *tables;
-    size_t n_tables, cap_tables;
-};
-
-void toml_value_free(toml_value *v)
-{
-    if (!v) return;
-    free(v->string);
-    for (size_t i = 0; i < v->n_items; i++) {
-        toml_value_free(&v->items[i]);
-        if (v->keys) free(v->keys[i]);
-    }
-    free(v->items);
-    free(v->keys);
-    memset(v, 0, sizeof *v);
-}
-
-void toml_free(toml_doc *doc)
-{
-    if (!doc) return;
-    for (size_t i = 0; i < doc->n_entries; i++) {
-        toml_value_free(&doc->entries[i].value);
-        free(doc->entries[i].table);
-        free(doc->entries[i].key);
-    }
-    for (size_t i = 0; i < doc->n_tables; i++) free(doc->tables[i].name);
-    free(doc->entries);
-    free(doc->tables);
-    free(doc);
-}
-
-toml_doc *toml_doc_new(const char *name)
-{
-    toml_doc *d = calloc(1, sizeof *d);
-    if (d) snprintf(d->name, sizeof d->name, "%s", name ? name : "<string>");
-    return d;
-}
-
-static toml_entry *find_entry(const toml_doc *d, const char *table, const char *key)
-{
-    for (size_t i = 0; i < d->n_entries; i++)
-        if (!strcmp(d->entries[i].table, table) && !strcmp(d->entries[i].key, key))
-            return &d->entries[i];
-    return NULL;
-}
-
-int toml_doc_add_table(toml_doc *d, const char *table, int line)
-{
-    if (toml_has_table(d, table)) return 0;
-    if (d->n_tables == d->cap_tables) {
-        size_t nc = d->cap_tables ? d->cap_tables * 2 : 16;
-        toml_table *nt = realloc(d->tables, nc * sizeof *nt);
-        if (!nt) return -1;
-        d->tables = nt;
-        d->cap_tables = nc;
-    }
-    char *name = strdup(table);
-    if (!name) return -1;
-    d->tables[d->n_tables].name = name;
-    d->tables[d->n_tables].line = line;
-    d->n_tables++;
-    return 0;
-}
-
-toml_value *toml_doc_add_entry(toml_doc *d, const char *table, const char *key, int *dup)
-{
-    *dup = find_entry(d, table, key) != NULL;
-    if (*dup) return NULL;
-    if (d->n_entries == d->cap_entries) {
-        size_t nc = d->cap_entries ? d->cap_entries * 2 : 64;
-        toml_entry *ne = realloc(d->entries, nc * sizeof *ne);
-        if (!ne) return NULL;
-        d->entries = ne;
-        d->cap_entries = nc;
-    }
-    toml_entry *e = &d->entries[d->n_entries];
-    memset(e, 0, sizeof *e);
-    e->table = strdup(table);
-    e->key = strdup(key);
-    if (!e->table || !e->key) {
-        free(e->table);
-        free(e->key);
-        return NULL;
-    }
-    d->n_entries++;
-    return &e->value;
-}
 
 toml_doc *toml_parse_file(const char *path, char *err, size_t errlen)
 {
@@ -198,38 +94,6 @@ toml_doc *toml_parse_file(const char *path, char *err, size_t errlen)
     return d;
 }
 
-const char *toml_name(const toml_doc *doc) { return doc ? doc->name : ""; }
-
-int toml_has_table(const toml_doc *doc, const char *table)
-{
-    for (size_t i = 0; i < doc->n_tables; i++)
-        if (!strcmp(doc->tables[i].name, table)) return 1;
-    return 0;
-}
-
-const toml_value *toml_get(const toml_doc *doc, const char *table, const char *key)
-{
-    /* The entries are the doc's own storage, not const: marking one as read is
-     * bookkeeping (toml_entry_at), not a change of the document. */
-    toml_entry *e = find_entry(doc, table, key);
-    if (!e) return NULL;
-    e->read = 1;
-    return &e->value;
-}
-
-size_t toml_n_entries(const toml_doc *doc) { return doc ? doc->n_entries : 0; }
-
-const toml_value *toml_entry_at(const toml_doc *doc, size_t i, const char **table,
-                                const char **key, int *was_read)
-{
-    if (!doc || i >= doc->n_entries) return NULL;
-    const toml_entry *e = &doc->entries[i];
-    if (table) *table = e->table;
-    if (key) *key = e->key;
-    if (was_read) *was_read = e->read;
-    return &e->value;
-}
-
 /* ---- typed getters --------------------------------------------------------- */
 
 static int kerr(const toml_doc *d, const toml_value *v, const char *table, const char *key,
@@ -237,8 +101,8 @@ static int kerr(const toml_doc *d, const toml_value *v, const char *table, const
 {
     if (err && errlen) {
         int n;
-        if (v) n = snprintf(err, errlen, "%s:%d: [%s] %s: ", d->name, v->line, table, key);
-        else   n = snprintf(err, errlen, "%s: [%s] %s: ", d->name, table, key);
+        if (v) n = snprintf(err, errlen, "%s:%d: [%s] %s: ", toml_name(d), v->line, table, key);
+        else   n = snprintf(err, errlen, "%s: [%s] %s: ", toml_name(d), table, key);
         if (n >= 0 && (size_t)n < errlen) {
             va_list ap;
             va_start(ap, fmt);
@@ -401,14 +265,15 @@ int toml_get_mat(const toml_doc *d, const char *table, const char *key,
 int toml_check_keys(const toml_doc *d, const char *table, const char *const *allowed,
                     char *err, size_t errlen)
 {
-    for (size_t i = 0; i < d->n_entries; i++) {
-        const toml_entry *e = &d->entries[i];
-        if (strcmp(e->table, table)) continue;
+    for (size_t i = 0; i < toml_n_entries(d); i++) {
+        const char *t, *key;
+        const toml_value *v = toml_entry_at(d, i, &t, &key, NULL);
+        if (strcmp(t, table)) continue;
         int ok = 0;
         for (const char *const *a = allowed; *a; a++)
-            if (!strcmp(*a, e->key)) { ok = 1; break; }
+            if (!strcmp(*a, key)) { ok = 1; break; }
         if (!ok)
-            return kerr(d, &e->value, table, e->key, err, errlen, "unknown key");
+            return kerr(d, v, table, key, err, errlen, "unknown key");
     }
     return 0;
 }

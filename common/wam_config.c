@@ -6,14 +6,14 @@
  * and the limit named. Unknown keys are rejected in the tables this file owns
  * entirely (a typo there would otherwise silently fall back to nothing), and
  * tolerated in [robot] and [dmp], which other components extend. [can] belongs
- * to the CAN backend's reader (rt_ctrl/can_config.c), which reads it whole.
+ * to the CAN backend's reader (rt_ctrl/hw/can/can_config.c), which reads it whole.
  * Tables a loader does not know ([policy], [demo], [train], ...) are ignored. */
 #include "wam_config.h"
+#include "config_check.h"
 #include "toml_config.h"
 
 #include <math.h>
 #include <stddef.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -21,42 +21,6 @@
 #define M_PI 3.14159265358979323846
 #endif
 #define N WAM_DOF
-
-static int verr(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (err && errlen) {
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(err, errlen, fmt, ap);
-        va_end(ap);
-    }
-    return -1;
-}
-
-/* Range checks: the message names file, [table] key[index] and the limit. */
-static int check_range(const toml_doc *d, const char *table, const char *key, int idx,
-                       double x, double lo, double hi, int lo_open, char *err, size_t errlen)
-{
-    int bad = !isfinite(x) || (lo_open ? !(x > lo) : !(x >= lo)) || !(x <= hi);
-    if (!bad) return 0;
-    char where[96];
-    if (idx >= 0) snprintf(where, sizeof where, "[%s] %s[%d]", table, key, idx);
-    else          snprintf(where, sizeof where, "[%s] %s", table, key);
-    char range[96];
-    if (isinf(hi)) snprintf(range, sizeof range, "%s %g", lo_open ? ">" : ">=", lo);
-    else           snprintf(range, sizeof range, "in %s%g, %g]", lo_open ? "(" : "[", lo, hi);
-    const toml_value *v = toml_get(d, table, key);
-    if (v) return verr(err, errlen, "%s:%d: %s = %g out of range (must be %s)", toml_name(d),
-                       v->line, where, x, range);
-    return verr(err, errlen, "%s: %s = %g out of range (must be %s)", toml_name(d), where, x, range);
-}
-
-static int in(const toml_doc *d, const char *t, const char *k, int i, double x, double lo,
-              double hi, char *e, size_t n)
-{ return check_range(d, t, k, i, x, lo, hi, 0, e, n); }
-static int in_open(const toml_doc *d, const char *t, const char *k, int i, double x, double lo,
-                   double hi, char *e, size_t n)
-{ return check_range(d, t, k, i, x, lo, hi, 1, e, n); }
 
 /* Physical ranges of the keys (SI units). Wide enough for any arm of the WAM's
  * class and any court, narrow enough that a typo (a sign, a unit, 1e9) is refused. */
@@ -80,20 +44,20 @@ static int check_inertia(const toml_doc *d, const char *table, const char *key, 
 {
     double xx = in[0], yy = in[1], zz = in[2], xy = in[3], xz = in[4], yz = in[5];
     for (int k = 0; k < 6; k++)
-        if (!isfinite(in[k])) return verr(err, errlen, "%s: [%s] %s[%d]: non-finite inertia",
+        if (!isfinite(in[k])) return cfg_err(err, errlen, "%s: [%s] %s[%d]: non-finite inertia",
                                           toml_name(d), table, key, idx);
     double m1 = xx, m2 = xx * yy - xy * xy;
     double det = xx * (yy * zz - yz * yz) - xy * (xy * zz - yz * xz) + xz * (xy * yz - yy * xz);
     double scale = fmax(fabs(xx), fmax(fabs(yy), fabs(zz)));
     double tol = 1e-9 * scale;
     if (!(scale <= R_INERTIA))
-        return verr(err, errlen, "%s: [%s] %s[%d]: inertia %g kg·m² out of range (must be <= %g)",
+        return cfg_err(err, errlen, "%s: [%s] %s[%d]: inertia %g kg·m² out of range (must be <= %g)",
                     toml_name(d), table, key, idx, scale, R_INERTIA);
     if (!(m1 > 0) || !(m2 > 0) || !(det > 0))
-        return verr(err, errlen, "%s: [%s] %s[%d]: inertia tensor is not positive definite",
+        return cfg_err(err, errlen, "%s: [%s] %s[%d]: inertia tensor is not positive definite",
                     toml_name(d), table, key, idx);
     if (xx + yy < zz - tol || yy + zz < xx - tol || xx + zz < yy - tol)
-        return verr(err, errlen, "%s: [%s] %s[%d]: inertia violates the triangle inequality "
+        return cfg_err(err, errlen, "%s: [%s] %s[%d]: inertia violates the triangle inequality "
                     "(Ixx+Iyy >= Izz etc.)", toml_name(d), table, key, idx);
     return 0;
 }
@@ -123,7 +87,7 @@ static int robot_from_doc(const toml_doc *d, wam_robot_params *r, char *err, siz
     int dof = 0;
     TRY(toml_get_string(d, "robot", "name", r->name, sizeof r->name, err, errlen));
     TRY(toml_get_int(d, "robot", "dof", &dof, err, errlen));
-    if (dof != N) { verr(err, errlen, "%s: [robot] dof = %d, this build supports only %d",
+    if (dof != N) { cfg_err(err, errlen, "%s: [robot] dof = %d, this build supports only %d",
                          path, dof, N); goto fail; }
     TRY(toml_get_vec(d, "robot", "gravity", r->gravity, 3, err, errlen));
     TRY(toml_get_vec(d, "robot", "base_position", r->base_position, 3, err, errlen));
@@ -157,7 +121,7 @@ static int robot_from_doc(const toml_doc *d, wam_robot_params *r, char *err, siz
     if (strcmp(step, "ode") == 0) r->sim_step = WAM_SIM_STEP_ODE;
     else if (strcmp(step, "reduced") == 0) r->sim_step = WAM_SIM_STEP_REDUCED;
     else {
-        verr(err, errlen, "%s: [sim] step = \"%s\" unknown (must be \"ode\" or \"reduced\")", path, step);
+        cfg_err(err, errlen, "%s: [sim] step = \"%s\" unknown (must be \"ode\" or \"reduced\")", path, step);
         goto fail;
     }
 
@@ -166,58 +130,58 @@ static int robot_from_doc(const toml_doc *d, wam_robot_params *r, char *err, siz
 
     /* ---- values ---- */
     for (int k = 0; k < 3; k++) {
-        TRY(in(d, "robot", "gravity", k, r->gravity[k], -R_GRAVITY, R_GRAVITY, err, errlen));
-        TRY(in(d, "robot", "base_position", k, r->base_position[k], -R_BASE, R_BASE, err, errlen));
+        TRY(cfg_in(d, "robot", "gravity", k, r->gravity[k], -R_GRAVITY, R_GRAVITY, err, errlen));
+        TRY(cfg_in(d, "robot", "base_position", k, r->base_position[k], -R_BASE, R_BASE, err, errlen));
     }
-    TRY(in(d, "robot", "base_yaw", -1, r->base_yaw, -TWO_PI, TWO_PI, err, errlen));
+    TRY(cfg_in(d, "robot", "base_yaw", -1, r->base_yaw, -TWO_PI, TWO_PI, err, errlen));
     for (int i = 0; i < N; i++) {
-        TRY(in(d, "dh", "alpha", i, r->dh_alpha[i], -TWO_PI, TWO_PI, err, errlen));
-        TRY(in(d, "dh", "a", i, r->dh_a[i], -R_LENGTH, R_LENGTH, err, errlen));
-        TRY(in(d, "dh", "d", i, r->dh_d[i], -R_LENGTH, R_LENGTH, err, errlen));
-        TRY(in(d, "dh", "theta", i, r->dh_theta[i], -TWO_PI, TWO_PI, err, errlen));
-        TRY(in_open(d, "links", "mass", i, r->link_mass[i], 0.0, R_LINK_MASS, err, errlen));
+        TRY(cfg_in(d, "dh", "alpha", i, r->dh_alpha[i], -TWO_PI, TWO_PI, err, errlen));
+        TRY(cfg_in(d, "dh", "a", i, r->dh_a[i], -R_LENGTH, R_LENGTH, err, errlen));
+        TRY(cfg_in(d, "dh", "d", i, r->dh_d[i], -R_LENGTH, R_LENGTH, err, errlen));
+        TRY(cfg_in(d, "dh", "theta", i, r->dh_theta[i], -TWO_PI, TWO_PI, err, errlen));
+        TRY(cfg_in_open(d, "links", "mass", i, r->link_mass[i], 0.0, R_LINK_MASS, err, errlen));
         for (int k = 0; k < 3; k++)
-            TRY(in(d, "links", "com", i, r->link_com[i][k], -R_LENGTH, R_LENGTH, err, errlen));
+            TRY(cfg_in(d, "links", "com", i, r->link_com[i][k], -R_LENGTH, R_LENGTH, err, errlen));
         TRY(check_inertia(d, "links", "inertia", i, r->link_inertia[i], err, errlen));
         /* The simulator measures hinge angles in (-pi, pi] around the middle of
          * the range, so a joint may not span a full turn. */
-        TRY(in(d, "limits", "position_min", i, r->pos_min[i], -TWO_PI, TWO_PI, err, errlen));
-        TRY(in(d, "limits", "position_max", i, r->pos_max[i], -TWO_PI, TWO_PI, err, errlen));
+        TRY(cfg_in(d, "limits", "position_min", i, r->pos_min[i], -TWO_PI, TWO_PI, err, errlen));
+        TRY(cfg_in(d, "limits", "position_max", i, r->pos_max[i], -TWO_PI, TWO_PI, err, errlen));
         if (!(r->pos_min[i] < r->pos_max[i]) || !(r->pos_max[i] - r->pos_min[i] < 2 * M_PI - 0.1)
             || !isfinite(r->pos_min[i]) || !isfinite(r->pos_max[i])) {
-            verr(err, errlen, "%s: [limits] position_min[%d] = %g, position_max[%d] = %g: need "
+            cfg_err(err, errlen, "%s: [limits] position_min[%d] = %g, position_max[%d] = %g: need "
                  "min < max and a range below 2*pi - 0.1 rad", path, i, r->pos_min[i], i, r->pos_max[i]);
             goto fail;
         }
-        TRY(check_range(d, "limits", "soft_position_min", i, r->soft_pos_min[i],
+        TRY(cfg_check_range(d, "limits", "soft_position_min", i, r->soft_pos_min[i],
                         r->pos_min[i], r->pos_max[i], 0, err, errlen));
-        TRY(check_range(d, "limits", "soft_position_max", i, r->soft_pos_max[i],
+        TRY(cfg_check_range(d, "limits", "soft_position_max", i, r->soft_pos_max[i],
                         r->soft_pos_min[i], r->pos_max[i], 1, err, errlen));
-        TRY(in_open(d, "limits", "velocity_max", i, r->vel_max[i], 0.0, R_VEL, err, errlen));
-        TRY(in_open(d, "limits", "torque_max", i, r->torque_max[i], 0.0, R_TORQUE, err, errlen));
-        TRY(in(d, "gains", "kp", i, r->kp[i], 0.0, R_KP, err, errlen));
-        TRY(in(d, "gains", "kd", i, r->kd[i], 0.0, R_KD, err, errlen));
-        TRY(in(d, "gains", "fault_kd", i, r->fault_kd[i], 0.0, R_KD, err, errlen));
-        TRY(in(d, "sim", "damping", i, r->sim_damping[i], 0.0, R_SIM_LOSS, err, errlen));
-        TRY(in(d, "sim", "friction", i, r->sim_friction[i], 0.0, R_SIM_LOSS, err, errlen));
+        TRY(cfg_in_open(d, "limits", "velocity_max", i, r->vel_max[i], 0.0, R_VEL, err, errlen));
+        TRY(cfg_in_open(d, "limits", "torque_max", i, r->torque_max[i], 0.0, R_TORQUE, err, errlen));
+        TRY(cfg_in(d, "gains", "kp", i, r->kp[i], 0.0, R_KP, err, errlen));
+        TRY(cfg_in(d, "gains", "kd", i, r->kd[i], 0.0, R_KD, err, errlen));
+        TRY(cfg_in(d, "gains", "fault_kd", i, r->fault_kd[i], 0.0, R_KD, err, errlen));
+        TRY(cfg_in(d, "sim", "damping", i, r->sim_damping[i], 0.0, R_SIM_LOSS, err, errlen));
+        TRY(cfg_in(d, "sim", "friction", i, r->sim_friction[i], 0.0, R_SIM_LOSS, err, errlen));
         /* Not checked against the limits: libbarrett's home puts J4 at 3.13 rad,
          * on the stop that the manual rounds to 3.1 rad. */
-        TRY(in(d, "home", "q", i, r->home_q[i], -TWO_PI, TWO_PI, err, errlen));
+        TRY(cfg_in(d, "home", "q", i, r->home_q[i], -TWO_PI, TWO_PI, err, errlen));
     }
     /* Validation margins (optional, docs/rt_ctrl.md "Validation"). */
     r->validation_margin = 0.9;
     r->validation_position_margin = 0.05;
     if (toml_get(d, "limits", "validation_margin")) {
         TRY(toml_get_number(d, "limits", "validation_margin", &r->validation_margin, err, errlen));
-        TRY(in(d, "limits", "validation_margin", -1, r->validation_margin, 0.5, 1.0, err, errlen));
+        TRY(cfg_in(d, "limits", "validation_margin", -1, r->validation_margin, 0.5, 1.0, err, errlen));
     }
     if (toml_get(d, "limits", "validation_position_margin")) {
         TRY(toml_get_number(d, "limits", "validation_position_margin",
                             &r->validation_position_margin, err, errlen));
-        TRY(in(d, "limits", "validation_position_margin", -1, r->validation_position_margin,
+        TRY(cfg_in(d, "limits", "validation_position_margin", -1, r->validation_position_margin,
                0.0, 0.5, err, errlen));
     }
-    TRY(in(d, "sim", "substeps", -1, (double)r->sim_substeps, 1.0, 100.0, err, errlen));
+    TRY(cfg_in(d, "sim", "substeps", -1, (double)r->sim_substeps, 1.0, 100.0, err, errlen));
     return 0;
 fail:
     return -1;
@@ -225,7 +189,7 @@ fail:
 
 int wam_robot_load(const char *path, wam_robot_params *r, char *err, size_t errlen)
 {
-    if (!path || !r) return verr(err, errlen, "wam_robot_load: NULL argument");
+    if (!path || !r) return cfg_err(err, errlen, "wam_robot_load: NULL argument");
     memset(r, 0, sizeof *r);
     toml_doc *d = toml_parse_file(path, err, errlen);
     if (!d) return -1;
@@ -236,7 +200,7 @@ int wam_robot_load(const char *path, wam_robot_params *r, char *err, size_t errl
 
 int wam_robot_load_doc(const toml_doc *d, wam_robot_params *r, char *err, size_t errlen)
 {
-    if (!d || !r) return verr(err, errlen, "wam_robot_load_doc: NULL argument");
+    if (!d || !r) return cfg_err(err, errlen, "wam_robot_load_doc: NULL argument");
     return robot_from_doc(d, r, err, errlen);
 }
 
@@ -265,21 +229,21 @@ static int tool_from_doc(const toml_doc *d, wam_tool_params *t, char *err, size_
     TRY(toml_get_number(d, "tool", "restitution", &t->restitution, err, errlen));
     TRY(toml_get_number(d, "tool", "tangential_keep", &t->tangential_keep, err, errlen));
 
-    TRY(check_range(d, "tool", "mass", -1, t->mass, 0.0, 3.0, 1, err, errlen)); /* WAM payload 3 kg */
+    TRY(cfg_check_range(d, "tool", "mass", -1, t->mass, 0.0, 3.0, 1, err, errlen)); /* WAM payload 3 kg */
     for (int k = 0; k < 3; k++) {
-        TRY(check_range(d, "tool", "com", k, t->com[k], -2.0, 2.0, 0, err, errlen));
-        TRY(check_range(d, "tool", "head_center", k, t->head_center[k], -2.0, 2.0, 0, err, errlen));
+        TRY(cfg_check_range(d, "tool", "com", k, t->com[k], -2.0, 2.0, 0, err, errlen));
+        TRY(cfg_check_range(d, "tool", "head_center", k, t->head_center[k], -2.0, 2.0, 0, err, errlen));
     }
     TRY(check_inertia(d, "tool", "inertia", 0, t->inertia, err, errlen));
     for (int k = 0; k < 3; k++)
-        TRY(in(d, "tool", "head_normal", k, t->head_normal[k], -1e3, 1e3, err, errlen));
+        TRY(cfg_in(d, "tool", "head_normal", k, t->head_normal[k], -1e3, 1e3, err, errlen));
     if (normalise3(t->head_normal)) {
-        verr(err, errlen, "%s: [tool] head_normal: must be a non-zero vector", path);
+        cfg_err(err, errlen, "%s: [tool] head_normal: must be a non-zero vector", path);
         goto fail;
     }
-    TRY(check_range(d, "tool", "head_radius", -1, t->head_radius, 0.0, 1.0, 1, err, errlen));
-    TRY(check_range(d, "tool", "restitution", -1, t->restitution, 0.0, 1.0, 0, err, errlen));
-    TRY(check_range(d, "tool", "tangential_keep", -1, t->tangential_keep, 0.0, 1.0, 0, err, errlen));
+    TRY(cfg_check_range(d, "tool", "head_radius", -1, t->head_radius, 0.0, 1.0, 1, err, errlen));
+    TRY(cfg_check_range(d, "tool", "restitution", -1, t->restitution, 0.0, 1.0, 0, err, errlen));
+    TRY(cfg_check_range(d, "tool", "tangential_keep", -1, t->tangential_keep, 0.0, 1.0, 0, err, errlen));
     t->present = 1;
     return 0;
 fail:
@@ -289,7 +253,7 @@ fail:
 
 int wam_tool_load(const char *path, wam_tool_params *t, char *err, size_t errlen)
 {
-    if (!path || !t) return verr(err, errlen, "wam_tool_load: NULL argument");
+    if (!path || !t) return cfg_err(err, errlen, "wam_tool_load: NULL argument");
     memset(t, 0, sizeof *t);
     toml_doc *d = toml_parse_file(path, err, errlen);
     if (!d) return -1;
@@ -300,7 +264,7 @@ int wam_tool_load(const char *path, wam_tool_params *t, char *err, size_t errlen
 
 int wam_tool_load_doc(const toml_doc *d, wam_tool_params *t, char *err, size_t errlen)
 {
-    if (!d || !t) return verr(err, errlen, "wam_tool_load_doc: NULL argument");
+    if (!d || !t) return cfg_err(err, errlen, "wam_tool_load_doc: NULL argument");
     return tool_from_doc(d, t, err, errlen);
 }
 
@@ -345,7 +309,7 @@ static int task_from_doc(const toml_doc *d, wam_task_params *t, char *err, size_
     else if (!strcmp(kind, "distance")) t->reward_kind = WAM_REWARD_DISTANCE;
     else if (!strcmp(kind, "return_graded")) t->reward_kind = WAM_REWARD_RETURN_GRADED;
     else {
-        verr(err, errlen, "%s:%d: [reward] kind = \"%s\": expected \"return\", \"return_graded\" or \"distance\"",
+        cfg_err(err, errlen, "%s:%d: [reward] kind = \"%s\": expected \"return\", \"return_graded\" or \"distance\"",
              path, toml_get(d, "reward", "kind")->line, kind);
         goto fail;
     }
@@ -359,50 +323,50 @@ static int task_from_doc(const toml_doc *d, wam_task_params *t, char *err, size_
     TRY(toml_get_number(d, "dmp", "follow_through", &t->dmp_follow_through, err, errlen));
 
     /* ---- values ---- */
-    TRY(in(d, "court", "net_x", -1, t->net_x, -R_COURT, R_COURT, err, errlen));
-    TRY(in_open(d, "court", "net_height", -1, t->net_height, 0.0, 10.0, err, errlen));
-    TRY(in_open(d, "court", "half_length", -1, t->half_length, 0.0, R_COURT, err, errlen));
-    TRY(in_open(d, "court", "half_width", -1, t->half_width, 0.0, R_COURT, err, errlen));
-    TRY(in_open(d, "shuttle", "mass", -1, t->shuttle_mass, 0.0, 1.0, err, errlen));
-    TRY(in_open(d, "shuttle", "aero_length", -1, t->aero_length, 0.0, 1000.0, err, errlen));
-    TRY(in_open(d, "shuttle", "gravity", -1, t->shuttle_gravity, 0.0, R_GRAVITY, err, errlen));
+    TRY(cfg_in(d, "court", "net_x", -1, t->net_x, -R_COURT, R_COURT, err, errlen));
+    TRY(cfg_in_open(d, "court", "net_height", -1, t->net_height, 0.0, 10.0, err, errlen));
+    TRY(cfg_in_open(d, "court", "half_length", -1, t->half_length, 0.0, R_COURT, err, errlen));
+    TRY(cfg_in_open(d, "court", "half_width", -1, t->half_width, 0.0, R_COURT, err, errlen));
+    TRY(cfg_in_open(d, "shuttle", "mass", -1, t->shuttle_mass, 0.0, 1.0, err, errlen));
+    TRY(cfg_in_open(d, "shuttle", "aero_length", -1, t->aero_length, 0.0, 1000.0, err, errlen));
+    TRY(cfg_in_open(d, "shuttle", "gravity", -1, t->shuttle_gravity, 0.0, R_GRAVITY, err, errlen));
     for (int k = 0; k < 3; k++)
-        TRY(in(d, "serve", "position", k, t->serve_position[k], -R_COURT, R_COURT, err, errlen));
+        TRY(cfg_in(d, "serve", "position", k, t->serve_position[k], -R_COURT, R_COURT, err, errlen));
     if (!(t->serve_position[2] > 0)) {
-        verr(err, errlen, "%s: [serve] position[2] = %g out of range (must be > 0: above the floor)",
+        cfg_err(err, errlen, "%s: [serve] position[2] = %g out of range (must be > 0: above the floor)",
              path, t->serve_position[2]);
         goto fail;
     }
-    TRY(check_range(d, "serve", "speed", -1, t->serve_speed, 0.0, 200.0, 1, err, errlen));
-    TRY(check_range(d, "serve", "elevation", -1, t->serve_elevation, -M_PI / 2, M_PI / 2, 0, err, errlen));
-    TRY(in(d, "serve", "azimuth", -1, t->serve_azimuth, -TWO_PI, TWO_PI, err, errlen));
-    TRY(in(d, "serve", "speed_sigma", -1, t->serve_speed_sigma, 0.0, 10.0, err, errlen));
-    TRY(in(d, "serve", "elevation_sigma", -1, t->serve_elevation_sigma, 0.0, 1.0, err, errlen));
-    TRY(in(d, "serve", "azimuth_sigma", -1, t->serve_azimuth_sigma, 0.0, 1.0, err, errlen));
-    TRY(check_range(d, "rollout", "max_time", -1, t->rollout_max_time, 0.0, 600.0, 1, err, errlen));
-    TRY(check_range(d, "serve", "launch_time", -1, t->serve_launch_time, 0.0, t->rollout_max_time, 0, err, errlen));
-    TRY(check_range(d, "rollout", "dt_shuttle", -1, t->dt_shuttle, 1e-6, 0.01, 0, err, errlen));
-    TRY(in(d, "reward", "x_des", -1, t->x_des, -R_COURT, R_COURT, err, errlen));
-    TRY(in(d, "reward", "miss_penalty", -1, t->miss_penalty, 0.0, 1e3, err, errlen));
-    TRY(in_open(d, "reward", "miss_scale", -1, t->miss_scale, 0.0, 1e3, err, errlen));
+    TRY(cfg_check_range(d, "serve", "speed", -1, t->serve_speed, 0.0, 200.0, 1, err, errlen));
+    TRY(cfg_check_range(d, "serve", "elevation", -1, t->serve_elevation, -M_PI / 2, M_PI / 2, 0, err, errlen));
+    TRY(cfg_in(d, "serve", "azimuth", -1, t->serve_azimuth, -TWO_PI, TWO_PI, err, errlen));
+    TRY(cfg_in(d, "serve", "speed_sigma", -1, t->serve_speed_sigma, 0.0, 10.0, err, errlen));
+    TRY(cfg_in(d, "serve", "elevation_sigma", -1, t->serve_elevation_sigma, 0.0, 1.0, err, errlen));
+    TRY(cfg_in(d, "serve", "azimuth_sigma", -1, t->serve_azimuth_sigma, 0.0, 1.0, err, errlen));
+    TRY(cfg_check_range(d, "rollout", "max_time", -1, t->rollout_max_time, 0.0, 600.0, 1, err, errlen));
+    TRY(cfg_check_range(d, "serve", "launch_time", -1, t->serve_launch_time, 0.0, t->rollout_max_time, 0, err, errlen));
+    TRY(cfg_check_range(d, "rollout", "dt_shuttle", -1, t->dt_shuttle, 1e-6, 0.01, 0, err, errlen));
+    TRY(cfg_in(d, "reward", "x_des", -1, t->x_des, -R_COURT, R_COURT, err, errlen));
+    TRY(cfg_in(d, "reward", "miss_penalty", -1, t->miss_penalty, 0.0, 1e3, err, errlen));
+    TRY(cfg_in_open(d, "reward", "miss_scale", -1, t->miss_scale, 0.0, 1e3, err, errlen));
     /* 64 = DMP_MAX_BASIS of rt_ctrl/dmp.h: the controller's fixed-size job. */
-    TRY(in(d, "dmp", "n_basis", -1, (double)t->dmp_n_basis, 1.0, 64.0, err, errlen));
-    TRY(in_open(d, "dmp", "alpha_y", -1, t->dmp_alpha_y, 0.0, 1e3, err, errlen));
-    TRY(in_open(d, "dmp", "beta_y", -1, t->dmp_beta_y, 0.0, 1e3, err, errlen));
-    TRY(in_open(d, "dmp", "alpha_x", -1, t->dmp_alpha_x, 0.0, 100.0, err, errlen));
-    TRY(in_open(d, "dmp", "follow_through", -1, t->dmp_follow_through, 0.0, 10.0, err, errlen));
+    TRY(cfg_in(d, "dmp", "n_basis", -1, (double)t->dmp_n_basis, 1.0, 64.0, err, errlen));
+    TRY(cfg_in_open(d, "dmp", "alpha_y", -1, t->dmp_alpha_y, 0.0, 1e3, err, errlen));
+    TRY(cfg_in_open(d, "dmp", "beta_y", -1, t->dmp_beta_y, 0.0, 1e3, err, errlen));
+    TRY(cfg_in_open(d, "dmp", "alpha_x", -1, t->dmp_alpha_x, 0.0, 100.0, err, errlen));
+    TRY(cfg_in_open(d, "dmp", "follow_through", -1, t->dmp_follow_through, 0.0, 10.0, err, errlen));
     /* Optional variability keys (0 when absent). */
     if (toml_get(d, "serve", "launch_time_sigma")) {
         TRY(toml_get_number(d, "serve", "launch_time_sigma", &t->serve_launch_time_sigma, err, errlen));
-        TRY(in(d, "serve", "launch_time_sigma", -1, t->serve_launch_time_sigma, 0.0, 1.0, err, errlen));
+        TRY(cfg_in(d, "serve", "launch_time_sigma", -1, t->serve_launch_time_sigma, 0.0, 1.0, err, errlen));
     }
     if (toml_get(d, "shuttle", "aero_length_sigma")) {
         TRY(toml_get_number(d, "shuttle", "aero_length_sigma", &t->aero_length_sigma, err, errlen));
-        TRY(in(d, "shuttle", "aero_length_sigma", -1, t->aero_length_sigma, 0.0, 0.3, err, errlen));
+        TRY(cfg_in(d, "shuttle", "aero_length_sigma", -1, t->aero_length_sigma, 0.0, 0.3, err, errlen));
     }
     if (toml_get(d, "shuttle", "restitution_sigma")) {
         TRY(toml_get_number(d, "shuttle", "restitution_sigma", &t->restitution_sigma, err, errlen));
-        TRY(in(d, "shuttle", "restitution_sigma", -1, t->restitution_sigma, 0.0, 0.3, err, errlen));
+        TRY(cfg_in(d, "shuttle", "restitution_sigma", -1, t->restitution_sigma, 0.0, 0.3, err, errlen));
     }
     /* The varied serve machine's ranges: a launch stays a launch (speed > 0, elevation
      * inside (-pi/2, pi/2), launch point above the floor, launch inside the rollout). */
@@ -417,25 +381,25 @@ static int task_from_doc(const toml_doc *d, wam_task_params *t, char *err, size_
         if (!toml_get(d, "serve", ranges[i].key)) continue;
         double *v = (double *)((char *)t + ranges[i].off);
         TRY(toml_get_number(d, "serve", ranges[i].key, v, err, errlen));
-        TRY(in(d, "serve", ranges[i].key, -1, *v, 0.0, ranges[i].hi, err, errlen));
+        TRY(cfg_in(d, "serve", ranges[i].key, -1, *v, 0.0, ranges[i].hi, err, errlen));
     }
     if (t->serve_speed_range >= t->serve_speed) {
-        verr(err, errlen, "%s: [serve] speed_range = %g: must be below speed = %g (a serve needs a positive speed)",
+        cfg_err(err, errlen, "%s: [serve] speed_range = %g: must be below speed = %g (a serve needs a positive speed)",
              path, t->serve_speed_range, t->serve_speed);
         goto fail;
     }
     if (fabs(t->serve_elevation) + t->serve_elevation_range >= M_PI / 2) {
-        verr(err, errlen, "%s: [serve] elevation_range = %g: |elevation| + range must stay below pi/2",
+        cfg_err(err, errlen, "%s: [serve] elevation_range = %g: |elevation| + range must stay below pi/2",
              path, t->serve_elevation_range);
         goto fail;
     }
     if (t->serve_height_range >= t->serve_position[2]) {
-        verr(err, errlen, "%s: [serve] height_range = %g: must be below the launch height %g m",
+        cfg_err(err, errlen, "%s: [serve] height_range = %g: must be below the launch height %g m",
              path, t->serve_height_range, t->serve_position[2]);
         goto fail;
     }
     if (t->serve_launch_time_range > t->serve_launch_time) {
-        verr(err, errlen, "%s: [serve] launch_time_range = %g: must be at most launch_time = %g s",
+        cfg_err(err, errlen, "%s: [serve] launch_time_range = %g: must be at most launch_time = %g s",
              path, t->serve_launch_time_range, t->serve_launch_time);
         goto fail;
     }
@@ -446,7 +410,7 @@ fail:
 
 int wam_task_load(const char *path, wam_task_params *t, char *err, size_t errlen)
 {
-    if (!path || !t) return verr(err, errlen, "wam_task_load: NULL argument");
+    if (!path || !t) return cfg_err(err, errlen, "wam_task_load: NULL argument");
     memset(t, 0, sizeof *t);
     toml_doc *d = toml_parse_file(path, err, errlen);
     if (!d) return -1;
@@ -457,6 +421,6 @@ int wam_task_load(const char *path, wam_task_params *t, char *err, size_t errlen
 
 int wam_task_load_doc(const toml_doc *d, wam_task_params *t, char *err, size_t errlen)
 {
-    if (!d || !t) return verr(err, errlen, "wam_task_load_doc: NULL argument");
+    if (!d || !t) return cfg_err(err, errlen, "wam_task_load_doc: NULL argument");
     return task_from_doc(d, t, err, errlen);
 }
