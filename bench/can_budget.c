@@ -1,6 +1,6 @@
 /* SPDX-License-Identifier: MIT */
 /* can_budget.c - CAN bus budget of one rt_ctrl control cycle, computed from the
- * frames the backend really sends (built with the same codec, rt_ctrl/wam_can.c):
+ * frames the backend really sends (built with the same codec, rt_ctrl/hw/can/bus/wam_can.c):
  * frames and bits per cycle, bus load at 500 Hz and 1 kHz on a 1 Mbit/s bus,
  * and the highest cycle rate the protocol allows with zero host time.
  *
@@ -11,7 +11,7 @@
  * bit stream of the example frame (CRC-15 computed), so it depends on the payload.
  *
  * Build and run (also `make bench` through bench/run.sh when wired there):
- *   cc -std=c11 -D_GNU_SOURCE -O2 -Irt_ctrl -Isim bench/can_budget.c rt_ctrl/wam_can.c \
+ *   cc -std=c11 -D_GNU_SOURCE -O2 -Irt_ctrl -Isim bench/can_budget.c rt_ctrl/hw/can/bus/wam_can.c \
  *      -lm -o build/can_budget && build/can_budget [--json] [--poll-hz 50]
  */
 #include <stdio.h>
@@ -126,7 +126,7 @@ int main(int argc, char **argv)
                max_nom, max_worst, max_worst_poll, poll_hz);
         return 0;
     }
-    printf("CAN budget of one 7-DOF control cycle at 1 Mbit/s (frames built by rt_ctrl/wam_can.c)\n\n");
+    printf("CAN budget of one 7-DOF control cycle at 1 Mbit/s (frames built by rt_ctrl/hw/can/bus/wam_can.c)\n\n");
     printf("%-32s %5s %4s %8s %8s %8s\n", "frame", "count", "DLC", "nominal", "worst", "exact");
     for (int i = 0; i < 4; i++)
         printf("%-32s %5d %4d %8d %8d %8d\n", r[i].what, r[i].count, r[i].f.len,

@@ -1,7 +1,7 @@
 """MJCF (MuJoCo XML) of the WAM from config/wam7.toml, for the simulator comparison
 in bench/bench_mujoco.sh. Same masses, COMs, inertias, DH kinematics, joint ranges,
 damping and Coulomb friction as the project's simulator; the racket's mass is merged
-into link 7 as sim/arm.c does.
+into link 7 as sim/arm/arm.c does.
 
 Kinematics: body i's frame is DH frame i-1 turned by Rz(theta_i) (the joint turns it
 about its z axis, q = 0 at the DH zero), and DH frame i = body frame * Tz(d) Tx(a) Rx(alpha).

@@ -45,7 +45,7 @@ def token_of(msg: Any) -> bytes:
 
 STATUS_CODES = (R.STATUS_OK, R.STATUS_REJECTED, R.STATUS_FAULT, R.STATUS_ABORTED)
 MODES = (S.MODE_IDLE, S.MODE_HOLD, S.MODE_PREPARE, S.MODE_PLAYBACK, S.MODE_FAULT)
-# Outcome fields that are legitimately infinite (sim/outcome.c: no net crossing, the
+# Outcome fields that are legitimately infinite (sim/world/outcome.c: no net crossing, the
 # shuttle never came near the racket); no field may be NaN.
 _MAY_BE_INF = frozenset({"net_clearance", "min_racket_distance"})
 _RESULT_FLOATS = ("landing_x", "landing_y", "net_clearance", "min_racket_distance", "reward",

@@ -1,7 +1,7 @@
 """The bounds check of a raw LCM packet against its type's layout, before the lcm-gen
 decoder sees a byte (installed as wamlcm.wire; the layouts are wamlcm.wire_layout,
 generated from lcmtypes/*.lcm by lcmtypes/gen_wire.py, with the caps the .lcm files
-declare as consts). The same walk as rt_ctrl/lcm_wire.c, with the same reasons:
+declare as consts). The same walk as rt_ctrl/runtime/wire/lcm_wire.c, with the same reasons:
 
 the fingerprint; then field by field, every field within the bytes left; a string's
 length field in 1..the bytes left, its last byte NUL and no other, at most <FIELD>_MAX

@@ -166,8 +166,8 @@ def test_no_foreign_files_cited(md: Path) -> None:
 def test_checker_catches_what_it_should(tmp_path: Path) -> None:
     """The checks fail on a missing file, a missing anchor and a foreign file."""
     page = ROOT / "docs" / "architecture.md"
-    assert resolves(page, "rt_ctrl/wam_can.{c,h}") and resolves(page, "sim/*.c")
-    assert not resolves(page, "rt_ctrl/nothing_here.c") and not resolves(page, "rt_ctrl/wam_can.{c,x}")
+    assert resolves(page, "rt_ctrl/hw/can/bus/wam_can.{c,h}") and resolves(page, "sim/arm/*.c")
+    assert not resolves(page, "rt_ctrl/nothing_here.c") and not resolves(page, "rt_ctrl/hw/can/bus/wam_can.{c,x}")
     assert slug("Where it differs from the design") == "where-it-differs-from-the-design"
     refs = ROOT / "docs" / "references.md"
     assert "gravity-test-vectors" in anchors(refs) and "no-such-section" not in anchors(refs)
@@ -183,7 +183,8 @@ def test_checker_catches_what_it_should(tmp_path: Path) -> None:
 def test_license_matches_the_spdx_headers() -> None:
     text = (ROOT / "LICENSE").read_text()
     assert text.startswith("MIT License") and "The wam-risk authors" in text
-    c_files = [*ROOT.glob("rt_ctrl/*.[ch]"), *ROOT.glob("rt_ctrl/*.cpp"), *ROOT.glob("sim/*.[ch]")]
+    c_files = [p for top in ("common", "rt_ctrl", "sim") for p in (ROOT / top).rglob("*")
+               if p.suffix in (".c", ".h", ".cpp")]
     assert c_files
     no_header = [str(p.relative_to(ROOT)) for p in c_files
                  if "SPDX-License-Identifier: MIT" not in p.read_text().split("\n", 1)[0]]

@@ -1,5 +1,5 @@
 """The layout check is one generated check in two languages: rt_ctrl's C walk
-(rt_ctrl/lcm_wire.c, via build/tools/wire_check) and the Python one (wamlcm.wire) give
+(rt_ctrl/runtime/wire/lcm_wire.c, via build/tools/wire_check) and the Python one (wamlcm.wire) give
 the same verdict and the same reason on the same bytes, for valid packets of every
 type and 300 mutations of each (length fields set to edge values, cuts, bytes
 flipped, a byte added)."""

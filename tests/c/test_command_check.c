@@ -1,4 +1,4 @@
-/* test_command_check.c - which controller_command_t is done (rt_ctrl/command_check.c):
+/* test_command_check.c - which controller_command_t is done (rt_ctrl/runtime/wire/command_check.c):
  * only one naming this controller, its instance and its next command_seq, fresh, known
  * and possible on the backend; each refusal says why. */
 #include <string.h>

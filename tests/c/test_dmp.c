@@ -1,4 +1,4 @@
-/* test_dmp.c - the DMP contract of docs/dmp.md (rt_ctrl/dmp.c). */
+/* test_dmp.c - the DMP contract of docs/dmp.md (rt_ctrl/core/dmp.c). */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>

@@ -1,4 +1,4 @@
-/* test_flight.c - shuttle_fly (sim/flight.h): whole flights equal repeated
+/* test_flight.c - shuttle_fly (sim/shuttle/flight.h): whole flights equal repeated
  * shuttle_rk4 steps, the batch layout is time-major, a vertical drop follows
  * its closed form (terminal speed sqrt(g L)), and bad input is refused without writing. */
 #include <math.h>

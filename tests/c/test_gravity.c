@@ -1,4 +1,4 @@
-/* test_gravity.c - KDL gravity compensation (rt_ctrl/kdl_dyn.cpp) against the
+/* test_gravity.c - KDL gravity compensation (rt_ctrl/core/kdl_dyn.cpp) against the
  * "model" gravity test vectors of docs/references.md (bare flange, g = 9.805), and with the racket against
  * an independent derivation: τ = ∂V/∂q of the potential energy, by finite
  * differences over hand-written DH forward kinematics. */

@@ -1,4 +1,4 @@
-/* test_msg_auth.c - the HMAC trailer (rt_ctrl/msg_auth.c): the shared test vector of
+/* test_msg_auth.c - the HMAC trailer (rt_ctrl/runtime/wire/msg_auth.c): the shared test vector of
  * learner/wam/msg_auth.py, what is refused (no trailer, another key, another channel,
  * a changed byte, stale or future utime), and the key file rules. */
 #include <stdio.h>

@@ -1,4 +1,4 @@
-/* test_observer.c - the rollout observer boundary (rt_ctrl/observer.h): the sim
+/* test_observer.c - the rollout observer boundary (rt_ctrl/observer/observer.h): the sim
  * observer copies every outcome field, the sim backend yields one and the CAN
  * backend none (the outcome is external there). */
 #include <math.h>

@@ -3,8 +3,8 @@
  *
  *  0. "ode" still is the model from before the joint-space step (a final state
  *     recorded from that code);
- *  1. the joint-space model (sim/arm_dyn.c) against KDL's inverse dynamics
- *     (rt_ctrl/kdl_dyn.cpp) at random states: tau = M qdd + C qd + G;
+ *  1. the joint-space model (sim/arm/arm_dyn.c) against KDL's inverse dynamics
+ *     (rt_ctrl/core/kdl_dyn.cpp) at random states: tau = M qdd + C qd + G;
  *  2. DMP strikes played through the controller on both models: joint
  *     trajectories, racket face centre and rim over the whole rollout, the
  *     shuttle outcome, within the tolerances below;

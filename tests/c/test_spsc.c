@@ -1,5 +1,5 @@
-/* test_spsc.c - the lock-free SPSC ring (rt_ctrl/spsc.h) and the µs histogram
- * (rt_ctrl/stats.h): order, full/empty, wrap-around, and a two-thread run. */
+/* test_spsc.c - the lock-free SPSC ring (rt_ctrl/runtime/loop/spsc.h) and the µs histogram
+ * (rt_ctrl/runtime/loop/stats.h): order, full/empty, wrap-around, and a two-thread run. */
 #include <pthread.h>
 #include <sched.h>
 #include <stdint.h>

@@ -1,5 +1,5 @@
 """can_mock's ctypes copy of sim_outcome_t is checked against the C layout when the
-library is loaded (sim/abi.h); a copy that drifted fails with a message naming it."""
+library is loaded (sim/world/abi.h); a copy that drifted fails with a message naming it."""
 
 from __future__ import annotations
 

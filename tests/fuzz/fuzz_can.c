@@ -6,7 +6,7 @@
  *       arrival delay in 100 us steps
  *   [1..2] identifier, little-endian (11 bits; error class bits for error frames)
  *   [3] DLC (mod 9)   [4..11] data
- * Each record goes through the codec (rt_ctrl/wam_can.c: identifier, property
+ * Each record goes through the codec (rt_ctrl/hw/can/bus/wam_can.c: identifier, property
  * reply, 22-bit position, packed torques, pendant word). Then a CAN backend is
  * started against a well-behaved responder and the same records are delivered as
  * the bus traffic of up to 64 control cycles. Checked beyond the sanitizers: a

@@ -1,5 +1,5 @@
 /* fuzz_strike.c - libFuzzer target: the strike file reader of rt_ctrl --strike
- * (rt_ctrl/strike_file.c: jansson's parse, then the bounds and fields). The bytes are a
+ * (rt_ctrl/strike/strike_file.c: jansson's parse, then the bounds and fields). The bytes are a
  * file's content. */
 #include <stdint.h>
 #include <stdlib.h>

@@ -1,7 +1,7 @@
 /* fuzz_toml.c - libFuzzer target: the TOML reader (toml++ through common/toml_parse.cpp,
  * common/toml_config.c) and the config
  * readers on top of it (robot, tool, task: common/wam_config.c; [can]:
- * rt_ctrl/can_config.c). The bytes are a config file's text. */
+ * rt_ctrl/hw/can/can_config.c). The bytes are a config file's text. */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>

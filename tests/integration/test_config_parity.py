@@ -120,7 +120,7 @@ def test_every_loader_kind_is_shipped() -> None:
 
 
 def test_robot_file_can_table_is_read_whole() -> None:
-    """Every [can] key of the robot file is read, by its one reader (rt_ctrl/can_config.c;
+    """Every [can] key of the robot file is read, by its one reader (rt_ctrl/hw/can/can_config.c;
     the robot loader leaves [can] alone): none is only whitelisted."""
     c = c_entries("robot", ROOT / "config" / "wam7.toml")
     unread = [e["key"] for e in c if e["table"] == "can" and not e["read"]]

@@ -1,4 +1,4 @@
-"""The controller (rt_ctrl/dmp.c) and the learner (learner/dmp.py) play the same DMPs.
+"""The controller (rt_ctrl/core/dmp.c) and the learner (learner/dmp.py) play the same DMPs.
 
 The learner designs and fits movements with learner.dmp and the controller plays them
 with its own C code; docs/dmp.md is the contract. This test feeds identical parameters

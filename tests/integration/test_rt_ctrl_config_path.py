@@ -1,4 +1,4 @@
-"""rt_ctrl finds its default configs wherever it is started from (rt_ctrl/config_path.h):
+"""rt_ctrl finds its default configs wherever it is started from (rt_ctrl/runtime/config_path.h):
 $WAM_RISK_CONFIG_DIR, the installed share/wam-risk/config next to its bin/, the build
 tree's config/; and --version prints pyproject.toml's version."""
 

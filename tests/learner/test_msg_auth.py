@@ -13,7 +13,7 @@ from learner.wam.msg_auth import MAX_AGE_US, TRAILER, LabKeyError, MsgAuth, load
 
 KEY = b"0123456789abcdef0123456789abcdef"
 T0 = 1700000000000000
-# rt_ctrl/msg_auth.c makes the same trailer (tests/c/test_msg_auth.c VECTOR).
+# rt_ctrl/runtime/wire/msg_auth.c makes the same trailer (tests/c/test_msg_auth.c VECTOR).
 VECTOR = "57414d0100060a24181e4000dc92878bb04a0fde687e281d201f287c0e3248f8f66fb925ceab6bbcb6e17988"
 
 

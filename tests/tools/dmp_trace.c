@@ -1,5 +1,5 @@
 /* SPDX-License-Identifier: MIT */
-/* dmp_trace.c - print the trajectory rt_ctrl's DMP code (rt_ctrl/dmp.c) plays, so a
+/* dmp_trace.c - print the trajectory rt_ctrl's DMP code (rt_ctrl/core/dmp.c) plays, so a
  * test can compare it with the Python learner's (learner/dmp.py) number for number.
  *
  * Reads whitespace-separated numbers from stdin:

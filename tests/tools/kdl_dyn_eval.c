@@ -1,5 +1,5 @@
 /* SPDX-License-Identifier: MIT */
-/* kdl_dyn_eval.c - rt_ctrl's gravity and inverse dynamics (rt_ctrl/kdl_dyn.h, KDL) at
+/* kdl_dyn_eval.c - rt_ctrl's gravity and inverse dynamics (rt_ctrl/core/kdl_dyn.h, KDL) at
  * given states, at full precision, so a test can compare them with another library's
  * reading of the same robot (tests/learner/test_robot_urdf.py: Pinocchio on the URDF).
  *

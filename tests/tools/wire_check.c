@@ -1,4 +1,4 @@
-/* wire_check.c - the C layout check (rt_ctrl/lcm_wire.c on the tables generated from
+/* wire_check.c - the C layout check (rt_ctrl/runtime/wire/lcm_wire.c on the tables generated from
  * lcmtypes/) on packets in files, for the cross-language test
  * (tests/test_wire_parity.py): prints one line per file, "ok" or the reason.
  *   build/tools/wire_check TYPE FILE... */
