@@ -1,7 +1,10 @@
 /* SPDX-License-Identifier: MIT */
 /* backends.c - the registry of hardware backends, chosen by a URL-like name
  * (backend.h, backend_url.h) as lcm_create chooses a provider. */
-#include "hw/api/backend.h"
+#include "hw/backends.h"
+
+#include "hw/can/backend_can.h"
+#include "hw/sim/backend_sim.h"
 
 #include <stdio.h>
 #include <string.h>

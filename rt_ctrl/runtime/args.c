@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "hw/api/backend.h"
+#include "hw/backends.h"
 #include "runtime/config_path.h"
 #include "wam_version.h"
 #include "wamlcm_controller_status_t.h"

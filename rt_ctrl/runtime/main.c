@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "hw/api/backend.h"
+#include "hw/backends.h"
 #include "runtime/args.h"
 #include "config_hash.h"
 #include "runtime/config_path.h"

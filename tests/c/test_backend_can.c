@@ -10,6 +10,7 @@
 #include <string.h>
 #include <linux/can/error.h>
 
+#include "hw/backends.h"
 #include "fake_can_bus.h"
 #include "wamlcm_controller_status_t.h"
 

@@ -4,7 +4,9 @@
 #include <string.h>
 
 #include "hw/api/backend.h"
+#include "hw/backends.h"
 #include "hw/can/backend_can.h"
+#include "hw/sim/backend_sim.h"
 #include "check.h"
 #include "fake_backend.h"
 

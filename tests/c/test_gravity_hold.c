@@ -8,6 +8,7 @@
 
 #include "check.h"
 #include "core/controller.h"
+#include "hw/sim/backend_sim.h"
 #include "runtime/loop/ctrl_io.h"
 
 #define DRIFT_TOL 1e-3   /* rad */

@@ -14,6 +14,7 @@
 
 #include "check.h"
 #include "core/controller.h"
+#include "hw/sim/backend_sim.h"
 #include "runtime/loop/ctrl_io.h"
 #include "runtime/wire/validate.h"
 

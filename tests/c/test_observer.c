@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "hw/api/backend.h"
+#include "hw/backends.h"
 #include "check.h"
 #include "observer/observer_sim.h"
 

@@ -35,6 +35,7 @@
 #include "arm/arm_dyn.h"
 #include "check.h"
 #include "core/controller.h"
+#include "hw/sim/backend_sim.h"
 #include "runtime/loop/ctrl_io.h"
 #include "world/sim.h"
 

@@ -9,6 +9,7 @@
 
 #include "check.h"
 #include "core/controller.h"
+#include "hw/sim/backend_sim.h"
 #include "runtime/loop/ctrl_io.h"
 
 /* Stated tolerances (docs/rt_ctrl.md "Tracking"). */

@@ -1,7 +1,7 @@
 /* SPDX-License-Identifier: MIT */
 /* backend_can.h - the real arm's backend: Barrett pucks and safety board over
  * SocketCAN (docs/can.md). Registered as can://IFNAME[?config=FILE]
- * (hw_backend_can_kind, backend.h); backend_can_create_cfg() opens a raw socket; the constructor here takes any frame transport and explicit
+ * (hw_backend_can_kind, below); backend_can_create_cfg() opens a raw socket; the constructor here takes any frame transport and explicit
  * settings, which is how the unit tests drive it with a scripted fake bus.
  *
  * Start-up (in the constructor, non-RT): find pucks 1-7 and the safety board
@@ -23,6 +23,8 @@
 #include "hw/api/backend.h"
 #include "hw/can/can_config.h"
 #include "hw/can/bus/can_socket.h"
+
+extern const hw_backend_kind hw_backend_can_kind;   /* its registry entry (hw/backends.c) */
 
 /* Lifecycle (ros2_control's on_configure / on_activate):
  *   configure: find and wake the pucks, check firmware, read the units, set the

@@ -5,7 +5,7 @@
  * robot's home pose moved just inside the soft limits; rollout_begin resets it at
  * q_start and arms the serve. The world's shuttle outcome leaves through the
  * sim observer (observer_sim.c), which this backend owns. */
-#include "hw/api/backend.h"
+#include "hw/sim/backend_sim.h"
 #include "observer/observer_sim.h"
 
 #include <stdio.h>
