@@ -186,6 +186,25 @@ def test_strike_at_the_learned_rate_plays(tmp_path):
     assert r.returncode == 0 and "status ok" in r.stdout, r.stderr
 
 
+def test_strike_names_its_safety_events(tmp_path):
+    # A joint-2 torque limit below the strike's need saturates it; the line says which
+    # limit, which joint and for how long, not only how many events.
+    import re
+
+    robot = tmp_path / "robot.toml"
+    text = (ROOT / "config" / "wam7.toml").read_text()
+    robot.write_text(re.sub(r"(?m)^torque_max = \[70.0, 50.0,", "torque_max = [70.0, 30.0,", text))
+    assert robot.read_text() != text
+    r = run("--strike", str(_strike_file(tmp_path)), "--robot", str(robot), "--allow-config-mismatch",
+            timeout=60)
+    assert r.returncode == 0 and "status ok" in r.stdout, r.stderr
+    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("safety_events "))
+    assert re.fullmatch(r"safety_events [1-9]\d* \(torque limit: joint 2 for \d+ cycles?( in \d+ spells)?\)",
+                        line), line
+    plain = run("--strike", str(_strike_file(tmp_path, name="t.json")), timeout=60)
+    assert "safety_events 0\n" in plain.stdout, plain.stdout
+
+
 @pytest.mark.parametrize("kind", ["fifo", "dir", "dev"])
 def test_strike_reads_regular_files_only(tmp_path, kind):
     import os
