@@ -3,8 +3,10 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "backend.h"
-#include "backend_can.h"
+#include "hw/api/backend.h"
+#include "hw/backends.h"
+#include "hw/can/backend_can.h"
+#include "hw/sim/backend_sim.h"
 #include "check.h"
 #include "fake_backend.h"
 

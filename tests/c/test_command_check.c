@@ -1,10 +1,10 @@
-/* test_command_check.c - which controller_command_t is done (rt_ctrl/command_check.c):
+/* test_command_check.c - which controller_command_t is done (rt_ctrl/runtime/wire/command_check.c):
  * only one naming this controller, its instance and its next command_seq, fresh, known
  * and possible on the backend; each refusal says why. */
 #include <string.h>
 
 #include "check.h"
-#include "command_check.h"
+#include "runtime/wire/command_check.h"
 #include "wamlcm_controller_status_t.h"
 
 #define NOW 1700000000000000LL

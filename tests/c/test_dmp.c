@@ -1,10 +1,10 @@
-/* test_dmp.c - the DMP contract of docs/dmp.md (rt_ctrl/dmp.c). */
+/* test_dmp.c - the DMP contract of docs/dmp.md (rt_ctrl/core/dmp.c). */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "check.h"
-#include "dmp.h"
+#include "core/dmp.h"
 
 static const dmp_consts K = { .n_basis = 5, .alpha_y = 25.0, .beta_y = 6.25,
                               .alpha_x = 4.605, .follow_through = 0.08 };

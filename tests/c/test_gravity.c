@@ -1,4 +1,4 @@
-/* test_gravity.c - KDL gravity compensation (rt_ctrl/kdl_dyn.cpp) against the
+/* test_gravity.c - KDL gravity compensation (rt_ctrl/core/kdl_dyn.cpp) against the
  * "model" gravity test vectors of docs/references.md (bare flange, g = 9.805), and with the racket against
  * an independent derivation: τ = ∂V/∂q of the potential energy, by finite
  * differences over hand-written DH forward kinematics. */
@@ -7,7 +7,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "kdl_dyn.h"
+#include "core/kdl_dyn.h"
 
 static const double MODEL[4][2][WAM_DOF] = {
     { { 0, 0, 0, 0, 0, 0, 0 }, { 0, -0.1470, 0, 1.2118, 0, 0.0001, 0 } },

@@ -1,4 +1,4 @@
-/* test_msg_auth.c - the HMAC trailer (rt_ctrl/msg_auth.c): the shared test vector of
+/* test_msg_auth.c - the HMAC trailer (rt_ctrl/runtime/wire/msg_auth.c): the shared test vector of
  * lcmtypes/auth.py, what is refused (no trailer, another key, another channel,
  * a changed byte, stale or future utime), and the key file rules. */
 #include <stdio.h>
@@ -8,7 +8,7 @@
 #include <unistd.h>
 
 #include "check.h"
-#include "msg_auth.h"
+#include "runtime/wire/msg_auth.h"
 
 #define KEY "0123456789abcdef0123456789abcdef"
 #define T0 1700000000000000LL

@@ -1,13 +1,14 @@
-/* test_observer.c - the rollout observer boundary (rt_ctrl/observer.h): the sim
+/* test_observer.c - the rollout observer boundary (rt_ctrl/observer/observer.h): the sim
  * observer copies every outcome field, the sim backend yields one and the CAN
  * backend none (the outcome is external there). */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
-#include "backend.h"
+#include "hw/api/backend.h"
+#include "hw/backends.h"
 #include "check.h"
-#include "observer_sim.h"
+#include "observer/observer_sim.h"
 
 static void test_convert(void)
 {

@@ -3,8 +3,8 @@
  *
  *  0. "ode" still is the model from before the joint-space step (a final state
  *     recorded from that code);
- *  1. the joint-space model (sim/arm_dyn.c) against KDL's inverse dynamics
- *     (rt_ctrl/kdl_dyn.cpp) at random states: tau = M qdd + C qd + G;
+ *  1. the joint-space model (sim/arm/arm_dyn.c) against KDL's inverse dynamics
+ *     (rt_ctrl/core/kdl_dyn.cpp) at random states: tau = M qdd + C qd + G;
  *  2. DMP strikes played through the controller on both models: joint
  *     trajectories, racket face centre and rim over the whole rollout, the
  *     shuttle outcome, within the tolerances below;
@@ -31,11 +31,13 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "arm.h"
-#include "arm_dyn.h"
+#include "arm/arm.h"
+#include "arm/arm_dyn.h"
 #include "check.h"
-#include "controller.h"
-#include "sim.h"
+#include "core/controller.h"
+#include "hw/sim/backend_sim.h"
+#include "runtime/loop/ctrl_io.h"
+#include "world/sim.h"
 
 #define Q_TOL      1e-3   /* rad, max over joints and cycles, strike */
 #define RACKET_TOL 1e-3   /* m, face centre and rim, max over the strike */
@@ -77,9 +79,11 @@ static void strike(int step, int substeps, const double *weights, const double *
     CHECK(dyn && hw, "create: %s", err);
     if (!dyn || !hw) return;
     static ctrl c;
-    ctrl_config cfg = { .robot = &r, .task = &task, .dyn = dyn, .hw = hw, .observer = obs, .dt = dt, .feedforward = 1 };
+    ctrl_config cfg = { .robot = &r, .task = &task, .dyn = dyn, .dt = dt, .feedforward = 1 };
+    ctrl_io_configure(&cfg, hw, obs);
+    const ctrl_io io = { .c = &c, .hw = hw, .obs = obs };
     CHECK(ctrl_init(&c, &cfg, err, sizeof err) == 0, "%s", err);
-    for (int i = 0; i < 5; i++) ctrl_cycle(&c, 0);
+    for (int i = 0; i < 5; i++) ctrl_io_cycle(&io, 0);
     ctrl_job j;
     memset(&j, 0, sizeof j);
     strcpy(j.id.session, "step");
@@ -95,7 +99,7 @@ static void strike(int step, int substeps, const double *weights, const double *
     CHECK(ctrl_start(&c, &j, 0) == 0, "start");
     long results = 0;
     for (long k = 0; k < MAX_CYCLES; k++) {
-        unsigned ev = ctrl_cycle(&c, 0);
+        unsigned ev = ctrl_io_cycle(&io, 0);
         memcpy(tr->q[tr->n++], c.st.q, sizeof c.st.q);
         if (ev & CTRL_EV_RESULT) {
             results++;

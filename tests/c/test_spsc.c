@@ -1,13 +1,13 @@
-/* test_spsc.c - the lock-free SPSC ring (rt_ctrl/spsc.h) and the µs histogram
- * (rt_ctrl/stats.h): order, full/empty, wrap-around, and a two-thread run. */
+/* test_spsc.c - the lock-free SPSC ring (rt_ctrl/runtime/loop/spsc.h) and the µs histogram
+ * (rt_ctrl/runtime/loop/stats.h): order, full/empty, wrap-around, and a two-thread run. */
 #include <pthread.h>
 #include <sched.h>
 #include <stdint.h>
 #include <stdio.h>
 
 #include "check.h"
-#include "spsc.h"
-#include "stats.h"
+#include "runtime/loop/spsc.h"
+#include "runtime/loop/stats.h"
 
 typedef struct { uint64_t seq; double payload[5]; } rec;
 

@@ -1,11 +1,11 @@
 /* fuzz_strike.c - libFuzzer target: the strike file reader of rt_ctrl --strike
- * (rt_ctrl/strike_file.c: jansson's parse, then the bounds and fields). The bytes are a
+ * (rt_ctrl/strike/strike_file.c: jansson's parse, then the bounds and fields). The bytes are a
  * file's content. */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "strike_file.h"
+#include "strike/strike_file.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {

@@ -1,5 +1,5 @@
 /* SPDX-License-Identifier: MIT */
-/* dmp_trace.c - print the trajectory rt_ctrl's DMP code (rt_ctrl/dmp.c) plays, so a
+/* dmp_trace.c - print the trajectory rt_ctrl's DMP code (rt_ctrl/core/dmp.c) plays, so a
  * test can compare it with the Python learner's (learner/dmp.py) number for number.
  *
  * Reads whitespace-separated numbers from stdin:
@@ -9,7 +9,7 @@
  * per control step: t y[7] yd[7] ydd[7], with %.17g. Exit 0, or 2 on bad input. */
 #include <stdio.h>
 
-#include "dmp.h"
+#include "core/dmp.h"
 
 static int read_n(double *v, int n)
 {
