@@ -29,13 +29,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from learner.resources import config_file  # noqa: E402
-from learner.wam import train as train_mod  # noqa: E402
-from learner.wam.evaluate import fresh_seeds, outcome_table, play  # noqa: E402
-from learner.wam.settings import TrainOptions  # noqa: E402
-from learner.wam.store import RunStore  # noqa: E402
-from learner.wam.strike import Strike  # noqa: E402
-from learner.wam.task_config import load_task  # noqa: E402
-from learner.wam.theta_speed import theta_map  # noqa: E402
+from learner.wam.train import loop as train_mod  # noqa: E402
+from learner.wam.play.evaluate import fresh_seeds, outcome_table, play  # noqa: E402
+from learner.wam.config.settings import TrainOptions  # noqa: E402
+from learner.wam.store.store import RunStore  # noqa: E402
+from learner.wam.strike.strike import Strike  # noqa: E402
+from learner.wam.strike.task_config import load_task  # noqa: E402
+from learner.wam.strike.theta_speed import theta_map  # noqa: E402
 
 RT_CTRL = Path(os.environ.get("RT_CTRL", ROOT / "build" / "rt_ctrl"))
 ALGOS = os.environ.get("BENCH_EFF_ALGOS", "reps,cmaes,rsnpg").split(",")

@@ -19,10 +19,10 @@ sys.path.insert(0, str(ROOT))
 
 from learner.blas import pin_blas_threads  # noqa: E402
 from learner.resources import config_file  # noqa: E402
-from learner.wam import flight  # noqa: E402
-from learner.wam.flight import fly_numpy as numpy_fly  # noqa: E402  (the former flight)
-from learner.wam.demo import design_demo  # noqa: E402
-from learner.wam.task_config import load_task  # noqa: E402
+from learner.wam.strike import flight  # noqa: E402
+from learner.wam.strike.flight import fly_numpy as numpy_fly  # noqa: E402  (the former flight)
+from learner.wam.strike.demo import design_demo  # noqa: E402
+from learner.wam.strike.task_config import load_task  # noqa: E402
 
 
 def timed(fn, repeats: int) -> tuple[float, float]:
@@ -42,7 +42,7 @@ def main() -> None:
     pin_blas_threads()
     path = config_file("tasks/wam_badminton.toml")
 
-    cmd = [sys.executable, "-c", "import learner.wam.train"]
+    cmd = [sys.executable, "-c", "import learner.wam.train.cli"]
     imp = statistics.median(_wall(cmd) for _ in range(args.repeats))
     load_w, load_c = timed(lambda: load_task(path), args.repeats)
     tc = load_task(path)
@@ -55,7 +55,7 @@ def main() -> None:
         flight.fly = c_fly
     print(f"learner train start-up, median of {args.repeats}")
     print(f"{'step':<52} {'wall s':>8} {'CPU s':>8}")
-    print(f"{'import learner.wam.train (fresh interpreter)':<52} {imp:>8.3f} {'':>8}")
+    print(f"{'import learner.wam.train.cli (fresh interpreter)':<52} {imp:>8.3f} {'':>8}")
     print(f"{'load_task (task, robot, tool TOML)':<52} {load_w:>8.4f} {load_c:>8.4f}")
     print(f"{'design_demo, C flight (libwamsim.so)':<52} {c_w:>8.3f} {c_c:>8.3f}")
     print(f"{'design_demo, former numpy flight':<52} {np_w:>8.3f} {np_c:>8.3f}")

@@ -20,12 +20,12 @@ sys.path.insert(0, str(ROOT))
 
 from learner.blas import pin_blas_threads  # noqa: E402
 from learner.resources import config_file  # noqa: E402
-from learner.wam.demo import design_demo  # noqa: E402
-from learner.wam.strike import ThetaMap  # noqa: E402
-from learner.wam.task_config import TaskConfig, load_task  # noqa: E402
-from learner.wam.store import RunStore  # noqa: E402
-from learner.wam.train import Runner  # noqa: E402
-from learner.wam.workers import WorkerPool, WorkerSpec  # noqa: E402
+from learner.wam.strike.demo import design_demo  # noqa: E402
+from learner.wam.strike.strike import ThetaMap  # noqa: E402
+from learner.wam.strike.task_config import TaskConfig, load_task  # noqa: E402
+from learner.wam.store.store import RunStore  # noqa: E402
+from learner.wam.train.runner import Runner  # noqa: E402
+from learner.wam.pool.workers import WorkerPool, WorkerSpec  # noqa: E402
 
 RT_CTRL = Path(os.environ.get("RT_CTRL", ROOT / "build" / "rt_ctrl"))
 N_ROLLOUTS = int(os.environ.get("BENCH_TRAIN_ROLLOUTS", "300"))

@@ -4,7 +4,7 @@ import sys
 
 import cma
 
-from learner.wam.ask_tell import WamArm
+from learner.wam.train.ask_tell import WamArm
 
 out, *given = sys.argv[1:]
 iterations, batch, serves = [int(a) for a in given] + [20, 12, 50][len(given):]

@@ -12,17 +12,17 @@ from learner.blas import pin_blas_threads
 
 # subcommand -> module that defines add_parser(subparsers) and sets args.func
 SUBCOMMANDS = {
-    "train": "learner.wam.train",
+    "train": "learner.wam.train.cli",
     "experiment": "learner.experiment",
-    "show": "learner.wam.show",
-    "check-store": "learner.wam.store_check",
-    "export-store": "learner.wam.export",
+    "show": "learner.wam.play.show",
+    "check-store": "learner.wam.store.store_check",
+    "export-store": "learner.wam.play.export",
     "sweep": "learner.sweep.cli",
     "compare": "learner.sweep.compare",
-    "export": "learner.wam.strike_file",
-    "play": "learner.wam.play",
-    "observe": "learner.wam.observer",
-    "reactivate": "learner.wam.command",
+    "export": "learner.wam.play.strike_file",
+    "play": "learner.wam.play.play",
+    "observe": "learner.wam.pool.observer",
+    "reactivate": "learner.wam.pool.command",
 }
 
 EPILOG = """examples:

@@ -100,8 +100,8 @@ def load(path: str | Path | None = None) -> Settings:
 
 def _train_one(arm: Arm, gamma: float, seed: int, out: Path, workers: int, rt_ctrl: str) -> Path:
     """One `learner train` run (no evaluation inside it: the experiment evaluates)."""
-    from learner.wam import train as train_mod
-    from learner.wam.settings import TrainOptions
+    from learner.wam.train import loop as train_mod
+    from learner.wam.config.settings import TrainOptions
 
     resume = (out / "run.sqlite").is_file()  # an interrupted run continues
     args = TrainOptions(config=None if resume else arm.task, rt_ctrl=rt_ctrl, out=out, quiet=True, resume=resume,
@@ -119,11 +119,11 @@ def _train_one(arm: Arm, gamma: float, seed: int, out: Path, workers: int, rt_ct
 
 def _final_strike(run: Path, task: Path):
     """The final mean policy's strike of a run, with the θ layout of its task."""
-    from learner.wam.store import RunStore
-    from learner.wam.strike import Strike
-    from learner.wam.task_config import load_task
-    from learner.wam.theta_speed import theta_map
-    from learner.wam.train import policy_from_store
+    from learner.wam.store.store import RunStore
+    from learner.wam.strike.strike import Strike
+    from learner.wam.strike.task_config import load_task
+    from learner.wam.strike.theta_speed import theta_map
+    from learner.wam.store.store import policy_from_store
 
     store = RunStore(run / "run.sqlite", readonly=True)
     try:
@@ -141,7 +141,7 @@ def _final_strike(run: Path, task: Path):
 
 
 def _seed_row(rows: list[dict], gamma: float, seed: int, speed_scale: float | None) -> dict:
-    from learner.wam.evaluate import outcome_table
+    from learner.wam.play.evaluate import outcome_table
 
     t = outcome_table(rows)
     rew = np.array([r["reward"] if r["status"] == 0 and r["reward"] is not None else np.nan for r in rows], float)
@@ -164,7 +164,7 @@ def _aggregate(gamma: float, per_seed: list[dict]) -> dict:
 
 
 def _sweep(arm: Arm, s: Settings, out: Path, rt_ctrl: str, progress: bool, label: str) -> list[dict]:
-    from learner.wam.evaluate import fresh_seeds, play
+    from learner.wam.play.evaluate import fresh_seeds, play
 
     runs = []
     for g in arm.gammas:

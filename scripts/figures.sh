@@ -35,14 +35,14 @@ if [ ! -f "$run/summary.json" ]; then
 fi
 
 # 1. the run's two figures (README.md, docs/training.md)
-"$py" -m learner.wam.run_figures "$run"
+"$py" -m learner.wam.play.run_figures "$run"
 cp "$run/learning_curve.png" "$run/landing_points.png" "$out/"
 
 # 2. the final mean policy against 5 serves, and the first final-evaluation serve it missed
 if [ ! -f "$run/play/play.json" ]; then
     scripts/netns_run.sh "$learner" play "$run" --serves 5 --out "$run/play"
 else
-    "$py" -c 'import sys; from pathlib import Path; from learner.wam.play_figures import render_dir; render_dir(Path(sys.argv[1]), Path(sys.argv[2]))' "$run/play" "$run"
+    "$py" -c 'import sys; from pathlib import Path; from learner.wam.play.play_figures import render_dir; render_dir(Path(sys.argv[1]), Path(sys.argv[2]))' "$run/play" "$run"
 fi
 cp "$run/play/strike_3d.png" "$out/play_strike_3d.png"
 cp "$run/play/tracking.png" "$out/play_tracking.png"
@@ -52,7 +52,7 @@ if [ -n "$miss" ]; then
     if [ ! -f "$run/play_miss/play.json" ]; then
         scripts/netns_run.sh "$learner" play "$run" --sample "$miss" --out "$run/play_miss"
     else
-        "$py" -c 'import sys; from pathlib import Path; from learner.wam.play_figures import render_dir; render_dir(Path(sys.argv[1]), Path(sys.argv[2]))' "$run/play_miss" "$run"
+        "$py" -c 'import sys; from pathlib import Path; from learner.wam.play.play_figures import render_dir; render_dir(Path(sys.argv[1]), Path(sys.argv[2]))' "$run/play_miss" "$run"
     fi
     cp "$run/play_miss/strike_3d.png" "$out/play_miss_strike_3d.png"
 else

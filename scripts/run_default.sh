@@ -19,6 +19,6 @@ mkdir -p runs
 ln -sfn "$stamp" runs/latest
 
 # `learner train` prints the run's headline figures and the plot paths when done
-# (learner.wam.summary.headline; summary.json keeps everything).
+# (learner.wam.store.summary.headline; summary.json keeps everything).
 scripts/netns_run.sh "$py" -m learner.cli train --task wam-badminton --workers 2 \
     --rt-ctrl "$rt_ctrl" --out "$out" "$@"

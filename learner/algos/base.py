@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import ClassVar
 
 import numpy as np
 
@@ -26,6 +27,10 @@ class PolicyUpdater(ABC):
     """
 
     name: str = ""
+    # The constructor's keyword parameters other than γ (the [train.<algo>] keys a task file
+    # or --set may give) and whether it takes γ: declared, so the settings need not inspect it.
+    params: ClassVar[tuple[str, ...]] = ()
+    takes_gamma: ClassVar[bool] = False
 
     @abstractmethod
     def update(self, policy: GaussianPolicy, thetas: np.ndarray,

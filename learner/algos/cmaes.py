@@ -43,6 +43,8 @@ class CMAES(PolicyUpdater):
     """
 
     name = "cmaes"
+    params = ("sigma0", "options")
+    takes_gamma = False
     gamma = 0.0
 
     def __init__(self, sigma0: float = 1.0, options: dict | None = None) -> None:

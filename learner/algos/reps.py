@@ -217,6 +217,8 @@ class REPS(PolicyUpdater):
     """
 
     name = "reps"
+    params = ("epsilon", "kl_regularised", "unbiased", "algorithm", "cov_rate", "cov_about_old_mean")
+    takes_gamma = False
 
     def __init__(self, epsilon: float = 0.5, kl_regularised: bool = False, unbiased: bool = True,
                  algorithm: str = "LD_LBFGS", cov_rate: float = 1.0,

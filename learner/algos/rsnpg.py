@@ -33,6 +33,8 @@ class RSNPG(PolicyUpdater):
     """
 
     name = "rsnpg"
+    params = ("kl_bound", "additive_baseline", "update_std", "measure")
+    takes_gamma = True
 
     def __init__(self, gamma: float = 0.0, kl_bound: float = 0.05,
                  additive_baseline: bool = True, update_std: bool = True,

@@ -67,6 +67,8 @@ class RSPG(PolicyUpdater):
     """
 
     name = "rspg"
+    params = ("learning_rate", "additive_baseline", "update_std", "measure")
+    takes_gamma = True
 
     def __init__(self, gamma: float = 0.0, learning_rate: float = 0.01,
                  additive_baseline: bool = True, update_std: bool = True,

@@ -80,6 +80,8 @@ class RSPPO(PolicyUpdater):
     """
 
     name = "rsppo"
+    params = ("clip", "epochs", "learning_rate", "update_std", "measure")
+    takes_gamma = True
 
     def __init__(self, gamma: float = 0.0, clip: float = 0.2, epochs: int = 10,
                  learning_rate: float = 0.05, update_std: bool = True,

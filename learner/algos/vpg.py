@@ -31,6 +31,8 @@ class VPG(PolicyUpdater):
     """
 
     name = "vpg"
+    params = ("learning_rate", "update_std")
+    takes_gamma = False
     gamma = 0.0
 
     def __init__(self, learning_rate: float = 0.01, update_std: bool = True) -> None:

@@ -168,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
                           extra={"spec": str(spec.path), "trials_total": len(spec.trials), "trials_finished": len(runs),
                                  "trials_failed": [r["id"] for r in failed], "wall_s": time.monotonic() - t0,
                                  "backend": "local" if args.local else (args.address or "ray (this machine)")})
-    from learner.wam.tensorboard_log import write_sweep
+    from learner.wam.store.tensorboard_log import write_sweep
 
     tb = write_sweep(runs, out)  # SWEEP/tensorboard/<trial>/
     print(f"learner sweep: {len(runs)}/{len(spec.trials)} trials finished; wrote {out / 'sweep.json'}, "

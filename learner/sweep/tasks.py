@@ -2,7 +2,7 @@
 
 Two kinds of task, each a table entry elsewhere, so a new task needs no code here:
 
-* WAM tasks: every entry of `learner.wam.task_config.TASK_FILES`. A trial is one
+* WAM tasks: every entry of `learner.wam.strike.task_config.TASK_FILES`. A trial is one
   `python -m learner train --task NAME … --out TRIAL` process; its settings are the flags of
   `learner train` (read from its parser, so a new flag is a new sweep setting) and the
   algorithm parameters `ALGO.KEY` (`--set train.ALGO.KEY=VALUE`). It resumes from its store.
@@ -46,7 +46,7 @@ def lcm_url(trial_id: str) -> str:
 
 
 def _algo_params(algo: str) -> tuple[str, ...]:
-    from learner.wam.settings import _algo_params as params
+    from learner.wam.config.algo_flags import algo_params as params
 
     return params(algo)
 
@@ -148,7 +148,7 @@ _TRAIN_NOT_SETTINGS = {"help", "out", "resume", "quiet", "verbose", "attach", "r
 
 
 def _train_parser() -> argparse.ArgumentParser:
-    from learner.wam import train
+    from learner.wam.train import cli as train
 
     top = argparse.ArgumentParser(prog="learner")
     sub = top.add_subparsers()
@@ -171,7 +171,7 @@ def _train_settings() -> dict[str, Setting]:
 
 
 class WamTask(SweepTask):
-    """A task of `learner train` (config entry: learner.wam.task_config.TASK_FILES)."""
+    """A task of `learner train` (config entry: learner.wam.strike.task_config.TASK_FILES)."""
 
     def __init__(self, name: str) -> None:
         super().__init__(name, "wam", _train_settings())
@@ -191,7 +191,7 @@ class WamTask(SweepTask):
 
     def _table(self, s: dict) -> dict:
         from learner.resources import config_file
-        from learner.wam.settings import check_task_file
+        from learner.wam.config.task_file import check_task_file
 
         path = Path(s["config"]) if "config" in s else config_file(wam_task_files()[self.name])
         raw, _ = check_task_file(path)
@@ -199,7 +199,9 @@ class WamTask(SweepTask):
 
     def check_trial(self, s: dict) -> None:
         """The checks `learner train` makes before it starts anything, in this process."""
-        from learner.wam.settings import TrainSettings, UsageError, check_algo_flags, check_flags, check_settings
+        from learner.wam.config.algo_flags import check_algo_flags
+        from learner.wam.config.settings import TrainSettings, check_flags, check_settings
+        from learner.wam.config.usage import UsageError
 
         import tempfile
 
@@ -227,7 +229,7 @@ class WamTask(SweepTask):
         not one, /etc/passwd say, is refused here, not in the trial)."""
         from learner.files import FileError, read_toml
         from learner.resources import config_file
-        from learner.wam.kinematics import Robot
+        from learner.wam.strike.kinematics import Robot
 
         files = {"robot": s.get("robot") or config_file("wam7.toml"), "tool": s.get("tool") or config_file("racket.toml")}
         for key, path in files.items():
@@ -251,7 +253,7 @@ class WamTask(SweepTask):
                 *(["--resume"] if resume else [])]
 
     def can_resume(self, trial_dir: Path) -> bool:
-        from learner.wam.train import _has_run
+        from learner.wam.train.prepare import has_run as _has_run
 
         db = trial_dir / "run.sqlite"
         return db.is_file() and _has_run(db)
@@ -282,7 +284,7 @@ class WamTask(SweepTask):
         n = int(summary.get("rollouts_per_iteration") or 0)
         final: dict[str, float | None] = {"return_rate": summary.get("return_rate_final")}
         final["J_gamma"], j_from = final_j_gamma(summary)
-        from learner.wam.store import RESULT_FIELDS
+        from learner.wam.store.store import RESULT_FIELDS
 
         hits = _final_hits(trial_dir / "run.sqlite", int(summary.get("iterations") or 0))
         for name in ("landing_x", "impact_speed"):
@@ -324,8 +326,8 @@ def _final_hits(db: Path, iteration: int) -> list[dict]:
     """The final evaluation's returned-or-hit OK results (landing point, impact speed where stored)."""
     if not db.is_file():
         return []
-    from learner.wam.store import RunStore
-    from learner.wam.summary import OK
+    from learner.wam.store.store import RunStore
+    from learner.wam.store.summary import OK
 
     store = RunStore(db, readonly=True)
     try:
@@ -453,7 +455,7 @@ def seed_metrics(summary: dict) -> dict:
 
 def wam_task_files() -> dict[str, str]:
     """The WAM tasks of `learner train --task` (name -> config file)."""
-    from learner.wam.task_config import TASK_FILES
+    from learner.wam.strike.task_config import TASK_FILES
 
     return dict(TASK_FILES)
 

@@ -30,9 +30,9 @@ with atheris.instrument_imports(include=["wamlcm", "learner", "can_mock"]):
     import wamlcm  # noqa: F401  (the generated decoders)
     import wamlcm.wire  # noqa: F401  (the layout check generated from lcmtypes/)
     import wamlcm.checks  # noqa: F401
-    import learner.wam.workers  # noqa: F401
-    import learner.wam.observer  # noqa: F401
-    import learner.wam.play  # noqa: F401
+    import learner.wam.pool.workers  # noqa: F401
+    import learner.wam.pool.observer  # noqa: F401
+    import learner.wam.play.play  # noqa: F401
     import can_mock.protocol  # noqa: F401
     import can_mock.arm  # noqa: F401
     import can_mock.outcome  # noqa: F401

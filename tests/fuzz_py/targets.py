@@ -143,9 +143,9 @@ def seeds(name: str) -> list[bytes]:
 
 
 def _result_target() -> Callable[[bytes], None]:
-    from learner.wam.strike import Strike
-    from learner.wam.supervisor import Worker
-    from learner.wam.workers import Job, WorkerPool
+    from learner.wam.strike.strike import Strike
+    from learner.wam.pool.supervisor import Worker
+    from learner.wam.pool.workers import Job, WorkerPool
     import numpy as np
 
     pool = WorkerPool("sess", lcm_url="memq://")
@@ -178,7 +178,7 @@ def _result_target() -> Callable[[bytes], None]:
 
 
 def _status_target() -> Callable[[bytes], None]:
-    from learner.wam.workers import WorkerPool
+    from learner.wam.pool.workers import WorkerPool
 
     pool = WorkerPool("sess", lcm_url="memq://")
 
@@ -262,7 +262,7 @@ def _outcome_target(typ: str) -> Callable[[bytes], None]:
 def _observer_target(typ: str) -> Callable[[bytes], None]:
     import lcm
 
-    from learner.wam.observer import SAMPLES_KEPT, StrikeWatcher
+    from learner.wam.pool.observer import SAMPLES_KEPT, StrikeWatcher
 
     done: list[object] = []
     w = StrikeWatcher(lcm.LCM("memq://"), "ctl-0", lambda sample, secs: done.append(sample))
@@ -284,7 +284,7 @@ def _observer_target(typ: str) -> Callable[[bytes], None]:
 
 
 def _play_target(typ: str) -> Callable[[bytes], None]:
-    from learner.wam.play import TraceInbox
+    from learner.wam.play.play import TraceInbox
 
     assert typ == "rollout_trace_t"
     traces: dict[int, dict] = {}

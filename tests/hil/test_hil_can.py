@@ -207,7 +207,7 @@ def test_reactivate_clears_a_latched_estop_without_a_restart(vcan, tmp_path):
         pid = rig.rt.pid
         rig.cmd("idle")                                   # Shift-Idle on the pendant
         rig.wait_cycles(5, fault_ok=True)
-        from learner.wam.command import command_for
+        from learner.wam.pool.command import command_for
 
         st = rig.last_status()
         stale = command_for(st, C.COMMAND_REACTIVATE)

@@ -16,8 +16,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from learner.wam.settings import UsageError
-from learner.wam.store import RunStore
+from learner.wam.config.settings import UsageError
+from learner.wam.store.store import RunStore
 
 pytestmark = pytest.mark.e2e
 
@@ -67,7 +67,7 @@ def test_pycma_trains_the_arm_through_ask_tell(tmp_path: Path) -> None:
 
 
 def test_the_gymnasium_env_plays_one_strike_per_step(tmp_path: Path) -> None:
-    import learner.wam.gym_env as ge
+    import learner.wam.train.gym_env as ge
 
     env = gym.make(ge.ENV_ID, out=str(tmp_path / "gym"), workers=1, seed=3, rt_ctrl=str(RT_CTRL))
     try:
@@ -96,7 +96,7 @@ def test_the_gymnasium_env_plays_one_strike_per_step(tmp_path: Path) -> None:
 
 
 def test_bad_settings_are_refused_before_any_controller_starts(tmp_path: Path) -> None:
-    from learner.wam.ask_tell import WamArm
+    from learner.wam.train.ask_tell import WamArm
 
     with pytest.raises(UsageError, match=r"batch 0: must be an integer in 1\.\.100000"):
         WamArm(tmp_path / "a", batch=0)

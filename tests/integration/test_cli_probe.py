@@ -101,9 +101,11 @@ def _no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     """Replace every function that starts a command's real work by `_stop`."""
     from learner import experiment, experiment_risk_over, experiment_wam_risk
     from learner.sweep import runner
-    from learner.wam import command, observer, play, train
+    from learner.wam.play import play
+    from learner.wam.pool import command, observer
+    from learner.wam.train import loop, prepare
 
-    monkeypatch.setattr(train, "_run", _stop)
+    monkeypatch.setattr(loop, "_run", _stop)
     monkeypatch.setattr(play, "record_traces", _stop)
     monkeypatch.setattr(experiment, "run_experiment", _stop)
     monkeypatch.setattr(experiment_risk_over, "run_demo", _stop)
@@ -116,7 +118,7 @@ def _no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     # The demonstration of one task file is designed once (it takes seconds; the probe
     # does not change it).
     cache: dict = {}
-    design = train.design_demo
+    design = prepare.design_demo
 
     def design_once(task):  # type: ignore[no-untyped-def]
         key = (str(task.path), str(task.robot_path), str(task.tool_path))
@@ -124,7 +126,7 @@ def _no_work(monkeypatch: pytest.MonkeyPatch) -> None:
             cache[key] = design(task)
         return cache[key]
 
-    monkeypatch.setattr(train, "design_demo", design_once)
+    monkeypatch.setattr(prepare, "design_demo", design_once)
 
 
 @contextlib.contextmanager

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from learner.resources import config_file
-from learner.wam import train as train_mod
-from learner.wam.settings import TrainOptions
+from learner.wam.train import loop as train_mod
+from learner.wam.config.settings import TrainOptions
 
 pytestmark = pytest.mark.e2e
 

@@ -15,15 +15,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learner.wam.demo import design_demo
-from learner.wam.strike import ThetaMap
-from learner.wam.task_config import TaskConfig, load_task
+from learner.wam.strike.demo import design_demo
+from learner.wam.strike.strike import ThetaMap
+from learner.wam.strike.task_config import TaskConfig, load_task
 from learner.resources import config_file
-from learner.wam import train as train_mod
-from learner.wam.settings import TrainOptions
-from learner.wam.store import RunStore
-from learner.wam.train import Runner
-from learner.wam.workers import Job, WorkerPool, WorkerSpec
+from learner.wam.train import loop as train_mod
+from learner.wam.config.settings import TrainOptions
+from learner.wam.store.store import RunStore
+from learner.wam.store.summary import batch_returns
+from learner.wam.train.runner import Runner
+from learner.wam.pool.workers import Job, WorkerPool, WorkerSpec
 from wamlcm import channels
 
 pytestmark = pytest.mark.e2e
@@ -112,7 +113,7 @@ def test_invalid_samples_are_rejected_with_a_reason_and_the_run_goes_on(tc: Task
         pool.run([Job(100 + i, 1, i, 50 + i, good) for i in range(4)], lambda j, m: later.append(m))
         assert [m.status for m in later] == [R.STATUS_OK] * 4
     # and in the update a rejected sample ranks last
-    r = train_mod.batch_returns(np.array([1.0, 0.0, -2.0]), np.array([0, 1, 0]), 1.0)
+    r = batch_returns(np.array([1.0, 0.0, -2.0]), np.array([0, 1, 0]), 1.0)
     assert r[1] == r.min() == -3.0
 
 

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rt_ctrl_util import Listener, strike_sample  # noqa: E402
 
 from learner.resources import config_file
-from learner.wam.observer import OperatorObserver, Verdict, operator_reward
+from learner.wam.pool.observer import OperatorObserver, Verdict, operator_reward
 
 pytestmark = pytest.mark.e2e
 TASK = config_file("tasks/wam_badminton.toml")

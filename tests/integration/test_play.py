@@ -18,8 +18,8 @@ from wamlcm import channels as CH
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rt_ctrl_util import Listener, strike_sample  # noqa: E402
 
-from learner.wam import train as train_mod
-from learner.wam.settings import TrainOptions
+from learner.wam.train import cli as train_mod
+from learner.wam.config.settings import TrainOptions
 
 pytestmark = pytest.mark.e2e
 
@@ -83,7 +83,7 @@ def test_play_writes_trace_and_figures_at_the_full_rate(run_dir: Path, tmp_path:
 def test_no_trace_without_the_flag() -> None:
     import wamlcm
 
-    from learner.wam.play import trace_url
+    from learner.wam.play.play import trace_url
 
     # a trace is a burst of a few hundred kB: the listener needs a large receive buffer
     lis = Listener(trace_url(None), {CH.RESULT: wamlcm.rollout_result_t, CH.TRACE_PREFIX + "notrace": wamlcm.rollout_trace_t,

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pytest
 
-from learner.wam import train as train_mod
-from learner.wam.settings import TrainOptions
+from learner.wam.train import cli as train_mod
+from learner.wam.config.settings import TrainOptions
 
 pytestmark = pytest.mark.e2e
 
@@ -154,7 +154,7 @@ def test_the_slider_scrubs_the_arm_and_the_shuttle_through_the_trace(tmp_path: P
     import numpy as np
 
     from learner.robot_urdf import write_urdf
-    from learner.wam.view import View
+    from learner.wam.play.view import View
 
     n = 50
     t = np.arange(n) * 0.002

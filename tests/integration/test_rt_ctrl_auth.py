@@ -19,7 +19,7 @@ import pytest
 from rt_ctrl_util import ROOT, RT_CTRL, Listener, strike_sample
 from wamlcm import channels
 
-from learner.wam.command import command_for
+from learner.wam.pool.command import command_for
 from learner.wam.msg_auth import MsgAuth
 
 pytestmark = [

@@ -107,13 +107,14 @@ def test_every_command_refuses_a_corrupted_store_in_one_line(name: str, run_dir:
     how, named = CORRUPTIONS[name]
     d = _damage(run_dir, tmp_path / name, how)
     before = (d / "run.sqlite").read_bytes()
-    from learner.wam import play, train
+    from learner.wam.play import play
+    from learner.wam.train import loop
 
     def no_work(*_a: object, **_k: object) -> None:
         raise AssertionError("a command started its work on a corrupted store")
 
     monkeypatch.setattr(play, "record_traces", no_work)
-    monkeypatch.setattr(train, "_run", no_work)
+    monkeypatch.setattr(loop, "_run", no_work)
     for argv in (["check-store", str(d)], ["show", str(d)], ["export", str(d), "--out", str(tmp_path / "s.json")],
                  ["export-store", str(d), "--dest", str(tmp_path)], ["play", str(d), "--out", str(tmp_path / "p")],
                  ["train", "--rt-ctrl", str(RT_CTRL), "--out", str(d), "--resume", "--quiet", "--no-lcm-log"]):

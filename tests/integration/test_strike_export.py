@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from learner.wam import train as train_mod
-from learner.wam.settings import TrainOptions
-from learner.wam.config_hash import config_hash_files
+from learner.wam.train import cli as train_mod
+from learner.wam.config.settings import TrainOptions
+from learner.wam.config.config_hash import config_hash_files
 
 pytestmark = pytest.mark.e2e
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from learner.wam.store import RunStore
+from learner.wam.store.store import RunStore
 
 pytestmark = pytest.mark.e2e
 

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from learner.resources import config_file
-from learner.wam import demo as D
-from learner.wam import strike as S
-from learner.wam import task_config as TC
-from learner.wam.evaluate import fresh_seeds, outcome_table, play
-from learner.wam.theta_speed import SpeedThetaMap, theta_map
+from learner.wam.strike import demo as D
+from learner.wam.strike import strike as S
+from learner.wam.strike import task_config as TC
+from learner.wam.play.evaluate import fresh_seeds, outcome_table, play
+from learner.wam.strike.theta_speed import SpeedThetaMap, theta_map
 
 pytestmark = pytest.mark.e2e
 

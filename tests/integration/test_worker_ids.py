@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from learner import cli
-from learner.wam import workers as workers_mod
+from learner.wam.pool import workers as workers_mod
 
 pytestmark = pytest.mark.e2e
 

@@ -1,6 +1,6 @@
 """The config hash is defined once and computed identically by rt_ctrl (C) and the
 learner (Python): known FNV-1a vectors, the framing vectors tests/c/test_strike_file.c
-pins too, and `rt_ctrl --config-hash` against learner.wam.config_hash on the shipped
+pins too, and `rt_ctrl --config-hash` against learner.wam.config.config_hash on the shipped
 configs and on edited copies (one byte more, a non-ASCII comment, a bare flange)."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from learner.resources import config_file
-from learner.wam.config_hash import _OFFSET, _fnv1a, config_hash, config_hash_files, config_hash_texts
+from learner.wam.config.config_hash import _OFFSET, _fnv1a, config_hash, config_hash_files, config_hash_texts
 
 ROOT = Path(__file__).resolve().parents[2]
 RT_CTRL = ROOT / "build" / "rt_ctrl"

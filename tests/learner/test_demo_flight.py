@@ -1,6 +1,6 @@
 """The demonstration's shuttle flight comes from the simulator's C model (libwamsim.so,
 sim/flight.c): same flights and the same demonstration as the pure-numpy RK4 it
-replaced (learner.wam.flight.fly_numpy, the reference), to rounding."""
+replaced (learner.wam.strike.flight.fly_numpy, the reference), to rounding."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from learner.resources import config_file
-from learner.wam import flight
-from learner.wam.flight import fly_numpy as numpy_fly
-from learner.wam.demo import design_demo
-from learner.wam.task_config import TaskConfig, load_task
+from learner.wam.strike import flight
+from learner.wam.strike.flight import fly_numpy as numpy_fly
+from learner.wam.strike.demo import design_demo
+from learner.wam.strike.task_config import TaskConfig, load_task
 
 
 @pytest.fixture(scope="module")

@@ -92,7 +92,7 @@ def _int_ticks(values: np.ndarray, lo: float, hi: float) -> None:
 
 
 def test_learning_curve_and_landing_points(run_dir: Path, figures: dict) -> None:
-    from learner.wam.run_figures import main
+    from learner.wam.play.run_figures import main
 
     assert main([str(run_dir)]) == 0
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -125,8 +125,8 @@ def test_learning_curve_and_landing_points(run_dir: Path, figures: dict) -> None
 
 
 def test_play_figures(run_dir: Path, figures: dict, monkeypatch: pytest.MonkeyPatch) -> None:
-    from learner.wam import play_figures
-    from learner.wam.play_figures import render_dir
+    from learner.wam.play import play_figures
+    from learner.wam.play.play_figures import render_dir
 
     monkeypatch.setattr(play_figures, "GIF_FRAMES", 24)  # the animation is the slow part; its checks hold
 

@@ -1,6 +1,6 @@
 """The Python forward kinematics are copies of the simulator's C model (sim/arm.c
 arm_fk, through libwamsim.so wamsim_robot_fk): the learner's numpy FK
-(learner.wam.kinematics.Robot) and the CAN mock's safety-board FK
+(learner.wam.strike.kinematics.Robot) and the CAN mock's safety-board FK
 (can_mock.safety.Kinematics.points) are pinned to it over many random joint
 configurations, as test_dmp_cross_language.py pins the DMP."""
 
@@ -12,7 +12,7 @@ import pytest
 from can_mock.robot import RobotConfig
 from can_mock.safety import FOREARM_POINT
 from learner.resources import config_file
-from learner.wam.kinematics import Robot, c_frames
+from learner.wam.strike.kinematics import Robot, c_frames
 
 ROBOT = config_file("wam7.toml")
 N = 2000

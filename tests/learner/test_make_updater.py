@@ -9,12 +9,22 @@ import pytest
 
 from learner import algos, experiment
 from learner.objective import GAMMA_ALGOS, RiskObjective, make_updater
-from learner.wam.settings import TrainSettings
+from learner.wam.config.settings import TrainSettings
 
 
 def test_gamma_algos_are_those_whose_updater_takes_gamma() -> None:
     takes = {n for n, cls in algos.ALGORITHMS.items() if "gamma" in inspect.signature(cls.__init__).parameters}
     assert takes == set(GAMMA_ALGOS)
+
+
+@pytest.mark.parametrize("algo", sorted(algos.ALGORITHMS))
+def test_each_algorithm_declares_its_constructor_parameters(algo: str) -> None:
+    """The settings read `params` and `takes_gamma` (no inspect); they must say what the
+    constructor takes."""
+    cls = algos.ALGORITHMS[algo]
+    sig = [n for n in inspect.signature(cls.__init__).parameters if n != "self"]
+    assert cls.params == tuple(n for n in sig if n != "gamma")
+    assert cls.takes_gamma == ("gamma" in sig)
 
 
 def _settings(algo: str, gamma: float = 0.7, **params: object) -> TrainSettings:

@@ -16,8 +16,8 @@ from wamlcm import channels
 
 from wamlcm import checks as wire
 from learner.wam.msg_auth import MsgAuth
-from learner.wam.strike import Strike
-from learner.wam.workers import Job, WorkerPool
+from learner.wam.strike.strike import Strike
+from learner.wam.pool.workers import Job, WorkerPool
 
 R = wamlcm.rollout_result_t
 S = wamlcm.controller_status_t

@@ -10,10 +10,10 @@ import numpy as np
 import wamlcm
 from wamlcm import channels
 
-from learner.wam.dispatch import Dispatcher, Job
-from learner.wam.strike import Strike
-from learner.wam.supervisor import Supervisor, Worker
-from learner.wam.workers import COUNTERS
+from learner.wam.pool.dispatch import Dispatcher, Job
+from learner.wam.strike.strike import Strike
+from learner.wam.pool.supervisor import Supervisor, Worker
+from learner.wam.pool.workers import COUNTERS
 
 
 def _strike() -> Strike:

@@ -17,7 +17,7 @@ import pinocchio as pin
 import pytest
 
 from learner.robot_urdf import JOINT_NAMES, main, urdf_text, write_urdf
-from learner.wam.kinematics import Robot
+from learner.wam.strike.kinematics import Robot
 
 ROOT = Path(__file__).resolve().parents[2]
 ROBOT = ROOT / "config" / "wam7.toml"

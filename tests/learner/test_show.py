@@ -66,7 +66,7 @@ def test_show_refuses_what_is_not_a_run(data: Path, tmp_path: Path, capsys: pyte
 
 
 def test_outcome_words_name_the_cause_and_the_amount() -> None:
-    from learner.wam.show import limit_of, outcome_text
+    from learner.wam.play.show import limit_of, outcome_text
 
     court = {"net_x": 0.0, "half_length": 6.7, "half_width": 3.05}
     base = {"status": 0, "reason": "", "hit": 1, "returned": 0, "cleared_net": 1, "landing_x": 7.2, "landing_y": 0.5,
@@ -80,7 +80,7 @@ def test_outcome_words_name_the_cause_and_the_amount() -> None:
 
 
 def test_play_prints_one_line_per_serve_from_its_outcome(data: Path) -> None:
-    from learner.wam.play import serve_line
+    from learner.wam.play.play import serve_line
 
     doc = json.loads((data / "play" / "play.json").read_text())
     lines = [serve_line(k, o, doc["court"]) for k, o in enumerate(doc["serves"])]

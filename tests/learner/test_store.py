@@ -1,4 +1,4 @@
-"""learner.wam.store: one result per sample, nothing lost across reopen (resume)."""
+"""learner.wam.store.store: one result per sample, nothing lost across reopen (resume)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learner.wam.store import ResultRow, RunStore
+from learner.wam.store.store import ResultRow, RunStore
 
 
 def _row(sid: int, attempt: int = 0, reward: float = 1.0, status: int = 0, who: str = "w0") -> ResultRow:

@@ -13,12 +13,13 @@ import pytest
 
 from learner.algos import ALGORITHMS
 from learner.policy import GaussianPolicy
-from learner.wam.export import export_csv
-from learner.wam.store import SCHEMA_VERSION, ResultRow, RunStore
-from learner.wam.store_check import check_store
-from learner.wam.summary import batch_inputs, stats
-from learner.wam.settings import TrainSettings
-from learner.wam.train import noise_seed, policy_from_store
+from learner.wam.play.export import export_csv
+from learner.wam.store.store import SCHEMA_VERSION, ResultRow, RunStore
+from learner.wam.store.store_check import check_store
+from learner.wam.store.summary import batch_inputs, stats
+from learner.wam.config.settings import TrainSettings
+from learner.wam.batch.seeds import noise_seed
+from learner.wam.store.store import policy_from_store
 
 ROOT = Path(__file__).resolve().parents[2]
 SETTINGS = {"algo": "cmaes", "gamma": 1.0, "iterations": 3, "rollouts": 6, "workers": 1, "eval_rollouts": 4,
@@ -107,7 +108,7 @@ def test_a_kill_inside_a_batch_insert_leaves_no_short_batch(tmp_path: Path) -> N
     path = tmp_path / "run.sqlite"
     code = f"""
 import os, signal, numpy as np
-from learner.wam.store import RunStore
+from learner.wam.store.store import RunStore
 st = RunStore({str(path)!r})
 orig = st.add_sample
 def add(*a, **k):

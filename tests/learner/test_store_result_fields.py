@@ -10,13 +10,13 @@ from pathlib import Path
 
 import wamlcm
 
-from learner.wam.store import RESULT_FIELDS, RunStore
+from learner.wam.store.store import RESULT_FIELDS, RunStore
 
 ROOT = Path(__file__).resolve().parents[2]
 SQL_TYPE = {"boolean": "INTEGER", "int8_t": "INTEGER", "int16_t": "INTEGER", "int32_t": "INTEGER",
             "int64_t": "INTEGER", "float": "REAL", "double": "REAL", "string": "TEXT"}
 # The publish time; the run's session; the key, stored as sample_id; the send's token,
-# checked on arrival against the sample as sent (learner/wam/dispatch.py), no part of the
+# checked on arrival against the sample as sent (learner/wam/pool/dispatch.py), no part of the
 # outcome and of no use once the result is accepted.
 NOT_STORED = {"utime", "session", "sample_id", "token"}
 

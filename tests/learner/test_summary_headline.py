@@ -1,5 +1,5 @@
 """The headline of `learner train` says what REPS actually did, not what its name promises."""
-from learner.wam.summary import headline
+from learner.wam.store.summary import headline
 
 
 def _summary(**extra: object) -> dict:

@@ -15,7 +15,7 @@ import pytest
 from learner.risk import entropic_risk
 from learner.sweep.aggregate import write_aggregate
 from learner.sweep.tasks import final_j_gamma, sweep_tasks
-from learner.wam.summary import OK, stats
+from learner.wam.store.summary import OK, stats
 
 ROOT = Path(__file__).resolve().parents[2]
 GAMMA = 0.5
@@ -26,7 +26,7 @@ def _rows(rewards: list[float]) -> list[dict]:
 
 
 def _summary(final: bool) -> dict:
-    """A `learner train` summary.json as `learner.wam.summary` writes it: the final
+    """A `learner train` summary.json as `learner.wam.store.summary` writes it: the final
     evaluation's statistics come from `stats`, with the key it uses today."""
     batch = [0.1, 0.2, 0.05, 0.15]
     s = {"algo": "rsnpg", "algo_params": {}, "gamma": GAMMA, "seed": 4, "iterations": 2, "rollouts_per_iteration": 4,

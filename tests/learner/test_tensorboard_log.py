@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learner.wam import tensorboard_log as tbl
-from learner.wam.store import RunStore
+from learner.wam.store import tensorboard_log as tbl
+from learner.wam.store.store import RunStore
 
 # tensorboard (the lab extra, `make setup` installs it) is the independent reader
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator

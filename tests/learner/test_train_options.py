@@ -1,4 +1,4 @@
-"""`learner.wam.train.train` as a library function: typed TrainOptions, the same checks
+"""`learner.wam.train.loop.train` as a library function: typed TrainOptions, the same checks
 and messages as the CLI, and every CLI flag an option (no flag lost on the way)."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from learner.wam import train as train_mod
-from learner.wam.settings import TrainOptions
+from learner.wam.train import cli as train_mod
+from learner.wam.config.settings import TrainOptions
 
 
 def _parse(*argv: str) -> argparse.Namespace:

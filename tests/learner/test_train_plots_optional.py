@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from learner.wam import train
+from learner.wam.train import plots
 
 
 def test_plots_are_skipped_without_matplotlib(monkeypatch, capsys, tmp_path):
@@ -13,6 +13,6 @@ def test_plots_are_skipped_without_matplotlib(monkeypatch, capsys, tmp_path):
         monkeypatch.delitem(sys.modules, name)
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib -> ImportError
     # store/task are not touched when there is nothing to draw with
-    assert train._plots(tmp_path, None, None, {"gamma": 1.0, "algo": "reps"}) == {}
+    assert plots.draw_plots(tmp_path, None, None, {"gamma": 1.0, "algo": "reps"}) == {}
     assert "matplotlib is not installed; no plots written" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())

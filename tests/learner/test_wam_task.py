@@ -1,4 +1,4 @@
-"""The WAM task modules (learner.wam.kinematics, task_config, flight, strike, demo): kinematics,
+"""The WAM task modules (learner.wam.strike.kinematics, task_config, flight, strike, demo): kinematics,
 flight, θ ↔ policy_sample mapping, the demonstration."""
 
 from __future__ import annotations
@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from learner.resources import config_file
-from learner.wam import flight
-from learner.wam.demo import Demo, design_demo
-from learner.wam.strike import Strike, ThetaMap
-from learner.wam.task_config import TaskConfig, load_task
-from learner.wam.train import batch_returns, noise_seed
+from learner.wam.strike import flight
+from learner.wam.strike.demo import Demo, design_demo
+from learner.wam.strike.strike import Strike, ThetaMap
+from learner.wam.strike.task_config import TaskConfig, load_task
+from learner.wam.batch.seeds import noise_seed
+from learner.wam.store.summary import batch_returns
 
 CFG = config_file("tasks/wam_badminton.toml")
 

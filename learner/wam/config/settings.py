@@ -1,0 +1,237 @@
+"""`learner train`'s settings: the options of one run, the experiment they resolve to, and the
+checks of flags and of a resume.
+
+A bad value is a `UsageError` (learner.wam.config.usage) whose message names the flag
+(``--rollouts 0``) and what is allowed; the task file's own checks are in
+learner.wam.config.task_file, the algorithm parameters' in learner.wam.config.algo_flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from learner.wam.config.algo_flags import algo_overrides
+from learner.wam.config.usage import MAX_ATTACH, MAX_EVAL, MAX_ITERATIONS, MAX_ROLLOUTS, MIN_ROLLOUTS, \
+    MIN_ROLLOUTS_DEFAULT, UsageError, max_workers
+
+if TYPE_CHECKING:
+    from learner.algos import PolicyUpdater
+    from learner.objective import RiskObjective
+
+__all__ = ["TrainOptions", "TrainSettings", "check_flags", "check_settings", "RESUME_FIXED", "RESUME_FREE",
+           "check_resume"]
+
+
+@dataclass(kw_only=True)
+class TrainOptions:
+    """One `learner train` run, as the CLI's flags give it or a library caller does: the
+    experiment settings that override the task config's [train] table (None: the
+    table's value), the config files (None: the packaged ones), the run directory and
+    how the controllers are found. Fields in flag order (the run store keeps them as
+    its "args")."""
+
+    task: str = "wam-badminton"
+    config: str | Path | None = None
+    robot: str | Path | None = None
+    tool: str | Path | None = None
+    algo: str | None = None
+    gamma: float | None = None
+    # [train.<algo>] parameters: --epsilon (reps), --kl-bound (rsnpg), --sigma0 (cmaes), and
+    # any one as "train.ALGO.KEY=VALUE" (--set)
+    epsilon: float | None = None
+    kl_bound: float | None = None
+    sigma0: float | None = None
+    set: list[str] | None = None
+    iterations: int | None = None
+    rollouts: int | None = None
+    workers: int | None = None
+    attach: bool = False
+    eval_rollouts: int | None = None
+    eval_initial: int | None = None
+    rt_ctrl: str | Path = field(default_factory=lambda: _rt_ctrl_binary())
+    seed: int | None = None
+    risk_over: str | None = None
+    serves_per_sample: int | None = None
+    out: str | Path
+    resume: bool = False
+    quiet: bool = False
+    verbose: bool = False
+    lcm_url: str | None = None  # the learner's, its workers' and its log's LCM provider
+    no_lcm_log: bool = False  # True: no RUN/lcm.log.NN (docs/lcm.md)
+    lab_key: str | None = None  # key file authenticating every message (learner/wam/msg_auth.py); else $WAM_LAB_KEY
+
+    @classmethod
+    def from_namespace(cls, ns: argparse.Namespace) -> "TrainOptions":
+        """The options of parsed `learner train` flags (every flag is a field)."""
+        return cls(**{f.name: getattr(ns, f.name) for f in fields(cls)})
+
+    def as_args(self) -> dict:
+        """The options as JSON values, paths as strings."""
+        return {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(self).items()}
+
+
+def _rt_ctrl_binary() -> str:
+    from learner.resources import rt_ctrl_binary
+
+    return rt_ctrl_binary()
+
+
+@dataclass
+class TrainSettings:
+    """What defines an experiment (stored in the run's meta "settings")."""
+
+    algo: str
+    gamma: float
+    iterations: int
+    rollouts: int
+    workers: int
+    eval_rollouts: int
+    eval_initial: int
+    seed: int
+    algo_params: dict
+    reject_penalty: float
+    # The risk estimator (learner.objective.RiskObjective); runs stored before it have the
+    # defaults: joint, one serve per sample.
+    risk_over: str = "joint"
+    serves_per_sample: int = 1
+    # risk_over = "local" (learner.local_model): the model's width (θ units) and degree.
+    local_width: float = 0.1
+    local_degree: int = 2
+
+    @classmethod
+    def resolve(cls, args: TrainOptions, table: dict) -> "TrainSettings":
+        """Flags where given, else the (already checked) [train] table."""
+        def pick(name: str) -> Any:
+            v = getattr(args, name, None)
+            return table[name] if v is None else v
+
+        algo = str(pick("algo"))
+        risk_over = str(pick("risk_over") if getattr(args, "risk_over", None) else table.get("risk_over", "joint"))
+        k = getattr(args, "serves_per_sample", None)
+        k = int(k if k is not None else table.get("serves_per_sample", 1 if risk_over == "joint" else 16))
+        return cls(
+            algo=algo,
+            gamma=float(pick("gamma")),
+            iterations=int(pick("iterations")),
+            rollouts=int(pick("rollouts")),
+            workers=int(pick("workers")),
+            eval_rollouts=int(pick("eval_rollouts")),
+            eval_initial=int(pick("eval_initial")),
+            seed=int(pick("seed")),
+            algo_params={**dict(table.get(algo, {})), **algo_overrides(args, algo)},
+            reject_penalty=float(table["reject_penalty"]),
+            risk_over=risk_over,
+            serves_per_sample=k,
+            local_width=float(table.get("local_width", 0.1)),
+            local_degree=int(table.get("local_degree", 2)),
+        )
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    def risk(self) -> "RiskObjective":
+        """The run's risk estimator (learner.objective.RiskObjective: γ, joint, system or
+        local, K serves per sample), built once per run and passed down to the batch layout
+        and update (learner.wam.batch.risk_batch). ValueError for a combination it rejects."""
+        from learner.objective import RiskObjective
+
+        return RiskObjective(self.gamma, self.risk_over, self.serves_per_sample, local_width=self.local_width,
+                             local_degree=self.local_degree)
+
+    def updater(self, risk: "RiskObjective | None" = None) -> "PolicyUpdater":
+        """The updater (learner.objective.make_updater) with the [train.<algo>] parameters,
+        and the run's γ for the algorithms that weight by γ (risk over the joint; over the
+        system they weight the ρ_i at γ = 0, learner.wam.batch.risk_batch)."""
+        from learner.objective import make_updater
+
+        return make_updater(self.algo, risk if risk is not None else self.risk(), self.algo_params)
+
+
+def check_flags(args: TrainOptions) -> None:
+    """Flag values that are wrong whatever the config says."""
+    def bad(flag: str, value: Any, allowed: str) -> UsageError:
+        return UsageError(f"--{flag} {value}: {allowed}")
+
+    if args.gamma is not None and not math.isfinite(args.gamma):
+        raise bad("gamma", args.gamma, "must be a finite number (> 0 risk-averse, < 0 risk-seeking)")
+    if args.iterations is not None and not 1 <= args.iterations <= MAX_ITERATIONS:
+        raise bad("iterations", args.iterations, f"must be in 1..{MAX_ITERATIONS}")
+    if args.rollouts is not None:
+        algo = args.algo
+        lo = MIN_ROLLOUTS.get(algo, MIN_ROLLOUTS_DEFAULT) if algo else MIN_ROLLOUTS_DEFAULT
+        if not lo <= args.rollouts <= MAX_ROLLOUTS:
+            who = f"{algo} needs" if algo in MIN_ROLLOUTS else "an update needs"
+            raise bad("rollouts", args.rollouts, f"must be in {lo}..{MAX_ROLLOUTS} ({who} at least {lo} per iteration)")
+    for flag in ("eval_rollouts", "eval_initial"):
+        v = getattr(args, flag)
+        if v is not None and not 0 <= v <= MAX_EVAL:
+            raise bad(flag.replace("_", "-"), v, f"must be in 0..{MAX_EVAL} (0: no evaluation)")
+    k = getattr(args, "serves_per_sample", None)
+    if k is not None and not 1 <= k <= 1000:
+        raise bad("serves-per-sample", k, "must be in 1..1000")
+    if getattr(args, "risk_over", None) in ("system", "local") and k is not None and k < 2:
+        raise bad("serves-per-sample", k, f"--risk-over {args.risk_over} needs at least 2 serves per sample")
+    if args.seed is not None and not 0 <= args.seed <= 2**63 - 1:
+        raise bad("seed", args.seed, "must be an integer in 0..2^63-1")
+    if args.workers is not None:
+        hi = MAX_ATTACH if args.attach else max_workers()
+        why = "controllers to attach to" if args.attach else f"4 per core on this machine's {os.cpu_count()} cores"
+        if not 1 <= args.workers <= hi:
+            raise bad("workers", args.workers, f"must be in 1..{hi} ({why})")
+    from learner.files import FileError, check_out_dir
+
+    try:  # a folder or nothing yet, in an existing folder; never / (learner.files)
+        check_out_dir(args.out if args.out is not None else "", "--out")
+    except FileError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def check_settings(s: TrainSettings, where: str) -> None:
+    """The resolved settings (flags over [train]): the combination must work. `where`
+    names the source of the rollouts ("--rollouts" or "file: [train] rollouts =")."""
+    lo = MIN_ROLLOUTS.get(s.algo, MIN_ROLLOUTS_DEFAULT)
+    if s.rollouts < lo:
+        raise UsageError(f"{where} {s.rollouts}: {s.algo} needs at least {lo} rollouts per iteration")
+    if s.risk_over in ("system", "local") and s.serves_per_sample < 2:
+        raise UsageError(f"risk_over {s.risk_over} with serves_per_sample {s.serves_per_sample}: needs at least 2 serves "
+                         "per sample (J_γ of one return is that return)")
+
+
+# ---- resume --------------------------------------------------------------------------------
+# A resumed run is the same experiment: these settings (flags or config) cannot change.
+RESUME_FIXED = ("algo", "gamma", "rollouts", "eval_rollouts", "eval_initial", "seed", "algo_params", "reject_penalty",
+                "risk_over", "serves_per_sample", "local_width", "local_degree")
+# These may: the number of controllers and how they are found change nothing in the results;
+# --iterations may grow (the run is extended; the earlier final evaluation stays stored).
+RESUME_FREE = ("workers", "attach", "rt_ctrl", "quiet", "verbose", "iterations")
+
+
+def check_resume(stored: dict, args: TrainOptions, done_iterations: int) -> dict:
+    """The settings to continue with: the stored ones, with the allowed flags applied;
+    UsageError naming the flag, the stored and the new value for anything else."""
+    s = dict(stored)
+    for name in RESUME_FIXED:
+        v = getattr(args, name, None)
+        if v is not None and v != stored.get(name):
+            raise UsageError(f"--{name.replace('_', '-')} {v}: the run in --out was made with {stored.get(name)!r}; "
+                             "--resume continues the same experiment (start a new --out to change it)")
+    over = algo_overrides(args, str(stored.get("algo")))
+    changed = {k: v for k, v in over.items() if stored.get("algo_params", {}).get(k) != v}
+    if changed:
+        k, v = next(iter(changed.items()))
+        raise UsageError(f"train.{stored.get('algo')}.{k} = {v!r}: the run in --out was made with "
+                         f"{stored.get('algo_params', {}).get(k)!r}; --resume continues the same experiment "
+                         "(start a new --out to change it)")
+    if args.iterations is not None:
+        if args.iterations < max(done_iterations, 1):
+            raise UsageError(f"--iterations {args.iterations}: the run in --out has {done_iterations} iterations done "
+                             f"(stored --iterations {stored['iterations']}); --resume can keep or extend it, not cut it")
+        s["iterations"] = int(args.iterations)
+    if args.workers is not None:
+        s["workers"] = int(args.workers)
+    return s
