@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 from learner.resources import config_file  # noqa: E402
 from learner.wam.train import loop as train_mod  # noqa: E402
 from learner.wam.play.evaluate import fresh_seeds, outcome_table, play  # noqa: E402
-from learner.wam.config.settings import TrainOptions  # noqa: E402
+from learner.wam.config.options import TrainOptions  # noqa: E402
 from learner.wam.store.store import RunStore  # noqa: E402
 from learner.wam.strike.strike import Strike  # noqa: E402
 from learner.wam.strike.task_config import load_task  # noqa: E402

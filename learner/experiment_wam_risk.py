@@ -101,7 +101,7 @@ def load(path: str | Path | None = None) -> Settings:
 def _train_one(arm: Arm, gamma: float, seed: int, out: Path, workers: int, rt_ctrl: str) -> Path:
     """One `learner train` run (no evaluation inside it: the experiment evaluates)."""
     from learner.wam.train import loop as train_mod
-    from learner.wam.config.settings import TrainOptions
+    from learner.wam.config.options import TrainOptions
 
     resume = (out / "run.sqlite").is_file()  # an interrupted run continues
     args = TrainOptions(config=None if resume else arm.task, rt_ctrl=rt_ctrl, out=out, quiet=True, resume=resume,

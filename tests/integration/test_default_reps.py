@@ -15,7 +15,7 @@ import pytest
 
 from learner.resources import config_file
 from learner.wam.train import loop as train_mod
-from learner.wam.config.settings import TrainOptions
+from learner.wam.config.options import TrainOptions
 
 pytestmark = pytest.mark.e2e
 

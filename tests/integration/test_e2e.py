@@ -20,7 +20,7 @@ from learner.wam.strike.strike import ThetaMap
 from learner.wam.strike.task_config import TaskConfig, load_task
 from learner.resources import config_file
 from learner.wam.train import loop as train_mod
-from learner.wam.config.settings import TrainOptions
+from learner.wam.config.options import TrainOptions
 from learner.wam.store.store import RunStore
 from learner.wam.store.summary import batch_returns
 from learner.wam.train.runner import Runner

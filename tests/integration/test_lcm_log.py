@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rt_ctrl_util import Listener  # noqa: E402
 
 from learner.wam.train import cli as train_mod
-from learner.wam.config.settings import TrainOptions
+from learner.wam.config.options import TrainOptions
 from learner.wam.store.lcm_log import lcm_tool, logger_binary
 
 pytestmark = pytest.mark.e2e

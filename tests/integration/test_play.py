@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rt_ctrl_util import Listener, strike_sample  # noqa: E402
 
 from learner.wam.train import cli as train_mod
-from learner.wam.config.settings import TrainOptions
+from learner.wam.config.options import TrainOptions
 
 pytestmark = pytest.mark.e2e
 

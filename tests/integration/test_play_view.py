@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 from learner.wam.train import cli as train_mod
-from learner.wam.config.settings import TrainOptions
+from learner.wam.config.options import TrainOptions
 
 pytestmark = pytest.mark.e2e
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from learner.wam.train import cli as train_mod
-from learner.wam.config.settings import TrainOptions
+from learner.wam.config.options import TrainOptions
 from learner.wam.config.config_hash import config_hash_files
 
 pytestmark = pytest.mark.e2e

@@ -71,7 +71,8 @@ def test_a_batch_that_is_not_n_by_k_is_refused() -> None:
 
 
 def test_bad_risk_flags_name_the_flag(tmp_path) -> None:
-    from learner.wam.config.settings import TrainOptions, check_flags
+    from learner.wam.config.options import TrainOptions
+    from learner.wam.config.settings import check_flags
     from learner.wam.config.usage import UsageError
 
     with pytest.raises(UsageError, match="--serves-per-sample 0"):
@@ -116,7 +117,8 @@ def test_local_batch_is_laid_out_as_system_and_updates_through_the_model() -> No
 
 def test_bad_local_settings_name_the_flag_or_key(tmp_path) -> None:
     from learner.resources import config_file
-    from learner.wam.config.settings import TrainOptions, check_flags
+    from learner.wam.config.options import TrainOptions
+    from learner.wam.config.settings import check_flags
     from learner.wam.config.task_file import check_task_file
     from learner.wam.config.usage import UsageError
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from learner.wam.train import cli as train_mod
-from learner.wam.config.settings import TrainOptions
+from learner.wam.config.options import TrainOptions
 
 
 def _parse(*argv: str) -> argparse.Namespace:

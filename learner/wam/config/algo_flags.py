@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 from learner.wam.config.usage import UsageError
 
 if TYPE_CHECKING:
-    from learner.wam.config.settings import TrainOptions
+    from learner.wam.config.options import TrainOptions
 
 __all__ = ["ALGO_PARAM_FLAGS", "algo_params", "takes_gamma", "parse_set", "algo_overrides", "check_algo_flags"]
 

@@ -1,5 +1,5 @@
-"""`learner train`'s settings: the options of one run, the experiment they resolve to, and the
-checks of flags and of a resume.
+"""`learner train`'s settings: the experiment a run's options (config.options) resolve to,
+and the checks of flags and of a resume.
 
 A bad value is a `UsageError` (learner.wam.config.usage) whose message names the flag
 (``--rollouts 0``) and what is allowed; the task file's own checks are in
@@ -8,14 +8,13 @@ learner.wam.config.task_file, the algorithm parameters' in learner.wam.config.al
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
-from dataclasses import asdict, dataclass, field, fields
-from pathlib import Path
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
 from learner.wam.config.algo_flags import algo_overrides
+from learner.wam.config.options import TrainOptions
 from learner.wam.config.usage import MAX_ATTACH, MAX_EVAL, MAX_ITERATIONS, MAX_ROLLOUTS, MIN_ROLLOUTS, \
     MIN_ROLLOUTS_DEFAULT, UsageError, max_workers
 
@@ -23,62 +22,8 @@ if TYPE_CHECKING:
     from learner.algos import PolicyUpdater
     from learner.objective import RiskObjective
 
-__all__ = ["TrainOptions", "TrainSettings", "check_flags", "check_settings", "RESUME_FIXED", "RESUME_FREE",
+__all__ = ["TrainSettings", "check_flags", "check_settings", "RESUME_FIXED", "RESUME_FREE",
            "check_resume"]
-
-
-@dataclass(kw_only=True)
-class TrainOptions:
-    """One `learner train` run, as the CLI's flags give it or a library caller does: the
-    experiment settings that override the task config's [train] table (None: the
-    table's value), the config files (None: the packaged ones), the run directory and
-    how the controllers are found. Fields in flag order (the run store keeps them as
-    its "args")."""
-
-    task: str = "wam-badminton"
-    config: str | Path | None = None
-    robot: str | Path | None = None
-    tool: str | Path | None = None
-    algo: str | None = None
-    gamma: float | None = None
-    # [train.<algo>] parameters: --epsilon (reps), --kl-bound (rsnpg), --sigma0 (cmaes), and
-    # any one as "train.ALGO.KEY=VALUE" (--set)
-    epsilon: float | None = None
-    kl_bound: float | None = None
-    sigma0: float | None = None
-    set: list[str] | None = None
-    iterations: int | None = None
-    rollouts: int | None = None
-    workers: int | None = None
-    attach: bool = False
-    eval_rollouts: int | None = None
-    eval_initial: int | None = None
-    rt_ctrl: str | Path = field(default_factory=lambda: _rt_ctrl_binary())
-    seed: int | None = None
-    risk_over: str | None = None
-    serves_per_sample: int | None = None
-    out: str | Path
-    resume: bool = False
-    quiet: bool = False
-    verbose: bool = False
-    lcm_url: str | None = None  # the learner's, its workers' and its log's LCM provider
-    no_lcm_log: bool = False  # True: no RUN/lcm.log.NN (docs/lcm.md)
-    lab_key: str | None = None  # key file authenticating every message (learner/wam/msg_auth.py); else $WAM_LAB_KEY
-
-    @classmethod
-    def from_namespace(cls, ns: argparse.Namespace) -> "TrainOptions":
-        """The options of parsed `learner train` flags (every flag is a field)."""
-        return cls(**{f.name: getattr(ns, f.name) for f in fields(cls)})
-
-    def as_args(self) -> dict:
-        """The options as JSON values, paths as strings."""
-        return {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(self).items()}
-
-
-def _rt_ctrl_binary() -> str:
-    from learner.resources import rt_ctrl_binary
-
-    return rt_ctrl_binary()
 
 
 @dataclass

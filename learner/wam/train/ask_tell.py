@@ -38,7 +38,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from learner.wam.config.settings import TrainOptions
+from learner.wam.config.options import TrainOptions
 from learner.wam.config.usage import UsageError
 
 __all__ = ["AskTell", "WamArm", "DRIVER"]

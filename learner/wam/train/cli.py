@@ -18,7 +18,7 @@ import argparse
 from learner import algos
 from learner.resources import rt_ctrl_binary
 from learner.wam.config.algo_flags import ALGO_PARAM_FLAGS
-from learner.wam.config.settings import TrainOptions
+from learner.wam.config.options import TrainOptions
 from learner.wam.train.loop import train
 
 __all__ = ["add_parser", "main"]

@@ -17,7 +17,8 @@ import numpy as np
 from learner.objective import RiskObjective
 from learner.wam.batch import risk_batch
 from learner.wam.batch.seeds import sampling_rng
-from learner.wam.config.settings import TrainOptions, TrainSettings
+from learner.wam.config.options import TrainOptions
+from learner.wam.config.settings import TrainSettings
 from learner.wam.config.usage import UsageError
 from learner.wam.pool.workers import PoolError, WorkerPool, WorkerSpec
 from learner.wam.store.lcm_log import LcmLogger

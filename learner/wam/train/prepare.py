@@ -20,7 +20,8 @@ from learner.resources import config_file
 from learner.wam.config.algo_flags import check_algo_flags, parse_set
 from learner.wam.config.config_hash import config_hash_files, config_hash_texts
 from learner.wam.config.lcm_url import check_lcm_url
-from learner.wam.config.settings import TrainOptions, TrainSettings, check_flags, check_settings
+from learner.wam.config.options import TrainOptions
+from learner.wam.config.settings import TrainSettings, check_flags, check_settings
 from learner.wam.config.task_file import check_task_file, read_toml
 from learner.wam.config.usage import UsageError
 from learner.wam.msg_auth import ENV as LAB_KEY_ENV, LabKeyError, MsgAuth

@@ -16,7 +16,8 @@ import numpy as np
 
 from learner.algos import PolicyUpdater
 from learner.objective import RiskObjective
-from learner.wam.config.settings import TrainOptions, check_resume
+from learner.wam.config.options import TrainOptions
+from learner.wam.config.settings import check_resume
 from learner.wam.config.usage import UsageError
 from learner.wam.store.store import RunStore
 from learner.wam.strike.strike import Strike
