@@ -82,11 +82,6 @@ class StrikeChoice:
     def __init__(self, final: bool = True, iteration: int | None = None, sample: int | None = None) -> None:
         self.final, self.iteration, self.sample = final and iteration is None and sample is None, iteration, sample
 
-    def describe(self) -> str:
-        if self.sample is not None:
-            return f"sample {self.sample}"
-        return "final mean policy" if self.final else f"mean of policy {self.iteration}"
-
 
 def _mean_strike(store: RunStore, iteration: int) -> tuple[list[float], dict]:
     from learner.wam.strike.strike import Strike, ThetaMap
