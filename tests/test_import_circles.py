@@ -47,6 +47,24 @@ def test_the_product_has_no_import_circle() -> None:
     assert not found, "import circles:\n" + "\n".join(" <-> ".join(c) for c in found)
 
 
+def test_the_wam_subpackages_are_layers() -> None:
+    """learner.wam's folders by concern use each other one way only (strike, config, batch,
+    store, pool, play, train; docs/architecture.md)."""
+    graph = ig.import_graph(ig.scan(ROOT, ["learner"]))
+
+    def folder(m: str) -> str | None:
+        parts = m.split(".")
+        return ".".join(parts[:3]) if len(parts) >= 3 and parts[1] == "wam" else None
+
+    layers: dict[str, set[str]] = {}
+    for m, targets in graph.items():
+        if folder(m) is not None:
+            layers.setdefault(folder(m), set()).update(
+                f for f in map(folder, targets) if f is not None and f != folder(m))
+    assert {"learner.wam.train", "learner.wam.store", "learner.wam.pool"} <= set(layers)
+    assert not ig.cycles(layers), ig.cycles(layers)
+
+
 def _tree(tmp_path: Path, files: dict[str, str]) -> dict[str, set[str]]:
     for rel, text in files.items():
         p = tmp_path / rel

@@ -12,7 +12,7 @@ An optimiser is anything with `ask() -> θ batch` (an (M, dim) array or a list o
 `tell(thetas, rewards)` (pycma's CMAEvolutionStrategy, or a small adapter around
 Nevergrad's one-at-a-time ask); `WamArm.evaluate(thetas) -> rewards` is the step between
 them, for loops of one's own. Underneath is what `learner train` uses, unchanged: the same
-input checks (learner.wam.config.settings; bad input is a UsageError naming the setting), the run's
+input checks (learner.wam.config; bad input is a UsageError naming the setting), the run's
 own config copies, the worker pool over LCM (learner.wam.pool.workers: controllers started and
 supervised, results matched by sample and attempt, resends), rt_ctrl's validation of every
 sample (a rejected or faulted θ ranks last: the batch's worst valid reward minus the task's

@@ -6,7 +6,7 @@ result as it arrives, then update the policy with the chosen algorithm on the re
 the simulator reports. After the last iteration the final mean policy is evaluated on a
 fresh batch of serves; that return rate is `return_rate_final` (docs/training.md).
 
-Every flag and config key is checked before a controller starts (learner.wam.config.settings);
+Every flag and config key is checked before a controller starts (learner.wam.config);
 bad input, a store that cannot be written, a full disk and Ctrl-C end with one line on
 stderr (exit 2, or 130 after Ctrl-C) and a consistent store that `--resume` continues.
 """
