@@ -20,7 +20,6 @@ __all__ = ["ALGO_PARAM_FLAGS", "algo_params", "takes_gamma", "parse_set", "algo_
 ALGO_PARAM_FLAGS: dict[str, str] = {"epsilon": "reps", "kl_bound": "rsnpg", "sigma0": "cmaes"}
 
 
-
 def algo_params(algo: str) -> tuple[str, ...]:
     """The [train.<algo>] keys: the parameters the algorithm declares (γ comes from [train] gamma)."""
     from learner import algos

@@ -38,8 +38,6 @@ Run inside scripts/netns_run.sh (LCM multicast on loopback only).
 """
 
 
-
-
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "train",

@@ -43,7 +43,6 @@ class _Stop(Exception):
         self.signum = signum
 
 
-
 def train(options: TrainOptions) -> int:
     """One training run (`learner train`, or a library call); returns the exit code (0; 1
     for a store that fails its check; 2 for bad input or a store that cannot be written;

@@ -138,7 +138,6 @@ def prepare(args: TrainOptions) -> dict:
     return ctx
 
 
-
 def _prepare_store(args: TrainOptions, store: RunStore, out: Path, given: dict, texts: dict, raw: dict) -> dict:
     db_path = store.path
     session = store.get_meta("session") if args.resume else None
