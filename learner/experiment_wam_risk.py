@@ -119,11 +119,10 @@ def _train_one(arm: Arm, gamma: float, seed: int, out: Path, workers: int, rt_ct
 
 def _final_strike(run: Path, task: Path):
     """The final mean policy's strike of a run, with the θ layout of its task."""
-    from learner.wam.store.store import RunStore
+    from learner.wam.store.store import RunStore, policy_from_store
     from learner.wam.strike.strike import Strike
     from learner.wam.strike.task_config import load_task
     from learner.wam.strike.theta_speed import theta_map
-    from learner.wam.store.store import policy_from_store
 
     store = RunStore(run / "run.sqlite", readonly=True)
     try:
