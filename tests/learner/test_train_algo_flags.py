@@ -13,8 +13,9 @@ from pathlib import Path
 import pytest
 
 from learner.wam.config.algo_flags import algo_overrides, check_algo_flags, parse_set
-from learner.wam.config.settings import TrainSettings, check_resume
+from learner.wam.config.settings import TrainSettings
 from learner.wam.config.usage import UsageError
+from learner.wam.train.resume import check_resume
 
 ROOT = Path(__file__).resolve().parents[2]
 RT_CTRL = ROOT / "build" / "rt_ctrl"

@@ -1,5 +1,5 @@
 """`learner train`'s settings: the experiment a run's options (config.options) resolve to,
-and the checks of flags and of a resume.
+and the checks of its flags.
 
 A bad value is a `UsageError` (learner.wam.config.usage) whose message names the flag
 (``--rollouts 0``) and what is allowed; the task file's own checks are in
@@ -22,8 +22,7 @@ if TYPE_CHECKING:
     from learner.algos import PolicyUpdater
     from learner.objective import RiskObjective
 
-__all__ = ["TrainSettings", "check_flags", "check_settings", "RESUME_FIXED", "RESUME_FREE",
-           "check_resume"]
+__all__ = ["TrainSettings", "check_flags", "check_settings"]
 
 
 @dataclass
@@ -145,38 +144,3 @@ def check_settings(s: TrainSettings, where: str) -> None:
     if s.risk_over in ("system", "local") and s.serves_per_sample < 2:
         raise UsageError(f"risk_over {s.risk_over} with serves_per_sample {s.serves_per_sample}: needs at least 2 serves "
                          "per sample (J_γ of one return is that return)")
-
-
-# ---- resume --------------------------------------------------------------------------------
-# A resumed run is the same experiment: these settings (flags or config) cannot change.
-RESUME_FIXED = ("algo", "gamma", "rollouts", "eval_rollouts", "eval_initial", "seed", "algo_params", "reject_penalty",
-                "risk_over", "serves_per_sample", "local_width", "local_degree")
-# These may: the number of controllers and how they are found change nothing in the results;
-# --iterations may grow (the run is extended; the earlier final evaluation stays stored).
-RESUME_FREE = ("workers", "attach", "rt_ctrl", "quiet", "verbose", "iterations")
-
-
-def check_resume(stored: dict, args: TrainOptions, done_iterations: int) -> dict:
-    """The settings to continue with: the stored ones, with the allowed flags applied;
-    UsageError naming the flag, the stored and the new value for anything else."""
-    s = dict(stored)
-    for name in RESUME_FIXED:
-        v = getattr(args, name, None)
-        if v is not None and v != stored.get(name):
-            raise UsageError(f"--{name.replace('_', '-')} {v}: the run in --out was made with {stored.get(name)!r}; "
-                             "--resume continues the same experiment (start a new --out to change it)")
-    over = algo_overrides(args, str(stored.get("algo")))
-    changed = {k: v for k, v in over.items() if stored.get("algo_params", {}).get(k) != v}
-    if changed:
-        k, v = next(iter(changed.items()))
-        raise UsageError(f"train.{stored.get('algo')}.{k} = {v!r}: the run in --out was made with "
-                         f"{stored.get('algo_params', {}).get(k)!r}; --resume continues the same experiment "
-                         "(start a new --out to change it)")
-    if args.iterations is not None:
-        if args.iterations < max(done_iterations, 1):
-            raise UsageError(f"--iterations {args.iterations}: the run in --out has {done_iterations} iterations done "
-                             f"(stored --iterations {stored['iterations']}); --resume can keep or extend it, not cut it")
-        s["iterations"] = int(args.iterations)
-    if args.workers is not None:
-        s["workers"] = int(args.workers)
-    return s

@@ -2,7 +2,7 @@
 
 A resumed run is the same experiment: its store must pass the structure check, it runs on
 the config texts it was started with (a flag naming a different file is an error), its
-settings are the stored ones with only the free flags applied (config.settings.check_resume),
+settings are the stored ones with only the free flags applied (check_resume),
 its demonstration is the stored one, and a stateful updater (CMA-ES) replays the stored
 updates to be where it was.
 """
@@ -16,13 +16,48 @@ import numpy as np
 
 from learner.algos import PolicyUpdater
 from learner.objective import RiskObjective
+from learner.wam.config.algo_flags import algo_overrides
 from learner.wam.config.options import TrainOptions
-from learner.wam.config.settings import check_resume
 from learner.wam.config.usage import UsageError
 from learner.wam.store.store import RunStore
 from learner.wam.strike.strike import Strike
 
-__all__ = ["resume_hint", "check_resumable", "resumed_settings", "stored_demo", "catch_up"]
+__all__ = ["RESUME_FIXED", "RESUME_FREE", "check_resume", "resume_hint", "check_resumable", "resumed_settings",
+           "stored_demo", "catch_up"]
+
+
+# A resumed run is the same experiment: these settings (flags or config) cannot change.
+RESUME_FIXED = ("algo", "gamma", "rollouts", "eval_rollouts", "eval_initial", "seed", "algo_params", "reject_penalty",
+                "risk_over", "serves_per_sample", "local_width", "local_degree")
+# These may: the number of controllers and how they are found change nothing in the results;
+# --iterations may grow (the run is extended; the earlier final evaluation stays stored).
+RESUME_FREE = ("workers", "attach", "rt_ctrl", "quiet", "verbose", "iterations")
+
+
+def check_resume(stored: dict, args: TrainOptions, done_iterations: int) -> dict:
+    """The settings to continue with: the stored ones, with the allowed flags applied;
+    UsageError naming the flag, the stored and the new value for anything else."""
+    s = dict(stored)
+    for name in RESUME_FIXED:
+        v = getattr(args, name, None)
+        if v is not None and v != stored.get(name):
+            raise UsageError(f"--{name.replace('_', '-')} {v}: the run in --out was made with {stored.get(name)!r}; "
+                             "--resume continues the same experiment (start a new --out to change it)")
+    over = algo_overrides(args, str(stored.get("algo")))
+    changed = {k: v for k, v in over.items() if stored.get("algo_params", {}).get(k) != v}
+    if changed:
+        k, v = next(iter(changed.items()))
+        raise UsageError(f"train.{stored.get('algo')}.{k} = {v!r}: the run in --out was made with "
+                         f"{stored.get('algo_params', {}).get(k)!r}; --resume continues the same experiment "
+                         "(start a new --out to change it)")
+    if args.iterations is not None:
+        if args.iterations < max(done_iterations, 1):
+            raise UsageError(f"--iterations {args.iterations}: the run in --out has {done_iterations} iterations done "
+                             f"(stored --iterations {stored['iterations']}); --resume can keep or extend it, not cut it")
+        s["iterations"] = int(args.iterations)
+    if args.workers is not None:
+        s["workers"] = int(args.workers)
+    return s
 
 
 def resume_hint(out: Path) -> str:
