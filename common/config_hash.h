@@ -1,7 +1,7 @@
 /* SPDX-License-Identifier: MIT */
 /* config_hash.h - one number for "the same robot, tool and task configs".
  *
- * Definition (also in learner/wam/config_hash.py; tests/learner/test_config_hash.py
+ * Definition (also in learner/wam/config/config_hash.py; tests/learner/test_config_hash.py
  * pins both to the same vectors): FNV-1a, 64 bit (offset basis 0xcbf29ce484222325,
  * prime 0x100000001b3), over, for each part in the order robot, tool, task:
  *     the part's name ("robot", "tool", "task"), one NUL byte,

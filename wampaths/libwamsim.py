@@ -1,6 +1,6 @@
 """The one ctypes loader of libwamsim.so (the C simulator: flight, FK, the ODE arm).
 
-Every Python user (learner.wam.flight, learner.wam.kinematics, can_mock.physics) loads the
+Every Python user (learner.wam.strike.flight, learner.wam.strike.kinematics, can_mock.physics) loads the
 library here and declares the argument types of the functions it calls on the handle.
 """
 

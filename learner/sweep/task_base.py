@@ -29,7 +29,7 @@ def lcm_url(trial_id: str) -> str:
 
 
 def _algo_params(algo: str) -> tuple[str, ...]:
-    from learner.wam.settings import _algo_params as params
+    from learner.wam.config.algo_flags import algo_params as params
 
     return params(algo)
 

@@ -195,7 +195,7 @@ static void test_load_regular_files_only(void)
 
 static void test_hash_vectors(void)
 {
-    /* Pinned with learner.wam.config_hash (tests/learner/test_config_hash.py). */
+    /* Pinned with learner.wam.config.config_hash (tests/learner/test_config_hash.py). */
     config_hash c;
     char hex[CONFIG_HASH_HEX_LEN];
     config_hash_init(&c);
