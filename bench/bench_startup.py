@@ -1,6 +1,6 @@
 """Start-up of `learner train` before the first rollout: importing the learner, reading
 the task, and designing the demonstration (design_demo, whose shuttle flights run in
-the simulator's C model, sim/flight.c), next to the same design with the former
+the simulator's C model, sim/shuttle/flight.c), next to the same design with the former
 pure-numpy RK4 flight. Run: python bench/bench_startup.py [--repeats N]. Prints median
 wall and CPU seconds; no assertions.
 """

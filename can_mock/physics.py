@@ -1,6 +1,6 @@
 """Plants for the mock arm: the project's ODE simulator through ctypes, or a static one.
 
-``SimPlant`` binds libwamsim.so (sim/sim.h): sim_create_from_files,
+``SimPlant`` binds libwamsim.so (sim/world/sim.h): sim_create_from_files,
 sim_reset, sim_step, sim_get_state, sim_time, sim_outcome, sim_destroy. The mock
 calls ``step`` once per control cycle, so a hardware-in-loop run advances the
 same physics, one period per cycle, that the sim backend would.
@@ -60,7 +60,7 @@ _Vec = ctypes.c_double * DOF
 
 def check_layout(lib: ctypes.CDLL, cls: type[ctypes.Structure], c_name: str) -> None:
     """Fail loudly if the ctypes copy `cls` of the C struct `c_name` does not match the
-    library's own layout (sim/abi.h): size and every field's offset."""
+    library's own layout (sim/world/abi.h): size and every field's offset."""
     lib.wamsim_sizeof.restype = ctypes.c_size_t
     lib.wamsim_sizeof.argtypes = [ctypes.c_char_p]
     lib.wamsim_offsetof.restype = ctypes.c_long
@@ -68,16 +68,16 @@ def check_layout(lib: ctypes.CDLL, cls: type[ctypes.Structure], c_name: str) -> 
     where = f"{lib._name}: {c_name}"
     size = lib.wamsim_sizeof(c_name.encode())
     if size == 0:
-        raise RuntimeError(f"{where}: the library does not describe this struct (sim/abi.c)")
+        raise RuntimeError(f"{where}: the library does not describe this struct (sim/world/abi.c)")
     if size != ctypes.sizeof(cls):
         raise RuntimeError(f"{where} is {size} bytes, its ctypes copy {cls.__name__} {ctypes.sizeof(cls)}: "
-                           "the copy in can_mock/physics.py no longer matches sim/sim.h (or rebuild: make build)")
+                           "the copy in can_mock/physics.py no longer matches sim/world/sim.h (or rebuild: make build)")
     for name, *_ in cls._fields_:
         off = lib.wamsim_offsetof(c_name.encode(), name.encode())
         if off != getattr(cls, name).offset:
             have = "no such field" if off < 0 else f"offset {off}"
             raise RuntimeError(f"{where}.{name}: {have} in C, offset {getattr(cls, name).offset} in its ctypes copy "
-                               f"{cls.__name__}: the copy in can_mock/physics.py no longer matches sim/sim.h")
+                               f"{cls.__name__}: the copy in can_mock/physics.py no longer matches sim/world/sim.h")
 
 
 

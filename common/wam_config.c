@@ -349,7 +349,7 @@ static int task_from_doc(const toml_doc *d, wam_task_params *t, char *err, size_
     TRY(cfg_in(d, "reward", "x_des", -1, t->x_des, -R_COURT, R_COURT, err, errlen));
     TRY(cfg_in(d, "reward", "miss_penalty", -1, t->miss_penalty, 0.0, 1e3, err, errlen));
     TRY(cfg_in_open(d, "reward", "miss_scale", -1, t->miss_scale, 0.0, 1e3, err, errlen));
-    /* 64 = DMP_MAX_BASIS of rt_ctrl/dmp.h: the controller's fixed-size job. */
+    /* 64 = DMP_MAX_BASIS of rt_ctrl/core/dmp.h: the controller's fixed-size job. */
     TRY(cfg_in(d, "dmp", "n_basis", -1, (double)t->dmp_n_basis, 1.0, 64.0, err, errlen));
     TRY(cfg_in_open(d, "dmp", "alpha_y", -1, t->dmp_alpha_y, 0.0, 1e3, err, errlen));
     TRY(cfg_in_open(d, "dmp", "beta_y", -1, t->dmp_beta_y, 0.0, 1e3, err, errlen));

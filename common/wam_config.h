@@ -12,7 +12,7 @@
  * written to err (always NUL-terminated, truncated to errlen). Every key a
  * loader reads is required; unknown keys are errors in the tables it owns
  * and tolerated in [robot] and [dmp]; unknown tables are ignored ([can] is
- * the CAN backend's, rt_ctrl/can_config.h).
+ * the CAN backend's, rt_ctrl/hw/can/can_config.h).
  * Config files are TOML 1.0 (toml_config.h, docs/sim.md).
  */
 #ifndef WAM_CONFIG_H

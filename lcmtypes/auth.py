@@ -1,4 +1,4 @@
-"""Optional authentication of LCM messages with a lab key (the C side: rt_ctrl/msg_auth.h).
+"""Optional authentication of LCM messages with a lab key (the C side: rt_ctrl/runtime/wire/msg_auth.h).
 
 With a key every message on every channel carries a 44-byte trailer after its LCM bytes:
 

@@ -1,6 +1,6 @@
 """Dynamic movement primitives, vectorised over joints, exactly as in docs/dmp.md.
 
-This is the Python side of the DMP contract shared with rt_ctrl (rt_ctrl/dmp.c): the
+This is the Python side of the DMP contract shared with rt_ctrl (rt_ctrl/core/dmp.c): the
 learner uses it to fit demonstrations (imitation), to predict what the controller will
 play (demo design, tests), and nothing else, so it follows the contract's equations and
 its integration scheme (semi-implicit Euler on the error to the moving goal) literally.

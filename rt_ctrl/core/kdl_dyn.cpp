@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// kdl_dyn.cpp - the thin C++ wrapper of KDL behind rt_ctrl/kdl_dyn.h.
+// kdl_dyn.cpp - the thin C++ wrapper of KDL behind rt_ctrl/core/kdl_dyn.h.
 #include "core/kdl_dyn.h"
 
 #include <cmath>

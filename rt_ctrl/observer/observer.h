@@ -4,7 +4,7 @@
  * vtable (backend.h), as a vision system would on the real arm.
  *
  * Two kinds exist:
- *   - the sim observer (rt_ctrl/observer_sim.c): reads the ODE world's outcome; it
+ *   - the sim observer (rt_ctrl/observer/observer_sim.c): reads the ODE world's outcome; it
  *     comes with the sim backend, which owns it (backend_sim_create).
  *   - none (NULL): the outcome is external (the vision system on the real arm, or
  *     can_mock's outcome stand-in in HIL tests). rt_ctrl then publishes no OK

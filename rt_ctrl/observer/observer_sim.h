@@ -1,5 +1,5 @@
 /* SPDX-License-Identifier: MIT */
-/* observer_sim.h - the rollout observer of the ODE world (sim/sim.h): the sim's
+/* observer_sim.h - the rollout observer of the ODE world (sim/world/sim.h): the sim's
  * own shuttle outcome, converted to rollout_outcome. Used by the sim backend. */
 #ifndef RT_OBSERVER_SIM_H
 #define RT_OBSERVER_SIM_H

@@ -1,5 +1,5 @@
 """The demonstration's shuttle flight comes from the simulator's C model (libwamsim.so,
-sim/flight.c): same flights and the same demonstration as the pure-numpy RK4 it
+sim/shuttle/flight.c): same flights and the same demonstration as the pure-numpy RK4 it
 replaced (learner.wam.strike.flight.fly_numpy, the reference), to rounding."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The Python forward kinematics are copies of the simulator's C model (sim/arm.c
+"""The Python forward kinematics are copies of the simulator's C model (sim/arm/arm.c
 arm_fk, through libwamsim.so wamsim_robot_fk): the learner's numpy FK
 (learner.wam.strike.kinematics.Robot) and the CAN mock's safety-board FK
 (can_mock.safety.Kinematics.points) are pinned to it over many random joint

@@ -19,7 +19,7 @@ from learner.wam.config.usage import MAX_EVAL, MAX_ITERATIONS, MAX_ROLLOUTS, MIN
 __all__ = ["TASK_KEYS", "read_toml", "check_task_file"]
 
 
-# Keys of each task-config table (the sim tables mirror sim/wam_config.c, which rt_ctrl
+# Keys of each task-config table (the sim tables mirror common/wam_config.c, which rt_ctrl
 # checks the same way). Every key listed is required except those in _OPTIONAL.
 TASK_KEYS: dict[str, tuple[str, ...]] = {
     "court": ("net_x", "net_height", "half_length", "half_width"),
@@ -37,7 +37,7 @@ TASK_KEYS: dict[str, tuple[str, ...]] = {
               "reject_penalty", "rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s",
               "max_attempts", "depth", "realtime", "risk_over", "serves_per_sample", "local_width", "local_degree"),
 }
-# Optional keys: system variability beyond the launch noise (sim/serve.c, 0 when absent),
+# Optional keys: system variability beyond the launch noise (sim/shuttle/serve.c, 0 when absent),
 # the learnable hitting-velocity scale (learner.wam.strike.theta_speed) and the risk estimator
 # (learner.objective; joint with one serve per sample when absent).
 _OPTIONAL = {("train", "realtime"), ("shuttle", "aero_length_sigma"), ("shuttle", "restitution_sigma"),

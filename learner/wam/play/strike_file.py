@@ -1,6 +1,6 @@
 """`learner export RUN --out strike.json`: a learned strike as a file another machine can play.
 
-The file (format "wam-risk-strike", version 1; rt_ctrl/strike_file.h reads it) holds the
+The file (format "wam-risk-strike", version 1; rt_ctrl/strike/strike_file.h reads it) holds the
 strike DMP in joint space as the controller plays it (q_start, q_hit, qd_hit, t_hit, t_end,
 weights per joint), θ, the control rate, a serve-noise seed for the simulator, the hash of
 the robot, tool and task configs it was learned with (learner.wam.config.config_hash), the units,

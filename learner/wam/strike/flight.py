@@ -1,5 +1,5 @@
 """The shuttle on the learner side: the serve machine's launch velocity, the drag flight
-from the simulator's own C model (sim/flight.h, sim/shuttle.c in libwamsim.so, loaded
+from the simulator's own C model (sim/shuttle/flight.h, sim/shuttle/shuttle.c in libwamsim.so, loaded
 once, on first use), so the learner's design computations and the simulated rollouts
 use one flight model, the crossing of a plane, the racket impact and the landing."""
 

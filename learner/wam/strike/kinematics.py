@@ -4,7 +4,7 @@ and the racket of config/racket.toml. Used to design the demonstration and to ch
 samples against the joint limits before they are sent.
 
 The numpy FK (vectorised, called thousands of times by the design's IK) is a copy of the
-simulator's (sim/arm.c arm_fk); `c_frames` runs the C one through libwamsim.so, and
+simulator's (sim/arm/arm.c arm_fk); `c_frames` runs the C one through libwamsim.so, and
 tests/learner/test_kinematics_c.py pins the two together over random configurations."""
 
 from __future__ import annotations
@@ -140,7 +140,7 @@ def _lib() -> ctypes.CDLL:
 
 
 def c_frames(robot_path: str | Path, q: np.ndarray) -> np.ndarray:
-    """The simulator's FK (sim/kinematics.h wamsim_robot_fk: the C reader of the robot
+    """The simulator's FK (sim/arm/kinematics.h wamsim_robot_fk: the C reader of the robot
     file, then arm_fk): world poses of the base and frames 1..7, shape (..., 8, 4, 4)."""
     q = np.asarray(q, float)
     if q.shape[-1:] != (DOF,):

@@ -5,7 +5,7 @@ hit slower, risk-seeking faster), so the targeted task (config/tasks/wam_badmint
 adds one coordinate s, a relative scale of the demonstration's joint velocities at the
 hit, to θ = [w, Δq_hit, Δt_hit] (learner.wam.strike.strike.ThetaMap). A task whose [policy] table
 has `std_speed_scale` gets this layout; others keep the plain one. The controller's
-validation (rt_ctrl/validate.c: joint speed limits times the validation margin, soft
+validation (rt_ctrl/runtime/wire/validate.c: joint speed limits times the validation margin, soft
 position limits over the whole swing) rejects a sample whose scaled swing leaves the
 limits, with a reason, like any other sample.
 """

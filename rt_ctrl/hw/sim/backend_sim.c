@@ -1,5 +1,5 @@
 /* SPDX-License-Identifier: MIT */
-/* backend_sim.c - the ODE plant (sim/sim.h) behind the hw_backend vtable, in
+/* backend_sim.c - the ODE plant (sim/world/sim.h) behind the hw_backend vtable, in
  * lockstep: write() applies the torque for one control period and steps the world,
  * so the controller may run faster than real time. The plant starts at rest at the
  * robot's home pose moved just inside the soft limits; rollout_begin resets it at
