@@ -9,6 +9,8 @@ lcm-logger. The guard makes sure none of them outlives the trial, whatever ends 
   child instead of init's;
 * it starts the run in a process group of its own and forwards SIGTERM/SIGINT to it (the run
   stores what it has and exits); a run still there `GRACE_S` later is killed;
+* the run, too, gets SIGTERM when the guard dies (PR_SET_PDEATHSIG): a guard killed with -9
+  (Ray ends a cancelled task's worker and its children that way) leaves no run behind;
 * when the run has ended, every process still below the guard gets SIGTERM, and SIGKILL one
   second later, and the guard exits with the run's exit code (128 + signal if it was killed).
 """
@@ -93,7 +95,14 @@ def main(argv: list[str] | None = None) -> int:
         except (ProcessLookupError, PermissionError):
             pass
 
-    proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, start_new_session=True)
+    guard_pid = os.getpid()
+
+    def run_dies_with_guard() -> None:  # in the child, before exec
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != guard_pid:  # the guard was gone before the prctl took
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=run_dies_with_guard)
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     if os.getppid() == 1:  # the parent was gone before PR_SET_PDEATHSIG took

@@ -247,8 +247,31 @@ def _forget(key: str, folders: list[str]) -> int:
     return n
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+_CANCEL_WAIT_S = 20.0  # a cancelled attempt whose node answers: how long to wait for its end before recording it
+
+
+def _shutdown_quietly() -> None:
+    try:
+        import ray
+
+        ray.shutdown()
+    except Exception:  # noqa: BLE001 - half started: nothing more to end
+        pass
+
+
+def _cancel_and_wait(ray: Any, refs: list[Any], wait_s: float = _CANCEL_WAIT_S) -> None:
+    """Cancel `refs` (their workers killed: a trial's guard then ends its run) and wait up to
+    `wait_s` for them to end, so nothing they write comes after the head's record of them."""
+    for ref in refs:
+        try:
+            ray.cancel(ref, force=True)
+        except Exception:  # noqa: BLE001 - its node is gone
+            pass
+    if refs and wait_s > 0:
+        try:
+            ray.wait(refs, num_returns=len(refs), timeout=wait_s)
+        except Exception:  # noqa: BLE001
+            pass
 
 
 @dataclass
@@ -277,19 +300,25 @@ def _append_log(trial_dir: Path, line: str) -> None:
         f.write(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} {line}\n")
 
 
-def _record_failure(trial_dir: Path, t: Trial, run: _Run, error: str) -> dict:
-    """A failed attempt as the head saw it, in the head's trial.json and trial.log."""
+def _record_failure(trial_dir: Path, t: Trial, run: _Run, error: str, reason: str) -> dict:
+    """A failed attempt as the head saw it, in the head's trial.json and trial.log; `reason`
+    says which watch ended it (timeout, node_died, node_silent, interrupted, task_error,
+    no_node). A trial whose run completed and recorded so (in place, as the attempt ended) is
+    left as it is."""
     task = sweep_tasks()[t.task]
+    if is_finished(trial_dir):
+        return trial_state(trial_dir) or {}
     rec = trial_state(trial_dir) or {**t.record(), "state": "new", "attempts": []}
     same = [a for a in rec["attempts"] if a.get("attempt_id") == run.attempt_id]  # written in place (shared fs)
     if same:
-        same[0].update(ended=time.time(), node_id=run.node_id, node_address=run.node_address, error=error)
+        same[0].update(ended=time.time(), node_id=run.node_id, node_address=run.node_address, error=error,
+                       reason=reason, recorded_by="head")
         mode = same[0].get("mode", "?")
     else:
         mode = "resumed" if task.can_resume(trial_dir) else ("restarted" if rec["attempts"] else "new")
         rec["attempts"].append({"mode": mode, "attempt_id": run.attempt_id, "started": run.wall_started,
                                 "ended": time.time(), "node_id": run.node_id, "node_address": run.node_address,
-                                "error": error, "recorded_by": "head"})
+                                "error": error, "reason": reason, "recorded_by": "head"})
     rec["state"] = "failed"
     trial_dir.mkdir(parents=True, exist_ok=True)
     _write_json(trial_dir / "trial.json", rec)
@@ -347,16 +376,34 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
     env_before = dict(os.environ)  # ray_init's settings are for this sweep's Ray only
     try:
         ray = ray_init(address, num_cpus, connect_timeout_s)
+    except SystemExit as exc:
+        # ray.init sets a SIGTERM handler of its own early on (sys.exit(15)): a SIGTERM while it
+        # starts is an interrupt like any other (one line, nothing ran yet).
+        _shutdown_quietly()
+        os.environ.clear()
+        os.environ.update(env_before)
+        if exc.code == signal.SIGTERM:
+            raise KeyboardInterrupt from None
+        raise
     except BaseException:
         os.environ.clear()
         os.environ.update(env_before)
         raise
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
+    # SIGTERM and Ctrl-C only set a flag that the loop below reads where its bookkeeping is whole
+    # (never between a task's submission and its entry in `running`, nor inside `finish`); it
+    # then stops: each running trial is cancelled, its end awaited, and only then recorded as
+    # interrupted, so a late write of its own cannot replace that record.
+    stop = threading.Event()
+    old_handlers: dict[int, Any] = {}
     if threading.current_thread() is threading.main_thread():
-        # Ray's core installed its own SIGTERM handler (a crash dump, then abort): SIGTERM is
-        # Ctrl-C here, so the running trials store what they have and the sweep resumes.
-        signal.signal(signal.SIGTERM, _interrupt)
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            old_handlers[sig] = signal.signal(sig, lambda signum, frame: stop.set())
+
+    def check_stop() -> None:
+        if stop.is_set():
+            raise KeyboardInterrupt
 
     running: dict[Any, _Run] = {}
     try:
@@ -411,23 +458,24 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
         def free(nid: str) -> float:
             return nodes[nid]["cpus"] - used.get(nid, 0.0)
 
-        def finish(ref: Any, rec: dict | None, error: str | None) -> None:
+        def finish(ref: Any, rec: dict | None, error: str | None, reason: str = "task_error") -> None:
             nonlocal n_done
             run = running.pop(ref)
             t = run.trial
             used[run.node_id] = used.get(run.node_id, 0.0) - t.cpus
             if error is not None:
-                try:
-                    ray.cancel(ref, force=True)
-                except Exception:  # noqa: BLE001 - its node is gone
-                    pass
-                rec = _record_failure(trials_dir / t.id, t, run, error)
-                tries[t.id] += 1
-                if tries[t.id] <= retries:
-                    say(f"[{n_done}/{n_total}] {t.id}: attempt {len(rec['attempts'])} failed on {run.node_address}: "
-                        f"{error}; again ({tries[t.id]} of {retries} retries)")
-                    queue.append(t)
-                    return
+                if reason == "timeout":  # its node answers: wait for its end, then record it
+                    _cancel_and_wait(ray, [ref])
+                else:
+                    _cancel_and_wait(ray, [ref], wait_s=0.0)
+                rec = _record_failure(trials_dir / t.id, t, run, error, reason)
+                if rec.get("state") != "finished":  # else its run completed as it was cancelled: kept
+                    tries[t.id] += 1
+                    if tries[t.id] <= retries:
+                        say(f"[{n_done}/{n_total}] {t.id}: attempt {len(rec['attempts'])} failed on "
+                            f"{run.node_address}: {error}; again ({tries[t.id]} of {retries} retries)")
+                        queue.append(t)
+                        return
             assert rec is not None
             n_done += 1
             out.append(rec)
@@ -437,6 +485,7 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
             progress(n_done, n_total, t, rec, took)
 
         while queue or running:
+            check_stop()
             now = time.monotonic()
             if now - last_nodes >= 2.0 or not nodes:
                 fresh = _nodes(ray)
@@ -468,7 +517,7 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
                 for t in list(queue):  # the nodes that could hold it are gone
                     queue.remove(t)
                     run = _Run(t, "-", "-", uuid.uuid4().hex[:12])
-                    rec = _record_failure(trials_dir / t.id, t, run, f"no live node has {t.cpus} CPUs free")
+                    rec = _record_failure(trials_dir / t.id, t, run, f"no live node has {t.cpus} CPUs free", "no_node")
                     n_done += 1
                     out.append(rec)
                     progress(n_done, n_total, t, rec, 0.0)
@@ -477,6 +526,7 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
                 time.sleep(_POLL_S)
                 continue
             ready, _ = ray.wait(list(running), num_returns=1, timeout=_POLL_S)
+            check_stop()
             for ref in ready:
                 run = running[ref]
                 try:
@@ -500,16 +550,17 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
             now = time.monotonic()
             for ref, run in list(running.items()):
                 if run.node_id not in nodes:
-                    finish(ref, None, f"node {run.node_id[:12]} ({run.node_address}) died (Ray reports it dead)")
+                    finish(ref, None, f"node {run.node_id[:12]} ({run.node_address}) died (Ray reports it dead)",
+                           "node_died")
                 elif run.node_id != me:
                     n = nodes[run.node_id]
                     if _probe(n["address"], n["port"], timeout=1.0) is None:
                         silent_since.pop(run.node_id, None)
                     elif now - silent_since.setdefault(run.node_id, now) >= node_timeout_s:
                         finish(ref, None, f"node {run.node_id[:12]} ({run.node_address}) did not answer for "
-                                          f"{node_timeout_s:g} s (partitioned or down)")
+                                          f"{node_timeout_s:g} s (partitioned or down)", "node_silent")
                 if ref in running and trial_timeout_s is not None and now - run.started > trial_timeout_s:
-                    finish(ref, None, f"still running after --trial-timeout {trial_timeout_s:g} s")
+                    finish(ref, None, f"still running after --trial-timeout {trial_timeout_s:g} s", "timeout")
             for nid in list(silent_since):  # a node that answers again takes trials again
                 if nid in nodes and not any(r.node_id == nid for r in running.values()):
                     if _probe(nodes[nid]["address"], nodes[nid]["port"], timeout=1.0) is None:
@@ -523,14 +574,15 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
                 pass
         return out
     except BaseException:
-        for ref, run in list(running.items()):  # interrupted: each running trial stores what it has
-            try:
-                ray.cancel(ref, force=True)
-            except Exception:  # noqa: BLE001
-                pass
-            _record_failure(trials_dir / run.trial.id, run.trial, run, "the sweep was interrupted")
+        # interrupted: every running trial is cancelled (its run stores what it has), its end
+        # awaited, then recorded; one whose run completed meanwhile is kept as finished
+        _cancel_and_wait(ray, list(running))
+        for ref, run in list(running.items()):
+            _record_failure(trials_dir / run.trial.id, run.trial, run, "the sweep was interrupted", "interrupted")
         raise
     finally:
+        for sig, h in old_handlers.items():
+            signal.signal(sig, h)
         ray.shutdown()
         os.environ.clear()
         os.environ.update(env_before)

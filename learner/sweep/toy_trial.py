@@ -3,12 +3,19 @@
 Reads TRIAL_DIR/trial.json (written by `learner sweep`), trains one policy at its γ or ε and
 seed, and writes what `learner experiment` writes for a sweep of one point: summary.json,
 summary.md and the plots. Exit 2 with one line on stderr for settings that cannot work.
+
+Tests only: WAM_TOY_TRIAL_HOLD_S=S makes the trial wait S seconds before it trains, so a
+trial runs long without loading the machine (the sweep's --trial-timeout and SIGTERM tests).
 """
 
 from __future__ import annotations
 
+import os
 import sys
+import time
 from pathlib import Path
+
+HOLD_ENV = "WAM_TOY_TRIAL_HOLD_S"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,6 +37,13 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError, KeyError, SettingError) as exc:
         print(f"toy_trial {trial_dir}: {exc}", file=sys.stderr)
         return 2
+    try:
+        hold = float(os.environ.get(HOLD_ENV) or 0.0)
+    except ValueError:
+        print(f"toy_trial {trial_dir}: {HOLD_ENV}={os.environ[HOLD_ENV]!r}: not a number of seconds", file=sys.stderr)
+        return 2
+    if hold > 0:
+        time.sleep(hold)
     summary, plot_data = run_experiment(rec["task"], settings, cfg)
     summary["trial"] = {"id": rec["id"], "settings": rec["settings"]}
     write_outputs(summary, plot_data, trial_dir)

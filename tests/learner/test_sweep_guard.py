@@ -1,6 +1,7 @@
 """The guard of a trial's run (`learner.sweep.guard`): nothing the run started outlives it, a
-SIGTERM reaches the run, and a run killed with -9 leaves no orphan; the head's path rewrite of
-returned files; a run that completed without its end recorded is taken, not run again."""
+SIGTERM reaches the run, a run killed with -9 leaves no orphan and a guard killed with -9 leaves
+no run; the head's path rewrite of returned files; a run that completed without its end
+recorded is taken, not run again."""
 
 from __future__ import annotations
 
@@ -70,6 +71,22 @@ def test_sigterm_reaches_the_run_and_a_killed_run_leaves_no_orphan(tmp_path: Pat
     os.kill(run[0], signal.SIGKILL)  # the run dies at once: its own process is left behind
     assert g.wait(timeout=30) == 128 + signal.SIGKILL
     assert _wait_gone(int(pidfile.read_text()))
+
+
+def test_a_guard_killed_with_minus_9_leaves_no_run_behind(tmp_path: Path) -> None:
+    # Ray ends a cancelled trial's worker and that worker's children (the guard) with SIGKILL:
+    # the guard cannot pass anything on, so the run must get its SIGTERM from the kernel.
+    pidfile, seen = tmp_path / "pid", tmp_path / "seen"
+    script = f"trap 'echo term > {seen}; exit 0' TERM; echo $$ > {pidfile}; while true; do sleep 0.1; done"
+    g = subprocess.Popen(GUARD + ["sh", "-c", script])
+    end = time.monotonic() + 20
+    while not pidfile.is_file() and time.monotonic() < end:
+        time.sleep(0.05)
+    time.sleep(0.2)
+    g.kill()
+    g.wait(timeout=30)
+    assert _wait_gone(int(pidfile.read_text())), "the run outlived its guard"
+    assert seen.read_text().strip() == "term"  # a SIGTERM: the run could store what it had
 
 
 def test_returned_files_name_the_heads_folder(tmp_path: Path) -> None:
