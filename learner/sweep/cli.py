@@ -54,26 +54,26 @@ def _ray_output_to_log(log_path: Path) -> Iterator[tuple[io.TextIOWrapper, io.Te
     old_out, old_err = sys.stdout, sys.stderr
     log_stream = io.TextIOWrapper(io.FileIO(os.dup(log_fd), "w"), line_buffering=True)
     log_stream.write(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} learner sweep {' '.join(sys.argv[1:])}\n")
-    os.dup2(log_fd, 1)
-    os.dup2(log_fd, 2)
-    os.close(log_fd)
     terminal_out = io.TextIOWrapper(io.FileIO(term_out, "w"), line_buffering=True)
     terminal_err = io.TextIOWrapper(io.FileIO(term_err, "w"), line_buffering=True)
-    sys.stdout = sys.stderr = log_stream
     import logging
 
     ray_logger = logging.getLogger("ray")  # Ray's Python logging (its handlers are set at import)
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        pass
-    for h in ray_logger.handlers:
-        if isinstance(h, logging.StreamHandler) and not isinstance(h, logging.FileHandler):
-            h.setStream(log_stream)
     own = logging.StreamHandler(log_stream)
-    ray_logger.addHandler(own)
-    ray_logger.propagate = False
-    try:
+    os.dup2(log_fd, 1)
+    os.dup2(log_fd, 2)
+    os.close(log_fd)
+    sys.stdout = sys.stderr = log_stream
+    try:  # from here on the terminal comes back whatever ends it (a SIGTERM during Ray's import too)
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            pass
+        for h in ray_logger.handlers:
+            if isinstance(h, logging.StreamHandler) and not isinstance(h, logging.FileHandler):
+                h.setStream(log_stream)
+        ray_logger.addHandler(own)
+        ray_logger.propagate = False
         yield terminal_out, terminal_err
     finally:
         terminal_out.flush()
