@@ -14,6 +14,8 @@
 # hour: with MAKE_MISSING=1 they are run when missing, otherwise their figures are drawn
 # again where their folders exist and skipped, with the command to make them, where not.
 # A finished sweep run again only aggregates (its trials are done), which redraws it.
+# docs/figures/SOURCES.md (and sources.json) pins each figure to its source: the folder, the
+# settings and seeds read from it, the command that made it, the commit, the file's SHA-256.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -24,6 +26,12 @@ out=docs/figures
 make_missing=${MAKE_MISSING:-0}
 skipped=()
 mkdir -p "$out"
+sources=$(mktemp)
+trap 'rm -f "$sources"' EXIT
+put() {  # put SRC-FILE FIGURE SOURCE-FOLDER COMMAND: copy into docs/figures/, note where it came from
+    cp "$1" "$out/$2"
+    printf '%s\t%s\t%s\n' "$2" "$3" "$4" >> "$sources"
+}
 
 if [ ! -f "$run/summary.json" ]; then
     if [ "$run" = runs/latest ]; then
@@ -36,7 +44,10 @@ fi
 
 # 1. the run's two figures (README.md, docs/training.md)
 "$py" -m learner.wam.run_figures "$run"
-cp "$run/learning_curve.png" "$run/landing_points.png" "$out/"
+train_cmd="make run (scripts/run_default.sh)"
+[ "$run" = runs/latest ] || train_cmd="learner train --out $run"
+put "$run/learning_curve.png" learning_curve.png "$run" "$train_cmd"
+put "$run/landing_points.png" landing_points.png "$run" "$train_cmd"
 
 # 2. the final mean policy against 5 serves, and the first final-evaluation serve it missed
 if [ ! -f "$run/play/play.json" ]; then
@@ -44,9 +55,10 @@ if [ ! -f "$run/play/play.json" ]; then
 else
     "$py" -c 'import sys; from pathlib import Path; from learner.wam.play_figures import render_dir; render_dir(Path(sys.argv[1]), Path(sys.argv[2]))' "$run/play" "$run"
 fi
-cp "$run/play/strike_3d.png" "$out/play_strike_3d.png"
-cp "$run/play/tracking.png" "$out/play_tracking.png"
-cp "$run/play/strike.gif" "$out/play_strike.gif"
+play_cmd="scripts/netns_run.sh .venv/bin/learner play $run --serves 5 --out $run/play"
+put "$run/play/strike_3d.png" play_strike_3d.png "$run/play" "$play_cmd"
+put "$run/play/tracking.png" play_tracking.png "$run/play" "$play_cmd"
+put "$run/play/strike.gif" play_strike.gif "$run/play" "$play_cmd"
 miss=$("$learner" show "$run" --json | "$py" -c 'import json, sys; m = json.load(sys.stdin).get("final_missed") or []; print(m[0]["sample_id"] if m else "")')
 if [ -n "$miss" ]; then
     if [ ! -f "$run/play_miss/play.json" ]; then
@@ -54,7 +66,8 @@ if [ -n "$miss" ]; then
     else
         "$py" -c 'import sys; from pathlib import Path; from learner.wam.play_figures import render_dir; render_dir(Path(sys.argv[1]), Path(sys.argv[2]))' "$run/play_miss" "$run"
     fi
-    cp "$run/play_miss/strike_3d.png" "$out/play_miss_strike_3d.png"
+    put "$run/play_miss/strike_3d.png" play_miss_strike_3d.png "$run/play_miss" \
+        "scripts/netns_run.sh .venv/bin/learner play $run --sample $miss --out $run/play_miss"
 else
     skipped+=("play_miss_strike_3d.png: the final mean policy of $run returned every serve")
 fi
@@ -68,8 +81,10 @@ sweep() {  # name spec needs-lcm
         else
             "$learner" sweep "$spec" --out "$dir" --local
         fi
-        cp "$dir/learning_curves.png" "$out/${name}_learning_curves.png"
-        cp "$dir/final_vs_gamma.png" "$out/${name}_final_vs_gamma.png"
+        local cmd="learner sweep $spec --out $dir --local"
+        [ "$3" = lcm ] && cmd="scripts/netns_run.sh .venv/bin/$cmd"
+        put "$dir/learning_curves.png" "${name}_learning_curves.png" "$dir" "$cmd"
+        put "$dir/final_vs_gamma.png" "${name}_final_vs_gamma.png" "$dir" "$cmd"
     else
         skipped+=("${name}_*.png: no $dir; make it with: learner sweep $spec --out $dir (or MAKE_MISSING=1)")
     fi
@@ -83,13 +98,15 @@ if [ ! -f runs/wam_risk/summary.json ] && [ "$make_missing" = 1 ]; then
 fi
 if [ -f runs/wam_risk/summary.json ]; then
     "$py" -c 'import json, sys; from pathlib import Path; from learner.experiment_wam_risk import _plots; d = Path(sys.argv[1]); _plots(json.loads((d / "summary.json").read_text()), d)' runs/wam_risk
-    cp runs/wam_risk/landing.png "$out/wam_risk_landing.png"
-    cp runs/wam_risk/speed.png "$out/wam_risk_speed.png"
+    risk_cmd="scripts/netns_run.sh .venv/bin/python -m learner experiment wam-risk --return-task --out runs/wam_risk"
+    put runs/wam_risk/landing.png wam_risk_landing.png runs/wam_risk "$risk_cmd"
+    put runs/wam_risk/speed.png wam_risk_speed.png runs/wam_risk "$risk_cmd"
 else
     skipped+=("wam_risk_*.png: no runs/wam_risk; make it with: learner experiment wam-risk --return-task --out runs/wam_risk (or MAKE_MISSING=1)")
 fi
 
-echo "figures.sh: docs/figures/ drawn from $run ($(readlink -f "$run" | xargs basename))"
+"$py" scripts/figure_sources.py "$out" "$sources" || true  # names any file no step here draws
+echo "figures.sh: docs/figures/ drawn from $run ($(readlink -f "$run" | xargs basename)); sources in $out/SOURCES.md"
 for s in "${skipped[@]+"${skipped[@]}"}"; do
     echo "figures.sh: skipped $s"
 done

@@ -103,7 +103,15 @@ def plot_run(out: Path, store: RunStore, court: dict, summary: dict, x_des: floa
     ax[1].set_xlabel("iteration" + (" (◆: the final evaluation, after the last iteration)" if final else ""))
     ax[1].set_ylabel(f"J_γ, γ = {summary['gamma']:g}")
     ax[1].xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax[1].set_xlim(0.5, x_fin + 0.5 if final else (x[-1] + 0.5 if len(x) else 1.5))
+    if final:  # the final evaluation inside the axes (its interval's caps too), apart from the iterations
+        gap = x_fin - (int(x[-1]) if len(x) else 0)
+        ax[1].set_xlim(0.5, x_fin + gap)
+        for a in ax:
+            a.axvline(x_fin - gap / 2, color="0.6", lw=0.8, ls=":", zorder=1)
+        last = int(x[-1]) if len(x) else 0  # no iteration tick past the last iteration
+        ax[1].set_xticks([t for t in ax[1].get_xticks() if 0.5 <= t <= last])
+    else:
+        ax[1].set_xlim(0.5, x[-1] + 0.5 if len(x) else 1.5)
     ps.legend_outside(ax[1], fontsize=8)
     ax[0].set_title(f"WAM badminton, {summary['algo']}: learning curve", loc="left", fontsize=10)
     paths["learning_curve"] = ps.save(fig, out / "learning_curve", caption_text=cap)["png"]
