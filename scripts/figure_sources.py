@@ -124,7 +124,7 @@ def main(argv: list[str]) -> int:
     stray = sorted(p.name for p in figdir.iterdir() if p.name not in doc["figures"]
                    and p.name not in ("SOURCES.md", "sources.json"))
     for name in stray:
-        print(f"figure_sources.py: {figdir / name} is not drawn by make figures", file=sys.stderr)
+        print(f"figure_sources.py: {figdir / name} has no recorded source (not drawn by this `make figures`)", file=sys.stderr)
     return 1 if stray else 0
 
 

@@ -209,7 +209,7 @@ def _numeric_axis(rows: list[dict], axes: Sequence[str]) -> str | None:
     return None
 
 
-def plot_final(rows: list[dict], axes: Sequence[str], stem: Path, caption: str) -> dict[str, str] | None:
+def plot_final(rows: list[dict], axes: Sequence[str], stem: Path, caption: str, note: str = "") -> dict[str, str] | None:
     """Each final metric against the numeric axis (γ first), one series per other-axes value."""
     xkey = _numeric_axis(rows, axes)
     if xkey is None:
@@ -290,7 +290,8 @@ def plot_final(rows: list[dict], axes: Sequence[str], stem: Path, caption: str) 
                                fontsize=8)  # right of the last column: covers no data
     return ps.save(fig, stem, caption_text=caption + "; open markers and bars = mean ± 1 sd, dots = seeds"
                    + ("; △ = not reached within the budget (a lower bound, not in the mean)"
-                      if any(r.get(m, {}).get("n_censored") for r in rows for m in metrics) else ""))
+                      if any(r.get(m, {}).get("n_censored") for r in rows for m in metrics) else "")
+                   + (f"\n{note}" if note else ""))
 
 
 def caption_of(runs: list[dict], rows: list[dict], task: str) -> str:
@@ -322,7 +323,9 @@ def write_aggregate(runs: list[dict], axes: Sequence[str], out: Path, task: str,
         figures["learning_curves"] = plot_curves(rows, axes, out / "learning_curves", caption)
         xkey = _numeric_axis(rows, axes)
         shown = [r for r in rows if _has_number(r, xkey)] if xkey else []
-        fin = plot_final(rows, axes, out / f"final_vs_{xkey}", caption_of(runs, shown, task)) if xkey else None
+        left = [r["label"] for r in rows if r not in shown]  # said in the caption, not dropped silently
+        note = f"not drawn (no {_SYMBOLS.get(xkey, xkey)}): {', '.join(left)}; see sweep.md" if left and xkey else ""
+        fin = plot_final(rows, axes, out / f"final_vs_{xkey}", caption_of(runs, shown, task), note) if xkey else None
         if fin:
             figures[f"final_vs_{xkey}"] = fin
     doc = {"task": task, "axes": list(axes), "caption": caption, "rows": rows, "figures": figures, **(extra or {})}

@@ -123,9 +123,11 @@ def _start_held(spec: Path, out: Path) -> subprocess.Popen:
                             env=_env(600))
 
 
-def _interrupted(proc: subprocess.Popen, t_sig: float) -> None:
+def _interrupted(proc: subprocess.Popen, t_sig: float, what: str) -> None:
     _, err = proc.communicate(timeout=90)
-    assert proc.returncode == 130 and time.monotonic() - t_sig < 90, err
+    took = time.monotonic() - t_sig
+    print(f"SIGTERM {what}: the sweep ended {took:.1f} s later")
+    assert proc.returncode == 130 and took < 90, err
     assert err.strip().splitlines() == [INTERRUPTED], err
 
 
@@ -145,7 +147,7 @@ def test_sigterm_during_a_long_trial_records_it_interrupted_and_leaves_nothing(s
         raise AssertionError("the trial never started")
     t_sig = time.monotonic()
     proc.send_signal(signal.SIGTERM)
-    _interrupted(proc, t_sig)
+    _interrupted(proc, t_sig, "during a trial")
     rec = _record(out)
     assert rec["state"] == "failed" and len(rec["attempts"]) == 1, rec
     a = rec["attempts"][0]
@@ -164,5 +166,5 @@ def test_sigterm_while_ray_starts_ends_the_sweep_with_one_line(spec: Path, tmp_p
     time.sleep(0.5)
     t_sig = time.monotonic()
     proc.send_signal(signal.SIGTERM)
-    _interrupted(proc, t_sig)
+    _interrupted(proc, t_sig, "while Ray starts")
     _none_left(out)

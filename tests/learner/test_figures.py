@@ -109,7 +109,8 @@ def test_learning_curve_and_landing_points(run_dir: Path, figures: dict) -> None
     assert np.isclose(diamonds[0].get_ydata()[0], 100 * final["return_rate"])
     assert not [ln for ln in top.lines if len(ln.get_xdata()) == 2 and np.isclose(ln.get_ydata()[0],
                                                                                   100 * final["return_rate"])]
-    assert bottom.get_xlim()[1] > n_its + 1 > n_its
+    assert bottom.get_xlim()[1] >= n_its + 2  # the diamond and its interval's caps inside the axes, off the edge
+    assert max(bottom.get_xticks()) <= n_its  # no iteration tick past the last iteration
 
     fig = figures["landing_points"]
     check_figure(fig, run_dir / "landing_points.png")
@@ -227,6 +228,19 @@ def test_sweep_figures(run_dir: Path, figures: dict, tmp_path: Path) -> None:
                         assert max(float(s[:, 1].max()) for s in segs) <= 100.0 + 1e-9
         dots = [c for c in a.collections if c.get_offsets().shape[0] and c.get_zorder() > 2]
         assert dots, "seed dots drawn above the mean markers"
+
+
+def test_a_grid_point_without_gamma_is_named_under_the_final_figure(run_dir: Path, figures: dict,
+                                                                     tmp_path: Path) -> None:
+    from learner.sweep.aggregate import write_aggregate
+
+    recs = _records(run_dir)
+    for r in recs[:3]:  # one point of another algorithm, which takes no γ (REPS)
+        r["settings"] = {k: v for k, v in r["settings"].items() if k != "gamma"}
+        r["settings"].update(algo="reps", epsilon=0.5)
+    write_aggregate(recs, ["algo", "gamma", "epsilon"], tmp_path / "cmp", "wam-badminton")
+    texts = [t.get_text() for t in figures["final_vs_gamma"].texts]
+    assert any("not drawn (no γ): algo = reps, ε = 0.5" in t for t in texts), texts
 
 
 def test_censored_values_are_drawn_and_counted_apart(tmp_path: Path, figures: dict) -> None:
