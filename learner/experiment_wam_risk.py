@@ -278,6 +278,20 @@ def _caption(summary: dict) -> str:
             f"final mean policies on {summary['eval_serves']} serves")
 
 
+def _x_des(summary: dict, out: Path) -> float | None:
+    """The reward's target x_des: from the summary, else from a target run's copy of its task."""
+    if summary.get("x_des") is not None:
+        return float(summary["x_des"])
+    for task in sorted((out / "runs").glob("target_*/config/task.toml")):
+        try:
+            v = read_toml(task, "task config")[0].get("reward", {}).get("x_des")
+        except ValueError:
+            continue
+        if v is not None:
+            return float(v)
+    return None
+
+
 def _plots(summary: dict, out: Path) -> list[Path]:
     from learner import plot_style as ps
 
@@ -285,16 +299,20 @@ def _plots(summary: dict, out: Path) -> list[Path]:
     g = [float(r["gamma"]) for r in rows]
     colors = ps.gamma_colors(g)
     paths = []
-    for key, sd_key, ylabel, name in (("landing_x_mean", "landing_x_sd", "landing x [m]", "landing.png"),
-                                      ("impact_speed_mean", None, "measured racket speed at contact [m/s]",
-                                       "speed.png")):
+    for key, sd_key, ylabel, name, what in (
+            ("landing_x_mean", "landing_x_sd", "landing x [m]", "landing.png", "where the final mean policies land"),
+            ("impact_speed_mean", None, "measured racket speed at contact [m/s]", "speed.png",
+             "how fast the final mean policies hit")):
         fig, ax = ps.figure(width=7.0, height=4.5)
         y = np.array([np.nan if r[key] is None else r[key] for r in rows], float)
         e = np.array([r[f"{key}_seed_sd"] or 0.0 for r in rows], float)
         ax.plot(g, y, "-", color="0.6", lw=1, zorder=1)
+        x_des = _x_des(summary, out) if key == "landing_x_mean" else None
+        if x_des is not None:
+            ax.axhline(x_des, color="0.3", ls="--", lw=0.9, zorder=1, label=f"x_des = {x_des:g} m (the reward's target)")
         if sd_key:
             w = np.array([np.nan if r[sd_key] is None else r[sd_key] for r in rows], float)
-            ax.fill_between(g, y - w, y + w, color=ps.PALETTE[0], alpha=0.12, linewidth=0,
+            ax.fill_between(g, y - w, y + w, color="0.5", alpha=0.15, linewidth=0,
                             label="± landing sd over the serves")
         dodge = 0.03 * ((max(g) - min(g)) or 1.0)  # seed dots beside the hollow mean marker, not under it
         for r, color, yi, ei in zip(rows, colors, y, e):
@@ -304,7 +322,7 @@ def _plots(summary: dict, out: Path) -> list[Path]:
             ax.scatter([r["gamma"] + dodge] * len(ys), ys, color=color, s=14, alpha=0.85, linewidths=0, zorder=4)
         ps.gamma_axis(ax, g, label="risk parameter γ (> 0 risk-averse, < 0 risk-seeking)")
         ax.set_ylabel(ylabel)
-        ax.set_title(f"{summary['task']} (dots: seeds)", loc="left", fontsize=10)
+        ax.set_title(f"{summary['task']}: {what}, per γ (dots: seeds)", loc="left", fontsize=10)
         ps.legend_outside(ax, fontsize=7)
         p = out / name
         ps.save(fig, p, caption_text=_caption(summary))

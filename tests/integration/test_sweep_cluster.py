@@ -356,7 +356,9 @@ def test_an_unreachable_head_and_an_impossible_trial_end_with_one_line(cluster: 
     r = subprocess.run(cluster.head.cmd(sys.executable, "-m", "learner", "sweep", str(spec), "--out",
                                         str(tmp_path / "a"), "--address", "10.77.1.9:6390", "--connect-timeout", "5"),
                        cwd=ROOT, capture_output=True, text=True, timeout=120, env=_env())
-    assert r.returncode == 2 and time.monotonic() - t0 < 90, r.stderr
+    took = time.monotonic() - t0
+    print(f"unreachable head: one line after {took:.1f} s (--connect-timeout 5)")
+    assert r.returncode == 2 and took < 90, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "no Ray head answers at 10.77.1.9:6390 within 5 s" in lines[0], r.stderr
     wam = tmp_path / "wam.toml"
@@ -366,7 +368,9 @@ def test_an_unreachable_head_and_an_impossible_trial_end_with_one_line(cluster: 
     r = subprocess.run(cluster.head.cmd(sys.executable, "-m", "learner", "sweep", str(wam), "--out", str(tmp_path / "b"),
                                         "--address", f"{HEAD}:{PORT}"),
                        cwd=ROOT, capture_output=True, text=True, timeout=120, env=_env())
-    assert r.returncode == 2 and time.monotonic() - t0 < 90, r.stderr
+    took = time.monotonic() - t0
+    print(f"impossible request: one line after {took:.1f} s")
+    assert r.returncode == 2 and took < 90, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "asks for 2 CPUs" in lines[0] and "more than any node" in lines[0], r.stderr
     assert not (tmp_path / "b" / "trials").is_dir() or not any((tmp_path / "b" / "trials").iterdir())

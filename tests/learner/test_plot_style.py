@@ -92,3 +92,29 @@ def test_wam_risk_plots_use_the_shared_style(tmp_path: Path) -> None:
     for p in paths:
         assert _png_dpi(p) >= ps.DPI - 1
         assert p.with_suffix(".pdf").read_bytes()[:5] == b"%PDF-"
+
+
+def test_wam_risk_landing_draws_the_rewards_target(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """The landing figure draws x_des (from the summary, else a target run's task copy)."""
+    from learner import experiment_wam_risk as wr
+
+    seen: dict = {}
+    real = ps.save
+
+    def save(fig, stem, **kwargs):  # type: ignore[no-untyped-def]
+        seen[Path(stem).with_suffix("").name] = [ln.get_ydata()[0] for ln in fig.axes[0].lines
+                                                 if ln.get_linestyle() == "--"]
+        return real(fig, stem, **kwargs)
+
+    monkeypatch.setattr(ps, "save", save)
+    rows = [{"gamma": g, "seeds": [1], "landing_x_mean": x, "landing_x_sd": 0.2, "landing_x_mean_seed_sd": None,
+             "impact_speed_mean": 3.0, "impact_speed_mean_seed_sd": None,
+             "per_seed": [{"seed": 1, "landing_x_mean": x, "impact_speed_mean": 3.0}]}
+            for g, x in ((-3.0, 3.2), (3.0, 2.8))]
+    summary = {"task": "t.toml", "algo": "rsnpg", "risk_over": "system", "iterations": 2, "rollouts": 4,
+               "serves_per_sample": 2, "eval_serves": 12, "rows": rows}
+    task = tmp_path / "runs" / "target_g-3_s1" / "config" / "task.toml"
+    task.parent.mkdir(parents=True)
+    task.write_text("[reward]\nx_des = 3.2\n")
+    wr._plots(summary, tmp_path)
+    assert seen["landing"] == [3.2] and seen["speed"] == []
