@@ -1,7 +1,8 @@
 """The guard of a trial's run (`learner.sweep.guard`): nothing the run started outlives it, a
 SIGTERM reaches the run, a run killed with -9 leaves no orphan and a guard killed with -9 leaves
 no run; the head's path rewrite of returned files; a run that completed without its end
-recorded is taken, not run again."""
+recorded is taken, not run again; the head's record of a failed attempt names its reason and
+never turns a finished trial into a failed one."""
 
 from __future__ import annotations
 
@@ -115,3 +116,28 @@ def test_a_completed_run_whose_end_was_not_recorded_is_taken(tmp_path: Path) -> 
     assert rec["state"] == "finished" and len(rec["attempts"]) == 1
     assert rec["attempts"][0]["taken"] and rec["attempts"][0]["exit_code"] == 0
     assert not (d / "trial.log").exists()  # nothing ran
+
+
+def test_the_heads_failure_record_names_its_reason_and_keeps_a_finished_trial(tmp_path: Path) -> None:
+    from learner.sweep.ray_run import _record_failure, _Run
+    from learner.sweep.spec import Trial
+
+    t = Trial(id="t", task="toy-badminton", settings={"seed": 0}, grid=0)
+    d = tmp_path / "t"
+    d.mkdir()
+    # the attempt wrote its start in place (shared filesystem): the head completes that entry
+    (d / "trial.json").write_text(json.dumps({**t.record(), "state": "running", "attempts": [
+        {"mode": "new", "attempt_id": "a1", "started": 1.0}]}))
+    run = _Run(t, "n" * 40, "127.0.0.1", "a1")
+    rec = _record_failure(d, t, run, "the sweep was interrupted", "interrupted")
+    assert rec["state"] == "failed" and len(rec["attempts"]) == 1
+    a = rec["attempts"][0]
+    assert a["reason"] == "interrupted" and a["recorded_by"] == "head" and a["error"] == "the sweep was interrupted"
+    # an attempt whose run completed and recorded so as it was cancelled is left finished
+    (d / "trial.json").write_text(json.dumps({**t.record(), "state": "finished", "attempts": [
+        {"mode": "new", "attempt_id": "a2", "started": 1.0, "ended": 2.0, "exit_code": 0}]}))
+    (d / "summary.json").write_text("{}")
+    rec = _record_failure(d, t, _Run(t, "n" * 40, "127.0.0.1", "a2"), "still running after --trial-timeout 5 s",
+                          "timeout")
+    assert rec["state"] == "finished" and "error" not in rec["attempts"][0]
+    assert json.loads((d / "trial.json").read_text())["state"] == "finished"
