@@ -1,6 +1,8 @@
 """The guard of a trial's run (`learner.sweep.guard`): nothing the run started outlives it, a
-SIGTERM reaches the run, and a run killed with -9 leaves no orphan; the head's path rewrite of
-returned files; a run that completed without its end recorded is taken, not run again."""
+SIGTERM reaches the run, a run killed with -9 leaves no orphan and a guard killed with -9 leaves
+no run; the head's path rewrite of returned files; a run that completed without its end
+recorded is taken, not run again; the head's record of a failed attempt names its reason and
+never turns a finished trial into a failed one."""
 
 from __future__ import annotations
 
@@ -72,6 +74,22 @@ def test_sigterm_reaches_the_run_and_a_killed_run_leaves_no_orphan(tmp_path: Pat
     assert _wait_gone(int(pidfile.read_text()))
 
 
+def test_a_guard_killed_with_minus_9_leaves_no_run_behind(tmp_path: Path) -> None:
+    # Ray ends a cancelled trial's worker and that worker's children (the guard) with SIGKILL:
+    # the guard cannot pass anything on, so the run must get its SIGTERM from the kernel.
+    pidfile, seen = tmp_path / "pid", tmp_path / "seen"
+    script = f"trap 'echo term > {seen}; exit 0' TERM; echo $$ > {pidfile}; while true; do sleep 0.1; done"
+    g = subprocess.Popen(GUARD + ["sh", "-c", script])
+    end = time.monotonic() + 20
+    while not pidfile.is_file() and time.monotonic() < end:
+        time.sleep(0.05)
+    time.sleep(0.2)
+    g.kill()
+    g.wait(timeout=30)
+    assert _wait_gone(int(pidfile.read_text())), "the run outlived its guard"
+    assert seen.read_text().strip() == "term"  # a SIGTERM: the run could store what it had
+
+
 def test_returned_files_name_the_heads_folder(tmp_path: Path) -> None:
     node = "/tmp/wam-sweep-0123/abc/trial_x"
     d = tmp_path / "trial_x"
@@ -98,3 +116,28 @@ def test_a_completed_run_whose_end_was_not_recorded_is_taken(tmp_path: Path) -> 
     assert rec["state"] == "finished" and len(rec["attempts"]) == 1
     assert rec["attempts"][0]["taken"] and rec["attempts"][0]["exit_code"] == 0
     assert not (d / "trial.log").exists()  # nothing ran
+
+
+def test_the_heads_failure_record_names_its_reason_and_keeps_a_finished_trial(tmp_path: Path) -> None:
+    from learner.sweep.ray_run import _record_failure, _Run
+    from learner.sweep.spec import Trial
+
+    t = Trial(id="t", task="toy-badminton", settings={"seed": 0}, grid=0)
+    d = tmp_path / "t"
+    d.mkdir()
+    # the attempt wrote its start in place (shared filesystem): the head completes that entry
+    (d / "trial.json").write_text(json.dumps({**t.record(), "state": "running", "attempts": [
+        {"mode": "new", "attempt_id": "a1", "started": 1.0}]}))
+    run = _Run(t, "n" * 40, "127.0.0.1", "a1")
+    rec = _record_failure(d, t, run, "the sweep was interrupted", "interrupted")
+    assert rec["state"] == "failed" and len(rec["attempts"]) == 1
+    a = rec["attempts"][0]
+    assert a["reason"] == "interrupted" and a["recorded_by"] == "head" and a["error"] == "the sweep was interrupted"
+    # an attempt whose run completed and recorded so as it was cancelled is left finished
+    (d / "trial.json").write_text(json.dumps({**t.record(), "state": "finished", "attempts": [
+        {"mode": "new", "attempt_id": "a2", "started": 1.0, "ended": 2.0, "exit_code": 0}]}))
+    (d / "summary.json").write_text("{}")
+    rec = _record_failure(d, t, _Run(t, "n" * 40, "127.0.0.1", "a2"), "still running after --trial-timeout 5 s",
+                          "timeout")
+    assert rec["state"] == "finished" and "error" not in rec["attempts"][0]
+    assert json.loads((d / "trial.json").read_text())["state"] == "finished"
