@@ -33,3 +33,32 @@ def test_channel_names_come_from_the_generated_module() -> None:
                 if pattern.search(code) and not code.lstrip().startswith(('"""', "- ", "'")):
                     bad.append(f"{p.relative_to(ROOT)}:{n}: {line.strip()}")
     assert not bad, "\n".join(bad)
+
+
+PY_PACKAGES = ("learner", "can_mock", "wampaths", "lcmtypes")
+MAX_PY_FILES = 12   # .py files of one folder, __init__.py included (as scripts/c_layers.py for C)
+MAX_PY_LINES = 450
+
+
+def _py_folders() -> dict[Path, list[Path]]:
+    folders: dict[Path, list[Path]] = {}
+    for top in PY_PACKAGES:
+        for p in sorted((ROOT / top).rglob("*.py")):
+            if "__pycache__" not in p.parts:
+                folders.setdefault(p.parent, []).append(p)
+    return folders
+
+
+def test_every_python_folder_holds_at_most_twelve_modules_of_at_most_450_lines() -> None:
+    """A folder a newcomer can read at a glance: the limit new code meets by finding its
+    folder (or making one), not by growing the nearest module."""
+    folders = _py_folders()
+    assert ROOT / "learner" / "wam" / "train" in folders  # the scan sees the subpackages
+    bad = [f"{d.relative_to(ROOT)}/: {len(fs)} .py files (> {MAX_PY_FILES})"
+           for d, fs in folders.items() if len(fs) > MAX_PY_FILES]
+    for fs in folders.values():
+        for p in fs:
+            n = len(p.read_text().splitlines())
+            if n > MAX_PY_LINES:
+                bad.append(f"{p.relative_to(ROOT)}: {n} lines (> {MAX_PY_LINES})")
+    assert not bad, "\n".join(bad)

@@ -125,8 +125,8 @@ def run(args: argparse.Namespace) -> int:
         if args.local:
             recs = run_local(todo, trials_dir, _progress)
         elif todo:
-            from learner.sweep.ray_cluster import ConnectError
-            from learner.sweep.ray_run import run_ray  # Ray itself only when its tasks run
+            from learner.sweep.cluster.connect import ConnectError
+            from learner.sweep.cluster.head import run_ray  # Ray itself only when its tasks run
 
             with _ray_output_to_log(out / "sweep.log") as (terminal_out, terminal_err):
                 try:

@@ -7,7 +7,7 @@ and whatever the run writes (the WAM run store `run.sqlite`, `summary.json`, plo
 whose `trial.json` says finished is never run again; any other is resumed from its store
 (WAM tasks) or restarted (seed-paper tasks, which keep none) on the next `learner sweep`.
 
-On Ray (`learner.sweep.ray_run`) each trial is one task asking for as many CPUs as it starts
+On Ray (`learner.sweep.cluster.head`) each trial is one task asking for as many CPUs as it starts
 controllers, placed and watched by the head; with a shared filesystem (the local default) it
 writes `DIR/trials/<id>/` in place, without one in a folder on its node that comes back as
 tar.gz bytes. Every run is held by `learner.sweep.guard`, so none of its processes outlives it.

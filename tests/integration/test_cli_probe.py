@@ -100,7 +100,8 @@ def _stop(*_a: object, **_k: object) -> None:
 def _no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     """Replace every function that starts a command's real work by `_stop`."""
     from learner.experiments import risk_over, seed_cli, wam_risk
-    from learner.sweep import ray_run, runner
+    from learner.sweep import runner
+    from learner.sweep.cluster import head as ray_run
     from learner.wam.play import play
     from learner.wam.pool import command, observer
     from learner.wam.train import loop, prepare

@@ -249,7 +249,7 @@ def test_without_a_shared_filesystem_trial_folders_come_back_as_bytes(tmp_path: 
     except ImportError:
         pytest.fail("Ray missing: it is the sweep extra, pip install '.[sweep]' (`make setup` installs it)")
     _needs_netns()
-    from learner.sweep.ray_run import run_ray
+    from learner.sweep.cluster.head import run_ray
     from learner.sweep.spec import load_spec
 
     spec = tmp_path / "spec.toml"

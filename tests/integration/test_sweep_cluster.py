@@ -278,7 +278,7 @@ def test_a_toy_sweep_runs_on_both_nodes_and_comes_back_whole(cluster: Cluster, t
 
 
 def _key(out: Path) -> str:
-    from learner.sweep.ray_run import sweep_key
+    from learner.sweep.cluster.node import sweep_key
 
     return sweep_key(out / "trials")
 

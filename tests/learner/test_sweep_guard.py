@@ -119,7 +119,7 @@ def test_a_completed_run_whose_end_was_not_recorded_is_taken(tmp_path: Path) -> 
 
 
 def test_the_heads_failure_record_names_its_reason_and_keeps_a_finished_trial(tmp_path: Path) -> None:
-    from learner.sweep.ray_run import _record_failure, _Run
+    from learner.sweep.cluster.head import _record_failure, _Run
     from learner.sweep.spec import Trial
 
     t = Trial(id="t", task="toy-badminton", settings={"seed": 0}, grid=0)

@@ -1,5 +1,5 @@
 """Ray for a sweep: a new instance on this machine (local only, no usage statistics) or a
-cluster joined at an address, within a time limit (learner.sweep.ray_run runs the trials on it)."""
+cluster joined at an address, within a time limit (learner.sweep.cluster.head runs the trials on it)."""
 
 from __future__ import annotations
 
