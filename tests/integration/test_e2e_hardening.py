@@ -167,21 +167,38 @@ def test_ctrl_c_stops_cleanly_and_resume_finishes_the_same_run(reference: Path, 
     out = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "learner.cli", *train_argv(out)], cwd=ROOT,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    n = 0
-    while time.monotonic() < deadline and p.poll() is None:
-        time.sleep(0.05)
+    def train_results() -> int | None:
         try:
             con = sqlite3.connect(f"file:{out / 'run.sqlite'}?mode=ro", uri=True, timeout=1)
-            n = con.execute("SELECT COUNT(*) FROM results WHERE kind = 'train'").fetchone()[0]
-            con.close()
+            try:
+                return con.execute("SELECT COUNT(*) FROM results WHERE kind = 'train'").fetchone()[0]
+            finally:
+                con.close()
         except sqlite3.Error:
+            return None
+
+    # Interrupt in the middle of training whatever the machine's load: once a few rollouts
+    # are stored, the learner is stopped (SIGSTOP) while the store is read, and gets the
+    # SIGINT only if training is still under way, so the run cannot end in between.
+    deadline = time.monotonic() + 600  # a bound on a hung run, not on a slow one
+    interrupted_at = None
+    while time.monotonic() < deadline and p.poll() is None:
+        time.sleep(0.05)
+        n = train_results()
+        if n is None or n < 4:
             continue
-        if n >= 4:
-            break
-    assert p.poll() is None, "the run ended before it could be interrupted"
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
+        p.send_signal(signal.SIGSTOP)
+        n = train_results()
+        if n is None:  # stopped in the middle of a write: look again
+            p.send_signal(signal.SIGCONT)
+            continue
+        if n < 3 * SETTINGS["rollouts"]:
+            p.send_signal(signal.SIGINT)
+            interrupted_at = n
+        p.send_signal(signal.SIGCONT)
+        break
+    assert interrupted_at is not None, f"the run got past training before it could be interrupted (exit {p.poll()})"
+    _, err = p.communicate(timeout=300)
     assert p.returncode == 130, err
     assert "Traceback" not in err
     assert err.strip().splitlines()[-1] == (f"learner train: interrupted; every completed rollout is stored; "

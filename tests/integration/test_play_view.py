@@ -136,7 +136,7 @@ def test_the_view_loads_in_a_headless_browser_and_shows_the_scene(run_dir: Path,
     finally:
         proc.send_signal(signal.SIGINT)
         try:
-            proc.wait(timeout=30)
+            proc.wait(timeout=300)  # a bound on a hang: a busy machine once took over 30 s
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()

@@ -29,12 +29,12 @@ from pathlib import Path
 from typing import Any, Callable
 
 from learner.sweep.cluster.connect import CONNECT_TIMEOUT_S, probe, ray_init
-from learner.sweep.cluster.node import forget as forget_folders, harvest, remote_trial, sweep_key
+from learner.sweep.cluster import node as on_node
 from learner.sweep.runner import _write_json, is_finished, pack, rewrite_paths, trial_state, unpack
 from learner.sweep.spec import Trial
 from learner.sweep.tasks import sweep_tasks
 
-__all__ = ["run_ray", "sweep_key", "NODE_TIMEOUT_S"]
+__all__ = ["run_ray", "NODE_TIMEOUT_S"]
 
 Progress = Callable[[int, int, Trial, dict, float], None]
 NODE_TIMEOUT_S = 30.0  # a node that does not answer this long: its trials are failed attempts
@@ -208,12 +208,12 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
                 raise RuntimeError(f"trial {t.id} asks for {t.cpus} CPUs (one per controller), more than any node "
                                    f"of the Ray cluster has ({sizes}): lower workers in the spec")
         shared = (address is None) if shared_fs is None else shared_fs
-        key = sweep_key(trials_dir)
+        key = on_node.sweep_key(trials_dir)
         wanted = {t.id: t for t in trials}
         me = ray.get_runtime_context().get_node_id()
-        fn = ray.remote(max_retries=0)(remote_trial)
-        collect = ray.remote(max_retries=0, num_cpus=0)(harvest)
-        forget = ray.remote(max_retries=0, num_cpus=0)(forget_folders)
+        fn = ray.remote(max_retries=0)(on_node.remote_trial)
+        collect = ray.remote(max_retries=0, num_cpus=0)(on_node.harvest)
+        forget = ray.remote(max_retries=0, num_cpus=0)(on_node.forget)
         pin = lambda nid: NodeAffinitySchedulingStrategy(nid, soft=False)  # noqa: E731
         forgets: list[Any] = []
 
