@@ -10,17 +10,21 @@ It writes into DIR:
 - `trace.npz`: serve 0's arrays under their message names (`t`, `q`, `q_des`, `qd`,
   `qd_des`, `tau_cmd`, `tau_meas`, `racket_pos`, `racket_vel`, `racket_normal`,
   `shuttle_pos`, `mode`, `dt`, `contact_index`), serves k ≥ 1 as `serve<k>_<name>`;
-- `play.json`: the strike, the serves and their outcomes;
+- `play.json`: the strike, the serves and their outcomes, and for a serve the racket
+  missed, why (`miss`: early or late, over, under or wide, by how much;
+  learner.wam.play.miss);
 - `strike_3d.png/.pdf`: serve 0's arm at the hit (from the kinematics), racket path and
   shuttle flight (incoming dashed, after the hit solid, with arrows), the other serves'
-  flights, every landing point numbered by serve, the closest approach of a miss, and one
-  line per serve with its outcome;
+  flights, every landing point numbered by serve, for a miss of serve 0 the face's rim at
+  the closest approach, the segment from the face to the shuttle and why it missed, and
+  one line per serve with its outcome;
 - `strike.gif`: serve 0 as an animation, with its outcome and playback speed;
 - `tracking.png/.pdf`: desired vs measured joint angles, commanded and measured torque
   with the ±τ_max lines (learner.wam.play.play_figures draws all three).
 
-It prints one line per serve: returned or not, where it landed, the closest approach of
-a miss, and the spans where a joint torque sat at its limit (the controller's
+It prints one line per serve: returned or not, where it landed, for a miss why (e.g.
+`serve 3: missed, late by 12 ms, shuttle 3.1 cm above the face edge; closest approach
+3.2 cm`), and the spans where a joint torque sat at its limit (the controller's
 `safety_events`).
 
 With --view it then serves the strike in the browser until Ctrl-C (learner/wam/play/view.py).
@@ -42,7 +46,9 @@ from typing import Any
 import numpy as np
 
 from learner.files import FileError, check_out_dir, make_out_dir, write_atomic, write_json
+from learner.wam.play.miss import classify_miss
 from learner.wam.play.play_figures import render, saturations, serve_text, tau_max_of
+from learner.wam.play.show import cause
 from learner.wam.play.strike_file import ExportError, StrikeChoice, check_choice, open_run, strike_document, strike_from_doc
 from learner.wam.store.store import store_file
 
@@ -200,6 +206,9 @@ def play(run: Path, choice: StrikeChoice, out: Path, *, serves: int = 1, realtim
                          "net_clearance": float(msg.net_clearance), "min_racket_distance": float(msg.min_racket_distance),
                          "reward": float(msg.reward), "safety_events": int(msg.safety_events),
                          "samples": int(len(tr["t"])), "dt": float(tr["dt"])})
+    radius = task.robot.racket.head_radius
+    for o, (_, tr) in zip(outcomes, got):
+        o["miss"] = classify_miss(tr, radius) if cause(o) == "no_hit" else None
     tau_max = tau_max_of(cfg / "robot.toml")
     figures, _ = render(out, [(o, tr) for o, (_, tr) in zip(outcomes, got)], task.robot, task.court, label, tau_max)
     for o, (_, tr) in zip(outcomes, got):

@@ -6,7 +6,8 @@ so `render_dir` draws the figures again without a controller:
 - `strike_3d.png`: serve 0 in full (the arm at the hit, the racket path, the shuttle's
   incoming flight dashed and its outgoing flight solid, arrows along both), the other
   serves' shuttle paths thin, every serve's landing point numbered, and for a serve the
-  racket missed, the closest approach drawn and measured; one line per serve beside it;
+  racket missed, the face's rim at the closest approach, the segment from the face to the
+  shuttle and why it missed (learner.wam.play.miss); one line per serve beside it;
 - `strike.gif`: serve 0 as an animation with a legend, the outcome, the playback speed
   relative to real time, and axes that hold the whole serve;
 - `tracking.png`: desired and measured joint angles; commanded and measured torque with
@@ -30,8 +31,14 @@ SAT_TOL = 1e-6  # N·m: a command within this of τ_max counts as saturated
 
 
 def serve_text(k: int, o: dict) -> str:
-    """`serve k: <outcome>` with the numbers (learner.wam.play.show.outcome_text)."""
+    """`serve k: <outcome>` with the numbers (learner.wam.play.show.outcome_text); for a
+    miss, why (its `miss`, learner.wam.play.miss)."""
     from learner.wam.play.show import outcome_text
+
+    m = o.get("miss")
+    if m and m.get("text"):
+        d = o.get("min_racket_distance")
+        return f"serve {k}: missed, {m['text']}" + (f"; closest approach {100 * d:.1f} cm" if d is not None else "")
 
     row = {"status": o.get("status", 0), "reason": o.get("reason", ""), "hit": o.get("hit"),
            "returned": o.get("returned"), "cleared_net": o.get("cleared_net", True),
@@ -141,9 +148,37 @@ def _scene(ax: Any, court: dict, ps: Any, lo: np.ndarray, hi: np.ndarray) -> Non
     ax.set_zlabel("z [m]")
 
 
+def _rim(center: np.ndarray, normal: np.ndarray, radius: float, n: int = 48) -> np.ndarray:
+    """The face's rim: the circle of `radius` around `center` perpendicular to `normal`."""
+    a = np.cross(normal, [0.0, 0.0, 1.0] if abs(normal[2]) < 0.9 else [1.0, 0.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(normal, a)
+    w = np.linspace(0.0, 2 * np.pi, n)
+    return center + radius * (np.cos(w)[:, None] * a + np.sin(w)[:, None] * b)
+
+
+def _miss_3d(ax: Any, o: dict, ps: Any) -> None:
+    """A miss (its `miss`, learner.wam.play.miss): the face's rim at the closest approach,
+    the segment from the face to the shuttle, the point of the shuttle's path the face
+    swept, and why, as a label."""
+    m = o["miss"]
+    c, n = np.asarray(m["face_center"]), np.asarray(m["face_normal"])
+    rim = _rim(c, n, float(m["radius"]))
+    ax.plot(rim[:, 0], rim[:, 1], rim[:, 2], color=ps.PALETTE[0], lw=1.2, label=f"face at t = {m['t']:.3f} s")
+    a, b = np.asarray(m["face_point"]), np.asarray(m["shuttle_point"])
+    ax.plot(*np.c_[a, b], color=ps.PALETTE[3], lw=2.5, label=f"closest approach {100 * m['distance']:.1f} cm")
+    ax.scatter(*b, color=ps.PALETTE[3], s=18)
+    if m.get("path_point") is not None:
+        q = np.asarray(m["path_point"])
+        ax.scatter(*q, color=ps.PALETTE[3], marker="x", s=30, label="path point the face swept nearest its centre")
+    ax.text(b[0], b[1], b[2] + 0.3, _wrap(f"missed: {m['text']}", 34), color=ps.PALETTE[3], fontsize=7.5, ha="center")
+
+
 def _strike_3d(out: Path, serves: Sequence[tuple[dict, dict]], robot: Any, court: dict, label: str, ps: Any) -> str:
     o0, tr = serves[0]
     k = _contact(tr)
+    if int(tr["contact_index"]) < 0 and o0.get("miss"):  # the arm where the face came nearest
+        k = int(np.argmin(np.abs(tr["t"] - float(o0["miss"]["t"]))))
     fig = ps.figure(width=10.0, height=6.0)[0]
     fig.clf()
     ax = fig.add_axes((0.0, 0.06, 0.62, 0.9), projection="3d")
@@ -165,7 +200,9 @@ def _strike_3d(out: Path, serves: Sequence[tuple[dict, dict]], robot: Any, court
         elif len(outg) > 1:
             ax.plot(outg[:, 0], outg[:, 1], outg[:, 2], color=c_in, lw=1.0, ls=":", label="shuttle, missed")
         pts.append(sh)
-        if int(tr["contact_index"]) < 0:  # a miss: the closest approach, drawn and measured
+        if int(tr["contact_index"]) < 0 and o0.get("miss"):  # a miss: the face then, the gap and why
+            _miss_3d(ax, o0, ps)
+        elif int(tr["contact_index"]) < 0:  # no classification (an older play.json): the closest approach
             a, b = tr["racket_pos"][kk], tr["shuttle_pos"][kk]
             d = o0.get("min_racket_distance")
             d = float(np.linalg.norm(a - b)) if d is None else float(d)
@@ -334,6 +371,12 @@ def render_dir(play_dir: Path, run_dir: Path) -> dict[str, str]:
     traces = load_traces(play_dir / "trace.npz", len(doc["serves"]))
     cfg = run_dir / "config"
     task = load_task(cfg / "task.toml", cfg / "robot.toml", cfg / "tool.toml")
+    for o, tr in zip(doc["serves"], traces):  # a play.json from before the why of a miss
+        if "miss" not in o:
+            from learner.wam.play.miss import classify_miss
+            from learner.wam.play.show import cause
+
+            o["miss"] = classify_miss(tr, task.robot.racket.head_radius) if cause(o) == "no_hit" else None
     paths, _ = render(play_dir, list(zip(doc["serves"], traces)), task.robot, task.court,
                       doc["strike"]["description"], tau_max_of(cfg / "robot.toml"))
     return paths

@@ -11,7 +11,8 @@ Reads the run store (`run.sqlite`, read-only) and prints:
   its outcome: for a serve the racket never touched, how close the racket face came; for a
   hit that was not returned, whether it went into the net (by how much below the net top) or
   where it landed out; for a rejected or faulted sample, which limit it hit (the
-  controller's reason);
+  controller's reason); the store holds no trace, so for why the racket missed (early or
+  late, over, under or wide) it names the `learner play` command of the first such serve;
 - the training samples that were rejected or faulted, counted by reason.
 
 `--json` prints the same as one JSON document.
@@ -32,7 +33,7 @@ from learner.wam.store.store import RunStore, store_file
 from learner.wam.store.store_verify import StoreCorrupt, open_checked
 from learner.wam.store.summary import FAULT, OK, REJECTED, stats
 
-__all__ = ["outcome_text", "cause", "run_view", "format_view", "add_parser"]
+__all__ = ["outcome_text", "cause", "why_command", "run_view", "format_view", "add_parser"]
 
 STATUS_NAMES = {OK: "ok", REJECTED: "rejected", FAULT: "fault", 3: "aborted"}
 
@@ -101,6 +102,16 @@ def _court(store: RunStore, run_dir: Path) -> dict | None:
         return None
 
 
+def why_command(run: str, sample_id: int) -> str:
+    """The `learner play` command that replays one missed sample with its trace and says
+    why the racket missed (early or late, over, under or wide; learner.wam.play.miss)."""
+    import shlex
+
+    out = f"{run.rstrip('/') or run}/play_{sample_id}"
+    return (f"scripts/netns_run.sh .venv/bin/learner play {shlex.quote(run)} --sample {sample_id} "
+            f"--out {shlex.quote(out)}")
+
+
 def _sample_row(r: dict, court: dict | None) -> dict:
     keep = ("sample_id", "kind", "iteration", "sample_index", "controller_id", "status", "reason", "hit", "cleared_net",
             "returned", "landing_x", "landing_y", "net_clearance", "min_racket_distance", "reward", "safety_events",
@@ -162,6 +173,9 @@ def run_view(run: Path, *, best: int = 5, misses: int = 20) -> dict:
             view["final_missed"] = [dict(_sample_row(r, court), noise_seed=samples.get(r["sample_id"], {}).get("noise_seed"))
                                     for r in missed[:misses]]
             view["final_missed_total"] = len(missed)
+            first = next((r for r in missed if cause(r) == "no_hit"), None)
+            if first is not None:  # the store keeps the closest approach only; the trace tells why
+                view["final_missed_why"] = why_command(str(run), int(first["sample_id"]))
         train = store.results("train")
         ok = [r for r in train if r["status"] == OK and r["reward"] is not None]
         ok.sort(key=lambda r: (-float(r["reward"]), r["sample_id"]))
@@ -227,6 +241,9 @@ def format_view(v: dict) -> str:
         lines.append(f"final evaluation: serves not returned ({v['final_missed_total']}"
                      + (f", first {shown} shown" if shown < v["final_missed_total"] else "") + "):")
         lines += [_sample_line(r) + f"  (noise seed {r['noise_seed']})" for r in v["final_missed"]] or ["  none"]
+        if v.get("final_missed_why"):
+            lines.append(f"  why the racket missed (early or late, over, under or wide of the face, from the trace): "
+                         f"{v['final_missed_why']}")
     lines.append("")
     rej = v["train_rejected_by_limit"]
     lines.append(f"rejected or faulted training samples: {sum(g['count'] for g in rej)}, by the limit they hit")
