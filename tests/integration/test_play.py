@@ -77,6 +77,20 @@ def test_play_writes_trace_and_figures_at_the_full_rate(run_dir: Path, tmp_path:
     first = s["serves"][0]
     assert first["returned"] == bool(stored["returned"]) and first["landing_x"] == pytest.approx(stored["landing_x"], abs=1e-9)
     assert "serve1_q" in d.files and len(s["serves"]) == 2
+    # a serve the racket missed says why (learner.wam.play.miss), in play.json and its line
+    from learner.wam.play.show import cause
+
+    missed = [(k, o) for k, o in enumerate(s["serves"]) if cause(o) == "no_hit"]
+    assert missed  # the one-iteration policy of seed 2 misses
+    for k, o in missed:
+        m = o["miss"]
+        assert m["timing"] in ("early", "late", "on time") and m["place"] in ("over", "under", "wide", "in front", "behind")
+        assert m["distance"] == pytest.approx(o["min_racket_distance"], abs=2e-3)  # the simulator's own measure
+        assert m["edge_distance"] > 0 or abs(m["normal_distance"]) == pytest.approx(m["distance"], abs=1e-9)
+        line = next(ln for ln in r.stdout.splitlines() if ln.startswith(f"serve {k}: "))
+        assert line.startswith(f"serve {k}: missed, {m['text']}; closest approach "), line
+        assert " ms, shuttle " in m["text"] or m["text"].startswith("on time, shuttle ")
+    assert all(o["miss"] is None for o in s["serves"] if cause(o) != "no_hit")
     assert "2 serves" in r.stdout or "of 2 serves returned" in r.stdout
 
 

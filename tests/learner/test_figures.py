@@ -145,6 +145,9 @@ def test_play_figures(run_dir: Path, figures: dict, monkeypatch: pytest.MonkeyPa
     for k, o in enumerate(doc["serves"]):
         assert f"serve {k}: " + ("returned" if o["returned"] else "missed") in text
     ax3 = fig.axes[0]
+    # why serve 0 was missed (learner.wam.play.miss): the face's rim then and the label
+    assert any(s.startswith("face at t = ") for s in labels)
+    assert any(t.get_text().startswith("missed: ") and " cm " in t.get_text() for t in ax3.texts)
     arm = [ln for ln in ax3.lines if ln.get_label().startswith("arm")][0]
     net = [ln for ln in ax3.lines if ln.get_label() == "net"][0]
     assert arm.get_color() != net.get_color() and arm.get_linestyle() != net.get_linestyle()

@@ -42,6 +42,10 @@ def test_show_lists_every_missed_serve_with_its_id_and_how_close_it_came(data: P
         assert f"closest approach {100 * r['min_racket_distance']:.1f} cm" in line
     n = len(_final_rows(data))
     assert f"{100 * (n - len(missed)) / n:.1f} % of {n} serves returned" in out
+    # the store holds no trace: one line names the replay that tells why, for the first miss
+    first = missed[0]["sample_id"]
+    why = next(ln for ln in out.splitlines() if "why the racket missed" in ln)
+    assert why.endswith(f"scripts/netns_run.sh .venv/bin/learner play {data} --sample {first} --out {data}/play_{first}")
     assert out.count("\n      ") >= 4  # one line per iteration (4 iterations)
 
 
@@ -92,6 +96,16 @@ def test_play_prints_one_line_per_serve_from_its_outcome(data: Path) -> None:
             assert f"closest approach {100 * o['min_racket_distance']:.1f} cm" in ln
         if o["safety_events"]:
             assert f"safety events {o['safety_events']}" in ln and "torque saturation: τ" in ln
+
+
+def test_a_missed_serve_line_says_why() -> None:
+    from learner.wam.play.play import serve_line
+
+    o = {"noise_seed": 7, "status": 0, "reason": "", "hit": False, "returned": False, "cleared_net": False,
+         "min_racket_distance": 0.032, "safety_events": 0,
+         "miss": {"text": "late by 12 ms, shuttle 3.1 cm above the face edge"}}
+    assert serve_line(3, o, None) == ("serve 3: missed, late by 12 ms, shuttle 3.1 cm above the face edge; "
+                                      "closest approach 3.2 cm (noise seed 7)")
 
 
 def _toy_experiment(d: Path) -> Path:

@@ -166,7 +166,9 @@ def _miss_3d(ax: Any, o: dict, ps: Any) -> None:
     rim = _rim(c, n, float(m["radius"]))
     ax.plot(rim[:, 0], rim[:, 1], rim[:, 2], color=ps.PALETTE[0], lw=1.2, label=f"face at t = {m['t']:.3f} s")
     a, b = np.asarray(m["face_point"]), np.asarray(m["shuttle_point"])
-    ax.plot(*np.c_[a, b], color=ps.PALETTE[3], lw=2.5, label=f"closest approach {100 * m['distance']:.1f} cm")
+    d = o.get("min_racket_distance")  # the simulator's measure, as the serve's line prints it
+    d = float(m["distance"]) if d is None else float(d)
+    ax.plot(*np.c_[a, b], color=ps.PALETTE[3], lw=2.5, label=f"closest approach {100 * d:.1f} cm")
     ax.scatter(*b, color=ps.PALETTE[3], s=18)
     if m.get("path_point") is not None:
         q = np.asarray(m["path_point"])
