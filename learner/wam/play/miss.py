@@ -71,8 +71,7 @@ def _disc_offsets(c: np.ndarray, n: np.ndarray, p: np.ndarray, radius: float) ->
     return h, rho, e, np.where(e <= 0, np.abs(h), np.hypot(h, np.maximum(e, 0.0)))
 
 
-def _closest(t: np.ndarray, c: np.ndarray, n: np.ndarray, p: np.ndarray, radius: float,
-             span: tuple[int, int]) -> float:
+def _closest(c: np.ndarray, n: np.ndarray, p: np.ndarray, radius: float, span: tuple[int, int]) -> float:
     """Fractional sample index of the closest approach within the flight."""
     i0, i1 = span
     d = _disc_offsets(c[i0:i1 + 1], n[i0:i1 + 1], p[i0:i1 + 1], radius)[3]
@@ -144,9 +143,10 @@ def classify_miss(tr: dict[str, np.ndarray], radius: float) -> dict[str, Any] | 
     if span is None:
         return None
     n = _unit(n)
-    fi = _closest(t, c, n, p, radius, span)
+    fi = _closest(c, n, p, radius, span)
     ck, nk, pk = _at(c, fi), _unit(_at(n, fi)), _at(p, fi)
-    h, rho, e, dist = (float(x) if np.ndim(x) == 0 else x for x in _disc_offsets(ck, nk, pk, radius))
+    hv, rho, ev, dv = _disc_offsets(ck, nk, pk, radius)
+    h, e, dist = float(hv), float(ev), float(dv)
     vr = _at(np.asarray(tr["racket_vel"], float), fi) if "racket_vel" in tr else np.zeros(3)
     vs = (p[min(int(fi) + 1, len(p) - 1)] - p[max(int(fi) - 1, 0)]) / max(float(t[1] - t[0]), 1e-9)
     lead = float(vr @ nk) if abs(float(vr @ nk)) >= MIN_SPEED else -float(vs @ nk)
