@@ -106,7 +106,9 @@ def test_a_trial_past_its_timeout_is_a_failed_attempt_and_the_sweep_resumes(spec
     a = rec["attempts"][0]
     assert a["reason"] == "timeout" and a["recorded_by"] == "head", a
     assert a["error"] == "still running after --trial-timeout 5 s", a
-    assert "exit_code" not in a  # ended by the head, not by the run
+    # Ended by the head, not by the run: where Ray's cancel reached the guard before the
+    # worker's wait ended, the worker notes the exit status the kill gave (never 0).
+    assert a.get("exit_code") is None or a["exit_code"] != 0, a
     # the bound: the timeout, a poll and the cancelled attempt's end (docs/sweeps.md)
     took = a["ended"] - a["started"]
     print(f"trial timeout: attempt ended {took:.1f} s after it began (--trial-timeout 5), sweep {wall:.1f} s")
