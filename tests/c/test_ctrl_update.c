@@ -77,7 +77,12 @@ static void test_hold(void)
     ctrl_outputs oa, ob;
     ctrl_update(&a, &in, &oa);
     ctrl_update(&b, &in, &ob);
-    CHECK(memcmp(&oa, &ob, sizeof oa) == 0 && memcmp(&a, &b, sizeof a) == 0, "same in, same out");
+    /* Compared field by field: struct padding is not part of a value (it differed under ASan). */
+    CHECK(memcmp(oa.tau, ob.tau, sizeof oa.tau) == 0 && oa.torque_enabled == ob.torque_enabled, "same in, same out");
+    CHECK(a.mode == b.mode && a.cycles == b.cycles && a.t == b.t && a.nodata == b.nodata
+          && memcmp(a.tau_cmd, b.tau_cmd, sizeof a.tau_cmd) == 0 && memcmp(a.grav, b.grav, sizeof a.grav) == 0
+          && memcmp(a.q_des, b.q_des, sizeof a.q_des) == 0 && memcmp(a.sat, b.sat, sizeof a.sat) == 0
+          && a.safety_events_total == b.safety_events_total, "same in, same next state");
     CHECK(oa.tau[3] < g[3], "joint 4 pushed back towards the hold pose");
 }
 
