@@ -96,7 +96,7 @@ def test_wam_risk_plots_use_the_shared_style(tmp_path: Path) -> None:
 
 def test_wam_risk_landing_draws_the_rewards_target(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     """The landing figure draws x_des (from the summary, else a target run's task copy)."""
-    from learner import experiment_wam_risk as wr
+    from learner.experiments import wam_risk as wr
 
     seen: dict = {}
     real = ps.save
