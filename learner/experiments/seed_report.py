@@ -104,6 +104,9 @@ def write_outputs(summary: Mapping, plot_data: Mapping, out: str | Path, experim
     write_json(out / "summary.json", summary)
     write_atomic(out / "summary.md", summary_markdown(summary, experiment))
     written = [out / "summary.json", out / "summary.md"]
+    if "eval_returns" in plot_data:  # the same returns, for other measures (experiment measure-order)
+        np.savez_compressed(out / "eval_returns.npz", **plot_data["eval_returns"])
+        written.append(out / "eval_returns.npz")
     if plots:  # PNG (200 dpi) and PDF of each, learner.plot_style
         names = ["learning_curves.png"]
         plot_curves(summary, out / "learning_curves.png")

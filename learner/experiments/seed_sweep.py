@@ -7,6 +7,8 @@ is trained on the task and its final policy evaluated (`run_experiment`):
 * summary.json   {"task", "algo", "sweep", "settings", "rows": [{"gamma", "seed", ...}],
                   "aggregate": [...]} with one row per (sweep value, seed);
 * summary.md     the rows aggregated over seeds (mean ± std) per sweep value;
+* eval_returns.npz  the final evaluation's returns per row (an experiment with `returns`):
+                  arrays returns (rows, rollouts), gamma and seed, in the order of "rows";
 * *.png          plots (see docs/experiments.md), learner.experiments.seed_report.
 
 The same seed gives the same training random numbers for every sweep value (common random
@@ -66,6 +68,9 @@ class SeedExperiment:
     description: str           # its own --help
     markdown_note: Callable[[Mapping], list[str]] = _no_note  # lines under summary.md's heading
     markdown_extra: tuple[str, Callable[[Mapping], str]] | None = None  # a last column: (heading, cell)
+    # (task, evaluation samples) -> the per-rollout returns of the evaluation, kept in
+    # eval_returns.npz so that other measures can be estimated on the same returns later
+    returns: Callable[[Any, np.ndarray], np.ndarray] | None = None
 
 
 def load_config(experiment: SeedExperiment, path: str | Path | None = None) -> dict:
@@ -257,6 +262,7 @@ def run_experiment(experiment: SeedExperiment, settings: Settings, config: Mappi
                    dynamic_ncols=True)
     rows = []
     landings: dict[float, list[np.ndarray]] = {}
+    eval_returns: list[np.ndarray] = []
     try:
         for value in settings.values:
             for seed in settings.seeds:
@@ -279,6 +285,8 @@ def run_experiment(experiment: SeedExperiment, settings: Settings, config: Mappi
                 g_eval = 0.0 if gamma is None else gamma
                 ev, landing = experiment.evaluate(task, policy, g_eval, settings.eval_rollouts, _seeds(seed)[2])
                 row.update(ev)
+                if landing is not None and experiment.returns is not None:
+                    eval_returns.append(np.asarray(experiment.returns(task, landing), dtype=float))
                 if landing is not None:
                     landings.setdefault(value, []).append(landing[: max(1, 20000 // len(settings.seeds))])
                 row.update({
@@ -307,6 +315,10 @@ def run_experiment(experiment: SeedExperiment, settings: Settings, config: Mappi
     summary["aggregate"] = aggregate(rows, settings.sweep)
     plot_data = {"landings": {k: np.concatenate(v) for k, v in landings.items()},
                  "task": task}
+    if eval_returns and len(eval_returns) == len(rows):
+        plot_data["eval_returns"] = {"returns": np.stack(eval_returns),
+                                     "gamma": np.array([np.nan if r["gamma"] is None else r["gamma"] for r in rows]),
+                                     "seed": np.array([r["seed"] for r in rows])}
     return summary, plot_data
 
 

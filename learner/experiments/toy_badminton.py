@@ -107,6 +107,7 @@ TOY_BADMINTON = SeedExperiment(
                 "|error|, iterations to converge. Writes summary.json, summary.md, landing.png, "
                 "speed.png, learning_curves.png.",
     markdown_note=_x_des_note,
+    returns=lambda task, landing: -task.cost(landing),
 )
 
 

@@ -14,8 +14,8 @@ with less spread, risk-seeking ones faster and longer. `--return-task` adds the 
 real-robot remark: does moderate risk aversion reach a better return rate than γ = 0 on
 the return task, at the same budget?
 
-Outputs in --out: summary.json (settings, one row per γ with per-seed values, claims,
-and the return-task rows when asked), summary.md, landing.png, speed.png, runs/ (one
+Outputs in --out: summary.json (settings, one row per γ with per-seed values, each
+seed's per-serve evaluation returns, claims, and the return-task rows when asked), summary.md, landing.png, speed.png, runs/ (one
 `learner train` run directory per γ and seed). Runs inside scripts/netns_run.sh.
 """
 
@@ -140,11 +140,13 @@ def _seed_row(rows: list[dict], gamma: float, seed: int, speed_scale: float | No
 
     t = outcome_table(rows)
     rew = np.array([r["reward"] if r["status"] == 0 and r["reward"] is not None else np.nan for r in rows], float)
+    per_serve = [float(v) if np.isfinite(v) else None for v in rew]  # None: the serve failed to run
     rew = rew[np.isfinite(rew)]
     return {"seed": seed, "landing_x_mean": t["landing_x_mean"], "landing_x_sd": t["landing_x_sd"],
             "impact_speed_mean": t["impact_speed_mean"], "return_rate": t["return_rate"], "hit_rate": t["hit_rate"],
             "mean_reward": t["mean_reward"], "J_gamma": float(entropic_risk(rew, gamma)) if rew.size else None,
-            "speed_scale": speed_scale, "evaluated": t["n"], "ran": t["ran"]}
+            "speed_scale": speed_scale, "evaluated": t["n"], "ran": t["ran"],
+            "returns": per_serve}
 
 
 def _aggregate(gamma: float, per_seed: list[dict]) -> dict:
