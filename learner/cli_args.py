@@ -1,8 +1,9 @@
 """The argument types and config-value checks the `learner` sub-commands share.
 
 argparse types (`type=` of an option; a bad value is a one-line usage error, exit 2):
-`seed_arg`, `float_list_arg`, `cpus_arg`, `count_arg`, `seconds_arg`. Config checks
-(a ValueError naming the key): `positive_int`, `positive_float`, `parse_floats`.
+`seed_arg`, `float_list_arg`, `cpus_arg`, `count_arg`, `seconds_arg`, `risk_alpha_arg`,
+`risk_lambda_arg`. Config checks (a ValueError naming the key): `positive_int`,
+`positive_float`, `parse_floats`; `risk_measure_flags` checks --risk-measure with its parameter.
 One definition of each, so every command refuses the same input the same way.
 """
 
@@ -13,10 +14,13 @@ import argparse
 import numpy as np
 
 __all__ = ["INT_MAX", "seed_arg", "float_list_arg", "cpus_arg", "count_arg", "seconds_arg",
+           "RISK_MEASURE_CHOICES", "risk_alpha_arg", "risk_lambda_arg", "risk_measure_flags",
            "positive_int", "positive_float", "parse_floats"]
 
 INT_MAX = 1_000_000  # seeds, iterations, rollouts, serves: more is a typo, not an experiment
 SECONDS_MAX = 7 * 86400.0  # a week: longer is a typo, not a timeout
+# --risk-measure's values and the names learner.risk.measures gives them (config: risk_measure)
+RISK_MEASURE_CHOICES = {"entropic": "entropic", "cvar": "cvar", "mean-variance": "mean_variance"}
 
 
 # ---- argparse types ----------------------------------------------------------------------
@@ -82,6 +86,54 @@ def seconds_arg(text: str) -> float:
     if not 1.0 <= v <= SECONDS_MAX:
         raise argparse.ArgumentTypeError(f"{text}: must be in 1..604800 s")
     return v
+
+
+def risk_alpha_arg(text: str) -> float:
+    """argparse type of CVaR's tail fraction α (--risk-alpha): a number in (0, 1]."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a number in (0, 1]") from None
+    if not (np.isfinite(v) and 0.0 < v <= 1.0):
+        raise argparse.ArgumentTypeError(f"{text}: must be in (0, 1] (the worst fraction of returns; 1 = the mean)")
+    return v
+
+
+def risk_lambda_arg(text: str) -> float:
+    """argparse type of mean–variance's λ (--risk-lambda): a finite number ≥ 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a number >= 0") from None
+    if not (np.isfinite(v) and v >= 0.0):
+        raise argparse.ArgumentTypeError(f"{text}: must be a finite number >= 0 (0 = the mean)")
+    return v
+
+
+def risk_measure_flags(measure: str | None, alpha: float | None, lam: float | None,
+                       table: dict | None = None) -> tuple[str | None, float | None]:
+    """(measure as the config names it, its parameter) from --risk-measure, --risk-alpha and
+    --risk-lambda; (None, None) when none is given (the config's). The parameter falls back to
+    the config table's risk_alpha / risk_lambda. ValueError naming the flag."""
+    if measure is None:
+        if alpha is not None:
+            raise ValueError(f"--risk-alpha {alpha:g}: only with --risk-measure cvar")
+        if lam is not None:
+            raise ValueError(f"--risk-lambda {lam:g}: only with --risk-measure mean-variance")
+        return None, None
+    kind = RISK_MEASURE_CHOICES[measure]
+    if alpha is not None and kind != "cvar":
+        raise ValueError(f"--risk-alpha {alpha:g}: only with --risk-measure cvar (not {measure})")
+    if lam is not None and kind != "mean_variance":
+        raise ValueError(f"--risk-lambda {lam:g}: only with --risk-measure mean-variance (not {measure})")
+    if kind == "entropic":
+        return kind, None
+    flag, key, given = (("--risk-alpha", "risk_alpha", alpha) if kind == "cvar"
+                        else ("--risk-lambda", "risk_lambda", lam))
+    value = given if given is not None else (table or {}).get(key)
+    if value is None:
+        raise ValueError(f"--risk-measure {measure} needs {flag} (or [train] {key})")
+    return kind, float(value)
 
 
 # ---- config values -------------------------------------------------------------------------

@@ -7,7 +7,8 @@ import argparse
 import sys
 
 from learner import algos
-from learner.cli_args import float_list_arg, seed_arg
+from learner.cli_args import RISK_MEASURE_CHOICES, float_list_arg, risk_alpha_arg, risk_lambda_arg, \
+    risk_measure_flags, seed_arg
 from learner.experiments.seed_report import summary_markdown, write_outputs
 from learner.experiments.seed_sweep import SeedExperiment, load_config, run_experiment, settings_from_config
 from learner.files import FileError, check_out_dir
@@ -22,6 +23,7 @@ EXAMPLES = """examples:
   learner experiment toy-badminton --algo reps --epsilons 0.1,0.5,2 --out runs/toy_reps
   learner experiment toy-badminton --gammas=-10,0,10 --iterations 50 --rollouts 300 --out runs/toy_quick
   learner experiment toy-badminton --risk-over system --serves-per-sample 16 --rollouts 100 --out runs/toy_sys
+  learner experiment toy-badminton --risk-measure cvar --risk-alpha 0.25 --out runs/toy_cvar
 """
 
 
@@ -38,12 +40,14 @@ def _run_cli(args: argparse.Namespace) -> int:
         if args.epsilons is not None and (args.algo not in (None, "reps") or system):
             raise ValueError("--epsilons is only for --algo reps at risk over joint "
                              "(at risk over system set [algos.reps] epsilon in the config)")
+        measure, param = risk_measure_flags(args.risk_measure, args.risk_alpha, args.risk_lambda,
+                                            config.get("train", {}))
         task = spec.task.from_config(config)
         algo = args.algo or ("reps" if args.epsilons is not None else None)
         settings = settings_from_config(
             config, task.dim, algo=algo, values=args.gammas if args.gammas is not None else args.epsilons,
             seeds=args.seeds, first_seed=args.first_seed, iterations=args.iterations, rollouts=args.rollouts,
-            risk_over=args.risk_over, serves_per_sample=args.serves_per_sample)
+            risk_over=args.risk_over, serves_per_sample=args.serves_per_sample, measure=measure, measure_param=param)
         summary, plot_data = run_experiment(spec, settings, config, progress=not args.quiet)
     except ValueError as exc:
         print(f"learner experiment {experiment}: error: {exc}", file=sys.stderr)
@@ -85,6 +89,14 @@ def add_seed_parser(subparsers: argparse._SubParsersAction, experiment: SeedExpe
     e.add_argument("--serves-per-sample", dest="serves_per_sample", type=int, metavar="K",
                    help="serves (system-noise draws) per θ; the same K for every θ at risk over "
                         "system (default: config [train] serves_per_sample; 1 joint, 16 system)")
+    e.add_argument("--risk-measure", dest="risk_measure", choices=tuple(RISK_MEASURE_CHOICES),
+                   help="the risk the update optimises: entropic (J_γ, the seed's), cvar (the mean of the "
+                        "worst α-fraction, --risk-alpha) or mean-variance (mean − λ·variance, --risk-lambda); "
+                        "the last two take no γ: one run per seed (default: config [train] risk_measure, entropic)")
+    e.add_argument("--risk-alpha", dest="risk_alpha", type=risk_alpha_arg, metavar="ALPHA",
+                   help="CVaR's tail fraction α in (0, 1] (--risk-measure cvar)")
+    e.add_argument("--risk-lambda", dest="risk_lambda", type=risk_lambda_arg, metavar="LAMBDA",
+                   help="mean–variance's λ ≥ 0 (--risk-measure mean-variance)")
     e.add_argument("--config", help=f"experiment TOML (default: config/experiments/{experiment.config_file})")
     e.add_argument("--out", required=True, help="output directory (summary.json, summary.md, PNGs)")
     e.add_argument("--no-plots", dest="no_plots", action="store_true", help="skip the PNG plots")

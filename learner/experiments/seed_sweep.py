@@ -98,6 +98,8 @@ class Settings:
     bias_correct: bool = False
     local_width: float = 0.1   # risk_over = "local" (learner.risk.local_model)
     local_degree: int = 2
+    measure: str = "entropic"  # "cvar" / "mean_variance": one run per seed at γ = 0, with measure_param
+    measure_param: float | None = None
 
     @property
     def sweep(self) -> str:
@@ -110,8 +112,11 @@ class Settings:
             gamma = value if self.algo in RISK_ALGOS else 0.0
         else:
             gamma = value
+        if self.measure != "entropic":
+            gamma = 0.0  # γ is the entropic measure's
         return RiskObjective(gamma=gamma, risk_over=self.risk_over,
                              serves_per_sample=self.serves_per_sample, bias_correct=self.bias_correct,
+                             measure=self.measure, measure_param=self.measure_param,
                              local_width=self.local_width, local_degree=self.local_degree)
 
     def updater_params(self, value: float) -> dict:
@@ -127,11 +132,14 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
                          values: Sequence[float] | None = None, seeds: int | None = None,
                          first_seed: int = 0, iterations: int | None = None,
                          rollouts: int | None = None, risk_over: str | None = None,
-                         serves_per_sample: int | None = None) -> Settings:
+                         serves_per_sample: int | None = None, measure: str | None = None,
+                         measure_param: float | None = None) -> Settings:
     """Merge the config's [train], [policy] and [algos.<algo>] tables with overrides.
 
     At risk over `system` every algorithm sweeps γ (the risk of ρ_i); REPS then takes its
-    KL bound from [algos.reps] epsilon (or a single --epsilons value).
+    KL bound from [algos.reps] epsilon (or a single --epsilons value). A measure other
+    than the entropic one (`measure`, `measure_param` over [train] risk_measure and
+    risk_alpha / risk_lambda) has no γ: one run per seed.
     """
     train = config.get("train", {})
     policy = config.get("policy", {})
@@ -142,8 +150,18 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
         raise ValueError(f"unknown algorithm {algo!r}; choose from {sorted(algos.ALGORITHMS)}")
     params = dict(config.get("algos", {}).get(algo, {}))
     epsilons = params.pop("epsilons", None)
+    if measure is not None:
+        key = {"cvar": "risk_alpha", "mean_variance": "risk_lambda"}.get(measure)
+        train = {**train, "risk_measure": measure, **({key: measure_param} if key else {})}
     objective = RiskObjective.from_config(train, 0.0, risk_over=risk_over, serves_per_sample=serves_per_sample)
-    if objective.risk_over != "joint":
+    if objective.measure != "entropic":
+        if values is not None:
+            raise ValueError(f"the {objective.measure} measure has no γ or ε to sweep: drop --gammas / --epsilons")
+        if objective.risk_over == "joint" and algo not in RISK_ALGOS:
+            raise ValueError(f"{algo} takes no risk at risk over joint, so it ignores the {objective.measure} "
+                             f"measure: choose {', '.join(RISK_ALGOS)}, or --risk-over system")
+        vals: tuple[float, ...] = (0.0,)
+    elif objective.risk_over != "joint":
         vals = parse_floats(values if values is not None else train.get("gammas", [0.0]), "gammas")
     elif algo == "reps":
         vals = parse_floats(values if values is not None else epsilons, "reps epsilons")
@@ -174,6 +192,7 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
         risk_over=objective.risk_over, serves_per_sample=objective.serves_per_sample,
         bias_correct=objective.bias_correct,
         local_width=objective.local_width, local_degree=objective.local_degree,
+        measure=objective.measure, measure_param=objective.measure_param,
     )
 
 
@@ -309,7 +328,8 @@ def run_experiment(experiment: SeedExperiment, settings: Settings, config: Mappi
                      "algo_params": dict(settings.algo_params),
                      "eval_rollouts": settings.eval_rollouts, "risk_over": settings.risk_over,
                      "serves_per_sample": settings.serves_per_sample,
-                     "bias_correct": settings.bias_correct},
+                     "bias_correct": settings.bias_correct,
+                     "risk_measure": settings.measure, "risk_param": settings.measure_param},
         "rows": rows,
     }
     summary["aggregate"] = aggregate(rows, settings.sweep)
