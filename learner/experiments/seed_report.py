@@ -23,8 +23,10 @@ def summary_markdown(summary: Mapping, experiment: SeedExperiment) -> str:
     """The aggregated table as Markdown (mean ± std over seeds), in the experiment's columns."""
     key = summary["sweep"]
     cols = list(experiment.columns)
-    lines = [f"# {summary['task']} with {summary['algo']}", ""]
     s = summary["settings"]
+    measure = s.get("risk_measure", "entropic")
+    what = "" if measure == "entropic" else f", {measure} ({'α' if measure == 'cvar' else 'λ'} = {s['risk_param']:g})"
+    lines = [f"# {summary['task']} with {summary['algo']}{what}", ""]
     lines.append(f"{len(s['seeds'])} seeds, {s['iterations']} iterations × {s['rollouts']} rollouts; "
                  "mean ± std over seeds.")
     lines += experiment.markdown_note(summary)

@@ -40,6 +40,9 @@ class TrainOptions:
     seed: int | None = None
     risk_over: str | None = None
     serves_per_sample: int | None = None
+    risk_measure: str | None = None  # "entropic", "cvar", "mean-variance" (the flag's spelling)
+    risk_alpha: float | None = None
+    risk_lambda: float | None = None
     out: str | Path
     resume: bool = False
     quiet: bool = False

@@ -13,7 +13,8 @@ import os
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
-from learner.wam.config.algo_flags import algo_overrides
+from learner.cli_args import risk_measure_flags
+from learner.wam.config.algo_flags import algo_overrides, takes_gamma
 from learner.wam.config.options import TrainOptions
 from learner.wam.config.usage import MAX_ATTACH, MAX_EVAL, MAX_ITERATIONS, MAX_ROLLOUTS, MIN_ROLLOUTS, \
     MIN_ROLLOUTS_DEFAULT, UsageError, max_workers
@@ -46,6 +47,10 @@ class TrainSettings:
     # risk_over = "local" (learner.risk.local_model): the model's width (θ units) and degree.
     local_width: float = 0.1
     local_degree: int = 2
+    # The measure the update optimises (learner.risk.measures); runs stored before it are
+    # entropic. "cvar" / "mean_variance" with their α / λ in risk_param, at γ = 0.
+    risk_measure: str = "entropic"
+    risk_param: float | None = None
 
     @classmethod
     def resolve(cls, args: TrainOptions, table: dict) -> "TrainSettings":
@@ -58,9 +63,10 @@ class TrainSettings:
         risk_over = str(pick("risk_over") if getattr(args, "risk_over", None) else table.get("risk_over", "joint"))
         k = getattr(args, "serves_per_sample", None)
         k = int(k if k is not None else table.get("serves_per_sample", 1 if risk_over == "joint" else 16))
+        measure, param = _measure(args, table)
         return cls(
             algo=algo,
-            gamma=float(pick("gamma")),
+            gamma=float(pick("gamma")) if measure == "entropic" else 0.0,
             iterations=int(pick("iterations")),
             rollouts=int(pick("rollouts")),
             workers=int(pick("workers")),
@@ -73,6 +79,8 @@ class TrainSettings:
             serves_per_sample=k,
             local_width=float(table.get("local_width", 0.1)),
             local_degree=int(table.get("local_degree", 2)),
+            risk_measure=measure,
+            risk_param=param,
         )
 
     def as_dict(self) -> dict:
@@ -85,7 +93,7 @@ class TrainSettings:
         from learner.objective import RiskObjective
 
         return RiskObjective(self.gamma, self.risk_over, self.serves_per_sample, local_width=self.local_width,
-                             local_degree=self.local_degree)
+                             local_degree=self.local_degree, measure=self.risk_measure, measure_param=self.risk_param)
 
     def updater(self, risk: "RiskObjective | None" = None) -> "PolicyUpdater":
         """The updater (learner.objective.make_updater) with the [train.<algo>] parameters,
@@ -94,6 +102,27 @@ class TrainSettings:
         from learner.objective import make_updater
 
         return make_updater(self.algo, risk if risk is not None else self.risk(), self.algo_params)
+
+
+def _measure(args: TrainOptions, table: dict) -> tuple[str, float | None]:
+    """The run's measure and parameter: the flags (--risk-measure, --risk-alpha, --risk-lambda)
+    over [train] risk_measure, risk_alpha, risk_lambda; --gamma with a measure that has none
+    is an error."""
+    try:
+        kind, param = risk_measure_flags(getattr(args, "risk_measure", None), getattr(args, "risk_alpha", None),
+                                         getattr(args, "risk_lambda", None), table)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if kind is None:
+        kind = str(table.get("risk_measure", "entropic"))
+        key = {"cvar": "risk_alpha", "mean_variance": "risk_lambda"}.get(kind)
+        if key is not None and key not in table:
+            raise UsageError(f"[train] risk_measure = \"{kind}\" needs [train] {key}")
+        param = float(table[key]) if key is not None else None
+    if kind != "entropic" and args.gamma is not None:
+        raise UsageError(f"--gamma {args.gamma:g}: the {kind} measure has no γ (γ is the entropic measure's); "
+                         "drop --gamma or --risk-measure")
+    return kind, param
 
 
 def check_flags(args: TrainOptions) -> None:
@@ -120,6 +149,11 @@ def check_flags(args: TrainOptions) -> None:
         raise bad("serves-per-sample", k, "must be in 1..1000")
     if getattr(args, "risk_over", None) in ("system", "local") and k is not None and k < 2:
         raise bad("serves-per-sample", k, f"--risk-over {args.risk_over} needs at least 2 serves per sample")
+    try:
+        risk_measure_flags(getattr(args, "risk_measure", None), getattr(args, "risk_alpha", None),
+                           getattr(args, "risk_lambda", None), {"risk_alpha": 0.0, "risk_lambda": 0.0})
+    except ValueError as exc:  # the flags among themselves; a missing parameter may be in [train]
+        raise UsageError(str(exc)) from None
     if args.seed is not None and not 0 <= args.seed <= 2**63 - 1:
         raise bad("seed", args.seed, "must be an integer in 0..2^63-1")
     if args.workers is not None:
@@ -144,3 +178,7 @@ def check_settings(s: TrainSettings, where: str) -> None:
     if s.risk_over in ("system", "local") and s.serves_per_sample < 2:
         raise UsageError(f"risk_over {s.risk_over} with serves_per_sample {s.serves_per_sample}: needs at least 2 serves "
                          "per sample (J_γ of one return is that return)")
+    if s.risk_measure != "entropic" and s.risk_over == "joint" and not takes_gamma(s.algo):
+        flag = s.risk_measure.replace("_", "-")
+        raise UsageError(f"--risk-measure {flag}: {s.algo} takes no risk at risk over joint (no weighting of its own); "
+                         "choose rspg, rsnpg or rsppo, or --risk-over system")

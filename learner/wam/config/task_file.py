@@ -35,7 +35,8 @@ TASK_KEYS: dict[str, tuple[str, ...]] = {
     "policy": ("std_weights", "std_q_hit", "std_t_hit", "std_speed_scale"),
     "train": ("algo", "gamma", "iterations", "rollouts", "workers", "eval_rollouts", "eval_initial", "seed",
               "reject_penalty", "rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s",
-              "max_attempts", "depth", "realtime", "risk_over", "serves_per_sample", "local_width", "local_degree"),
+              "max_attempts", "depth", "realtime", "risk_over", "serves_per_sample", "local_width", "local_degree",
+              "risk_measure", "risk_alpha", "risk_lambda"),
 }
 # Optional keys: system variability beyond the launch noise (sim/shuttle/serve.c, 0 when absent),
 # the learnable hitting-velocity scale (learner.wam.strike.theta_speed) and the risk estimator
@@ -44,7 +45,8 @@ _OPTIONAL = {("train", "realtime"), ("shuttle", "aero_length_sigma"), ("shuttle"
              ("serve", "launch_time_sigma"), ("policy", "std_speed_scale"), ("train", "risk_over"),
              ("train", "serves_per_sample"), ("serve", "speed_range"), ("serve", "elevation_range"),
              ("serve", "azimuth_range"), ("serve", "height_range"), ("serve", "launch_time_range"),
-             ("train", "local_width"), ("train", "local_degree")}
+             ("train", "local_width"), ("train", "local_degree"), ("train", "risk_measure"), ("train", "risk_alpha"),
+             ("train", "risk_lambda")}
 # [train] keys that are pool mechanics, not part of the experiment.
 
 
@@ -169,6 +171,13 @@ def _check_numbers(path: Path, text: str, raw: dict) -> None:
         if t.get("risk_over", "joint") in ("system", "local") and t["serves_per_sample"] < 2:
             raise UsageError(f"{_where(path, text, 'train', 'serves_per_sample')} = {t['serves_per_sample']}: "
                              f"risk_over = \"{t['risk_over']}\" needs at least 2 serves per sample")
+    if "risk_measure" in t and t["risk_measure"] not in ("entropic", "cvar", "mean_variance"):
+        raise UsageError(f"{_where(path, text, 'train', 'risk_measure')} = {t['risk_measure']!r}: must be "
+                         "\"entropic\", \"cvar\" or \"mean_variance\"")
+    if "risk_alpha" in t:
+        n("risk_alpha", lo=0, lo_open=True, hi=1)
+    if "risk_lambda" in t:
+        n("risk_lambda", lo=0)
     if "local_width" in t:
         n("local_width", lo=0, lo_open=True)
     if "local_degree" in t:
