@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from learner.algos import PolicyUpdater
     from learner.objective import RiskObjective
 
-__all__ = ["TrainSettings", "check_flags", "check_settings"]
+__all__ = ["TrainSettings", "check_flags", "check_measure", "check_settings"]
 
 
 @dataclass
@@ -125,6 +125,20 @@ def _measure(args: TrainOptions, table: dict) -> tuple[str, float | None]:
     return kind, param
 
 
+def check_measure(args: TrainOptions, table: dict) -> None:
+    """The measure flags against the task's [train] table, before the run's store exists."""
+    kind, _ = _measure(args, table)
+    algo = str(args.algo or table["algo"])
+    over = str(args.risk_over or table.get("risk_over", "joint"))
+    _no_risk(kind, algo, over)
+
+
+def _no_risk(kind: str, algo: str, risk_over: str) -> None:
+    if kind != "entropic" and risk_over == "joint" and not takes_gamma(algo):
+        raise UsageError(f"--risk-measure {kind.replace('_', '-')}: {algo} takes no risk at risk over joint (no "
+                         "weighting of its own); choose rspg, rsnpg or rsppo, or --risk-over system")
+
+
 def check_flags(args: TrainOptions) -> None:
     """Flag values that are wrong whatever the config says."""
     def bad(flag: str, value: Any, allowed: str) -> UsageError:
@@ -178,7 +192,4 @@ def check_settings(s: TrainSettings, where: str) -> None:
     if s.risk_over in ("system", "local") and s.serves_per_sample < 2:
         raise UsageError(f"risk_over {s.risk_over} with serves_per_sample {s.serves_per_sample}: needs at least 2 serves "
                          "per sample (J_γ of one return is that return)")
-    if s.risk_measure != "entropic" and s.risk_over == "joint" and not takes_gamma(s.algo):
-        flag = s.risk_measure.replace("_", "-")
-        raise UsageError(f"--risk-measure {flag}: {s.algo} takes no risk at risk over joint (no weighting of its own); "
-                         "choose rspg, rsnpg or rsppo, or --risk-over system")
+    _no_risk(s.risk_measure, s.algo, s.risk_over)

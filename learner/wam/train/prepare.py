@@ -21,7 +21,7 @@ from learner.wam.config.algo_flags import check_algo_flags, parse_set
 from learner.wam.config.config_hash import config_hash_files, config_hash_texts
 from learner.wam.config.lcm_url import check_lcm_url
 from learner.wam.config.options import TrainOptions
-from learner.wam.config.settings import TrainSettings, check_flags, check_settings
+from learner.wam.config.settings import TrainSettings, check_flags, check_measure, check_settings
 from learner.wam.config.task_file import check_task_file, read_toml
 from learner.wam.config.usage import UsageError
 from wamlcm.auth import ENV as LAB_KEY_ENV, LabKeyError, MsgAuth
@@ -122,6 +122,7 @@ def prepare(args: TrainOptions) -> dict:
     parse_set(getattr(args, "set", None))
     if not args.resume:
         check_algo_flags(args, args.algo or raw["train"]["algo"], raw["train"])
+        check_measure(args, raw["train"])
     try:
         make_out_dir(out)  # an existing parent folder, never / (learner.files)
     except FileError as exc:
