@@ -16,7 +16,8 @@ the return task, at the same budget?
 
 Outputs in --out: summary.json (settings, one row per γ with per-seed values, each
 seed's per-serve evaluation returns, claims, and the return-task rows when asked), summary.md, landing.png, speed.png, runs/ (one
-`learner train` run directory per γ and seed). Runs inside scripts/netns_run.sh.
+`learner train` run directory per γ and seed). Runs inside scripts/netns_run.sh. --eval-only
+plays the evaluation of the runs stored in --out again, without training.
 """
 
 from __future__ import annotations
@@ -160,13 +161,19 @@ def _aggregate(gamma: float, per_seed: list[dict]) -> dict:
     return row
 
 
-def _sweep(arm: Arm, s: Settings, out: Path, rt_ctrl: str, progress: bool, label: str) -> list[dict]:
+def _sweep(arm: Arm, s: Settings, out: Path, rt_ctrl: str, progress: bool, label: str,
+           eval_only: bool = False) -> list[dict]:
     from learner.wam.play.evaluate import fresh_seeds, play
 
     runs = []
     for g in arm.gammas:
         for seed in arm.seeds:
             d = out / "runs" / f"{label}_g{g:+g}_s{seed}"
+            if eval_only:  # the stored runs as they are: only the evaluation is played again
+                if not (d / "run.sqlite").is_file():
+                    raise RuntimeError(f"--eval-only: no stored run {d / 'run.sqlite'}")
+                runs.append((g, seed, d))
+                continue
             if progress:
                 print(f"wam-risk: training {label} γ = {g:+g}, seed {seed} -> {d}", file=sys.stderr, flush=True)
             _train_one(arm, g, seed, d, s.workers, rt_ctrl)
@@ -211,10 +218,10 @@ def _claims(rows: list[dict]) -> dict:
 
 
 def run(s: Settings, out: str | Path, return_task: bool = False, progress: bool = True,
-        rt_ctrl: str | None = None) -> dict:
+        rt_ctrl: str | None = None, eval_only: bool = False) -> dict:
     o = make_out_dir(out)
     exe = rt_ctrl or rt_ctrl_binary()
-    rows = _sweep(s.target, s, o, exe, progress, "target")
+    rows = _sweep(s.target, s, o, exe, progress, "target", eval_only)
     summary: dict = {"experiment": NAME, "task": str(s.target.task.name), "algo": s.target.algo,
                      "risk_over": s.target.risk_over, "iterations": s.target.iterations, "rollouts": s.target.rollouts,
                      "serves_per_sample": s.target.serves_per_sample,
@@ -222,7 +229,7 @@ def run(s: Settings, out: str | Path, return_task: bool = False, progress: bool 
                      "eval_serves": s.eval_serves, "eval_seed": s.eval_seed, "rows": rows, "claims": _claims(rows)}
     if return_task:
         r = s.returns
-        rrows = _sweep(r, s, o, exe, progress, "return")
+        rrows = _sweep(r, s, o, exe, progress, "return", eval_only)
         summary["return_task"] = {"task": str(r.task.name), "algo": r.algo, "risk_over": r.risk_over,
                                   "iterations": r.iterations, "rollouts": r.rollouts,
                                   "serves_per_sample": r.serves_per_sample, "rows": rrows}
@@ -368,7 +375,8 @@ def _run_cli(args: argparse.Namespace) -> int:
         print(f"learner experiment {NAME}: error: {exc}", file=sys.stderr)
         return 2
     try:
-        summary = run(s, args.out, return_task=args.return_task, progress=not args.quiet, rt_ctrl=args.rt_ctrl)
+        summary = run(s, args.out, return_task=args.return_task, progress=not args.quiet, rt_ctrl=args.rt_ctrl,
+                      eval_only=args.eval_only)
     except RuntimeError as exc:
         print(f"learner experiment {NAME}: {exc}", file=sys.stderr)
         return 1
@@ -399,6 +407,9 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     e.add_argument("--return-seeds", dest="return_seeds", type=int, help="seeds of the return-task comparison")
     e.add_argument("--return-iterations", dest="return_iterations", type=int, help="its iterations")
     e.add_argument("--return-rollouts", dest="return_rollouts", type=int, help="its rollouts per iteration")
+    e.add_argument("--eval-only", dest="eval_only", action="store_true",
+                   help="no training: evaluate the runs already stored in --out/runs again (e.g. to add the "
+                        "per-serve returns to an output made before they were kept)")
     e.add_argument("--rt-ctrl", dest="rt_ctrl", default=None, help="controller binary (default: as learner train)")
     e.add_argument("--config", help=f"experiment TOML (default: config/{CONFIG_NAME})")
     e.add_argument("--out", required=True, help="output directory")
