@@ -136,9 +136,12 @@ def order_summary(policies: Sequence[Policy], named: Sequence[tuple[str, object]
     tau = [[kendall_tau(scores[a], scores[b]) for b in names] for a in names]
     ranks = {n: (np.argsort(np.argsort(-np.asarray(scores[n]), kind="stable"), kind="stable") + 1).tolist()
              for n in names}
+    trained = sorted({p.gamma for p in policies if p.gamma is not None})
+    by_gamma = {n: {f"{g:+g}": float(np.mean([rk for rk, p in zip(ranks[n], policies) if p.gamma == g]))
+                    for g in trained} for n in names}  # each measure's mean rank of the policies trained at γ
     off = [tau[i][j] for i in range(len(names)) for j in range(i + 1, len(names)) if np.isfinite(tau[i][j])]
     return {"experiment": NAME, "n_policies": len(policies), "measures": names, "policies": rows,
-            "ranks": ranks, "tau": tau, "tau_min": min(off) if off else None,
+            "ranks": ranks, "mean_rank_by_training_gamma": by_gamma, "tau": tau, "tau_min": min(off) if off else None,
             "sources": sorted({p.source for p in policies})}
 
 
@@ -154,8 +157,15 @@ def markdown(s: dict) -> str:
              "| | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
     for n, row in zip(names, s["tau"]):
         lines.append(f"| {n} | " + " | ".join(_t(v) for v in row) + " |")
-    lines += ["", f"Smallest τ between two measures: {_t(s['tau_min'])}.", "",
-              "Scores (rank 1 = best):", "",
+    lines += ["", f"Smallest τ between two measures: {_t(s['tau_min'])}.", ""]
+    by = s["mean_rank_by_training_gamma"]
+    trained = list(next(iter(by.values()), {}))
+    if trained:
+        lines += [f"Mean rank (1 = best of {s['n_policies']}) of the policies trained at each γ:", "",
+                  "| measure | " + " | ".join(f"γ = {g}" for g in trained) + " |", "|---" * (len(trained) + 1) + "|"]
+        lines += [f"| {n} | " + " | ".join(f"{by[n][g]:.1f}" for g in trained) + " |" for n in names]
+        lines.append("")
+    lines += ["Scores (rank 1 = best):", "",
               "| policy | n | " + " | ".join(names) + " |", "|---|---" + "|---" * len(names) + "|"]
     for k, p in enumerate(s["policies"]):
         cells = [f"{p['scores'][n]:.4g} ({s['ranks'][n][k]})" for n in names]

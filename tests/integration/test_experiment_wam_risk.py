@@ -46,6 +46,7 @@ def test_tiny_wam_risk_writes_the_summary_schema(tmp_path: Path) -> None:
             for k in SEED_ROW:
                 assert k in ps, k
             assert ps["evaluated"] == 12
+            assert len(ps["returns"]) == 12  # per serve, for learner experiment measure-order
             if ps["impact_speed_mean"] is not None:  # measured in the sim: a real racket speed
                 assert 0.5 < ps["impact_speed_mean"] < 15.0
         assert 0.0 <= row["return_rate"] <= 1.0
@@ -59,6 +60,21 @@ def test_tiny_wam_risk_writes_the_summary_schema(tmp_path: Path) -> None:
     for name in ("summary.md", "landing.png", "speed.png"):
         assert (out / name).stat().st_size > 0
     assert "| γ |" in (out / "summary.md").read_text()
+    # --eval-only plays the same evaluation of the stored runs again: the same figures
+    again = subprocess.run(cmd + ["--eval-only", "--no-plots"], capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert json.loads((out / "summary.json").read_text())["rows"] == s["rows"]
+    order = subprocess.run([sys.executable, "-m", "learner", "experiment", "measure-order", "--from", str(out),
+                            "--no-plots", "--out", str(tmp_path / "order")], capture_output=True, text=True, timeout=120)
+    assert order.returncode == 0, order.stderr
+    assert json.loads((tmp_path / "order" / "summary.json").read_text())["n_policies"] == 6
+
+
+def test_eval_only_needs_stored_runs(tmp_path: Path) -> None:
+    r = subprocess.run([sys.executable, "-m", "learner", "experiment", "wam-risk", "--eval-only", "--seeds", "1",
+                        "--rt-ctrl", str(RT_CTRL), "--quiet", "--out", str(tmp_path / "x")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1 and "--eval-only: no stored run" in r.stderr, r.stderr
 
 
 def test_bad_budget_is_a_clear_error(tmp_path: Path) -> None:

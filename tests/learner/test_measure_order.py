@@ -70,6 +70,7 @@ def test_cvar_and_mean_disagree(tmp_path: Path) -> None:
     assert s["ranks"]["CVaR_0.1"] == [3, 1, 2]
     assert tau["CVaR_0.1"] == pytest.approx(-1.0)
     assert s["tau_min"] == pytest.approx(-1.0)
+    assert s["mean_rank_by_training_gamma"]["CVaR_0.1"] == {"-1": 3.0, "+0": 2.0, "+1": 1.0}
 
 
 def test_failed_serves_left_out_and_counted(tmp_path: Path) -> None:
