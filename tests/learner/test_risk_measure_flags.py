@@ -128,3 +128,20 @@ def test_toy_badminton_trains_at_cvar(tmp_path: Path) -> None:
     assert (s["settings"]["risk_measure"], s["settings"]["risk_param"]) == ("cvar", 0.25)
     assert [row["gamma"] for row in s["rows"]] == [0.0]
     assert (out / "eval_returns.npz").is_file()
+
+
+def test_resume_keeps_the_measure(tmp_path: Path) -> None:
+    from learner.wam.train.resume import check_resume
+
+    stored = TrainSettings.resolve(TrainOptions(out=tmp_path / "r", risk_measure="cvar", risk_alpha=0.25),
+                                   TRAIN).as_dict()
+    same = TrainOptions(out=tmp_path / "r", resume=True, risk_measure="cvar", risk_alpha=0.25)
+    assert check_resume(stored, same, 1)["risk_measure"] == "cvar"
+    for kw, want in (({"risk_measure": "mean-variance"}, "--risk-measure mean-variance: the run in --out was made "
+                                                         "with cvar (0.25)"),
+                     ({"risk_alpha": 0.5}, "--risk-alpha 0.5")):
+        with pytest.raises(UsageError, match=want.replace("(", "\\(").replace(")", "\\)")):
+            check_resume(stored, TrainOptions(out=tmp_path / "r", resume=True, **kw), 1)
+    old = {k: v for k, v in stored.items() if k not in ("risk_measure", "risk_param")}  # stored before the measure
+    with pytest.raises(UsageError, match="made with entropic"):
+        check_resume(old, TrainOptions(out=tmp_path / "r", resume=True, risk_measure="cvar", risk_alpha=0.1), 1)

@@ -43,6 +43,17 @@ def check_resume(stored: dict, args: TrainOptions, done_iterations: int) -> dict
         if v is not None and v != stored.get(name):
             raise UsageError(f"--{name.replace('_', '-')} {v}: the run in --out was made with {stored.get(name)!r}; "
                              "--resume continues the same experiment (start a new --out to change it)")
+    measure = stored.get("risk_measure", "entropic")  # runs stored before the measure: entropic
+    param = stored.get("risk_param")
+    for flag, v, same in (("risk-measure", getattr(args, "risk_measure", None),
+                           lambda v: v.replace("-", "_") == measure),
+                          ("risk-alpha", getattr(args, "risk_alpha", None), lambda v: measure == "cvar" and v == param),
+                          ("risk-lambda", getattr(args, "risk_lambda", None),
+                           lambda v: measure == "mean_variance" and v == param)):
+        if v is not None and not same(v):
+            raise UsageError(f"--{flag} {v}: the run in --out was made with {measure}"
+                             f"{'' if param is None else f' ({param:g})'}; --resume continues the same experiment "
+                             "(start a new --out to change it)")
     over = algo_overrides(args, str(stored.get("algo")))
     changed = {k: v for k, v in over.items() if stored.get("algo_params", {}).get(k) != v}
     if changed:
