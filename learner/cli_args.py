@@ -132,7 +132,7 @@ def risk_measure_flags(measure: str | None, alpha: float | None, lam: float | No
                         else ("--risk-lambda", "risk_lambda", lam))
     value = given if given is not None else (table or {}).get(key)
     if value is None:
-        raise ValueError(f"--risk-measure {measure} needs {flag} (or [train] {key})")
+        raise ValueError(f"--risk-measure {measure} needs {flag}" + ("" if table is None else f" (or [train] {key})"))
     return kind, float(value)
 
 

@@ -30,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from learner.cli_args import float_list_arg, parse_floats, positive_int
+from learner.cli_args import RISK_MEASURE_CHOICES, float_list_arg, parse_floats, positive_int, risk_alpha_arg, \
+    risk_lambda_arg, risk_measure_flags
 from learner.files import check_out_dir, make_out_dir, read_toml, write_atomic, write_json
 from learner.risk.entropic import entropic_risk
 from wampaths import config_file, rt_ctrl_binary
@@ -54,6 +55,8 @@ class Arm:
     iterations: int
     rollouts: int
     serves_per_sample: int
+    measure: str = "entropic"          # or "cvar" / "mean_variance" at γ = 0 with measure_param
+    measure_param: float | None = None
 
 
 @dataclass(frozen=True)
@@ -101,9 +104,13 @@ def _train_one(arm: Arm, gamma: float, seed: int, out: Path, workers: int, rt_ct
     from learner.wam.config.options import TrainOptions
 
     resume = (out / "run.sqlite").is_file()  # an interrupted run continues
+    flag = {v: k for k, v in RISK_MEASURE_CHOICES.items()}[arm.measure]
+    measure = {} if arm.measure == "entropic" else {
+        "risk_measure": flag, ("risk_alpha" if arm.measure == "cvar" else "risk_lambda"): arm.measure_param}
     args = TrainOptions(config=None if resume else arm.task, rt_ctrl=rt_ctrl, out=out, quiet=True, resume=resume,
                         workers=workers, **({} if resume else dict(
-                            algo=arm.algo, gamma=float(gamma), risk_over=arm.risk_over,
+                            algo=arm.algo, gamma=float(gamma) if arm.measure == "entropic" else None,
+                            risk_over=arm.risk_over, **measure,
                             serves_per_sample=arm.serves_per_sample, rollouts=arm.rollouts, iterations=arm.iterations,
                             seed=seed, eval_rollouts=0, eval_initial=0)))
     out.mkdir(parents=True, exist_ok=True)
@@ -166,6 +173,8 @@ def _sweep(arm: Arm, s: Settings, out: Path, rt_ctrl: str, progress: bool, label
     from learner.wam.play.evaluate import fresh_seeds, play
 
     runs = []
+    if arm.measure != "entropic":  # its own run folders: not those of the entropic γ = 0
+        label = f"{label}_{arm.measure}{arm.measure_param:g}"
     for g in arm.gammas:
         for seed in arm.seeds:
             d = out / "runs" / f"{label}_g{g:+g}_s{seed}"
@@ -223,7 +232,8 @@ def run(s: Settings, out: str | Path, return_task: bool = False, progress: bool 
     exe = rt_ctrl or rt_ctrl_binary()
     rows = _sweep(s.target, s, o, exe, progress, "target", eval_only)
     summary: dict = {"experiment": NAME, "task": str(s.target.task.name), "algo": s.target.algo,
-                     "risk_over": s.target.risk_over, "iterations": s.target.iterations, "rollouts": s.target.rollouts,
+                     "risk_over": s.target.risk_over, "risk_measure": s.target.measure,
+                     "risk_param": s.target.measure_param, "iterations": s.target.iterations, "rollouts": s.target.rollouts,
                      "serves_per_sample": s.target.serves_per_sample,
                      "training_rollouts_per_run": s.target.iterations * s.target.rollouts * s.target.serves_per_sample,
                      "eval_serves": s.eval_serves, "eval_seed": s.eval_seed, "rows": rows, "claims": _claims(rows)}
@@ -241,7 +251,9 @@ def _f(v: object, fmt: str = "{:.3f}") -> str:
 
 
 def markdown(summary: dict) -> str:
-    lines = [f"# wam-risk: {summary['task']}, {summary['algo']}, risk over {summary['risk_over']}", "",
+    m = summary.get("risk_measure", "entropic")
+    what = "" if m == "entropic" else f", {m} ({'α' if m == 'cvar' else 'λ'} = {summary['risk_param']:g})"
+    lines = [f"# wam-risk: {summary['task']}, {summary['algo']}, risk over {summary['risk_over']}{what}", "",
              f"{summary['iterations']} iterations × {summary['rollouts']} θ × {summary['serves_per_sample']} serves "
              f"({summary['training_rollouts_per_run']} training rollouts per run); every final mean policy on the "
              f"same {summary['eval_serves']} fresh serves. Mean over seeds ± seed-to-seed sd.", "",
@@ -351,6 +363,11 @@ def _run_cli(args: argparse.Namespace) -> int:
         t = s.target
         if args.gammas is not None:
             t = replace(t, gammas=tuple(args.gammas))
+        kind, param = risk_measure_flags(args.risk_measure, args.risk_alpha, args.risk_lambda)
+        if kind not in (None, "entropic"):
+            if args.gammas is not None:
+                raise ValueError(f"--gammas with --risk-measure {args.risk_measure}: that measure has no γ")
+            t = replace(t, gammas=(0.0,), measure=kind, measure_param=param)
         if args.seeds is not None:
             t = replace(t, seeds=tuple(range(t.seeds[0], t.seeds[0] + positive_int(args.seeds, "--seeds"))))
         for name in ("iterations", "rollouts", "serves_per_sample"):
@@ -393,7 +410,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                        epilog="examples (inside scripts/netns_run.sh):\n"
                               "  learner experiment wam-risk --out runs/wam_risk\n"
                               "  learner experiment wam-risk --return-task --out runs/wam_risk\n"
-                              "  learner experiment wam-risk --gammas=-3,0,3 --seeds 3 --iterations 60 --out runs/wam_risk\n")
+                              "  learner experiment wam-risk --gammas=-3,0,3 --seeds 3 --iterations 60 --out runs/wam_risk\n"
+                              "  learner experiment wam-risk --risk-measure cvar --risk-alpha 0.25 --out runs/wam_cvar\n")
     e.add_argument("--gammas", type=float_list_arg, metavar="LIST", help="comma-separated γ (write --gammas=-3,0,3)")
     e.add_argument("--seeds", type=int, help="seeds per γ (default: config, 3)")
     e.add_argument("--iterations", type=int, help="policy updates per run (default: config)")
@@ -402,6 +420,13 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="common serves per θ (default: config)")
     e.add_argument("--eval-serves", dest="eval_serves", type=int, help="fresh serves of the evaluation (default 200)")
     e.add_argument("--workers", type=int, help="controllers (default: config, 2)")
+    e.add_argument("--risk-measure", dest="risk_measure", choices=tuple(RISK_MEASURE_CHOICES),
+                   help="the targeted runs' measure: entropic (the γ sweep), or cvar / mean-variance at γ = 0 "
+                        "(one run per seed; the return task stays entropic)")
+    e.add_argument("--risk-alpha", dest="risk_alpha", type=risk_alpha_arg, metavar="ALPHA",
+                   help="CVaR's tail fraction α in (0, 1] (--risk-measure cvar)")
+    e.add_argument("--risk-lambda", dest="risk_lambda", type=risk_lambda_arg, metavar="LAMBDA",
+                   help="mean–variance's λ ≥ 0 (--risk-measure mean-variance)")
     e.add_argument("--return-task", dest="return_task", action="store_true",
                    help="also the return-task comparison of γ = 0 and moderate risk aversion")
     e.add_argument("--return-seeds", dest="return_seeds", type=int, help="seeds of the return-task comparison")

@@ -70,6 +70,23 @@ def test_tiny_wam_risk_writes_the_summary_schema(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "order" / "summary.json").read_text())["n_policies"] == 6
 
 
+def test_cvar_runs_at_gamma_zero_in_folders_of_their_own(tmp_path: Path) -> None:
+    out = tmp_path / "wc"
+    r = subprocess.run([sys.executable, "-m", "learner", "experiment", "wam-risk", "--risk-measure", "cvar",
+                        "--risk-alpha", "0.25", "--seeds", "1", "--iterations", "2", "--rollouts", "4",
+                        "--serves-per-sample", "2", "--eval-serves", "6", "--rt-ctrl", str(RT_CTRL), "--quiet",
+                        "--no-plots", "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert (s["risk_measure"], s["risk_param"]) == ("cvar", 0.25)
+    assert [row["gamma"] for row in s["rows"]] == [0.0]
+    assert (out / "runs" / "target_cvar0.25_g+0_s1" / "run.sqlite").is_file()
+    bad = subprocess.run([sys.executable, "-m", "learner", "experiment", "wam-risk", "--risk-measure", "cvar",
+                          "--risk-alpha", "0.25", "--gammas=-1,1", "--out", str(tmp_path / "x")],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--gammas with --risk-measure cvar" in bad.stderr, bad.stderr
+
+
 def test_eval_only_needs_stored_runs(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "learner", "experiment", "wam-risk", "--eval-only", "--seeds", "1",
                         "--rt-ctrl", str(RT_CTRL), "--quiet", "--out", str(tmp_path / "x")],
