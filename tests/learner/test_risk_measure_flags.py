@@ -145,3 +145,13 @@ def test_resume_keeps_the_measure(tmp_path: Path) -> None:
     old = {k: v for k, v in stored.items() if k not in ("risk_measure", "risk_param")}  # stored before the measure
     with pytest.raises(UsageError, match="made with entropic"):
         check_resume(old, TrainOptions(out=tmp_path / "r", resume=True, risk_measure="cvar", risk_alpha=0.1), 1)
+
+
+def test_train_headline_names_the_measure() -> None:
+    from learner.wam.store.summary import headline
+
+    base = {"algo": "rsnpg", "gamma": 0.0, "workers": 2, "return_rate_per_iteration": [0.5],
+            "final_evaluation": None, "rollouts_total": 4, "wall_s": 1.0, "dropped_results": 0}
+    s = {**base, "risk_measure": "cvar", "risk_param": 0.25}
+    assert headline(s).splitlines()[0].startswith("algorithm            rsnpg (cvar, α = 0.25), 2 workers")
+    assert "(γ = 0)" in headline(base).splitlines()[0]

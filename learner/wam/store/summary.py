@@ -85,6 +85,8 @@ def build_summary(store: RunStore, settings: dict, extra: dict | None = None) ->
     g, pen = float(settings["gamma"]), float(settings["reject_penalty"])
     s: dict = {"algo": settings["algo"], "algo_params": dict(settings["algo_params"]), "gamma": g,
                "seed": settings["seed"], "session": store.get_meta("session")}
+    if settings.get("risk_measure", "entropic") != "entropic":  # what the update optimised instead of J_γ
+        s.update(risk_measure=settings["risk_measure"], risk_param=settings.get("risk_param"))
     s.update(extra or {})
     demo = store.results("eval_demo")
     if demo:
@@ -147,6 +149,8 @@ def headline(s: dict, out: Path | None = None) -> str:
         med_ess = f"{ess[len(ess) // 2]:.1f}" if ess else "n/a"
         risk = (f"ε = {s['algo_params'].get('epsilon')}; KL bound active in {sum(act)} of {len(act)} iterations, "
                 f"median ESS {med_ess}; γ = −1/η where active: {med_g}")
+    elif s.get("risk_measure") in ("cvar", "mean_variance"):
+        risk = f"{s['risk_measure']}, {'α' if s['risk_measure'] == 'cvar' else 'λ'} = {s['risk_param']:g}"
     else:
         risk = f"γ = {s['gamma']:g}"
     lines.append(f"algorithm            {s['algo']} ({risk}), {s.get('workers', '?')} workers")
