@@ -121,7 +121,15 @@ def risk_measure_flags(measure: str | None, alpha: float | None, lam: float | No
         if lam is not None:
             raise ValueError(f"--risk-lambda {lam:g}: only with --risk-measure mean-variance")
         return None, None
+    if measure not in RISK_MEASURE_CHOICES:
+        raise ValueError(f"--risk-measure {measure}: choose from {', '.join(RISK_MEASURE_CHOICES)}")
     kind = RISK_MEASURE_CHOICES[measure]
+    for flag, v, arg in (("--risk-alpha", alpha, risk_alpha_arg), ("--risk-lambda", lam, risk_lambda_arg)):
+        if v is not None:  # a library caller's value, as the flag's type checks it
+            try:
+                arg(str(v))
+            except argparse.ArgumentTypeError as exc:
+                raise ValueError(f"{flag} {exc}") from None
     if alpha is not None and kind != "cvar":
         raise ValueError(f"--risk-alpha {alpha:g}: only with --risk-measure cvar (not {measure})")
     if lam is not None and kind != "mean_variance":

@@ -155,3 +155,19 @@ def test_train_headline_names_the_measure() -> None:
     s = {**base, "risk_measure": "cvar", "risk_param": 0.25}
     assert headline(s).splitlines()[0].startswith("algorithm            rsnpg (cvar, α = 0.25), 2 workers")
     assert "(γ = 0)" in headline(base).splitlines()[0]
+
+
+@pytest.mark.parametrize(("kw", "want"), [
+    ({"risk_measure": "cvar", "risk_alpha": 1.5}, "--risk-alpha 1.5: must be in (0, 1]"),
+    ({"risk_measure": "mean-variance", "risk_lambda": -1.0}, "--risk-lambda -1.0: must be a finite number >= 0"),
+    ({"risk_measure": "mean_variance", "risk_lambda": 1.0}, "--risk-measure mean_variance: choose from"),
+])
+def test_library_call_checks_the_measure_like_the_cli(kw: dict, want: str, tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    from learner.wam.train import loop as train_mod
+
+    code = train_mod.train(TrainOptions(out=tmp_path / "run", quiet=True, algo="rsnpg", **kw))
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("learner train: ") and want in err, err
+    assert not (tmp_path / "run" / "run.sqlite").exists()
