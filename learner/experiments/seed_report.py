@@ -23,8 +23,10 @@ def summary_markdown(summary: Mapping, experiment: SeedExperiment) -> str:
     """The aggregated table as Markdown (mean ± std over seeds), in the experiment's columns."""
     key = summary["sweep"]
     cols = list(experiment.columns)
-    lines = [f"# {summary['task']} with {summary['algo']}", ""]
     s = summary["settings"]
+    measure = s.get("risk_measure", "entropic")
+    what = "" if measure == "entropic" else f", {measure} ({'α' if measure == 'cvar' else 'λ'} = {s['risk_param']:g})"
+    lines = [f"# {summary['task']} with {summary['algo']}{what}", ""]
     lines.append(f"{len(s['seeds'])} seeds, {s['iterations']} iterations × {s['rollouts']} rollouts; "
                  "mean ± std over seeds.")
     lines += experiment.markdown_note(summary)
@@ -104,6 +106,9 @@ def write_outputs(summary: Mapping, plot_data: Mapping, out: str | Path, experim
     write_json(out / "summary.json", summary)
     write_atomic(out / "summary.md", summary_markdown(summary, experiment))
     written = [out / "summary.json", out / "summary.md"]
+    if "eval_returns" in plot_data:  # the same returns, for other measures (experiment measure-order)
+        np.savez_compressed(out / "eval_returns.npz", **plot_data["eval_returns"])
+        written.append(out / "eval_returns.npz")
     if plots:  # PNG (200 dpi) and PDF of each, learner.plot_style
         names = ["learning_curves.png"]
         plot_curves(summary, out / "learning_curves.png")

@@ -7,6 +7,8 @@ is trained on the task and its final policy evaluated (`run_experiment`):
 * summary.json   {"task", "algo", "sweep", "settings", "rows": [{"gamma", "seed", ...}],
                   "aggregate": [...]} with one row per (sweep value, seed);
 * summary.md     the rows aggregated over seeds (mean ± std) per sweep value;
+* eval_returns.npz  the final evaluation's returns per row (an experiment with `returns`):
+                  arrays returns (rows, rollouts), gamma and seed, in the order of "rows";
 * *.png          plots (see docs/experiments.md), learner.experiments.seed_report.
 
 The same seed gives the same training random numbers for every sweep value (common random
@@ -66,6 +68,9 @@ class SeedExperiment:
     description: str           # its own --help
     markdown_note: Callable[[Mapping], list[str]] = _no_note  # lines under summary.md's heading
     markdown_extra: tuple[str, Callable[[Mapping], str]] | None = None  # a last column: (heading, cell)
+    # (task, evaluation samples) -> the per-rollout returns of the evaluation, kept in
+    # eval_returns.npz so that other measures can be estimated on the same returns later
+    returns: Callable[[Any, np.ndarray], np.ndarray] | None = None
 
 
 def load_config(experiment: SeedExperiment, path: str | Path | None = None) -> dict:
@@ -93,6 +98,8 @@ class Settings:
     bias_correct: bool = False
     local_width: float = 0.1   # risk_over = "local" (learner.risk.local_model)
     local_degree: int = 2
+    measure: str = "entropic"  # "cvar" / "mean_variance": one run per seed at γ = 0, with measure_param
+    measure_param: float | None = None
 
     @property
     def sweep(self) -> str:
@@ -105,8 +112,11 @@ class Settings:
             gamma = value if self.algo in RISK_ALGOS else 0.0
         else:
             gamma = value
+        if self.measure != "entropic":
+            gamma = 0.0  # γ is the entropic measure's
         return RiskObjective(gamma=gamma, risk_over=self.risk_over,
                              serves_per_sample=self.serves_per_sample, bias_correct=self.bias_correct,
+                             measure=self.measure, measure_param=self.measure_param,
                              local_width=self.local_width, local_degree=self.local_degree)
 
     def updater_params(self, value: float) -> dict:
@@ -122,11 +132,14 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
                          values: Sequence[float] | None = None, seeds: int | None = None,
                          first_seed: int = 0, iterations: int | None = None,
                          rollouts: int | None = None, risk_over: str | None = None,
-                         serves_per_sample: int | None = None) -> Settings:
+                         serves_per_sample: int | None = None, measure: str | None = None,
+                         measure_param: float | None = None) -> Settings:
     """Merge the config's [train], [policy] and [algos.<algo>] tables with overrides.
 
     At risk over `system` every algorithm sweeps γ (the risk of ρ_i); REPS then takes its
-    KL bound from [algos.reps] epsilon (or a single --epsilons value).
+    KL bound from [algos.reps] epsilon (or a single --epsilons value). A measure other
+    than the entropic one (`measure`, `measure_param` over [train] risk_measure and
+    risk_alpha / risk_lambda) has no γ: one run per seed.
     """
     train = config.get("train", {})
     policy = config.get("policy", {})
@@ -137,8 +150,18 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
         raise ValueError(f"unknown algorithm {algo!r}; choose from {sorted(algos.ALGORITHMS)}")
     params = dict(config.get("algos", {}).get(algo, {}))
     epsilons = params.pop("epsilons", None)
+    if measure is not None:
+        key = {"cvar": "risk_alpha", "mean_variance": "risk_lambda"}.get(measure)
+        train = {**train, "risk_measure": measure, **({key: measure_param} if key else {})}
     objective = RiskObjective.from_config(train, 0.0, risk_over=risk_over, serves_per_sample=serves_per_sample)
-    if objective.risk_over != "joint":
+    if objective.measure != "entropic":
+        if values is not None:
+            raise ValueError(f"the {objective.measure} measure has no γ or ε to sweep: drop --gammas / --epsilons")
+        if objective.risk_over == "joint" and algo not in RISK_ALGOS:
+            raise ValueError(f"{algo} takes no risk at risk over joint, so it ignores the {objective.measure} "
+                             f"measure: choose {', '.join(RISK_ALGOS)}, or --risk-over system")
+        vals: tuple[float, ...] = (0.0,)
+    elif objective.risk_over != "joint":
         vals = parse_floats(values if values is not None else train.get("gammas", [0.0]), "gammas")
     elif algo == "reps":
         vals = parse_floats(values if values is not None else epsilons, "reps epsilons")
@@ -169,6 +192,7 @@ def settings_from_config(config: Mapping, dim: int, *, algo: str | None = None,
         risk_over=objective.risk_over, serves_per_sample=objective.serves_per_sample,
         bias_correct=objective.bias_correct,
         local_width=objective.local_width, local_degree=objective.local_degree,
+        measure=objective.measure, measure_param=objective.measure_param,
     )
 
 
@@ -257,6 +281,7 @@ def run_experiment(experiment: SeedExperiment, settings: Settings, config: Mappi
                    dynamic_ncols=True)
     rows = []
     landings: dict[float, list[np.ndarray]] = {}
+    eval_returns: list[np.ndarray] = []
     try:
         for value in settings.values:
             for seed in settings.seeds:
@@ -279,6 +304,8 @@ def run_experiment(experiment: SeedExperiment, settings: Settings, config: Mappi
                 g_eval = 0.0 if gamma is None else gamma
                 ev, landing = experiment.evaluate(task, policy, g_eval, settings.eval_rollouts, _seeds(seed)[2])
                 row.update(ev)
+                if landing is not None and experiment.returns is not None:
+                    eval_returns.append(np.asarray(experiment.returns(task, landing), dtype=float))
                 if landing is not None:
                     landings.setdefault(value, []).append(landing[: max(1, 20000 // len(settings.seeds))])
                 row.update({
@@ -301,12 +328,17 @@ def run_experiment(experiment: SeedExperiment, settings: Settings, config: Mappi
                      "algo_params": dict(settings.algo_params),
                      "eval_rollouts": settings.eval_rollouts, "risk_over": settings.risk_over,
                      "serves_per_sample": settings.serves_per_sample,
-                     "bias_correct": settings.bias_correct},
+                     "bias_correct": settings.bias_correct,
+                     "risk_measure": settings.measure, "risk_param": settings.measure_param},
         "rows": rows,
     }
     summary["aggregate"] = aggregate(rows, settings.sweep)
     plot_data = {"landings": {k: np.concatenate(v) for k, v in landings.items()},
                  "task": task}
+    if eval_returns and len(eval_returns) == len(rows):
+        plot_data["eval_returns"] = {"returns": np.stack(eval_returns),
+                                     "gamma": np.array([np.nan if r["gamma"] is None else r["gamma"] for r in rows]),
+                                     "seed": np.array([r["seed"] for r in rows])}
     return summary, plot_data
 
 

@@ -14,9 +14,10 @@ with less spread, risk-seeking ones faster and longer. `--return-task` adds the 
 real-robot remark: does moderate risk aversion reach a better return rate than γ = 0 on
 the return task, at the same budget?
 
-Outputs in --out: summary.json (settings, one row per γ with per-seed values, claims,
-and the return-task rows when asked), summary.md, landing.png, speed.png, runs/ (one
-`learner train` run directory per γ and seed). Runs inside scripts/netns_run.sh.
+Outputs in --out: summary.json (settings, one row per γ with per-seed values, each
+seed's per-serve evaluation returns, claims, and the return-task rows when asked), summary.md, landing.png, speed.png, runs/ (one
+`learner train` run directory per γ and seed). Runs inside scripts/netns_run.sh. --eval-only
+plays the evaluation of the runs stored in --out again, without training.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from learner.cli_args import float_list_arg, parse_floats, positive_int
+from learner.cli_args import RISK_MEASURE_CHOICES, float_list_arg, parse_floats, positive_int, risk_alpha_arg, \
+    risk_lambda_arg, risk_measure_flags
 from learner.files import check_out_dir, make_out_dir, read_toml, write_atomic, write_json
 from learner.risk.entropic import entropic_risk
 from wampaths import config_file, rt_ctrl_binary
@@ -53,6 +55,8 @@ class Arm:
     iterations: int
     rollouts: int
     serves_per_sample: int
+    measure: str = "entropic"          # or "cvar" / "mean_variance" at γ = 0 with measure_param
+    measure_param: float | None = None
 
 
 @dataclass(frozen=True)
@@ -100,9 +104,13 @@ def _train_one(arm: Arm, gamma: float, seed: int, out: Path, workers: int, rt_ct
     from learner.wam.config.options import TrainOptions
 
     resume = (out / "run.sqlite").is_file()  # an interrupted run continues
+    flag = {v: k for k, v in RISK_MEASURE_CHOICES.items()}[arm.measure]
+    measure = {} if arm.measure == "entropic" else {
+        "risk_measure": flag, ("risk_alpha" if arm.measure == "cvar" else "risk_lambda"): arm.measure_param}
     args = TrainOptions(config=None if resume else arm.task, rt_ctrl=rt_ctrl, out=out, quiet=True, resume=resume,
                         workers=workers, **({} if resume else dict(
-                            algo=arm.algo, gamma=float(gamma), risk_over=arm.risk_over,
+                            algo=arm.algo, gamma=float(gamma) if arm.measure == "entropic" else None,
+                            risk_over=arm.risk_over, **measure,
                             serves_per_sample=arm.serves_per_sample, rollouts=arm.rollouts, iterations=arm.iterations,
                             seed=seed, eval_rollouts=0, eval_initial=0)))
     out.mkdir(parents=True, exist_ok=True)
@@ -140,11 +148,13 @@ def _seed_row(rows: list[dict], gamma: float, seed: int, speed_scale: float | No
 
     t = outcome_table(rows)
     rew = np.array([r["reward"] if r["status"] == 0 and r["reward"] is not None else np.nan for r in rows], float)
+    per_serve = [float(v) if np.isfinite(v) else None for v in rew]  # None: the serve failed to run
     rew = rew[np.isfinite(rew)]
     return {"seed": seed, "landing_x_mean": t["landing_x_mean"], "landing_x_sd": t["landing_x_sd"],
             "impact_speed_mean": t["impact_speed_mean"], "return_rate": t["return_rate"], "hit_rate": t["hit_rate"],
             "mean_reward": t["mean_reward"], "J_gamma": float(entropic_risk(rew, gamma)) if rew.size else None,
-            "speed_scale": speed_scale, "evaluated": t["n"], "ran": t["ran"]}
+            "speed_scale": speed_scale, "evaluated": t["n"], "ran": t["ran"],
+            "returns": per_serve}
 
 
 def _aggregate(gamma: float, per_seed: list[dict]) -> dict:
@@ -158,13 +168,21 @@ def _aggregate(gamma: float, per_seed: list[dict]) -> dict:
     return row
 
 
-def _sweep(arm: Arm, s: Settings, out: Path, rt_ctrl: str, progress: bool, label: str) -> list[dict]:
+def _sweep(arm: Arm, s: Settings, out: Path, rt_ctrl: str, progress: bool, label: str,
+           eval_only: bool = False) -> list[dict]:
     from learner.wam.play.evaluate import fresh_seeds, play
 
     runs = []
+    if arm.measure != "entropic":  # its own run folders: not those of the entropic γ = 0
+        label = f"{label}_{arm.measure}{arm.measure_param:g}"
     for g in arm.gammas:
         for seed in arm.seeds:
             d = out / "runs" / f"{label}_g{g:+g}_s{seed}"
+            if eval_only:  # the stored runs as they are: only the evaluation is played again
+                if not (d / "run.sqlite").is_file():
+                    raise RuntimeError(f"--eval-only: no stored run {d / 'run.sqlite'}")
+                runs.append((g, seed, d))
+                continue
             if progress:
                 print(f"wam-risk: training {label} γ = {g:+g}, seed {seed} -> {d}", file=sys.stderr, flush=True)
             _train_one(arm, g, seed, d, s.workers, rt_ctrl)
@@ -209,18 +227,19 @@ def _claims(rows: list[dict]) -> dict:
 
 
 def run(s: Settings, out: str | Path, return_task: bool = False, progress: bool = True,
-        rt_ctrl: str | None = None) -> dict:
+        rt_ctrl: str | None = None, eval_only: bool = False) -> dict:
     o = make_out_dir(out)
     exe = rt_ctrl or rt_ctrl_binary()
-    rows = _sweep(s.target, s, o, exe, progress, "target")
+    rows = _sweep(s.target, s, o, exe, progress, "target", eval_only)
     summary: dict = {"experiment": NAME, "task": str(s.target.task.name), "algo": s.target.algo,
-                     "risk_over": s.target.risk_over, "iterations": s.target.iterations, "rollouts": s.target.rollouts,
+                     "risk_over": s.target.risk_over, "risk_measure": s.target.measure,
+                     "risk_param": s.target.measure_param, "iterations": s.target.iterations, "rollouts": s.target.rollouts,
                      "serves_per_sample": s.target.serves_per_sample,
                      "training_rollouts_per_run": s.target.iterations * s.target.rollouts * s.target.serves_per_sample,
                      "eval_serves": s.eval_serves, "eval_seed": s.eval_seed, "rows": rows, "claims": _claims(rows)}
     if return_task:
         r = s.returns
-        rrows = _sweep(r, s, o, exe, progress, "return")
+        rrows = _sweep(r, s, o, exe, progress, "return", eval_only)
         summary["return_task"] = {"task": str(r.task.name), "algo": r.algo, "risk_over": r.risk_over,
                                   "iterations": r.iterations, "rollouts": r.rollouts,
                                   "serves_per_sample": r.serves_per_sample, "rows": rrows}
@@ -232,7 +251,9 @@ def _f(v: object, fmt: str = "{:.3f}") -> str:
 
 
 def markdown(summary: dict) -> str:
-    lines = [f"# wam-risk: {summary['task']}, {summary['algo']}, risk over {summary['risk_over']}", "",
+    m = summary.get("risk_measure", "entropic")
+    what = "" if m == "entropic" else f", {m} ({'α' if m == 'cvar' else 'λ'} = {summary['risk_param']:g})"
+    lines = [f"# wam-risk: {summary['task']}, {summary['algo']}, risk over {summary['risk_over']}{what}", "",
              f"{summary['iterations']} iterations × {summary['rollouts']} θ × {summary['serves_per_sample']} serves "
              f"({summary['training_rollouts_per_run']} training rollouts per run); every final mean policy on the "
              f"same {summary['eval_serves']} fresh serves. Mean over seeds ± seed-to-seed sd.", "",
@@ -342,6 +363,11 @@ def _run_cli(args: argparse.Namespace) -> int:
         t = s.target
         if args.gammas is not None:
             t = replace(t, gammas=tuple(args.gammas))
+        kind, param = risk_measure_flags(args.risk_measure, args.risk_alpha, args.risk_lambda)
+        if kind not in (None, "entropic"):
+            if args.gammas is not None:
+                raise ValueError(f"--gammas with --risk-measure {args.risk_measure}: that measure has no γ")
+            t = replace(t, gammas=(0.0,), measure=kind, measure_param=param)
         if args.seeds is not None:
             t = replace(t, seeds=tuple(range(t.seeds[0], t.seeds[0] + positive_int(args.seeds, "--seeds"))))
         for name in ("iterations", "rollouts", "serves_per_sample"):
@@ -366,7 +392,8 @@ def _run_cli(args: argparse.Namespace) -> int:
         print(f"learner experiment {NAME}: error: {exc}", file=sys.stderr)
         return 2
     try:
-        summary = run(s, args.out, return_task=args.return_task, progress=not args.quiet, rt_ctrl=args.rt_ctrl)
+        summary = run(s, args.out, return_task=args.return_task, progress=not args.quiet, rt_ctrl=args.rt_ctrl,
+                      eval_only=args.eval_only)
     except RuntimeError as exc:
         print(f"learner experiment {NAME}: {exc}", file=sys.stderr)
         return 1
@@ -383,7 +410,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                        epilog="examples (inside scripts/netns_run.sh):\n"
                               "  learner experiment wam-risk --out runs/wam_risk\n"
                               "  learner experiment wam-risk --return-task --out runs/wam_risk\n"
-                              "  learner experiment wam-risk --gammas=-3,0,3 --seeds 3 --iterations 60 --out runs/wam_risk\n")
+                              "  learner experiment wam-risk --gammas=-3,0,3 --seeds 3 --iterations 60 --out runs/wam_risk\n"
+                              "  learner experiment wam-risk --risk-measure cvar --risk-alpha 0.25 --out runs/wam_cvar\n")
     e.add_argument("--gammas", type=float_list_arg, metavar="LIST", help="comma-separated γ (write --gammas=-3,0,3)")
     e.add_argument("--seeds", type=int, help="seeds per γ (default: config, 3)")
     e.add_argument("--iterations", type=int, help="policy updates per run (default: config)")
@@ -392,11 +420,21 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="common serves per θ (default: config)")
     e.add_argument("--eval-serves", dest="eval_serves", type=int, help="fresh serves of the evaluation (default 200)")
     e.add_argument("--workers", type=int, help="controllers (default: config, 2)")
+    e.add_argument("--risk-measure", dest="risk_measure", choices=tuple(RISK_MEASURE_CHOICES),
+                   help="the targeted runs' measure: entropic (the γ sweep), or cvar / mean-variance at γ = 0 "
+                        "(one run per seed; the return task stays entropic)")
+    e.add_argument("--risk-alpha", dest="risk_alpha", type=risk_alpha_arg, metavar="ALPHA",
+                   help="CVaR's tail fraction α in (0, 1] (--risk-measure cvar)")
+    e.add_argument("--risk-lambda", dest="risk_lambda", type=risk_lambda_arg, metavar="LAMBDA",
+                   help="mean–variance's λ ≥ 0 (--risk-measure mean-variance)")
     e.add_argument("--return-task", dest="return_task", action="store_true",
                    help="also the return-task comparison of γ = 0 and moderate risk aversion")
     e.add_argument("--return-seeds", dest="return_seeds", type=int, help="seeds of the return-task comparison")
     e.add_argument("--return-iterations", dest="return_iterations", type=int, help="its iterations")
     e.add_argument("--return-rollouts", dest="return_rollouts", type=int, help="its rollouts per iteration")
+    e.add_argument("--eval-only", dest="eval_only", action="store_true",
+                   help="no training: evaluate the runs already stored in --out/runs again (e.g. to add the "
+                        "per-serve returns to an output made before they were kept)")
     e.add_argument("--rt-ctrl", dest="rt_ctrl", default=None, help="controller binary (default: as learner train)")
     e.add_argument("--config", help=f"experiment TOML (default: config/{CONFIG_NAME})")
     e.add_argument("--out", required=True, help="output directory")
