@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from can_mock.robot import RobotConfig
+from can_mock.arm import RobotConfig
 from can_mock.safety import FOREARM_POINT
 from wampaths import config_file
 from learner.wam.strike.kinematics import Robot, c_frames
