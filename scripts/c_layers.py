@@ -17,6 +17,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from import_graph import cycles  # scripts/import_graph.py: the one strongly-connected-components search
+
 ROOT = Path(__file__).resolve().parent.parent
 
 # Lowest tier first. Folders of one tier are peers: neither includes the other.
@@ -130,35 +132,8 @@ def check_circles(objdir: Path) -> list[str]:
     owner = {s: f for f, (d, _) in objs.items() for s in d}
     edges = {f: sorted({owner[s] for s in u if s in owner and owner[s] != f})
              for f, (_, u) in objs.items()}
-    # Tarjan's strongly connected components: any with two files is a circle.
-    index, low, stack, on, comps = {}, {}, [], set(), []
-
-    def visit(v: str) -> None:
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on.add(v)
-        for w in edges[v]:
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            comp = []
-            while True:
-                w = stack.pop()
-                on.discard(w)
-                comp.append(w)
-                if w == v:
-                    break
-            if len(comp) > 1:
-                comps.append(sorted(comp))
-
-    sys.setrecursionlimit(10000)
-    for v in edges:
-        if v not in index:
-            visit(v)
-    return [f"symbol circle: {' <-> '.join(c)}" for c in comps]
+    # Any strongly connected component of two or more files is a circle.
+    return [f"symbol circle: {' <-> '.join(c)}" for c in cycles({f: set(e) for f, e in edges.items()})]
 
 
 def main() -> int:
