@@ -18,9 +18,12 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 from learner.cli_args import count_arg, cpus_arg, seconds_arg
+
+if TYPE_CHECKING:
+    from learner.sweep.spec import Spec
 
 __all__ = ["add_parser", "main"]
 
@@ -67,6 +70,9 @@ def _ray_output_to_log(log_path: Path) -> Iterator[tuple[io.TextIOWrapper, io.Te
     os.close(log_fd)
     sys.stdout = sys.stderr = log_stream
     try:  # from here on the terminal comes back whatever ends it (a SIGTERM during Ray's import too)
+        from learner.sweep.cluster.connect import use_own_sigterm
+
+        use_own_sigterm()
         try:
             import ray  # noqa: F401
         except ImportError:
@@ -87,13 +93,14 @@ def _ray_output_to_log(log_path: Path) -> Iterator[tuple[io.TextIOWrapper, io.Te
         sys.stdout, sys.stderr = old_out, old_err
 
 
+INTERRUPTED = "learner sweep: interrupted; finished trials are kept, the others resume with the same command"
+
+
 def _sigterm_as_interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
 def run(args: argparse.Namespace) -> int:
-    from learner.sweep.aggregate import write_aggregate
-    from learner.sweep.runner import is_finished, run_local
     from learner.sweep.spec import SpecError, load_spec
 
     try:
@@ -101,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     except SpecError as exc:
         print(f"learner sweep: {exc}", file=sys.stderr)
         return 2
-    from learner.files import FileError, check_out_dir, write_atomic
+    from learner.files import FileError, check_out_dir
 
     try:  # a folder or nothing yet, in an existing folder; never / or a device (learner.files)
         out = check_out_dir(args.out)
@@ -109,6 +116,22 @@ def run(args: argparse.Namespace) -> int:
         print(f"learner sweep: {exc}", file=sys.stderr)
         return 2
     trials_dir = out / "trials"
+    # SIGTERM is an interrupt from before the first line on (a caller may signal once it reads it)
+    old_term = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    try:
+        return _run(args, spec, out, trials_dir)
+    except KeyboardInterrupt:
+        print(INTERRUPTED, file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+
+
+def _run(args: argparse.Namespace, spec: Spec, out: Path, trials_dir: Path) -> int:
+    from learner.sweep.aggregate import write_aggregate
+    from learner.sweep.runner import is_finished, run_local
+    from learner.files import write_atomic
+
     done = [t for t in spec.trials if is_finished(trials_dir / t.id)]
     todo = [t for t in spec.trials if t not in done]
     print(f"learner sweep: {spec.task.name}: {len(spec.trials)} trials (axes: {', '.join(spec.axes) or 'none'}); "
@@ -120,7 +143,6 @@ def run(args: argparse.Namespace) -> int:
     trials_dir.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "sweep_spec.toml", spec.text)
     t0 = time.monotonic()
-    old_term = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         if args.local:
             recs = run_local(todo, trials_dir, _progress)
@@ -152,12 +174,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"learner sweep: Ray: {type(exc).__name__}: {first}; the trials' records are kept, run the same "
               f"command again to resume", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"learner sweep: interrupted; finished trials are kept, the others resume with the same command",
-              file=sys.stderr)
-        return 130
-    finally:
-        signal.signal(signal.SIGTERM, old_term)
     failed = [r for r in recs if r.get("state") != "finished"]
     from learner.sweep.tasks import sweep_tasks
 

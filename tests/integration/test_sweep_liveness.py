@@ -159,14 +159,17 @@ def test_sigterm_during_a_long_trial_records_it_interrupted_and_leaves_nothing(s
     _resumes(spec, out, rec)
 
 
-def test_sigterm_while_ray_starts_ends_the_sweep_with_one_line(spec: Path, tmp_path: Path) -> None:
+# ray.init takes seconds: the delays reach its stages (processes starting, the C++ core
+# connecting, where a SIGTERM once crashed the process or left it hung) on a fast or slow machine.
+@pytest.mark.parametrize("delay_s", [0.0, 1.0, 2.0, 3.0])
+def test_sigterm_while_ray_starts_ends_the_sweep_with_one_line(spec: Path, tmp_path: Path, delay_s: float) -> None:
     out = tmp_path / "sweep"
     proc = _start_held(spec, out)
     assert proc.stdout is not None
-    first = proc.stdout.readline()  # printed just before Ray starts (ray.init takes seconds)
+    first = proc.stdout.readline()  # printed just before Ray starts
     assert "1 to run" in first, first
-    time.sleep(0.5)
+    time.sleep(delay_s)
     t_sig = time.monotonic()
     proc.send_signal(signal.SIGTERM)
-    _interrupted(proc, t_sig, "while Ray starts")
+    _interrupted(proc, t_sig, f"{delay_s:g} s into Ray's start")
     _none_left(out)

@@ -4,14 +4,17 @@ cluster joined at an address, within a time limit (learner.sweep.cluster.head ru
 from __future__ import annotations
 
 import os
+import signal
 import socket
+import sys
 import threading
 import time
 from typing import Any
 
-__all__ = ["ray_init", "ConnectError", "probe", "CONNECT_TIMEOUT_S"]
+__all__ = ["ray_init", "use_own_sigterm", "ConnectError", "probe", "CONNECT_TIMEOUT_S"]
 
 CONNECT_TIMEOUT_S = 30.0
+INTERRUPT_GRACE_S = 60.0  # an interrupt waits this long for ray.init to end
 
 # Ray on this machine must not reach out: no usage statistics, and the "usage disabled" notice
 # and cloud-metadata probes its head process still makes go to a closed local port instead
@@ -20,6 +23,18 @@ _RAY_ENV = {
     "RAY_USAGE_STATS_ENABLED": "0", "RAY_BACKEND_LOG_LEVEL": "error",
     "RAY_USAGE_STATS_REPORT_URL": "http://127.0.0.1:9/",
 }
+# Read when Ray is imported, so set before that (`use_own_sigterm`). Without it Ray's C++ core
+# takes SIGTERM from the sweep's own handler once it connects: it prints a stack, and its
+# watchdog aborts the process 3 s later, or the process hangs in recv.
+RAY_IMPORT_ENV = {"RAY_DISABLE_FAILURE_SIGNAL_HANDLER": "1"}
+
+
+def use_own_sigterm() -> None:
+    """SIGTERM stays this process's (the sweep's interrupt), never Ray core's crash handler."""
+    os.environ.update(RAY_IMPORT_ENV)
+    constants = sys.modules.get("ray._private.ray_constants")
+    if constants is not None and hasattr(constants, "RAY_DISABLE_FAILURE_SIGNAL_HANDLER"):
+        constants.RAY_DISABLE_FAILURE_SIGNAL_HANDLER = True  # Ray imported before this call
 _RAY_LOCAL_ENV = {  # for the instance this process starts only (a cluster's address must stay reachable)
     "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9",
     "http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
@@ -72,6 +87,7 @@ def ray_init(address: str | None, num_cpus: int | None, connect_timeout_s: float
     statistics; never a cluster registered here) or joined to the cluster at `address`
     (ray://HOST:PORT, HOST:PORT or auto), within `connect_timeout_s`."""
     os.environ.update(_RAY_ENV)
+    use_own_sigterm()
     try:
         import ray
     except ImportError:
@@ -83,8 +99,8 @@ def ray_init(address: str | None, num_cpus: int | None, connect_timeout_s: float
         os.environ.pop("RAY_ADDRESS", None)
         os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
         os.environ.update(_RAY_LOCAL_ENV)
-        ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False,
-                 _node_ip_address="127.0.0.1", log_to_driver=False, configure_logging=False)
+        _init_here(ray, dict(address="local", num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False,
+                             _node_ip_address="127.0.0.1", log_to_driver=False, configure_logging=False))
         return ray
     target = _cluster_target(address)
     if target is None:
@@ -94,23 +110,85 @@ def ray_init(address: str | None, num_cpus: int | None, connect_timeout_s: float
     if why is not None:
         raise ConnectError(f"--address {address}: no Ray head answers at {target[0]}:{target[1]} within "
                            f"{connect_timeout_s:g} s ({why}); is it up and reachable from here?")
-    done: dict[str, Any] = {}
-
-    def connect() -> None:
-        try:
-            ray.init(address=address, log_to_driver=False, configure_logging=False)
-            done["ok"] = True
-        except BaseException as exc:  # Ray Client raises anything from grpc up
-            done["error"] = exc
-
-    th = threading.Thread(target=connect, name="ray-connect", daemon=True)
-    th.start()
-    th.join(connect_timeout_s + 15.0)
-    if th.is_alive():
+    limit_s = connect_timeout_s + 15.0
+    done = _init_in_thread(ray, limit_s, dict(address=address, log_to_driver=False, configure_logging=False))
+    if "ok" not in done and "error" not in done:
         raise ConnectError(f"--address {address}: {target[0]}:{target[1]} answers but Ray did not connect within "
-                           f"{connect_timeout_s + 15.0:g} s (see the sweep's log)", hard=True)
+                           f"{limit_s:g} s (see the sweep's log)", hard=True)
     if "error" in done:
         first = (str(done["error"]).strip().splitlines() or [type(done["error"]).__name__])[0]
         raise ConnectError(f"--address {address}: could not join the Ray cluster: {type(done['error']).__name__}: "
                            f"{first[:300]}")
     return ray
+
+
+def _init_here(ray: Any, kwargs: dict[str, Any]) -> None:
+    """ray.init(**kwargs) for a new instance, in this thread (the instance's processes end with
+    the thread that started them), never interrupted halfway: an interrupt half-way leaves
+    Ray's C++ core half made, and the process then crashes or hangs on its way out. SIGTERM
+    and Ctrl-C while it starts are held (ray.init's own SIGTERM handler, sys.exit, is kept
+    out); once it has started, Ray is shut down and the interrupt goes on (KeyboardInterrupt)."""
+    if threading.current_thread() is not threading.main_thread():
+        ray.init(**kwargs)  # no signals to hold: they reach the main thread only
+        return
+    held: list[int] = []
+    ray_utils = sys.modules.get("ray._private.utils")
+    own_setter = getattr(ray_utils, "set_sigterm_handler", None)
+    before = {sig: signal.signal(sig, lambda signum, frame: held.append(signum))
+              for sig in (signal.SIGTERM, signal.SIGINT)}
+    if own_setter is not None:
+        ray_utils.set_sigterm_handler = lambda handler: None  # type: ignore[union-attr]
+    try:
+        ray.init(**kwargs)
+    finally:
+        if own_setter is not None:
+            ray_utils.set_sigterm_handler = own_setter  # type: ignore[union-attr]
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
+    if held:
+        try:
+            ray.shutdown()
+        except Exception:  # noqa: BLE001 - nothing more to end
+            pass
+        raise KeyboardInterrupt
+
+
+def _init_in_thread(ray: Any, limit_s: float | None, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """ray.init(**kwargs), joining a cluster (it starts no processes here), in a thread of its
+    own; {"ok": True}, {"error": exc}, or {} where it still runs after `limit_s`.
+
+    As in `_init_here`, the join is never interrupted halfway. In a thread of its own ray.init
+    sets no SIGTERM handler, so this process's stays; an interrupt (SIGTERM or Ctrl-C, in the
+    main thread) waits for the join to end, shuts Ray down, and then goes on (KeyboardInterrupt)."""
+    done: dict[str, Any] = {}
+
+    def init() -> None:
+        try:
+            ray.init(**kwargs)
+            done["ok"] = True
+        except BaseException as exc:  # Ray Client raises anything from grpc up
+            done["error"] = exc
+
+    th = threading.Thread(target=init, name="ray-init", daemon=True)
+    th.start()
+    end = None if limit_s is None else time.monotonic() + limit_s
+    interrupted = False
+    while th.is_alive() and (end is None or time.monotonic() < end):
+        try:
+            th.join(0.2)
+        except KeyboardInterrupt:
+            if not interrupted:  # from now on at most the grace period
+                interrupted = True
+                grace_end = time.monotonic() + INTERRUPT_GRACE_S
+                end = grace_end if end is None else min(end, grace_end)
+    if interrupted:
+        if th.is_alive():
+            raise ConnectError(f"interrupted while Ray started, and its start had not ended {INTERRUPT_GRACE_S:g} s "
+                               f"later (see the sweep's log); nothing of the sweep ran", hard=True)
+        if "ok" in done:
+            try:
+                ray.shutdown()
+            except Exception:  # noqa: BLE001 - nothing more to end
+                pass
+        raise KeyboardInterrupt
+    return done

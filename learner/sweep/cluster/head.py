@@ -43,15 +43,6 @@ _POLL_S = 1.0
 _CANCEL_WAIT_S = 20.0  # a cancelled attempt whose node answers: how long to wait for its end before recording it
 
 
-def _shutdown_quietly() -> None:
-    try:
-        import ray
-
-        ray.shutdown()
-    except Exception:  # noqa: BLE001 - half started: nothing more to end
-        pass
-
-
 def _cancel_and_wait(ray: Any, refs: list[Any], wait_s: float = _CANCEL_WAIT_S) -> None:
     """Cancel `refs` (their workers killed: a trial's guard then ends its run) and wait up to
     `wait_s` for them to end, so nothing they write comes after the head's record of them."""
@@ -168,16 +159,7 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
     come back to `trials_dir` as each ends. Returns each trial's last record."""
     env_before = dict(os.environ)  # ray_init's settings are for this sweep's Ray only
     try:
-        ray = ray_init(address, num_cpus, connect_timeout_s)
-    except SystemExit as exc:
-        # ray.init sets a SIGTERM handler of its own early on (sys.exit(15)): a SIGTERM while it
-        # starts is an interrupt like any other (one line, nothing ran yet).
-        _shutdown_quietly()
-        os.environ.clear()
-        os.environ.update(env_before)
-        if exc.code == signal.SIGTERM:
-            raise KeyboardInterrupt from None
-        raise
+        ray = ray_init(address, num_cpus, connect_timeout_s)  # an interrupt while it starts: KeyboardInterrupt
     except BaseException:
         os.environ.clear()
         os.environ.update(env_before)
@@ -246,6 +228,9 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
         tries = {t.id: 0 for t in trials}
         used: dict[str, float] = {}
         silent_since: dict[str, float] = {}
+        # Nodes whose task Ray lost with the node (NodeDiedError) or could not place there: Ray's
+        # node table may list them alive for seconds more, and a dead node's id never returns.
+        gone: set[str] = set()
         last_nodes = time.monotonic()
 
         def free(nid: str) -> float:
@@ -281,7 +266,7 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
             check_stop()
             now = time.monotonic()
             if now - last_nodes >= 2.0 or not nodes:
-                fresh = _nodes(ray)
+                fresh = {k: v for k, v in _nodes(ray).items() if k not in gone}
                 joined = [n for n in fresh if n not in nodes]
                 nodes, last_nodes = fresh, now
                 if joined and not shared:
@@ -326,7 +311,18 @@ def run_ray(trials: list[Trial], trials_dir: Path, progress: Progress, *, addres
                     rec, data, node = ray.get(ref, timeout=60)
                 except Exception as exc:  # noqa: BLE001 - its worker or node died, or it was cancelled
                     first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-                    finish(ref, None, f"Ray task: {type(exc).__name__}: {first[:300]}")
+                    kind = type(exc).__name__
+                    if kind in ("NodeDiedError", "TaskUnschedulableError"):
+                        gone.add(run.node_id)
+                        nodes.pop(run.node_id, None)
+                    if kind == "TaskUnschedulableError":  # never ran (its node went first): no attempt
+                        running.pop(ref)
+                        used[run.node_id] = used.get(run.node_id, 0.0) - run.trial.cpus
+                        _append_log(trials_dir / run.trial.id, f"not placed on node {run.node_id[:12]} "
+                                                               f"({run.node_address}): the node went; placed again")
+                        queue.insert(0, run.trial)
+                        continue
+                    finish(ref, None, f"Ray task: {kind}: {first[:300]}")
                     continue
                 d = trials_dir / run.trial.id
                 if data is not None:
