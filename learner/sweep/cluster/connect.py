@@ -35,6 +35,8 @@ def use_own_sigterm() -> None:
     constants = sys.modules.get("ray._private.ray_constants")
     if constants is not None and hasattr(constants, "RAY_DISABLE_FAILURE_SIGNAL_HANDLER"):
         constants.RAY_DISABLE_FAILURE_SIGNAL_HANDLER = True  # Ray imported before this call
+
+
 _RAY_LOCAL_ENV = {  # for the instance this process starts only (a cluster's address must stay reachable)
     "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9",
     "http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
@@ -153,7 +155,7 @@ def _init_here(ray: Any, kwargs: dict[str, Any]) -> None:
         raise KeyboardInterrupt
 
 
-def _init_in_thread(ray: Any, limit_s: float | None, kwargs: dict[str, Any]) -> dict[str, Any]:
+def _init_in_thread(ray: Any, limit_s: float, kwargs: dict[str, Any]) -> dict[str, Any]:
     """ray.init(**kwargs), joining a cluster (it starts no processes here), in a thread of its
     own; {"ok": True}, {"error": exc}, or {} where it still runs after `limit_s`.
 
@@ -171,20 +173,20 @@ def _init_in_thread(ray: Any, limit_s: float | None, kwargs: dict[str, Any]) -> 
 
     th = threading.Thread(target=init, name="ray-init", daemon=True)
     th.start()
-    end = None if limit_s is None else time.monotonic() + limit_s
+    end = time.monotonic() + limit_s
     interrupted = False
-    while th.is_alive() and (end is None or time.monotonic() < end):
+    while th.is_alive() and time.monotonic() < end:
         try:
             th.join(0.2)
         except KeyboardInterrupt:
             if not interrupted:  # from now on at most the grace period
                 interrupted = True
-                grace_end = time.monotonic() + INTERRUPT_GRACE_S
-                end = grace_end if end is None else min(end, grace_end)
+                end = min(end, time.monotonic() + INTERRUPT_GRACE_S)
     if interrupted:
         if th.is_alive():
-            raise ConnectError(f"interrupted while Ray started, and its start had not ended {INTERRUPT_GRACE_S:g} s "
-                               f"later (see the sweep's log); nothing of the sweep ran", hard=True)
+            raise ConnectError(f"interrupted while joining the Ray cluster, and the join had not ended "
+                               f"{INTERRUPT_GRACE_S:g} s later (see the sweep's log); nothing of the sweep ran",
+                               hard=True)
         if "ok" in done:
             try:
                 ray.shutdown()
