@@ -232,7 +232,7 @@ fuzz_objs = $(patsubst %,$(FUZZ_BUILD)/obj/%.o,$(basename $(1)))
 -include $(WIRE_MK)
 FUZZ_TARGETS := $(FUZZ_RECV) $(addprefix wire_,$(FUZZ_WIRE_TYPES)) can toml strike
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
-FUZZ_recv   := tests/fuzz/fuzz_recv.c rt_ctrl/runtime/wire/sample_wire.c rt_ctrl/runtime/wire/lcm_wire.c rt_ctrl/runtime/wire/command_intake.c rt_ctrl/runtime/wire/command_check.c \
+FUZZ_recv   := tests/fuzz/fuzz_recv.c rt_ctrl/runtime/wire/sample_wire.c rt_ctrl/runtime/serve/estimate_wire.c rt_ctrl/runtime/wire/lcm_wire.c rt_ctrl/runtime/wire/command_intake.c rt_ctrl/runtime/wire/command_check.c \
                rt_ctrl/runtime/wire/validate.c rt_ctrl/core/dmp.c common/wam_config.c common/config_check.c $(FUZZ_TOML_READER)
 # The CAN backend whole (its folder and the bus layer under it), as the fuzzer drives it.
 FUZZ_can    := tests/fuzz/fuzz_can.c $(sort $(wildcard rt_ctrl/hw/can/*.c rt_ctrl/hw/can/bus/*.c)) rt_ctrl/hw/api/backend_url.c \

@@ -17,11 +17,11 @@ import math
 import struct
 from typing import Any
 
-from . import arm_state_t, controller_status_t, policy_sample_t, rollout_result_t, rollout_trace_t
+from . import arm_state_t, controller_status_t, policy_sample_t, rollout_result_t, rollout_trace_t, serve_estimate_t
 from .wire import WireError, decode
 
 __all__ = ["BadMessage", "decode_result", "decode_status", "decode_sample", "decode_state",
-           "decode_trace", "check_result", "check_status", "ID_MAX", "STATUS_CODES", "MODES",
+           "decode_trace", "decode_estimate", "check_result", "check_status", "ID_MAX", "STATUS_CODES", "MODES",
            "TOKEN_LEN", "token_field", "token_of", "CONTROLLER_ID_RULE", "is_controller_id"]
 
 R = rollout_result_t
@@ -62,7 +62,9 @@ _STATUS_FLOATS = ("rate_hz", "compute_median_us", "compute_p99_us", "wake_latenc
                   "wake_latency_p99_us", "wake_latency_max_us")
 _STATUS_COUNTERS = ("cycles", "overruns", "rollouts_done", "samples_rejected", "samples_dropped",
                     "rx_dropped", "malformed_samples", "malformed_commands", "command_seq", "commands_refused",
-                    "auth_dropped")
+                    "auth_dropped", "estimates_applied", "context_fallbacks", "estimates_ignored")
+CONTEXT_CODES = (R.CONTEXT_NONE, R.CONTEXT_APPLIED, R.CONTEXT_LATE_NOMINAL, R.CONTEXT_MISSING_NOMINAL,
+                 R.CONTEXT_ABORTED_NO_ESTIMATE, R.CONTEXT_REJECTED_ADAPTED)
 
 
 class BadMessage(ValueError):
@@ -123,6 +125,10 @@ def check_result(m: Any) -> Any:
         v = getattr(m, name)
         if math.isnan(v) or (math.isinf(v) and name not in _MAY_BE_INF):
             raise BadMessage("invalid", f"{name} = {v} is not finite")
+    if m.context_status not in CONTEXT_CODES:
+        raise BadMessage("invalid", f"context_status = {m.context_status} not one of {CONTEXT_CODES}")
+    _finite("t_estimate", (m.t_estimate,))
+    _finite("context_used", m.context_used)
     if m.status == R.STATUS_OK and not (m.max_tracking_error >= 0 and m.sim_time >= 0 and m.wall_time >= 0):
         raise BadMessage("invalid", "negative time or tracking error in an OK result")
     return m
@@ -153,6 +159,21 @@ def check_sample(m: Any) -> Any:
     _finite("qd_hit", m.qd_hit)
     _finite("t_hit, t_end", (m.t_hit, m.t_end))
     _finite("weights", m.weights)
+    # The contextual strike (n_context 0: fixed); rt_ctrl checks the rest (validate.c).
+    _finite("context_mean", m.context_mean)
+    _finite("context_scale", m.context_scale)
+    _finite("gain", m.gain)
+    _finite("estimate_deadline", (m.estimate_deadline,))
+    return m
+
+
+def check_estimate(m: Any) -> Any:
+    _string(m, "source")
+    _int(m, "sample_id", 0, ID_MAX)
+    _finite("t_obs", (m.t_obs,))
+    _finite("position", m.position)
+    _finite("velocity", m.velocity)
+    _finite("covariance", m.covariance)
     return m
 
 
@@ -190,6 +211,11 @@ def decode_sample(data: bytes) -> Any:
 def decode_state(data: bytes) -> Any:
     """A checked arm_state_t, or BadMessage."""
     return check_state(_decode(arm_state_t, data))
+
+
+def decode_estimate(data: bytes) -> Any:
+    """A checked serve_estimate_t, or BadMessage."""
+    return check_estimate(_decode(serve_estimate_t, data))
 
 
 def decode_trace(data: bytes) -> Any:

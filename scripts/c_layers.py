@@ -30,7 +30,8 @@ TIERS: list[tuple[str, ...]] = [
     ("rt_ctrl/hw/api",),                          # the hardware interface: state, vtable, names
     ("rt_ctrl/core",),                            # the pure controller: update, DMP, PD + gravity, safety
     ("rt_ctrl/strike", "rt_ctrl/hw/sim", "rt_ctrl/hw/can/bus", "rt_ctrl/runtime/wire"),
-    ("rt_ctrl/hw/can", "rt_ctrl/runtime/loop"),   # the CAN backend; the RT thread
+    ("rt_ctrl/hw/can", "rt_ctrl/runtime/loop",    # the CAN backend; the RT thread;
+     "rt_ctrl/runtime/serve"),                    # the serve estimate's intake
     ("rt_ctrl/hw", "rt_ctrl/runtime/lcm"),        # the backend registry; the LCM bridge
     ("rt_ctrl/runtime",),                         # the program: main, arguments, --strike
 ]

@@ -40,7 +40,8 @@ def mutations(seed: bytes, rng: random.Random, n: int) -> list[bytes]:
 
 
 @pytest.mark.parametrize("typ", ["arm_state_t", "controller_command_t", "controller_status_t",
-                                 "policy_sample_t", "rollout_result_t", "rollout_trace_t"])
+                                 "policy_sample_t", "rollout_result_t", "rollout_trace_t",
+                                 "serve_estimate_t"])
 def test_c_and_python_agree(typ: str, tmp_path: Path) -> None:
     import wamlcm
     from wamlcm.wire import WireError, check

@@ -18,6 +18,11 @@ static double W[WAM_DOF * DMP_MAX_BASIS];
 
 static int encode_n(uint8_t *buf, int cap, const char *session, int nb, int nw);
 
+/* A contextual sample: n_context, n_gain, the deadline and the fallback as given. */
+static int ctx_nc = 0, ctx_ng = 0, ctx_fallback = 0;
+static double ctx_deadline = 0.0, ctx_scale0 = 1.0;
+static double G[(2 * WAM_DOF + 1 + WAM_DOF * DMP_MAX_BASIS) * 6];
+
 static int encode_good(uint8_t *buf, int cap, const char *session)
 {
     return encode_n(buf, cap, session, 5, 35);
@@ -45,6 +50,16 @@ static int encode_n(uint8_t *buf, int cap, const char *session, int nb, int nw)
     m.n_weights = nw;
     for (int i = 0; i < nw; i++) W[i] = 0.05 * (i % 3);
     m.weights = W;
+    double mean[6] = { -4.0, 0.0, 2.5, 9.0, 0.0, 3.0 }, scale[6] = { 1, 1, 1, 1, 1, 1 };
+    scale[0] = ctx_scale0;
+    m.n_context = ctx_nc;
+    m.context_mean = mean;
+    m.context_scale = scale;
+    m.n_gain = ctx_ng;
+    for (int i = 0; i < ctx_ng && i < (int)(sizeof G / sizeof G[0]); i++) G[i] = 1e-4 * (i % 5);
+    m.gain = G;
+    m.estimate_deadline = ctx_deadline;
+    m.fallback = (int8_t)ctx_fallback;
     return wamlcm_policy_sample_t_encode(buf, 0, cap, &m);
 }
 
@@ -121,7 +136,7 @@ int main(void)
     int l42 = encode_n(pkt, sizeof pkt, sess, 5, 42);
     expect(pkt, (size_t)l42, SAMPLE_WIRE_REJECT, "n_weights: 42 != 7 * n_basis (35)", "n_weights vs n_basis");
     memcpy(pkt, buf, (size_t)len); put32(pkt + s + 228, 6); put32(pkt + s + 232, 42);
-    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "truncated: 542 bytes, weights needs 598",
+    expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "truncated: 559 bytes, weights needs 598",
            "consistent counts, too few bytes");
     memcpy(pkt, buf, (size_t)len); put32(pkt + s + 228, 1000);
     expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "n_basis: 1000 outside 1..64", "n_basis cap");
@@ -131,9 +146,10 @@ int main(void)
     expect(buf, 12, SAMPLE_WIRE_DROP, "truncated", "12 bytes");
     expect(buf, s + 10, SAMPLE_WIRE_DROP, "sample_id needs", "cut in the ids");
     expect(buf, s + 100, SAMPLE_WIRE_REJECT, "q_hit needs", "cut in the fixed part");
-    expect(buf, (size_t)len - 3, SAMPLE_WIRE_REJECT, "weights needs", "cut in the weights");
+    expect(buf, (size_t)len - 20, SAMPLE_WIRE_REJECT, "weights needs", "cut in the weights");
+    expect(buf, (size_t)len - 3, SAMPLE_WIRE_REJECT, "estimate_deadline needs", "cut in the context");
     memcpy(pkt, buf, (size_t)len); pkt[len] = 0;
-    expect(pkt, (size_t)len + 1, SAMPLE_WIRE_REJECT, "size: 543 bytes, expected 542", "trailing byte");
+    expect(pkt, (size_t)len + 1, SAMPLE_WIRE_REJECT, "size: 560 bytes, expected 559", "trailing byte");
     /* Every length short of the whole packet is refused, dropped or rejected. */
     for (size_t k = 0; k < (size_t)len; k++) {
         job_id jd;
@@ -165,5 +181,35 @@ int main(void)
     memcpy(pkt, buf, (size_t)len);
     memset(pkt + s + 236, 0xFF, 8);     /* weights[1] = NaN */
     expect(pkt, (size_t)len, SAMPLE_WIRE_REJECT, "weights[1]: non-finite", "NaN weight");
+
+    /* The contextual strike: a full gain is taken into the job; the rules the layout
+     * does not know are rejected with the field named. */
+    const int np = 2 * WAM_DOF + 1 + 35;
+    ctx_nc = 6; ctx_ng = np * 6; ctx_deadline = 0.3; ctx_fallback = 1;
+    int lc = encode_good(pkt, sizeof pkt, sess);
+    static ctrl_job cj;
+    job_id cid;
+    CHECK(validate_packet(&V, pkt, (size_t)lc, &cj, &cid, reason, sizeof reason) == SAMPLE_WIRE_OK,
+          "contextual sample: %s", reason);
+    CHECK(cj.n_context == 6 && cj.fallback == 1 && cj.estimate_deadline == 0.3 && cj.context_mean[0] == -4.0
+          && cj.gain[np * 6 - 1] == G[np * 6 - 1], "contextual fields in the job");
+    ctx_nc = 3; ctx_ng = np * 3;
+    lc = encode_good(pkt, sizeof pkt, sess);
+    expect(pkt, (size_t)lc, SAMPLE_WIRE_REJECT, "n_context: 3, expected 0", "n_context 3");
+    ctx_nc = 6; ctx_ng = np * 6 - 1;
+    lc = encode_good(pkt, sizeof pkt, sess);
+    expect(pkt, (size_t)lc, SAMPLE_WIRE_REJECT, "n_gain: 299 != n_params (50) * n_context (6)", "n_gain");
+    ctx_ng = np * 6; ctx_deadline = 0.6;
+    lc = encode_good(pkt, sizeof pkt, sess);
+    expect(pkt, (size_t)lc, SAMPLE_WIRE_REJECT, "estimate_deadline: 0.600000 s outside (0, t_hit", "deadline");
+    ctx_deadline = 0.3; ctx_fallback = 2;
+    lc = encode_good(pkt, sizeof pkt, sess);
+    expect(pkt, (size_t)lc, SAMPLE_WIRE_REJECT, "fallback: 2", "fallback");
+    ctx_fallback = 0; ctx_scale0 = 0.0;
+    lc = encode_good(pkt, sizeof pkt, sess);
+    expect(pkt, (size_t)lc, SAMPLE_WIRE_REJECT, "context_scale[1]: 0, must be > 0", "scale");
+    ctx_nc = 0; ctx_ng = 6;
+    lc = encode_good(pkt, sizeof pkt, sess);
+    expect(pkt, (size_t)lc, SAMPLE_WIRE_REJECT, "n_gain: 6 != n_params (50) * n_context (0)", "gain of a fixed strike");
     return check_summary("test_sample_wire");
 }

@@ -7,6 +7,9 @@
  *   the generated decoder, then the validation (validate.c, the strike DMP integrated
  *   at the control dt). Checked: the echoed session is terminated; every refusal has
  *   a reason; an accepted job is within the DMP's limits.
+ * rt_ctrl, serve_estimate_t (WAM_SERVE_<id>, on_estimate): estimate_wire.c (the
+ *   generated layout, the decoder, the field rules). Checked: every refusal has a
+ *   reason; an accepted estimate is finite with t_obs >= 0.
  * rt_ctrl, controller_command_t (WAM_COMMAND_<id>, on_command): command_intake.c.
  *   Checked: a known outcome, a reason for every refusal, and a re-activation only
  *   for a packet that decodes to this controller and COMMAND_REACTIVATE. */
@@ -15,7 +18,10 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include <math.h>
+
 #include "runtime/wire/command_intake.h"
+#include "runtime/serve/estimate_wire.h"
 #include "runtime/wire/sample_wire.h"
 #include "runtime/wire/validate.h"
 #include "wamlcm_controller_command_t.h"
@@ -23,6 +29,7 @@
 
 int fuzz_rt_ctrl__policy_sample_t(const uint8_t *data, size_t size);
 int fuzz_rt_ctrl__controller_command_t(const uint8_t *data, size_t size);
+int fuzz_rt_ctrl__serve_estimate_t(const uint8_t *data, size_t size);
 
 static wam_robot_params robot;
 static wam_task_params task;
@@ -53,6 +60,21 @@ int fuzz_rt_ctrl__policy_sample_t(const uint8_t *data, size_t size)
     if (strnlen(id.session, sizeof id.session) >= sizeof id.session) abort();
     if (rc != SAMPLE_WIRE_OK && strnlen(reason, sizeof reason) == 0) abort();
     if (rc == SAMPLE_WIRE_OK && (job.n_basis < 1 || job.n_basis > DMP_MAX_BASIS)) abort();
+    return 0;
+}
+
+int fuzz_rt_ctrl__serve_estimate_t(const uint8_t *data, size_t size)
+{
+    serve_estimate e;
+    char reason[512];
+    reason[0] = '\0';
+    int rc = estimate_wire_check(data, size, &e, reason, sizeof reason);
+    if (rc != 0 && reason[0] == '\0') abort();
+    if (rc == 0) {
+        if (!(e.t_obs >= 0.0) || e.sample_id < 0) abort();
+        for (int i = 0; i < JOB_CONTEXT_MAX; i++)
+            if (!isfinite(e.x[i])) abort();
+    }
     return 0;
 }
 

@@ -109,6 +109,15 @@ def command_seeds() -> dict[str, bytes]:
             "id_32": cmd("x" * 32, 1)}
 
 
+def estimate_seeds() -> dict[str, bytes]:
+    sys.path.insert(0, str(ROOT))
+    from tests.fuzz_py.targets import _estimate
+
+    return {"valid_0": _estimate().encode(), "valid_1": _estimate(sample_id=0, t_obs=0.0, source="").encode(),
+            "negative_t_obs": _estimate(t_obs=-0.5).encode(), "nan_velocity": _estimate(velocity=[float("nan"), 0.0, 1.0]).encode(),
+            "source_31": _estimate(source="s" * 31).encode()}
+
+
 def wire_seeds(typ: str):
     """Valid messages of one type (the Python targets' seeds), for fuzz_wire_<type>."""
     def seeds() -> dict[str, bytes]:
@@ -125,6 +134,7 @@ def main() -> None:
     import wamlcm.wire_layout
 
     targets = [("rt_ctrl__policy_sample_t", sample_seeds), ("rt_ctrl__controller_command_t", command_seeds),
+               ("rt_ctrl__serve_estimate_t", estimate_seeds),
                ("can", can_seeds), ("toml", toml_seeds), ("strike", strike_seeds)]
     targets += [(f"wire_{t}", wire_seeds(t)) for t in wamlcm.wire_layout.LAYOUTS]
     for name, fn in targets:

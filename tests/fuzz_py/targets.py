@@ -103,17 +103,34 @@ def _trace(**kw: object) -> object:
     return m
 
 
+def _estimate(**kw: object) -> object:
+    import wamlcm
+
+    m = wamlcm.serve_estimate_t()
+    m.utime, m.sample_id, m.t_obs, m.source = 1, 3, 0.15, "sim-vision"
+    m.position, m.velocity = [-4.0, 0.2, 2.5], [9.0, -0.3, 3.0]
+    m.covariance = [1e-4 if i % 7 == 0 else 0.0 for i in range(36)]
+    for k, v in kw.items():
+        setattr(m, k, v)
+    return m
+
+
 def _type_seeds(typ: str) -> list[bytes]:
     if typ == "rollout_result_t":
         return [_result().encode(), _result(sample_id=1, attempt=1, controller_id="ctl-1").encode(),
                 _result(status=3, reason="shutdown").encode(), _result(status=1, reason="queue: controller busy").encode(),
-                _result(net_clearance=-math.inf, min_racket_distance=math.inf).encode(), _result(session="x").encode()]
+                _result(net_clearance=-math.inf, min_racket_distance=math.inf).encode(), _result(session="x").encode(),
+                _result(context_status=1, t_estimate=0.2, n_context_used=6, context_used=[0.5] * 6).encode()]
     if typ == "controller_status_t":
         return [_status().encode(), _status(mode=4, fault_reason="velocity limit").encode(),
                 _status(busy=True, current_sample_id=2).encode(), _status(mode=3, current_sample_id=3).encode()]
     if typ == "policy_sample_t":
         return [_sample().encode(), _sample(sample_id=4, attempt=1, session="x" * 63).encode(),
-                _sample(n_basis=1, n_weights=7, weights=[0.1] * 7).encode()]
+                _sample(n_basis=1, n_weights=7, weights=[0.1] * 7).encode(),
+                _sample(n_context=6, context_mean=[0.0] * 6, context_scale=[1.0] * 6, n_gain=50 * 6,
+                        gain=[0.01] * 300, estimate_deadline=0.3, fallback=1).encode()]
+    if typ == "serve_estimate_t":
+        return [_estimate().encode(), _estimate(source="").encode(), _estimate(sample_id=0, t_obs=0.0).encode()]
     if typ == "arm_state_t":
         return [_state().encode(), _state(mode=1).encode()]
     if typ == "rollout_trace_t":

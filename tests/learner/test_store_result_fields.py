@@ -19,6 +19,10 @@ SQL_TYPE = {"boolean": "INTEGER", "int8_t": "INTEGER", "int16_t": "INTEGER", "in
 # checked on arrival against the sample as sent (learner/wam/pool/dispatch.py), no part of the
 # outcome and of no use once the result is accepted.
 NOT_STORED = {"utime", "session", "sample_id", "token"}
+# The contextual strike's report (issue 16): not in the store yet; the store keeps it
+# when the learner plays contextual policies.
+CONTEXT_FIELDS = ("context_status", "t_estimate", "n_context_used", "context_used")
+NOT_STORED |= set(CONTEXT_FIELDS)
 
 
 def _lcm_fields() -> list[tuple[str, str]]:
@@ -34,7 +38,8 @@ def test_the_binding_is_the_lcm_file() -> None:
 
 def test_outcome_fields_are_the_messages_after_its_reason() -> None:
     names = [n for _, n in _lcm_fields()]
-    assert RESULT_FIELDS == tuple(names[names.index("reason") + 1:])
+    assert RESULT_FIELDS == tuple(names[names.index("reason") + 1:names.index(CONTEXT_FIELDS[0])])
+    assert tuple(names[names.index(CONTEXT_FIELDS[0]):]) == CONTEXT_FIELDS
 
 
 def test_every_field_has_a_column_of_its_type(tmp_path: Path) -> None:

@@ -166,6 +166,8 @@ static void handle_result(lcm_bridge *b, const ctrl_result *r)
         snprintf(reason, sizeof reason, "%s", fault);
     else if (r->status == JOB_ABORTED)
         snprintf(reason, sizeof reason, "controller shutting down");
+    if (r->context_status == JOB_CONTEXT_APPLIED) b->estimates_applied++;
+    else if (r->context_status != JOB_CONTEXT_NONE) b->context_fallbacks++;
     bridge_publish_trace(b, &r->id);
     if (r->status != JOB_OK || b->publish_ok)
         bridge_publish_result(b, &r->id, r->status, reason, r);

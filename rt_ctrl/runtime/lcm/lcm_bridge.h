@@ -93,6 +93,9 @@ typedef struct {
     double       last_status;
     void        *sub;
     void        *sub_command;      /* WAM_COMMAND_<id> */
+    /* Serve estimates (controller_status_t estimates_applied, context_fallbacks,
+     * estimates_ignored): from the results' context_status, and the intake's refusals. */
+    long         estimates_applied, context_fallbacks, estimates_ignored;
     long         reactivations;    /* latched faults cleared by COMMAND_REACTIVATE */
     long         commands_refused; /* commands not done (not ours, unknown, cannot, failed, malformed) */
     /* Packets that failed their check before any decoder, per channel (status

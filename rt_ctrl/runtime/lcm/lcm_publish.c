@@ -90,6 +90,10 @@ void bridge_publish_result(lcm_bridge *b, const job_id *id, int status, const ch
         m.max_tracking_error = r->max_tracking_error;
         m.sim_time = r->sim_time;
         m.wall_time = r->wall_time;
+        m.context_status = (int8_t)r->context_status;
+        m.t_estimate = r->t_estimate;
+        m.n_context_used = r->n_context_used;
+        m.context_used = (double *)r->context_used;
     }
     int sz = wamlcm_rollout_result_t_encoded_size(&m);
     uint8_t *buf = bridge_tx_buf(b, sz);
@@ -177,6 +181,9 @@ void bridge_publish_status(lcm_bridge *b)
     m.command_seq = b->command_seq;
     m.commands_refused = b->commands_refused;
     m.auth_dropped = b->auth_dropped;
+    m.estimates_applied = b->estimates_applied;
+    m.context_fallbacks = b->context_fallbacks;
+    m.estimates_ignored = b->estimates_ignored;
     int sz = wamlcm_controller_status_t_encoded_size(&m);
     uint8_t *buf = bridge_tx_buf(b, sz);
     if (buf) bridge_tx_send(b, WAM_CH_STATUS, wamlcm_controller_status_t_encode(buf, 0, sz, &m));

@@ -14,13 +14,16 @@
 /* The caps of lcmtypes/policy_sample_t.lcm are this controller's buffers. */
 _Static_assert(WAMLCM_POLICY_SAMPLE_T_SESSION_MAX == SAMPLE_SESSION_MAX, "session cap != job.h buffer");
 _Static_assert(WAMLCM_POLICY_SAMPLE_T_N_WEIGHTS_MAX == SAMPLE_WEIGHTS_MAX, "n_weights cap != DMP_MAX_BASIS * 7");
+_Static_assert(WAMLCM_POLICY_SAMPLE_T_N_CONTEXT_MAX == JOB_CONTEXT_MAX, "n_context cap != job.h buffer");
+_Static_assert(WAMLCM_POLICY_SAMPLE_T_N_GAIN_MAX == JOB_GAIN_MAX, "n_gain cap != job.h buffer");
 
 size_t sample_wire_size(size_t slen, int32_t nw)
 {
     /* fingerprint, utime, session (length, characters, NUL), then the fixed fields:
      * iteration .. attempt 20, token 16, noise_seed 8, 3 * 7 doubles, t_hit, t_end,
-     * n_basis, n_weights 24. */
-    return 8 + 8 + 4 + (slen + 1) + 20 + 16 + 8 + 168 + 24 + 8 * (size_t)(nw > 0 ? nw : 0);
+     * n_basis, n_weights 24, the weights; a fixed strike's context: n_context 4, n_gain 4,
+     * estimate_deadline 8, fallback 1. */
+    return 8 + 8 + 4 + (slen + 1) + 20 + 16 + 8 + 168 + 24 + 8 * (size_t)(nw > 0 ? nw : 0) + 17;
 }
 
 /* The ids, from a walk that reached attempt. */

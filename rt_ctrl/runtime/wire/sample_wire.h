@@ -37,7 +37,8 @@ enum sample_wire_rc { SAMPLE_WIRE_OK = 0, SAMPLE_WIRE_REJECT = 1, SAMPLE_WIRE_DR
  * to SAMPLE_SESSION_MAX) for OK and REJECT; reason gets why for REJECT and DROP. */
 int sample_wire_check(const void *buf, size_t len, job_id *id, char *reason, size_t n);
 
-/* Bytes of a well-formed packet with a session of slen characters and nw weights. */
+/* Bytes of a well-formed fixed-strike packet (n_context 0) with a session of slen
+ * characters and nw weights. */
 size_t sample_wire_size(size_t slen, int32_t nw);
 
 #endif

@@ -65,6 +65,46 @@ int validate_trajectory(const validate_ctx *v, const ctrl_job *job, char *reason
     return 0;
 }
 
+/* The contextual fields (policy_sample_t n_context .. fallback): a fixed strike has
+ * n_context = n_gain = 0; a contextual one the full context, its gain for every
+ * parameter, scales > 0, a deadline inside the strike (an estimate after the hit is of
+ * no use) and a known fallback. */
+static int validate_context(const wamlcm_policy_sample_t *m, char *reason, size_t n)
+{
+    if (m->n_context != 0 && m->n_context != JOB_CONTEXT_MAX) {
+        snprintf(reason, n, "n_context: %d, expected 0 (fixed strike) or %d (serve position, velocity)",
+                 m->n_context, JOB_CONTEXT_MAX);
+        return -1;
+    }
+    int64_t np = 2 * WAM_DOF + 1 + (int64_t)m->n_weights;
+    if ((int64_t)m->n_gain != np * m->n_context) {
+        snprintf(reason, n, "n_gain: %d != n_params (%lld) * n_context (%d)", m->n_gain,
+                 (long long)np, m->n_context);
+        return -1;
+    }
+    if (m->n_context == 0) return 0;
+    if (finite_vec(m->context_mean, m->n_context, "context_mean", reason, n)
+        || finite_vec(m->context_scale, m->n_context, "context_scale", reason, n)
+        || finite_vec(m->gain, m->n_gain, "gain", reason, n)
+        || finite_vec(&m->estimate_deadline, 1, "estimate_deadline", reason, n))
+        return -1;
+    for (int i = 0; i < m->n_context; i++)
+        if (!(m->context_scale[i] > 0.0)) {
+            snprintf(reason, n, "context_scale[%d]: %g, must be > 0", i + 1, m->context_scale[i]);
+            return -1;
+        }
+    if (!(m->estimate_deadline > 0.0 && m->estimate_deadline <= m->t_hit)) {
+        snprintf(reason, n, "estimate_deadline: %f s outside (0, t_hit %f]", m->estimate_deadline, m->t_hit);
+        return -1;
+    }
+    if (m->fallback != JOB_FALLBACK_NOMINAL && m->fallback != JOB_FALLBACK_ABORT) {
+        snprintf(reason, n, "fallback: %d, expected %d (nominal) or %d (abort)", m->fallback,
+                 JOB_FALLBACK_NOMINAL, JOB_FALLBACK_ABORT);
+        return -1;
+    }
+    return 0;
+}
+
 int validate_sample(const validate_ctx *v, const wamlcm_policy_sample_t *m,
                     ctrl_job *job, char *reason, size_t n)
 {
@@ -112,6 +152,7 @@ int validate_sample(const validate_ctx *v, const wamlcm_policy_sample_t *m,
                      m->q_start[j], r->soft_pos_min[j], r->soft_pos_max[j]);
             return -1;
         }
+    if (validate_context(m, reason, n) != 0) return -1;
 
     memset(job, 0, sizeof *job);
     if (slen) memcpy(job->id.session, m->session, slen + 1);
@@ -128,6 +169,14 @@ int validate_sample(const validate_ctx *v, const wamlcm_policy_sample_t *m,
     job->t_end = m->t_end;
     job->n_basis = m->n_basis;
     memcpy(job->weights, m->weights, sizeof(double) * (size_t)m->n_weights);
+    job->n_context = m->n_context;
+    if (m->n_context > 0) {
+        memcpy(job->context_mean, m->context_mean, sizeof(double) * (size_t)m->n_context);
+        memcpy(job->context_scale, m->context_scale, sizeof(double) * (size_t)m->n_context);
+        memcpy(job->gain, m->gain, sizeof(double) * (size_t)m->n_gain);
+        job->estimate_deadline = m->estimate_deadline;
+        job->fallback = m->fallback;
+    }
     return validate_trajectory(v, job, reason, n);
 }
 

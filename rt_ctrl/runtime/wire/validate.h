@@ -10,6 +10,11 @@
  *   "t_end: 0.200000 s < t_hit 0.500000"
  *   "t_end: 6.000000 s exceeds rollout max_time 5.000000"
  *   "q_start[4]: 3.100000 rad outside soft limits [-0.800000, 3.000000]"
+ *   "n_context: 3, expected 0 (fixed strike) or 6 (serve position, velocity)"
+ *   "n_gain: 100 != n_params (50) * n_context (6)"
+ *   "context_scale[2]: 0, must be > 0"   (also non-finite context_mean, gain)
+ *   "estimate_deadline: 0.700000 s outside (0, t_hit 0.500000]"
+ *   "fallback: 3, expected 0 (nominal) or 1 (abort)"
  * then the trajectory: the strike DMP is integrated exactly as the RT loop will
  * (dmp_step at the control dt over [0, t_end]) and every q_des/qd_des is checked:
  *   "q_des[2] = 1.950000 rad at t = 0.312000 s outside soft limits [-1.900000, 1.900000]"
