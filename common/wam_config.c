@@ -403,6 +403,7 @@ static int task_from_doc(const toml_doc *d, wam_task_params *t, char *err, size_
              path, t->serve_launch_time_range, t->serve_launch_time);
         goto fail;
     }
+    TRY(wam_vision_from_doc(d, t, err, errlen));
     return 0;
 fail:
     return -1;

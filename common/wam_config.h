@@ -101,6 +101,15 @@ typedef struct {
     double serve_azimuth_range;       /* rad */
     double serve_height_range;        /* m, of the launch point */
     double serve_launch_time_range;   /* s */
+    /* The simulated camera that estimates the serve (optional [vision] table,
+     * common/vision_config.c; docs/tasks.md "Vision model"). */
+    int    vision_enabled;            /* 0: no [vision] table */
+    double vision_rate_hz;            /* frames per second */
+    double vision_latency_s;          /* s from a frame to its estimate's delivery */
+    double vision_position_sigma_m;   /* m, 1-sigma per axis of a frame's position */
+    int    vision_velocity_fit;       /* 0: difference of the last two frames; 1: quadratic fit */
+    int    vision_min_frames;         /* frames before the first estimate */
+    int    vision_fit_frames;         /* frames in the fit's window (the latest) */
 } wam_task_params;
 
 int wam_robot_load(const char *path, wam_robot_params *out, char *err, size_t errlen);
@@ -112,5 +121,7 @@ struct toml_doc;
 int wam_robot_load_doc(const struct toml_doc *d, wam_robot_params *out, char *err, size_t errlen);
 int wam_tool_load_doc(const struct toml_doc *d, wam_tool_params *out, char *err, size_t errlen);
 int wam_task_load_doc(const struct toml_doc *d, wam_task_params *out, char *err, size_t errlen);
+/* The [vision] table alone (common/vision_config.c; part of wam_task_load*). */
+int wam_vision_from_doc(const struct toml_doc *d, wam_task_params *t, char *err, size_t errlen);
 
 #endif

@@ -63,7 +63,7 @@ static void finish_job(ctrl *c, int status, double now, const rollout_outcome *o
     r->id = c->job.id;
     r->status = status;
     if (status == JOB_FAULT) r->fault = c->fault;
-    if (status == JOB_ABORTED) r->abort_why = ABORT_SHUTDOWN;
+    if (status == JOB_ABORTED) r->abort_why = c->abort_why ? c->abort_why : ABORT_SHUTDOWN;
     if (c->has_observer && o) {
         r->outcome = *o;
         r->has_outcome = 1;
@@ -74,6 +74,10 @@ static void finish_job(ctrl *c, int status, double now, const rollout_outcome *o
     r->max_tracking_error = c->job_max_err;
     r->sim_time = c->t_roll;
     r->wall_time = now - c->wall_start;
+    r->context_status = c->ctx_status;
+    r->t_estimate = c->ctx_t_est;
+    r->n_context_used = c->ctx_n_used;
+    memcpy(r->context_used, c->ctx_used, sizeof r->context_used);
     c->has_job = 0;
     c->rollouts_done++;
 }
@@ -129,6 +133,12 @@ int ctrl_start(ctrl *c, const ctrl_job *job, double now)
     c->prepare_settling = 0;
     c->post_hold = 0;
     c->traj.n_steps = 0;      /* no prepare move planned yet */
+    c->abort_why = ABORT_NONE;
+    c->ctx_done = 0;
+    c->ctx_status = JOB_CONTEXT_NONE;
+    c->ctx_t_est = 0.0;
+    c->ctx_n_used = 0;
+    memset(c->ctx_used, 0, sizeof c->ctx_used);
     c->mode = CTRL_PREPARE;
     return 0;
 }
@@ -211,8 +221,18 @@ static unsigned step_prepare(ctrl *c, double now, const rollout_outcome *o)
     return 0;
 }
 
-static unsigned step_playback(ctrl *c, double now, const rollout_outcome *o)
+static unsigned step_playback(ctrl *c, const ctrl_inputs *in, double now, const rollout_outcome *o)
 {
+    if (!c->post_hold) {
+        int why = ctrl_context_step(c, in);
+        if (why != ABORT_NONE) {
+            /* The fallback says abort: no strike without its serve. */
+            c->abort_why = why;
+            finish_job(c, JOB_ABORTED, now, o);
+            enter_hold(c, c->st.q);
+            return CTRL_EV_RESULT;
+        }
+    }
     int playing = dmp_step(&c->traj, c->q_des, c->qd_des, c->qdd_des);
     fault_info f;
     if (safety_check_desired(c->q_des, c->qd_des, &f) != 0) return latch_fault(c, &f, now, o);
@@ -318,7 +338,7 @@ unsigned ctrl_update(ctrl *c, const ctrl_inputs *in, ctrl_outputs *out)
 
     /* 4. mode logic: desired trajectory */
     if (c->mode == CTRL_PREPARE) ev |= step_prepare(c, now, o);
-    if (c->mode == CTRL_PLAYBACK) ev |= step_playback(c, now, o);
+    if (c->mode == CTRL_PLAYBACK) ev |= step_playback(c, in, now, o);
     if (c->mode == CTRL_HOLD)
         for (int j = 0; j < WAM_DOF; j++) {
             c->q_des[j] = c->q_hold[j];

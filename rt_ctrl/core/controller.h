@@ -102,6 +102,17 @@ typedef struct {
     int32_t  job_sat_entries[WAM_DOF], job_sat_cycles[WAM_DOF];   /* the events by joint */
     double   job_max_err;
 
+    /* The contextual strike (job.n_context > 0; docs/dmp.md "Moving the goal mid-strike"). */
+    int      ctx_done;          /* adapted, or the fallback taken: nothing more to decide */
+    int      ctx_status;        /* enum job_context, for the result */
+    double   ctx_t_est;         /* s of rollout time the estimate was applied */
+    int32_t  ctx_n_used;
+    double   ctx_used[JOB_CONTEXT_MAX];
+    double   theta[JOB_PARAMS_MAX];   /* the adapted strike's parameters */
+    dmp      traj_check;        /* the adapted strike, walked before it is played */
+    long     estimates_ignored; /* estimates for another sample, or after the decision */
+    int      abort_why;         /* enum job_abort of a job the controller ends itself */
+
     fault_info  fault;          /* latched while mode == CTRL_FAULT */
     ctrl_result result;         /* valid after CTRL_EV_RESULT until the next event */
     long     rollouts_done;
@@ -117,6 +128,8 @@ typedef struct {
     int      safety;            /* hw->safety_ok's return (HW_OK without one) */
     int      has_outcome;       /* the observer gave an outcome this cycle */
     rollout_outcome outcome;
+    int      has_estimate;      /* a checked serve estimate arrived this cycle */
+    serve_estimate estimate;
     double   now;               /* s, wall clock (results' wall_time only) */
     char     read_why[HW_REASON_LEN];    /* hw->reason after a failed read */
     char     begin_why[HW_REASON_LEN];   /* hw->reason after a failed begin or second read */
@@ -128,6 +141,19 @@ typedef struct {
     double tau[WAM_DOF];        /* N·m */
     int    torque_enabled;
 } ctrl_outputs;
+
+/* A contextual job's strike for a serve estimate: phi = (x - context_mean) /
+ * context_scale, theta = theta_sample + gain @ phi, theta = (q_hit, qd_hit, t_hit,
+ * weights) (policy_sample_t). n_params * n_context multiply-adds, no allocation.
+ * Returns n_params. */
+int ctrl_context_theta(const ctrl_job *job, const double x[JOB_CONTEXT_MAX], double theta[JOB_PARAMS_MAX]);
+
+/* One playback cycle of a contextual job (core/strike_context.c), before the DMP
+ * steps: the first estimate for this sample by estimate_deadline moves the strike to
+ * ctrl_context_theta's (checked as a received sample, then the goal moved:
+ * dmp_move_goal), else the fallback. Returns ABORT_NONE, or the enum job_abort the
+ * job must end with (FALLBACK_ABORT). Fixed jobs: nothing. */
+int ctrl_context_step(ctrl *c, const ctrl_inputs *in);
 
 /* Set up from cfg (no allocation). Mode starts IDLE. Returns 0 or -1 with err. */
 int ctrl_init(ctrl *c, const ctrl_config *cfg, char *err, size_t n);

@@ -86,7 +86,44 @@ int dmp_init_discrete(dmp *d, const dmp_consts *k, double dt,
 
 double dmp_phase(const dmp *d, double t)
 {
+    if (d->moved && t >= d->t_move) return d->x_move * exp(-d->k.alpha_x * (t - d->t_move) / d->tau);
     return exp(-d->k.alpha_x * t / d->tau);
+}
+
+int dmp_move_goal(dmp *d, const double g[WAM_DOF], const double gd[WAM_DOF], double t_hit,
+                  const double *weights)
+{
+    double ts = dmp_time(d);
+    if (d->kind != DMP_STRIKE || !(ts < d->tau) || !isfinite(t_hit) || !(t_hit > ts)
+        || !(t_hit <= d->t_end + 0.5 * d->dt))
+        return -1;
+    for (int j = 0; j < WAM_DOF; j++)
+        if (!isfinite(g[j]) || !isfinite(gd[j])) return -1;
+    double p0[WAM_DOF], v0[WAM_DOF], a0[WAM_DOF];
+    dmp_goal(d, ts, p0, v0, a0);
+    double x = dmp_phase(d, ts), D = t_hit - ts, D2 = D * D, D3 = D2 * D;
+    for (int j = 0; j < WAM_DOF; j++) {
+        /* What the new quintic must add to p0 + v0 s + a0 s^2 / 2 by s = D. */
+        double h = g[j] - p0[j] - v0[j] * D - 0.5 * a0[j] * D2;
+        double hv = gd[j] - v0[j] - a0[j] * D;
+        double ha = -a0[j];
+        d->m[0][j] = p0[j];
+        d->m[1][j] = v0[j];
+        d->m[2][j] = 0.5 * a0[j];
+        d->m[3][j] = (10.0 * h - 4.0 * hv * D + 0.5 * ha * D2) / D3;
+        d->m[4][j] = (-15.0 * h + 7.0 * hv * D - ha * D2) / (D3 * D);
+        d->m[5][j] = (6.0 * h - 3.0 * hv * D + 0.5 * ha * D2) / (D3 * D2);
+        d->g[j] = g[j];
+        d->gd[j] = gd[j];
+    }
+    if (weights)
+        for (int j = 0; j < WAM_DOF; j++)
+            for (int i = 0; i < d->k.n_basis; i++) d->w[j][i] = weights[j * d->k.n_basis + i];
+    d->moved = 1;
+    d->t_move = ts;
+    d->x_move = x;
+    d->tau = t_hit;
+    return 0;
 }
 
 void dmp_forcing(const dmp *d, double x, double f[WAM_DOF])
@@ -115,6 +152,17 @@ void dmp_goal(const dmp *d, double t, double gm[WAM_DOF], double gmd[WAM_DOF],
         return;
     }
     double T = d->tau;
+    if (d->moved && t >= d->t_move && t <= T) {
+        double sv = t - d->t_move, s2 = sv * sv, s3 = s2 * sv;
+        for (int j = 0; j < WAM_DOF; j++) {
+            const double c0 = d->m[0][j], c1 = d->m[1][j], c2 = d->m[2][j];
+            const double c3 = d->m[3][j], c4 = d->m[4][j], c5 = d->m[5][j];
+            gm[j] = c0 + c1 * sv + c2 * s2 + c3 * s3 + c4 * s3 * sv + c5 * s3 * s2;
+            gmd[j] = c1 + 2.0 * c2 * sv + 3.0 * c3 * s2 + 4.0 * c4 * s3 + 5.0 * c5 * s3 * sv;
+            gmdd[j] = 2.0 * c2 + 6.0 * c3 * sv + 12.0 * c4 * s2 + 20.0 * c5 * s3;
+        }
+        return;
+    }
     if (t <= T) {
         for (int j = 0; j < WAM_DOF; j++) {
             double t2 = t * t, t3 = t2 * t;
@@ -155,4 +203,26 @@ int dmp_step(dmp *d, double y[WAM_DOF], double yd[WAM_DOF], double ydd[WAM_DOF])
     }
     d->step++;
     return 1;
+}
+
+int dmp_check_walk(dmp *d, const wam_robot_params *r, dmp_violation *v)
+{
+    const double vm = r->validation_margin > 0.0 ? r->validation_margin : 1.0;
+    const double pm = r->validation_position_margin;
+    double y[WAM_DOF], yd[WAM_DOF], ydd[WAM_DOF];
+    v->kind = DMP_BAD_NONE;
+    for (;;) {
+        double t = dmp_time(d);
+        if (!dmp_step(d, y, yd, ydd)) return 0;
+        for (int j = 0; j < WAM_DOF; j++) {
+            int kind = DMP_BAD_NONE;
+            if (!isfinite(y[j]) || !isfinite(yd[j])) kind = DMP_BAD_NONFINITE;
+            else if (y[j] < r->soft_pos_min[j] + pm || y[j] > r->soft_pos_max[j] - pm) kind = DMP_BAD_POSITION;
+            else if (fabs(yd[j]) > vm * r->vel_max[j]) kind = DMP_BAD_VELOCITY;
+            if (kind != DMP_BAD_NONE) {
+                *v = (dmp_violation){ .kind = kind, .joint = j, .t = t, .y = y[j], .yd = yd[j] };
+                return -1;
+            }
+        }
+    }
 }

@@ -17,6 +17,9 @@
 #include "wam_config.h"
 
 #define DMP_MAX_BASIS 64
+/* Shortest t_hit a strike may have, in control periods: below it the DMP's Euler step
+ * is near instability (validate.c for a sample, strike_context.c for an adapted one). */
+#define DMP_MIN_T_HIT_PERIODS 10
 /* Most outputs of one playback: 2^31 (12 days at 2 kHz); a longer t_end/dt is refused
  * by dmp_init_*, so round(t_end/dt) never overflows. The strike paths have much lower
  * bounds of their own (validate.h, strike_play.h). */
@@ -44,6 +47,12 @@ typedef struct {
     double c[DMP_MAX_BASIS], h[DMP_MAX_BASIS];
     double e[WAM_DOF], ed[WAM_DOF];                 /* error to the moving goal */
     double y_last[WAM_DOF];                         /* last output, held after the end */
+    /* Moved mid-strike (dmp_move_goal): from t_move on, the goal before the hit is the
+     * quintic m0 + m1 s + ... + m5 s^5 in s = t - t_move, and the phase continues from
+     * x_move with the new tau. */
+    int    moved;
+    double t_move, x_move;
+    double m[6][WAM_DOF];
 } dmp;
 
 /* Constants from the task's [dmp] table. */
@@ -64,6 +73,31 @@ int dmp_init_strike(dmp *d, const dmp_consts *k, double dt,
 int dmp_init_discrete(dmp *d, const dmp_consts *k, double dt,
                       const double y0[WAM_DOF], const double g[WAM_DOF],
                       double tau, double t_end, const double *weights);
+
+/* Move a strike's goal at the time of its next output t_s (docs/dmp.md "Moving the
+ * goal mid-strike"): the goal's quintic is re-planned from g_m(t_s), its velocity and
+ * acceleration to (g, gd) with zero acceleration at the new t_hit, the phase goes on
+ * from x(t_s) at the new tau = t_hit, and the weights (joint-major, NULL: unchanged)
+ * switch now. The error state (e, ė) is untouched, so y and ẏ stay continuous.
+ * Returns 0, or -1 (nothing changes) if d is not a strike, t_s is past its current
+ * t_hit, or t_hit is not in (t_s, t_end] or not finite. RT-safe. */
+int dmp_move_goal(dmp *d, const double g[WAM_DOF], const double gd[WAM_DOF], double t_hit,
+                  const double *weights);
+
+/* The first point of a playback outside the limits a sample is validated against
+ * (runtime/wire/validate.h): kind 0 none, else DMP_BAD_*; joint 0-based. */
+enum dmp_bad { DMP_BAD_NONE = 0, DMP_BAD_NONFINITE = 1, DMP_BAD_POSITION = 2, DMP_BAD_VELOCITY = 3 };
+typedef struct {
+    int    kind, joint;
+    double t, y, yd;            /* s; the output there */
+} dmp_violation;
+
+/* Step d to its end (it is consumed: pass a copy) and check every output: finite, q
+ * inside the soft limits less validation_position_margin, |qd| within
+ * validation_margin (1 if unset) of vel_max. The one check of a received sample
+ * (validate.c) and of a strike adapted mid-flight (controller.c). Returns 0, or -1
+ * with *v. Bounded by d's steps; RT-safe. */
+int dmp_check_walk(dmp *d, const wam_robot_params *r, dmp_violation *v);
 
 /* Output the trajectory at the current step and advance. After the last step the
  * output stays at the final state's position with zero velocity and acceleration

@@ -55,7 +55,9 @@ enum job_context {
 /* Mirrors rollout_result_t STATUS_*. */
 enum job_status { JOB_OK = 0, JOB_REJECTED = 1, JOB_FAULT = 2, JOB_ABORTED = 3 };
 
-enum job_abort { ABORT_NONE = 0, ABORT_SHUTDOWN = 1, ABORT_IN_FAULT = 2 };
+enum job_abort { ABORT_NONE = 0, ABORT_SHUTDOWN = 1, ABORT_IN_FAULT = 2,
+                 ABORT_NO_ESTIMATE = 3,     /* contextual, FALLBACK_ABORT: no estimate by the deadline */
+                 ABORT_ADAPTED_REJECTED = 4 /* contextual, FALLBACK_ABORT: the adapted strike failed validation */ };
 
 typedef struct {
     job_id        id;

@@ -16,6 +16,8 @@
 #ifndef RT_OBSERVER_H
 #define RT_OBSERVER_H
 
+#include "observer/serve_estimate.h"
+
 /* The outcome of one rollout so far; final once done. Units: m, s. */
 typedef struct {
     int    done;                 /* final: shuttle landed, met the net, or max_time reached */
@@ -39,6 +41,10 @@ struct rollout_observer {
     /* Optional (NULL: none): where the racket and the shuttle are now, for traces
      * (rt_ctrl --trace). m, court frame; normal is a unit vector. Returns 0 or -1. */
     int  (*scene)(rollout_observer *obs, double racket[3], double normal[3], double shuttle[3]);
+    /* Optional (NULL: none): the serve estimate delivered this cycle, if any (the sim's
+     * vision model, vision_model.h). Called once per control cycle during a rollout,
+     * on the RT thread. Returns 1 with *out (sample_id left to the caller), else 0. */
+    int  (*estimate)(rollout_observer *obs, serve_estimate *out);
     void *impl;                  /* observer private data */
 };
 

@@ -20,24 +20,50 @@ void observer_sim_convert(const sim_outcome_t *in, rollout_outcome *out)
 
 static int sim_observer_outcome(rollout_observer *obs, rollout_outcome *out)
 {
+    const observer_sim_ctx *ctx = obs->impl;
     sim_outcome_t o;
-    sim_outcome(obs->impl, &o);
+    sim_outcome(ctx->w, &o);
     observer_sim_convert(&o, out);
     return 0;
 }
 
 static int sim_observer_scene(rollout_observer *obs, double racket[3], double normal[3], double shuttle[3])
 {
+    const observer_sim_ctx *ctx = obs->impl;
     double v[3];
-    sim_get_racket(obs->impl, racket, normal);
-    (void)sim_get_shuttle(obs->impl, shuttle, v);   /* before launch: the launch point */
+    sim_get_racket(ctx->w, racket, normal);
+    (void)sim_get_shuttle(ctx->w, shuttle, v);   /* before launch: the launch point */
     return 0;
 }
 
-void observer_sim_init(rollout_observer *obs, const sim_world *w)
+/* The camera sees the served shuttle in flight: launched, not yet hit, not landed. */
+static int sim_observer_estimate(rollout_observer *obs, serve_estimate *out)
 {
+    observer_sim_ctx *ctx = obs->impl;
+    if (!ctx->vision.enabled) return 0;
+    double p[3], v[3];
+    int flying = sim_get_shuttle(ctx->w, p, v) == 1;
+    if (flying) {
+        sim_outcome_t o;
+        sim_outcome(ctx->w, &o);
+        flying = !o.hit;
+    }
+    return vision_step(&ctx->vision, sim_time(ctx->w), flying, p, out);
+}
+
+void observer_sim_init(rollout_observer *obs, observer_sim_ctx *ctx, const sim_world *w,
+                       const wam_task_params *task)
+{
+    ctx->w = w;   /* read only: sim_outcome takes a const world */
+    vision_init(&ctx->vision, task);
     obs->name = "sim";
     obs->outcome = sim_observer_outcome;
     obs->scene = sim_observer_scene;
-    obs->impl = (void *)w;   /* read only: sim_outcome takes a const world */
+    obs->estimate = sim_observer_estimate;
+    obs->impl = ctx;
+}
+
+void observer_sim_begin(observer_sim_ctx *ctx, uint64_t noise_seed)
+{
+    vision_reset(&ctx->vision, noise_seed);
 }

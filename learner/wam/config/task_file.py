@@ -33,6 +33,7 @@ TASK_KEYS: dict[str, tuple[str, ...]] = {
     "demo": ("hit_x", "x_land", "out_elevation", "aim_offset", "time_offset", "q_pref", "ik_posture_weight",
              "speed_fraction", "limit_margin", "windup", "bump", "bump_time", "follow_time"),
     "policy": ("std_weights", "std_q_hit", "std_t_hit", "std_speed_scale"),
+    "vision": ("rate_hz", "latency_s", "position_sigma_m", "velocity", "min_frames", "fit_frames"),
     "train": ("algo", "gamma", "iterations", "rollouts", "workers", "eval_rollouts", "eval_initial", "seed",
               "reject_penalty", "rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s",
               "max_attempts", "depth", "realtime", "risk_over", "serves_per_sample", "local_width", "local_degree",
@@ -47,6 +48,8 @@ _OPTIONAL = {("train", "realtime"), ("shuttle", "aero_length_sigma"), ("shuttle"
              ("serve", "azimuth_range"), ("serve", "height_range"), ("serve", "launch_time_range"),
              ("train", "local_width"), ("train", "local_degree"), ("train", "risk_measure"), ("train", "risk_alpha"),
              ("train", "risk_lambda")}
+# Optional tables: the simulated camera of rt_ctrl (common/vision_config.c), read by rt_ctrl only.
+_OPTIONAL_TABLES = {"vision"}
 # [train] keys that are pool mechanics, not part of the experiment.
 
 
@@ -91,6 +94,8 @@ def check_task_file(path: Path) -> tuple[dict, str]:
     raw, text = read_toml(path, "task config")
     for table, keys in TASK_KEYS.items():
         t = raw.get(table)
+        if t is None and table in _OPTIONAL_TABLES:
+            continue
         if t is None:
             raise UsageError(f"{path}: [{table}] table missing (keys: {', '.join(keys)})")
         if not isinstance(t, dict):

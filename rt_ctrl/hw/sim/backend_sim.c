@@ -16,6 +16,7 @@ typedef struct {
     hw_backend base;
     sim_world *w;
     rollout_observer obs;
+    observer_sim_ctx obs_ctx;
     double tau_applied[WAM_DOF];
 } sim_backend;
 
@@ -47,6 +48,7 @@ static int sim_begin(hw_backend *hw, const double q_start[WAM_DOF], uint64_t noi
         snprintf(hw->reason, sizeof hw->reason, "sim_reset at q_start failed");
         return HW_ERROR;
     }
+    observer_sim_begin(&b->obs_ctx, noise_seed);
     return HW_OK;
 }
 
@@ -106,7 +108,7 @@ hw_backend *backend_sim_create(const wam_robot_params *robot, const wam_tool_par
     hw->safety_ok = sim_safety;
     hw->destroy = sim_destroy_backend;
     hw->impl = b;
-    observer_sim_init(&b->obs, b->w);
+    observer_sim_init(&b->obs, &b->obs_ctx, b->w, task);
     if (observer) *observer = &b->obs;
     return hw;
 }

@@ -19,6 +19,7 @@
 #include "wam_channels.h"
 #include "runtime/wire/command_intake.h"
 #include "runtime/wire/sample_wire.h"
+#include "runtime/serve/estimate_wire.h"
 
 #define DEFAULT_URL "udpm://239.255.76.67:7667?ttl=0"
 #define STATUS_PERIOD 0.1   /* s */
@@ -164,6 +165,10 @@ static void handle_result(lcm_bridge *b, const ctrl_result *r)
         snprintf(reason, sizeof reason, "controller in fault (latched; reactivate or restart): %s", fault);
     else if (r->status == JOB_FAULT)
         snprintf(reason, sizeof reason, "%s", fault);
+    else if (r->status == JOB_ABORTED && r->abort_why == ABORT_NO_ESTIMATE)
+        snprintf(reason, sizeof reason, "no serve estimate by estimate_deadline (fallback abort)");
+    else if (r->status == JOB_ABORTED && r->abort_why == ABORT_ADAPTED_REJECTED)
+        snprintf(reason, sizeof reason, "the strike adapted to the serve estimate failed validation (fallback abort)");
     else if (r->status == JOB_ABORTED)
         snprintf(reason, sizeof reason, "controller shutting down");
     if (r->context_status == JOB_CONTEXT_APPLIED) b->estimates_applied++;
@@ -207,6 +212,27 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *us
     }
 }
 
+/* WAM_SERVE_<id>: a serve estimate, checked (estimate_wire.h) and queued for the RT
+ * thread, which matches it to its current sample. Refused ones are counted
+ * (estimates_ignored) and logged at most once a second; this controller's own
+ * publications (the sim's camera, for logging) come back here and are skipped. */
+static void on_estimate(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    lcm_bridge *b = user;
+    size_t len;
+    if (rx_open(b, rbuf, channel, &len) != 0) return;
+    char reason[BRIDGE_REASON_LEN];
+    serve_estimate e;
+    if (estimate_wire_check(rbuf->data, len, &e, reason, sizeof reason) != 0) {
+        b->estimates_ignored++;
+        rate_log_note(&b->log_serve, stderr, rt_now(), reason);
+        return;
+    }
+    for (int i = 0; i < BRIDGE_OWN_ESTIMATES; i++)
+        if (b->own_est[i].sample_id == e.sample_id && b->own_est[i].t_obs == e.t_obs && e.t_obs > 0.0) return;
+    if (spsc_push(&b->rt->estimates_in, &e) != 0) b->estimates_ignored++;
+}
+
 static void drain(lcm_bridge *b)
 {
     rt_event *ev = &b->scratch_ev;
@@ -230,6 +256,8 @@ static void drain(lcm_bridge *b)
     }
     rt_telem s;
     while (spsc_pop(&b->rt->telem, &s) == 0) bridge_publish_state(b, &s);
+    serve_estimate e;
+    while (spsc_pop(&b->rt->estimates_out, &e) == 0) bridge_publish_estimate(b, &e);
 }
 
 int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx *v,
@@ -263,6 +291,10 @@ int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx 
     snprintf(b->ch_state, sizeof b->ch_state, WAM_CH_STATE_PREFIX "%s", controller_id);
     snprintf(b->ch_command, sizeof b->ch_command, WAM_CH_COMMAND_PREFIX "%s", controller_id);
     snprintf(b->ch_trace, sizeof b->ch_trace, WAM_CH_TRACE_PREFIX "%s", controller_id);
+    snprintf(b->ch_serve, sizeof b->ch_serve, WAM_CH_SERVE_PREFIX "%s", controller_id);
+    snprintf(b->what_serve, sizeof b->what_serve, "%s: refused estimate", b->ch_serve);
+    rate_log_init(&b->log_serve, b->what_serve, MALFORMED_LOG_PERIOD);
+    for (int i = 0; i < BRIDGE_OWN_ESTIMATES; i++) b->own_est[i].sample_id = -1;
     snprintf(b->what_sample, sizeof b->what_sample, "%s: malformed packet", b->ch_sample);
     snprintf(b->what_command, sizeof b->what_command, "%s: malformed packet", b->ch_command);
     rate_log_init(&b->log_sample, b->what_sample, MALFORMED_LOG_PERIOD);
@@ -277,9 +309,12 @@ int bridge_init(lcm_bridge *b, const char *url, rt_loop *rt, const validate_ctx 
         b->lcm = NULL;
         return -1;
     }
+    b->sub_serve = lcm_subscribe(b->lcm, b->ch_serve, on_estimate, b);
     b->sub_command = lcm_subscribe(b->lcm, b->ch_command, on_command, b);
-    if (!b->sub_command) {
-        snprintf(err, n, "lcm subscribe %s failed", b->ch_command);
+    if (!b->sub_command || !b->sub_serve) {
+        snprintf(err, n, "lcm subscribe %s or %s failed", b->ch_command, b->ch_serve);
+        if (b->sub_command) lcm_unsubscribe(b->lcm, b->sub_command);
+        if (b->sub_serve) lcm_unsubscribe(b->lcm, b->sub_serve);
         lcm_unsubscribe(b->lcm, b->sub);
         lcm_destroy(b->lcm);
         b->lcm = NULL;
@@ -331,6 +366,7 @@ void bridge_destroy(lcm_bridge *b)
     if (!b->lcm) return;
     if (b->sub) lcm_unsubscribe(b->lcm, b->sub);
     if (b->sub_command) lcm_unsubscribe(b->lcm, b->sub_command);
+    if (b->sub_serve) lcm_unsubscribe(b->lcm, b->sub_serve);
     lcm_destroy(b->lcm);
     b->lcm = NULL;
     free(b->tx);

@@ -53,6 +53,14 @@ typedef struct {
     int    active;
 } bridge_slot;
 
+/* The source of the estimates this controller publishes itself (the sim's camera). */
+#define BRIDGE_SIM_SOURCE "rt_ctrl-sim-vision"
+#define BRIDGE_OWN_ESTIMATES 16
+typedef struct {
+    int64_t sample_id;
+    double  t_obs;
+} bridge_own_estimate;
+
 typedef struct {
     lcm_t       *lcm;
     rt_loop     *rt;
@@ -80,7 +88,13 @@ typedef struct {
     uint8_t     *tx;               /* encode buffer of the messages out (+ the trailer) */
     size_t       tx_cap;
 
-    char ch_sample[96], ch_state[96], ch_command[96], ch_trace[96];
+    char ch_sample[96], ch_state[96], ch_command[96], ch_trace[96], ch_serve[96];
+    void        *sub_serve;        /* WAM_SERVE_<id> */
+    bridge_own_estimate own_est[BRIDGE_OWN_ESTIMATES];   /* the last published, to skip their echo */
+    int          own_head;
+    long         malformed_estimates;
+    rate_log     log_serve;
+    char         what_serve[128];
     bridge_slot  inflight[RT_MAX_INFLIGHT];
     job_id       recent[BRIDGE_RECENT];
     int          n_recent, recent_head;

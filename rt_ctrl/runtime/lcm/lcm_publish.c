@@ -13,6 +13,7 @@
 #include "wamlcm_arm_state_t.h"
 #include "wamlcm_controller_status_t.h"
 #include "wamlcm_rollout_result_t.h"
+#include "wamlcm_serve_estimate_t.h"
 #include "wamlcm_rollout_trace_t.h"
 
 int64_t bridge_utime(void)
@@ -102,6 +103,27 @@ void bridge_publish_result(lcm_bridge *b, const job_id *id, int status, const ch
                 id->sample_id);
 }
 
+/* A serve estimate of the sim's vision model, on WAM_SERVE_<id> for logging; remembered
+ * so that its echo on this controller's own subscription is skipped. */
+void bridge_publish_estimate(lcm_bridge *b, const serve_estimate *e)
+{
+    wamlcm_serve_estimate_t m;
+    memset(&m, 0, sizeof m);
+    m.utime = bridge_utime();
+    m.sample_id = e->sample_id;
+    m.t_obs = e->t_obs;
+    memcpy(m.position, e->x, sizeof m.position);
+    memcpy(m.velocity, e->x + 3, sizeof m.velocity);
+    memcpy(m.covariance, e->cov, sizeof m.covariance);
+    m.source = (char *)BRIDGE_SIM_SOURCE;
+    b->own_est[b->own_head] = (bridge_own_estimate){ e->sample_id, e->t_obs };
+    b->own_head = (b->own_head + 1) % BRIDGE_OWN_ESTIMATES;
+    int sz = wamlcm_serve_estimate_t_encoded_size(&m);
+    uint8_t *buf = bridge_tx_buf(b, sz);
+    if (!buf || bridge_tx_send(b, b->ch_serve, wamlcm_serve_estimate_t_encode(buf, 0, sz, &m)) != 0)
+        fprintf(stderr, "rt_ctrl: lcm publish %s failed (sample %" PRId64 ")\n", b->ch_serve, e->sample_id);
+}
+
 /* The rollout's full-rate trace (rt_ctrl --trace), once, before its result. */
 void bridge_publish_trace(lcm_bridge *b, const job_id *id)
 {
@@ -183,7 +205,7 @@ void bridge_publish_status(lcm_bridge *b)
     m.auth_dropped = b->auth_dropped;
     m.estimates_applied = b->estimates_applied;
     m.context_fallbacks = b->context_fallbacks;
-    m.estimates_ignored = b->estimates_ignored;
+    m.estimates_ignored = b->estimates_ignored + (int64_t)atomic_load(&b->rt->estimates_ignored);
     int sz = wamlcm_controller_status_t_encoded_size(&m);
     uint8_t *buf = bridge_tx_buf(b, sz);
     if (buf) bridge_tx_send(b, WAM_CH_STATUS, wamlcm_controller_status_t_encode(buf, 0, sz, &m));

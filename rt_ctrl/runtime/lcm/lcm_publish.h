@@ -28,5 +28,7 @@ void bridge_publish_trace(lcm_bridge *b, const job_id *id);
 void bridge_publish_status(lcm_bridge *b);
 /* One telemetry record on WAM_STATE_<id>. */
 void bridge_publish_state(lcm_bridge *b, const rt_telem *s);
+/* serve_estimate_t on WAM_SERVE_<id> (the sim's vision model, for logging). */
+void bridge_publish_estimate(lcm_bridge *b, const serve_estimate *e);
 
 #endif

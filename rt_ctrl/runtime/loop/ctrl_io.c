@@ -21,6 +21,26 @@ static void copy_reason(char dst[HW_REASON_LEN], const char *src)
     dst[k] = '\0';
 }
 
+/* This cycle's serve estimate: the sim vision model's (during a rollout; checked by
+ * the rules an estimate off the wire passes, observer/serve_estimate.h), else one
+ * from WAM_SERVE_<id> (checked by the LCM thread). 1 with *e, or 0. */
+static int estimate(const ctrl_io *io, serve_estimate *e)
+{
+    ctrl *c = io->c;
+    if (io->obs && io->obs->estimate && ctrl_busy(c) && io->obs->estimate(io->obs, e)) {
+        e->sample_id = c->job.id.sample_id;
+        char why[8];   /* short: the reason is not used, only formatted on a failure */
+        if (serve_estimate_check(e, why, sizeof why) != 0) {
+            c->estimates_ignored++;
+        } else {
+            /* Logged only for a contextual sample: a fixed strike's traffic is unchanged. */
+            if (io->estimates_out && c->job.n_context > 0) (void)spsc_push(io->estimates_out, e);
+            return 1;
+        }
+    }
+    return io->estimates_in && spsc_pop(io->estimates_in, e) == 0;
+}
+
 static int outcome(const ctrl_io *io, rollout_outcome *o)
 {
     return io->obs && ctrl_busy(io->c) && rollout_observer_get(io->obs, o) == 0;
@@ -48,6 +68,7 @@ unsigned ctrl_io_cycle(const ctrl_io *io, double now)
         in.safety = hw->safety_ok(hw, in.safety_why, sizeof in.safety_why);
     }
     in.has_outcome = outcome(io, &in.outcome);
+    in.has_estimate = estimate(io, &in.estimate);
 
     /* update */
     ctrl_outputs out;

@@ -9,12 +9,18 @@
 
 #include "core/controller.h"
 #include "hw/api/backend.h"
+#include "runtime/loop/spsc.h"
 
 /* A controller with the backend and the observer its cycles talk to. */
 typedef struct {
     ctrl             *c;
     hw_backend       *hw;       /* owned by the caller */
     rollout_observer *obs;      /* the rollout's judge (sim), NULL = external (can) */
+    /* Serve estimates (serve_estimate), both optional (NULL): checked ones in from
+     * WAM_SERVE_<id> (the LCM thread), and the sim vision model's out, for logging on
+     * WAM_SERVE_<id> (lossy). */
+    spsc             *estimates_in;
+    spsc             *estimates_out;
 } ctrl_io;
 
 /* What the core must know of hw and obs: cfg's caps, hw_name and has_observer. */

@@ -31,6 +31,10 @@ int rt_loop_init(rt_loop *rt, const ctrl_io *io, double rate_hz, int realtime, i
     if (spsc_init(&rt->jobs, RT_QUEUE_DEPTH, sizeof(ctrl_job)) != 0) return -1;
     if (spsc_init(&rt->events, 64, sizeof(rt_event)) != 0) return -1;
     if (spsc_init(&rt->telem, 256, sizeof(rt_telem)) != 0) return -1;
+    if (spsc_init(&rt->estimates_in, 64, sizeof(serve_estimate)) != 0) return -1;
+    if (spsc_init(&rt->estimates_out, 256, sizeof(serve_estimate)) != 0) return -1;
+    rt->io.estimates_in = &rt->estimates_in;
+    rt->io.estimates_out = &rt->estimates_out;
     atomic_init(&rt->stop, 0);
     atomic_init(&rt->reactivate_req, 0);
     atomic_init(&rt->mode, CTRL_IDLE);
@@ -40,6 +44,7 @@ int rt_loop_init(rt_loop *rt, const ctrl_io *io, double rate_hz, int realtime, i
     atomic_init(&rt->overruns, 0);
     atomic_init(&rt->rollouts_done, 0);
     atomic_init(&rt->nodata, 0);
+    atomic_init(&rt->estimates_ignored, 0);
     stats_init(&rt->compute);
     stats_init(&rt->wake);
     rt->n_pending = 0;
@@ -53,6 +58,8 @@ void rt_loop_free(rt_loop *rt)
     spsc_free(&rt->jobs);
     spsc_free(&rt->events);
     spsc_free(&rt->telem);
+    spsc_free(&rt->estimates_in);
+    spsc_free(&rt->estimates_out);
 }
 
 /* Lossless handoff: queue locally when the ring is full, retry every cycle. */
@@ -106,6 +113,7 @@ static void publish_counters(rt_loop *rt)
                           memory_order_relaxed);
     atomic_store_explicit(&rt->cycles, c->cycles, memory_order_relaxed);
     atomic_store_explicit(&rt->rollouts_done, c->rollouts_done, memory_order_relaxed);
+    atomic_store_explicit(&rt->estimates_ignored, c->estimates_ignored, memory_order_relaxed);
 }
 
 static void push_telem(rt_loop *rt)

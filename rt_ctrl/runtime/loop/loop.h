@@ -60,6 +60,8 @@ typedef struct {
     spsc jobs;                      /* ctrl_job,  non-RT -> RT */
     spsc events;                    /* rt_event,  RT -> non-RT, lossless */
     spsc telem;                     /* rt_telem,  RT -> non-RT, lossy */
+    spsc estimates_in;              /* serve_estimate, non-RT -> RT (WAM_SERVE_<id>, checked) */
+    spsc estimates_out;             /* serve_estimate, RT -> non-RT, lossy (the sim's, to log) */
 
     atomic_int  stop;
     /* Non-RT sets 1: ctrl_io_reactivate between cycles. The one exception to the rules
@@ -71,6 +73,7 @@ typedef struct {
     atomic_int  running_job;        /* the controller has a job */
     atomic_llong current_sample_id; /* -1 when none */
     atomic_llong cycles, overruns, rollouts_done, nodata;
+    atomic_llong estimates_ignored; /* by the controller: for another sample, after the decision */
     stats_hist  compute;            /* per-cycle compute (job take + ctrl_io_cycle + handoff) */
     stats_hist  wake;               /* wake-up latency, realtime only */
 

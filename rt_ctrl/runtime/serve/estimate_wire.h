@@ -3,8 +3,8 @@
  * it may reach the RT thread (non-RT).
  *
  * The generated layout check (lcm_wire.h: fingerprint, source length and cap, exact
- * size), the generated decode, then the field rules: sample_id >= 0; t_obs finite and
- * >= 0; position, velocity and covariance finite; the covariance's diagonal >= 0.
+ * size), the generated decode, then the field rules of observer/serve_estimate.h (the
+ * same rules as an estimate of the sim's vision model).
  * Reasons name the field: "t_obs: -0.100000 s, must be >= 0", "velocity[2]: non-finite
  * (nan)", "covariance[8]: variance -1 < 0".
  */
@@ -17,9 +17,5 @@
 
 /* 0 with *out filled, or -1 with the reason. */
 int estimate_wire_check(const void *buf, size_t len, serve_estimate *out, char *reason, size_t n);
-
-/* The same field rules on an estimate made in this program (the sim's vision model):
- * one validation path for both. 0 or -1 with the reason. */
-int estimate_check(const serve_estimate *e, char *reason, size_t n);
 
 #endif

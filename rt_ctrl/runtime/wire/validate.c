@@ -8,7 +8,7 @@
 
 #include "runtime/wire/sample_wire.h"
 
-#define MIN_T_HIT_PERIODS 10   /* below this the DMP's Euler step is near instability */
+#define MIN_T_HIT_PERIODS DMP_MIN_T_HIT_PERIODS   /* core/dmp.h */
 
 static int finite_vec(const double *v, int n, const char *name, char *reason, size_t len)
 {
@@ -18,6 +18,22 @@ static int finite_vec(const double *v, int n, const char *name, char *reason, si
             return -1;
         }
     return 0;
+}
+
+void validate_reason(const wam_robot_params *r, const dmp_violation *b, char *reason, size_t n)
+{
+    const double vm = r->validation_margin > 0.0 ? r->validation_margin : 1.0;
+    const double pm = r->validation_position_margin;
+    int j = b->joint;
+    if (b->kind == DMP_BAD_NONFINITE)
+        snprintf(reason, n, "q_des[%d]: non-finite (%g, %g) at t = %f s", j + 1, b->y, b->yd, b->t);
+    else if (b->kind == DMP_BAD_POSITION)
+        snprintf(reason, n, "q_des[%d] = %f rad at t = %f s outside soft limits [%f, %f] "
+                 "less the validation margin %g rad", j + 1, b->y, b->t, r->soft_pos_min[j],
+                 r->soft_pos_max[j], pm);
+    else
+        snprintf(reason, n, "qd_des[%d] = %f rad/s at t = %f s exceeds %g of the velocity "
+                 "limit %f (%f)", j + 1, b->yd, b->t, vm, r->vel_max[j], vm * r->vel_max[j]);
 }
 
 int validate_trajectory(const validate_ctx *v, const ctrl_job *job, char *reason, size_t n)
@@ -36,33 +52,10 @@ int validate_trajectory(const validate_ctx *v, const ctrl_job *job, char *reason
      * measured state: the arm lags and overshoots q_des by its tracking error, so a
      * sample planned right at a limit would fault mid-strike (on CAN that fault
      * latches). margin = 1 and pmargin = 0 would check the bare limits. */
-    const double vm = r->validation_margin > 0.0 ? r->validation_margin : 1.0;
-    const double pm = r->validation_position_margin;
-    double y[WAM_DOF], yd[WAM_DOF], ydd[WAM_DOF];
-    for (;;) {
-        double t = dmp_time(&d);
-        if (!dmp_step(&d, y, yd, ydd)) break;
-        for (int j = 0; j < WAM_DOF; j++) {
-            if (!isfinite(y[j]) || !isfinite(yd[j])) {
-                snprintf(reason, n, "q_des[%d]: non-finite (%g, %g) at t = %f s", j + 1,
-                         y[j], yd[j], t);
-                return -1;
-            }
-            double lo = r->soft_pos_min[j] + pm, hi = r->soft_pos_max[j] - pm;
-            if (y[j] < lo || y[j] > hi) {
-                snprintf(reason, n, "q_des[%d] = %f rad at t = %f s outside soft limits [%f, %f] "
-                         "less the validation margin %g rad", j + 1, y[j], t, r->soft_pos_min[j],
-                         r->soft_pos_max[j], pm);
-                return -1;
-            }
-            if (fabs(yd[j]) > vm * r->vel_max[j]) {
-                snprintf(reason, n, "qd_des[%d] = %f rad/s at t = %f s exceeds %g of the velocity "
-                         "limit %f (%f)", j + 1, yd[j], t, vm, r->vel_max[j], vm * r->vel_max[j]);
-                return -1;
-            }
-        }
-    }
-    return 0;
+    dmp_violation bad;
+    if (dmp_check_walk(&d, r, &bad) == 0) return 0;
+    validate_reason(r, &bad, reason, n);
+    return -1;
 }
 
 /* The contextual fields (policy_sample_t n_context .. fallback): a fixed strike has

@@ -44,6 +44,9 @@ int validate_sample(const validate_ctx *v, const wamlcm_policy_sample_t *msg,
 int validate_packet(const validate_ctx *v, const void *buf, size_t len, ctrl_job *job,
                     job_id *id, char *reason, size_t n);
 
+/* The reason of a violation found by dmp_check_walk (core/dmp.h), as above. */
+void validate_reason(const wam_robot_params *r, const dmp_violation *b, char *reason, size_t n);
+
 /* The trajectory part alone (used by validate_sample and tests). Returns 0 or -1. */
 int validate_trajectory(const validate_ctx *v, const ctrl_job *job, char *reason, size_t n);
 
