@@ -115,3 +115,88 @@ def test_contextual_strike_on_the_sim() -> None:
             proc.kill()
         proc.communicate()
         lis.close()
+
+
+def hit_gain(task, strike, t_flight: float) -> tuple[np.ndarray, np.ndarray]:
+    """A hand-made gain that moves the hit toward the serve: the nominal serve's state x0
+    after t_flight s of flight (the context's mean) and d(theta)/d(x) from the linearised
+    prediction of where and when the shuttle crosses the hitting plane x = hit_x (drag
+    flight from x), the hitting pose moved by the racket Jacobian's pseudo-inverse and
+    t_hit by the crossing time. qd_hit and the weights are left as they are."""
+    from learner.wam.strike import flight
+
+    sh, hit_x = task.shuttle, float(task.raw["demo"]["hit_x"])
+    g, L = float(sh["gravity"]), float(sh["aero_length"])
+    t, P, V = flight.fly(np.asarray(task.serve["position"], float), flight.serve_velocity(task.serve),
+                         t_flight + 0.01, L, g, dt=1e-4)
+    k = int(round(t_flight / 1e-4))
+    x0 = np.concatenate([P[k], V[k]])
+
+    def crossing(x):
+        tt, PP, VV = flight.fly(x[:3], x[3:], 2.0, L, g, dt=1e-4)
+        tc, pc, _ = flight.flight_until(tt, PP, VV, 0, hit_x)
+        return np.concatenate([pc, [tc]])
+
+    D = np.zeros((4, 6))
+    for i in range(6):
+        e = np.zeros(6)
+        e[i] = 1e-3
+        D[:, i] = (crossing(x0 + e) - crossing(x0 - e)) / 2e-3
+    G = np.zeros((15 + strike.weights.size, 6))
+    G[:7] = np.linalg.pinv(task.robot.racket_jacobian(strike.q_hit)[:3]) @ D[:3]
+    G[14] = D[3]
+    return x0, G
+
+
+@pytest.mark.slow
+def test_a_gain_toward_the_serve_returns_more_varied_serves() -> None:
+    """On the varied serve machine, the demonstration strike aimed at the nominal serve
+    (no deliberate aim or time offset) with the hand-made gain above returns more of the
+    same 30 serves than with gain 0 (the same strike, blind to the serve)."""
+    import copy
+
+    import wamlcm
+
+    from learner.wam.strike.demo import design_demo
+    from learner.wam.strike.task_config import load_task
+
+    path = ROOT / "config" / "tasks" / "wam_badminton_varied.toml"
+    task = load_task(path)
+    task.raw = copy.deepcopy(task.raw)
+    task.raw["demo"]["aim_offset"] = [0.0, 0.0, 0.0]
+    task.raw["demo"]["time_offset"] = 0.0
+    strike = design_demo(task).strike
+    x0, G = hit_gain(task, strike, 0.100)   # the first estimate: min_frames = 20 at 200 Hz
+    cid = f"v{os.getpid()}"
+    lis = Listener(URL, {channels.RESULT: wamlcm.rollout_result_t, channels.STATUS: wamlcm.controller_status_t})
+    proc = subprocess.Popen([str(RT_CTRL), "--backend", "sim", "--id", cid, "--lcm-url", URL, "--task", str(path)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    returned: dict[str, list[bool]] = {}
+    status: dict[str, list[int]] = {}
+    try:
+        assert lis.wait_for(lambda: any(s.controller_id == cid for s in lis.get(channels.STATUS)), 15)
+        sid = 0
+        for label, gain in (("gain 0", np.zeros_like(G)), ("gain", G)):
+            for seed in range(1001, 1031):
+                sid += 1
+                m = strike.to_message(session="varied", sample_id=sid, sample_index=sid, noise_seed=seed)
+                m.n_context, m.context_mean, m.context_scale = 6, [float(v) for v in x0], [1.0] * 6
+                m.n_gain, m.gain = G.size, [float(v) for v in gain.ravel()]
+                m.estimate_deadline, m.fallback = 0.3, wamlcm.policy_sample_t.FALLBACK_NOMINAL
+                for attempt in range(4):   # resent on a timeout, as the learner does
+                    m.attempt = attempt
+                    lis.publish(channels.SAMPLE_PREFIX + cid, m)
+                    if lis.wait_for(lambda: any(r.sample_id == sid for r in lis.get(channels.RESULT)), 15):
+                        break
+                r = next(r for r in lis.get(channels.RESULT) if r.sample_id == sid)
+                returned.setdefault(label, []).append(bool(r.returned))
+                status.setdefault(label, []).append(int(r.context_status))
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=30)
+        lis.close()
+    for label in returned:
+        st = status[label]
+        print(f"{label}: returned {sum(returned[label])}/30, context_status counts "
+              f"{ {c: st.count(c) for c in sorted(set(st))} }")
+    assert sum(returned["gain"]) > sum(returned["gain 0"])
