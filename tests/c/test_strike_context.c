@@ -5,6 +5,9 @@
  * strike, the abort fallback). */
 #include <math.h>
 #include <string.h>
+#include <time.h>
+
+#include <stdio.h>
 
 #include "check.h"
 #include "core/controller.h"
@@ -116,6 +119,8 @@ static void init(ctrl *c)
     CHECK(ctrl_init(c, &cfg, err, sizeof err) == 0, "ctrl_init: %s", err);
 }
 
+static double last_apply_us, last_other_us;   /* ctrl_update's time on the estimate's cycle, the slowest other */
+
 /* Run a job to its result; an estimate (id, x) is given at time t_est (< 0: none). */
 static const ctrl_result *run(ctrl *c, const ctrl_job *j, double t_est, int64_t id, const double x[6])
 {
@@ -134,7 +139,9 @@ static const ctrl_result *run(ctrl *c, const ctrl_job *j, double t_est, int64_t 
     in.st_begun = in.st;
     unsigned ev = 0;
     int given = 0;
+    double worst_other = 0.0;
     for (int k = 0; k < 1000 && !(ev & CTRL_EV_RESULT); k++) {
+        struct timespec a, b;
         in.has_estimate = t_est >= 0 && !given && c->mode == CTRL_PLAYBACK && c->t_roll >= t_est - 1e-9;
         if (in.has_estimate) {
             given = 1;
@@ -143,10 +150,16 @@ static const ctrl_result *run(ctrl *c, const ctrl_job *j, double t_est, int64_t 
             in.estimate.t_obs = t_est - 0.02;
             memcpy(in.estimate.x, x, sizeof in.estimate.x);
         }
+        clock_gettime(CLOCK_MONOTONIC, &a);
         ev |= ctrl_update(c, &in, &out);
+        clock_gettime(CLOCK_MONOTONIC, &b);
+        double us = (double)(b.tv_sec - a.tv_sec) * 1e6 + (double)(b.tv_nsec - a.tv_nsec) * 1e-3;
+        if (in.has_estimate) last_apply_us = us;
+        else if (k > 2) worst_other = fmax(worst_other, us);
         ev |= ctrl_written(c, HW_OK, "", 0, NULL);
         in.begun = 0;
     }
+    last_other_us = worst_other;
     CHECK(ev & CTRL_EV_RESULT, "a result");
     return &c->result;
 }
@@ -160,6 +173,9 @@ static void test_outcomes(void)
           r->status, r->context_status);
     CHECK(fabs(r->t_estimate - 0.05) < 1e-9 && r->n_context_used == 6 && r->context_used[0] == X[0],
           "applied at %.3f with the estimate's x", r->t_estimate);
+    printf("test_strike_context: ctrl_update on the cycle that adapts the strike %.1f us "
+           "(gain product, walk of the moved strike to t_end), slowest other cycle %.1f us\n",
+           last_apply_us, last_other_us);
     /* The goal moved to q_hit[0] + 0.01 * phi_1, phi_1 = (-3.5 - -4) / 0.5 = 1. */
     CHECK(fabs(c.traj.g[0] - (j.q_hit[0] + 0.01 * (X[0] + 4.0) / 0.5)) < 1e-12, "the adapted goal: %.4f", c.traj.g[0]);
 
