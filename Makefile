@@ -233,11 +233,11 @@ fuzz_objs = $(patsubst %,$(FUZZ_BUILD)/obj/%.o,$(basename $(1)))
 FUZZ_TARGETS := $(FUZZ_RECV) $(addprefix wire_,$(FUZZ_WIRE_TYPES)) can toml strike
 FUZZ_BINS   := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_TARGETS))
 FUZZ_recv   := tests/fuzz/fuzz_recv.c rt_ctrl/runtime/wire/sample_wire.c rt_ctrl/runtime/serve/estimate_wire.c rt_ctrl/runtime/wire/lcm_wire.c rt_ctrl/runtime/wire/command_intake.c rt_ctrl/runtime/wire/command_check.c \
-               rt_ctrl/runtime/wire/validate.c rt_ctrl/core/dmp.c common/wam_config.c common/config_check.c $(FUZZ_TOML_READER)
+               rt_ctrl/runtime/wire/validate.c rt_ctrl/core/dmp.c rt_ctrl/observer/serve_estimate.c common/wam_config.c common/vision_config.c common/config_check.c $(FUZZ_TOML_READER)
 # The CAN backend whole (its folder and the bus layer under it), as the fuzzer drives it.
 FUZZ_can    := tests/fuzz/fuzz_can.c $(sort $(wildcard rt_ctrl/hw/can/*.c rt_ctrl/hw/can/bus/*.c)) rt_ctrl/hw/api/backend_url.c \
                $(FUZZ_TOML_READER)
-FUZZ_toml   := tests/fuzz/fuzz_toml.c $(FUZZ_TOML_READER) common/wam_config.c common/config_check.c rt_ctrl/hw/can/can_config.c
+FUZZ_toml   := tests/fuzz/fuzz_toml.c $(FUZZ_TOML_READER) common/wam_config.c common/vision_config.c common/config_check.c rt_ctrl/hw/can/can_config.c
 FUZZ_strike := tests/fuzz/fuzz_strike.c rt_ctrl/strike/strike_file.c
 FUZZ_LCM_OBJS := $(patsubst %,$(FUZZ_BUILD)/lcmgen/wamlcm_%.o,$(LCM_NAMES))
 FUZZ_RECV_BINS := $(patsubst %,$(FUZZ_BUILD)/fuzz_%,$(FUZZ_RECV))
