@@ -1,0 +1,174 @@
+"""The contextual strike on the wire: a contextual policy's rollout as a policy_sample_t
+with a gain (lcmtypes/policy_sample_t.lcm, docs/dmp.md).
+
+The learner's policy (learner.contextual.LinearGaussianPolicy) draws θ = W φ + b + ε over the
+normalised serve features φ = (x − mean) / scale, x = (position, velocity) of the serve
+estimate. The controller plays the strike vector s = (q_hit[7], qd_hit[7], t_hit,
+weights[7·n_basis]) as s = s_sample + G φ with the sample's own strike s_sample at φ = 0.
+So for one rollout
+
+    s_sample = S(b + ε),   G = J_S(b + ε) · W,
+
+S the ThetaMap's map θ → s and J_S its Jacobian. The learner's context is φ itself (so the
+context scale is already in W: G = J_S W diag(1/scale) · diag(scale) in the units of x).
+
+Where S is affine (ThetaMap: offsets of q_hit and t_hit, the weights as they are) this is
+exact for every φ. SpeedThetaMap's ġ = (1 + max(s, SPEED_SCALE_MIN)) q̇_hit,demo has a clip:
+G is the Jacobian at the nominal draw (zero along s when the nominal is clipped), exact
+while the adapted s stays on the nominal's side of the clip; beyond it the controller plays
+a slower (or reversed) swing than S would, which its validation (joint-speed and soft
+position limits over the swing) rejects or which is simply a different strike the rollout
+reports. The learner stores the θ the controller played, θ = b + ε + W φ_used, and that is
+what it learns from either way.
+
+Context normalisation: `ContextNorm.from_task` takes the nominal serve's state at the
+nominal observation time (launch + the vision model's frames to a first estimate) as the
+mean and the linearised standard deviation of that state over the task's serve variation
+(uniform ranges, sd = range/√3, and the launch sigmas) as the scale, floored so that a
+coordinate the serve machine hardly moves does not blow up its feature.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from learner.wam.strike.kinematics import DOF
+from learner.wam.strike.strike import Strike, ThetaMap
+from learner.wam.strike.theta_speed import SPEED_SCALE_MIN, SpeedThetaMap
+
+__all__ = ["CONTEXT_DIM", "ContextNorm", "ContextualSample", "contextual_sample", "strike_vector",
+           "strike_from_vector", "strike_jacobian", "serve_state"]
+
+CONTEXT_DIM = 6           # x = (position[3], velocity[3]) of the serve estimate
+SCALE_FLOOR = (0.02, 0.02, 0.02, 0.05, 0.05, 0.05)   # m, m/s: below the vision noise
+DEFAULT_VISION = {"rate_hz": 120.0, "min_frames": 4}  # when the task has no [vision] table
+
+
+def strike_vector(strike: Strike) -> np.ndarray:
+    """s = (q_hit[7], qd_hit[7], t_hit, weights[7·n_basis] joint-major): the wire's order."""
+    return np.concatenate([strike.q_hit, strike.qd_hit, [strike.t_hit], strike.weights.reshape(-1)])
+
+
+def strike_from_vector(tmap: ThetaMap, s: np.ndarray) -> Strike:
+    """The strike the controller plays for vector s (q_start and the follow-through from the demo)."""
+    s = np.asarray(s, float)
+    nw = DOF * tmap.n_basis
+    if s.shape != (2 * DOF + 1 + nw,):
+        raise ValueError(f"strike vector must have shape ({2 * DOF + 1 + nw},), got {s.shape}")
+    t_hit = float(s[2 * DOF])
+    return Strike(tmap.demo.q_start.copy(), s[:DOF].copy(), s[DOF:2 * DOF].copy(), t_hit,
+                  t_hit + tmap.follow_time, s[2 * DOF + 1:].reshape(DOF, tmap.n_basis).copy())
+
+
+def strike_jacobian(tmap: ThetaMap, theta: np.ndarray) -> np.ndarray:
+    """J = ds/dθ at θ, shape (n_params, dim θ); constant for ThetaMap, the one-sided
+    derivative at the clip for SpeedThetaMap (zero along s at or below SPEED_SCALE_MIN)."""
+    theta = np.asarray(theta, float)
+    if theta.shape != (tmap.dim,):
+        raise ValueError(f"θ must have shape ({tmap.dim},), got {theta.shape}")
+    sl = tmap.slices
+    nw = DOF * tmap.n_basis
+    jac = np.zeros((2 * DOF + 1 + nw, tmap.dim))
+    jac[np.arange(DOF), np.arange(sl["dq_hit"].start, sl["dq_hit"].stop)] = 1.0
+    jac[2 * DOF, sl["dt_hit"].start] = 1.0
+    jac[2 * DOF + 1 + np.arange(nw), np.arange(sl["weights"].start, sl["weights"].stop)] = 1.0
+    if isinstance(tmap, SpeedThetaMap) and float(theta[sl["speed_scale"]][0]) > SPEED_SCALE_MIN:
+        jac[DOF:2 * DOF, sl["speed_scale"].start] = tmap.demo.qd_hit
+    return jac
+
+
+def serve_state(serve: dict, shuttle: dict, t_after_launch: float, d_speed: float = 0.0,
+                d_elev: float = 0.0, d_azim: float = 0.0, d_height: float = 0.0) -> np.ndarray:
+    """x = (position, velocity) of a serve t_after_launch s after its launch (the sim's flight)."""
+    from learner.wam.strike.flight import fly, serve_velocity
+
+    p0 = np.asarray(serve["position"], float) + np.array([0.0, 0.0, d_height])
+    v0 = serve_velocity(serve, d_speed, d_elev, d_azim)
+    dt = 2.5e-4
+    n = max(1, int(round(t_after_launch / dt)))
+    _, P, V = fly(p0, v0, n * dt, float(shuttle["aero_length"]), float(shuttle["gravity"]), dt=dt)
+    return np.concatenate([P[-1], V[-1]])
+
+
+@dataclass(frozen=True)
+class ContextNorm:
+    """φ = (x − mean) / scale for x = (position[3], velocity[3])."""
+
+    mean: np.ndarray
+    scale: np.ndarray
+
+    def __post_init__(self) -> None:
+        m, s = np.asarray(self.mean, float), np.asarray(self.scale, float)
+        if m.shape != (CONTEXT_DIM,) or s.shape != (CONTEXT_DIM,):
+            raise ValueError(f"context mean and scale must have {CONTEXT_DIM} entries")
+        if not (np.all(np.isfinite(m)) and np.all(np.isfinite(s)) and np.all(s > 0.0)):
+            raise ValueError("context mean must be finite and scale finite and > 0")
+        object.__setattr__(self, "mean", m)
+        object.__setattr__(self, "scale", s)
+
+    def features(self, x: np.ndarray) -> np.ndarray:
+        return (np.asarray(x, float) - self.mean) / self.scale
+
+    def state(self, phi: np.ndarray) -> np.ndarray:
+        return self.mean + np.asarray(phi, float) * self.scale
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {"mean": [float(v) for v in self.mean], "scale": [float(v) for v in self.scale]}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ContextNorm:
+        return cls(np.asarray(d["mean"], float), np.asarray(d["scale"], float))
+
+    @classmethod
+    def from_task(cls, raw: dict) -> ContextNorm:
+        """From a task file's tables: [serve], [shuttle] and [vision] (if any)."""
+        serve, shuttle = raw["serve"], raw["shuttle"]
+        vision = {**DEFAULT_VISION, **raw.get("vision", {})}
+        delay = float(vision["min_frames"]) / float(vision["rate_hz"])
+        mean = serve_state(serve, shuttle, delay)
+        # sd of each launch error: uniform ranges (r/√3) and the Gaussian sigmas, independent.
+        spread = {
+            "d_speed": np.hypot(float(serve.get("speed_range", 0.0)) / np.sqrt(3.0), float(serve.get("speed_sigma", 0.0))),
+            "d_elev": np.hypot(float(serve.get("elevation_range", 0.0)) / np.sqrt(3.0), float(serve.get("elevation_sigma", 0.0))),
+            "d_azim": np.hypot(float(serve.get("azimuth_range", 0.0)) / np.sqrt(3.0), float(serve.get("azimuth_sigma", 0.0))),
+            "d_height": float(serve.get("height_range", 0.0)) / np.sqrt(3.0),
+        }
+        var = np.zeros(CONTEXT_DIM)
+        for name, sd in spread.items():
+            if sd > 0.0:   # central difference of the state in this launch error
+                up = serve_state(serve, shuttle, delay, **{name: sd})
+                down = serve_state(serve, shuttle, delay, **{name: -sd})
+                var += (0.5 * (up - down)) ** 2
+        # The launch time moves the estimate's t_obs, not x at the first estimate: no term.
+        return cls(mean, np.maximum(np.sqrt(var), np.asarray(SCALE_FLOOR)))
+
+
+@dataclass(frozen=True)
+class ContextualSample:
+    """One rollout's contextual strike: the strike at φ = 0 and G = ds/dφ (n_params, 6)."""
+
+    theta_nominal: np.ndarray   # b + ε, the learner's θ at φ = 0
+    strike: Strike              # S(b + ε)
+    gain: np.ndarray            # J_S(b + ε) W
+
+    def strike_vector_at(self, phi: np.ndarray) -> np.ndarray:
+        """What the controller plays for features φ: s_sample + G φ."""
+        return strike_vector(self.strike) + self.gain @ np.asarray(phi, float)
+
+    def theta_at(self, weights: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """The learner's θ of the strike played for φ: b + ε + W φ."""
+        return self.theta_nominal + np.asarray(weights, float) @ np.asarray(phi, float)
+
+
+def contextual_sample(tmap: ThetaMap, offset: np.ndarray, weights: np.ndarray,
+                      draw: np.ndarray) -> ContextualSample:
+    """The sample for one rollout of θ = W φ + b + ε: offset b, weights W (dim θ, 6), draw ε."""
+    b = np.asarray(offset, float)
+    w = np.asarray(weights, float)
+    if w.shape != (tmap.dim, CONTEXT_DIM) or b.shape != (tmap.dim,):
+        raise ValueError(f"offset ({tmap.dim},) and weights ({tmap.dim}, {CONTEXT_DIM}) expected, "
+                         f"got {b.shape} and {w.shape}")
+    theta = b + np.asarray(draw, float)
+    return ContextualSample(theta, tmap.strike(theta), strike_jacobian(tmap, theta) @ w)
