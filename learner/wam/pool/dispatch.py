@@ -60,6 +60,7 @@ class Job:
     noise_seed: int
     strike: Strike
     kind: str = "train"
+    context: object | None = None  # strike.context_map.ContextWire of a contextual sample; None: fixed
     attempt: int = -1  # attempt number of the last send (on the wire); -1: never sent
     tried: set[str] = field(default_factory=set)
     sends: int = 0  # sends in this session (bounded by max_attempts)
@@ -206,6 +207,8 @@ class Dispatcher:
             utime=int(time.time() * 1e6), session=self.session, iteration=job.iteration, sample_index=job.sample_index,
             sample_id=job.sample_id, attempt=job.attempt, noise_seed=job.noise_seed, token=token,
         )
+        if job.context is not None:
+            job.context.apply(msg)
         self.sends.setdefault(job.sample_id, {})[job.attempt] = (w.id, token)
         self.auth.publish(self.lc, SAMPLE_PREFIX + w.id, msg.encode())
         self.inflight.setdefault(w.id, {})[job.sample_id] = (job.attempt, time.monotonic())

@@ -38,7 +38,7 @@ from learner.wam.strike.kinematics import DOF
 from learner.wam.strike.strike import Strike, ThetaMap
 from learner.wam.strike.theta_speed import SPEED_SCALE_MIN, SpeedThetaMap
 
-__all__ = ["CONTEXT_DIM", "ContextNorm", "ContextualSample", "contextual_sample", "strike_vector",
+__all__ = ["CONTEXT_DIM", "ContextNorm", "ContextWire", "ContextualSample", "contextual_sample", "strike_vector",
            "strike_from_vector", "strike_jacobian", "serve_state"]
 
 CONTEXT_DIM = 6           # x = (position[3], velocity[3]) of the serve estimate
@@ -172,3 +172,30 @@ def contextual_sample(tmap: ThetaMap, offset: np.ndarray, weights: np.ndarray,
                          f"got {b.shape} and {w.shape}")
     theta = b + np.asarray(draw, float)
     return ContextualSample(theta, tmap.strike(theta), strike_jacobian(tmap, theta) @ w)
+
+
+@dataclass(frozen=True)
+class ContextWire:
+    """The contextual fields of one policy_sample_t (n_context = 6)."""
+
+    norm: ContextNorm
+    gain: np.ndarray             # (n_params, 6)
+    estimate_deadline: float     # s after playback start
+    fallback: int = 0            # policy_sample_t.FALLBACK_NOMINAL (0) or FALLBACK_ABORT (1)
+
+    def apply(self, msg: object) -> object:
+        """Sets the contextual fields on a policy_sample_t made by Strike.to_message."""
+        n_params = 2 * DOF + 1 + int(msg.n_weights)
+        g = np.asarray(self.gain, float)
+        if g.shape != (n_params, CONTEXT_DIM):
+            raise ValueError(f"gain must be ({n_params}, {CONTEXT_DIM}), got {g.shape}")
+        if not (np.isfinite(self.estimate_deadline) and self.estimate_deadline > 0.0) or self.fallback not in (0, 1):
+            raise ValueError("estimate_deadline must be > 0 and fallback 0 (nominal) or 1 (abort)")
+        msg.n_context = CONTEXT_DIM
+        msg.context_mean = [float(v) for v in self.norm.mean]
+        msg.context_scale = [float(v) for v in self.norm.scale]
+        msg.n_gain = int(g.size)
+        msg.gain = [float(v) for v in g.reshape(-1)]   # row-major: d s_k / d phi_j at k * 6 + j
+        msg.estimate_deadline = float(self.estimate_deadline)
+        msg.fallback = int(self.fallback)
+        return msg

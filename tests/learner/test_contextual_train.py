@@ -1,0 +1,106 @@
+"""The contextual training step (learner/wam/train/contextual.py) and the store's contextual
+tables (learner/wam/store/context_store.py) with fake controller reports: the update sees
+the estimate the controller applied, and the rollouts it did not apply are counted and left out."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from wampaths import config_file
+from learner.contextual import ContextualREPS, ContextualRiskPG, LinearGaussianPolicy
+from learner.wam.store.context_store import (add_context_policy, add_context_result, add_context_sample,
+                                             context_policy, contexts, has_context_tables)
+from learner.wam.store.store import RunStore
+from learner.wam.strike.context_map import CONTEXT_DIM, ContextNorm, strike_vector
+from learner.wam.strike.demo import design_demo
+from learner.wam.strike.task_config import load_task
+from learner.wam.strike.theta_speed import theta_map
+from learner.wam.train.contextual import sample_batch, update_inputs
+
+
+@pytest.fixture(scope="module")
+def setup():
+    tc = load_task(config_file("tasks/wam_badminton_varied.toml"))
+    tmap = theta_map(design_demo(tc).strike, tc.dmp.n_basis, tc.table("policy"))
+    norm = ContextNorm.from_task(tc.raw)
+    rng = np.random.default_rng(5)
+    pol = LinearGaussianPolicy.from_mean(tmap.theta0(), np.full(tmap.dim, 0.01), CONTEXT_DIM)
+    gain = pol.gain.copy()
+    gain[:, 1:] = 0.01 * rng.standard_normal((tmap.dim, CONTEXT_DIM))
+    return tmap, norm, LinearGaussianPolicy(gain, pol.chol, CONTEXT_DIM)
+
+
+def _report(status: int, used: np.ndarray | None, t: float = 0.12) -> SimpleNamespace:
+    return SimpleNamespace(context_status=status, t_estimate=t if used is not None else 0.0,
+                           n_context_used=0 if used is None else 6, context_used=[] if used is None else list(used))
+
+
+def test_wire_fields_are_set_in_the_messages_order(setup) -> None:
+    import wamlcm
+
+    if "n_context" not in wamlcm.policy_sample_t.__slots__:
+        pytest.skip("the contextual wire (lcmtypes/policy_sample_t.lcm n_context) is not built here")
+    tmap, norm, pol = setup
+    b = sample_batch(pol, tmap, norm, 2, np.random.default_rng(1), estimate_deadline=0.3)
+    msg = b.samples[0].strike.to_message(sample_id=1)
+    b.wires[0].apply(msg)
+    n_params = 15 + tmap.n_basis * 7
+    assert msg.n_context == 6 and msg.n_gain == n_params * 6 == len(msg.gain)
+    assert msg.gain[14 * 6 + 2] == b.samples[0].gain[14, 2]       # row-major: t_hit row, φ_2
+    assert msg.context_mean == list(norm.mean) and msg.estimate_deadline == 0.3 and msg.fallback == 0
+    with pytest.raises(ValueError):
+        type(b.wires[0])(norm, b.samples[0].gain[:-1], 0.3).apply(msg)
+    # the sample's own strike is the nominal draw, its vector the wire's
+    assert np.array_equal(strike_vector(b.samples[0].strike)[:7], np.asarray(msg.q_hit))
+
+
+def test_store_keeps_each_rollouts_context_and_the_update_uses_the_applied_estimate(setup, tmp_path) -> None:
+    tmap, norm, pol = setup
+    store = RunStore(tmp_path / "run.sqlite")
+    assert not has_context_tables(store)
+    b = sample_batch(pol, tmap, norm, 6, np.random.default_rng(2), estimate_deadline=0.3)
+    x = norm.mean + norm.scale * np.array([1.0, -0.5, 0.2, 0.3, -1.0, 0.5])
+    statuses = [1, 1, 2, 3, 5, 0]   # applied, applied, late, missing, rejected adapted, rejected on arrival
+    rows = []
+    for i, cs in enumerate(b.samples):
+        store.add_sample(10 + i, "train", 0, i, 100 + i, cs.theta_nominal, {})
+        add_context_sample(store, 10 + i, cs.theta_nominal, norm.to_dict())
+        used = x + 0.1 * i if statuses[i] in (1, 5) else None
+        add_context_result(store, 10 + i, _report(statuses[i], used))
+        add_context_result(store, 10 + i, _report(1, x))                   # a later result: ignored
+        rows.append({"sample_id": 10 + i, "status": 1 if i == 5 else 0, "reward": -0.5 - 0.1 * i})
+    add_context_policy(store, 0, pol)
+    back = context_policy(store, 0)
+    np.testing.assert_array_equal(back.gain, pol.gain)
+    ctx = contexts(store, [r["sample_id"] for r in rows])
+    assert [c["context_status"] for c in ctx.values()] == statuses
+    np.testing.assert_allclose(ctx[10]["context_used"], x)
+    assert ctx[12]["context_used"] is None and ctx[12]["t_estimate"] == 0.0
+
+    phi, thetas, R, counts = update_inputs(pol, rows, ctx, penalty=1.0)
+    assert counts == {"none": 1, "applied": 2, "late_nominal": 1, "missing_nominal": 1, "aborted_no_estimate": 0,
+                      "rejected_adapted": 1, "used": 3, "left_out": 3}
+    np.testing.assert_allclose(phi[0], norm.features(x))
+    np.testing.assert_allclose(thetas[0], b.samples[0].theta_nominal + pol.weights @ phi[0])
+    np.testing.assert_array_equal(phi[2], np.zeros(6))                    # rejected on arrival: φ = 0
+    assert R[2] == pytest.approx(-0.5 - 0.1 * 4 - 1.0)                    # worst valid reward − penalty
+    # the strike played for the applied estimate is what the learner stores as its θ
+    np.testing.assert_allclose(b.samples[0].strike_vector_at(phi[0]), strike_vector(tmap.strike(thetas[0])),
+                               atol=1e-12)
+    store.close()
+
+
+def test_the_contextual_updaters_take_the_batch(setup) -> None:
+    tmap, norm, pol = setup
+    rng = np.random.default_rng(4)
+    n = 40
+    b = sample_batch(pol, tmap, norm, n, rng, estimate_deadline=0.3)
+    phi = rng.uniform(-1.5, 1.5, (n, CONTEXT_DIM))
+    thetas = np.array([cs.theta_at(pol.weights, p) for cs, p in zip(b.samples, phi)])
+    R = -np.sum((thetas - tmap.theta0())[:, :5] ** 2, axis=1)
+    for up in (ContextualREPS(epsilon=0.5, cov_rate=0.5), ContextualRiskPG(gamma=1.0), ContextualRiskPG(gamma=-1.0, natural=False)):
+        new, info = up.update(pol, phi, thetas, R)
+        assert new.dim == pol.dim and np.isfinite(info["kl"])
