@@ -14,7 +14,7 @@ from learner.contextual import ContextualREPS, ContextualRiskPG, LinearGaussianP
 from learner.wam.store.context_store import (add_context_policy, add_context_result, add_context_sample,
                                              context_policy, contexts, has_context_tables)
 from learner.wam.store.store import RunStore
-from learner.wam.strike.context_map import CONTEXT_DIM, ContextNorm, strike_vector
+from learner.wam.strike.context_map import CONTEXT_DIM, ContextNorm, contextual_sample, strike_vector
 from learner.wam.strike.demo import design_demo
 from learner.wam.strike.task_config import load_task
 from learner.wam.strike.theta_speed import theta_map
@@ -104,3 +104,70 @@ def test_the_contextual_updaters_take_the_batch(setup) -> None:
     for up in (ContextualREPS(epsilon=0.5, cov_rate=0.5), ContextualRiskPG(gamma=1.0), ContextualRiskPG(gamma=-1.0, natural=False)):
         new, info = up.update(pol, phi, thetas, R)
         assert new.dim == pol.dim and np.isfinite(info["kl"])
+
+
+class _FakePool:
+    """Stands in for the worker pool: plays each job's strike against a drawn serve and
+    reports like a contextual controller (the estimate applied except for every 4th sample,
+    which it reports as late and plays at φ = 0)."""
+
+    def __init__(self, norm: ContextNorm, tmap) -> None:
+        self.norm, self.tmap, self.rng, self.sent = norm, tmap, np.random.default_rng(9), []
+
+    def run(self, jobs, on_result) -> None:
+        from learner.wam.store.store import RESULT_FIELDS
+
+        for job in jobs:
+            self.sent.append(job)
+            assert job.context is not None and job.context.gain.shape[1] == CONTEXT_DIM
+            x = self.norm.state(self.rng.uniform(-1.0, 1.0, CONTEXT_DIM))
+            late = job.sample_id % 4 == 0
+            phi = np.zeros(CONTEXT_DIM) if late else self.norm.features(x)
+            s = strike_vector(job.strike) + job.context.gain @ phi
+            want = self.tmap.demo.t_hit + 0.02 * self.norm.features(x)[0]   # the serve's best hitting time
+            out = {k: 0.0 for k in RESULT_FIELDS}
+            out.update(reward=-abs(s[14] - want) * 10, returned=1, hit=1)
+            on_result(job, SimpleNamespace(attempt=0, controller_id="fake", status=0, reason="", **out,
+                                           **vars(_report(2 if late else 1, None if late else x))))
+
+
+def test_contextual_iterations_store_and_update_through_a_fake_pool(setup, tmp_path) -> None:
+    from learner.wam.config.settings import TrainSettings
+    from learner.wam.store.store_check import replay_updates
+    from learner.wam.train import contextual_loop
+
+    tmap, norm, _ = setup
+    store = RunStore(tmp_path / "run.sqlite")
+    s = TrainSettings(algo="reps", gamma=0.0, iterations=2, rollouts=20, workers=1, eval_rollouts=4, eval_initial=0,
+                      seed=3, algo_params={"epsilon": 0.5}, reject_penalty=1.0,
+                      contextual={"estimate_deadline": 0.3, "fallback": "nominal"})
+    store.set_meta("settings", s.as_dict())
+    store.set_meta("noise_seeds", "position")
+    pool = _FakePool(norm, tmap)
+    store.set_meta("context_norm", norm.to_dict())    # as a started run has it (the task's is not read again)
+    runner = contextual_loop.make_runner(pool, store, tmap, s, {}, None)
+    p0 = contextual_loop.initial_policy(store, tmap, {"std_weights": 0.5, "std_q_hit": 0.01, "std_t_hit": 0.01,
+                                                      "std_speed_scale": 0.05})
+    store.add_policy(0, p0.offset, p0.cov, False)
+    assert not np.any(p0.weights)
+    up = s.contextual_updater()
+    for it in range(s.iterations):
+        st = contextual_loop.iterate(runner, store, s, it, up)
+        assert st["no_information"] == 0.0
+        assert st["context_applied"] + st["context_late_nominal"] == s.rollouts
+        assert st["context_used"] == st["context_applied"] and st["context_left_out"] == st["context_late_nominal"] > 0
+    p2 = context_policy(store, 2)
+    assert p2 is not None and np.any(p2.weights)          # the update learnt a gain
+    np.testing.assert_allclose(store.policy(2)[0], p2.offset)
+    rows = contextual_loop.evaluate_final(runner, store, s.iterations, s.eval_rollouts)
+    assert len(rows) == 4
+    ctx = contexts(store, [r["sample_id"] for r in rows])
+    assert all(np.allclose(c["theta_nominal"], p2.offset) for c in ctx.values())   # ε = 0
+    assert [c["context_status"] for c in ctx.values()].count(1) >= 1
+    # a job rebuilt from the store has the gain of the policy that sampled it
+    last = pool.sent[-1]
+    np.testing.assert_allclose(last.context.gain, contextual_sample(tmap, p2.offset, p2.weights,
+                                                                    np.zeros(tmap.dim)).gain)
+    rep = replay_updates(store, s.as_dict())        # check-store's replay of the contextual updates
+    assert [r["match"] for r in rep] == [True, True] and all(r["exact"] for r in rep), rep
+    store.close()

@@ -43,6 +43,7 @@ class TrainOptions:
     risk_measure: str | None = None  # "entropic", "cvar", "mean-variance" (the flag's spelling)
     risk_alpha: float | None = None
     risk_lambda: float | None = None
+    contextual: bool = False  # a serve-aware strike: θ ~ N(W φ + b, Σ) over the serve estimate (issue 16)
     out: str | Path
     resume: bool = False
     quiet: bool = False

@@ -51,6 +51,9 @@ class TrainSettings:
     # entropic. "cvar" / "mean_variance" with their α / λ in risk_param, at γ = 0.
     risk_measure: str = "entropic"
     risk_param: float | None = None
+    # A contextual (serve-aware) run: {"estimate_deadline": s, "fallback": "nominal" | "abort"}
+    # ([train] estimate_deadline, context_fallback); None: a fixed strike, as before.
+    contextual: dict | None = None
 
     @classmethod
     def resolve(cls, args: TrainOptions, table: dict) -> "TrainSettings":
@@ -81,10 +84,16 @@ class TrainSettings:
             local_degree=int(table.get("local_degree", 2)),
             risk_measure=measure,
             risk_param=param,
+            contextual=({"estimate_deadline": float(table.get("estimate_deadline", 0.3)),
+                         "fallback": str(table.get("context_fallback", "nominal"))}
+                        if getattr(args, "contextual", False) else None),
         )
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if d["contextual"] is None:   # a fixed-strike run stores the settings it always did
+            del d["contextual"]
+        return d
 
     def risk(self) -> "RiskObjective":
         """The run's risk estimator (learner.objective.RiskObjective: γ, joint, system or
@@ -102,6 +111,27 @@ class TrainSettings:
         from learner.objective import make_updater
 
         return make_updater(self.algo, risk if risk is not None else self.risk(), self.algo_params)
+
+    def contextual_updater(self) -> object:
+        """The contextual learner of a contextual run (learner.contextual): reps -> contextual
+        REPS, rspg / rsnpg -> the contextual entropic-risk gradient at γ, its risk per serve
+        for risk_over system and over the joint distribution for joint."""
+        from learner.contextual import ContextualREPS, ContextualRiskPG
+
+        p = self.algo_params
+        if self.algo == "reps":
+            # The quadratic context baseline has 28 features for the 6 serve features: with
+            # fewer than twice as many rollouts it explains the batch away (no information).
+            value = "quadratic" if self.rollouts >= 56 else "linear"
+            return ContextualREPS(epsilon=float(p.get("epsilon", 0.5)), value_features=value,
+                                  cov_rate=float(p.get("cov_rate", 0.5)))
+        if self.algo in ("rspg", "rsnpg"):
+            return ContextualRiskPG(gamma=self.gamma, natural=self.algo == "rsnpg",
+                                    kl_bound=float(p.get("kl_bound", 0.05)),
+                                    learning_rate=float(p.get("learning_rate", 0.01)),
+                                    risk_over="serve" if self.risk_over == "system" else "joint",
+                                    update_std=bool(p.get("update_std", False)))
+        raise ValueError(f"--contextual: algo {self.algo} has no contextual form; choose reps, rspg or rsnpg")
 
 
 def _measure(args: TrainOptions, table: dict) -> tuple[str, float | None]:
@@ -193,3 +223,12 @@ def check_settings(s: TrainSettings, where: str) -> None:
         raise UsageError(f"risk_over {s.risk_over} with serves_per_sample {s.serves_per_sample}: needs at least 2 serves "
                          "per sample (J_γ of one return is that return)")
     _no_risk(s.risk_measure, s.algo, s.risk_over)
+    if s.contextual is not None:
+        if s.algo not in ("reps", "rspg", "rsnpg"):
+            raise UsageError(f"--contextual --algo {s.algo}: the contextual learners are reps, rspg and rsnpg")
+        if s.risk_over == "local" or s.serves_per_sample != 1 or s.risk_measure != "entropic":
+            raise UsageError("--contextual: one serve per sample, risk over joint or system (per serve), the "
+                             "entropic measure")
+        if not 0.0 < s.contextual["estimate_deadline"] <= 5.0 or s.contextual["fallback"] not in ("nominal", "abort"):
+            raise UsageError(f"[train] estimate_deadline = {s.contextual['estimate_deadline']} must be in (0, 5] s "
+                             f"and context_fallback = {s.contextual['fallback']!r} nominal or abort")

@@ -36,7 +36,7 @@ TASK_KEYS: dict[str, tuple[str, ...]] = {
     "train": ("algo", "gamma", "iterations", "rollouts", "workers", "eval_rollouts", "eval_initial", "seed",
               "reject_penalty", "rate_hz", "heartbeat_timeout_s", "startup_timeout_s", "result_timeout_s",
               "max_attempts", "depth", "realtime", "risk_over", "serves_per_sample", "local_width", "local_degree",
-              "risk_measure", "risk_alpha", "risk_lambda"),
+              "risk_measure", "risk_alpha", "risk_lambda", "estimate_deadline", "context_fallback"),
 }
 # Optional keys: system variability beyond the launch noise (sim/shuttle/serve.c, 0 when absent),
 # the learnable hitting-velocity scale (learner.wam.strike.theta_speed) and the risk estimator
@@ -46,7 +46,7 @@ _OPTIONAL = {("train", "realtime"), ("shuttle", "aero_length_sigma"), ("shuttle"
              ("train", "serves_per_sample"), ("serve", "speed_range"), ("serve", "elevation_range"),
              ("serve", "azimuth_range"), ("serve", "height_range"), ("serve", "launch_time_range"),
              ("train", "local_width"), ("train", "local_degree"), ("train", "risk_measure"), ("train", "risk_alpha"),
-             ("train", "risk_lambda")}
+             ("train", "risk_lambda"), ("train", "estimate_deadline"), ("train", "context_fallback")}
 # [train] keys that are pool mechanics, not part of the experiment.
 
 

@@ -16,13 +16,16 @@ import numpy as np
 
 from learner.contextual.policy import LinearGaussianPolicy
 from learner.wam.store.store import RunStore
+from learner.wam.store.summary import REJECTED, batch_returns
+from learner.wam.strike.context_map import ContextNorm
 
 __all__ = ["CONTEXT_STATUS", "add_context_sample", "add_context_result", "contexts", "add_context_policy",
-           "context_policy", "has_context_tables"]
+           "context_policy", "has_context_tables", "update_inputs", "APPLIED"]
 
 # rollout_result_t.CONTEXT_* by value (lcmtypes/rollout_result_t.lcm).
 CONTEXT_STATUS = {0: "none", 1: "applied", 2: "late_nominal", 3: "missing_nominal", 4: "aborted_no_estimate",
                   5: "rejected_adapted"}
+APPLIED = 1
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS contexts (
@@ -98,3 +101,35 @@ def context_policy(store: RunStore, iteration: int) -> LinearGaussianPolicy | No
         return None
     gain = np.asarray(json.loads(r[0]), float)
     return LinearGaussianPolicy(gain, np.asarray(json.loads(r[1]), float), gain.shape[1] - 1)
+
+
+def update_inputs(policy: LinearGaussianPolicy, rows: list[dict], ctx: dict[int, dict],
+                  penalty: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
+    """(φ (n, 6), θ played (n, dim θ), returns (n,), counts by context_status) of one batch's
+    result rows (in sample order) and their stored contexts (`contexts`), for the policy
+    that sampled the batch: the one definition of what a contextual update sees (training
+    and check-store's replay; learner.wam.train.contextual says why some rows are left out)."""
+    status = np.array([r["status"] for r in rows])
+    rewards = np.array([r["reward"] if r["reward"] is not None else np.nan for r in rows], float)
+    R = batch_returns(rewards, status, penalty)
+    counts = {name: 0 for name in CONTEXT_STATUS.values()}
+    phis, thetas, keep = [], [], []
+    for i, r in enumerate(rows):
+        c = ctx[int(r["sample_id"])]
+        cs = c["context_status"]
+        counts[CONTEXT_STATUS.get(cs, "none") if cs is not None else "none"] += 1
+        norm = ContextNorm.from_dict(c["norm"])
+        if cs == APPLIED and c["context_used"] is not None:
+            phi = norm.features(c["context_used"])
+        elif int(r["status"]) == REJECTED and cs in (None, 0):
+            phi = np.zeros(norm.mean.size)      # the nominal strike itself was invalid
+        else:
+            continue
+        phis.append(phi)
+        thetas.append(c["theta_nominal"] + policy.weights @ phi)
+        keep.append(i)
+    counts["used"] = len(keep)
+    counts["left_out"] = len(rows) - len(keep)
+    if not keep:
+        return np.zeros((0, policy.context_dim)), np.zeros((0, policy.dim)), np.zeros(0), counts
+    return np.array(phis), np.array(thetas), R[keep], counts

@@ -62,6 +62,8 @@ def replay_updates(store: RunStore, settings: dict, updater: object | None = Non
     iteration); one updater instance in order, under the run's risk estimator (`risk`, else
     built from `settings`). Returns one dict per iteration."""
     s = TrainSettings(**settings)
+    if s.contextual is not None:
+        return _replay_contextual(store, s, upto)
     risk_error = None
     if risk is None:
         try:
@@ -88,6 +90,34 @@ def replay_updates(store: RunStore, settings: dict, updater: object | None = Non
         dm = float(np.max(np.abs(new.mean - nxt.mean)))
         dc = float(np.max(np.abs(new.cov - nxt.cov)))
         scale = max(1.0, float(np.max(np.abs(nxt.mean))), float(np.max(np.abs(nxt.cov))))
+        out.append({"iteration": it, "match": max(dm, dc) <= _REPLAY_RTOL * scale, "exact": dm == 0.0 and dc == 0.0,
+                    "max_abs_diff": max(dm, dc)})
+    return out
+
+
+def _replay_contextual(store: RunStore, s: TrainSettings, upto: int | None) -> list[dict]:
+    """A contextual run's updates (learner.wam.train.contextual_loop): M, L of policy i+1 from
+    policy i and batch i as the run saw it (context_store.update_inputs)."""
+    from learner.wam.store.context_store import context_policy, contexts, update_inputs
+
+    upd = s.contextual_updater()
+    out = []
+    for it in range(len(store.iterations()) if upto is None else upto):
+        pol, nxt = context_policy(store, it), context_policy(store, it + 1)
+        if pol is None or nxt is None:
+            out.append({"iteration": it, "match": False, "error": "contextual policy missing"})
+            continue
+        try:
+            _, _, rows = batch_inputs(store, it, s.reject_penalty)
+            phi, thetas, R, _ = update_inputs(pol, rows, contexts(store, [r["sample_id"] for r in rows]),
+                                              s.reject_penalty)
+            new = upd.update(pol, phi, thetas, R)[0] if len(R) >= 2 else pol
+        except (ValueError, ArithmeticError, KeyError) as exc:
+            out.append({"iteration": it, "match": False, "error": str(exc)})
+            continue
+        dm = float(np.max(np.abs(new.gain - nxt.gain)))
+        dc = float(np.max(np.abs(new.chol - nxt.chol)))
+        scale = max(1.0, float(np.max(np.abs(nxt.gain))), float(np.max(np.abs(nxt.chol))))
         out.append({"iteration": it, "match": max(dm, dc) <= _REPLAY_RTOL * scale, "exact": dm == 0.0 and dc == 0.0,
                     "max_abs_diff": max(dm, dc)})
     return out

@@ -36,9 +36,10 @@ _SETTINGS_TYPES: dict[str, tuple[type, ...]] = {
     "eval_rollouts": (int,), "eval_initial": (int,), "seed": (int,), "algo_params": (dict,),
     "reject_penalty": (int, float), "risk_over": (str,), "serves_per_sample": (int,),
     "local_width": (int, float), "local_degree": (int,),
-    "risk_measure": (str,), "risk_param": (int, float, type(None))}
+    "risk_measure": (str,), "risk_param": (int, float, type(None)), "contextual": (dict, type(None))}
 # Keys stored only by runs made after they were added.
-_SETTINGS_OPTIONAL = ("risk_over", "serves_per_sample", "local_width", "local_degree", "risk_measure", "risk_param")
+_SETTINGS_OPTIONAL = ("risk_over", "serves_per_sample", "local_width", "local_degree", "risk_measure", "risk_param",
+                      "contextual")
 
 
 class StoreCorrupt(ValueError):

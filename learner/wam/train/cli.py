@@ -82,6 +82,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="CVaR's tail fraction α in (0, 1] (--risk-measure cvar; default [train] risk_alpha)")
     p.add_argument("--risk-lambda", dest="risk_lambda", type=risk_lambda_arg, metavar="LAMBDA",
                    help="mean–variance's λ ≥ 0 (--risk-measure mean-variance; default [train] risk_lambda)")
+    p.add_argument("--contextual", action="store_true",
+                   help="a serve-aware strike: θ ~ N(W φ + b, Σ) over the features φ of the serve estimate, adapted "
+                        "by the controller when the estimate arrives; --algo reps, rspg or rsnpg (docs/training.md "
+                        "\"Contextual strikes\"; [train] estimate_deadline, context_fallback)")
     p.add_argument("--out", required=True, help="run directory (store, plots, summary.json)")
     p.add_argument("--resume", action="store_true", help="continue the run stored in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -77,6 +77,20 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
+def _after_iteration(args: TrainOptions, store: RunStore, tb: RunLog | None, bar: object, it: int, st: dict) -> None:
+    """An iteration's report: TensorBoard, the progress bar, the --verbose line."""
+    from tqdm import tqdm
+
+    if tb is not None:
+        tb.iteration(store, it, st)
+    bar.set_postfix(ret=f"{100 * st['return_rate']:.0f}%", J=f"{st['J_gamma']:.3f}", hit=f"{100 * st['hit_rate']:.0f}%")
+    if args.verbose:
+        ctx_note = (f"  estimate applied {st['context_applied']}/{st['n']}" if "context_applied" in st else "")
+        tqdm.write(f"iteration {it:3d}: return rate {100 * st['return_rate']:5.1f} %  hit "
+                   f"{100 * st['hit_rate']:5.1f} %  J_γ {st['J_gamma']:+.3f}  mean R {st['mean_reward']:+.3f}{ctx_note}",
+                   file=sys.stderr)
+
+
 def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
     store: RunStore = ctx["store"]
     out: Path = ctx["out"]
@@ -135,7 +149,14 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
         total = s.eval_initial + s.iterations * s.rollouts * s.serves_per_sample + s.eval_rollouts
         bar = tqdm(total=total, initial=min(total, store.count_results()), desc="rollouts", unit="ro", file=sys.stderr,
                    dynamic_ncols=True, disable=bool(args.quiet))
-        runner = Runner(pool, store, tmap, s.seed, bar)
+        if s.contextual is not None:
+            from learner.wam.train import contextual_loop
+
+            runner = contextual_loop.make_runner(pool, store, tmap, s, task.raw, bar)
+            contextual_loop.initial_policy(store, tmap, task.table("policy"))
+            cupdater = s.contextual_updater()
+        else:
+            runner = Runner(pool, store, tmap, s.seed, bar)
         tb = RunLog.start(out, store, settings)  # OUT/tensorboard/, rebuilt from the store
 
         if s.eval_initial > 0:
@@ -144,6 +165,11 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
 
         for it in range(start_it, s.iterations):
             bar.set_description(f"iter {it + 1}/{s.iterations}")
+            if s.contextual is not None:
+                st = contextual_loop.iterate(runner, store, s, it, cupdater)
+                save_counters()
+                _after_iteration(args, store, tb, bar, it, st)
+                continue
             policy = policy_from_store(store, it)
             batch, seeds = risk_batch.expand(policy.sample(s.rollouts, sampling_rng(s.seed, it)), risk, s.seed, it)
             runner.run("train", it, batch, seeds)
@@ -156,18 +182,15 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
             st["mean_std"] = float(np.mean(policy.std))
             store.finish_iteration(it, st, new_policy.mean, new_policy.cov, new_policy.diagonal)
             save_counters()
-            if tb is not None:
-                tb.iteration(store, it, st)
-            bar.set_postfix(ret=f"{100 * st['return_rate']:.0f}%", J=f"{st['J_gamma']:.3f}", hit=f"{100 * st['hit_rate']:.0f}%")
-            if args.verbose:
-                tqdm.write(f"iteration {it:3d}: return rate {100 * st['return_rate']:5.1f} %  hit "
-                           f"{100 * st['hit_rate']:5.1f} %  J_γ {st['J_gamma']:+.3f}  mean R {st['mean_reward']:+.3f}",
-                           file=sys.stderr)
+            _after_iteration(args, store, tb, bar, it, st)
 
         if s.eval_rollouts > 0:
             bar.set_description("final eval")
-            final_policy = policy_from_store(store, s.iterations)
-            runner.run("eval_final", s.iterations, np.repeat(final_policy.mean[None], s.eval_rollouts, axis=0))
+            if s.contextual is not None:
+                contextual_loop.evaluate_final(runner, store, s.iterations, s.eval_rollouts)
+            else:
+                final_policy = policy_from_store(store, s.iterations)
+                runner.run("eval_final", s.iterations, np.repeat(final_policy.mean[None], s.eval_rollouts, axis=0))
         bar.close()
         state, code = "finished", 0
         # The controllers that ran the run's end (a worker that died was replaced by one of

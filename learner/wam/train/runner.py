@@ -47,6 +47,14 @@ class Runner:
         ns = seeds[i] if seeds is not None else sample_seed(self.seed_rule, self.seed, sid, kind, iteration, i)
         return sid, i, ns, th, strike_dict(self.tmap.strike(th))
 
+    def _job(self, r: dict, kind: str, iteration: int) -> Job:
+        """The job of a stored sample (train.contextual_loop adds the contextual fields)."""
+        return Job(r["sample_id"], iteration, r["sample_index"], r["noise_seed"], self.tmap.strike(r["theta"]), kind,
+                   attempt=r["attempts"] - 1)  # attempt numbers go on across sessions
+
+    def _stored(self, job: Job, msg: object) -> None:
+        """After a sample's first result is stored (a contextual run stores its context report)."""
+
     def run(self, kind: str, iteration: int, thetas: np.ndarray | None = None,
             seeds: list[int] | None = None) -> list[dict]:
         """Run (or finish) the batch `kind`/`iteration`; returns one result row per sample, in order.
@@ -64,16 +72,15 @@ class Runner:
                                     [self._new(kind, iteration, i, th, seeds) for i, th in enumerate(thetas)
                                      if i not in have])
             existing = self.store.samples(kind, iteration)
-        jobs = [
-            Job(r["sample_id"], iteration, r["sample_index"], r["noise_seed"], self.tmap.strike(r["theta"]), kind,
-                attempt=r["attempts"] - 1)  # attempt numbers go on across sessions
-            for r in existing if not self.store.has_result(r["sample_id"])
-        ]
+        jobs = [self._job(r, kind, iteration) for r in existing if not self.store.has_result(r["sample_id"])]
 
         def on_result(job: Job, msg: object) -> None:
             row = ResultRow(job.sample_id, kind, job.iteration, job.sample_index, int(msg.attempt), msg.controller_id,
                             int(msg.status), msg.reason, _result_outcome(msg))
-            if self.store.add_result(row) and msg.status == REJECTED:
+            first = self.store.add_result(row)
+            if first:
+                self._stored(job, msg)
+            if first and msg.status == REJECTED:
                 self.store.add_event("rejected", msg.reason, job.sample_id, msg.controller_id)
             elif msg.status == FAULT:
                 self.store.add_event("fault", msg.reason, job.sample_id, msg.controller_id)
