@@ -53,6 +53,10 @@ def test_wire_fields_are_set_in_the_messages_order(setup) -> None:
     assert msg.context_mean == list(norm.mean) and msg.estimate_deadline == 0.3 and msg.fallback == 0
     with pytest.raises(ValueError):
         type(b.wires[0])(norm, b.samples[0].gain[:-1], 0.3).apply(msg)
+    from wamlcm.checks import decode_sample
+
+    back = decode_sample(msg.encode())          # the receivers' checks accept it
+    assert back.n_context == 6 and list(back.gain) == list(msg.gain)
     # the sample's own strike is the nominal draw, its vector the wire's
     assert np.array_equal(strike_vector(b.samples[0].strike)[:7], np.asarray(msg.q_hit))
 

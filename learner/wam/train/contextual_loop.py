@@ -107,8 +107,8 @@ def iterate(runner: ContextRunner, store: RunStore, s: object, it: int, updater:
                    if isinstance(v, (int, float, np.floating))})
     else:   # nothing the update may use (no estimate applied): the policy stays, and says so
         new = policy
-        print(f"learner train: iteration {it}: {counts['used']} of {len(rows)} rollouts had their estimate "
-              "applied; the policy is not updated", file=sys.stderr)
+        print(f"learner train: iteration {it}: {counts['used']} of {len(rows)} rollouts usable (estimate applied "
+              f"to {counts['applied']}); the policy is not updated", file=sys.stderr)
     st["J_gamma"] = st["J_gamma_batch"]
     st["mean_std"] = float(np.mean(np.sqrt(np.diag(policy.cov))))
     with store.transaction():

@@ -1,0 +1,60 @@
+"""`learner train --contextual` end to end: real controllers on the sim backend over LCM
+adapt each contextual sample to their serve estimate, and the run store keeps what they
+report. Needs rt_ctrl with the contextual strike (issue 16)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from wampaths import config_file
+from learner.wam.config.options import TrainOptions
+from learner.wam.store.context_store import contexts
+from learner.wam.store.store import RunStore
+from learner.wam.store.store_check import check_store
+from learner.wam.train import loop as train_mod
+
+pytestmark = pytest.mark.e2e
+
+ROOT = Path(__file__).resolve().parents[2]
+RT_CTRL = Path(os.environ.get("RT_CTRL", ROOT / "build" / "rt_ctrl"))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _needs_controller_and_lcm() -> None:
+    if not (RT_CTRL.is_file() and os.access(RT_CTRL, os.X_OK)):
+        pytest.fail(f"{RT_CTRL} missing: build it with `make build`")
+    if os.environ.get("WAM_IN_NETNS") != "1":
+        pytest.fail("run inside scripts/netns_run.sh (LCM multicast needs the test namespace)")
+
+
+def test_contextual_run_applies_the_estimates_and_replays(tmp_path: Path) -> None:
+    out = tmp_path / "ctx"
+    opts = TrainOptions(config=config_file("tasks/wam_badminton_varied.toml"), rt_ctrl=RT_CTRL, out=out, quiet=True,
+                        algo="reps", contextual=True, iterations=2, rollouts=12, workers=2, eval_initial=0,
+                        eval_rollouts=6, no_lcm_log=True)
+    assert train_mod.train(opts) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["return_rate_final"] is not None
+    store = RunStore(out / "run.sqlite")
+    try:
+        rows = store.results("train", 0)
+        ctx = contexts(store, [r["sample_id"] for r in rows])
+        if all(c["context_status"] == 0 for c in ctx.values()):
+            pytest.skip("this rt_ctrl reports no contextual strike (context_status NONE): it does not adapt yet")
+        its = store.iterations()
+        assert len(its) == 2
+        for it in its:
+            st = it
+            assert st["context_applied"] >= 1, st
+            assert st["context_used"] + st["context_left_out"] == 12
+        applied = [c for c in ctx.values() if c["context_status"] == 1]
+        assert applied and all(c["context_used"] is not None and c["t_estimate"] > 0 for c in applied)
+        info: dict = {}
+        assert check_store(store, replay=True, info=info) == []
+        assert info["replay_match"] == info["replayed"] == 2
+    finally:
+        store.close()
