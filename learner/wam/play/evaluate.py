@@ -29,13 +29,17 @@ def fresh_seeds(seed: int, n: int) -> list[int]:
 
 
 def play(strikes: list[Strike], seeds: list[int], rt_ctrl: Path, robot: Path, tool: Path, task: Path,
-         workers: int = 2, log_dir: Path | None = None, rate_hz: float = 500.0) -> list[list[dict]]:
-    """Every strike on every serve seed: out[i][k] = outcome dict of strike i on seed k."""
+         workers: int = 2, log_dir: Path | None = None, rate_hz: float = 500.0,
+         contexts: list[object | None] | None = None) -> list[list[dict]]:
+    """Every strike on every serve seed: out[i][k] = outcome dict of strike i on seed k.
+    contexts[i] (a strike.context_map.ContextWire, or None) makes strike i contextual; its
+    rows then also hold context_status and context_used (None when no estimate was used)."""
     jobs, where = [], {}
     sid = 0
     for i, s in enumerate(strikes):
         for k, ns in enumerate(seeds):
-            jobs.append(Job(sid, 0, sid, int(ns), s, "eval_final"))
+            jobs.append(Job(sid, 0, sid, int(ns), s, "eval_final",
+                            context=contexts[i] if contexts is not None else None))
             where[sid] = (i, k)
             sid += 1
     out: list[list[dict]] = [[{} for _ in seeds] for _ in strikes]
@@ -47,6 +51,9 @@ def play(strikes: list[Strike], seeds: list[int], rt_ctrl: Path, robot: Path, to
             v = float(row[f])
             row[f] = v if math.isfinite(v) else None
         row["hit"], row["returned"] = bool(row["hit"]), bool(row["returned"])
+        if job.context is not None:
+            row["context_status"] = int(msg.context_status)
+            row["context_used"] = [float(v) for v in msg.context_used] if int(msg.n_context_used) else None
         out[i][k] = row
 
     spec = WorkerSpec(Path(rt_ctrl), Path(robot), Path(tool), Path(task), rate_hz=rate_hz, log_dir=log_dir)

@@ -1,0 +1,1 @@
+"""`learner experiment serve-aware`: fixed against contextual strikes on the WAM (issue 16)."""
