@@ -62,22 +62,63 @@ def _checkpoints(iterations: int, every: int) -> list[int]:
     return sorted(set(list(range(every, iterations + 1, every)) + [iterations]))
 
 
+def _check(args: argparse.Namespace) -> None:
+    """Every flag before any run (ValueError naming the flag)."""
+    import os
+
+    from learner.files import FileError, make_out_dir
+    from learner.wam.config.usage import MAX_EVAL, MAX_ITERATIONS, MAX_ROLLOUTS, max_workers
+
+    def within(flag: str, v: int, lo: int, hi: int) -> None:
+        if not lo <= v <= hi:
+            raise ValueError(f"--{flag} {v}: must be in {lo}..{hi}")
+
+    within("eval-seed", args.eval_seed, 0, 2**63 - 1 - 7919)
+    within("seeds", args.seeds, 1, 100)
+    within("iterations", args.iterations, 1, MAX_ITERATIONS)
+    within("rollouts", args.rollouts, 2, MAX_ROLLOUTS)
+    within("workers", args.workers, 1, max_workers())
+    within("eval-serves", args.eval_serves, 1, MAX_EVAL)
+    within("checkpoint-serves", args.checkpoint_serves, 1, MAX_EVAL)
+    if args.checkpoint_every is not None:
+        within("checkpoint-every", args.checkpoint_every, 1, args.iterations)
+    for t in args.tasks.split(","):
+        if t not in TASKS:
+            raise ValueError(f"--tasks {args.tasks}: each of {', '.join(TASKS)}")
+    rt = str(args.rt_ctrl)
+    if not (os.path.isfile(rt) and os.access(rt, os.X_OK)):
+        raise ValueError(f"--rt-ctrl {rt}: controller binary missing or not executable (run `make build`)")
+    try:
+        make_out_dir(args.out)   # an existing parent folder, never / (learner.files)
+    except FileError as exc:
+        raise ValueError(str(exc)) from None
+
+
 def run(args: argparse.Namespace) -> int:
+    """The CLI: 0 when the summary is written, 2 for bad flags, 1 for a run that failed."""
+    try:
+        _check(args)
+    except ValueError as exc:
+        print(f"learner experiment {NAME}: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        return _run(args)
+    except (RuntimeError, OSError) as exc:
+        print(f"learner experiment {NAME}: {exc}", file=sys.stderr)
+        return 1
+
+
+def _run(args: argparse.Namespace) -> int:
     from learner.wam.play.evaluate import fresh_seeds
     from wampaths import config_file
 
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     budget = Budget(algo=args.algo, iterations=args.iterations, rollouts=args.rollouts, workers=args.workers)
     seeds = list(range(1, args.seeds + 1))
     eval_seeds = fresh_seeds(args.eval_seed, args.eval_serves)
     check_seeds = fresh_seeds(args.eval_seed + 7919, args.checkpoint_serves)   # apart from the final serves
     every = args.checkpoint_every or max(1, args.iterations // 10)
-    tasks = [t for t in args.tasks.split(",") if t]
-    for t in tasks:
-        if t not in TASKS:
-            print(f"learner experiment {NAME}: --tasks {t}: choose from {', '.join(TASKS)}", file=sys.stderr)
-            return 2
+    tasks = args.tasks.split(",")
     rows, serves = [], {}
     for t in tasks:
         task = config_file(TASKS[t])
