@@ -4,6 +4,7 @@ the estimate the controller applied, and the rollouts it did not apply are count
 
 from __future__ import annotations
 
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -175,3 +176,16 @@ def test_contextual_iterations_store_and_update_through_a_fake_pool(setup, tmp_p
     rep = replay_updates(store, s.as_dict())        # check-store's replay of the contextual updates
     assert [r["match"] for r in rep] == [True, True] and all(r["exact"] for r in rep), rep
     store.close()
+
+
+def test_sweeps_accept_the_contextual_setting() -> None:
+    """A WAM sweep's settings are `learner train`'s flags: contextual is one, checked as train checks it."""
+    from learner.sweep.spec import SettingError
+    from learner.sweep.tasks import WamTask
+
+    task = WamTask("wam-badminton")
+    assert task.settings["contextual"].kind is bool
+    task.check_trial({"contextual": True, "algo": "reps"})
+    assert "--contextual" in task.command({"contextual": True, "algo": "rsnpg"}, Path("t"), False, "python")
+    with pytest.raises(SettingError, match="contextual"):
+        task.check_trial({"contextual": True, "algo": "cmaes"})
