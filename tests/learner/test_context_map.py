@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from wampaths import config_file
-from learner.wam.strike.context_map import (CONTEXT_DIM, ContextNorm, contextual_sample, serve_state,
+from learner.wam.strike.context_map import (CONTEXT_DIM, ContextNorm, contextual_sample, first_estimate_delay, serve_state,
                                             strike_from_vector, strike_jacobian, strike_vector)
 from learner.wam.strike.demo import design_demo
 from learner.wam.strike.strike import ThetaMap
@@ -31,7 +31,7 @@ def _serves(raw: dict, n: int, rng: np.random.Generator) -> np.ndarray:
     out = []
     for _ in range(n):
         u = rng.uniform(-1.0, 1.0, 4)
-        out.append(serve_state(s, raw["shuttle"], 4 / 120.0,
+        out.append(serve_state(s, raw["shuttle"], first_estimate_delay(raw),
                                d_speed=u[0] * (s["speed_range"] + s["speed_sigma"]),
                                d_elev=u[1] * (s["elevation_range"] + s["elevation_sigma"]),
                                d_azim=u[2] * (s["azimuth_range"] + s["azimuth_sigma"]),

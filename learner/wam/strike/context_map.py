@@ -39,7 +39,7 @@ from learner.wam.strike.strike import Strike, ThetaMap
 from learner.wam.strike.theta_speed import SPEED_SCALE_MIN, SpeedThetaMap
 
 __all__ = ["CONTEXT_DIM", "ContextNorm", "ContextWire", "ContextualSample", "contextual_sample", "strike_vector",
-           "strike_from_vector", "strike_jacobian", "serve_state"]
+           "strike_from_vector", "strike_jacobian", "serve_state", "first_estimate_delay"]
 
 CONTEXT_DIM = 6           # x = (position[3], velocity[3]) of the serve estimate
 SCALE_FLOOR = (0.02, 0.02, 0.02, 0.05, 0.05, 0.05)   # m, m/s: below the vision noise
@@ -92,6 +92,12 @@ def serve_state(serve: dict, shuttle: dict, t_after_launch: float, d_speed: floa
     return np.concatenate([P[-1], V[-1]])
 
 
+def first_estimate_delay(raw: dict) -> float:
+    """s from the launch to the state of the first estimate: the vision model's frames."""
+    vision = {**DEFAULT_VISION, **raw.get("vision", {})}
+    return float(vision["min_frames"]) / float(vision["rate_hz"])
+
+
 @dataclass(frozen=True)
 class ContextNorm:
     """φ = (x − mean) / scale for x = (position[3], velocity[3])."""
@@ -125,8 +131,7 @@ class ContextNorm:
     def from_task(cls, raw: dict) -> ContextNorm:
         """From a task file's tables: [serve], [shuttle] and [vision] (if any)."""
         serve, shuttle = raw["serve"], raw["shuttle"]
-        vision = {**DEFAULT_VISION, **raw.get("vision", {})}
-        delay = float(vision["min_frames"]) / float(vision["rate_hz"])
+        delay = first_estimate_delay(raw)
         mean = serve_state(serve, shuttle, delay)
         # sd of each launch error: uniform ranges (r/√3) and the Gaussian sigmas, independent.
         spread = {
