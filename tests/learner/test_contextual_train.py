@@ -189,3 +189,15 @@ def test_sweeps_accept_the_contextual_setting() -> None:
     assert "--contextual" in task.command({"contextual": True, "algo": "rsnpg"}, Path("t"), False, "python")
     with pytest.raises(SettingError, match="contextual"):
         task.check_trial({"contextual": True, "algo": "cmaes"})
+
+
+def test_resume_keeps_the_kind_of_run(tmp_path) -> None:
+    from learner.wam.config.options import TrainOptions
+    from learner.wam.config.usage import UsageError
+    from learner.wam.train.resume import check_resume
+
+    fixed = {"algo": "reps", "iterations": 3, "rollouts": 10, "algo_params": {}}
+    with pytest.raises(UsageError, match="fixed-strike run"):
+        check_resume(fixed, TrainOptions(out=tmp_path, resume=True, contextual=True), 1)
+    ctx = dict(fixed, contextual={"estimate_deadline": 0.3, "fallback": "nominal"})
+    assert check_resume(ctx, TrainOptions(out=tmp_path, resume=True), 1)["contextual"] == ctx["contextual"]

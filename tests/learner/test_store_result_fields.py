@@ -19,8 +19,8 @@ SQL_TYPE = {"boolean": "INTEGER", "int8_t": "INTEGER", "int16_t": "INTEGER", "in
 # checked on arrival against the sample as sent (learner/wam/pool/dispatch.py), no part of the
 # outcome and of no use once the result is accepted.
 NOT_STORED = {"utime", "session", "sample_id", "token"}
-# The contextual strike's report (issue 16): not in the store yet; the store keeps it
-# when the learner plays contextual policies.
+# The contextual strike's report (issue 16): not results columns; a contextual run keeps it
+# in its own table (learner/wam/store/context_store.py, `contexts`).
 CONTEXT_FIELDS = ("context_status", "t_estimate", "n_context_used", "context_used")
 NOT_STORED |= set(CONTEXT_FIELDS)
 

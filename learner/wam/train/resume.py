@@ -43,6 +43,9 @@ def check_resume(stored: dict, args: TrainOptions, done_iterations: int) -> dict
         if v is not None and v != stored.get(name):
             raise UsageError(f"--{name.replace('_', '-')} {v}: the run in --out was made with {stored.get(name)!r}; "
                              "--resume continues the same experiment (start a new --out to change it)")
+    if getattr(args, "contextual", False) and not stored.get("contextual"):
+        raise UsageError("--contextual: the run in --out is a fixed-strike run; --resume continues the same "
+                         "experiment (start a new --out to change it)")
     measure = stored.get("risk_measure", "entropic")  # runs stored before the measure: entropic
     param = stored.get("risk_param")
     for flag, v, same in (("risk-measure", getattr(args, "risk_measure", None),
