@@ -87,11 +87,15 @@ def test_store_keeps_each_rollouts_context_and_the_update_uses_the_applied_estim
 
     phi, thetas, R, counts = update_inputs(pol, rows, ctx, penalty=1.0)
     assert counts == {"none": 1, "applied": 2, "late_nominal": 1, "missing_nominal": 1, "aborted_no_estimate": 0,
-                      "rejected_adapted": 1, "used": 3, "left_out": 3}
+                      "rejected_adapted": 1, "used": 4, "left_out": 2}
     np.testing.assert_allclose(phi[0], norm.features(x))
     np.testing.assert_allclose(thetas[0], b.samples[0].theta_nominal + pol.weights @ phi[0])
-    np.testing.assert_array_equal(phi[2], np.zeros(6))                    # rejected on arrival: φ = 0
-    assert R[2] == pytest.approx(-0.5 - 0.1 * 4 - 1.0)                    # worst valid reward − penalty
+    # the rejected adapted strike: at its estimate, ranked with the rejected ones
+    np.testing.assert_allclose(phi[2], norm.features(x + 0.4))
+    np.testing.assert_allclose(thetas[2], b.samples[4].theta_nominal + pol.weights @ phi[2])
+    np.testing.assert_array_equal(phi[3], np.zeros(6))                    # rejected on arrival: φ = 0
+    worst = -0.5 - 0.1 * 3                                                # the late and missing rows ran
+    assert R[2] == R[3] == pytest.approx(worst - 1.0)                     # worst valid reward − penalty
     # the strike played for the applied estimate is what the learner stores as its θ
     np.testing.assert_allclose(b.samples[0].strike_vector_at(phi[0]), strike_vector(tmap.strike(thetas[0])),
                                atol=1e-12)

@@ -25,7 +25,7 @@ __all__ = ["CONTEXT_STATUS", "add_context_sample", "add_context_result", "contex
 # rollout_result_t.CONTEXT_* by value (lcmtypes/rollout_result_t.lcm).
 CONTEXT_STATUS = {0: "none", 1: "applied", 2: "late_nominal", 3: "missing_nominal", 4: "aborted_no_estimate",
                   5: "rejected_adapted"}
-APPLIED = 1
+APPLIED, REJECTED_ADAPTED = 1, 5
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS contexts (
@@ -105,13 +105,14 @@ def context_policy(store: RunStore, iteration: int) -> LinearGaussianPolicy | No
 
 def update_inputs(policy: LinearGaussianPolicy, rows: list[dict], ctx: dict[int, dict],
                   penalty: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
-    """(φ (n, 6), θ played (n, dim θ), returns (n,), counts by context_status) of one batch's
+    """(φ (n, 6), θ (n, dim θ), returns (n,), counts by context_status) of one batch's
     result rows (in sample order) and their stored contexts (`contexts`), for the policy
     that sampled the batch: the one definition of what a contextual update sees (training
-    and check-store's replay; learner.wam.train.contextual says why some rows are left out)."""
+    and check-store's replay; learner.wam.train.contextual says why some rows are left out).
+    An adapted strike the controller rejected (REJECTED_ADAPTED) enters as a rejected
+    sample at the θ it would have played: the batch's worst reward minus `penalty`."""
     status = np.array([r["status"] for r in rows])
     rewards = np.array([r["reward"] if r["reward"] is not None else np.nan for r in rows], float)
-    R = batch_returns(rewards, status, penalty)
     counts = {name: 0 for name in CONTEXT_STATUS.values()}
     phis, thetas, keep = [], [], []
     for i, r in enumerate(rows):
@@ -119,8 +120,10 @@ def update_inputs(policy: LinearGaussianPolicy, rows: list[dict], ctx: dict[int,
         cs = c["context_status"]
         counts[CONTEXT_STATUS.get(cs, "none") if cs is not None else "none"] += 1
         norm = ContextNorm.from_dict(c["norm"])
-        if cs == APPLIED and c["context_used"] is not None:
+        if cs in (APPLIED, REJECTED_ADAPTED) and c["context_used"] is not None:
             phi = norm.features(c["context_used"])
+            if cs == REJECTED_ADAPTED:
+                status[i] = REJECTED
         elif int(r["status"]) == REJECTED and cs in (None, 0):
             phi = np.zeros(norm.mean.size)      # the nominal strike itself was invalid
         else:
@@ -128,6 +131,7 @@ def update_inputs(policy: LinearGaussianPolicy, rows: list[dict], ctx: dict[int,
         phis.append(phi)
         thetas.append(c["theta_nominal"] + policy.weights @ phi)
         keep.append(i)
+    R = batch_returns(rewards, status, penalty)
     counts["used"] = len(keep)
     counts["left_out"] = len(rows) - len(keep)
     if not keep:

@@ -5,11 +5,12 @@ controller reports.
 A rollout's context is the estimate the controller applied (rollout_result_t.context_used),
 not the serve the learner meant: φ = (context_used − mean) / scale, and its θ is the one
 played, b + ε + W φ (learner.wam.strike.context_map). A rollout whose estimate was not
-applied (late, missing, rejected adapted strike, aborted) played the nominal strike or
-none; it is counted by its context_status and left out of the update, since its θ is not
-the policy's θ for the serve it met. A sample the controller rejected on arrival (its
-nominal strike invalid) enters at φ = 0 with the batch's worst reward minus the penalty,
-as a rejected fixed strike does."""
+applied (late, missing, aborted) played the nominal strike or none; it is counted by its
+context_status and left out of the update, since its θ is not the policy's θ for the serve
+it met. An adapted strike the controller rejected (REJECTED_ADAPTED) and a sample it
+rejected on arrival (its nominal strike invalid, at φ = 0) enter as rejected samples do in
+a fixed run: the batch's worst reward minus the penalty, so that the policy moves away from
+gains and strikes the controller refuses."""
 
 from __future__ import annotations
 
