@@ -1,6 +1,6 @@
 """`learner train --contextual` end to end: real controllers on the sim backend over LCM
 adapt each contextual sample to their serve estimate, and the run store keeps what they
-report. Needs rt_ctrl with the contextual strike (issue 16)."""
+report."""
 
 from __future__ import annotations
 
@@ -43,8 +43,6 @@ def test_contextual_run_applies_the_estimates_and_replays(tmp_path: Path) -> Non
     try:
         rows = store.results("train", 0)
         ctx = contexts(store, [r["sample_id"] for r in rows])
-        if all(c["context_status"] == 0 for c in ctx.values()):
-            pytest.skip("this rt_ctrl reports no contextual strike (context_status NONE): it does not adapt yet")
         its = store.iterations()
         assert len(its) == 2
         for it in its:
