@@ -79,3 +79,47 @@ def test_supervisor_notes_malformed_packets_a_worker_reports() -> None:
     got = [e for e in events if e[0] == "controller_malformed"]
     assert [e[2] for e in got] == ["a", "a"]
     assert "3 on its sample channel, 2 on its command channel" in got[-1][1]
+
+
+def test_dispatcher_accepts_a_contextual_abort_once_and_resends_a_shutdown_abort() -> None:
+    # A contextual sample's FALLBACK_ABORT is that serve's outcome (docs/training.md
+    # "Contextual strikes"): final; an abort without a context_status is a shutdown: resent.
+    R = wamlcm.rollout_result_t
+    lc = lcm.LCM("memq://")
+    counters = {k: 0 for k in COUNTERS}
+    workers = {"a": Worker("a", last_status=time.monotonic())}
+    d = Dispatcher(lc, "sess", workers, counters, lambda *a: None, depth=2)
+    sent: list[wamlcm.policy_sample_t] = []
+    lc.subscribe(f"{channels.SAMPLE_PREFIX}a", lambda ch, data: sent.append(wamlcm.policy_sample_t.decode(data)))
+    accepted: list[tuple[int, int, int]] = []
+    d.begin([Job(7, 0, 0, 1, _strike()), Job(8, 0, 1, 2, _strike())],
+            lambda job, msg: accepted.append((job.sample_id, msg.status, msg.context_status)))
+    d.dispatch()
+    while lc.handle_timeout(50) > 0:    # one message per call
+        pass
+    assert [(s.sample_id, s.attempt) for s in sent] == [(7, 0), (8, 0)]
+
+    def result(sample: wamlcm.policy_sample_t, context_status: int, reason: str) -> bytes:
+        m = R()
+        m.session, m.controller_id, m.reason = "sess", "a", reason
+        m.iteration, m.sample_index, m.sample_id, m.attempt = (sample.iteration, sample.sample_index,
+                                                                sample.sample_id, sample.attempt)
+        m.token = list(sample.token)
+        m.status, m.context_status = R.STATUS_ABORTED, context_status
+        return m.encode()
+
+    no_estimate = result(sent[0], R.CONTEXT_ABORTED_NO_ESTIMATE, "no serve estimate by estimate_deadline")
+    d.handle_result(channels.RESULT, no_estimate)
+    d.handle_result(channels.RESULT, no_estimate)        # the same result again: a duplicate
+    assert accepted == [(7, R.STATUS_ABORTED, R.CONTEXT_ABORTED_NO_ESTIMATE)]
+    assert counters["accepted"] == 1 and counters["duplicate"] == 1 and 7 not in d.pending
+    d.handle_result(channels.RESULT, result(sent[1], R.CONTEXT_NONE, "controller shutting down"))
+    assert list(d.pending) == [8] and len(accepted) == 1   # shutdown: not the sample's result
+    d.dispatch()
+    while lc.handle_timeout(50) > 0:    # one message per call
+        pass
+    assert [(s.sample_id, s.attempt) for s in sent] == [(7, 0), (8, 0), (8, 1)] and counters["resent"] == 1
+    d.handle_result(channels.RESULT, result(sent[2], R.CONTEXT_REJECTED_ADAPTED, "adapted strike failed validation"))
+    assert accepted[-1] == (8, R.STATUS_ABORTED, R.CONTEXT_REJECTED_ADAPTED) and d.finished()
+    assert counters["accepted"] == 2 and counters["sent"] == 3
+    d.end()

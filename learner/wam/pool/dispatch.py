@@ -12,7 +12,10 @@ and whether they are alive is the supervisor's (learner/wam/pool/supervisor.py).
 - a job without a result after `result_timeout` is resent to another worker (attempt+1);
 - the jobs of a worker declared dead are resent elsewhere (`worker_lost`);
 - STATUS_ABORTED results and "busy: queue full" rejections are resent; OK,
-  REJECTED (invalid sample) and FAULT results are final.
+  REJECTED (invalid sample) and FAULT results are final, and so is a contextual abort
+  (STATUS_ABORTED with context_status ABORTED_NO_ESTIMATE or REJECTED_ADAPTED: the
+  sample's FALLBACK_ABORT, an outcome of that serve; resending it would replace the serves
+  the estimate misses by others).
 """
 
 from __future__ import annotations
@@ -48,6 +51,8 @@ BUSY_PREFIX = "busy:"  # rt_ctrl's reason when its queue is full (not the sample
 DROP_REASONS = ("malformed", "invalid", "foreign", "unknown", "wrong_controller", "wrong_attempt", "wrong_token",
                 "duplicate", "late")
 R = wamlcm.rollout_result_t
+# context_status of an abort the sample asked for (FALLBACK_ABORT): final, not a shutdown.
+CONTEXT_ABORTS = (R.CONTEXT_ABORTED_NO_ESTIMATE, R.CONTEXT_REJECTED_ADAPTED)
 
 
 @dataclass
@@ -153,7 +158,8 @@ class Dispatcher:
             return
         if held is not None and held.get(sid, (None,))[0] == attempt:
             del held[sid]
-        if msg.status == R.STATUS_ABORTED or (msg.status == R.STATUS_REJECTED and msg.reason.startswith(BUSY_PREFIX)):
+        shutdown = msg.status == R.STATUS_ABORTED and msg.context_status not in CONTEXT_ABORTS
+        if shutdown or (msg.status == R.STATUS_REJECTED and msg.reason.startswith(BUSY_PREFIX)):
             # Not about the sample: the controller shut down or was busy; send it again
             # (unless a newer attempt is already out).
             self._event("aborted" if msg.status == R.STATUS_ABORTED else "busy", msg.reason, sid, cid)

@@ -17,7 +17,8 @@ is single-threaded by design, see docs/training.md):
   resent elsewhere and, if the pool started it, a replacement is started;
   (process supervision: learner/wam/pool/supervisor.py; job dispatch: learner/wam/pool/dispatch.py)
 - STATUS_ABORTED results and "busy: queue full" rejections are resent; OK,
-  REJECTED (invalid sample) and FAULT results are final;
+  REJECTED (invalid sample) and FAULT results are final, and so is a contextual abort
+  (context_status ABORTED_NO_ESTIMATE or REJECTED_ADAPTED, learner/wam/pool/dispatch.py);
 - given the run's `config_hash` (learner.wam.config.config_hash), only controllers whose
   heartbeat carries that hash are used: attach skips the others and says which, a
   started or used controller that reports another hash is an error or dead;

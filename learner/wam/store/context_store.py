@@ -20,12 +20,14 @@ from learner.wam.store.summary import REJECTED, batch_returns
 from learner.wam.strike.context_map import ContextNorm
 
 __all__ = ["CONTEXT_STATUS", "add_context_sample", "add_context_result", "contexts", "add_context_policy",
-           "context_policy", "has_context_tables", "update_inputs", "APPLIED"]
+           "context_policy", "has_context_tables", "update_inputs", "APPLIED", "CONTEXT_ABORTS"]
 
 # rollout_result_t.CONTEXT_* by value (lcmtypes/rollout_result_t.lcm).
 CONTEXT_STATUS = {0: "none", 1: "applied", 2: "late_nominal", 3: "missing_nominal", 4: "aborted_no_estimate",
                   5: "rejected_adapted"}
-APPLIED, REJECTED_ADAPTED = 1, 5
+APPLIED, ABORTED_NO_ESTIMATE, REJECTED_ADAPTED = 1, 4, 5
+# context_status of a STATUS_ABORTED result the sample's FALLBACK_ABORT caused: a final result
+CONTEXT_ABORTS = (ABORTED_NO_ESTIMATE, REJECTED_ADAPTED)
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS contexts (
@@ -110,7 +112,9 @@ def update_inputs(policy: LinearGaussianPolicy, rows: list[dict], ctx: dict[int,
     that sampled the batch: the one definition of what a contextual update sees (training
     and check-store's replay; learner.wam.train.contextual says why some rows are left out).
     An adapted strike the controller rejected (REJECTED_ADAPTED) enters as a rejected
-    sample at the θ it would have played: the batch's worst reward minus `penalty`."""
+    sample at the θ it would have played: the batch's worst reward minus `penalty`, also
+    when its fallback aborted the rollout (STATUS_ABORTED); an abort for want of an estimate
+    (ABORTED_NO_ESTIMATE) is left out, like the nominal fallbacks."""
     status = np.array([r["status"] for r in rows])
     rewards = np.array([r["reward"] if r["reward"] is not None else np.nan for r in rows], float)
     counts = {name: 0 for name in CONTEXT_STATUS.values()}

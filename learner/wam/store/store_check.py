@@ -7,7 +7,8 @@ What is checked (each failure is a defect; the command exits 1 if there is any):
   row, with sample indices 0..n-1 each once;
 - every sample of a finished batch has exactly one result (results are keyed by sample
   id, so two are impossible; a result whose kind/iteration/index disagree with its
-  sample, or without a sample, is a defect); stored status codes are final ones;
+  sample, or without a sample, is a defect); stored status codes are final ones (OK,
+  REJECTED, FAULT; ABORTED only with a contextual abort's context_status);
 - every noise seed is the one the run seed and the sample's place give (its kind,
   iteration and index; the sample id in stores before noise_seeds = "position");
 - iterations 0..N-1 each have their statistics and policies 0..N exist; the statistics
@@ -41,7 +42,7 @@ from learner.wam.batch.seeds import crn_seed, sample_seed
 from learner.wam.config.settings import TrainSettings
 from learner.wam.store.store import SCHEMA_VERSION, RunStore, policy_from_store, store_file
 from learner.wam.store.store_verify import StoreCorrupt, open_checked, verify_store
-from learner.wam.store.summary import FAULT, OK, REJECTED, batch_inputs, stats
+from learner.wam.store.summary import ABORTED, FAULT, OK, REJECTED, batch_inputs, stats
 
 __all__ = ["check_store", "replay_updates", "report", "add_parser", "verify_store", "open_checked", "StoreCorrupt"]
 
@@ -183,9 +184,18 @@ def check_store(store: RunStore, replay: bool = True, info: dict | None = None) 
                       "r.kind != s.kind OR r.iteration != s.iteration OR r.sample_index != s.sample_index").fetchone()[0]
     if mism:
         defects.append(f"{mism} results whose kind/iteration/index differ from their sample's")
-    bad_status = db.execute("SELECT COUNT(*) FROM results WHERE status NOT IN (?, ?, ?)", (OK, REJECTED, FAULT)).fetchone()[0]
+    from learner.wam.store.context_store import CONTEXT_ABORTS, has_context_tables
+
+    if has_context_tables(store):  # a contextual abort (the sample's FALLBACK_ABORT) is final too
+        bad_status = db.execute("SELECT COUNT(*) FROM results r LEFT JOIN contexts c ON c.sample_id = r.sample_id "
+                                "WHERE r.status NOT IN (?, ?, ?) AND NOT (r.status = ? AND c.context_status IN (?, ?))",
+                                (OK, REJECTED, FAULT, ABORTED, *CONTEXT_ABORTS)).fetchone()[0]
+    else:
+        bad_status = db.execute("SELECT COUNT(*) FROM results WHERE status NOT IN (?, ?, ?)",
+                                (OK, REJECTED, FAULT)).fetchone()[0]
     if bad_status:
-        defects.append(f"{bad_status} results with a status that is not final (OK, REJECTED, FAULT)")
+        defects.append(f"{bad_status} results with a status that is not final (OK, REJECTED, FAULT, "
+                       "or ABORTED by a contextual sample's fallback)")
     seed = int(settings["seed"])
     rule = store.get_meta("noise_seeds", "sample_id")
     crn = settings.get("risk_over", "joint") in ("system", "local")

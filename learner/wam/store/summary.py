@@ -77,6 +77,8 @@ def stats(rows: list[dict], gamma: float, penalty: float) -> dict:
         "impact_speed_mean": _impact_speed_mean(rows, hit),
         "rejected": int((status == REJECTED).sum()),
         "faults": int((status == FAULT).sum()),
+        # contextual aborts (FALLBACK_ABORT): stored, a miss in the rates, never resent
+        "aborted": int((status == ABORTED).sum()),
     }
 
 
