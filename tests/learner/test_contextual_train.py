@@ -120,8 +120,9 @@ class _FakePool:
     reports like a contextual controller (the estimate applied except for every 4th sample,
     which it reports as late and plays at φ = 0)."""
 
-    def __init__(self, norm: ContextNorm, tmap) -> None:
+    def __init__(self, norm: ContextNorm, tmap, aborts: bool = False) -> None:
         self.norm, self.tmap, self.rng, self.sent = norm, tmap, np.random.default_rng(9), []
+        self.aborts = aborts    # FALLBACK_ABORT: sample ids 1 and 2 mod 5 end ABORTED_NO_ESTIMATE, REJECTED_ADAPTED
 
     def run(self, jobs, on_result) -> None:
         from learner.wam.store.store import RESULT_FIELDS
@@ -136,8 +137,13 @@ class _FakePool:
             want = self.tmap.demo.t_hit + 0.02 * self.norm.features(x)[0]   # the serve's best hitting time
             out = {k: 0.0 for k in RESULT_FIELDS}
             out.update(reward=-abs(s[14] - want) * 10, returned=1, hit=1)
-            on_result(job, SimpleNamespace(attempt=0, controller_id="fake", status=0, reason="", **out,
-                                           **vars(_report(2 if late else 1, None if late else x))))
+            status, cs = 0, 2 if late else 1
+            if self.aborts and job.sample_id % 5 in (1, 2):
+                status, cs = 3, (4 if job.sample_id % 5 == 1 else 5)
+                out.update(reward=0.0)   # its outcome flags (set here) do not make an abort a return
+            used = None if cs in (2, 4) else x
+            on_result(job, SimpleNamespace(attempt=0, controller_id="fake", status=status, reason="", **out,
+                                           **vars(_report(cs, used))))
 
 
 def test_contextual_iterations_store_and_update_through_a_fake_pool(setup, tmp_path) -> None:
@@ -179,6 +185,56 @@ def test_contextual_iterations_store_and_update_through_a_fake_pool(setup, tmp_p
                                                                     np.zeros(tmap.dim)).gain)
     rep = replay_updates(store, s.as_dict())        # check-store's replay of the contextual updates
     assert [r["match"] for r in rep] == [True, True] and all(r["exact"] for r in rep), rep
+    store.close()
+
+
+def test_contextual_aborts_are_stored_counted_and_checked(setup, tmp_path) -> None:
+    """FALLBACK_ABORT's results (STATUS_ABORTED with ABORTED_NO_ESTIMATE or REJECTED_ADAPTED)
+    are final rows: a miss in the return rate, left out of the update (no estimate) or in it
+    as rejected (adapted strike refused), and check-store accepts them."""
+    from learner.wam.config.settings import TrainSettings
+    from learner.wam.store.store_check import check_store
+    from learner.wam.train import contextual_loop
+
+    tmap, norm, _ = setup
+    store = RunStore(tmp_path / "run.sqlite")
+    s = TrainSettings(algo="reps", gamma=0.0, iterations=2, rollouts=20, workers=1, eval_rollouts=4, eval_initial=0,
+                      seed=3, algo_params={"epsilon": 0.5}, reject_penalty=1.0,
+                      contextual={"estimate_deadline": 0.3, "fallback": "abort"})
+    store.set_meta("settings", s.as_dict())
+    store.set_meta("noise_seeds", "position")
+    store.set_meta("session", "sess")
+    store.set_meta("context_norm", norm.to_dict())
+    runner = contextual_loop.make_runner(_FakePool(norm, tmap, aborts=True), store, tmap, s, {}, None)
+    assert runner.fallback == 1
+    p0 = contextual_loop.initial_policy(store, tmap, {"std_weights": 0.5, "std_q_hit": 0.01, "std_t_hit": 0.01,
+                                                      "std_speed_scale": 0.05})
+    store.add_policy(0, p0.offset, p0.cov, False)
+    up = s.contextual_updater()
+    for it in range(s.iterations):
+        st = contextual_loop.iterate(runner, store, s, it, up)
+        rows = store.results("train", it)
+        assert len(rows) == s.rollouts                                 # every abort is a stored row
+        no_est = [r for r in rows if r["sample_id"] % 5 == 1]
+        refused = [r for r in rows if r["sample_id"] % 5 == 2]
+        assert all(r["status"] == 3 for r in no_est + refused)
+        assert st["aborted"] == len(no_est) + len(refused) > 0
+        assert st["context_aborted_no_estimate"] == len(no_est) and st["context_rejected_adapted"] == len(refused)
+        assert st["return_rate"] == pytest.approx(1 - st["aborted"] / s.rollouts)   # an abort is a miss
+        assert st["context_used"] == st["context_applied"] + len(refused)
+        assert st["context_left_out"] == st["context_late_nominal"] + len(no_est)
+        # the refused adapted strikes rank last: the batch's worst reward minus the penalty
+        _, _, R, counts = update_inputs(context_policy(store, it), rows,
+                                        contexts(store, [r["sample_id"] for r in rows]), s.reject_penalty)
+        ok = [r["reward"] for r in rows if r["status"] == 0]    # the late ones ran too
+        assert len(R) == counts["used"] and np.isclose(R, min(ok) - 1.0).sum() == len(refused)
+    contextual_loop.evaluate_final(runner, store, s.iterations, s.eval_rollouts)
+    assert len(store.results("eval_final")) == s.eval_rollouts
+    store.db.commit()
+    info: dict = {}
+    defects = check_store(store, replay=True, info=info)
+    assert not [d for d in defects if "status" in d], defects
+    assert defects == [], defects
     store.close()
 
 
