@@ -84,10 +84,11 @@ def test_contextual_strike_on_the_sim() -> None:
         r1 = res[1]
         assert r1.status == R.STATUS_OK and r1.context_status == R.CONTEXT_APPLIED, (r1.status, r1.reason)
         assert r1.n_context_used == 6 and 0.0 < r1.t_estimate <= 0.3
-        # The estimate used is the first one logged for the sample, and close to the true serve.
+        # The estimate used is logged once (one message a rollout, not one a camera
+        # frame: in lockstep those flood the multicast group), and close to the true serve.
         logged = [e for e in lis.get(channels.SERVE_PREFIX + cid) if e.sample_id == 1]
-        assert logged, "the sim's estimates are logged on WAM_SERVE_<id>"
-        first = min(logged, key=lambda e: e.t_obs)
+        assert len(logged) == 1, f"the sim's estimate is logged once on WAM_SERVE_<id>, got {len(logged)}"
+        first = logged[0]
         assert list(first.position) + list(first.velocity) == list(r1.context_used)
         assert r1.t_estimate >= first.t_obs + 0.02 - 1e-9   # the camera's latency
         # Within 4 sigma of the estimate's own covariance (the fit over the first frames

@@ -21,20 +21,31 @@ static void copy_reason(char dst[HW_REASON_LEN], const char *src)
     dst[k] = '\0';
 }
 
-/* This cycle's serve estimate: the sim vision model's (during a rollout; checked by
- * the rules an estimate off the wire passes, observer/serve_estimate.h), else one
- * from WAM_SERVE_<id> (checked by the LCM thread). 1 with *e, or 0. */
+/* The sim camera's estimates matter until the strike is decided, and after a missed
+ * deadline for one more (it makes the fallback late, not missing); the camera's later
+ * frames would only be counted as ignored, every frame of every rollout. */
+static int camera_wanted(const ctrl *c)
+{
+    return c->job.n_context > 0 && (!c->ctx_done || c->ctx_status == JOB_CONTEXT_MISSING_NOMINAL);
+}
+
+/* This cycle's serve estimate: the sim vision model's (during a contextual rollout,
+ * while camera_wanted; checked by the rules an estimate off the wire passes,
+ * observer/serve_estimate.h), else one from WAM_SERVE_<id> (checked by the LCM
+ * thread). 1 with *e, or 0. */
 static int estimate(const ctrl_io *io, serve_estimate *e)
 {
     ctrl *c = io->c;
-    if (io->obs && io->obs->estimate && ctrl_busy(c) && io->obs->estimate(io->obs, e)) {
+    if (io->obs && io->obs->estimate && ctrl_busy(c) && io->obs->estimate(io->obs, e) && camera_wanted(c)) {
         e->sample_id = c->job.id.sample_id;
         char why[8];   /* short: the reason is not used, only formatted on a failure */
         if (serve_estimate_check(e, why, sizeof why) != 0) {
             c->estimates_ignored++;
         } else {
-            /* Logged only for a contextual sample: a fixed strike's traffic is unchanged. */
-            if (io->estimates_out && c->job.n_context > 0) (void)spsc_push(io->estimates_out, e);
+            /* Logged once a rollout, the estimate the strike is decided on: one message a
+             * rollout, not one a camera frame (in lockstep, thousands a second on the
+             * multicast group every LCM socket of the machine reads). */
+            if (io->estimates_out && !c->ctx_done) (void)spsc_push(io->estimates_out, e);
             return 1;
         }
     }
