@@ -22,7 +22,8 @@ Run inside the LCM network namespace:
    (median, p99, max) from its status, next to `cyclictest -m -p 80 -i 2000 -l 5000 -q`
    (plus -h for a histogram, so median and p99 exist) at the same 2 ms period, and
    the ratio rt_ctrl / cyclictest.
-Prints a plain-text table. No pass/fail: timing here is a measurement, not a test.
+Prints a plain-text table. No pass/fail on time: timing here is a measurement, not a
+test; only a contextual rollout whose estimate was not applied fails the bench.
 """
 
 from __future__ import annotations
