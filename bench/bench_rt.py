@@ -45,8 +45,8 @@ from wamlcm import channels
 ROOT = Path(__file__).resolve().parents[1]
 RT_CTRL = Path(os.environ.get("RT_CTRL", ROOT / "build" / "rt_ctrl"))
 URL = os.environ.get("LCM_DEFAULT_URL", "udpm://239.255.76.67:7667?ttl=0")
-# Bench and controllers with the receive buffer docs/rt_ctrl.md recommends: in lockstep the
-# sim's serve estimates of contextual rollouts burst on the same group (WAM_SERVE_<id>).
+# Bench and controllers with the receive buffer docs/rt_ctrl.md recommends: in lockstep a
+# rollout's messages arrive faster than in real time.
 BUF_URL = (URL + ("&" if "?" in URL else "?") + "recv_buf_size=4194304"
            if URL.startswith("udpm://") and "recv_buf_size" not in URL else URL)
 
@@ -190,8 +190,8 @@ def bench_throughput(n: int, cid: str = "bench0", make=sample) -> dict:
                 sent += 1
             k = len(got)
             if not bus.wait(lambda: len(answered()) > k, RESEND_S):
-                # A datagram lost on the loaded group (a contextual rollout's estimates
-                # flood it in lockstep): resend with attempt + 1, as the learner does.
+                # A datagram lost (UDP, a busy machine): resend with attempt + 1, as the
+                # learner does.
                 lost = [sid for sid in range(sent) if sid not in got]
                 if any(attempts[sid] >= MAX_ATTEMPT for sid in lost):
                     sys.exit("rt_ctrl stopped answering")
