@@ -9,7 +9,7 @@ import socket
 import sys
 import threading
 import time
-from typing import Any
+from typing import Any, NoReturn
 
 __all__ = ["ray_init", "use_own_sigterm", "ConnectError", "probe", "CONNECT_TIMEOUT_S"]
 
@@ -124,6 +124,17 @@ def ray_init(address: str | None, num_cpus: int | None, connect_timeout_s: float
     return ray
 
 
+def _shut_down_and_interrupt(ray: Any, started: bool) -> NoReturn:
+    """The end of an interrupted start or join: Ray shut down if it `started`, then the
+    interrupt goes on (KeyboardInterrupt)."""
+    if started:
+        try:
+            ray.shutdown()
+        except Exception:  # noqa: BLE001 - nothing more to end
+            pass
+    raise KeyboardInterrupt
+
+
 def _init_here(ray: Any, kwargs: dict[str, Any]) -> None:
     """ray.init(**kwargs) for a new instance, in this thread (the instance's processes end with
     the thread that started them), never interrupted halfway: an interrupt half-way leaves
@@ -148,11 +159,7 @@ def _init_here(ray: Any, kwargs: dict[str, Any]) -> None:
         for sig, handler in before.items():
             signal.signal(sig, handler)
     if held:
-        try:
-            ray.shutdown()
-        except Exception:  # noqa: BLE001 - nothing more to end
-            pass
-        raise KeyboardInterrupt
+        _shut_down_and_interrupt(ray, started=True)
 
 
 def _init_in_thread(ray: Any, limit_s: float, kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -187,10 +194,5 @@ def _init_in_thread(ray: Any, limit_s: float, kwargs: dict[str, Any]) -> dict[st
             raise ConnectError(f"interrupted while joining the Ray cluster, and the join had not ended "
                                f"{INTERRUPT_GRACE_S:g} s later (see the sweep's log); nothing of the sweep ran",
                                hard=True)
-        if "ok" in done:
-            try:
-                ray.shutdown()
-            except Exception:  # noqa: BLE001 - nothing more to end
-                pass
-        raise KeyboardInterrupt
+        _shut_down_and_interrupt(ray, started="ok" in done)
     return done
