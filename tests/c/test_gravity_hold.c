@@ -8,6 +8,7 @@
 
 #include "check.h"
 #include "core/controller.h"
+#include "fixture.h"
 #include "hw/sim/backend_sim.h"
 #include "runtime/loop/ctrl_io.h"
 
@@ -61,9 +62,7 @@ static double hold(const double q0[WAM_DOF], int compensate)
 int main(void)
 {
     char err[256];
-    CHECK(wam_robot_load("config/wam7.toml", &robot, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_task_load("config/tasks/wam_badminton.toml", &task, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_tool_load("config/racket.toml", &tool, err, sizeof err) == 0, "%s", err);
+    CHECK(fixture_load(&robot, &task, &tool, NULL, err, sizeof err) == 0, "%s", err);
     /* Plant = model: no unmodelled damping or friction. */
     memset(robot.sim_damping, 0, sizeof robot.sim_damping);
     memset(robot.sim_friction, 0, sizeof robot.sim_friction);

@@ -14,6 +14,7 @@
 
 #include "check.h"
 #include "core/controller.h"
+#include "fixture.h"
 #include "hw/sim/backend_sim.h"
 #include "runtime/loop/ctrl_io.h"
 #include "runtime/wire/validate.h"
@@ -144,9 +145,7 @@ static tally run_all(double margin, double pmargin, const char *label)
 int main(void)
 {
     char err[256];
-    CHECK(wam_robot_load("config/wam7.toml", &robot, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_task_load("config/tasks/wam_badminton.toml", &task, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_tool_load("config/racket.toml", &tool, err, sizeof err) == 0, "%s", err);
+    CHECK(fixture_load(&robot, &task, &tool, NULL, err, sizeof err) == 0, "%s", err);
     CHECK(robot.validation_margin == 0.9 && robot.validation_position_margin == 0.05,
           "config margins %g %g", robot.validation_margin, robot.validation_position_margin);
 

@@ -6,6 +6,7 @@
 #include "check.h"
 #include "core/controller.h"
 #include "fake_backend.h"
+#include "fixture.h"
 #include "runtime/loop/ctrl_io.h"
 
 /* The controller c cycled against the fake f (read -> ctrl_update -> write). */
@@ -279,11 +280,7 @@ static void test_reactivate(void)
 int main(void)
 {
     char err[256];
-    CHECK(wam_robot_load("config/wam7.toml", &robot, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_task_load("config/tasks/wam_badminton.toml", &task, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_tool_load("config/racket.toml", &tool, err, sizeof err) == 0, "%s", err);
-    dyn = kdl_dyn_create(&robot, &tool, err, sizeof err);
-    CHECK(dyn != NULL, "%s", err);
+    CHECK(fixture_load(&robot, &task, &tool, &dyn, err, sizeof err) == 0, "%s", err);
     if (!dyn) return check_summary("test_safety");
     test_limits();
     test_saturation();
@@ -291,6 +288,6 @@ int main(void)
     test_startup_outside_soft();
     test_fault_during_job();
     test_reactivate();
-    kdl_dyn_destroy(dyn);
+    fixture_free(dyn);
     return check_summary("test_safety");
 }

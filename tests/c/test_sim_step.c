@@ -35,6 +35,7 @@
 #include "arm/arm_dyn.h"
 #include "check.h"
 #include "core/controller.h"
+#include "fixture.h"
 #include "hw/sim/backend_sim.h"
 #include "runtime/loop/ctrl_io.h"
 #include "world/sim.h"
@@ -444,9 +445,7 @@ static void config_key(void)
 int main(void)
 {
     char err[256];
-    CHECK(wam_robot_load("config/wam7.toml", &robot, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_task_load("config/tasks/wam_badminton.toml", &task, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_tool_load("config/racket.toml", &tool, err, sizeof err) == 0, "%s", err);
+    CHECK(fixture_load(&robot, &task, &tool, NULL, err, sizeof err) == 0, "%s", err);
 
     CHECK(robot.sim_step == WAM_SIM_STEP_REDUCED, "the shipped config steps in joint space");
     config_key();

@@ -11,6 +11,7 @@
 
 #include "check.h"
 #include "core/controller.h"
+#include "fixture.h"
 
 static wam_robot_params robot;
 static wam_task_params task;
@@ -225,15 +226,11 @@ static void test_outcomes(void)
 int main(void)
 {
     char err[256];
-    CHECK(wam_robot_load("config/wam7.toml", &robot, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_task_load("config/tasks/wam_badminton.toml", &task, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_tool_load("config/racket.toml", &tool, err, sizeof err) == 0, "%s", err);
-    dyn = kdl_dyn_create(&robot, &tool, err, sizeof err);
-    CHECK(dyn != NULL, "%s", err);
+    CHECK(fixture_load(&robot, &task, &tool, &dyn, err, sizeof err) == 0, "%s", err);
     if (!dyn) return check_summary("test_strike_context");
     test_gain_product();
     test_move_goal();
     test_outcomes();
-    kdl_dyn_destroy(dyn);
+    fixture_free(dyn);
     return check_summary("test_strike_context");
 }

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "check.h"
+#include "fixture.h"
 #include "strike/strike_limits.h"
 
 static void mass_matrix(kdl_dyn *d, const double q[WAM_DOF], double m[WAM_DOF][WAM_DOF])
@@ -69,11 +70,8 @@ int main(void)
     static wam_tool_params t;
     static wam_task_params k;
     char err[512];
-    CHECK(wam_robot_load("config/wam7.toml", &r, err, sizeof err) == 0, "robot: %s", err);
-    CHECK(wam_tool_load("config/racket.toml", &t, err, sizeof err) == 0, "tool: %s", err);
-    CHECK(wam_task_load("config/tasks/wam_badminton.toml", &k, err, sizeof err) == 0, "task: %s", err);
-    kdl_dyn *d = kdl_dyn_create(&r, &t, err, sizeof err);
-    CHECK(d != NULL, "kdl: %s", err);
+    kdl_dyn *d = NULL;
+    CHECK(fixture_load(&r, &k, &t, &d, err, sizeof err) == 0, "%s", err);
     if (!d) return check_summary("test_strike_limits");
 
     const double poses[][WAM_DOF] = {
@@ -111,6 +109,6 @@ int main(void)
 
     CHECK(fabs(strike_speed_min(&k) - k.rollout_max_time / STRIKE_PLAY_MAX_S) < 1e-15
           && fabs(strike_speed_min(&k) - 5.0 / 600.0) < 1e-12, "speed_min %g", strike_speed_min(&k));
-    kdl_dyn_destroy(d);
+    fixture_free(d);
     return check_summary("test_strike_limits");
 }

@@ -9,6 +9,7 @@
 
 #include "check.h"
 #include "core/controller.h"
+#include "fixture.h"
 #include "hw/sim/backend_sim.h"
 #include "runtime/loop/ctrl_io.h"
 
@@ -95,9 +96,7 @@ static run_stats run(int feedforward, const double *weights)
 int main(void)
 {
     char err[256];
-    CHECK(wam_robot_load("config/wam7.toml", &robot, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_task_load("config/tasks/wam_badminton.toml", &task, err, sizeof err) == 0, "%s", err);
-    CHECK(wam_tool_load("config/racket.toml", &tool, err, sizeof err) == 0, "%s", err);
+    CHECK(fixture_load(&robot, &task, &tool, NULL, err, sizeof err) == 0, "%s", err);
 
     run_stats ff = run(1, NULL);
     printf("test_tracking: feedforward: RMS %.4f rad, max %.4f rad over %ld cycles\n",
