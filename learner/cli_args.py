@@ -2,7 +2,8 @@
 
 argparse types (`type=` of an option; a bad value is a one-line usage error, exit 2):
 `seed_arg`, `float_list_arg`, `cpus_arg`, `count_arg`, `seconds_arg`, `risk_alpha_arg`,
-`risk_lambda_arg`. Config checks (a ValueError naming the key): `positive_int`,
+`risk_lambda_arg` (the numeric ones made by `number_in`); `add_risk_measure_args` adds the
+risk-measure flags. Config checks (a ValueError naming the key): `positive_int`,
 `positive_float`, `parse_floats`; `risk_measure_flags` checks --risk-measure with its parameter.
 One definition of each, so every command refuses the same input the same way.
 """
@@ -10,11 +11,14 @@ One definition of each, so every command refuses the same input the same way.
 from __future__ import annotations
 
 import argparse
+import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-__all__ = ["INT_MAX", "seed_arg", "float_list_arg", "cpus_arg", "count_arg", "seconds_arg",
-           "RISK_MEASURE_CHOICES", "risk_alpha_arg", "risk_lambda_arg", "risk_measure_flags",
+__all__ = ["INT_MAX", "number_in", "seed_arg", "float_list_arg", "cpus_arg", "count_arg", "seconds_arg",
+           "RISK_MEASURE_CHOICES", "risk_alpha_arg", "risk_lambda_arg", "add_risk_measure_args", "risk_measure_flags",
            "positive_int", "positive_float", "parse_floats"]
 
 INT_MAX = 1_000_000  # seeds, iterations, rollouts, serves: more is a typo, not an experiment
@@ -24,17 +28,6 @@ RISK_MEASURE_CHOICES = {"entropic": "entropic", "cvar": "cvar", "mean-variance":
 
 
 # ---- argparse types ----------------------------------------------------------------------
-
-def seed_arg(text: str) -> int:
-    """argparse type of a first seed: an integer in 0..2^32-1 (numpy's seed range of the runs)."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: not an integer") from None
-    if not 0 <= n <= 2**32 - 1:
-        raise argparse.ArgumentTypeError(f"{n}: must be in 0..2^32-1")
-    return n
-
 
 def float_list_arg(text: str) -> list[float]:
     """argparse type of a comma-separated list of numbers (--gammas -3,0,3): every item a
@@ -55,59 +48,61 @@ def float_list_arg(text: str) -> list[float]:
     return out
 
 
-def cpus_arg(text: str) -> int:
-    """argparse type of a CPU count (--num-cpus): an integer in 1..4096."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: not an integer") from None
-    if not 1 <= n <= 4096:
-        raise argparse.ArgumentTypeError(f"{n}: must be in 1..4096 (CPUs of the local Ray instance)")
-    return n
+def number_in(kind: type[int] | type[float], lo: float, hi: float | None, *, not_number: str, out_of_range: str,
+              lo_open: bool = False, name: str, doc: str) -> Callable[[str], Any]:
+    """An argparse type: `kind(text)` (int or float) in lo..hi (hi None: no upper limit; lo_open:
+    lo itself refused; a float also finite). The messages are str.format templates of `text`
+    (as typed) and `value` (as parsed): `not_number` when kind() refuses the text, `out_of_range`
+    when the value is outside."""
+    def arg(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(not_number.format(text=text, value=None)) from None
+        inside = ((kind is not float or math.isfinite(value)) and (value > lo if lo_open else value >= lo)
+                  and (hi is None or value <= hi))
+        if not inside:
+            raise argparse.ArgumentTypeError(out_of_range.format(text=text, value=value))
+        return value
+    arg.__name__ = arg.__qualname__ = name
+    arg.__doc__ = doc
+    return arg
 
 
-def count_arg(text: str) -> int:
-    """argparse type of a small count (--retries): an integer in 0..100."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer 0..100") from None
-    if not 0 <= v <= 100:
-        raise argparse.ArgumentTypeError(f"{text}: must be in 0..100")
-    return v
+seed_arg = number_in(
+    int, 0, 2**32 - 1, not_number="{text!r}: not an integer", out_of_range="{value}: must be in 0..2^32-1",
+    name="seed_arg", doc="argparse type of a first seed: an integer in 0..2^32-1 (numpy's seed range of the runs).")
+cpus_arg = number_in(
+    int, 1, 4096, not_number="{text!r}: not an integer",
+    out_of_range="{value}: must be in 1..4096 (CPUs of the local Ray instance)",
+    name="cpus_arg", doc="argparse type of a CPU count (--num-cpus): an integer in 1..4096.")
+count_arg = number_in(
+    int, 0, 100, not_number="{text!r}: must be an integer 0..100", out_of_range="{text}: must be in 0..100",
+    name="count_arg", doc="argparse type of a small count (--retries): an integer in 0..100.")
+seconds_arg = number_in(
+    float, 1.0, SECONDS_MAX, not_number="{text!r}: must be a number of seconds",
+    out_of_range="{text}: must be in 1..604800 s",
+    name="seconds_arg", doc="argparse type of a timeout: a number of seconds in 1..604800 (a week).")
+risk_alpha_arg = number_in(
+    float, 0.0, 1.0, lo_open=True, not_number="{text!r}: must be a number in (0, 1]",
+    out_of_range="{text}: must be in (0, 1] (the worst fraction of returns; 1 = the mean)",
+    name="risk_alpha_arg", doc="argparse type of CVaR's tail fraction α (--risk-alpha): a number in (0, 1].")
+risk_lambda_arg = number_in(
+    float, 0.0, None, not_number="{text!r}: must be a number >= 0",
+    out_of_range="{text}: must be a finite number >= 0 (0 = the mean)",
+    name="risk_lambda_arg", doc="argparse type of mean–variance's λ (--risk-lambda): a finite number ≥ 0.")
 
 
-def seconds_arg(text: str) -> float:
-    """argparse type of a timeout: a number of seconds in 1..604800 (a week)."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a number of seconds") from None
-    if not 1.0 <= v <= SECONDS_MAX:
-        raise argparse.ArgumentTypeError(f"{text}: must be in 1..604800 s")
-    return v
-
-
-def risk_alpha_arg(text: str) -> float:
-    """argparse type of CVaR's tail fraction α (--risk-alpha): a number in (0, 1]."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a number in (0, 1]") from None
-    if not (np.isfinite(v) and 0.0 < v <= 1.0):
-        raise argparse.ArgumentTypeError(f"{text}: must be in (0, 1] (the worst fraction of returns; 1 = the mean)")
-    return v
-
-
-def risk_lambda_arg(text: str) -> float:
-    """argparse type of mean–variance's λ (--risk-lambda): a finite number ≥ 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a number >= 0") from None
-    if not (np.isfinite(v) and v >= 0.0):
-        raise argparse.ArgumentTypeError(f"{text}: must be a finite number >= 0 (0 = the mean)")
-    return v
+def add_risk_measure_args(parser: argparse.ArgumentParser, measure_help: str, config_defaults: bool) -> None:
+    """--risk-measure, --risk-alpha and --risk-lambda (checked together by `risk_measure_flags`);
+    config_defaults: the alpha and lambda help names their [train] keys as the defaults."""
+    parser.add_argument("--risk-measure", dest="risk_measure", choices=tuple(RISK_MEASURE_CHOICES), help=measure_help)
+    parser.add_argument("--risk-alpha", dest="risk_alpha", type=risk_alpha_arg, metavar="ALPHA",
+                        help="CVaR's tail fraction α in (0, 1] (--risk-measure cvar"
+                             + ("; default [train] risk_alpha)" if config_defaults else ")"))
+    parser.add_argument("--risk-lambda", dest="risk_lambda", type=risk_lambda_arg, metavar="LAMBDA",
+                        help="mean–variance's λ ≥ 0 (--risk-measure mean-variance"
+                             + ("; default [train] risk_lambda)" if config_defaults else ")"))
 
 
 def risk_measure_flags(measure: str | None, alpha: float | None, lam: float | None,

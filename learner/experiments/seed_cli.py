@@ -7,8 +7,7 @@ import argparse
 import sys
 
 from learner import algos
-from learner.cli_args import RISK_MEASURE_CHOICES, float_list_arg, risk_alpha_arg, risk_lambda_arg, \
-    risk_measure_flags, seed_arg
+from learner.cli_args import add_risk_measure_args, float_list_arg, risk_measure_flags, seed_arg
 from learner.experiments.seed_report import summary_markdown, write_outputs
 from learner.experiments.seed_sweep import SeedExperiment, load_config, run_experiment, settings_from_config
 from learner.files import FileError, check_out_dir
@@ -89,14 +88,10 @@ def add_seed_parser(subparsers: argparse._SubParsersAction, experiment: SeedExpe
     e.add_argument("--serves-per-sample", dest="serves_per_sample", type=int, metavar="K",
                    help="serves (system-noise draws) per θ; the same K for every θ at risk over "
                         "system (default: config [train] serves_per_sample; 1 joint, 16 system)")
-    e.add_argument("--risk-measure", dest="risk_measure", choices=tuple(RISK_MEASURE_CHOICES),
-                   help="the risk the update optimises: entropic (J_γ, the seed's), cvar (the mean of the "
-                        "worst α-fraction, --risk-alpha) or mean-variance (mean − λ·variance, --risk-lambda); "
-                        "the last two take no γ: one run per seed (default: config [train] risk_measure, entropic)")
-    e.add_argument("--risk-alpha", dest="risk_alpha", type=risk_alpha_arg, metavar="ALPHA",
-                   help="CVaR's tail fraction α in (0, 1] (--risk-measure cvar)")
-    e.add_argument("--risk-lambda", dest="risk_lambda", type=risk_lambda_arg, metavar="LAMBDA",
-                   help="mean–variance's λ ≥ 0 (--risk-measure mean-variance)")
+    add_risk_measure_args(
+        e, "the risk the update optimises: entropic (J_γ, the seed's), cvar (the mean of the worst α-fraction, "
+           "--risk-alpha) or mean-variance (mean − λ·variance, --risk-lambda); the last two take no γ: one run per "
+           "seed (default: config [train] risk_measure, entropic)", config_defaults=False)
     e.add_argument("--config", help=f"experiment TOML (default: config/experiments/{experiment.config_file})")
     e.add_argument("--out", required=True, help="output directory (summary.json, summary.md, PNGs)")
     e.add_argument("--no-plots", dest="no_plots", action="store_true", help="skip the PNG plots")

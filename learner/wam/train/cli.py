@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 
 from learner import algos
-from learner.cli_args import RISK_MEASURE_CHOICES, risk_alpha_arg, risk_lambda_arg
+from learner.cli_args import add_risk_measure_args
 from wampaths import rt_ctrl_binary
 from learner.wam.config.algo_flags import ALGO_PARAM_FLAGS
 from learner.wam.config.options import TrainOptions
@@ -74,14 +74,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         "the mean, [train] local_width/local_degree); default [train] risk_over or joint")
     p.add_argument("--serves-per-sample", dest="serves_per_sample", type=int,
                    help="K serves each sampled θ is played on (default [train] serves_per_sample; 16 for system)")
-    p.add_argument("--risk-measure", dest="risk_measure", choices=tuple(RISK_MEASURE_CHOICES),
-                   help="the risk the update optimises: entropic (J_γ at --gamma, the seed paper's), cvar (the mean of "
-                        "the worst α-fraction of returns, --risk-alpha) or mean-variance (mean − λ·variance, "
-                        "--risk-lambda); the last two take no γ (default [train] risk_measure or entropic)")
-    p.add_argument("--risk-alpha", dest="risk_alpha", type=risk_alpha_arg, metavar="ALPHA",
-                   help="CVaR's tail fraction α in (0, 1] (--risk-measure cvar; default [train] risk_alpha)")
-    p.add_argument("--risk-lambda", dest="risk_lambda", type=risk_lambda_arg, metavar="LAMBDA",
-                   help="mean–variance's λ ≥ 0 (--risk-measure mean-variance; default [train] risk_lambda)")
+    add_risk_measure_args(
+        p, "the risk the update optimises: entropic (J_γ at --gamma, the seed paper's), cvar (the mean of the worst "
+           "α-fraction of returns, --risk-alpha) or mean-variance (mean − λ·variance, --risk-lambda); the last two "
+           "take no γ (default [train] risk_measure or entropic)", config_defaults=True)
     p.add_argument("--contextual", action="store_true",
                    help="a serve-aware strike: θ ~ N(W φ + b, Σ) over the features φ of the serve estimate, adapted "
                         "by the controller when the estimate arrives; --algo reps, rspg or rsnpg (docs/training.md "
