@@ -53,6 +53,8 @@ static void print_usage(FILE *f, const char *prog)
 "  --strike FILE        play the strike in FILE (learner export) once on the backend,\n"
 "                       print its result and exit (no LCM); --rate defaults to the\n"
 "                       file's rate_hz. Exit 0 played, 1 fault or error, 2 refused\n"
+"  --serve ESTIMATE     with --strike of a contextual strike: adapt it to the serve estimate\n"
+"                       in the JSON file ESTIMATE (docs/rt_ctrl.md), not the sim's vision model\n"
 "  --speed F            with --strike: play it F times as fast, max_time/600 s <= F <= 1\n"
 "                       (default 1; 0.25 for the first run of a strike on the real arm)\n"
 "  --allow-config-mismatch  with --strike: play a file whose config_hash is not this\n"
@@ -153,7 +155,7 @@ int rt_parse_args(int argc, char **argv, rt_options *o)
 {
     enum { O_BACKEND = 256, O_CANIF, O_ROBOT, O_TOOL, O_TASK, O_RATE, O_ID, O_REALTIME,
            O_PRIO, O_URL, O_MAXR, O_NOFF, O_GRAV, O_VERBOSE, O_STRIKE, O_SPEED, O_ALLOW_MM,
-           O_CFG_HASH, O_TRACE, O_LAB_KEY };
+           O_CFG_HASH, O_TRACE, O_LAB_KEY, O_SERVE };
     static const struct option longopts[] = {
         { "backend", required_argument, NULL, O_BACKEND },
         { "can-if", required_argument, NULL, O_CANIF },
@@ -171,6 +173,7 @@ int rt_parse_args(int argc, char **argv, rt_options *o)
         { "verbose", no_argument, NULL, O_VERBOSE },
         { "strike", required_argument, NULL, O_STRIKE },
         { "speed", required_argument, NULL, O_SPEED },
+        { "serve", required_argument, NULL, O_SERVE },
         { "allow-config-mismatch", no_argument, NULL, O_ALLOW_MM },
         { "config-hash", no_argument, NULL, O_CFG_HASH },
         { "trace", no_argument, NULL, O_TRACE },
@@ -217,6 +220,7 @@ int rt_parse_args(int argc, char **argv, rt_options *o)
         case O_GRAV: o->gravity = optarg; break;
         case O_VERBOSE: o->verbose = 1; break;
         case O_STRIKE: o->strike = optarg; break;
+        case O_SERVE: o->serve = optarg; break;
         case O_SPEED:
             if (parse_double(optarg, &o->speed) != 0 || !(o->speed > 0.0 && o->speed <= 1.0))
                 return rt_bad_arg(prog, "--speed: '%s' is not a number in (0, 1]", optarg);
@@ -235,8 +239,9 @@ int rt_parse_args(int argc, char **argv, rt_options *o)
         }
     }
     if (optind < argc) return rt_bad_arg(prog, "unexpected argument '%s'", argv[optind]);
-    if (!o->strike && (o->speed_given || o->allow_mismatch))
-        return rt_bad_arg(prog, "%s goes with --strike FILE only", o->speed_given ? "--speed" : "--allow-config-mismatch");
+    if (!o->strike && (o->speed_given || o->allow_mismatch || o->serve))
+        return rt_bad_arg(prog, "%s goes with --strike FILE only",
+                          o->speed_given ? "--speed" : o->serve ? "--serve" : "--allow-config-mismatch");
     /* The aliases of the URL-like names (users and docs use them). */
     static char url[HW_URL_TARGET_LEN + HW_URL_VALUE_LEN + 32];
     if (strcmp(o->backend, "sim") == 0) {

@@ -14,7 +14,7 @@
 #define DEFAULT_PRIO  80       /* SCHED_FIFO priority of the RT thread at the wall-clock rate */
 
 typedef struct {
-    const char *backend, *can_if, *robot, *tool, *task, *id, *lcm_url, *gravity, *strike, *lab_key;
+    const char *backend, *can_if, *robot, *tool, *task, *id, *lcm_url, *gravity, *strike, *lab_key, *serve;
     double rate, speed;
     int realtime, feedforward, verbose, can_if_given, trace, rate_given, speed_given, allow_mismatch, print_hash;
     long priority;          /* -1: default */

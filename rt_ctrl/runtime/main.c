@@ -18,6 +18,7 @@
 #include "runtime/loop/rt_setup.h"
 #include "strike/strike_limits.h"
 #include "runtime/strike_play.h"
+#include "strike/serve_file.h"
 #include "runtime/wire/validate.h"
 #include "wam_version.h"
 #include "wam_channels.h"
@@ -197,6 +198,21 @@ int main(int argc, char **argv)
         fprintf(stderr, "%s: %s\n", prog, err);
         kdl_dyn_destroy(dyn);
         return 1;
+    }
+    static strike_serve given;
+    if (o.serve) {
+        serve_estimate est;
+        const char *why = !obs ? "needs a backend with an observer (sim)" : strike.n_context == 0 ? "needs a contextual strike file" : NULL;
+        if (!why && serve_file_load(o.serve, &est, err, sizeof err) != 0) why = err;
+        if (why) {
+            char safe[4 * sizeof err];
+            strike_text_safe(why, safe, sizeof safe);
+            fprintf(stderr, "%s: --serve %s: %s\n", prog, o.serve, safe);
+            hw_backend_destroy(hw);
+            kdl_dyn_destroy(dyn);
+            return 2;
+        }
+        obs = strike_serve_observer(&given, obs, &est);
     }
     /* A backend that is not a lockstep plant (the real arm) always runs at the
      * wall-clock rate; a CAN test rig in lockstep ([can] lockstep) is paced by its

@@ -26,7 +26,52 @@ int strike_job(const validate_ctx *v, const strike_file *s, double speed, ctrl_j
     m.n_weights = WAM_DOF * s->n_basis;
     memcpy(w, s->weights, sizeof(double) * (size_t)m.n_weights);
     m.weights = w;
+    /* Contextual: theta's rows of qd_hit and t_hit, and the deadline, scale with the speed. */
+    static double g[JOB_GAIN_MAX];
+    m.n_context = s->n_context;
+    m.context_mean = (double *)s->context_mean;
+    m.context_scale = (double *)s->context_scale;
+    int np = 2 * WAM_DOF + 1 + m.n_weights;
+    m.n_gain = np * s->n_context;
+    for (int i = 0; i < m.n_gain; i++) {
+        int row = i / (s->n_context ? s->n_context : 1);
+        double f = row >= WAM_DOF && row < 2 * WAM_DOF ? speed : row == 2 * WAM_DOF ? 1.0 / speed : 1.0;
+        g[i] = s->gain[i] * f;
+    }
+    m.gain = g;
+    m.estimate_deadline = s->estimate_deadline / speed;
+    m.fallback = (int8_t)s->fallback;
     return validate_sample(v, &m, job, reason, n);
+}
+
+/* The given estimate replaces the sim's vision model: offered every cycle of the rollout
+ * (the controller takes the first one of playback), outcome and scene are the sim's. */
+static int given_outcome(rollout_observer *o, rollout_outcome *out)
+{
+    strike_serve *g = o->impl;
+    return g->inner->outcome(g->inner, out);
+}
+
+static int given_scene(rollout_observer *o, double racket[3], double normal[3], double shuttle[3])
+{
+    strike_serve *g = o->impl;
+    return g->inner->scene ? g->inner->scene(g->inner, racket, normal, shuttle) : -1;
+}
+
+static int given_estimate(rollout_observer *o, serve_estimate *out)
+{
+    strike_serve *g = o->impl;
+    *out = g->estimate;
+    return 1;
+}
+
+rollout_observer *strike_serve_observer(strike_serve *g, rollout_observer *inner, const serve_estimate *e)
+{
+    g->inner = inner;
+    g->estimate = *e;
+    g->obs = (rollout_observer){ .name = inner->name, .outcome = given_outcome, .scene = given_scene,
+                                 .estimate = given_estimate, .impl = g };
+    return &g->obs;
 }
 
 void strike_scale_task(wam_task_params *task, double speed)
@@ -90,6 +135,16 @@ void strike_print_result(FILE *f, const ctrl_result *r, const char *fault)
         fprintf(f, "min_racket_distance %.6f m\nreward %.6f\n", o->min_racket_distance, o->reward);
     } else {
         fprintf(f, "outcome external (this backend has no observer: the vision system or an operator judges the strike)\n");
+    }
+    static const char *const ctx[] = { "NONE", "APPLIED", "LATE_NOMINAL", "MISSING_NOMINAL",
+                                       "ABORTED_NO_ESTIMATE", "REJECTED_ADAPTED" };
+    if (r->context_status != JOB_CONTEXT_NONE) {
+        fprintf(f, "context_status %s\n", r->context_status >= 0 && r->context_status <= 5 ? ctx[r->context_status] : "?");
+        if (r->n_context_used > 0) {
+            const double *x = r->context_used;
+            fprintf(f, "estimate_applied %.6f %.6f %.6f m %.6f %.6f %.6f m/s at %.6f s\n", x[0], x[1], x[2], x[3],
+                    x[4], x[5], r->t_estimate);
+        }
     }
     char events[256];
     safety_events_format(r->safety_events, r->sat_entries, r->sat_cycles, events, sizeof events);

@@ -16,12 +16,21 @@
 #include <stdio.h>
 
 #include "runtime/loop/loop.h"
+#include "observer/observer.h"
 #include "strike/strike_file.h"
 #include "runtime/wire/validate.h"
 
 /* Returns 0 with *job, or -1 with the reason (a limit the file breaks). */
 int strike_job(const validate_ctx *v, const strike_file *s, double speed, ctrl_job *job,
                char *reason, size_t n);
+
+/* --serve ESTIMATE: an observer that is inner's but for its estimate, e's. */
+typedef struct {
+    rollout_observer  obs;
+    rollout_observer *inner;
+    serve_estimate    estimate;
+} strike_serve;
+rollout_observer *strike_serve_observer(strike_serve *g, rollout_observer *inner, const serve_estimate *e);
 
 /* Scale the task's time constants for speed F (see above). */
 void strike_scale_task(wam_task_params *task, double speed);

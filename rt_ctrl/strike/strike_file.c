@@ -155,11 +155,43 @@ static int parse_dmp(ctx *c, const json_t *dmp, strike_file *s)
     return 0;
 }
 
+/* The contextual fields: shapes here, limits by validate_sample (strike_play.c). */
+static int parse_context(ctx *c, const json_t *root, strike_file *s)
+{
+    static const char *const keys[] = { "n_context", "context_mean", "context_scale", "gain",
+                                        "estimate_deadline", "fallback" };
+    int given = 0;
+    for (size_t i = 0; i < sizeof keys / sizeof *keys; i++) given += json_object_get(root, keys[i]) != NULL;
+    if (given == 0) return 0;
+    json_t *t;
+    for (size_t i = 0; i < sizeof keys / sizeof *keys; i++)
+        if (member(c, root, keys[i], keys[i], 1, &t) != 0) return -1;
+    int64_t v;
+    t = json_object_get(root, "n_context");
+    if (integer(t, &v) != 0 || v != JOB_CONTEXT_MAX)
+        return bad(c, "n_context", "%s", "not 6 (the serve estimate's position, velocity)");
+    s->n_context = (int32_t)v;
+    if (array_n(c, json_object_get(root, "context_mean"), "context_mean", s->n_context, s->context_mean) != 0
+        || array_n(c, json_object_get(root, "context_scale"), "context_scale", s->n_context, s->context_scale) != 0)
+        return -1;
+    int np = 2 * WAM_DOF + 1 + WAM_DOF * s->n_basis;
+    if (array_n(c, json_object_get(root, "gain"), "gain", np * s->n_context, s->gain) != 0) return -1;
+    if (number(c, json_object_get(root, "estimate_deadline"), "estimate_deadline", &s->estimate_deadline) != 0)
+        return -1;
+    t = json_object_get(root, "fallback");
+    if (integer(t, &v) != 0 || (v != JOB_FALLBACK_NOMINAL && v != JOB_FALLBACK_ABORT))
+        return bad(c, "fallback", "%s", "not 0 (nominal) or 1 (abort)");
+    s->fallback = (int32_t)v;
+    return 0;
+}
+
 static int parse_doc(ctx *c, const json_t *root, strike_file *s)
 {
     if (!json_is_object(root)) return bad(c, "file", "top level is %s, expected an object", type_name(root));
     static const char *const keys[] = { "format", "version", "config_hash", "rate_hz", "noise_seed", "dmp",
-                                        "configs", "source", "units", "theta", "outcome", NULL };
+                                        "configs", "source", "units", "theta", "outcome", "n_context",
+                                        "context_mean", "context_scale", "gain", "estimate_deadline",
+                                        "fallback", NULL };
     if (check_keys(c, root, "", keys) != 0) return -1;
     json_t *t;
     if (member(c, root, "format", "format", 1, &t) != 0) return -1;
@@ -189,6 +221,7 @@ static int parse_doc(ctx *c, const json_t *root, strike_file *s)
     if (member(c, root, "dmp", "dmp", 1, &t) != 0) return -1;
     if (!json_is_object(t)) return bad(c, "dmp", "is %s", type_name(t));
     if (parse_dmp(c, t, s) != 0) return -1;
+    if (parse_context(c, root, s) != 0) return -1;
     static const char *const objs[] = { "configs", "source", "units", "outcome" };
     for (size_t i = 0; i < sizeof objs / sizeof *objs; i++) {
         t = json_object_get(root, objs[i]);

@@ -13,6 +13,11 @@
  *   dmp          { n_basis (1..64), q_start[7] (rad), q_hit[7] (rad),
  *                  qd_hit[7] (rad/s), t_hit (s), t_end (s),
  *                  weights: 7 arrays of n_basis numbers (rad, joint 1..7) }
+ *   optional, a contextual strike (learner export of a --contextual run), all six or none,
+ *   the fields of policy_sample_t (lcmtypes/policy_sample_t.lcm), the DMP above its strike
+ *   at phi = 0: n_context (6), context_mean[6] (m, m/s), context_scale[6] (> 0),
+ *   gain[n_params * 6] (row-major, n_params = 15 + 7 * n_basis), estimate_deadline (s),
+ *   fallback (0 nominal, 1 abort); their limits are validate.h's, applied with the DMP's.
  *   optional, read by people and the learner, not by rt_ctrl (type-checked only):
  *   configs {}, source {}, units {}, theta [], outcome {}
  * The text must be UTF-8 (RFC 8259 §8.1): a file with an invalid sequence is
@@ -32,12 +37,13 @@
 
 #include "config_hash.h"
 #include "core/dmp.h"
+#include "core/job.h"
 
 #define STRIKE_FORMAT "wam-risk-strike"
 #define STRIKE_VERSION 1
 #define STRIKE_FILE_MAX (256 * 1024)   /* bytes; a strike file is a few kB */
-#define STRIKE_MAX_TOKENS 2048       /* values and keys of the whole document */
-#define STRIKE_MAX_TOKENS_STR "2048"
+#define STRIKE_MAX_TOKENS 4096       /* values and keys: a full gain (JOB_GAIN_MAX) fits */
+#define STRIKE_MAX_TOKENS_STR "4096"
 
 typedef struct {
     char    config_hash[CONFIG_HASH_HEX_LEN];
@@ -48,6 +54,12 @@ typedef struct {
     double  t_hit, t_end;
     double  weights[WAM_DOF * DMP_MAX_BASIS];   /* joint-major */
     char    source[160];                         /* "run R, iteration N" etc., informational */
+    /* Contextual strike (policy_sample_t's fields): n_context 0 (fixed) or JOB_CONTEXT_MAX. */
+    int32_t n_context;
+    double  context_mean[JOB_CONTEXT_MAX], context_scale[JOB_CONTEXT_MAX];
+    double  gain[JOB_GAIN_MAX];                  /* n_params x n_context, row-major */
+    double  estimate_deadline;                   /* s after playback start */
+    int32_t fallback;                            /* enum job_fallback */
 } strike_file;
 
 /* Parse and check buf[0..len). Returns 0, or -1 with err ("field: why"). */

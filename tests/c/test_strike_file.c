@@ -128,7 +128,7 @@ static void test_grammar(void)
     many[k++] = '[';
     for (size_t i = 0; i < STRIKE_MAX_TOKENS + 4; i++) { many[k++] = '0'; many[k++] = ','; }
     many[k++] = '0'; many[k++] = ']'; many[k] = '\0';
-    refused(many, "file: too many values (limit 2048)");
+    refused(many, "file: too many values (limit " STRIKE_MAX_TOKENS_STR ")");
     free(many);
     static strike_file s;
     char err[128];
