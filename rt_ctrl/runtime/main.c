@@ -202,12 +202,14 @@ int main(int argc, char **argv)
     static strike_serve given;
     if (o.serve) {
         serve_estimate est;
-        const char *why = !obs ? "needs a backend with an observer (sim)" : strike.n_context == 0 ? "needs a contextual strike file" : NULL;
-        if (!why && serve_file_load(o.serve, &est, err, sizeof err) != 0) why = err;
-        if (why) {
+        /* The estimate replaces the sim's vision model: only for a contextual strike on the sim. */
+        const char *why = !obs ? "needs a backend with an observer (sim)"
+                          : strike.n_context == 0 ? "needs a contextual strike file (n_context 6)" : NULL;
+        if (why) snprintf(err, sizeof err, "%s: %s", o.serve, why);
+        if (why || serve_file_load(o.serve, &est, err, sizeof err) != 0) {
             char safe[4 * sizeof err];
-            strike_text_safe(why, safe, sizeof safe);
-            fprintf(stderr, "%s: --serve %s: %s\n", prog, o.serve, safe);
+            strike_text_safe(err, safe, sizeof safe);   /* it may quote the file's text */
+            fprintf(stderr, "%s: --serve %s\n", prog, safe);
             hw_backend_destroy(hw);
             kdl_dyn_destroy(dyn);
             return 2;

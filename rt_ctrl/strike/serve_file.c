@@ -29,7 +29,7 @@ static int numbers(const json_t *a, const char *field, double *out, size_t want,
         const json_t *v = json_array_get(a, i);
         if (!json_is_number(v) || !isfinite(json_number_value(v))) {
             char f[48];
-            snprintf(f, sizeof f, "%s[%zu]", field, i);
+            snprintf(f, sizeof f, "%s[%zu]", field, i + 1);   /* from 1, as serve_estimate_check */
             return bad(err, n, f, "not a finite number");
         }
         out[i] = json_number_value(v);

@@ -235,3 +235,93 @@ def test_strike_control_characters_never_reach_the_terminal(tmp_path):
     bad = _strike_file(tmp_path, "k.json", **{"k\u001b": 1})
     r = subprocess.run([str(RT_CTRL), "--strike", str(bad)], cwd=ROOT, capture_output=True, timeout=10)
     assert r.returncode == 2 and b"k\\x1b: unknown key" in r.stderr and b"\x1b" not in r.stderr, r.stderr
+
+
+# ---- rt_ctrl --strike of a contextual strike, --serve ESTIMATE (docs/rt_ctrl.md) ----
+
+def _contextual_file(tmp_path, name: str = "c.json", **top) -> "Path":
+    import json
+
+    path = _strike_file(tmp_path, name)
+    doc = json.loads(path.read_text())
+    n_params = 15 + 7 * doc["dmp"]["n_basis"]
+    gain = [0.0] * (n_params * 6)
+    gain[0] = 0.01   # q_hit[1] moves 0.01 rad per unit of the serve's x
+    doc.update(n_context=6, context_mean=[-3.0, 0.0, 1.5, 6.0, 0.0, 2.0], context_scale=[1.0] * 6,
+               gain=gain, estimate_deadline=0.3, fallback=0)
+    doc.update(top)
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _estimate_file(tmp_path, name: str = "e.json", **fields) -> "Path":
+    import json
+
+    doc = {"t_obs": 0.05, "position": [-2.5, 0.1, 1.5], "velocity": [6.0, 0.0, 2.0], "source": "test"}
+    doc.update(fields)
+    path = tmp_path / name
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_contextual_strike_plays_the_given_serve_estimate(tmp_path):
+    r = run("--strike", str(_contextual_file(tmp_path)), "--serve", str(_estimate_file(tmp_path)), timeout=60)
+    assert r.returncode == 0 and "status ok" in r.stdout, (r.stdout, r.stderr)
+    assert "context_status APPLIED" in r.stdout, r.stdout
+    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("estimate_applied "))
+    assert line.startswith("estimate_applied -2.500000 0.100000 1.500000 m 6.000000 0.000000 2.000000 m/s"), line
+
+
+def test_contextual_strike_without_serve_takes_the_sim_vision_estimate(tmp_path):
+    r = run("--strike", str(_contextual_file(tmp_path)), timeout=60)
+    assert r.returncode == 0 and "context_status APPLIED" in r.stdout, (r.stdout, r.stderr)
+    assert "estimate_applied -2.500000" not in r.stdout
+
+
+def test_fixed_strike_prints_no_context(tmp_path):
+    r = run("--strike", str(_strike_file(tmp_path)), timeout=60)
+    assert r.returncode == 0 and "context_status" not in r.stdout, r.stdout
+
+
+@pytest.mark.parametrize("fields,needle", [
+    ({"position": [-2.5, 0.1]}, "position: 2 numbers, expected 3"),
+    ({"t_obs": -0.1}, "t_obs: -0.100000 s, must be >= 0"),
+    ({"velocity": [6.0, "x", 2.0]}, "velocity[2]: not a finite number"),
+    ({"covariance": [-1.0] + [0.0] * 35}, "covariance[1]: variance -1 < 0"),
+    ({"speed": 3.0}, "speed: unknown key"),
+])
+def test_malformed_serve_estimate_is_refused(tmp_path, fields, needle):
+    r = run("--strike", str(_contextual_file(tmp_path)), "--serve", str(_estimate_file(tmp_path, **fields)),
+            timeout=30)
+    _one_line_refusal(r, "--serve ", needle)
+
+
+@pytest.mark.parametrize("top,needle", [
+    ({"gain": [0.0] * 7}, "gain: 7 numbers, expected 300"),
+    ({"gain": "x"}, "gain: is a string, expected an array"),
+    ({"n_context": 3}, "n_context: not 6"),
+    ({"fallback": 2}, "fallback: not 0 (nominal) or 1 (abort)"),
+    ({"context_scale": [1.0, 0.0, 1.0, 1.0, 1.0, 1.0]}, "context_scale[2]: 0, must be > 0"),
+    ({"estimate_deadline": 0.9}, "estimate_deadline: 0.900000 s outside (0, t_hit 0.500000]"),
+])
+def test_malformed_contextual_field_is_refused(tmp_path, top, needle):
+    r = run("--strike", str(_contextual_file(tmp_path, **top)), "--serve", str(_estimate_file(tmp_path)),
+            timeout=30)
+    _one_line_refusal(r, needle)
+
+
+def test_contextual_fields_are_all_or_none(tmp_path):
+    import json
+
+    path = _strike_file(tmp_path)
+    doc = json.loads(path.read_text())
+    doc["n_context"] = 6
+    path.write_text(json.dumps(doc))
+    _one_line_refusal(run("--strike", str(path), timeout=30), "context_mean: missing")
+
+
+def test_serve_needs_a_contextual_strike(tmp_path):
+    r = run("--strike", str(_strike_file(tmp_path)), "--serve", str(_estimate_file(tmp_path)), timeout=30)
+    _one_line_refusal(r, "needs a contextual strike file")
+    r = run("--serve", str(_estimate_file(tmp_path)), timeout=30)
+    assert r.returncode == 2 and "--serve goes with --strike FILE only" in r.stderr, r.stderr
