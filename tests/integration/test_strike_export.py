@@ -90,6 +90,43 @@ def test_export_final_then_play_reproduces_the_stored_outcome(run_dir: Path, tmp
     _assert_reproduces(doc, _play(run_dir, out))
 
 
+def test_export_of_a_fixed_run_has_no_contextual_fields(run_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "strike.json"
+    assert _learner("export", str(run_dir), "--out", str(out)).returncode == 0
+    doc = json.loads(out.read_text())
+    assert not {"n_context", "gain", "context_mean", "estimate_deadline", "fallback"} & set(doc)
+
+
+def test_export_contextual_then_play_for_a_given_serve(tmp_path: Path) -> None:
+    from wampaths import config_file
+
+    run = tmp_path / "ctx"
+    opts = TrainOptions(config=config_file("tasks/wam_badminton_varied.toml"), rt_ctrl=RT_CTRL, out=run, quiet=True,
+                        algo="reps", contextual=True, iterations=1, rollouts=8, workers=2, eval_initial=0,
+                        eval_rollouts=2, no_lcm_log=True)
+    assert train_mod.train(opts) == 0
+    out = tmp_path / "c.json"
+    r = _learner("export", str(run), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out.read_text())
+    n_params = 15 + 7 * doc["dmp"]["n_basis"]
+    assert doc["n_context"] == 6 and len(doc["gain"]) == n_params * 6 and doc["fallback"] in (0, 1)
+    assert len(doc["context_mean"]) == 6 and all(v > 0 for v in doc["context_scale"])
+    est = tmp_path / "e.json"
+    x = doc["context_mean"]
+    est.write_text(json.dumps({"t_obs": 0.1, "position": x[:3], "velocity": x[3:], "source": "test"}))
+    played = _play(run, out, "--serve", str(est))
+    assert played.returncode in (0, 1) and "status " in played.stdout, played.stderr
+    assert "context_status APPLIED" in played.stdout, played.stdout
+    vision = _play(run, out)
+    assert "context_status " in vision.stdout, vision.stderr
+    bad = json.loads(out.read_text())
+    bad["gain"] = bad["gain"][:-1]
+    out.write_text(json.dumps(bad))
+    refused = _play(run, out, "--serve", str(est))
+    assert refused.returncode == 2 and f"gain: {n_params * 6 - 1} numbers, expected {n_params * 6}" in refused.stderr
+
+
 def test_export_sample_then_play_reproduces_it(run_dir: Path, tmp_path: Path) -> None:
     import sqlite3
 

@@ -12,6 +12,11 @@ where it came from, and the stored outcome of that very rollout where the run ha
   demonstration's, with the demonstration evaluation's first serve);
 - `--sample ID`: one stored sample exactly as it was sent, with its result.
 
+A contextual run's (`learner train --contextual`) mean export is its policy θ = W φ + b:
+the nominal strike (ε = 0, φ = 0) as the DMP, θ = b, and the contextual fields of
+policy_sample_t (n_context, context_mean, context_scale, gain G = J_S · W, estimate_deadline,
+fallback), so that rt_ctrl adapts it to the serve estimate as it adapts a received sample.
+
 `rt_ctrl --strike strike.json` plays it (docs/deploy.md); on the simulator with the same
 configs it reproduces the stored outcome.
 """
@@ -41,6 +46,9 @@ UNITS = {"q_start": "rad", "q_hit": "rad", "qd_hit": "rad/s", "t_hit": "s", "t_e
          "rate_hz": "Hz", "landing_x": "m", "landing_y": "m", "net_clearance": "m", "min_racket_distance": "m",
          "max_tracking_error": "rad", "sim_time": "s", "wall_time": "s",
          "theta": "[weights (7 × n_basis, rad), Δq_hit (7, rad), Δt_hit (s)]"}
+CONTEXT_UNITS = {"context_mean": "m, m/s", "context_scale": "m, m/s", "estimate_deadline": "s",
+                 "gain": "d(q_hit, qd_hit, t_hit, weights)/d(phi), (15 + 7 n_basis) × 6 row-major"}
+FALLBACK = {"nominal": 0, "abort": 1}   # policy_sample_t.FALLBACK_*
 DOF = 7
 STRIKE_LIMIT = 1 << 20  # bytes of a strike file (a 50-basis strike is about 10 kB)
 ID_MAX = 2**63 - 1  # --iteration and --sample: SQLite's integers
@@ -103,6 +111,35 @@ def _mean_strike(store: RunStore, iteration: int) -> tuple[list[float], dict]:
                                       "t_end": s.t_end, "weights": s.weights}
 
 
+def _contextual(store: RunStore, iteration: int, task: dict) -> tuple[list[float], dict, dict] | None:
+    """A contextual run's policy `iteration` (θ = W φ + b): its nominal strike (ε = 0, φ = 0),
+    b, and the strike file's contextual fields (policy_sample_t's); None for a fixed run."""
+    from learner.wam.store.context_store import context_policy
+    from learner.wam.strike.context_map import ContextNorm, contextual_sample
+    from learner.wam.strike.strike import Strike
+    from learner.wam.strike.theta_speed import theta_map
+
+    c = (store.get_meta("settings") or {}).get("contextual")
+    pol = context_policy(store, iteration) if c else None
+    if pol is None:
+        return None
+    norm, demo = store.get_meta("context_norm"), store.get_meta("demo_strike")
+    if norm is None or demo is None:
+        raise ExportError("a contextual run without its context_norm or demo_strike (meta)")
+    dstrike = Strike(*(np.asarray(demo[k], float) for k in ("q_start", "q_hit", "qd_hit")), float(demo["t_hit"]),
+                     float(demo["t_end"]), np.asarray(demo["weights"], float).reshape(DOF, -1))
+    n_basis = int(task.get("dmp", {}).get("n_basis", dstrike.weights.shape[1]))
+    tmap = theta_map(dstrike, n_basis, task.get("policy", {}))
+    cs = contextual_sample(tmap, pol.offset, pol.weights, np.zeros(tmap.dim))
+    nrm = ContextNorm.from_dict(norm)
+    s = cs.strike
+    fields = {"n_context": int(cs.gain.shape[1]), "context_mean": [float(v) for v in nrm.mean],
+              "context_scale": [float(v) for v in nrm.scale], "gain": [float(v) for v in cs.gain.reshape(-1)],
+              "estimate_deadline": float(c["estimate_deadline"]), "fallback": FALLBACK[c["fallback"]]}
+    return [float(x) for x in pol.offset], {"q_start": s.q_start, "q_hit": s.q_hit, "qd_hit": s.qd_hit,
+                                            "t_hit": s.t_hit, "t_end": s.t_end, "weights": s.weights}, fields
+
+
 def _same_strike(a: dict, b: dict) -> bool:
     return all(np.allclose(np.asarray(a[k], float).reshape(-1), np.asarray(b[k], float).reshape(-1), rtol=0, atol=1e-12)
                for k in ("q_start", "q_hit", "qd_hit", "t_hit", "t_end", "weights"))
@@ -115,6 +152,7 @@ def strike_document(store: RunStore, choice: StrikeChoice, run_label: str = "") 
     rate = float(task.get("train", {}).get("rate_hz", 500.0))
     settings = store.get_meta("settings") or {}
     outcome, seed, source = None, None, {"run": run_label, "session": store.get_meta("session")}
+    context: dict | None = None
     if choice.sample is not None:
         smp = _sample(store, choice.sample)
         if smp is None:
@@ -127,6 +165,9 @@ def strike_document(store: RunStore, choice: StrikeChoice, run_label: str = "") 
     else:
         it = store.last_policy_iteration() if choice.final else int(choice.iteration)  # type: ignore[arg-type]
         theta, strike = _mean_strike(store, it)
+        got = _contextual(store, it, task)
+        if got is not None:   # the nominal strike of the contextual policy, with its gain
+            theta, strike, context = got
         source.update(kind="mean", iteration=it, description=f"{'final mean policy' if choice.final else 'mean of policy'}"
                       f" {it}")
         # A final evaluation of policy `it` (stored under its iteration; an extended run
@@ -162,6 +203,9 @@ def strike_document(store: RunStore, choice: StrikeChoice, run_label: str = "") 
         "source": source,
         "units": UNITS,
     }
+    if context is not None:
+        doc.update(context)
+        doc["units"] = {**UNITS, **CONTEXT_UNITS}
     if outcome is not None:
         doc["outcome"] = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in outcome.items()}
     return doc
