@@ -164,10 +164,11 @@ def strike_document(store: RunStore, choice: StrikeChoice, run_label: str = "") 
                       f"{smp['iteration']}, index {smp['sample_index']})")
     else:
         it = store.last_policy_iteration() if choice.final else int(choice.iteration)  # type: ignore[arg-type]
-        theta, strike = _mean_strike(store, it)
         got = _contextual(store, it, task)
         if got is not None:   # the nominal strike of the contextual policy, with its gain
             theta, strike, context = got
+        else:
+            theta, strike = _mean_strike(store, it)
         source.update(kind="mean", iteration=it, description=f"{'final mean policy' if choice.final else 'mean of policy'}"
                       f" {it}")
         # A final evaluation of policy `it` (stored under its iteration; an extended run
