@@ -11,6 +11,7 @@
 
 #include "check.h"
 #include "config_hash.h"
+#include "strike/serve_file.h"
 #include "strike/strike_file.h"
 
 static char doc[16384];
@@ -193,6 +194,46 @@ static void test_load_regular_files_only(void)
     unlink(fifo); unlink(big); unlink(ok); rmdir(dir);
 }
 
+/* The contextual fields: all six or none, the gain n_params x 6 (n_basis 2: 29 rows);
+ * the serve estimate file of --serve. */
+static void test_contextual(void)
+{
+    static char extra[8192], g[4096];
+    static strike_file s;
+    char err[256] = "";
+    size_t k = 0;
+    for (int i = 0; i < 29 * 6; i++) k += (size_t)snprintf(g + k, sizeof g - k, "%s%g", i ? ", " : "", i == 0 ? 0.25 : 0.0);
+    snprintf(extra, sizeof extra, ", \"n_context\": 6, \"context_mean\": [-3, 0, 1.5, 6, 0, 2], "
+             "\"context_scale\": [1, 1, 1, 1, 1, 1], \"gain\": [%s], \"estimate_deadline\": 0.3, \"fallback\": 1", g);
+    CHECK(parse(good(extra), &s, err, sizeof err) == 0, "contextual file parses: %s", err);
+    CHECK(s.n_context == 6 && s.gain[0] == 0.25 && s.context_mean[2] == 1.5 && s.estimate_deadline == 0.3
+          && s.fallback == 1, "contextual fields read");
+    CHECK(parse(good(""), &s, err, sizeof err) == 0 && s.n_context == 0, "a fixed file has n_context 0");
+    refused(good(", \"n_context\": 6"), "context_mean: missing");
+    char *p = strstr(extra, "0.25, ");
+    memmove(p, p + 6, strlen(p + 6) + 1);   /* one number fewer */
+    refused(good(extra), "gain: 173 numbers, expected 174");
+    refused(good(", \"n_context\": 3, \"context_mean\": [], \"context_scale\": [], \"gain\": [], "
+                 "\"estimate_deadline\": 0.3, \"fallback\": 0"), "n_context: not 6");
+
+    serve_estimate e;
+    const char *ok = "{\"t_obs\": 0.05, \"position\": [-2.5, 0.1, 1.5], \"velocity\": [6, 0, 2], \"source\": \"x\"}";
+    CHECK(serve_file_parse(ok, strlen(ok), &e, err, sizeof err) == 0 && e.x[0] == -2.5 && e.x[3] == 6.0,
+          "serve estimate parses: %s", err);
+    static const char *const bad[][2] = {
+        { "{\"t_obs\": 0.05, \"position\": [1, 2], \"velocity\": [6, 0, 2]}", "position: 2 numbers, expected 3" },
+        { "{\"t_obs\": -1, \"position\": [1, 2, 3], \"velocity\": [6, 0, 2]}", "t_obs: " },
+        { "{\"position\": [1, 2, 3], \"velocity\": [6, 0, 2]}", "t_obs: missing" },
+        { "{\"t_obs\": 0, \"position\": [1, 2, 3], \"velocity\": [6, 0, 2], \"v\": 1}", "v: unknown key" },
+        { "{\"t_obs\": 0, \"position\": [1, 2, 3], \"velocity\": [6, 0, 2],", "not valid JSON" },
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
+        err[0] = '\0';
+        int rc = serve_file_parse(bad[i][0], strlen(bad[i][0]), &e, err, sizeof err);
+        CHECK(rc == -1 && strstr(err, bad[i][1]), "serve estimate refused with '%s', got '%s'", bad[i][1], err);
+    }
+}
+
 static void test_hash_vectors(void)
 {
     /* Pinned with learner.wam.config.config_hash (tests/learner/test_config_hash.py). */
@@ -222,6 +263,7 @@ int main(void)
     test_grammar();
     test_utf8_and_terminal_text();
     test_load_regular_files_only();
+    test_contextual();
     test_hash_vectors();
     return check_summary("test_strike_file");
 }
