@@ -18,6 +18,7 @@
 #include "runtime/loop/rt_setup.h"
 #include "strike/strike_limits.h"
 #include "runtime/strike_play.h"
+#include "strike/serve_file.h"
 #include "runtime/wire/validate.h"
 #include "wam_version.h"
 #include "wam_channels.h"
@@ -197,6 +198,23 @@ int main(int argc, char **argv)
         fprintf(stderr, "%s: %s\n", prog, err);
         kdl_dyn_destroy(dyn);
         return 1;
+    }
+    static strike_serve given;
+    if (o.serve) {
+        serve_estimate est;
+        /* The estimate replaces the sim's vision model: only for a contextual strike on the sim. */
+        const char *why = !obs ? "needs a backend with an observer (sim)"
+                          : strike.n_context == 0 ? "needs a contextual strike file (n_context 6)" : NULL;
+        if (why) snprintf(err, sizeof err, "%s: %s", o.serve, why);
+        if (why || serve_file_load(o.serve, &est, err, sizeof err) != 0) {
+            char safe[4 * sizeof err];
+            strike_text_safe(err, safe, sizeof safe);   /* it may quote the file's text */
+            fprintf(stderr, "%s: --serve %s\n", prog, safe);
+            hw_backend_destroy(hw);
+            kdl_dyn_destroy(dyn);
+            return 2;
+        }
+        obs = strike_serve_observer(&given, obs, &est);
     }
     /* A backend that is not a lockstep plant (the real arm) always runs at the
      * wall-clock rate; a CAN test rig in lockstep ([can] lockstep) is paced by its
