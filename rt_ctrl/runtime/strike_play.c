@@ -10,7 +10,7 @@
 int strike_job(const validate_ctx *v, const strike_file *s, double speed, ctrl_job *job,
                char *reason, size_t n)
 {
-    static double w[WAM_DOF * DMP_MAX_BASIS];
+    double w[WAM_DOF * DMP_MAX_BASIS];   /* copied by validate_sample: only for the call */
     wamlcm_policy_sample_t m;
     memset(&m, 0, sizeof m);
     m.session = (char *)"strike";
@@ -27,7 +27,7 @@ int strike_job(const validate_ctx *v, const strike_file *s, double speed, ctrl_j
     memcpy(w, s->weights, sizeof(double) * (size_t)m.n_weights);
     m.weights = w;
     /* Contextual: theta's rows of qd_hit and t_hit, and the deadline, scale with the speed. */
-    static double g[JOB_GAIN_MAX];
+    double g[JOB_GAIN_MAX];
     m.n_context = s->n_context;
     m.context_mean = (double *)s->context_mean;
     m.context_scale = (double *)s->context_scale;
