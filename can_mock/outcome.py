@@ -21,6 +21,16 @@ Protocol:
   sample the stand-in never heard publishes nothing.
 - With a lab key (`auth`, lcmtypes/auth.py) it hears only authenticated
   messages (the others are counted in ``auth.dropped``) and seals its results.
+- For a contextual sample (n_context > 0) it is also the vision system: the serve camera
+  (can_mock/serve_camera.py, the task's ``[vision]`` table) watches the mock's flight and
+  publishes each estimate as a ``serve_estimate_t`` on WAM_SERVE_<id> (docs/deploy.md
+  "Serve estimate contract"), ``latency_s`` of plant time after its frame. t_obs is in
+  the rollout's time: the plant's time plus the rollout time at the plant's reset (from
+  the controller time of the arm states heard in PLAYBACK). The result then reports what
+  the controller did with them as far as an observer can tell: CONTEXT_APPLIED (with the
+  first estimate as context_used and its publish time as t_estimate) when the status'
+  estimates_applied rose during the rollout, else LATE_NOMINAL if one was published,
+  MISSING_NOMINAL if none.
 - If the controller reports MODE_FAULT during the rollout, nothing is
   published (the controller reports the fault itself).
 - Every LCM message is decoded by the learner's own checked decoders
@@ -46,10 +56,12 @@ from dataclasses import dataclass
 import lcm
 
 from wamlcm.auth import MsgAuth
-from wamlcm.checks import BadMessage, decode_sample, decode_state, decode_status
+from wamlcm.checks import BadMessage, check_estimate, decode_sample, decode_state, decode_status
 
 from .arm import MockArm
+from .serve_camera import Estimate, ServeCamera, VisionParams
 
+SOURCE = "can_mock-serve-camera"   # serve_estimate_t.source of the rig's camera
 SAMPLES_KEPT = 1024    # samples remembered for their ids and seeds (a flood must not grow this)
 _DECODERS = {"sample": decode_sample, "status": decode_status, "state": decode_state}
 
@@ -61,6 +73,17 @@ class _Rollout:
     started_cycle: int = -1
     max_err: float = 0.0
     wall0: float = 0.0
+    applied0: int = 0                 # the status' estimates_applied when the rollout began
+    t_play0: float | None = None      # controller time of the first PLAYBACK state heard
+    last_t: float = 0.0               # controller time of the latest one, heard at last_cycle
+    last_cycle: int = 0
+    t0: float = 0.0                   # rollout time at the plant's reset
+    first_est: Estimate | None = None
+    t_first_est: float = 0.0          # rollout time the first estimate was published
+
+
+def _contextual(sample: object | None) -> bool:
+    return sample is not None and int(getattr(sample, "n_context", 0) or 0) > 0
 
 
 class OutcomeStandIn:
@@ -79,6 +102,10 @@ class OutcomeStandIn:
         with open(task_path, "rb") as f:
             task = tomllib.load(f)
         self.max_time = float(task.get("rollout", {}).get("max_time", 5.0))
+        vision = VisionParams.from_task(task)
+        self.camera = ServeCamera(vision) if vision else None
+        self.estimates_published: dict[int, int] = {}
+        self.estimates_applied = 0    # the controller's count, from its latest status
         self.lc = lcm.LCM(lcm_url) if lcm_url else lcm.LCM()
         self.auth = auth or MsgAuth()
         self.samples: "OrderedDict[int, object]" = OrderedDict()
@@ -135,13 +162,16 @@ class OutcomeStandIn:
             if sample_id < 0 or sample_id in self.served:
                 return
             self.served.add(sample_id)
-            self.pending = _Rollout(sample_id, self.samples.get(sample_id), wall0=time.monotonic())
+            self.pending = _Rollout(sample_id, self.samples.get(sample_id), wall0=time.monotonic(),
+                                    applied0=self.estimates_applied)
         self.log(f"outcome: serve for sample {sample_id}")
 
     def _on_status(self, _ch: str, data: bytes) -> None:
         m = self._decode("status", data)
         if m is None or m.controller_id != self.cid:
             return
+        with self._lock:
+            self.estimates_applied = int(m.estimates_applied)
         if m.mode == self.PLAYBACK:
             self._playback(m.current_sample_id)
         elif m.mode == self.FAULT:
@@ -159,6 +189,9 @@ class OutcomeStandIn:
             if m.mode == self.PLAYBACK and r is not None:
                 err = max(abs(a - b) for a, b in zip(m.q_des, m.q))
                 r.max_err = max(r.max_err, err)
+                if r.t_play0 is None:
+                    r.t_play0 = m.t
+                r.last_t, r.last_cycle = m.t, self.arm.cycle
 
     # -- arm side (loop thread, at each cycle start) -----------------------------
     def _cycle(self, arm: MockArm) -> None:
@@ -169,6 +202,11 @@ class OutcomeStandIn:
                 seed = int(getattr(r.sample, "noise_seed", 0) or 0) if r.sample else 0
                 arm.reset_plant(q, seed)
                 r.started_cycle = arm.cycle
+                if r.t_play0 is not None:
+                    dt = float(getattr(arm.plant, "dt", 0.0))
+                    r.t0 = max(0.0, r.last_t - r.t_play0 + (arm.cycle - r.last_cycle) * dt)
+                if self.camera is not None and _contextual(r.sample):
+                    self.camera.reset(seed)
                 self.active = r
                 return
             r = self.active
@@ -176,12 +214,47 @@ class OutcomeStandIn:
             return
         out = arm.plant.outcome()
         t = arm.plant.time()
+        if self.camera is not None and _contextual(r.sample):
+            self._watch_serve(arm, r, out, t)
         if out is None or not (out.done or t >= self.max_time):
             return
         if r.sample is not None:  # unheard: no token to echo, nothing the learner could accept
             self._publish(r, out, t)
         with self._lock:
             self.active = None
+
+    def _watch_serve(self, arm: MockArm, r: _Rollout, out, t: float) -> None:
+        """The camera's frame of this cycle; its due estimates on WAM_SERVE_<id>."""
+        phase, pos, _ = arm.plant.shuttle()
+        flying = phase == 1 and not (out is not None and out.hit)
+        for e in self.camera.step(t, flying, pos):
+            msg = self.wamlcm.serve_estimate_t()
+            msg.utime = int(time.time() * 1e6)
+            msg.sample_id = r.sample_id
+            msg.t_obs = r.t0 + e.t_obs
+            msg.position = [float(v) for v in e.x[:3]]
+            msg.velocity = [float(v) for v in e.x[3:]]
+            msg.covariance = [float(v) for v in e.cov.ravel()]
+            msg.source = SOURCE
+            check_estimate(msg)   # the receivers' own field rules: a bad one is a bug here
+            self.auth.publish(self.lc, self.channels.SERVE_PREFIX + self.cid, msg.encode())
+            self.estimates_published[r.sample_id] = self.estimates_published.get(r.sample_id, 0) + 1
+            if r.first_est is None:
+                r.first_est, r.t_first_est = e, r.t0 + t
+                self.log(f"outcome: serve estimate for sample {r.sample_id} at t_obs {msg.t_obs:.3f} s")
+
+    def _context(self, r: _Rollout, msg) -> None:
+        R = self.wamlcm.rollout_result_t
+        with self._lock:
+            applied = self.estimates_applied > r.applied0
+        if r.first_est is not None and applied:
+            msg.context_status, msg.t_estimate = R.CONTEXT_APPLIED, r.t_first_est
+            msg.context_used = [float(v) for v in r.first_est.x]
+            msg.n_context_used = len(msg.context_used)
+        elif r.first_est is not None:
+            msg.context_status = R.CONTEXT_LATE_NOMINAL
+        else:
+            msg.context_status = R.CONTEXT_MISSING_NOMINAL
 
     def _publish(self, r: _Rollout, out, sim_t: float) -> None:
         w = self.wamlcm
@@ -208,6 +281,8 @@ class OutcomeStandIn:
         msg.max_tracking_error = r.max_err
         msg.sim_time = sim_t
         msg.wall_time = time.monotonic() - r.wall0
+        if _contextual(s):
+            self._context(r, msg)
         self.auth.publish(self.lc, self.channels.RESULT, msg.encode())
         self.published.append(r.sample_id)
         self.log(f"outcome: published result for sample {r.sample_id} (hit={out.hit}, reward={out.reward:.3f})")

@@ -1,7 +1,7 @@
 """Plants for the mock arm: the project's ODE simulator through ctypes, or a static one.
 
 ``SimPlant`` binds libwamsim.so (sim/world/sim.h): sim_create_from_files,
-sim_reset, sim_step, sim_get_state, sim_time, sim_outcome, sim_destroy. The mock
+sim_reset, sim_step, sim_get_state, sim_get_shuttle, sim_time, sim_outcome, sim_destroy. The mock
 calls ``step`` once per control cycle, so a hardware-in-loop run advances the
 same physics, one period per cycle, that the sim backend would.
 
@@ -28,6 +28,7 @@ class Plant(Protocol):
     def state(self) -> tuple[np.ndarray, np.ndarray]: ...
     def time(self) -> float: ...
     def outcome(self) -> "Outcome | None": ...
+    def shuttle(self) -> tuple[int, np.ndarray, np.ndarray]: ...
 
 
 @dataclass
@@ -56,6 +57,7 @@ class _COutcome(ctypes.Structure):
 
 
 _Vec = ctypes.c_double * DOF
+_Vec3 = ctypes.c_double * 3
 
 
 def check_layout(lib: ctypes.CDLL, cls: type[ctypes.Structure], c_name: str) -> None:
@@ -97,6 +99,8 @@ class SimPlant:
         lib.sim_step.argtypes = [ctypes.c_void_p, _Vec]
         lib.sim_step.restype = ctypes.c_int
         lib.sim_get_state.argtypes = [ctypes.c_void_p, _Vec, _Vec]
+        lib.sim_get_shuttle.argtypes = [ctypes.c_void_p, _Vec3, _Vec3]
+        lib.sim_get_shuttle.restype = ctypes.c_int
         lib.sim_time.argtypes = [ctypes.c_void_p]
         lib.sim_time.restype = ctypes.c_double
         lib.sim_outcome.argtypes = [ctypes.c_void_p, ctypes.POINTER(_COutcome)]
@@ -136,6 +140,13 @@ class SimPlant:
     def time(self) -> float:
         return float(self._lib.sim_time(self._w))
 
+    def shuttle(self) -> tuple[int, np.ndarray, np.ndarray]:
+        """(phase, position m, velocity m/s), court frame: phase 0 before launch, 1 in
+        flight, 2 landed (sim/world/sim.h sim_get_shuttle)."""
+        p, v = _Vec3(), _Vec3()
+        phase = self._lib.sim_get_shuttle(self._w, p, v)
+        return int(phase), np.array(p[:]), np.array(v[:])
+
     def outcome(self) -> Outcome | None:
         if not self.has_task:
             return None
@@ -171,6 +182,9 @@ class StaticPlant:
 
     def time(self) -> float:
         return self.t
+
+    def shuttle(self) -> tuple[int, np.ndarray, np.ndarray]:
+        return 0, np.zeros(3), np.zeros(3)
 
     def outcome(self) -> Outcome | None:
         return None

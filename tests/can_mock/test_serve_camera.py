@@ -1,0 +1,74 @@
+"""The rig's serve camera (can_mock/serve_camera.py): the task's [vision] model over the
+mock's own simulated flight, estimates that pass the receivers' field checks."""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+
+from can_mock.physics import SimPlant
+from can_mock.rig import Q0
+from can_mock.serve_camera import ServeCamera, VisionParams
+from wampaths import config_file
+
+TASK = config_file("tasks/wam_badminton.toml")
+
+
+def _params() -> VisionParams:
+    p = VisionParams.from_task(tomllib.loads(TASK.read_text()))
+    assert p is not None, "the shipped task has a [vision] table"
+    return p
+
+
+def test_no_vision_table_no_camera() -> None:
+    assert VisionParams.from_task({}) is None
+
+
+def test_exact_on_a_quadratic_without_noise() -> None:
+    p = _params()
+    p.position_sigma_m = 0.0
+    cam = ServeCamera(p)
+    cam.reset(7)
+    dt, out = 0.002, []
+    x0, v0, a = np.array([4.0, 0.5, 1.0]), np.array([-10.0, 0.3, 2.0]), np.array([3.0, 0.0, -9.81])
+    for k in range(200):
+        t = k * dt
+        out += cam.step(t, True, x0 + v0 * t + 0.5 * a * t * t)
+    first = out[0]
+    # min_frames frames at rate_hz, on the 2 ms grid
+    assert first.t_obs == pytest.approx((p.min_frames - 1) / p.rate_hz, abs=dt)
+    t = first.t_obs
+    assert np.allclose(first.x[:3], x0 + v0 * t + 0.5 * a * t * t, atol=1e-9)
+    assert np.allclose(first.x[3:], v0 + a * t, atol=1e-6)
+    assert np.all(np.diag(first.cov) == 0.0)
+
+
+def test_estimates_of_the_mock_flight_within_their_sigma_and_latency() -> None:
+    from wamlcm import serve_estimate_t
+    from wamlcm.checks import check_estimate
+
+    p = _params()
+    plant = SimPlant(str(config_file("wam7.toml")), str(config_file("racket.toml")), str(TASK), 0.002)
+    plant.reset(Q0, 7)
+    cam = ServeCamera(p)
+    cam.reset(7)
+    got, truth = [], {}
+    for _ in range(200):
+        t = plant.time()
+        phase, pos, vel = plant.shuttle()
+        truth[round(t, 6)] = (pos, vel)
+        for e in cam.step(t, phase == 1, pos):
+            got.append((t, e))
+        plant.step([0.0] * 7)
+    assert got, "no estimate in 0.4 s of flight"
+    t_pub, e = got[0]
+    assert t_pub == pytest.approx(e.t_obs + p.latency_s, abs=0.0021)
+    pos, vel = truth[round(e.t_obs, 6)]
+    sd = np.sqrt(np.diag(e.cov))
+    assert np.all(np.abs(e.x[:3] - pos) < 5 * sd[:3]) and np.all(np.abs(e.x[3:] - vel) < 5 * sd[3:])
+    m = serve_estimate_t()
+    m.sample_id, m.t_obs, m.source = 1, e.t_obs, "test"
+    m.position, m.velocity, m.covariance = list(e.x[:3]), list(e.x[3:]), list(e.cov.ravel())
+    check_estimate(serve_estimate_t.decode(m.encode()))
