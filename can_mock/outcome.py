@@ -22,7 +22,7 @@ Protocol:
 - With a lab key (`auth`, lcmtypes/auth.py) it hears only authenticated
   messages (the others are counted in ``auth.dropped``) and seals its results.
 - For a contextual sample (n_context > 0) it is also the vision system: the serve camera
-  (can_mock/serve_camera.py, the task's ``[vision]`` table) watches the mock's flight and
+  (can_mock/vision/serve_camera.py, the task's ``[vision]`` table) watches the mock's flight and
   publishes each estimate as a ``serve_estimate_t`` on WAM_SERVE_<id> (docs/deploy.md
   "Serve estimate contract"), ``latency_s`` of plant time after its frame. t_obs is in
   the rollout's time: the plant's time plus the rollout time at the plant's reset (from
@@ -59,7 +59,7 @@ from wamlcm.auth import MsgAuth
 from wamlcm.checks import BadMessage, check_estimate, decode_sample, decode_state, decode_status
 
 from .arm import MockArm
-from .serve_camera import Estimate, ServeCamera, VisionParams
+from .vision.serve_camera import Estimate, ServeCamera, VisionParams
 
 SOURCE = "can_mock-serve-camera"   # serve_estimate_t.source of the rig's camera
 SAMPLES_KEPT = 1024    # samples remembered for their ids and seeds (a flood must not grow this)

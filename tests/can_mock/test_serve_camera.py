@@ -1,4 +1,4 @@
-"""The rig's serve camera (can_mock/serve_camera.py): the task's [vision] model over the
+"""The rig's serve camera (can_mock/vision/serve_camera.py): the task's [vision] model over the
 mock's own simulated flight, estimates that pass the receivers' field checks."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import pytest
 
 from can_mock.physics import SimPlant
 from can_mock.rig import Q0
-from can_mock.serve_camera import ServeCamera, VisionParams
+from can_mock.vision.serve_camera import ServeCamera, VisionParams
 from wampaths import config_file
 
 TASK = config_file("tasks/wam_badminton.toml")

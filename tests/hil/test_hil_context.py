@@ -1,7 +1,7 @@
 """Hardware-in-loop: a contextual strike on rt_ctrl --backend can against can_mock.
 
 The outcome stand-in is also the lab's vision system here: it publishes serve_estimate_t
-on WAM_SERVE_<id> from the mock's simulated serve (can_mock/serve_camera.py, the task's
+on WAM_SERVE_<id> from the mock's simulated serve (can_mock/vision/serve_camera.py, the task's
 [vision] table); rt_ctrl adapts the strike to the first one by the sample's deadline.
 Waits are budgeted in control cycles, as in test_hil_can.py.
 """

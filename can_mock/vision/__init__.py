@@ -1,0 +1,1 @@
+"""What the rig's vision system sees of the serve (the outcome stand-in's camera)."""
