@@ -30,7 +30,9 @@ Protocol:
   the controller did with them as far as an observer can tell: CONTEXT_APPLIED (with the
   first estimate as context_used and its publish time as t_estimate) when the status'
   estimates_applied rose during the rollout, else LATE_NOMINAL if one was published,
-  MISSING_NOMINAL if none.
+  MISSING_NOMINAL if none. So that the count is final, a contextual result waits for a
+  status that no longer shows the sample in PLAYBACK (at most ``rollout.max_time`` + 1 s
+  of plant time).
 - If the controller reports MODE_FAULT during the rollout, nothing is
   published (the controller reports the fault itself).
 - Every LCM message is decoded by the learner's own checked decoders
@@ -106,6 +108,7 @@ class OutcomeStandIn:
         self.camera = ServeCamera(vision) if vision else None
         self.estimates_published: dict[int, int] = {}
         self.estimates_applied = 0    # the controller's count, from its latest status
+        self.playing = -1             # the sample its latest status shows in PLAYBACK, else -1
         self.lc = lcm.LCM(lcm_url) if lcm_url else lcm.LCM()
         self.auth = auth or MsgAuth()
         self.samples: "OrderedDict[int, object]" = OrderedDict()
@@ -172,6 +175,7 @@ class OutcomeStandIn:
             return
         with self._lock:
             self.estimates_applied = int(m.estimates_applied)
+            self.playing = m.current_sample_id if m.mode == self.PLAYBACK else -1
         if m.mode == self.PLAYBACK:
             self._playback(m.current_sample_id)
         elif m.mode == self.FAULT:
@@ -218,6 +222,10 @@ class OutcomeStandIn:
             self._watch_serve(arm, r, out, t)
         if out is None or not (out.done or t >= self.max_time):
             return
+        with self._lock:
+            still_playing = self.playing == r.sample_id
+        if _contextual(r.sample) and still_playing and t < self.max_time + 1.0:
+            return    # its estimates_applied is not final yet
         if r.sample is not None:  # unheard: no token to echo, nothing the learner could accept
             self._publish(r, out, t)
         with self._lock:
