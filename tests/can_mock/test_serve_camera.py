@@ -72,3 +72,53 @@ def test_estimates_of_the_mock_flight_within_their_sigma_and_latency() -> None:
     m.sample_id, m.t_obs, m.source = 1, e.t_obs, "test"
     m.position, m.velocity, m.covariance = list(e.x[:3]), list(e.x[3:]), list(e.cov.ravel())
     check_estimate(serve_estimate_t.decode(m.encode()))
+
+
+def test_the_stand_in_publishes_estimates_and_reports_the_context() -> None:
+    """In process (memq://): a contextual sample's serve gives serve_estimate_t on
+    WAM_SERVE_<id> that the receivers' checks accept, and the result says APPLIED once the
+    controller's status counts the estimate (and waits for that status)."""
+    import wamlcm
+    from can_mock.arm import MockArm, RobotConfig
+    from can_mock.outcome import SOURCE, OutcomeStandIn
+    from tests.fuzz_py.targets import _sample, _status
+    from wamlcm import channels
+    from wamlcm.checks import decode_estimate, decode_result
+
+    plant = SimPlant(str(config_file("wam7.toml")), str(config_file("racket.toml")), str(TASK), 0.002)
+    plant.reset(Q0, 0)
+    arm = MockArm(robot=RobotConfig.load(str(config_file("wam7.toml"))), plant=plant, period=0.002, awake=False)
+    o = OutcomeStandIn(arm, "ctl-0", str(TASK), lcm_url="memq://")
+    got: dict[str, list] = {"est": [], "res": []}
+    o.lc.subscribe(channels.SERVE_PREFIX + "ctl-0", lambda _c, d: got["est"].append(decode_estimate(d)))
+    o.lc.subscribe(channels.RESULT, lambda _c, d: got["res"].append(decode_result(d)))
+    s = _sample(q_start=list(Q0), n_context=6, context_mean=[0.0] * 6, context_scale=[1.0] * 6,
+                n_gain=50 * 6, gain=[0.0] * 300, estimate_deadline=0.4, token=list(range(16)))
+    o._on_sample("WAM_X", s.encode())
+    o._on_status("WAM_X", _status(mode=3, current_sample_id=3).encode())
+    for k in range(400):   # 0.8 s of plant time
+        o._cycle(arm)
+        plant.step([0.0] * 7)
+        o.lc.handle_timeout(0)
+    assert got["est"], "no serve estimate in 0.8 s"
+    e = got["est"][0]
+    assert e.sample_id == 3 and e.source == SOURCE and e.t_obs > 0.0
+    assert o.estimates_published[3] == len(got["est"])
+    # the serve is over but the status still shows the sample playing: no result yet
+    for _ in range(2000):
+        o._cycle(arm)
+        plant.step([0.0] * 7)
+        if o.active is None or plant.time() > 3.0:
+            break
+    while o.lc.handle_timeout(0) > 0:
+        pass
+    assert not got["res"] and o.active is not None
+    o._on_status("WAM_X", _status(mode=1, current_sample_id=-1, estimates_applied=1).encode())
+    o._cycle(arm)
+    while o.lc.handle_timeout(0) > 0:
+        pass
+    assert len(got["res"]) == 1
+    r = got["res"][0]
+    R = wamlcm.rollout_result_t
+    assert r.context_status == R.CONTEXT_APPLIED and r.n_context_used == 6 and r.t_estimate > e.t_obs
+    assert list(r.context_used) == list(e.position) + list(e.velocity)
