@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from can_mock import candump as cd
+from can_mock import protocol as pr
 from can_mock.rig import CONTROLLER_ID, Rig
 from test_hil_can import ACTIVATE_AT, ARM_TIME, MODE_HOLD, MODE_PLAYBACK, REACT, _sample, _wait_hold
 
@@ -51,7 +52,7 @@ def test_contextual_strike_applies_the_rig_camera_estimate(vcan, tmp_path):
         rig.wait(lambda: rig.last_status().mode == MODE_HOLD, "back to HOLD", ARM_TIME)
         results = [r for r in rig.lcm_log.results if r.sample_id == SAMPLE_ID]
         status = rig.last_status()
-        tl2 = rig.arm.board.tl2
+        tl1 = rig.arm.board.tl1
         board_torque = rig.arm.board.status["torque"]
     R = rig.wamlcm.rollout_result_t
     assert len(results) == 1, [(r.status, r.reason) for r in results]
@@ -60,14 +61,15 @@ def test_contextual_strike_applies_the_rig_camera_estimate(vcan, tmp_path):
     assert 0.0 < r.t_estimate <= DEADLINE and r.n_context_used == 6
     assert status.estimates_applied == applied0 + 1 and status.context_fallbacks == 0
     assert status.fault_reason == ""
-    # the torque stream the pucks saw: well-formed and within the safety board's TL2
+    # the torque stream the pucks saw: well-formed, every command within the safety
+    # board's warning level TL1 (the board never even warned)
     _, cycles = cd.cycles(rig.records())
     live = [c for c in cycles[1:-1] if c.torque_frames()]
     assert live, "no torque frames recorded"
     errs = [e for c in live for e in cd.check_cycle(c)]
     assert not errs, "\n".join(errs[:20])
     worst = max(abs(v) for c in live for f in c.torque_frames() for v in cd.torques(f.data)[1])
-    assert worst <= tl2, f"torque command {worst} over TL2 {tl2}"
+    assert worst <= tl1, f"torque command {worst} over TL1 {tl1}"
+    assert board_torque == pr.PEN_SAFE, f"safety board torque status {board_torque}"
     print(f"context: t_estimate {r.t_estimate:.3f} s, estimates published "
-          f"{rig.standin.estimates_published[SAMPLE_ID]}, max |torque| {worst} (TL1/TL2 board "
-          f"status {board_torque}, TL2 {tl2})")
+          f"{rig.standin.estimates_published[SAMPLE_ID]}, max |torque command| {worst} (TL1 {tl1})")
