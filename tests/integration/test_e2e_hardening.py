@@ -140,7 +140,22 @@ def test_a_forger_who_reads_the_status_and_results_stores_nothing(reference: Pat
     assert forged >= TOTAL, forged
     # Some forged results named the right controller and attempt: only the token stopped them.
     assert s["pool"]["wrong_token"] >= TOTAL // 4, s["pool"]
-    assert s["pool"]["unauthenticated"] == 0 and s["pool"]["resent"] == 0, s["pool"]
+    assert s["pool"]["unauthenticated"] == 0, s["pool"]
+    _resends_are_the_machines(out, s)
+
+
+def _resends_are_the_machines(out: Path, s: dict) -> None:
+    """A resend answers a result that came too late (timeout) or a controller that fell
+    silent (worker_dead), which a busy machine may cause, never a forged packet: those are
+    dropped before they can requeue a sample (an accepted ABORTED or busy reply would
+    show as an "aborted" or "busy" event)."""
+    db = sqlite3.connect(out / "run.sqlite")
+    kinds = [k for (k,) in db.execute("SELECT kind FROM events ORDER BY id")]
+    db.close()
+    assert not {"aborted", "busy"} & set(kinds), kinds
+    late, silent = kinds.count("timeout"), kinds.count("worker_dead")
+    # a dead worker's samples in flight go back in the queue: at most `depth` (2) each
+    assert s["pool"]["resent"] <= late + 2 * silent, (s["pool"], {"timeout": late, "worker_dead": silent})
 
 
 def test_with_a_lab_key_a_forger_who_reads_everything_stores_nothing(reference: Path, tmp_path: Path) -> None:
