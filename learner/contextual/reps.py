@@ -10,7 +10,9 @@ to keeping the context distribution (feature expectations E_p[φ(c)] = φ̂). Th
 is minimised over η > 0 and v with NLopt (LD_LBFGS, analytic gradient, in units of the
 returns' spread); the samples get weights p_i ∝ exp((R_i − V(c_i))/η) — the advantage over
 what the context alone predicts — and the new policy is the weighted linear regression of θ
-on φ(c) with the weighted scatter of its residuals as Σ (cov_rate as in REPS).
+on φ(c) with the weighted scatter of its residuals as Σ (cov_rate as in REPS). With a
+`basis` A the gain is constrained to θ = b + A W φ: the weighted ML fit of (b, W) in the
+old policy's metric Σ⁻¹ (learner.contextual.subspace), Σ from its residuals.
 
 Honest reporting as for REPS: "kl_active" when η is interior and the realised sample KL is
 within 1e-3·ε of ε, "ess" the weights' effective sample size, "eta" and "gamma_equiv" = −1/η
@@ -24,6 +26,7 @@ import numpy as np
 
 from learner.algos.reps import ETA_BOUNDS, KL_ACTIVE_RTOL, DualSolveError, effective_sample_size, sample_kl
 from learner.contextual.policy import ContextFeatures, LinearGaussianPolicy, check_batch
+from learner.contextual.subspace import check_basis, project_gain
 
 __all__ = ["ContextualREPS", "contextual_dual"]
 
@@ -53,12 +56,14 @@ class ContextualREPS:
             "linear" or "constant" (then it is REPS with a linear-Gaussian M-step).
         cov_rate (float): weight of the new residual scatter in Σ, in (0, 1].
         ridge (float): Tikhonov weight of the weighted regression, relative to its scale.
+        basis (array | None): the adaptation space A (dim θ × k): the gain is A W, W k × dim c
+            (None: the full gain, dim θ × dim c).
     """
 
     name = "creps"
 
     def __init__(self, epsilon: float = 0.5, value_features: str = "quadratic",
-                 cov_rate: float = 1.0, ridge: float = 1e-6) -> None:
+                 cov_rate: float = 1.0, ridge: float = 1e-6, basis: np.ndarray | None = None) -> None:
         if not (np.isfinite(epsilon) and epsilon > 0.0):
             raise ValueError(f"epsilon must be a finite number > 0, got {epsilon!r}")
         if not (np.isfinite(cov_rate) and 0.0 < cov_rate <= 1.0):
@@ -68,6 +73,7 @@ class ContextualREPS:
         self.value_features = value_features
         self.cov_rate = float(cov_rate)
         self.ridge = float(ridge)
+        self.basis = None if basis is None else np.array(basis, dtype=float)
 
     def solve_dual(self, phi: np.ndarray, returns: np.ndarray) -> tuple[float, np.ndarray, dict[str, float]]:
         """(η, v, info) minimising the dual; DualSolveError when NLopt cannot."""
@@ -130,6 +136,8 @@ class ContextualREPS:
         a = (phi.T * p) @ phi
         a += self.ridge * np.trace(a) / a.shape[0] * np.eye(a.shape[0])
         gain = np.linalg.solve(a, (phi.T * p) @ t).T                    # weighted least squares
+        if self.basis is not None:   # the ML fit of θ = b + A W φ in the old policy's metric
+            gain = project_gain(gain, check_basis(self.basis, policy.dim), policy.chol, p @ c)
         resid = t - phi @ gain.T
         z = 1.0 - float(p @ p)
         scatter = (resid.T * p) @ resid / z

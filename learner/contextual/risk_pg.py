@@ -11,7 +11,9 @@ risk. Both reduce to the contextual policy gradient with a value baseline at γ 
 Parameters ω: the mean gain M = [b, W] and, with `update_std`, the log of the diagonal of L.
 The natural form preconditions by the closed-form Fisher of the linear-Gaussian policy,
 F_M = E[φφᵀ] ⊗ Σ⁻¹ (so ΔM = mean_i u_i (θ_i − Mφ_i) φ_iᵀ C⁻¹, C = mean φφᵀ) and 2 for each
-log σ_k, and scales the step so that its quadratic KL equals `kl_bound`.
+log σ_k, and scales the step so that its quadratic KL equals `kl_bound`. With a `basis` A
+the gain is A W (W k × dim c): the plain step is the gradient in (b, W), the natural one the
+Fisher-metric projection of the unconstrained step (learner.contextual.subspace).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np
 
 from learner.contextual.policy import ContextFeatures, LinearGaussianPolicy, check_batch
 from learner.contextual.risk_baseline import risk_weights
+from learner.contextual.subspace import check_basis, project_gain
 from learner.risk.entropic import check_gamma, entropic_risk
 
 __all__ = ["ContextualRiskPG", "RISK_OVER"]
@@ -38,11 +41,12 @@ class ContextualRiskPG:
         learning_rate (float): step of the plain gradient.
         risk_over (str): "serve" (ρ per context) or "joint" (ρ over serves and draws).
         update_std (bool): also adapt the exploration (diagonal of L, in log space).
+        basis (array | None): the adaptation space A (dim θ × k), the gain A W; None: full.
     """
 
     def __init__(self, gamma: float = 0.0, natural: bool = True, kl_bound: float = 0.05,
                  learning_rate: float = 0.01, risk_over: str = "serve",
-                 update_std: bool = False) -> None:
+                 update_std: bool = False, basis: np.ndarray | None = None) -> None:
         self.gamma = check_gamma(gamma)
         if risk_over not in RISK_OVER:
             raise ValueError(f"risk_over = {risk_over!r}: choose from {', '.join(RISK_OVER)}")
@@ -54,6 +58,7 @@ class ContextualRiskPG:
         self.learning_rate = float(learning_rate)
         self.risk_over = risk_over
         self.update_std = bool(update_std)
+        self.basis = None if basis is None else np.array(basis, dtype=float)
 
     @property
     def name(self) -> str:
@@ -65,6 +70,7 @@ class ContextualRiskPG:
         kind = "quadratic" if self.risk_over == "serve" else "constant"
         u, psi = risk_weights(ContextFeatures(policy.context_dim, kind)(c), r, self.gamma)
         phi = policy.features(c)
+        basis = None if self.basis is None else check_basis(self.basis, policy.dim)
         resid = t - phi @ policy.gain.T                                 # θ − Mφ = L z
         z = np.linalg.solve(policy.chol, resid.T).T
         sigma_inv_resid = np.linalg.solve(policy.chol.T, z.T).T         # Σ⁻¹(θ − Mφ)
@@ -74,11 +80,15 @@ class ContextualRiskPG:
         if self.natural:
             cmat = phi.T @ phi / n
             step_m = ((resid * u[:, None]).T @ phi / n) @ np.linalg.pinv(cmat)   # F⁻¹ ∂J/∂M
+            if basis is not None:   # F-orthogonal projection onto {[b, A W]}
+                step_m = project_gain(step_m, basis, policy.chol, np.mean(c, axis=0))
             step_s = grad_s / 2.0 if grad_s is not None else None
             quad = float(np.sum(grad_m * step_m)) + (float(grad_s @ step_s) if grad_s is not None else 0.0)
             alpha = float(np.sqrt(2.0 * self.kl_bound / quad)) if quad > 0.0 and np.isfinite(quad) else 0.0
         else:
             step_m, step_s = grad_m, grad_s
+            if basis is not None:   # the gradient in (b, W), mapped back to M = [b, A W]
+                step_m = np.hstack([grad_m[:, :1], basis @ (basis.T @ grad_m[:, 1:])])
             alpha = self.learning_rate
         gain = policy.gain + alpha * step_m
         chol = policy.chol
