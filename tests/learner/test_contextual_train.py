@@ -188,6 +188,61 @@ def test_contextual_iterations_store_and_update_through_a_fake_pool(setup, tmp_p
     store.close()
 
 
+def test_hit_space_run_starts_at_the_prior_stays_in_the_span_and_replays(setup, tmp_path) -> None:
+    """--context-space hit (the default): A and W0 stored once, policy 0 = A W0, every
+    update keeps W = A W_k, and check-store's replay (with the stored A) matches."""
+    from learner.wam.config.settings import TrainSettings
+    from learner.wam.store.store_check import replay_updates
+    from learner.wam.train import contextual_loop
+
+    tmap, norm, _ = setup
+    tc = load_task(config_file("tasks/wam_badminton_varied.toml"))
+    store = RunStore(tmp_path / "run.sqlite")
+    s = TrainSettings(algo="reps", gamma=0.0, iterations=2, rollouts=20, workers=1, eval_rollouts=0, eval_initial=0,
+                      seed=3, algo_params={"epsilon": 0.5}, reject_penalty=1.0,
+                      contextual={"estimate_deadline": 0.3, "fallback": "nominal", "space": "hit", "prior": True})
+    store.set_meta("settings", s.as_dict())
+    store.set_meta("noise_seeds", "position")
+    store.set_meta("context_norm", norm.to_dict())
+    pool = _FakePool(norm, tmap)
+    runner = contextual_loop.make_runner(pool, store, tmap, s, {}, None)
+    adapt = contextual_loop.adaptation(store, tmap, tc.robot, tc.raw, s.contextual)
+    assert adapt is not None and adapt.basis.shape == (tmap.dim, 3) and adapt.prior.shape == (3, CONTEXT_DIM)
+    again = contextual_loop.adaptation(store, tmap, tc.robot, tc.raw, s.contextual)   # the stored one
+    assert np.array_equal(again.basis, adapt.basis) and np.array_equal(again.prior, adapt.prior)
+    p0 = contextual_loop.initial_policy(store, tmap, {"std_weights": 0.5, "std_q_hit": 0.01, "std_t_hit": 0.01,
+                                                      "std_speed_scale": 0.05}, adapt)
+    store.add_policy(0, p0.offset, p0.cov, False)
+    np.testing.assert_allclose(p0.weights, adapt.basis @ adapt.prior)
+    up = s.contextual_updater(adapt.basis)
+    for it in range(s.iterations):
+        contextual_loop.iterate(runner, store, s, it, up)
+    p2 = context_policy(store, 2)
+    w_k, *_ = np.linalg.lstsq(adapt.basis, p2.weights, rcond=None)
+    np.testing.assert_allclose(adapt.basis @ w_k, p2.weights, atol=1e-10)
+    assert not np.allclose(p2.weights, p0.weights)
+    rep = replay_updates(store, s.as_dict())
+    assert [r["match"] for r in rep] == [True, True] and all(r["exact"] for r in rep), rep
+    store.close()
+
+
+def test_context_space_flags_resolve() -> None:
+    from learner.wam.config.options import TrainOptions
+    from learner.wam.config.settings import TrainSettings
+    from learner.wam.config.usage import UsageError
+
+    table = {"algo": "reps", "gamma": 0.0, "iterations": 1, "rollouts": 10, "workers": 1, "eval_rollouts": 0,
+             "eval_initial": 0, "seed": 1, "reject_penalty": 1.0}
+    def ctx(**kw):
+        return TrainSettings.resolve(TrainOptions(out="x", rt_ctrl="x", contextual=True, **kw), table).contextual
+    assert ctx()["space"] == "hit" and ctx()["prior"] is True
+    assert ctx(context_prior=False)["prior"] is False
+    assert ctx(context_space="full") == {"estimate_deadline": 0.3, "fallback": "nominal", "space": "full",
+                                         "prior": False}
+    with pytest.raises(UsageError, match="context-prior"):
+        ctx(context_space="full", context_prior=True)
+
+
 def test_contextual_aborts_are_stored_counted_and_checked(setup, tmp_path) -> None:
     """FALLBACK_ABORT's results (STATUS_ABORTED with ABORTED_NO_ESTIMATE or REJECTED_ADAPTED)
     are final rows: a miss in the return rate, left out of the update (no estimate) or in it

@@ -44,6 +44,10 @@ class TrainOptions:
     risk_alpha: float | None = None
     risk_lambda: float | None = None
     contextual: bool = False  # a serve-aware strike: θ ~ N(W φ + b, Σ) over the serve estimate (issue 16)
+    # its gain: "hit" (θ = b + A W φ over the hit point and time, learner.wam.strike.adaptation)
+    # or "full" (W dim θ × 6); context_prior: start W at the flight model's ∂a/∂φ ("hit" only)
+    context_space: str | None = None
+    context_prior: bool | None = None
     out: str | Path
     resume: bool = False
     quiet: bool = False

@@ -51,8 +51,10 @@ class TrainSettings:
     # entropic. "cvar" / "mean_variance" with their α / λ in risk_param, at γ = 0.
     risk_measure: str = "entropic"
     risk_param: float | None = None
-    # A contextual (serve-aware) run: {"estimate_deadline": s, "fallback": "nominal" | "abort"}
-    # ([train] estimate_deadline, context_fallback); None: a fixed strike, as before.
+    # A contextual (serve-aware) run: {"estimate_deadline": s, "fallback": "nominal" | "abort",
+    # "space": "hit" | "full", "prior": bool} ([train] estimate_deadline, context_fallback;
+    # --context-space, --context-prior); None: a fixed strike, as before. Runs stored before
+    # the adaptation space have no "space": the full gain.
     contextual: dict | None = None
 
     @classmethod
@@ -84,9 +86,7 @@ class TrainSettings:
             local_degree=int(table.get("local_degree", 2)),
             risk_measure=measure,
             risk_param=param,
-            contextual=({"estimate_deadline": float(table.get("estimate_deadline", 0.3)),
-                         "fallback": str(table.get("context_fallback", "nominal"))}
-                        if getattr(args, "contextual", False) else None),
+            contextual=(_contextual(args, table) if getattr(args, "contextual", False) else None),
         )
 
     def as_dict(self) -> dict:
@@ -112,10 +112,11 @@ class TrainSettings:
 
         return make_updater(self.algo, risk if risk is not None else self.risk(), self.algo_params)
 
-    def contextual_updater(self) -> object:
+    def contextual_updater(self, basis: object = None) -> object:
         """The contextual learner of a contextual run (learner.contextual): reps -> contextual
         REPS, rspg / rsnpg -> the contextual entropic-risk gradient at γ, its risk per serve
-        for risk_over system and over the joint distribution for joint."""
+        for risk_over system and over the joint distribution for joint; `basis` the run's
+        adaptation space A (None: the full gain)."""
         from learner.contextual import ContextualREPS, ContextualRiskPG
 
         p = self.algo_params
@@ -124,14 +125,25 @@ class TrainSettings:
             # fewer than twice as many rollouts it explains the batch away (no information).
             value = "quadratic" if self.rollouts >= 56 else "linear"
             return ContextualREPS(epsilon=float(p.get("epsilon", 0.5)), value_features=value,
-                                  cov_rate=float(p.get("cov_rate", 0.5)))
+                                  cov_rate=float(p.get("cov_rate", 0.5)), basis=basis)
         if self.algo in ("rspg", "rsnpg"):
             return ContextualRiskPG(gamma=self.gamma, natural=self.algo == "rsnpg",
                                     kl_bound=float(p.get("kl_bound", 0.05)),
                                     learning_rate=float(p.get("learning_rate", 0.01)),
                                     risk_over="serve" if self.risk_over == "system" else "joint",
-                                    update_std=bool(p.get("update_std", False)))
+                                    update_std=bool(p.get("update_std", False)), basis=basis)
         raise ValueError(f"--contextual: algo {self.algo} has no contextual form; choose reps, rspg or rsnpg")
+
+
+def _contextual(args: TrainOptions, table: dict) -> dict:
+    """The contextual entry of the settings: the [train] wire fields and the gain's space."""
+    space = getattr(args, "context_space", None) or "hit"
+    prior = getattr(args, "context_prior", None)
+    if space == "full" and prior:
+        raise UsageError("--context-prior: the flight model's prior is one of the hit space (--context-space hit)")
+    return {"estimate_deadline": float(table.get("estimate_deadline", 0.3)),
+            "fallback": str(table.get("context_fallback", "nominal")),
+            "space": space, "prior": bool(space == "hit" and (prior is None or prior))}
 
 
 def _measure(args: TrainOptions, table: dict) -> tuple[str, float | None]:

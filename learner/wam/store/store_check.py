@@ -101,7 +101,8 @@ def _replay_contextual(store: RunStore, s: TrainSettings, upto: int | None) -> l
     policy i and batch i as the run saw it (context_store.update_inputs)."""
     from learner.wam.store.context_store import context_policy, contexts, update_inputs
 
-    upd = s.contextual_updater()
+    adapt = store.get_meta("context_adaptation")   # the run's adaptation space, if any
+    upd = s.contextual_updater(None if adapt is None else np.asarray(adapt["basis"], float))
     out = []
     for it in range(len(store.iterations()) if upto is None else upto):
         pol, nxt = context_policy(store, it), context_policy(store, it + 1)

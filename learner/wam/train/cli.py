@@ -82,6 +82,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="a serve-aware strike: θ ~ N(W φ + b, Σ) over the features φ of the serve estimate, adapted "
                         "by the controller when the estimate arrives; --algo reps, rspg or rsnpg (docs/training.md "
                         "\"Contextual strikes\"; [train] estimate_deadline, context_fallback)")
+    p.add_argument("--context-space", dest="context_space", choices=("hit", "full"),
+                   help="the contextual gain: hit (θ = b + A W φ, W 3 × 6 over the racket's hit point y, z and "
+                        "t_hit, learner/wam/strike/adaptation.py; default) or full (W dim θ × 6)")
+    p.add_argument("--context-prior", dest="context_prior", action=argparse.BooleanOptionalAction, default=None,
+                   help="--context-space hit: start W at the flight model's ∂(hit point, time)/∂φ (default: on); "
+                        "--no-context-prior starts at W = 0")
     p.add_argument("--out", required=True, help="run directory (store, plots, summary.json)")
     p.add_argument("--resume", action="store_true", help="continue the run stored in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

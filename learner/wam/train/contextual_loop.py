@@ -22,12 +22,13 @@ from learner.wam.store.context_store import (add_context_policy, add_context_res
                                              context_policy, contexts, update_inputs)
 from learner.wam.store.store import RunStore
 from learner.wam.store.summary import batch_inputs, stats
+from learner.wam.strike.adaptation import COORDS, Adaptation, adaptation_space, flight_prior
 from learner.wam.strike.context_map import CONTEXT_DIM, ContextNorm, ContextWire, contextual_sample
 from learner.wam.strike.theta_speed import policy_std
 from learner.wam.train.contextual import sample_batch
 from learner.wam.train.runner import Runner
 
-__all__ = ["ContextRunner", "context_norm", "make_runner", "initial_policy", "iterate", "evaluate_final"]
+__all__ = ["ContextRunner", "context_norm", "make_runner", "adaptation", "initial_policy", "iterate", "evaluate_final"]
 
 FALLBACK = {"nominal": 0, "abort": 1}   # policy_sample_t.FALLBACK_*
 
@@ -79,11 +80,31 @@ def make_runner(pool: object, store: RunStore, tmap: object, s: object, raw: dic
                          deadline=float(c["estimate_deadline"]), fallback=FALLBACK[c["fallback"]])
 
 
-def initial_policy(store: RunStore, tmap: object, pol_table: dict) -> LinearGaussianPolicy:
-    """Policy 0 of a contextual run (W = 0: the fixed run's first policy), stored once."""
+def adaptation(store: RunStore, tmap: object, robot: object, raw: dict, contextual: dict) -> Adaptation | None:
+    """The run's adaptation space (learner.wam.strike.adaptation; None: the full gain), made
+    from the demonstration when the run starts and stored (meta context_adaptation), so a
+    resumed run and `learner check-store` use the same A and prior."""
+    if contextual.get("space", "full") != "hit":
+        return None
+    stored = store.get_meta("context_adaptation")
+    if stored is not None:
+        return Adaptation.from_dict(stored)
+    basis = adaptation_space(tmap, robot)
+    prior = flight_prior(tmap, robot, context_norm(store, raw), raw["shuttle"]) if contextual.get("prior") else None
+    adapt = Adaptation(COORDS, basis, prior)
+    store.set_meta("context_adaptation", adapt.to_dict())
+    return adapt
+
+
+def initial_policy(store: RunStore, tmap: object, pol_table: dict,
+                   adapt: Adaptation | None = None) -> LinearGaussianPolicy:
+    """Policy 0 of a contextual run (the fixed run's first policy, W = 0 or the adaptation
+    space's prior A W0), stored once."""
     p0 = context_policy(store, 0)
     if p0 is None:
         p0 = LinearGaussianPolicy.from_mean(tmap.theta0(), policy_std(tmap, pol_table), CONTEXT_DIM)
+        if adapt is not None and adapt.prior is not None:
+            p0 = LinearGaussianPolicy(np.hstack([p0.offset[:, None], adapt.initial_weights()]), p0.chol, CONTEXT_DIM)
         add_context_policy(store, 0, p0)
     return p0
 

@@ -153,8 +153,9 @@ def _run(args: TrainOptions, ctx: dict, t_start: float) -> int:
             from learner.wam.train import contextual_loop
 
             runner = contextual_loop.make_runner(pool, store, tmap, s, task.raw, bar)
-            contextual_loop.initial_policy(store, tmap, task.table("policy"))
-            cupdater = s.contextual_updater()
+            adapt = contextual_loop.adaptation(store, tmap, task.robot, task.raw, s.contextual)
+            contextual_loop.initial_policy(store, tmap, task.table("policy"), adapt)
+            cupdater = s.contextual_updater(None if adapt is None else adapt.basis)
         else:
             runner = Runner(pool, store, tmap, s.seed, bar)
         tb = RunLog.start(out, store, settings)  # OUT/tensorboard/, rebuilt from the store
