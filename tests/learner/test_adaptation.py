@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from wampaths import config_file
-from learner.wam.strike.adaptation import COORDS, Adaptation, _crossing, adaptation_space, flight_prior
+from learner.wam.strike.adaptation import (COORDS, Adaptation, _crossing, adaptation_space, estimate_noise,
+                                           flight_prior)
 from learner.wam.strike.context_map import ContextNorm, first_estimate_delay, serve_state
 from learner.wam.strike.demo import design_demo
 from learner.wam.strike.task_config import TaskConfig, load_task
@@ -53,11 +54,13 @@ def test_columns_move_the_hit_point_and_time(varied, tmap) -> None:
 
 
 def test_flight_prior_predicts_the_crossing(varied, tmap) -> None:
-    """a(φ) ≈ a(0) + W0 φ over serves within the task's ranges: the linear prediction
-    explains most of the spread of where and when the serve meets the hitting plane."""
-    raw = varied.raw
+    """Without estimation noise a(φ) ≈ a(0) + W0 φ over serves within the task's ranges: the
+    linear prediction explains most of the spread of where and when the serve meets the
+    hitting plane. With the vision model's noise W0 is shrunk, more where the serve varies
+    less than the noise (the targeted task's velocities)."""
+    raw = {**varied.raw, "vision": {**varied.raw["vision"], "position_sigma_m": 0.0}}
     norm = ContextNorm.from_task(raw)
-    w0 = flight_prior(tmap, varied.robot, norm, raw["shuttle"])
+    w0 = flight_prior(tmap, varied.robot, norm, raw)
     assert w0.shape == (3, 6) and np.all(np.isfinite(w0))
     x_plane = float(varied.robot.racket_pose(tmap.demo.q_hit)[0][0])
     a0 = _crossing(norm.mean, x_plane, raw["shuttle"])
@@ -75,6 +78,38 @@ def test_flight_prior_predicts_the_crossing(varied, tmap) -> None:
     resid = np.std(got - pred, axis=0)
     spread = np.std(got, axis=0)
     assert np.all(resid < 0.2 * spread), (resid, spread)
+    # from the noisy estimate, the noise-aware prior predicts a better than the noise-free one
+    target_raw = load_task(config_file("tasks/wam_badminton_target.toml")).raw
+    tnorm = ContextNorm.from_task(target_raw)
+    clean_raw = {**target_raw, "vision": {**target_raw["vision"], "position_sigma_m": 0.0}}
+    noisy_w0 = flight_prior(tmap, varied.robot, tnorm, target_raw)
+    clean_w0 = flight_prior(tmap, varied.robot, tnorm, clean_raw)
+    noise = np.linalg.cholesky(estimate_noise(target_raw) + 1e-18 * np.eye(6))
+    ts = target_raw["serve"]
+    a0 = _crossing(tnorm.mean, x_plane, target_raw["shuttle"])
+    err = {"noisy": [], "clean": []}
+    for _ in range(60):
+        g = rng.standard_normal(4)
+        x = serve_state(ts, target_raw["shuttle"], first_estimate_delay(target_raw), d_speed=g[0] * ts["speed_sigma"],
+                        d_elev=g[1] * ts["elevation_sigma"], d_azim=g[2] * ts["azimuth_sigma"])
+        a = _crossing(x, x_plane, target_raw["shuttle"]) - a0
+        phi = tnorm.features(x + noise @ rng.standard_normal(6))
+        err["noisy"].append(a - noisy_w0 @ phi)
+        err["clean"].append(a - clean_w0 @ phi)
+    assert np.mean(np.square(err["noisy"])) < 0.7 * np.mean(np.square(err["clean"]))
+
+
+def test_estimate_noise_is_the_fits_covariance() -> None:
+    raw = {"vision": {"rate_hz": 200.0, "position_sigma_m": 0.005, "velocity": "fit", "min_frames": 20,
+                      "fit_frames": 30}}
+    cov = estimate_noise(raw)
+    rng = np.random.default_rng(1)
+    tau = -np.arange(20) / 200.0
+    x = np.vander(tau, 3, increasing=True)
+    fits = np.array([np.linalg.lstsq(x, 0.005 * rng.standard_normal(20), rcond=None)[0][:2] for _ in range(4000)])
+    assert np.sqrt(cov[0, 0]) == pytest.approx(fits[:, 0].std(), rel=0.05)
+    assert np.sqrt(cov[3, 3]) == pytest.approx(fits[:, 1].std(), rel=0.05)
+    assert np.all(estimate_noise({}) == 0.0)
 
 
 def test_adaptation_round_trips(varied, tmap) -> None:

@@ -19,13 +19,19 @@ stretched in time, its end pose and velocity unchanged). Why: the gain REPS must
 then 3 × 6 = 18 numbers instead of dim θ × 6 (hundreds); a batch of 30 rollouts can
 estimate the former.
 
-The physics prior W0 = ∂a/∂φ (`flight_prior`): for each feature φ_j the serve state at
-the first estimate, mean ± h · scale_j, is flown with the simulator's C flight
-(learner.wam.strike.flight) to the nominal strike's hitting plane x = x_hit (the x of the
-racket centre at the nominal q_hit); the central differences of where (y, z) and when
-(time after the estimate) it crosses give column j. The estimate's time is the nominal one
-(launch + the vision model's frames), so a later crossing asks for the same delay of t_hit.
-It is where the learning starts, not a constraint: the learner corrects W from the returns.
+The physics prior W0 ≈ ∂a/∂φ (`flight_prior`): for each of the task's launch errors (speed,
+elevation, azimuth, height; one sd each side, as ContextNorm.from_task) the serve is flown
+with the simulator's C flight (learner.wam.strike.flight) to its state at the first
+estimate x and on to the nominal strike's hitting plane x = x_hit (the racket centre's x
+at the nominal q_hit); where (y, z) and when (time after the estimate) it crosses is a.
+The central differences give the linearised covariances C_xx, C_ax over the serve
+variation, and W0 is the linear least-squares estimate of a from the estimate the
+controller gets, C_ax (C_xx + N)⁻¹ in units of x, times the features' scale: N the first
+estimate's error covariance under the task's vision model (`estimate_noise`), so a feature
+that is mostly estimation noise (the targeted task's velocity) is shrunk instead of mapped
+into the strike. The estimate's time is the nominal one (launch + the vision model's
+frames), so a later crossing asks for the same delay of t_hit. It is where the learning
+starts, not a constraint: the learner corrects W from the returns.
 """
 
 from __future__ import annotations
@@ -34,16 +40,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learner.wam.strike.context_map import CONTEXT_DIM, ContextNorm
+from learner.wam.strike.context_map import (CONTEXT_DIM, DEFAULT_VISION, ContextNorm, first_estimate_delay,
+                                            launch_spreads, serve_state)
 from learner.wam.strike.kinematics import Robot
 from learner.wam.strike.strike import ThetaMap
 
-__all__ = ["COORDS", "SPACES", "Adaptation", "adaptation_space", "flight_prior"]
+__all__ = ["COORDS", "SPACES", "Adaptation", "adaptation_space", "estimate_noise", "flight_prior"]
 
 COORDS = ("y", "z", "t")          # Δy (m), Δz (m), Δt_hit (s)
 SPACES = ("full", "hit")          # the full gain (dim θ × 6) or this adaptation space
 DLS_DAMPING = 1e-2                # of the racket Jacobian's inverse: keeps Δq bounded near singular poses
-PRIOR_STEP = 0.5                  # h: the central difference's step, in units of the feature's scale
 
 
 @dataclass(frozen=True)
@@ -96,15 +102,46 @@ def _crossing(state: np.ndarray, x_plane: float, shuttle: dict, horizon: float =
     return np.array([pc[1], pc[2], tc])
 
 
-def flight_prior(tmap: ThetaMap, robot: Robot, norm: ContextNorm, shuttle: dict) -> np.ndarray:
-    """W0 = ∂a/∂φ (3 × 6) from the flight model (see the module docstring)."""
-    c_hit, _ = robot.racket_pose(tmap.demo.q_hit)
-    x_plane = float(c_hit[0])
-    w0 = np.zeros((len(COORDS), CONTEXT_DIM))
-    for j in range(CONTEXT_DIM):
-        step = np.zeros(CONTEXT_DIM)
-        step[j] = PRIOR_STEP
-        up = _crossing(norm.state(step), x_plane, shuttle)
-        down = _crossing(norm.state(-step), x_plane, shuttle)
-        w0[:, j] = (up - down) / (2.0 * PRIOR_STEP)
-    return w0
+def estimate_noise(raw: dict) -> np.ndarray:
+    """Covariance (6 × 6) of the first serve estimate's error under the task's vision model
+    (rt_ctrl/observer/vision_model.c): per axis σ² times the inverse normal matrix of the
+    quadratic fit over min(min_frames, fit_frames) frames ("fit"), or σ² and 2σ²·rate² for
+    the last two frames' difference; zero without a [vision] table's position_sigma_m."""
+    vision = {**DEFAULT_VISION, **raw.get("vision", {})}
+    sigma = float(vision.get("position_sigma_m", 0.0))
+    rate = float(vision["rate_hz"])
+    cov = np.zeros((CONTEXT_DIM, CONTEXT_DIM))
+    m = min(int(vision["min_frames"]), int(vision.get("fit_frames", 30)))
+    if vision.get("velocity", "fit") == "fit" and m >= 3:
+        tau = -np.arange(m) / rate
+        inv = np.linalg.inv(np.vander(tau, 3, increasing=True).T @ np.vander(tau, 3, increasing=True))
+        pp, pv, vv = inv[0, 0], inv[0, 1], inv[1, 1]
+    else:
+        pp, pv, vv = 1.0, rate, 2.0 * rate * rate
+    for i in range(3):
+        cov[i, i], cov[i + 3, i + 3] = sigma**2 * pp, sigma**2 * vv
+        cov[i, i + 3] = cov[i + 3, i] = sigma**2 * pv
+    return cov
+
+
+def flight_prior(tmap: ThetaMap, robot: Robot, norm: ContextNorm, raw: dict) -> np.ndarray:
+    """W0 ≈ ∂a/∂φ (3 × 6) from the flight model (see the module docstring): the linear
+    least-squares estimate of a from the noisy first estimate over the task's serve
+    variation, C_ax (C_xx + N)⁻¹ diag(scale)."""
+    serve, shuttle = raw["serve"], raw["shuttle"]
+    delay = first_estimate_delay(raw)
+    x_plane = float(robot.racket_pose(tmap.demo.q_hit)[0][0])
+    jx, ja = [], []
+    for name, sd in launch_spreads(serve).items():
+        if sd > 0.0:   # central difference in this launch error, one sd each side
+            up = serve_state(serve, shuttle, delay, **{name: sd})
+            down = serve_state(serve, shuttle, delay, **{name: -sd})
+            jx.append(0.5 * (up - down))
+            ja.append(0.5 * (_crossing(up, x_plane, shuttle) - _crossing(down, x_plane, shuttle)))
+    if not jx:
+        return np.zeros((len(COORDS), CONTEXT_DIM))
+    jx_m, ja_m = np.array(jx).T, np.array(ja).T                        # (6, n), (3, n)
+    c_xx = jx_m @ jx_m.T + estimate_noise(raw)
+    c_xx += 1e-12 * max(float(np.trace(c_xx)), 1e-12) * np.eye(CONTEXT_DIM)   # the serve varies in ≤ 4 directions
+    w_x = np.linalg.solve(c_xx, jx_m @ ja_m.T).T                      # (3, 6) per unit of x
+    return w_x * norm.scale[None, :]

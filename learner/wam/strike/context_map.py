@@ -39,7 +39,7 @@ from learner.wam.strike.strike import Strike, ThetaMap
 from learner.wam.strike.theta_speed import SPEED_SCALE_MIN, SpeedThetaMap
 
 __all__ = ["CONTEXT_DIM", "ContextNorm", "ContextWire", "ContextualSample", "contextual_sample", "strike_vector",
-           "strike_from_vector", "strike_jacobian", "serve_state", "first_estimate_delay"]
+           "strike_from_vector", "strike_jacobian", "serve_state", "first_estimate_delay", "launch_spreads"]
 
 CONTEXT_DIM = 6           # x = (position[3], velocity[3]) of the serve estimate
 SCALE_FLOOR = (0.02, 0.02, 0.02, 0.05, 0.05, 0.05)   # m, m/s: below the vision noise
@@ -98,6 +98,17 @@ def first_estimate_delay(raw: dict) -> float:
     return float(vision["min_frames"]) / float(vision["rate_hz"])
 
 
+def launch_spreads(serve: dict) -> dict[str, float]:
+    """sd of each launch error (serve_state's keywords): the uniform ranges (r/√3) and the
+    Gaussian sigmas, independent."""
+    return {
+        "d_speed": float(np.hypot(float(serve.get("speed_range", 0.0)) / np.sqrt(3.0), float(serve.get("speed_sigma", 0.0)))),
+        "d_elev": float(np.hypot(float(serve.get("elevation_range", 0.0)) / np.sqrt(3.0), float(serve.get("elevation_sigma", 0.0)))),
+        "d_azim": float(np.hypot(float(serve.get("azimuth_range", 0.0)) / np.sqrt(3.0), float(serve.get("azimuth_sigma", 0.0)))),
+        "d_height": float(serve.get("height_range", 0.0)) / np.sqrt(3.0),
+    }
+
+
 @dataclass(frozen=True)
 class ContextNorm:
     """φ = (x − mean) / scale for x = (position[3], velocity[3])."""
@@ -133,15 +144,8 @@ class ContextNorm:
         serve, shuttle = raw["serve"], raw["shuttle"]
         delay = first_estimate_delay(raw)
         mean = serve_state(serve, shuttle, delay)
-        # sd of each launch error: uniform ranges (r/√3) and the Gaussian sigmas, independent.
-        spread = {
-            "d_speed": np.hypot(float(serve.get("speed_range", 0.0)) / np.sqrt(3.0), float(serve.get("speed_sigma", 0.0))),
-            "d_elev": np.hypot(float(serve.get("elevation_range", 0.0)) / np.sqrt(3.0), float(serve.get("elevation_sigma", 0.0))),
-            "d_azim": np.hypot(float(serve.get("azimuth_range", 0.0)) / np.sqrt(3.0), float(serve.get("azimuth_sigma", 0.0))),
-            "d_height": float(serve.get("height_range", 0.0)) / np.sqrt(3.0),
-        }
         var = np.zeros(CONTEXT_DIM)
-        for name, sd in spread.items():
+        for name, sd in launch_spreads(serve).items():
             if sd > 0.0:   # central difference of the state in this launch error
                 up = serve_state(serve, shuttle, delay, **{name: sd})
                 down = serve_state(serve, shuttle, delay, **{name: -sd})

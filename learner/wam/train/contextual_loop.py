@@ -90,7 +90,7 @@ def adaptation(store: RunStore, tmap: object, robot: object, raw: dict, contextu
     if stored is not None:
         return Adaptation.from_dict(stored)
     basis = adaptation_space(tmap, robot)
-    prior = flight_prior(tmap, robot, context_norm(store, raw), raw["shuttle"]) if contextual.get("prior") else None
+    prior = flight_prior(tmap, robot, context_norm(store, raw), raw) if contextual.get("prior") else None
     adapt = Adaptation(COORDS, basis, prior)
     store.set_meta("context_adaptation", adapt.to_dict())
     return adapt
