@@ -241,6 +241,15 @@ def test_context_space_flags_resolve() -> None:
                                          "prior": False}
     with pytest.raises(UsageError, match="context-prior"):
         ctx(context_space="full", context_prior=True)
+    from learner.wam.train.resume import check_resume
+
+    stored = TrainSettings.resolve(TrainOptions(out="x", rt_ctrl="x", contextual=True), table).as_dict()
+    check_resume(stored, TrainOptions(out="x", rt_ctrl="x", context_space="hit"), 1)
+    with pytest.raises(UsageError, match="context-space full"):
+        check_resume(stored, TrainOptions(out="x", rt_ctrl="x", context_space="full"), 1)
+    old = {**stored, "contextual": {"estimate_deadline": 0.3, "fallback": "nominal"}}   # stored before the space
+    with pytest.raises(UsageError, match="made with 'full'"):
+        check_resume(old, TrainOptions(out="x", rt_ctrl="x", context_space="hit"), 1)
 
 
 def test_contextual_aborts_are_stored_counted_and_checked(setup, tmp_path) -> None:

@@ -46,6 +46,13 @@ def check_resume(stored: dict, args: TrainOptions, done_iterations: int) -> dict
     if getattr(args, "contextual", False) and not stored.get("contextual"):
         raise UsageError("--contextual: the run in --out is a fixed-strike run; --resume continues the same "
                          "experiment (start a new --out to change it)")
+    ctx = stored.get("contextual")
+    if ctx:   # the gain's space and prior are the experiment's (runs stored before them: the full gain)
+        for flag, v, have in (("context-space", getattr(args, "context_space", None), ctx.get("space", "full")),
+                              ("context-prior", getattr(args, "context_prior", None), bool(ctx.get("prior", False)))):
+            if v is not None and v != have:
+                raise UsageError(f"--{flag} {v}: the run in --out was made with {have!r}; --resume continues the "
+                                 "same experiment (start a new --out to change it)")
     measure = stored.get("risk_measure", "entropic")  # runs stored before the measure: entropic
     param = stored.get("risk_param")
     for flag, v, same in (("risk-measure", getattr(args, "risk_measure", None),
