@@ -102,7 +102,7 @@ def test_export_contextual_then_play_for_a_given_serve(tmp_path: Path) -> None:
 
     run = tmp_path / "ctx"
     opts = TrainOptions(config=config_file("tasks/wam_badminton_varied.toml"), rt_ctrl=RT_CTRL, out=run, quiet=True,
-                        algo="reps", contextual=True, iterations=1, rollouts=8, workers=2, eval_initial=0,
+                        algo="reps", contextual=True, iterations=1, rollouts=12, workers=2, eval_initial=0,
                         eval_rollouts=2, no_lcm_log=True)
     assert train_mod.train(opts) == 0
     out = tmp_path / "c.json"
